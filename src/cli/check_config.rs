@@ -1,0 +1,19 @@
+//! `phonotaxis check-config FILE`: validate a configuration file.
+
+use crate::config::Config;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `check-config`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The TOML file to check.
+    pub file: PathBuf,
+}
+
+/// Parses and validates the file; prints `FILE: ok` on success.
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    Config::from_file(&args.file)?;
+    println!("{}: ok", args.file.display());
+    Ok(ExitCode::SUCCESS)
+}

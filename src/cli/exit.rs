@@ -1,0 +1,35 @@
+//! Exit codes (sysexits.h), chosen from the error chain.
+
+/// Process exit codes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Exit {
+    /// A generic runtime failure.
+    Failure = 1,
+    /// Bad input data (EX_DATAERR): malformed WAV, bad scenario, …
+    DataErr = 65,
+    /// An input file does not exist or cannot be read (EX_NOINPUT).
+    NoInput = 66,
+    /// A required service or device is unavailable (EX_UNAVAILABLE).
+    Unavailable = 69,
+    /// An invalid configuration (EX_CONFIG).
+    Config = 78,
+}
+
+/// The exit code for an error: the first cause in the chain that is known.
+pub fn classify(err: &anyhow::Error) -> Exit {
+    for cause in err.chain() {
+        if let Some(e) = cause.downcast_ref::<crate::config::ConfigError>() {
+            return match e {
+                crate::config::ConfigError::Io { .. } => Exit::NoInput,
+                _ => Exit::Config,
+            };
+        }
+        if let Some(e) = cause.downcast_ref::<std::io::Error>() {
+            if e.kind() == std::io::ErrorKind::NotFound {
+                return Exit::NoInput;
+            }
+        }
+    }
+    Exit::Failure
+}

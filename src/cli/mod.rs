@@ -1,0 +1,50 @@
+//! The command line: clap definitions, logging set-up and dispatch.
+//!
+//! Purpose: the only place that knows about argv, exit codes and stdout.
+//! Each subcommand lives in its own file with an `Args` struct and a `run`
+//! function that calls into the library and returns `anyhow::Result`;
+//! [`exit::classify`] maps the error chain to a sysexits-style exit code.
+//!
+//! Invariants: no subcommand panics on bad input; every failure prints one
+//! message on stderr (the error chain) and exits non-zero.
+
+mod check_config;
+pub mod exit;
+mod logging;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Sound-source tracking with obstacle avoidance for a two-wheeled robot.
+#[derive(Debug, Parser)]
+#[command(name = "phonotaxis", version, about, long_about = None)]
+pub struct Cli {
+    /// Log filter (tracing EnvFilter syntax), e.g. `info` or `phonotaxis=debug`.
+    /// RUST_LOG overrides it.
+    #[arg(long, global = true, default_value = "info")]
+    pub log: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Validate a configuration file and exit.
+    CheckConfig(check_config::Args),
+}
+
+/// Entry point called by `main.rs`.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    logging::init_stderr(&cli.log);
+    let result = match cli.command {
+        Command::CheckConfig(a) => check_config::run(&a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("phonotaxis: {e:#}");
+            ExitCode::from(exit::classify(&e) as u8)
+        }
+    }
+}

@@ -1,0 +1,139 @@
+//! The daemon's one configuration file: schema, loading and validation.
+//!
+//! Purpose: every tunable lives in one TOML file (`config/phonotaxis.toml` is
+//! the documented default). Each module owns the struct of its own section
+//! and its checks; this module composes them, parses the file and turns every
+//! failure into an error that names the key and the line.
+//!
+//! Algorithm: parse with `toml` through `serde_path_to_error`, so a type error
+//! or an unknown key reports its dotted path; then run [`Validate`] over every
+//! section, collecting all range errors at once; finally look each failing key
+//! up in the span-preserving TOML tree to report its line.
+//!
+//! Invariants:
+//! - Every struct is `deny_unknown_fields`: a typo is an error, never ignored.
+//! - A [`Config`] that [`Config::from_toml`] returned has passed validation:
+//!   every number is finite and inside its documented range.
+//! - Missing sections and keys take the documented defaults (Table I of the
+//!   paper for the robot and the controller).
+
+mod daemon;
+mod load;
+mod validate;
+
+pub use daemon::{AudioConfig, ControlConfig, DaemonConfig, SampleFormat, SocketConfig};
+pub use load::ConfigError;
+pub use validate::{FieldError, Validate, Validator};
+
+use serde::{Deserialize, Serialize};
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Physical robot: mass, inertia, wheel geometry, infrared sensors.
+    pub robot: crate::controller::RobotConfig,
+    /// Reference-model gains, limits and sound fading.
+    pub controller: crate::controller::ControllerConfig,
+    /// Microphones and the sound localization.
+    pub localizer: crate::localize::LocalizerConfig,
+    /// CAN interface, identifiers and timeouts.
+    pub can: crate::protocol::can::CanConfig,
+    /// ALSA capture.
+    pub audio: AudioConfig,
+    /// The fixed-rate control thread and the sensor timeouts.
+    pub control: ControlConfig,
+    /// The control socket.
+    pub socket: SocketConfig,
+    /// Start-up behaviour.
+    pub daemon: DaemonConfig,
+}
+
+impl Validate for Config {
+    fn validate(&self, v: &mut Validator) {
+        v.section("robot", |v| self.robot.validate(v));
+        v.section("controller", |v| self.controller.validate(v));
+        v.section("localizer", |v| self.localizer.validate(v));
+        v.section("can", |v| self.can.validate(v));
+        v.section("audio", |v| self.audio.validate(v));
+        v.section("control", |v| self.control.validate(v));
+        v.section("socket", |v| self.socket.validate(v));
+        v.section("daemon", |v| self.daemon.validate(v));
+    }
+}
+
+impl Config {
+    /// Parses and validates a TOML document. `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        load::parse(text, origin)
+    }
+
+    /// Reads, parses and validates a file.
+    pub fn from_file(path: &std::path::Path) -> Result<Config, ConfigError> {
+        load::read(path)
+    }
+
+    /// The validation errors of this value (empty when valid). Used to check
+    /// a tuning change before it is applied.
+    pub fn check(&self) -> Vec<FieldError> {
+        let mut v = Validator::default();
+        self.validate(&mut v);
+        v.into_errors()
+    }
+}
+
+/// The documented default configuration shipped with the crate.
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../config/phonotaxis.toml");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_default_file_parses_validates_and_matches_defaults() {
+        let c = Config::from_toml(DEFAULT_CONFIG_TOML, "config/phonotaxis.toml").unwrap();
+        // The file documents the built-in defaults: they must not drift apart.
+        assert_eq!(c, Config::default());
+        assert!(Config::default().check().is_empty());
+    }
+
+    #[test]
+    fn empty_file_gives_defaults() {
+        assert_eq!(Config::from_toml("", "empty").unwrap(), Config::default());
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let e = Config::from_toml("[daemon]\nautostart = false\nautostrat = true\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("autostrat"), "{e}");
+        assert!(e.contains("t.toml:3"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named_with_its_path() {
+        let e = Config::from_toml("[control]\nrate_hz = \"fast\"\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control.rate_hz"), "{e}");
+        assert!(e.contains("t.toml:2"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_value_is_named_with_its_line() {
+        let e = Config::from_toml("\n[control]\nrate_hz = 0.0\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control.rate_hz"), "{e}");
+        assert!(e.contains("t.toml:3"), "{e}");
+    }
+
+    #[test]
+    fn syntax_error_has_a_line() {
+        let e = Config::from_toml("[control\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("t.toml:1"), "{e}");
+    }
+}

@@ -1,0 +1,19 @@
+//! phonotaxis: a two-wheeled robot that finds a sound source and drives to it
+//! while it steers around obstacles, after "Sound source tracking considering
+//! obstacle avoidance for a mobile robot" (model reference control, eqs. 1–31).
+//!
+//! The crate is one library with a thin binary. Pure cores (no I/O, no clock,
+//! no allocation on their per-step path) sit beside thin I/O adapters; see
+//! ARCHITECTURE.md for the map.
+//!
+//! Conventions: SI units, the unit in the name where not obvious; ROS REP-103
+//! frames (x forward, y left, angles counter-clockwise, so a source on the
+//! left has a positive bearing); audio channel 0 is the left microphone.
+
+pub mod cli;
+pub mod clock;
+pub mod config;
+pub mod controller;
+pub mod localize;
+pub mod protocol;
+pub mod rt;

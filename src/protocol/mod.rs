@@ -1,0 +1,3 @@
+//! Wire formats: the CAN profile and the control-socket protocol. Pure codecs.
+
+pub mod can;
