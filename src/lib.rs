@@ -17,3 +17,4 @@ pub mod controller;
 pub mod localize;
 pub mod protocol;
 pub mod rt;
+pub mod sim;

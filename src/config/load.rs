@@ -1,6 +1,7 @@
 //! Parsing a configuration file into a validated [`Config`].
 
 use super::{Config, FieldError, Validate, Validator};
+use serde::de::DeserializeOwned;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -54,16 +55,31 @@ fn render(origin: &str, errors: &[(FieldError, usize)]) -> String {
 }
 
 pub(super) fn read(path: &Path) -> Result<Config, ConfigError> {
+    read_as(path)
+}
+
+pub(super) fn parse(text: &str, origin: &str) -> Result<Config, ConfigError> {
+    parse_as(text, origin)
+}
+
+/// Reads, parses and validates any `deny_unknown_fields` TOML document type
+/// (the simulator's scenario files use this), with the same errors as the
+/// configuration file.
+pub(crate) fn read_as<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
         path: path.display().to_string(),
         source,
     })?;
-    parse(&text, &path.display().to_string())
+    parse_as(&text, &path.display().to_string())
 }
 
-pub(super) fn parse(text: &str, origin: &str) -> Result<Config, ConfigError> {
+/// Parses and validates any TOML document type; see [`read_as`].
+pub(crate) fn parse_as<T: DeserializeOwned + Validate>(
+    text: &str,
+    origin: &str,
+) -> Result<T, ConfigError> {
     let de = toml::Deserializer::parse(text).map_err(|e| parse_error(text, origin, "", &e))?;
-    let config: Config = serde_path_to_error::deserialize(de).map_err(|e| {
+    let config: T = serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
         parse_error(text, origin, &key, e.inner())
     })?;

@@ -23,6 +23,7 @@ mod validate;
 
 pub use daemon::{AudioConfig, ControlConfig, DaemonConfig, SampleFormat, SocketConfig};
 pub use load::ConfigError;
+pub(crate) use load::{parse_as, read_as};
 pub use validate::{FieldError, Validate, Validator};
 
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,463 @@
+//! Sound propagation paths from the speaker to one microphone.
+//!
+//! Purpose: for a microphone position, list the ways the speaker's sound
+//! arrives — as (path length, gain) taps — so the acoustics module can turn
+//! each into a fractionally delayed, scaled copy of the source signal. The
+//! taps are recomputed every audio block, so [`SoundPaths::compute`] is cheap
+//! and allocation-free.
+//!
+//! Model:
+//! - **Direct path** when no sound-blocking thing (a wall, a high obstacle)
+//!   lies on the straight line. Gain `1/r` (amplitude relative to 1 m).
+//! - **Diffracted paths** when the direct line is blocked: the shortest path
+//!   around the blockers bends only at their convex vertices (and the room's
+//!   reflex corners), so the shortest path to the microphone is
+//!   `min_v dist_S(v) + |v M|` over the nodes `v` it can see, where `dist_S`
+//!   is the geodesic distance from the speaker over the visibility graph of
+//!   the nodes (Dijkstra, computed once: the speaker does not move). One tap
+//!   per side of the line speaker→microphone (the way round the left end and
+//!   the way round the right end of a wall), each attenuated by Maekawa's
+//!   barrier formula as Kurze and Anderson's fit writes it:
+//!   `ΔL = 10·log10(3 + 20·N)` dB, `N = 2δ/λ`, where the excess path
+//!   `δ = (path length) − (direct distance)` and `λ = c / f` at one
+//!   representative frequency `f` ([`PathParams::diffraction_freq_hz`],
+//!   default 1 kHz for broadband noise), capped at
+//!   [`PathParams::max_diffraction_loss_db`] (25 dB, the practical limit of
+//!   thin barriers). The gain is `10^(−ΔL/20) / d` with `d` the direct
+//!   distance (Maekawa's loss is relative to the free field at the
+//!   receiver); the delay follows the bent path. Each tap also carries `δ`
+//!   so a caller may apply a per-band (frequency-dependent) loss instead.
+//! - **Near the shadow boundary on the lit side** the same formula with a
+//!   negative `N` (the excess via the nearest diffracting corner, counted
+//!   negative) attenuates the direct path by 0…4.8 dB for `−0.1 < N < 0`, so
+//!   the level is continuous where the microphone crosses into the shadow.
+//! - **First-order wall reflections** (optional): the image of the speaker in
+//!   each wall; the reflection point must lie on the wall segment and both
+//!   legs must be clear of sound blockers. Gain `β / (image distance)` with
+//!   `β` the walls' pressure reflection coefficient. Reflected paths are not
+//!   diffracted.
+//!
+//! Invariants: at most [`MAX_TAPS`] taps; every tap's length is at least the
+//! direct distance; no tap's path runs through a high obstacle or a wall;
+//! [`SoundPaths::compute`] does not allocate.
+
+use super::geometry::{Polygon, Vec2};
+use super::world::{Medium, ObstacleKind, World};
+use super::{SimError, check_range};
+
+/// Most taps one microphone gets: two diffracted paths plus one reflection
+/// per wall (so at most `MAX_TAPS − 2` walls when reflections are on).
+pub const MAX_TAPS: usize = 16;
+
+/// How a tap's sound travelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TapKind {
+    /// Straight from the speaker.
+    Direct,
+    /// Around the corners of high obstacles (or room corners).
+    Diffracted,
+    /// Reflected once by wall `wall` (edge index of the room polygon).
+    Reflected {
+        /// The room polygon's edge number.
+        wall: usize,
+    },
+}
+
+/// One propagation path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tap {
+    /// Path length, m (delay = length / speed of sound).
+    pub length_m: f64,
+    /// Pressure amplitude relative to the speaker's amplitude at 1 m.
+    pub gain: f64,
+    /// Direct, diffracted or reflected.
+    pub kind: TapKind,
+    /// Signed excess path `δ` used for the diffraction loss, m: positive in
+    /// the shadow (diffracted taps), negative for a direct path grazing a
+    /// corner, 0 when no diffraction applies.
+    pub excess_m: f64,
+}
+
+impl Tap {
+    const EMPTY: Tap = Tap {
+        length_m: 0.0,
+        gain: 0.0,
+        kind: TapKind::Direct,
+        excess_m: 0.0,
+    };
+}
+
+/// A fixed-capacity list of taps (no allocation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TapList {
+    taps: [Tap; MAX_TAPS],
+    len: usize,
+}
+
+impl Default for TapList {
+    fn default() -> Self {
+        TapList::new()
+    }
+}
+
+impl TapList {
+    /// An empty list.
+    pub const fn new() -> TapList {
+        TapList {
+            taps: [Tap::EMPTY; MAX_TAPS],
+            len: 0,
+        }
+    }
+
+    /// The taps.
+    pub fn as_slice(&self) -> &[Tap] {
+        &self.taps[..self.len]
+    }
+
+    /// Number of taps.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// No taps (the microphone hears nothing).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    fn push(&mut self, t: Tap) {
+        if self.len < MAX_TAPS {
+            self.taps[self.len] = t;
+            self.len += 1;
+        }
+    }
+}
+
+/// Parameters of the propagation model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathParams {
+    /// Speed of sound, m/s (343 at 20 °C).
+    pub speed_of_sound_mps: f64,
+    /// Frequency at which Maekawa's loss is evaluated, Hz.
+    pub diffraction_freq_hz: f64,
+    /// Cap on the diffraction loss, dB.
+    pub max_diffraction_loss_db: f64,
+    /// Emit the diffracted path around each side (true) or only the
+    /// shortest (false).
+    pub both_sides: bool,
+    /// Add first-order wall reflections.
+    pub reflections: bool,
+    /// Pressure reflection coefficient of the walls, `√(1 − α)`: 0.7 for
+    /// an absorption α ≈ 0.5.
+    pub wall_reflection_coefficient: f64,
+    /// Distances below this count as this in `1/r`, m (keeps the gain
+    /// finite at the source).
+    pub min_distance_m: f64,
+}
+
+impl Default for PathParams {
+    fn default() -> Self {
+        PathParams {
+            speed_of_sound_mps: 343.0,
+            diffraction_freq_hz: 1000.0,
+            max_diffraction_loss_db: 25.0,
+            both_sides: true,
+            reflections: false,
+            wall_reflection_coefficient: 0.7,
+            min_distance_m: 0.1,
+        }
+    }
+}
+
+/// Fresnel number `N = 2δ/λ` of an excess path `δ` (signed).
+pub fn fresnel_number(excess_m: f64, wavelength_m: f64) -> f64 {
+    2.0 * excess_m / wavelength_m
+}
+
+/// Maekawa's barrier attenuation, dB, for a Fresnel number `n` (negative
+/// on the lit side): `10·log10(3 + 20·n)` for `n > −0.1`, 0 below, capped at
+/// `max_db`. Monotonic non-decreasing in `n`; 4.77 dB at `n = 0`.
+pub fn maekawa_loss_db(n: f64, max_db: f64) -> f64 {
+    if n.is_nan() {
+        return max_db;
+    }
+    if n <= -0.1 {
+        return 0.0;
+    }
+    (10.0 * (3.0 + 20.0 * n).log10()).clamp(0.0, max_db)
+}
+
+/// Sound paths from one fixed speaker through one world.
+#[derive(Debug, Clone)]
+pub struct SoundPaths {
+    world: World,
+    params: PathParams,
+    wavelength_m: f64,
+    source: Vec2,
+    /// Diffraction nodes: convex corners of high obstacles, reflex room corners.
+    nodes: Vec<Vec2>,
+    /// Geodesic distance from the speaker to each node (∞: unreachable).
+    node_dist: Vec<f64>,
+    /// Whether the speaker sees the node directly.
+    node_direct: Vec<bool>,
+    /// Image sources: (image position, room edge index).
+    images: Vec<(Vec2, usize)>,
+}
+
+impl SoundPaths {
+    /// Precomputes the visibility graph and the image sources. Allocates.
+    pub fn new(world: &World, params: PathParams) -> Result<SoundPaths, SimError> {
+        check_range(
+            "speed_of_sound_mps",
+            params.speed_of_sound_mps,
+            100.0,
+            2000.0,
+        )?;
+        check_range(
+            "diffraction_freq_hz",
+            params.diffraction_freq_hz,
+            1.0,
+            100_000.0,
+        )?;
+        check_range(
+            "max_diffraction_loss_db",
+            params.max_diffraction_loss_db,
+            0.0,
+            200.0,
+        )?;
+        check_range(
+            "wall_reflection_coefficient",
+            params.wall_reflection_coefficient,
+            0.0,
+            1.0,
+        )?;
+        check_range("min_distance_m", params.min_distance_m, 1e-6, 10.0)?;
+        let room = world.room();
+        if params.reflections && room.len() > MAX_TAPS - 2 {
+            return Err(SimError::Parameter {
+                name: "reflections",
+                message: format!(
+                    "at most {} walls with reflections, the room has {}",
+                    MAX_TAPS - 2,
+                    room.len()
+                ),
+            });
+        }
+        let source = world.speaker().position;
+        let mut nodes = Vec::new();
+        for o in world.obstacles() {
+            if o.kind != ObstacleKind::High {
+                continue;
+            }
+            for i in 0..o.polygon.len() {
+                if o.polygon.is_convex_vertex(i) {
+                    nodes.push(o.polygon.vertices()[i]);
+                }
+            }
+        }
+        for i in 0..room.len() {
+            if !room.is_convex_vertex(i) {
+                nodes.push(room.vertices()[i]);
+            }
+        }
+        let (node_dist, node_direct) = geodesic_from(world, source, &nodes);
+        let images = (0..room.len())
+            .map(|i| (mirror(source, room, i), i))
+            .collect();
+        Ok(SoundPaths {
+            world: world.clone(),
+            params,
+            wavelength_m: params.speed_of_sound_mps / params.diffraction_freq_hz,
+            source,
+            nodes,
+            node_dist,
+            node_direct,
+            images,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PathParams {
+        &self.params
+    }
+
+    /// The diffraction nodes (for plots and tests).
+    pub fn nodes(&self) -> &[Vec2] {
+        &self.nodes
+    }
+
+    /// The taps for a microphone at `mic` (world frame) into `out`. A
+    /// microphone outside the room or inside a high obstacle, or a
+    /// non-finite position, hears nothing (empty list).
+    pub fn compute(&self, mic: Vec2, out: &mut TapList) {
+        out.clear();
+        let w = &self.world;
+        if !mic.is_finite() || !w.room().contains(mic) {
+            return;
+        }
+        if w.obstacles()
+            .iter()
+            .any(|o| o.kind.blocks(Medium::Sound) && o.polygon.contains(mic))
+        {
+            return;
+        }
+        let s = self.source;
+        let direct_m = s.dist(mic);
+        let d_gain = 1.0 / direct_m.max(self.params.min_distance_m);
+        let max_db = self.params.max_diffraction_loss_db;
+        if w.line_of_sight(s, mic, Medium::Sound) {
+            // Lit side: grazing a corner attenuates a little (N in (−0.1, 0)).
+            let lit_limit_m = 0.05 * self.wavelength_m;
+            let mut graze = f64::INFINITY;
+            for (i, &v) in self.nodes.iter().enumerate() {
+                if !self.node_direct[i] {
+                    continue;
+                }
+                let excess = s.dist(v) + v.dist(mic) - direct_m;
+                if excess < lit_limit_m && excess < graze && w.line_of_sight(v, mic, Medium::Sound)
+                {
+                    graze = excess;
+                }
+            }
+            let excess_m = if graze.is_finite() { -graze } else { 0.0 };
+            let loss = maekawa_loss_db(fresnel_number(excess_m, self.wavelength_m), max_db);
+            let gain = if graze.is_finite() {
+                d_gain * db_to_amplitude(-loss)
+            } else {
+                d_gain
+            };
+            out.push(Tap {
+                length_m: direct_m,
+                gain,
+                kind: TapKind::Direct,
+                excess_m,
+            });
+        } else {
+            // Shadow: shortest path whose last bend is on each side of S→M.
+            let axis = mic - s;
+            let mut best = [f64::INFINITY; 2];
+            for (i, &v) in self.nodes.iter().enumerate() {
+                let side = usize::from(axis.cross(v - s) < 0.0);
+                let total = self.node_dist[i] + v.dist(mic);
+                if total < best[side] && w.line_of_sight(v, mic, Medium::Sound) {
+                    best[side] = total;
+                }
+            }
+            let (first, second) = if best[0] <= best[1] {
+                (best[0], best[1])
+            } else {
+                (best[1], best[0])
+            };
+            let sides = if self.params.both_sides { 2 } else { 1 };
+            for &total in [first, second].iter().take(sides) {
+                if !total.is_finite() {
+                    continue;
+                }
+                let excess_m = (total - direct_m).max(0.0);
+                let loss = maekawa_loss_db(fresnel_number(excess_m, self.wavelength_m), max_db);
+                out.push(Tap {
+                    length_m: total,
+                    gain: d_gain * db_to_amplitude(-loss),
+                    kind: TapKind::Diffracted,
+                    excess_m,
+                });
+            }
+        }
+        if self.params.reflections {
+            self.reflections(mic, out);
+        }
+    }
+
+    /// Taps for both microphones (channel 0 = left) in one call.
+    pub fn compute_pair(&self, mics: [Vec2; 2], out: &mut [TapList; 2]) {
+        self.compute(mics[0], &mut out[0]);
+        self.compute(mics[1], &mut out[1]);
+    }
+
+    fn reflections(&self, mic: Vec2, out: &mut TapList) {
+        let w = &self.world;
+        let room = w.room();
+        let s = self.source;
+        for &(image, wall) in &self.images {
+            let e = room.edge(wall);
+            let along = e.b - e.a;
+            // Both ends on the room's side of the wall (interior is to the
+            // left of a counter-clockwise edge).
+            if along.cross(mic - e.a) <= 0.0 || along.cross(s - e.a) <= 0.0 {
+                continue;
+            }
+            let dir = mic - image;
+            let Some(t) = e.ray_hit(image, dir) else {
+                continue;
+            };
+            if t > 1.0 {
+                continue;
+            }
+            let p = image + dir * t;
+            if !(w.line_of_sight(s, p, Medium::Sound) && w.line_of_sight(p, mic, Medium::Sound)) {
+                continue;
+            }
+            let length_m = image.dist(mic);
+            out.push(Tap {
+                length_m,
+                gain: self.params.wall_reflection_coefficient
+                    / length_m.max(self.params.min_distance_m),
+                kind: TapKind::Reflected { wall },
+                excess_m: 0.0,
+            });
+        }
+    }
+}
+
+fn db_to_amplitude(db: f64) -> f64 {
+    10f64.powf(db / 20.0)
+}
+
+/// The mirror image of `p` in the line of the room's edge `i`.
+fn mirror(p: Vec2, room: &Polygon, i: usize) -> Vec2 {
+    let e = room.edge(i);
+    let d = e.b - e.a;
+    let foot = e.a + d * ((p - e.a).dot(d) / d.norm_sq());
+    foot * 2.0 - p
+}
+
+/// Dijkstra from `source` over the visibility graph of `nodes`.
+fn geodesic_from(world: &World, source: Vec2, nodes: &[Vec2]) -> (Vec<f64>, Vec<bool>) {
+    let n = nodes.len();
+    let direct: Vec<bool> = nodes
+        .iter()
+        .map(|&v| world.line_of_sight(source, v, Medium::Sound))
+        .collect();
+    let mut dist: Vec<f64> = nodes
+        .iter()
+        .zip(&direct)
+        .map(|(&v, &d)| if d { source.dist(v) } else { f64::INFINITY })
+        .collect();
+    let mut done = vec![false; n];
+    for _ in 0..n {
+        let mut u = None;
+        for i in 0..n {
+            if !done[i] && dist[i].is_finite() && u.is_none_or(|j: usize| dist[i] < dist[j]) {
+                u = Some(i);
+            }
+        }
+        let Some(u) = u else { break };
+        done[u] = true;
+        for v in 0..n {
+            if done[v] {
+                continue;
+            }
+            let cand = dist[u] + nodes[u].dist(nodes[v]);
+            if cand < dist[v] && world.line_of_sight(nodes[u], nodes[v], Medium::Sound) {
+                dist[v] = cand;
+            }
+        }
+    }
+    (dist, direct)
+}
+
+#[cfg(test)]
+mod tests;
