@@ -77,9 +77,10 @@ impl Vec2 {
         self.dot(self)
     }
 
-    /// Length.
+    /// Length (`sqrt(x² + y²)`: no overflow guard, `hypot` is several
+    /// times slower and room-sized values cannot overflow).
     pub fn norm(self) -> f64 {
-        self.x.hypot(self.y)
+        self.norm_sq().sqrt()
     }
 
     /// Distance to `o`.
@@ -183,7 +184,12 @@ impl Segment {
 
     /// Distance from `p` to the segment.
     pub fn distance_to(&self, p: Vec2) -> f64 {
-        self.closest_point(p).dist(p)
+        self.distance_sq_to(p).sqrt()
+    }
+
+    /// Squared distance from `p` to the segment.
+    pub fn distance_sq_to(&self, p: Vec2) -> f64 {
+        (self.closest_point(p) - p).norm_sq()
     }
 
     /// Distance `t ≥ 0` along the ray `origin + t·dir` (`dir` need not be
@@ -249,6 +255,8 @@ pub struct Polygon {
     vertices: Vec<Vec2>,
     center: Vec2,
     radius: f64,
+    /// Unit outward edge normals when the polygon is convex, else empty.
+    normals: Vec<Vec2>,
 }
 
 impl Polygon {
@@ -310,10 +318,28 @@ impl Polygon {
         let inv = 1.0 / n as f64;
         let center = vertices.iter().fold(Vec2::ZERO, |a, &v| a + v) * inv;
         let radius = vertices.iter().map(|v| v.dist(center)).fold(0.0, f64::max);
+        let convex = (0..n).all(|i| {
+            orient(
+                vertices[(i + n - 1) % n],
+                vertices[i],
+                vertices[(i + 1) % n],
+            ) >= 0.0
+        });
+        let normals = if convex {
+            (0..n)
+                .map(|i| {
+                    let d = vertices[(i + 1) % n] - vertices[i];
+                    Vec2::new(d.y, -d.x) * (1.0 / d.norm())
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         Ok(Polygon {
             vertices,
             center,
             radius,
+            normals,
         })
     }
 
@@ -393,6 +419,11 @@ impl Polygon {
         orient(prev, self.vertices[i], next) > 0.0
     }
 
+    /// Whether no vertex is reflex.
+    pub fn is_convex(&self) -> bool {
+        !self.normals.is_empty()
+    }
+
     /// Even–odd point-in-polygon (points on the boundary may go either way).
     pub fn contains(&self, p: Vec2) -> bool {
         let mut inside = false;
@@ -414,8 +445,9 @@ impl Polygon {
     /// Distance from `p` to the polygon's boundary.
     pub fn boundary_distance(&self, p: Vec2) -> f64 {
         self.edges()
-            .map(|e| e.distance_to(p))
+            .map(|e| e.distance_sq_to(p))
             .fold(f64::INFINITY, f64::min)
+            .sqrt()
     }
 
     /// Signed distance: negative inside, positive outside.
@@ -441,7 +473,47 @@ impl Polygon {
     /// (`inside = true`) or through its exterior (`inside = false`) for a
     /// stretch longer than a point. Touching a vertex or running along an
     /// edge counts as neither.
+    ///
+    /// Convex polygons take a fast path (Cyrus–Beck clipping against the
+    /// polygon shrunk by [`EPS_M`]; a convex region is left only through an
+    /// end outside it) that agrees with the general one.
     pub fn segment_enters(&self, a: Vec2, b: Vec2, inside: bool) -> bool {
+        if !self.is_convex() {
+            return self.segment_enters_general(a, b, inside);
+        }
+        if !inside {
+            let out = |p: Vec2| !self.contains(p) && self.boundary_distance(p) > EPS_M;
+            return out(a) || out(b);
+        }
+        let r = b - a;
+        let len = r.norm();
+        if len <= 0.0 {
+            return false;
+        }
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (i, &n) in self.normals.iter().enumerate() {
+            // Inside by EPS: n·(a + t r − v_i) ≤ −EPS.
+            let c = n.dot(a - self.vertices[i]) + EPS_M;
+            let k = n.dot(r);
+            if k.abs() < 1e-15 {
+                if c > 0.0 {
+                    return false;
+                }
+            } else if k > 0.0 {
+                t1 = t1.min(-c / k);
+            } else {
+                t0 = t0.max(-c / k);
+            }
+            if (t1 - t0) * len <= EPS_M {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// [`Polygon::segment_enters`] for any simple polygon: splits the
+    /// segment where it meets the boundary and tests each piece's midpoint.
+    pub(crate) fn segment_enters_general(&self, a: Vec2, b: Vec2, inside: bool) -> bool {
         let mut ts = [0.0f64; 2 * MAX_POLYGON_VERTICES + 2];
         let mut n = 0;
         ts[n] = 0.0;
@@ -672,11 +744,35 @@ mod tests {
         ])
         .unwrap();
         assert!(!u.is_convex_vertex(4));
+        assert!(!u.is_convex());
+        assert!(unit_square().is_convex());
         assert!(u.is_convex_vertex(0));
         // Down into the notch: no interior crossed.
         assert!(!u.segment_enters(Vec2::new(1.5, 4.0), Vec2::new(1.5, 1.5), true));
         // Across both prongs.
         assert!(u.segment_enters(Vec2::new(-1.0, 2.0), Vec2::new(4.0, 2.0), true));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn convex_fast_path_agrees_with_the_general_test(
+            cx in -2.0f64..2.0, cy in -2.0f64..2.0, w in 0.05f64..2.0, h in 0.05f64..2.0,
+            angle in -4.0f64..4.0,
+            ax in -3.0f64..3.0, ay in -3.0f64..3.0, bx in -3.0f64..3.0, by in -3.0f64..3.0,
+            from_vertex in 0usize..6, to_vertex in 0usize..6, inside in proptest::bool::ANY,
+        ) {
+            let p = Polygon::oriented_rect(Vec2::new(cx, cy), [w, h], angle).unwrap();
+            proptest::prop_assert!(p.is_convex());
+            // Ends are random points or (for indices < 4) the polygon's vertices.
+            let pick = |i: usize, q: Vec2| if i < 4 { p.vertices()[i] } else { q };
+            let a = pick(from_vertex, Vec2::new(ax, ay));
+            let b = pick(to_vertex, Vec2::new(bx, by));
+            proptest::prop_assert_eq!(
+                p.segment_enters(a, b, inside),
+                p.segment_enters_general(a, b, inside),
+                "{:?} -> {:?} inside={}", a, b, inside
+            );
+        }
     }
 
     #[test]

@@ -133,12 +133,15 @@ pub struct PiGains {
 }
 
 impl Default for PiGains {
-    /// About 10 Hz bandwidth with the default motor and Table I's body:
-    /// wheel-side inertia per wheel ≈ 6.4·10⁻³ kg m², 0.76 N m/A.
+    /// With the default motor and Table I's body (wheel-side inertia per
+    /// wheel ≈ 6.4·10⁻³ kg m² in translation, 0.76 N m/A): closed-loop
+    /// `ω_n ≈ 27 rad/s`, `ζ ≈ 1.1`. Measured step response from rest (test
+    /// `pi_tracks_a_step_within_documented_time`): within 5 % after
+    /// 30–72 ms, overshoot ≤ 8 %, within 2 % from 0.19 s on.
     fn default() -> Self {
         PiGains {
             kp_a_per_radps: 0.5,
-            ki_a_per_rad: 10.0,
+            ki_a_per_rad: 6.0,
         }
     }
 }

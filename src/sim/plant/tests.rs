@@ -64,27 +64,37 @@ fn turning_directions_follow_rep103() {
     );
 }
 
-/// The documented step response: a 0 → 5 rad/s step on both wheels comes
-/// within 5 % in under 0.15 s, overshoots under 15 %, and settles within
-/// 0.5 % after 0.5 s. A step of 10 rad/s on one wheel (turning) likewise.
+/// The documented step response (see `PiGains::default`): a step from
+/// rest comes within 5 % in under 0.1 s, overshoots under 10 %, stays within
+/// 2 % from 0.25 s on, and is within 0.5 % at 1 s; for straight, one-wheel,
+/// spinning and fast steps.
 #[test]
 fn pi_tracks_a_step_within_documented_time() {
-    for (cmd, wheel) in [([5.0, 5.0], 0), ([0.0, 10.0], 1), ([-8.0, 8.0], 0)] {
+    for (cmd, wheel) in [
+        ([5.0, 5.0], 0),
+        ([0.0, 10.0], 1),
+        ([-8.0, 8.0], 0),
+        ([15.0, 15.0], 1),
+    ] {
         let mut p = plant();
-        let target = cmd[wheel];
+        let target: f64 = cmd[wheel];
         let mut t_in = None;
         let mut peak: f64 = 0.0;
         for k in 1..=1000 {
             p.step(cmd);
             let w = p.state().wheel_speed_radps[wheel];
+            let e = ((w - target) / target).abs();
             peak = peak.max(w / target);
-            if t_in.is_none() && ((w - target) / target).abs() < 0.05 {
+            if t_in.is_none() && e < 0.05 {
                 t_in = Some(f64::from(k) * 1e-3);
+            }
+            if k >= 250 {
+                assert!(e < 0.02, "{cmd:?}: {e} at {k} ms");
             }
         }
         let t_in = t_in.expect("reached 5 %");
-        assert!(t_in < 0.15, "{cmd:?}: {t_in} s");
-        assert!(peak < 1.15, "{cmd:?}: overshoot {peak}");
+        assert!(t_in < 0.1, "{cmd:?}: {t_in} s");
+        assert!(peak < 1.10, "{cmd:?}: overshoot {peak}");
         let w = p.state().wheel_speed_radps[wheel];
         assert!(((w - target) / target).abs() < 0.005, "{cmd:?}: {w}");
     }
