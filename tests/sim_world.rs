@@ -33,16 +33,16 @@ struct Rig {
 
 impl Rig {
     fn new(s: &Scenario) -> Rig {
-        let world = s.world().unwrap();
+        let world = s.world().expect("test setup is valid");
         let params = s.apply_to_plant(PlantParams::default());
-        let plant = Plant::new(params, s.start_pose()).unwrap();
+        let plant = Plant::new(params, s.start_pose()).expect("test setup is valid");
         let mut ir_params = s.ir_params();
         ir_params.dropout_prob = 0.05;
-        let ir = IrArray::new(&sensors(), ir_params, s.seed).unwrap();
+        let ir = IrArray::new(&sensors(), ir_params, s.seed).expect("test setup is valid");
         let mut ep = s.encoder_params(params.motor.gear_ratio);
         ep.dropout_prob = 0.05;
-        let enc = Encoders::new(ep, s.seed).unwrap();
-        let paths = SoundPaths::new(&world, s.path_params()).unwrap();
+        let enc = Encoders::new(ep, s.seed).expect("test setup is valid");
+        let paths = SoundPaths::new(&world, s.path_params()).expect("test setup is valid");
         let n = ir.len();
         Rig {
             world,
@@ -62,7 +62,7 @@ impl Rig {
         let pose = s.pose;
         self.ir
             .read(&self.world, &pose, &mut self.readings)
-            .unwrap();
+            .expect("test setup is valid");
         let mics = [
             pose.to_world(Vec2::new(0.0, 0.15)),
             pose.to_world(Vec2::new(0.0, -0.15)),
@@ -117,7 +117,7 @@ fn same_seed_bit_identical_trajectory() {
     // The loop really moves, and the noise matters: another seed differs.
     assert!(
         a.last()
-            .unwrap()
+            .expect("test setup is valid")
             .0
             .pose
             .position()
