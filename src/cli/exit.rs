@@ -19,6 +19,14 @@ pub enum Exit {
 /// The exit code for an error: the first cause in the chain that is known.
 pub fn classify(err: &anyhow::Error) -> Exit {
     for cause in err.chain() {
+        if let Some(e) = cause.downcast_ref::<crate::sim::ScenarioError>() {
+            return match e {
+                crate::sim::ScenarioError::Load(crate::config::ConfigError::Io { .. }) => {
+                    Exit::NoInput
+                }
+                _ => Exit::DataErr,
+            };
+        }
         if let Some(e) = cause.downcast_ref::<crate::config::ConfigError>() {
             return match e {
                 crate::config::ConfigError::Io { .. } => Exit::NoInput,
@@ -32,4 +40,20 @@ pub fn classify(err: &anyhow::Error) -> Exit {
         }
     }
     Exit::Failure
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenario_errors_are_data_errors_or_missing_input() {
+        let bad = crate::sim::Scenario::from_toml("timeout_s = -1.0\n", "t.toml").unwrap_err();
+        assert_eq!(classify(&anyhow::Error::new(bad)), Exit::DataErr);
+        let missing = crate::sim::Scenario::from_file(std::path::Path::new("/nonexistent/x.toml"))
+            .unwrap_err();
+        assert_eq!(classify(&anyhow::Error::new(missing)), Exit::NoInput);
+        let unknown = crate::sim::Scenario::builtin("nope").unwrap_err();
+        assert_eq!(classify(&anyhow::Error::new(unknown)), Exit::DataErr);
+    }
 }

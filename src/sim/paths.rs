@@ -203,6 +203,8 @@ pub struct SoundPaths {
     node_dist: Vec<f64>,
     /// Whether the speaker sees the node directly.
     node_direct: Vec<bool>,
+    /// The node before each on its shortest path from the speaker.
+    node_prev: Vec<Option<usize>>,
     /// Image sources: (image position, room edge index).
     images: Vec<(Vec2, usize)>,
 }
@@ -263,7 +265,7 @@ impl SoundPaths {
                 nodes.push(room.vertices()[i]);
             }
         }
-        let (node_dist, node_direct) = geodesic_from(world, source, &nodes);
+        let (node_dist, node_direct, node_prev) = geodesic_from(world, source, &nodes);
         let images = (0..room.len())
             .map(|i| (mirror(source, room, i), i))
             .collect();
@@ -275,6 +277,7 @@ impl SoundPaths {
             nodes,
             node_dist,
             node_direct,
+            node_prev,
             images,
         })
     }
@@ -337,15 +340,7 @@ impl SoundPaths {
             });
         } else {
             // Shadow: shortest path whose last bend is on each side of S→M.
-            let axis = mic - s;
-            let mut best = [f64::INFINITY; 2];
-            for (i, &v) in self.nodes.iter().enumerate() {
-                let side = usize::from(axis.cross(v - s) < 0.0);
-                let total = self.node_dist[i] + v.dist(mic);
-                if total < best[side] && w.line_of_sight(v, mic, Medium::Sound) {
-                    best[side] = total;
-                }
-            }
+            let best = self.best_last_nodes(mic).map(|(d, _)| d);
             let (first, second) = if best[0] <= best[1] {
                 (best[0], best[1])
             } else {
@@ -369,6 +364,44 @@ impl SoundPaths {
         if self.params.reflections {
             self.reflections(mic, out);
         }
+    }
+
+    /// Per side of the line speaker→`mic`, the shortest diffracted path
+    /// length and its last node (∞ and `None` when there is none).
+    fn best_last_nodes(&self, mic: Vec2) -> [(f64, Option<usize>); 2] {
+        let s = self.source;
+        let axis = mic - s;
+        let mut best = [(f64::INFINITY, None); 2];
+        for (i, &v) in self.nodes.iter().enumerate() {
+            let side = usize::from(axis.cross(v - s) < 0.0);
+            let total = self.node_dist[i] + v.dist(mic);
+            if total < best[side].0 && self.world.line_of_sight(v, mic, Medium::Sound) {
+                best[side] = (total, Some(i));
+            }
+        }
+        best
+    }
+
+    /// The points of the shortest way the sound takes to `mic`: speaker,
+    /// the corners it bends round, `mic`; just the two ends when the direct
+    /// path is clear, empty when nothing reaches `mic`. For plots; allocates.
+    pub fn route(&self, mic: Vec2) -> Vec<Vec2> {
+        let s = self.source;
+        if self.world.line_of_sight(s, mic, Medium::Sound) {
+            return vec![s, mic];
+        }
+        let [a, b] = self.best_last_nodes(mic);
+        let Some(mut k) = (if a.0 <= b.0 { a.1 } else { b.1 }) else {
+            return Vec::new();
+        };
+        let mut pts = vec![mic, self.nodes[k]];
+        while let Some(p) = self.node_prev[k] {
+            pts.push(self.nodes[p]);
+            k = p;
+        }
+        pts.push(s);
+        pts.reverse();
+        pts
     }
 
     /// Taps for both microphones (channel 0 = left) in one call.
@@ -424,8 +457,13 @@ fn mirror(p: Vec2, room: &Polygon, i: usize) -> Vec2 {
     foot * 2.0 - p
 }
 
-/// Dijkstra from `source` over the visibility graph of `nodes`.
-fn geodesic_from(world: &World, source: Vec2, nodes: &[Vec2]) -> (Vec<f64>, Vec<bool>) {
+/// Dijkstra from `source` over the visibility graph of `nodes`: distances,
+/// direct visibility, predecessors.
+fn geodesic_from(
+    world: &World,
+    source: Vec2,
+    nodes: &[Vec2],
+) -> (Vec<f64>, Vec<bool>, Vec<Option<usize>>) {
     let n = nodes.len();
     let direct: Vec<bool> = nodes
         .iter()
@@ -437,6 +475,7 @@ fn geodesic_from(world: &World, source: Vec2, nodes: &[Vec2]) -> (Vec<f64>, Vec<
         .map(|(&v, &d)| if d { source.dist(v) } else { f64::INFINITY })
         .collect();
     let mut done = vec![false; n];
+    let mut prev = vec![None; n];
     for _ in 0..n {
         let mut u = None;
         for i in 0..n {
@@ -453,10 +492,11 @@ fn geodesic_from(world: &World, source: Vec2, nodes: &[Vec2]) -> (Vec<f64>, Vec<
             let cand = dist[u] + nodes[u].dist(nodes[v]);
             if cand < dist[v] && world.line_of_sight(nodes[u], nodes[v], Medium::Sound) {
                 dist[v] = cand;
+                prev[v] = Some(u);
             }
         }
     }
-    (dist, direct)
+    (dist, direct, prev)
 }
 
 #[cfg(test)]

@@ -65,8 +65,8 @@ use std::path::Path;
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// Unreadable file, bad TOML, unknown key or invalid value (names the
-    /// key and the line).
-    #[error("scenario {0}")]
+    /// file, the key and the line).
+    #[error(transparent)]
     Load(#[from] ConfigError),
     /// No built-in scenario has this name.
     #[error("no built-in scenario named {name:?}; built-in: {known}")]

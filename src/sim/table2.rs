@@ -234,6 +234,27 @@ mod tests {
             to_speaker.cross(to_corner) < 0.0,
             "the corner is right of the speaker"
         );
+        // Behind the high box at p1, the reflections from the left wall
+        // (image (−1.4, 0), behind-left for σ = 90°) and from the top wall
+        // (image (0, 5.4), ahead-left for σ = 90°) are both louder than the
+        // sound bent round the box.
+        let gain_of = |wall| {
+            taps.as_slice()
+                .iter()
+                .find(|t| t.kind == TapKind::Reflected { wall })
+                .map_or(0.0, |t| t.gain)
+        };
+        let bent = taps
+            .as_slice()
+            .iter()
+            .filter(|t| t.kind == TapKind::Diffracted)
+            .map(|t| t.gain)
+            .fold(0.0, f64::max);
+        assert!(
+            gain_of(3) > gain_of(2) && gain_of(2) > bent,
+            "{:?}",
+            taps.as_slice()
+        );
         // From p3 the straight line to the speaker passes 7.5 cm from the
         // box's lower-right corner, inside the box: the corner is in the
         // robot's way, dead ahead.

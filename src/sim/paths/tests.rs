@@ -98,6 +98,33 @@ fn high_wall_gives_paths_around_both_ends() {
 }
 
 #[test]
+fn route_bends_round_the_corners_and_matches_the_tap() {
+    let w = walled(ObstacleKind::High);
+    let p = SoundPaths::new(&w, PathParams::default()).unwrap();
+    let m = Vec2::new(8.0, 6.0);
+    let r = p.route(m);
+    assert_eq!(
+        r,
+        vec![
+            Vec2::new(2.0, 5.0),
+            Vec2::new(4.9, 7.0),
+            Vec2::new(5.1, 7.0),
+            m
+        ]
+    );
+    // Every leg is clear of the wall, and the length is the first tap's.
+    for leg in r.windows(2) {
+        assert!(w.line_of_sight(leg[0], leg[1], Medium::Sound));
+    }
+    let len: f64 = r.windows(2).map(|l| l[0].dist(l[1])).sum();
+    let mut out = TapList::new();
+    p.compute(m, &mut out);
+    assert!(close(len, out.as_slice()[0].length_m, 1e-12));
+    assert_eq!(p.route(Vec2::new(6.0, 9.5)).len(), 2);
+    assert!(p.route(Vec2::new(5.0, 5.0)).is_empty());
+}
+
+#[test]
 fn diffracted_paths_never_cut_through_the_wall() {
     // Grid of microphones behind the wall: every tap equals the analytic
     // shortest way round its side (two corners each), never the straight line.
