@@ -276,25 +276,31 @@ pub(crate) fn segment_near_bound(a: Vec2, b: Vec2, p: &Polygon) -> bool {
     super::geometry::Segment::new(a, b).distance_to(p.bound_center()) <= p.bound_radius() + 1e-9
 }
 
+/// The tests' standard world: a 4 × 3 room, a 1 × 1 box of `kind` at
+/// [2, 3] × [1, 2], a point speaker at (0.5, 0.5).
+#[cfg(test)]
+pub(crate) fn test_box_room(kind: ObstacleKind) -> World {
+    World::new(
+        Polygon::rect(0.0, 0.0, 4.0, 3.0).expect("valid"),
+        vec![Obstacle {
+            kind,
+            polygon: Polygon::rect(2.0, 1.0, 3.0, 2.0).expect("valid"),
+        }],
+        Speaker {
+            position: Vec2::new(0.5, 0.5),
+            level_db: 80.0,
+            body_radius_m: 0.0,
+        },
+    )
+    .expect("valid")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn world(kind: ObstacleKind) -> World {
-        // 4 × 3 room, a 1 × 1 box at [2, 3] × [1, 2], speaker at (0.5, 1.5).
-        World::new(
-            Polygon::rect(0.0, 0.0, 4.0, 3.0).unwrap(),
-            vec![Obstacle {
-                kind,
-                polygon: Polygon::rect(2.0, 1.0, 3.0, 2.0).unwrap(),
-            }],
-            Speaker {
-                position: Vec2::new(0.5, 1.5),
-                level_db: 80.0,
-                body_radius_m: 0.0,
-            },
-        )
-        .unwrap()
+        test_box_room(kind)
     }
 
     #[test]

@@ -1,23 +1,9 @@
 use super::*;
-use crate::sim::geometry::Polygon;
-use crate::sim::world::{Obstacle, ObstacleKind, Speaker};
+use crate::sim::world::ObstacleKind;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
-/// 4 × 3 room, a box [2, 3] × [1, 2] of `kind`, speaker at (0.5, 0.5).
 fn world(kind: ObstacleKind) -> World {
-    World::new(
-        Polygon::rect(0.0, 0.0, 4.0, 3.0).unwrap(),
-        vec![Obstacle {
-            kind,
-            polygon: Polygon::rect(2.0, 1.0, 3.0, 2.0).unwrap(),
-        }],
-        Speaker {
-            position: Vec2::new(0.5, 0.5),
-            level_db: 80.0,
-            body_radius_m: 0.0,
-        },
-    )
-    .unwrap()
+    crate::sim::world::test_box_room(kind)
 }
 
 fn quiet() -> IrParams {
@@ -48,9 +34,9 @@ fn ranges_against_hand_computed_geometry() {
         let r = read_one(&mut ir, &w, Pose::new(1.5, 1.5, 0.0));
         assert_eq!(r.status, IrStatus::InRange);
         assert!((r.distance_m.unwrap() - 0.4).abs() < 1e-12, "{kind:?}");
-        // Robot turned left by 90°, sensor aimed 90° right of forward:
-        // it still looks along +x, from (1.5, 1.6) now... the mount rotates
-        // with the robot: (0.1, 0) in the robot frame is (1.5, 1.6).
+        // Robot turned left by 90°, sensor aimed 90° right of forward: the
+        // mount turns with the robot, so (0.1, 0) in the robot frame is
+        // (1.5, 1.6) in the world, and the beam looks along +x: 0.5 m.
         let side = IrSensorPose::new([0.1, 0.0], -FRAC_PI_2);
         let mut ir2 = IrArray::new(&[side], quiet(), 1).unwrap();
         let r = read_one(&mut ir2, &w, Pose::new(1.5, 1.5, FRAC_PI_2));
