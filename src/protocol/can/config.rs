@@ -1,0 +1,391 @@
+//! `[can]`: the CAN interface, the profile on the wire, its identifiers and
+//! the per-wheel mapping (node id, direction sign, gear ratio).
+//!
+//! Invariants after validation: every identifier the profile uses fits in 11
+//! bits and no two collide; the two wheels have different node ids; every
+//! rate, ratio and timeout is finite and inside its documented range. The
+//! identifier arithmetic lives in [`IdPlan`], shared by validation, the
+//! codecs, the receive filters and the bus-load figures.
+
+use crate::config::{Validate, Validator};
+use serde::{Deserialize, Serialize};
+
+/// Which frame layout the bus speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ProfileKind {
+    /// Our own profile, documented in `config/phonotaxis.dbc`.
+    #[default]
+    Phonotaxis,
+    /// ODrive "CAN Simple" for the wheels; infrared stays on our frame.
+    Odrive,
+}
+
+/// One wheel's place on the bus.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WheelCanConfig {
+    /// Node id of the wheel's driver.
+    pub node_id: u8,
+    /// The motor is mounted mirrored: its positive direction drives the
+    /// robot backwards. The codecs flip velocities and counts of this wheel.
+    pub invert: bool,
+    /// Motor revolutions per wheel revolution (encoder counts and ODrive
+    /// turns are at the motor).
+    pub gear_ratio: f64,
+}
+
+impl WheelCanConfig {
+    fn with_node(node_id: u8) -> Self {
+        WheelCanConfig {
+            node_id,
+            invert: false,
+            gear_ratio: 1.0,
+        }
+    }
+
+    /// +1.0, or −1.0 when inverted.
+    pub fn sign(&self) -> f64 {
+        if self.invert { -1.0 } else { 1.0 }
+    }
+}
+
+/// `[can]`: interface and identifiers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CanConfig {
+    /// SocketCAN interface name.
+    pub interface: String,
+    /// Frame layout on the wire.
+    pub profile: ProfileKind,
+    /// Bus bitrate, bit/s. The interface is configured outside the daemon
+    /// (`ip link` / systemd-networkd); this value feeds the bus-load figures.
+    pub bitrate_bps: u32,
+    /// `phonotaxis`: identifier of the wheel setpoint frame (both wheels).
+    pub setpoint_id: u16,
+    /// `phonotaxis`: encoder feedback identifier = this + wheel node id.
+    pub encoder_base_id: u16,
+    /// `phonotaxis`: driver status identifier = this + wheel node id.
+    pub status_base_id: u16,
+    /// Both profiles: infrared frame k has identifier this + k.
+    pub ir_base_id: u16,
+    /// Number of infrared sensors (four per frame).
+    pub ir_sensor_count: u8,
+    /// Quadrature counts per motor revolution (500 PPR × 4 = 2000).
+    pub encoder_counts_per_rev: u32,
+    /// The drive-side watchdog: a driver stops when no valid setpoint has
+    /// arrived for this long. Real drivers must be configured to match;
+    /// `sim-node` plays it.
+    pub setpoint_timeout_s: f64,
+    /// Rate at which each driver sends encoder feedback, Hz.
+    pub encoder_rate_hz: f64,
+    /// Rate at which each driver sends its status/heartbeat, Hz.
+    pub status_rate_hz: f64,
+    /// Rate at which the sensor node sends each infrared frame, Hz.
+    pub ir_rate_hz: f64,
+    /// The left wheel.
+    pub left: WheelCanConfig,
+    /// The right wheel.
+    pub right: WheelCanConfig,
+}
+
+impl Default for CanConfig {
+    fn default() -> Self {
+        CanConfig {
+            interface: "can0".into(),
+            profile: ProfileKind::Phonotaxis,
+            bitrate_bps: 500_000,
+            setpoint_id: 0x100,
+            encoder_base_id: 0x110,
+            status_base_id: 0x130,
+            ir_base_id: 0x120,
+            ir_sensor_count: 4,
+            encoder_counts_per_rev: 2000,
+            setpoint_timeout_s: 0.1,
+            encoder_rate_hz: 100.0,
+            status_rate_hz: 10.0,
+            ir_rate_hz: 50.0,
+            left: WheelCanConfig::with_node(1),
+            right: WheelCanConfig::with_node(2),
+        }
+    }
+}
+
+impl Default for WheelCanConfig {
+    fn default() -> Self {
+        WheelCanConfig::with_node(1)
+    }
+}
+
+impl CanConfig {
+    /// The wheel's section.
+    pub fn wheel(&self, side: super::Side) -> &WheelCanConfig {
+        match side {
+            super::Side::Left => &self.left,
+            super::Side::Right => &self.right,
+        }
+    }
+
+    /// Number of infrared frames: `ceil(ir_sensor_count / 4)`.
+    pub fn ir_frames(&self) -> u8 {
+        self.ir_sensor_count.div_ceil(4)
+    }
+}
+
+/// Highest ODrive node id (0x3F is the broadcast address in firmware 0.6).
+pub const ODRIVE_MAX_NODE_ID: u8 = 0x3E;
+/// Most infrared sensors (four frames).
+pub const MAX_IR_SENSORS: u8 = 16;
+
+/// Every identifier a configuration uses, with a name for messages. Built
+/// with wide arithmetic so that an out-of-range base cannot wrap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct IdPlan {
+    entries: [(&'static str, u32); 12],
+    len: usize,
+}
+
+impl IdPlan {
+    pub(crate) fn new(c: &CanConfig) -> IdPlan {
+        let mut p = IdPlan {
+            entries: [("", 0); 12],
+            len: 0,
+        };
+        let l = u32::from(c.left.node_id);
+        let r = u32::from(c.right.node_id);
+        match c.profile {
+            ProfileKind::Phonotaxis => {
+                p.push("setpoint_id", u32::from(c.setpoint_id));
+                p.push(
+                    "encoder_base_id + left.node_id",
+                    u32::from(c.encoder_base_id) + l,
+                );
+                p.push(
+                    "encoder_base_id + right.node_id",
+                    u32::from(c.encoder_base_id) + r,
+                );
+                p.push(
+                    "status_base_id + left.node_id",
+                    u32::from(c.status_base_id) + l,
+                );
+                p.push(
+                    "status_base_id + right.node_id",
+                    u32::from(c.status_base_id) + r,
+                );
+            }
+            ProfileKind::Odrive => {
+                // Every ODrive command of a node lies in node << 5 | 0x00..0x1F;
+                // the checks below treat the whole block as taken.
+                p.push("left.node_id (ODrive block)", l << 5);
+                p.push("right.node_id (ODrive block)", r << 5);
+            }
+        }
+        const IR_NAMES: [&str; 4] = [
+            "ir_base_id (frame 0)",
+            "ir_base_id + 1 (frame 1)",
+            "ir_base_id + 2 (frame 2)",
+            "ir_base_id + 3 (frame 3)",
+        ];
+        for (k, name) in IR_NAMES
+            .iter()
+            .enumerate()
+            .take(usize::from(c.ir_frames().min(4)))
+        {
+            p.push(name, u32::from(c.ir_base_id) + k as u32);
+        }
+        p
+    }
+
+    fn push(&mut self, name: &'static str, id: u32) {
+        if let Some(e) = self.entries.get_mut(self.len) {
+            *e = (name, id);
+            self.len += 1;
+        }
+    }
+
+    pub(crate) fn entries(&self) -> &[(&'static str, u32)] {
+        &self.entries[..self.len]
+    }
+}
+
+fn is_odrive_block(name: &str) -> bool {
+    name.ends_with("(ODrive block)")
+}
+
+/// Whether two plan entries overlap: equal ids, or an id inside an ODrive
+/// node's 32-identifier block.
+fn overlaps(a: (&str, u32), b: (&str, u32)) -> bool {
+    let block = |x: u32| x >> 5;
+    match (is_odrive_block(a.0), is_odrive_block(b.0)) {
+        (false, false) => a.1 == b.1,
+        _ => block(a.1) == block(b.1),
+    }
+}
+
+impl Validate for CanConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.check(!self.interface.is_empty(), "interface", "must not be empty");
+        v.check(
+            self.interface.len() < 16,
+            "interface",
+            "must be shorter than 16 bytes (IFNAMSIZ)",
+        );
+        v.int_range("bitrate_bps", self.bitrate_bps.into(), 10_000, 1_000_000);
+        v.int_range(
+            "ir_sensor_count",
+            self.ir_sensor_count.into(),
+            1,
+            MAX_IR_SENSORS.into(),
+        );
+        v.int_range(
+            "encoder_counts_per_rev",
+            self.encoder_counts_per_rev.into(),
+            1,
+            1 << 24,
+        );
+        v.range("setpoint_timeout_s", self.setpoint_timeout_s, 0.005, 1.0);
+        v.range("encoder_rate_hz", self.encoder_rate_hz, 1.0, 1000.0);
+        v.range("status_rate_hz", self.status_rate_hz, 0.5, 100.0);
+        v.range("ir_rate_hz", self.ir_rate_hz, 1.0, 1000.0);
+        for side in super::Side::BOTH {
+            let w = self.wheel(side);
+            v.section(side.name(), |v| {
+                v.range("gear_ratio", w.gear_ratio, 0.01, 1000.0);
+                if self.profile == ProfileKind::Odrive {
+                    v.int_range("node_id", w.node_id.into(), 0, ODRIVE_MAX_NODE_ID.into());
+                }
+            });
+        }
+        v.check(
+            self.left.node_id != self.right.node_id,
+            "right.node_id",
+            "must differ from left.node_id",
+        );
+        let plan = IdPlan::new(self);
+        let entries = plan.entries();
+        for (i, &(name, id)) in entries.iter().enumerate() {
+            if id > 0x7FF {
+                v.error(
+                    key_of(name),
+                    format!("identifier {name} = {id:#X} does not fit in 11 bits"),
+                );
+            }
+            for &(other, other_id) in &entries[..i] {
+                if overlaps((name, id), (other, other_id)) {
+                    v.error(
+                        key_of(name),
+                        format!(
+                            "identifier {name} = {id:#05X} collides with {other} = {other_id:#05X}"
+                        ),
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The config key to blame for a plan entry.
+fn key_of(name: &str) -> &str {
+    name.split(' ').next().unwrap_or(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn errors(c: &CanConfig) -> Vec<String> {
+        let mut v = Validator::default();
+        c.validate(&mut v);
+        v.into_errors().iter().map(ToString::to_string).collect()
+    }
+
+    #[test]
+    fn default_is_valid_in_both_profiles() {
+        let c = CanConfig::default();
+        assert!(errors(&c).is_empty(), "{:?}", errors(&c));
+        let o = CanConfig {
+            profile: ProfileKind::Odrive,
+            ..CanConfig::default()
+        };
+        assert!(errors(&o).is_empty(), "{:?}", errors(&o));
+    }
+
+    #[test]
+    fn colliding_ids_are_named() {
+        let c = CanConfig {
+            ir_base_id: 0x111,
+            ..CanConfig::default()
+        };
+        let e = errors(&c);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].starts_with("ir_base_id:"), "{e:?}");
+        assert!(e[0].contains("encoder_base_id + left.node_id"), "{e:?}");
+    }
+
+    #[test]
+    fn id_past_11_bits_is_rejected() {
+        let c = CanConfig {
+            status_base_id: 0x7FF,
+            ..CanConfig::default()
+        };
+        let e = errors(&c);
+        assert_eq!(e.len(), 2, "{e:?}");
+        assert!(e.iter().all(|m| m.starts_with("status_base_id:")), "{e:?}");
+    }
+
+    #[test]
+    fn odrive_node_block_must_not_hold_ir_frames() {
+        let c = CanConfig {
+            profile: ProfileKind::Odrive,
+            ir_base_id: (2 << 5) | 0x1F,
+            ..CanConfig::default()
+        };
+        let e = errors(&c);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].contains("right.node_id (ODrive block)"), "{e:?}");
+        let c = CanConfig {
+            profile: ProfileKind::Odrive,
+            left: WheelCanConfig::with_node(63),
+            ..CanConfig::default()
+        };
+        assert!(errors(&c).iter().any(|m| m.starts_with("left.node_id:")));
+    }
+
+    #[test]
+    fn same_node_twice_and_bad_ranges() {
+        let c = CanConfig {
+            right: WheelCanConfig {
+                node_id: 1,
+                invert: true,
+                gear_ratio: f64::NAN,
+            },
+            ir_sensor_count: 0,
+            interface: String::new(),
+            ..CanConfig::default()
+        };
+        let keys: Vec<String> = errors(&c)
+            .iter()
+            .map(|m| m.split(':').next().unwrap_or_default().to_owned())
+            .collect();
+        for k in [
+            "interface",
+            "ir_sensor_count",
+            "right.gear_ratio",
+            "right.node_id",
+            "encoder_base_id",
+        ] {
+            assert!(keys.iter().any(|x| x == k), "{k} missing in {keys:?}");
+        }
+    }
+
+    #[test]
+    fn ir_frame_count_rounds_up() {
+        for (n, frames) in [(1, 1), (4, 1), (5, 2), (8, 2), (16, 4)] {
+            let c = CanConfig {
+                ir_sensor_count: n,
+                ..CanConfig::default()
+            };
+            assert_eq!(c.ir_frames(), frames);
+        }
+    }
+}

@@ -1,0 +1,276 @@
+//! The daemon's side of the bus: [`CanProfile`] turns wheel setpoints into
+//! frames and frames into sensor values, for whichever profile `[can]`
+//! selects.
+//!
+//! Algorithm: the profile is resolved once from the validated config (ids,
+//! node ids, signs, ratios); each call then is a `match` on the identifier
+//! and a fixed-layout encode/decode in [`super::phonotaxis`] or
+//! [`super::odrive`]. The `phonotaxis` setpoint's alive counter lives here and
+//! advances by one per frame built, so a frame is never built twice with the
+//! same counter.
+//!
+//! Invariants:
+//! - No allocation, no clock, no I/O on any per-frame method.
+//! - `encode_setpoint` with `Mode::Disarmed` or `Mode::Estop` never fails:
+//!   it is the fallback when a velocity cannot be encoded.
+//! - `decode_inbound` returns `Ok(None)` for every frame that is not ours
+//!   (other identifiers, extended frames, ODrive remote requests) and an
+//!   error for a malformed frame on one of our identifiers; it never panics.
+
+use super::config::{CanConfig, ProfileKind};
+use super::errframe;
+use super::error::{DecodeError, EncodeError, ProtocolError};
+use super::filter::FilterList;
+use super::frame::Frame;
+use super::odrive as od;
+use super::phonotaxis as pt;
+use super::types::{
+    DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound, IrFrame, Mode, SetpointFrames,
+    Side, Transition,
+};
+use super::wheels::Plan;
+
+/// The host (daemon) codec of the configured profile.
+#[derive(Debug, Clone)]
+pub struct CanProfile {
+    plan: Plan,
+    counter: u8,
+}
+
+impl CanProfile {
+    /// Builds the codec from a `[can]` section, validating it first.
+    pub fn from_config(c: &CanConfig) -> Result<CanProfile, ProtocolError> {
+        Ok(CanProfile {
+            plan: Plan::new(c)?,
+            counter: 0,
+        })
+    }
+
+    /// The profile on the wire.
+    pub fn kind(&self) -> ProfileKind {
+        self.plan.kind
+    }
+
+    /// The alive counter the next `phonotaxis` setpoint will carry.
+    pub fn next_counter(&self) -> u8 {
+        self.counter
+    }
+
+    /// The frames of one setpoint, wheel angular velocities in rad/s (wheel
+    /// frame, positive forward). In `Disarmed` and `Estop` the velocities are
+    /// ignored and zero (`phonotaxis`) or `Set_Input_Vel 0` / `Estop`
+    /// (`odrive`) is sent; those modes never fail. In `Velocity` a NaN or a
+    /// value the wire cannot carry is an error and nothing is produced.
+    pub fn encode_setpoint(
+        &mut self,
+        left_radps: f64,
+        right_radps: f64,
+        mode: Mode,
+    ) -> Result<SetpointFrames, EncodeError> {
+        let mut out = FrameBatch::default();
+        let [wl, wr] = self.plan.wheels;
+        match self.plan.kind {
+            ProfileKind::Phonotaxis => {
+                let msg = pt::SetpointMsg {
+                    mode,
+                    left_radps: wl.sign * left_radps,
+                    right_radps: wr.sign * right_radps,
+                    counter: self.counter,
+                };
+                out.push(pt::encode_setpoint(self.plan.setpoint_id, &msg)?);
+                self.counter = self.counter.wrapping_add(1);
+            }
+            ProfileKind::Odrive => match mode {
+                Mode::Velocity => {
+                    let l = wl.turns_of_wheel(left_radps, "left_radps")?;
+                    let r = wr.turns_of_wheel(right_radps, "right_radps")?;
+                    for (w, t) in [(wl, l), (wr, r)] {
+                        let m = od::InputVelMsg {
+                            vel_turns_s: t,
+                            torque_ff_nm: 0.0,
+                        };
+                        out.push(od::encode_input_vel(w.node, &m)?);
+                    }
+                }
+                Mode::Disarmed => {
+                    for w in [wl, wr] {
+                        let m = od::InputVelMsg {
+                            vel_turns_s: 0.0,
+                            torque_ff_nm: 0.0,
+                        };
+                        out.push(od::encode_input_vel(w.node, &m)?);
+                    }
+                }
+                Mode::Estop => {
+                    for w in [wl, wr] {
+                        out.push(od::encode_estop(w.node));
+                    }
+                }
+            },
+        }
+        Ok(out)
+    }
+
+    /// The explicit commands a state change needs, in send order. Empty in
+    /// the `phonotaxis` profile (the mode field carries it). `odrive`:
+    /// `Arm` = Clear_Errors, Set_Controller_Mode (velocity, passthrough),
+    /// Set_Axis_State (closed loop) per wheel; `Disarm` = Set_Axis_State
+    /// (idle) per wheel.
+    pub fn encode_transition(&self, t: Transition) -> FrameBatch {
+        let mut out = FrameBatch::default();
+        if self.plan.kind == ProfileKind::Odrive {
+            for w in self.plan.wheels {
+                match t {
+                    Transition::Arm => {
+                        out.push(od::encode_clear_errors(w.node));
+                        out.push(od::encode_controller_mode(
+                            w.node,
+                            od::CONTROL_MODE_VELOCITY,
+                            od::INPUT_MODE_PASSTHROUGH,
+                        ));
+                        out.push(od::encode_axis_state(w.node, od::AXIS_STATE_CLOSED_LOOP));
+                    }
+                    Transition::Disarm => {
+                        out.push(od::encode_axis_state(w.node, od::AXIS_STATE_IDLE));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Decodes a received frame. `Ok(None)`: not ours, ignore it.
+    pub fn decode_inbound(&self, f: &Frame) -> Result<Option<Inbound>, DecodeError> {
+        if let Some(e) = errframe::classify(f) {
+            return Ok(Some(Inbound::BusError(e)));
+        }
+        let Some(id) = f.std_id() else {
+            return Ok(None);
+        };
+        if let Some(k) = self.plan.ir_index(id) {
+            return decode_ir(&self.plan, f, k).map(Some);
+        }
+        match self.plan.kind {
+            ProfileKind::Phonotaxis => self.decode_phonotaxis(id, f),
+            ProfileKind::Odrive => self.decode_odrive(id, f),
+        }
+    }
+
+    fn decode_phonotaxis(&self, id: u16, f: &Frame) -> Result<Option<Inbound>, DecodeError> {
+        for side in Side::BOTH {
+            let w = self.plan.wheel(side);
+            if id == w.encoder_id {
+                let m = pt::decode_encoder(f)?;
+                let counts = w.wheel_counts(m.counts);
+                let feedback = EncoderFeedback {
+                    position_rad: f64::from(counts) * w.rad_per_count,
+                    velocity_radps: w.sign * m.velocity_radps,
+                    counts: Some(counts),
+                    counter: Some(m.counter),
+                };
+                return Ok(Some(Inbound::Encoder { side, feedback }));
+            }
+            if id == w.status_id {
+                let m = pt::decode_status(f)?;
+                let status = DriverStatus {
+                    state: m.state,
+                    errors: m.errors.into(),
+                    supply_v: m.supply_v,
+                    temperature_c: m.temperature_c,
+                    counter: Some(m.counter),
+                    last_setpoint_counter: Some(m.last_setpoint_counter),
+                };
+                return Ok(Some(Inbound::Status { side, status }));
+            }
+        }
+        Ok(None)
+    }
+
+    fn decode_odrive(&self, id: u16, f: &Frame) -> Result<Option<Inbound>, DecodeError> {
+        let (node, cmd) = od::split_id(id);
+        let Some(side) = self.plan.side_of_node(node) else {
+            return Ok(None);
+        };
+        // Remote requests are ordinary CAN Simple traffic (a host polling a
+        // Get_ message): not ours to answer, not an error.
+        if f.is_remote() {
+            return Ok(None);
+        }
+        let w = self.plan.wheel(side);
+        match cmd {
+            od::CMD_ENCODER_ESTIMATES => {
+                let m = od::decode_encoder_estimates(f)?;
+                let feedback = EncoderFeedback {
+                    position_rad: w.wheel_of_turns(m.pos_turns),
+                    velocity_radps: w.wheel_of_turns(m.vel_turns_s),
+                    counts: None,
+                    counter: None,
+                };
+                Ok(Some(Inbound::Encoder { side, feedback }))
+            }
+            od::CMD_HEARTBEAT => {
+                let m = od::decode_heartbeat(f)?;
+                let status = DriverStatus {
+                    state: odrive_state(&m),
+                    errors: m.axis_error,
+                    supply_v: None,
+                    temperature_c: None,
+                    counter: None,
+                    last_setpoint_counter: None,
+                };
+                Ok(Some(Inbound::Status { side, status }))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// Kernel receive filters (`CAN_RAW_FILTER`) that pass exactly the
+    /// standard data frames this codec decodes. Error frames are enabled
+    /// separately with [`super::errframe::RECOMMENDED_ERR_MASK`].
+    pub fn receive_filters(&self) -> FilterList {
+        let mut l = FilterList::default();
+        for side in Side::BOTH {
+            let w = self.plan.wheel(side);
+            match self.plan.kind {
+                ProfileKind::Phonotaxis => {
+                    l.push_exact(w.encoder_id);
+                    l.push_exact(w.status_id);
+                }
+                ProfileKind::Odrive => {
+                    l.push_exact(od::can_id(w.node, od::CMD_HEARTBEAT));
+                    l.push_exact(od::can_id(w.node, od::CMD_ENCODER_ESTIMATES));
+                }
+            }
+        }
+        for k in 0..self.plan.ir_frames {
+            l.push_exact(self.plan.ir_base_id + u16::from(k));
+        }
+        l
+    }
+}
+
+/// ODrive heartbeat → common state: any axis error is a fault; closed loop
+/// is running; idle is disarmed; everything else (start-up, calibration) is
+/// not ready.
+fn odrive_state(m: &od::HeartbeatMsg) -> DriverState {
+    if m.axis_error != 0 {
+        DriverState::Fault
+    } else {
+        match u32::from(m.axis_state) {
+            od::AXIS_STATE_CLOSED_LOOP => DriverState::Running,
+            od::AXIS_STATE_IDLE => DriverState::Disarmed,
+            _ => DriverState::Init,
+        }
+    }
+}
+
+pub(crate) fn decode_ir(plan: &Plan, f: &Frame, k: u8) -> Result<Inbound, DecodeError> {
+    let m = pt::decode_ir(f)?;
+    Ok(Inbound::Ir(IrFrame {
+        frame_index: k,
+        first_sensor: 4 * k,
+        readings: m.readings,
+        count: plan.ir_count_in(k),
+        counter: m.counter,
+    }))
+}
