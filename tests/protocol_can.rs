@@ -13,8 +13,8 @@ use phonotaxis::config::Config;
 use phonotaxis::protocol::can::{
     AliveMonitor, AliveStatus, CAN_EFF_FLAG, CAN_ERR_FLAG, CAN_RTR_FLAG, CanConfig, CanProfile,
     Command, DecodeError, DeviceCodec, DriverState, DriverStatus, EncodeError, Filter, Frame,
-    Inbound, IrReading, Mode, ProfileKind, ProtocolError, Side, Transition, WheelCanConfig,
-    errframe, phonotaxis as pt,
+    Inbound, IrReading, LeftWheelCanConfig, Mode, ProfileKind, ProtocolError, RightWheelCanConfig,
+    Side, Transition, errframe, phonotaxis as pt,
 };
 use std::f64::consts::TAU;
 
@@ -91,7 +91,7 @@ fn golden_setpoint_with_mirrored_right_motor() {
     // right inverted: +1.0 rad/s wheel is -1.0 rad/s on the wire = 0xFE0C;
     // left 0.002 rad/s = 1.
     let c = CanConfig {
-        right: WheelCanConfig {
+        right: RightWheelCanConfig {
             node_id: 2,
             invert: true,
             gear_ratio: 1.0,
@@ -185,7 +185,7 @@ fn golden_odrive_setpoint_gear_and_sign() {
     // 0x40000000. Right: node 2, gear 3, inverted: 1 wheel turn/s → -3.0
     // motor turns/s = 0xC0400000 on 0x04D. Torque feed-forward 0.
     let c = CanConfig {
-        right: WheelCanConfig {
+        right: RightWheelCanConfig {
             node_id: 2,
             invert: true,
             gear_ratio: 3.0,
@@ -557,7 +557,7 @@ fn filters_cover_exactly_the_ids_the_codecs_decode() {
         odrive_config(),
         CanConfig {
             ir_sensor_count: 9,
-            left: WheelCanConfig {
+            left: LeftWheelCanConfig {
                 node_id: 0x3E,
                 invert: true,
                 gear_ratio: 2.0,
@@ -684,4 +684,22 @@ fn profile_and_hex_ids_parse_from_toml() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("node"), "{e}");
+}
+
+#[test]
+fn issue_5_fuzz_id_word_with_junk_bits_is_not_ours() {
+    // Found by fuzz/can_decode: a can_id with bits set between the 11-bit id
+    // and the flags used to be read as standard id `id & 0x7FF`.
+    let good = frame(0x111, "40 E2 01 00 06 FF 07 AF");
+    let junk = Frame {
+        id: 0x0808_0000 | 0x111,
+        ..good
+    };
+    assert_eq!(junk.std_id(), None);
+    assert_eq!(host().decode_inbound(&junk), Ok(None));
+    let sp = Frame {
+        id: 0x0001_0000 | 0x100,
+        ..frame(0x100, "F4 01 1E FB 01 00 2A 6F")
+    };
+    assert_eq!(device().decode_command(&sp), Ok(None));
 }

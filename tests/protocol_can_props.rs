@@ -7,7 +7,8 @@
 
 use phonotaxis::protocol::can::{
     CanConfig, CanProfile, Command, DeviceCodec, DriverState, DriverStatus, Frame, Inbound,
-    IrReading, Mode, ProfileKind, Side, WheelCanConfig, crc, errframe, odrive, phonotaxis as pt,
+    IrReading, LeftWheelCanConfig, Mode, ProfileKind, RightWheelCanConfig, Side, crc, errframe,
+    odrive, phonotaxis as pt,
 };
 use proptest::prelude::*;
 use std::f64::consts::TAU;
@@ -21,12 +22,12 @@ fn config(
 ) -> CanConfig {
     CanConfig {
         profile,
-        left: WheelCanConfig {
+        left: LeftWheelCanConfig {
             node_id: 1,
             invert: invert_l,
             gear_ratio: gear_l,
         },
-        right: WheelCanConfig {
+        right: RightWheelCanConfig {
             node_id: 2,
             invert: invert_r,
             gear_ratio: gear_r,

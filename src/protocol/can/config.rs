@@ -21,29 +21,72 @@ pub enum ProfileKind {
     Odrive,
 }
 
-/// One wheel's place on the bus.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WheelCanConfig {
-    /// Node id of the wheel's driver.
+/// Defines one wheel's section type. Two types rather than one, because
+/// serde fills a missing key from the *type's* `Default`: `[can.right]` with
+/// only `invert = true` must keep node id 2, not take the left wheel's 1.
+macro_rules! wheel_section {
+    ($(#[$doc:meta])* $name:ident, $node:literal) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            /// Node id of the wheel's driver.
+            pub node_id: u8,
+            /// The motor is mounted mirrored: its positive direction drives
+            /// the robot backwards. The codecs flip velocities and counts of
+            /// this wheel.
+            pub invert: bool,
+            /// Motor revolutions per wheel revolution (encoder counts and
+            /// ODrive turns are at the motor).
+            pub gear_ratio: f64,
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                $name {
+                    node_id: $node,
+                    invert: false,
+                    gear_ratio: 1.0,
+                }
+            }
+        }
+
+        impl $name {
+            /// The values as a side-independent [`WheelParams`].
+            pub fn params(&self) -> WheelParams {
+                WheelParams {
+                    node_id: self.node_id,
+                    invert: self.invert,
+                    gear_ratio: self.gear_ratio,
+                }
+            }
+        }
+    };
+}
+
+wheel_section!(
+    /// `[can.left]`: the left wheel's place on the bus (default node id 1).
+    LeftWheelCanConfig,
+    1
+);
+wheel_section!(
+    /// `[can.right]`: the right wheel's place on the bus (default node id 2).
+    RightWheelCanConfig,
+    2
+);
+
+/// One wheel's settings, whichever side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelParams {
+    /// Node id.
     pub node_id: u8,
-    /// The motor is mounted mirrored: its positive direction drives the
-    /// robot backwards. The codecs flip velocities and counts of this wheel.
+    /// Mirrored motor.
     pub invert: bool,
-    /// Motor revolutions per wheel revolution (encoder counts and ODrive
-    /// turns are at the motor).
+    /// Motor revolutions per wheel revolution.
     pub gear_ratio: f64,
 }
 
-impl WheelCanConfig {
-    fn with_node(node_id: u8) -> Self {
-        WheelCanConfig {
-            node_id,
-            invert: false,
-            gear_ratio: 1.0,
-        }
-    }
-
+impl WheelParams {
     /// +1.0, or −1.0 when inverted.
     pub fn sign(&self) -> f64 {
         if self.invert { -1.0 } else { 1.0 }
@@ -84,9 +127,9 @@ pub struct CanConfig {
     /// Rate at which the sensor node sends each infrared frame, Hz.
     pub ir_rate_hz: f64,
     /// The left wheel.
-    pub left: WheelCanConfig,
+    pub left: LeftWheelCanConfig,
     /// The right wheel.
-    pub right: WheelCanConfig,
+    pub right: RightWheelCanConfig,
 }
 
 impl Default for CanConfig {
@@ -105,24 +148,18 @@ impl Default for CanConfig {
             encoder_rate_hz: 100.0,
             status_rate_hz: 10.0,
             ir_rate_hz: 50.0,
-            left: WheelCanConfig::with_node(1),
-            right: WheelCanConfig::with_node(2),
+            left: LeftWheelCanConfig::default(),
+            right: RightWheelCanConfig::default(),
         }
-    }
-}
-
-impl Default for WheelCanConfig {
-    fn default() -> Self {
-        WheelCanConfig::with_node(1)
     }
 }
 
 impl CanConfig {
     /// The wheel's section.
-    pub fn wheel(&self, side: super::Side) -> &WheelCanConfig {
+    pub fn wheel(&self, side: super::Side) -> WheelParams {
         match side {
-            super::Side::Left => &self.left,
-            super::Side::Right => &self.right,
+            super::Side::Left => self.left.params(),
+            super::Side::Right => self.right.params(),
         }
     }
 
@@ -345,7 +382,10 @@ mod tests {
         assert!(e[0].contains("right.node_id (ODrive block)"), "{e:?}");
         let c = CanConfig {
             profile: ProfileKind::Odrive,
-            left: WheelCanConfig::with_node(63),
+            left: LeftWheelCanConfig {
+                node_id: 63,
+                ..Default::default()
+            },
             ..CanConfig::default()
         };
         assert!(errors(&c).iter().any(|m| m.starts_with("left.node_id:")));
@@ -354,7 +394,7 @@ mod tests {
     #[test]
     fn same_node_twice_and_bad_ranges() {
         let c = CanConfig {
-            right: WheelCanConfig {
+            right: RightWheelCanConfig {
                 node_id: 1,
                 invert: true,
                 gear_ratio: f64::NAN,
@@ -376,6 +416,15 @@ mod tests {
         ] {
             assert!(keys.iter().any(|x| x == k), "{k} missing in {keys:?}");
         }
+    }
+
+    #[test]
+    fn a_wheel_table_without_node_id_keeps_its_sides_default() {
+        let c: CanConfig =
+            toml::from_str("[right]\ninvert = true\n[left]\ngear_ratio = 2.0\n").unwrap();
+        assert_eq!((c.left.node_id, c.right.node_id), (1, 2));
+        assert!(c.right.invert && !c.left.invert);
+        assert!(errors(&c).is_empty());
     }
 
     #[test]

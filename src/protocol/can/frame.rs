@@ -81,9 +81,11 @@ impl Frame {
     }
 
     /// The 11-bit identifier of a standard data or remote frame; `None` for
-    /// extended and error frames.
+    /// extended and error frames, and for a malformed word with bits set
+    /// between the identifier and the flags (the kernel never delivers one;
+    /// a codec must not read it as one of ours).
     pub const fn std_id(&self) -> Option<u16> {
-        if self.is_extended() || self.is_error() {
+        if self.id & !(CAN_SFF_MASK | CAN_RTR_FLAG) != 0 {
             None
         } else {
             Some((self.id & CAN_SFF_MASK) as u16)
@@ -140,6 +142,8 @@ mod tests {
         assert_eq!(f.std_id(), None);
         f.id = CAN_ERR_FLAG | 0x40;
         assert!(f.is_error());
+        assert_eq!(f.std_id(), None);
+        f.id = 0x0808_0808;
         assert_eq!(f.std_id(), None);
         f.id = CAN_RTR_FLAG | 0x100;
         assert!(f.is_remote());

@@ -40,7 +40,10 @@ mod types;
 mod wheels;
 
 pub use alive::{AliveMonitor, AliveStatus};
-pub use config::{CanConfig, MAX_IR_SENSORS, ODRIVE_MAX_NODE_ID, ProfileKind, WheelCanConfig};
+pub use config::{
+    CanConfig, LeftWheelCanConfig, MAX_IR_SENSORS, ODRIVE_MAX_NODE_ID, ProfileKind,
+    RightWheelCanConfig, WheelParams,
+};
 pub use device::DeviceCodec;
 pub use errframe::{BusErrors, BusEvent, BusState};
 pub use error::{DecodeError, EncodeError, ProtocolError};

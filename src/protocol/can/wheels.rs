@@ -46,7 +46,7 @@ impl Plan {
             return Err(ProtocolError::InvalidConfig(errors));
         }
         // Validation guarantees every sum below fits in 11 bits.
-        let wheel = |w: &super::config::WheelCanConfig| Wheel {
+        let wheel = |w: super::config::WheelParams| Wheel {
             node: w.node_id,
             sign: w.sign(),
             gear: w.gear_ratio,
@@ -60,7 +60,7 @@ impl Plan {
             ir_base_id: c.ir_base_id,
             ir_frames: c.ir_frames(),
             ir_sensor_count: c.ir_sensor_count,
-            wheels: [wheel(&c.left), wheel(&c.right)],
+            wheels: [wheel(c.left.params()), wheel(c.right.params())],
         })
     }
 
