@@ -8,18 +8,30 @@
 
 use libfuzzer_sys::fuzz_target;
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, DeviceCodec, Frame, ProfileKind, LeftWheelCanConfig, RightWheelCanConfig, errframe, odrive,
-    phonotaxis as pt,
+    CanConfig, CanProfile, DeviceCodec, Frame, LeftWheelCanConfig, ProfileKind,
+    RightWheelCanConfig, errframe, odrive, phonotaxis as pt,
 };
 
 fn config(sel: u8) -> CanConfig {
     let mut c = CanConfig {
-        profile: if sel & 1 == 0 { ProfileKind::Phonotaxis } else { ProfileKind::Odrive },
+        profile: if sel & 1 == 0 {
+            ProfileKind::Phonotaxis
+        } else {
+            ProfileKind::Odrive
+        },
         ir_sensor_count: 1 + (sel >> 4),
         ..CanConfig::default()
     };
-    c.left = LeftWheelCanConfig { node_id: 1, invert: sel & 2 != 0, gear_ratio: 1.0 };
-    c.right = RightWheelCanConfig { node_id: 2, invert: sel & 4 != 0, gear_ratio: 12.5 };
+    c.left = LeftWheelCanConfig {
+        node_id: 1,
+        invert: sel & 2 != 0,
+        gear_ratio: 1.0,
+    };
+    c.right = RightWheelCanConfig {
+        node_id: 2,
+        invert: sel & 4 != 0,
+        gear_ratio: 12.5,
+    };
     c
 }
 
@@ -46,7 +58,9 @@ fn check_reencode(f: &Frame) {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let Some((&sel, rest)) = data.split_first() else { return };
+    let Some((&sel, rest)) = data.split_first() else {
+        return;
+    };
     let c = config(sel);
     let (Ok(host), Ok(dev)) = (CanProfile::from_config(&c), DeviceCodec::from_config(&c)) else {
         return;
@@ -56,7 +70,11 @@ fuzz_target!(|data: &[u8]| {
         b[..chunk.len()].copy_from_slice(chunk);
         let mut d = [0u8; 8];
         d.copy_from_slice(&b[5..13]);
-        let f = Frame { id: u32::from_le_bytes([b[0], b[1], b[2], b[3]]), len: b[4], data: d };
+        let f = Frame {
+            id: u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            len: b[4],
+            data: d,
+        };
         let _ = host.decode_inbound(&f);
         let _ = dev.decode_command(&f);
         let _ = errframe::classify(&f);

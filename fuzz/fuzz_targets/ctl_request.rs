@@ -12,7 +12,11 @@ use phonotaxis::protocol::ctl::{LineFramer, parse_reply, parse_request};
 
 fn check(line: &[u8]) {
     if let Ok(r) = parse_request(line) {
-        assert_eq!(parse_request(r.to_line().as_bytes()), Ok(r.clone()), "{r:?}");
+        assert_eq!(
+            parse_request(r.to_line().as_bytes()),
+            Ok(r.clone()),
+            "{r:?}"
+        );
     }
     if let Ok(r) = parse_reply(line) {
         assert_eq!(parse_reply(r.to_line().as_bytes()), Ok(r.clone()), "{r:?}");
@@ -20,7 +24,9 @@ fn check(line: &[u8]) {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let Some((&sel, stream)) = data.split_first() else { return };
+    let Some((&sel, stream)) = data.split_first() else {
+        return;
+    };
     check(stream);
     let mut framer = LineFramer::with_limit(256);
     let step = usize::from(sel).max(1);

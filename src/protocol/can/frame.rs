@@ -100,9 +100,12 @@ impl Frame {
 
 impl std::fmt::Display for Frame {
     /// candump style: `123#DEADBEEF`, `12345678#…` for extended frames,
-    /// `123#R` for remote frames.
+    /// `123#R` for remote frames, `20000040#…` for error frames.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.is_extended() {
+        if self.is_error() {
+            // candump prints error frames with the flag in the id word.
+            write!(f, "{:08X}#", self.id & (CAN_EFF_MASK | CAN_ERR_FLAG))?;
+        } else if self.is_extended() {
             write!(f, "{:08X}#", self.id & CAN_EFF_MASK)?;
         } else {
             write!(f, "{:03X}#", self.id & CAN_SFF_MASK)?;
@@ -143,6 +146,7 @@ mod tests {
         f.id = CAN_ERR_FLAG | 0x40;
         assert!(f.is_error());
         assert_eq!(f.std_id(), None);
+        assert_eq!(f.to_string(), "20000040#0101010101010101");
         f.id = 0x0808_0808;
         assert_eq!(f.std_id(), None);
         f.id = CAN_RTR_FLAG | 0x100;
