@@ -59,14 +59,9 @@ impl DeviceCodec {
                 }))
             }
             ProfileKind::Odrive => {
-                let (node, cmd) = od::split_id(id);
-                let Some(side) = self.plan.side_of_node(node) else {
+                let Some((side, cmd, w)) = self.plan.odrive_target(id, f.is_remote()) else {
                     return Ok(None);
                 };
-                if f.is_remote() {
-                    return Ok(None);
-                }
-                let w = self.plan.wheel(side);
                 Ok(Some(match cmd {
                     od::CMD_SET_INPUT_VEL => {
                         let m = od::decode_input_vel(f)?;

@@ -187,16 +187,9 @@ impl CanProfile {
     }
 
     fn decode_odrive(&self, id: u16, f: &Frame) -> Result<Option<Inbound>, DecodeError> {
-        let (node, cmd) = od::split_id(id);
-        let Some(side) = self.plan.side_of_node(node) else {
+        let Some((side, cmd, w)) = self.plan.odrive_target(id, f.is_remote()) else {
             return Ok(None);
         };
-        // Remote requests are ordinary CAN Simple traffic (a host polling a
-        // Get_ message): not ours to answer, not an error.
-        if f.is_remote() {
-            return Ok(None);
-        }
-        let w = self.plan.wheel(side);
         match cmd {
             od::CMD_ENCODER_ESTIMATES => {
                 let m = od::decode_encoder_estimates(f)?;

@@ -76,6 +76,16 @@ impl Plan {
         Side::BOTH.into_iter().find(|&s| self.wheel(s).node == node)
     }
 
+    /// ODrive dispatch: the side and command of a data frame addressed to one
+    /// of our nodes. `None` for other nodes and for remote requests, which
+    /// are ordinary CAN Simple traffic (a host polling a `Get_` message): not
+    /// ours to answer, not an error.
+    pub(crate) fn odrive_target(&self, id: u16, remote: bool) -> Option<(Side, u8, Wheel)> {
+        let (node, cmd) = super::odrive::split_id(id);
+        let side = self.side_of_node(node)?;
+        (!remote).then(|| (side, cmd, *self.wheel(side)))
+    }
+
     /// The IR frame index of identifier `id`, if it is one of ours.
     pub(crate) fn ir_index(&self, id: u16) -> Option<u8> {
         let k = id.checked_sub(self.ir_base_id)?;
