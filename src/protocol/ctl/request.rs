@@ -261,6 +261,13 @@ impl RequestError {
     }
 }
 
+impl From<super::framer::LineTooLong> for RequestError {
+    /// The framer's over-long line, as the error the client is sent.
+    fn from(e: super::framer::LineTooLong) -> Self {
+        RequestError::LineTooLong { limit: e.limit }
+    }
+}
+
 /// `s`, cut to [`ECHO_MAX_CHARS`] characters with an ellipsis.
 pub(crate) fn echo(s: &str) -> String {
     match s.char_indices().nth(ECHO_MAX_CHARS) {
