@@ -1,7 +1,7 @@
 //! Linux CAN error frames (linux/can/error.h) classified into bus events.
 //!
 //! Purpose: the kernel reports controller and bus trouble as frames with
-//! [`CAN_ERR_FLAG`] set in `can_id`, delivered only for the classes enabled
+//! [`CAN_ERR_FLAG`](super::CAN_ERR_FLAG) set in `can_id`, delivered only for the classes enabled
 //! with `setsockopt(SOL_CAN_RAW, CAN_RAW_ERR_FILTER, mask)`. Without that
 //! mask a daemon never sees bus-off at all. [`RECOMMENDED_ERR_MASK`] is the
 //! mask the daemon should set; [`classify`] turns a frame into

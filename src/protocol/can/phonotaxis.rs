@@ -2,7 +2,7 @@
 //!
 //! Purpose: encode and decode single frames. The structs here are the *wire*
 //! values (the motor frame: per-wheel inversion is applied by the caller,
-//! [`super::profile`]); callers pick the identifier. `config/phonotaxis.dbc`
+//! [`super::CanProfile`]); callers pick the identifier. `config/phonotaxis.dbc`
 //! and `docs/can-protocol.md` describe the same layouts; a test decodes
 //! frames from this module with the DBC through `cantools`.
 //!
@@ -16,6 +16,11 @@
 //! | encoder  | i32 position (counts, wraps), i16 velocity (0.002 rad/s)       |
 //! | status   | u8 state, u16 error flags, u8 supply (0.2 V), u8 temp (°C+40), u8 last setpoint counter |
 //! | ir       | 4 × 12-bit distance (mm, codes 0xFFD–0xFFF)                    |
+//!
+//! The decoders do not dispatch: they take the frame's 11 low identifier bits
+//! for the CRC and trust the caller ([`super::CanProfile`],
+//! [`super::DeviceCodec`]) to have matched the identifier and rejected
+//! extended and error frames.
 //!
 //! Invariants: decoding checks DLC, then CRC, then every field, and returns
 //! the first failure as a [`DecodeError`]; an `Ok` value re-encodes to the
