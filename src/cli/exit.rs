@@ -25,6 +25,12 @@ pub fn classify(err: &anyhow::Error) -> Exit {
                 _ => Exit::Config,
             };
         }
+        if cause
+            .downcast_ref::<crate::controller::ControllerError>()
+            .is_some()
+        {
+            return Exit::Config;
+        }
         if let Some(e) = cause.downcast_ref::<std::io::Error>() {
             if e.kind() == std::io::ErrorKind::NotFound {
                 return Exit::NoInput;

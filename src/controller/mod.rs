@@ -1,22 +1,440 @@
-//! Reference-model controller (issue 3). Placeholder until the module lands.
+//! Reference-model controller (issue 3; the paper's section 3.2, Fig. 3).
+//!
+//! Purpose: turn the sound estimate (bearing ψ, distance r_d) and the
+//! infrared distances into desired wheel angular velocities θ̇_ld, θ̇_rd
+//! that the motor drivers then track. The reference model has the robot's
+//! own dynamics (eqs. 9–10), so its output respects the nonholonomic
+//! constraint by construction.
+//!
+//! Algorithm, once per control step of caller-given `dt_s`:
+//! 1. reject malformed input (NaN, ±∞, negative distances, a bad dt): zero
+//!    output, a [`Fault`], and the controller latches in [`Mode::Faulted`]
+//!    until [`Controller::arm`] or [`Controller::reset`];
+//! 2. the sound terms `k_φ ψ` and `k_v (r_d − r_s)`, faded by the validity
+//!    and age of the estimate ([`fade`]);
+//! 3. the obstacle terms `±α_i e^{−n d_i}`, `−β_i e^{−n d_i}` ([`sensors`]);
+//! 4. the exact zero-order-hold step of eqs. 9–10 ([`model`]);
+//! 5. eqs. 3–4 to wheel speeds, then the speed and acceleration limits that
+//!    keep the curvature ([`limits`]); the limited wheel speeds are written
+//!    back into the model state (anti-windup), so the model never runs ahead
+//!    of what the wheels were told.
+//!
+//! Modes: the controller starts [`Mode::Disarmed`] (zero output).
+//! [`Controller::arm`] → `Running`; [`Controller::command_stop`] →
+//! `Stopping` (both wheels ramp to zero at `stop_decel_radps2`, keeping the
+//! arc), then `Disarmed`; [`Controller::estop`] → `Disarmed` at once, zero
+//! output in the same call.
+//!
+//! Conventions: REP-103 (x forward, y left, angles CCW): ψ > 0 is a source
+//! on the left, a positive yaw rate turns left (right wheel faster).
+//!
+//! Invariants: pure (no I/O, no clock); [`Controller::step`] does not
+//! allocate; every output is finite — a non-finite intermediate is a fault.
 
-use crate::config::{Validate, Validator};
-use serde::{Deserialize, Serialize};
+mod config;
+pub mod fade;
+pub mod limits;
+pub mod model;
+pub mod sensors;
 
-/// `[robot]`: the physical robot.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct RobotConfig {}
+pub use config::{
+    ControllerConfig, ControllerError, IrParams, IrSensorConfig, MAX_IR_SENSORS, Params,
+    RobotConfig, SensorPose, Side,
+};
+pub use fade::SoundInput;
+pub use model::{Drive, ModelState};
+pub use sensors::IrReading;
 
-impl Validate for RobotConfig {
-    fn validate(&self, _v: &mut Validator) {}
+use fade::SoundFade;
+use limits::Wheels;
+use sensors::IrHold;
+
+/// Everything the controller reads in one step. `Copy` and heap-free, so
+/// it can cross threads through [`crate::rt::latest`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs {
+    /// The sound estimate.
+    pub sound: SoundInput,
+    /// Infrared readings, indexed like `robot.ir_sensors`; entries past the
+    /// configured sensors are ignored.
+    pub ir: [IrReading; MAX_IR_SENSORS],
 }
 
-/// `[controller]`: gains and limits.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerConfig {}
+impl Default for Inputs {
+    /// No sound, every infrared reading "nothing seen".
+    fn default() -> Self {
+        Inputs {
+            sound: SoundInput::none(),
+            ir: [IrReading::clear(); MAX_IR_SENSORS],
+        }
+    }
+}
 
-impl Validate for ControllerConfig {
-    fn validate(&self, _v: &mut Validator) {}
+/// Why a step produced zero output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Fault {
+    /// `dt_s` was not finite, not positive, or longer than `max_dt_s`.
+    #[error("control step dt is not finite, not positive or too long")]
+    BadDt,
+    /// A field of the sound estimate that is read was NaN, ±∞ or negative.
+    #[error("malformed sound estimate (NaN, infinite or negative)")]
+    SoundMalformed,
+    /// A valid infrared reading was NaN, ±∞ or negative.
+    #[error("malformed infrared reading from sensor {index}")]
+    IrMalformed {
+        /// Index into `robot.ir_sensors`.
+        index: u8,
+    },
+    /// An intermediate result was not finite (a defect; never expected).
+    #[error("non-finite controller state")]
+    NonFiniteState,
+}
+
+/// What the controller is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Zero output; waits for [`Controller::arm`].
+    Disarmed,
+    /// Following the sound and avoiding obstacles.
+    Running,
+    /// Ramping down after [`Controller::command_stop`].
+    Stopping,
+    /// Zero output after a fault; waits for [`Controller::arm`].
+    Faulted,
+}
+
+/// The result of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Output {
+    /// θ̇_ld: desired left wheel angular speed, rad/s (eq. 4).
+    pub wheel_left_radps: f64,
+    /// θ̇_rd: desired right wheel angular speed, rad/s (eq. 3).
+    pub wheel_right_radps: f64,
+    /// v of the (limited) reference model, m/s.
+    pub v_mps: f64,
+    /// φ̇ of the (limited) reference model, rad/s.
+    pub yaw_rate_radps: f64,
+    /// Set when this output is zero because of a fault (latched while the
+    /// mode is [`Mode::Faulted`]).
+    pub fault: Option<Fault>,
+    /// The mode after this step.
+    pub mode: Mode,
+    /// Right-hand sides of eqs. 9–10 used in this step.
+    pub drive: Drive,
+    /// Weight of the turning term `k_φ ψ`, in [0, 1].
+    pub bearing_weight: f64,
+    /// Weight of the approach term `k_v (r_d − r_s)`, in [0, 1].
+    pub range_weight: f64,
+    /// Whether a speed or acceleration limit changed the setpoints.
+    pub limited: bool,
+    /// Bit i set: sensor i gave no valid reading this step.
+    pub ir_invalid_mask: u32,
+}
+
+impl Output {
+    fn zero(mode: Mode, fault: Option<Fault>) -> Output {
+        Output {
+            wheel_left_radps: 0.0,
+            wheel_right_radps: 0.0,
+            v_mps: 0.0,
+            yaw_rate_radps: 0.0,
+            fault,
+            mode,
+            drive: Drive::default(),
+            bearing_weight: 0.0,
+            range_weight: 0.0,
+            limited: false,
+            ir_invalid_mask: 0,
+        }
+    }
+}
+
+/// Checks the fields of `inputs` that the controller reads.
+fn check_inputs(p: &Params, inputs: &Inputs) -> Result<(), Fault> {
+    if inputs.sound.is_malformed() {
+        return Err(Fault::SoundMalformed);
+    }
+    if let Some(i) = sensors::first_malformed(p, &inputs.ir) {
+        // i < MAX_IR_SENSORS = 16 fits in u8.
+        return Err(Fault::IrMalformed { index: i as u8 });
+    }
+    Ok(())
+}
+
+/// The continuous-time reference model of eqs. 9–10 evaluated at `state`
+/// for `inputs` taken at face value (full sound weights, no hold, no
+/// limits): `(v̇, φ̈)`. The stability analysis linearizes exactly this; the
+/// controller's step is its exact zero-order-hold discretization.
+pub fn reference_derivative(
+    p: &Params,
+    state: ModelState,
+    inputs: &Inputs,
+) -> Result<ModelState, Fault> {
+    check_inputs(p, inputs)?;
+    let mut dist = [None; MAX_IR_SENSORS];
+    for (d, r) in dist.iter_mut().zip(&inputs.ir[..p.ir_count]) {
+        if r.valid {
+            *d = sensors::effective_distance(p, r.distance_m);
+        }
+    }
+    let drive = fade::instantaneous(p, &inputs.sound).plus(sensors::obstacle_drive(p, &dist));
+    Ok(model::derivative(p, state, drive))
+}
+
+/// The reference-model controller. See the module documentation.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    params: Params,
+    state: ModelState,
+    wheels: Wheels,
+    fade: SoundFade,
+    hold: IrHold,
+    mode: Mode,
+    fault: Option<Fault>,
+}
+
+impl Controller {
+    /// Validates the configuration and builds a disarmed controller.
+    pub fn new(robot: &RobotConfig, ctl: &ControllerConfig) -> Result<Controller, ControllerError> {
+        Ok(Controller::from_params(Params::new(robot, ctl)?))
+    }
+
+    /// A disarmed controller on already validated parameters.
+    pub fn from_params(params: Params) -> Controller {
+        Controller {
+            params,
+            state: ModelState::default(),
+            wheels: Wheels::default(),
+            fade: SoundFade::default(),
+            hold: IrHold::default(),
+            mode: Mode::Disarmed,
+            fault: None,
+        }
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Replaces the parameters (runtime tuning). Takes effect from the next
+    /// step; the motion, the fade and the mode carry over, and the new
+    /// limits apply to the next setpoint (the acceleration limit still
+    /// bounds the change). Does not allocate.
+    pub fn set_params(&mut self, params: Params) {
+        if params.ir_count != self.params.ir_count {
+            self.hold = IrHold::default();
+        }
+        self.params = params;
+    }
+
+    /// Validates a new configuration and applies it like [`Self::set_params`].
+    pub fn reconfigure(
+        &mut self,
+        robot: &RobotConfig,
+        ctl: &ControllerConfig,
+    ) -> Result<(), ControllerError> {
+        self.set_params(Params::new(robot, ctl)?);
+        Ok(())
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The reference model's state (after the last step's limits).
+    pub fn state(&self) -> ModelState {
+        self.state
+    }
+
+    /// Starts (or resumes) following the sound. From `Disarmed`/`Faulted`
+    /// the model starts at rest and the sound terms fade in from zero; from
+    /// `Stopping` it resumes from the current motion.
+    pub fn arm(&mut self) {
+        match self.mode {
+            Mode::Running => {}
+            Mode::Stopping => self.mode = Mode::Running,
+            Mode::Disarmed | Mode::Faulted => {
+                self.rest();
+                self.mode = Mode::Running;
+            }
+        }
+    }
+
+    /// Decelerates to zero within the acceleration limit, then disarms.
+    pub fn command_stop(&mut self) {
+        if self.mode == Mode::Running {
+            self.mode = Mode::Stopping;
+        }
+    }
+
+    /// Emergency stop: zero motion immediately, disarmed.
+    pub fn estop(&mut self) {
+        self.rest();
+        self.mode = Mode::Disarmed;
+    }
+
+    /// Back to the state after construction (disarmed, no fault, no holds).
+    pub fn reset(&mut self) {
+        *self = Controller::from_params(self.params);
+    }
+
+    fn rest(&mut self) {
+        self.state = ModelState::default();
+        self.wheels = Wheels::default();
+        self.fade.clear();
+        self.fault = None;
+    }
+
+    fn trip(&mut self, f: Fault) -> Output {
+        self.rest();
+        self.mode = Mode::Faulted;
+        self.fault = Some(f);
+        Output::zero(self.mode, self.fault)
+    }
+
+    /// One control step of `dt_s` seconds. Never allocates, never panics,
+    /// never returns a non-finite number.
+    pub fn step(&mut self, inputs: &Inputs, dt_s: f64) -> Output {
+        let p = self.params;
+        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= p.max_dt_s) {
+            return self.trip(Fault::BadDt);
+        }
+        if let Err(f) = check_inputs(&p, inputs) {
+            return self.trip(f);
+        }
+        let (dist, invalid) = self.hold.update(&p, &inputs.ir, dt_s);
+        let mut out = match self.mode {
+            Mode::Disarmed | Mode::Faulted => return Output::zero(self.mode, self.fault),
+            Mode::Stopping => {
+                self.wheels = limits::ramp_down(self.wheels, p.stop_decel_radps2, dt_s);
+                if self.wheels == Wheels::default() {
+                    self.rest();
+                    self.mode = Mode::Disarmed;
+                }
+                Output::zero(self.mode, None)
+            }
+            Mode::Running => {
+                let drive = self
+                    .fade
+                    .update(&p, &inputs.sound, dt_s)
+                    .plus(sensors::obstacle_drive(&p, &dist));
+                let mut s = model::integrate(&p, self.state, drive, dt_s);
+                s.v_mps = s.v_mps.max(-p.reverse_speed_max_mps);
+                let (l, r) = model::wheels_from_body(&p, s);
+                let target = Wheels {
+                    left_radps: l,
+                    right_radps: r,
+                };
+                let (target, by_speed) = limits::limit_speed(target, p.wheel_speed_max_radps);
+                let (w, by_accel) =
+                    limits::limit_accel(self.wheels, target, p.wheel_accel_max_radps2 * dt_s);
+                if !(w.left_radps.is_finite() && w.right_radps.is_finite()) {
+                    return self.trip(Fault::NonFiniteState);
+                }
+                self.wheels = w;
+                let mut o = Output::zero(self.mode, None);
+                o.drive = drive;
+                o.bearing_weight = self.fade.bearing_weight;
+                o.range_weight = self.fade.range_weight;
+                o.limited = by_speed || by_accel;
+                o
+            }
+        };
+        self.state = model::body_from_wheels(&p, self.wheels.left_radps, self.wheels.right_radps);
+        out.wheel_left_radps = self.wheels.left_radps;
+        out.wheel_right_radps = self.wheels.right_radps;
+        out.v_mps = self.state.v_mps;
+        out.yaw_rate_radps = self.state.yaw_rate_radps;
+        out.ir_invalid_mask = invalid;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ctl() -> Controller {
+        let mut c = Controller::new(&RobotConfig::default(), &ControllerConfig::default()).unwrap();
+        c.arm();
+        c
+    }
+
+    #[test]
+    fn starts_disarmed_with_zero_output() {
+        let mut c = Controller::new(&RobotConfig::default(), &ControllerConfig::default()).unwrap();
+        let i = Inputs {
+            sound: SoundInput::fresh(0.5, Some(3.0)),
+            ..Inputs::default()
+        };
+        let o = c.step(&i, 0.01);
+        assert_eq!(o.mode, Mode::Disarmed);
+        assert_eq!((o.wheel_left_radps, o.wheel_right_radps), (0.0, 0.0));
+        c.arm();
+        let mut o = c.step(&i, 0.01);
+        for _ in 0..100 {
+            o = c.step(&i, 0.01);
+        }
+        assert!(o.v_mps > 0.0 && o.yaw_rate_radps > 0.0);
+    }
+
+    #[test]
+    fn fault_latches_until_armed() {
+        let mut c = ctl();
+        let good = Inputs {
+            sound: SoundInput::fresh(0.2, Some(2.0)),
+            ..Inputs::default()
+        };
+        for _ in 0..50 {
+            c.step(&good, 0.01);
+        }
+        let o = c.step(&good, f64::NAN);
+        assert_eq!((o.fault, o.mode), (Some(Fault::BadDt), Mode::Faulted));
+        let o = c.step(&good, 0.01);
+        assert_eq!(o.fault, Some(Fault::BadDt));
+        assert_eq!(o.wheel_left_radps, 0.0);
+        c.arm();
+        let o = c.step(&good, 0.01);
+        assert_eq!((o.fault, o.mode), (None, Mode::Running));
+        // Restarts from rest: the first setpoint is small.
+        assert!(o.wheel_left_radps.abs() <= 15.0 * 0.01 + 1e-12);
+    }
+
+    #[test]
+    fn dt_checks() {
+        for dt in [0.0, -0.01, f64::INFINITY, 0.3] {
+            let mut c = ctl();
+            assert_eq!(
+                c.step(&Inputs::default(), dt).fault,
+                Some(Fault::BadDt),
+                "{dt}"
+            );
+        }
+    }
+
+    #[test]
+    fn set_params_keeps_the_motion() {
+        let mut c = ctl();
+        let i = Inputs {
+            sound: SoundInput::fresh(0.0, Some(2.0)),
+            ..Inputs::default()
+        };
+        for _ in 0..200 {
+            c.step(&i, 0.01);
+        }
+        let before = c.state();
+        let mut cfg = ControllerConfig {
+            k_v: 10.0,
+            ..ControllerConfig::default()
+        };
+        c.reconfigure(&RobotConfig::default(), &cfg).unwrap();
+        assert_eq!(c.state(), before);
+        assert_eq!(c.params().k_v, 10.0);
+        assert_eq!(c.mode(), Mode::Running);
+        cfg.k_v = f64::NAN;
+        assert!(c.reconfigure(&RobotConfig::default(), &cfg).is_err());
+        assert_eq!(c.params().k_v, 10.0, "a rejected config changes nothing");
+    }
 }
