@@ -10,10 +10,12 @@
 //! frames (x forward, y left, angles counter-clockwise, so a source on the
 //! left has a positive bearing); audio channel 0 is the left microphone.
 
+pub mod analysis;
 pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod controller;
 pub mod localize;
+pub mod plot;
 pub mod protocol;
 pub mod rt;

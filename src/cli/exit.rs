@@ -31,6 +31,15 @@ pub fn classify(err: &anyhow::Error) -> Exit {
         {
             return Exit::Config;
         }
+        if let Some(e) = cause.downcast_ref::<crate::analysis::AnalysisError>() {
+            return match e {
+                crate::analysis::AnalysisError::Config(_) => Exit::Config,
+                _ => Exit::DataErr,
+            };
+        }
+        if cause.downcast_ref::<crate::plot::PlotError>().is_some() {
+            return Exit::Failure;
+        }
         if let Some(e) = cause.downcast_ref::<std::io::Error>() {
             if e.kind() == std::io::ErrorKind::NotFound {
                 return Exit::NoInput;

@@ -8,6 +8,7 @@
 //! Invariants: no subcommand panics on bad input; every failure prints one
 //! message on stderr (the error chain) and exits non-zero.
 
+mod analyze;
 mod check_config;
 pub mod exit;
 mod logging;
@@ -31,6 +32,8 @@ pub struct Cli {
 enum Command {
     /// Validate a configuration file and exit.
     CheckConfig(check_config::Args),
+    /// Stability and positional analysis of the controller (eqs. 28-31).
+    Analyze(analyze::Args),
 }
 
 /// Entry point called by `main.rs`.
@@ -39,6 +42,7 @@ pub fn main() -> ExitCode {
     logging::init_stderr(&cli.log);
     let result = match cli.command {
         Command::CheckConfig(a) => check_config::run(&a),
+        Command::Analyze(a) => analyze::run(&a),
     };
     match result {
         Ok(code) => code,
