@@ -25,7 +25,9 @@
 //!
 //! Invariants: pure; the constants `C` and `r_c` of [`Section33::balanced`]
 //! make the operating point an equilibrium of the translational and
-//! rotational dynamics, where the Jacobian has exactly the form of A.
+//! rotational dynamics, where the Jacobian has exactly the form of A (as
+//! long as `r_d` stays below `sound_range_max_m` and `C` within ±π, where
+//! the controller's sound terms are linear). Requires k_φ, k_v > 0.
 
 use super::geometry::{wall_distance, wall_distance_gradient};
 use super::linear::{OperatingPoint, SensorLin};
@@ -110,16 +112,16 @@ impl Section33 {
             bearing_offset_rad: 0.0,
             r_c_m: 0.0,
         };
-        // With C = 0 and r_c = 0 the drive is the obstacle part alone plus
-        // the range term at this point; solve the two balances for C, r_c.
+        // Probe with C = 0 and r_d = r_s (r_c = s·y0): the drive is then the
+        // obstacle part alone; solve both balances for C and r_c.
         let z0 = Self::operating_state(y0_m);
         let s = phi_d_rad.sin();
-        sys.r_c_m = s * y0_m + 10.0; // any range ≥ 0 while probing
+        sys.r_c_m = s * y0_m;
         let probe = sys.rhs(&z0)?;
         let p = &sys.params;
-        // φ̈ = (k_φ C + τ_obs)/I with C = 0 now  →  C = −I φ̈ / k_φ.
+        // I φ̈ = k_φ C + τ_obs − C_φ·0  →  C = −I φ̈ / k_φ.
         sys.bearing_offset_rad = -p.inertia_kgm2 * probe[3] / p.k_phi;
-        // v̇ M = k_v (r_c − s y0) + F_obs − C_v v_d; shift r_c to zero it.
+        // M v̇ = k_v (r_c − s y0) + F_obs − C_v v_d  →  shift r_c to zero it.
         let v_dot = probe[4] * phi_d_rad.cos() + probe[5] * s;
         sys.r_c_m -= p.mass_kg * v_dot / p.k_v;
         Ok(sys)

@@ -229,6 +229,9 @@ pub struct ControllerConfig {
     pub n: f64,
     /// r_s: distance to keep from the sound source (eq. 8), m.
     pub r_s_m: f64,
+    /// Sound distances beyond this count as this (bounds the approach
+    /// force k_v (r_d − r_s)), m.
+    pub sound_range_max_m: f64,
     /// A sound estimate older than this counts as lost, s.
     pub sound_max_age_s: f64,
     /// Time for the sound terms to fade fully out (or back in), s.
@@ -258,6 +261,7 @@ impl Default for ControllerConfig {
             c_phi: 1.25,
             n: 10.0,
             r_s_m: 0.5,
+            sound_range_max_m: 10.0,
             sound_max_age_s: 0.5,
             sound_fade_s: 1.0,
             ir_hold_s: 0.1,
@@ -278,6 +282,10 @@ impl Validate for ControllerConfig {
         v.range("c_phi", self.c_phi, 0.01, 1000.0);
         v.range("n", self.n, 0.1, 1000.0);
         v.range("r_s_m", self.r_s_m, 0.0, 100.0);
+        v.range("sound_range_max_m", self.sound_range_max_m, 0.1, 1000.0);
+        if self.sound_range_max_m <= self.r_s_m {
+            v.error("sound_range_max_m", "must be larger than r_s_m");
+        }
         v.range("sound_max_age_s", self.sound_max_age_s, 0.0, 60.0);
         v.range("sound_fade_s", self.sound_fade_s, 0.001, 60.0);
         v.range("ir_hold_s", self.ir_hold_s, 0.0, 10.0);
@@ -346,6 +354,8 @@ pub struct Params {
     pub n: f64,
     /// r_s, m.
     pub r_s_m: f64,
+    /// See [`ControllerConfig`].
+    pub sound_range_max_m: f64,
     /// Infrared range, m.
     pub ir_min_range_m: f64,
     /// Infrared range, m.
@@ -417,6 +427,7 @@ impl Params {
             c_phi: ctl.c_phi,
             n: ctl.n,
             r_s_m: ctl.r_s_m,
+            sound_range_max_m: ctl.sound_range_max_m,
             ir_min_range_m: robot.ir_min_range_m,
             ir_max_range_m: robot.ir_max_range_m,
             ir_count: robot.ir_sensors.len(),

@@ -16,8 +16,10 @@
 //! average of the linear ramp over the step), so the fading does not depend
 //! on the control rate.
 //!
-//! The bearing is wrapped to (−π, π]. A missing distance (`None`) means "the
-//! level gives no range": the robot turns to the sound but does not approach.
+//! The bearing is wrapped to (−π, π]; a distance beyond `sound_range_max_m`
+//! counts as that (the approach force saturates; it keeps every term
+//! bounded). A missing distance (`None`) means "the level gives no range":
+//! the robot turns to the sound but does not approach.
 //!
 //! Invariants: weights stay in [0, 1]; no allocation.
 
@@ -68,9 +70,10 @@ impl SoundInput {
     }
 }
 
-/// Wraps an angle to (−π, π].
+/// Wraps a finite angle to (−π, π] (exactly, even for huge angles:
+/// `rem_euclid` is an exact remainder).
 pub fn wrap_angle(a: f64) -> f64 {
-    let w = a - TAU * ((a + PI) / TAU).floor();
+    let w = (a + PI).rem_euclid(TAU) - PI;
     // w is in [−π, π); map −π to π.
     if w <= -PI { w + TAU } else { w }
 }
@@ -104,7 +107,7 @@ impl SoundFade {
         }
         let range_fresh = fresh && s.distance_m.is_some();
         if let (true, Some(d)) = (fresh, s.distance_m) {
-            self.range_error_m = d - p.r_s_m;
+            self.range_error_m = d.min(p.sound_range_max_m) - p.r_s_m;
         }
         let step = dt_s / p.sound_fade_s;
         let (b0, r0) = (self.bearing_weight, self.range_weight);
@@ -133,7 +136,9 @@ pub fn instantaneous(p: &Params, s: &SoundInput) -> Drive {
     }
     Drive {
         yaw_torque_nm: p.k_phi * wrap_angle(s.bearing_rad),
-        force_n: s.distance_m.map_or(0.0, |d| p.k_v * (d - p.r_s_m)),
+        force_n: s
+            .distance_m
+            .map_or(0.0, |d| p.k_v * (d.min(p.sound_range_max_m) - p.r_s_m)),
     }
 }
 
@@ -157,6 +162,10 @@ mod tests {
             (10.0 * TAU + 0.1, 0.1),
         ] {
             assert!((wrap_angle(a) - w).abs() < 1e-9, "{a} -> {}", wrap_angle(a));
+        }
+        for a in [f64::MAX, -f64::MAX, 1e17, -3e300] {
+            let w = wrap_angle(a);
+            assert!(w > -PI && w <= PI, "{a} -> {w}");
         }
     }
 
