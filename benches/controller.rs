@@ -3,7 +3,9 @@
 //! `cargo bench --bench controller`
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use phonotaxis::controller::{Controller, ControllerConfig, Inputs, IrReading, RobotConfig, SoundInput};
+use phonotaxis::controller::{
+    Controller, ControllerConfig, Inputs, IrReading, RobotConfig, SoundInput,
+};
 use std::hint::black_box;
 
 fn inputs(k: usize) -> Inputs {
@@ -15,7 +17,11 @@ fn inputs(k: usize) -> Inputs {
     // Two sensors see an obstacle, one reads nothing, one is missing.
     i.ir[0] = IrReading::at(0.3 + 0.1 * t.sin());
     i.ir[2] = IrReading::at(0.2);
-    i.ir[3] = if k % 5 == 0 { IrReading::missing() } else { IrReading::clear() };
+    i.ir[3] = if k % 5 == 0 {
+        IrReading::missing()
+    } else {
+        IrReading::clear()
+    };
     i
 }
 

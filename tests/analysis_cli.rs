@@ -70,3 +70,16 @@ fn clearance_json_reports_the_claims() {
     assert_eq!(v["rows"].as_array().unwrap().len(), 7);
     assert_eq!(v["claims"]["y_s_grows_with_beta_nonlinear"], true);
 }
+
+#[test]
+fn text_reports_are_printed() {
+    for (args, needle) in [
+        (&["analyze", "poles"][..], "unstable points"),
+        (&["analyze", "clearance"][..], "y_s grows with beta"),
+    ] {
+        let out = phonotaxis(args);
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains(needle), "{args:?}: {text}");
+    }
+}

@@ -72,7 +72,8 @@ fn the_printed_row_5_sign_would_make_points_unstable() {
             }
         }
     }
-    assert!(unstable > 100, "{unstable}");
+    // Without ℓA = 0 the constraint mode leaves 0 to the right everywhere.
+    assert_eq!(unstable, spec.len());
 }
 
 #[test]

@@ -95,6 +95,9 @@ pub struct Claims {
     pub min_scale_clear_linear: Option<f64>,
     /// Smallest evaluated scale with y_s > L (nonlinear).
     pub min_scale_clear_nonlinear: Option<f64>,
+    /// Smallest evaluated scale with y_s > the body radius (nonlinear): the
+    /// body does not touch the wall.
+    pub min_scale_no_contact_nonlinear: Option<f64>,
     /// Eq. 31 gives φ_s < C at k = 1.
     pub phi_s_below_c_at_table_one: bool,
 }
@@ -106,6 +109,8 @@ pub struct ClearanceReport {
     pub spec: ClearanceSpec,
     /// L, m.
     pub half_track_m: f64,
+    /// Body radius, m.
+    pub body_radius_m: f64,
     /// p_i at d₀.
     pub p: f64,
     /// q_i at d₀.
@@ -205,10 +210,11 @@ pub fn clearance(
             y_s_nonlinear_m: nonlinear_offset(scaled, &poses, phi, spec),
         });
     }
-    let claims = claims(&rows, robot.half_track_m, spec);
+    let claims = claims(&rows, robot.half_track_m, robot.body_radius_m, spec);
     Ok(ClearanceReport {
         spec: spec.clone(),
         half_track_m: robot.half_track_m,
+        body_radius_m: robot.body_radius_m,
         p,
         q,
         rows,
@@ -216,7 +222,7 @@ pub fn clearance(
     })
 }
 
-fn claims(rows: &[ClearanceRow], l: f64, spec: &ClearanceSpec) -> Claims {
+fn claims(rows: &[ClearanceRow], l: f64, body: f64, spec: &ClearanceSpec) -> Claims {
     let at_one = rows.iter().find(|r| r.beta_scale == 1.0);
     let nl: Vec<f64> = rows.iter().filter_map(|r| r.y_s_nonlinear_m).collect();
     Claims {
@@ -230,6 +236,10 @@ fn claims(rows: &[ClearanceRow], l: f64, spec: &ClearanceSpec) -> Claims {
         min_scale_clear_nonlinear: rows
             .iter()
             .find(|r| r.y_s_nonlinear_m.is_some_and(|y| y > l))
+            .map(|r| r.beta_scale),
+        min_scale_no_contact_nonlinear: rows
+            .iter()
+            .find(|r| r.y_s_nonlinear_m.is_some_and(|y| y > body))
             .map(|r| r.beta_scale),
         phi_s_below_c_at_table_one: at_one
             .is_some_and(|r| r.phi_s_linear_rad < spec.bearing_offset_rad),

@@ -16,8 +16,10 @@
 //! ```
 //!
 //! Row 5 column 2 is `−c²k_v/M`; the extracted text's `+c²k_v/M` is a sign
-//! error (it breaks the `c : s` proportionality of rows 5 and 6 that eq. 25
-//! imposes, and makes 574 of the 1600 Fig. 7 points unstable).
+//! error: it breaks the `c : s` proportionality of rows 5 and 6 that eq. 25
+//! imposes, so the constraint mode leaves 0, and every one of the 1600
+//! Fig. 7 points gets an eigenvalue with Re > 0 (574 even when the
+//! eigenvalue nearest 0 is set aside).
 //!
 //! This module builds the general form, in which every sensor `i`
 //! contributes through `p_i = n e^{−n d_i}` (the slope of its term), its

@@ -284,8 +284,14 @@ fn clearance(a: &ClearanceArgs) -> anyhow::Result<ExitCode> {
     );
     let _ = writeln!(
         o,
+        "smallest beta scale with y_s > body radius {} m (no contact), nonlinear: {:?}",
+        r.body_radius_m, c.min_scale_no_contact_nonlinear
+    );
+    let _ = writeln!(
+        o,
         "phi_s < C at Table I (eq. 31): {}",
         c.phi_s_below_c_at_table_one
     );
+    emit(&o)?;
     Ok(ExitCode::SUCCESS)
 }
