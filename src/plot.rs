@@ -154,26 +154,31 @@ static FONT: OnceLock<Result<String, PlotError>> = OnceLock::new();
 /// Loads and registers the plot font once; returns the file used.
 pub fn ensure_font() -> Result<String, PlotError> {
     FONT.get_or_init(|| {
-        let env = std::env::var("PHONOTAXIS_FONT").ok();
-        let candidates: Vec<String> = env
+        let candidates: Vec<String> = std::env::var("PHONOTAXIS_FONT")
+            .ok()
             .into_iter()
             .chain(FONT_PATHS.iter().map(|s| (*s).to_owned()))
             .collect();
-        for path in &candidates {
-            let Ok(bytes) = std::fs::read(path) else {
-                continue;
-            };
-            // plotters keeps `'static` font bytes; one font per process.
-            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-            if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                return Ok(path.clone());
-            }
-        }
-        Err(PlotError::NoFont {
-            tried: candidates.join(", "),
-        })
+        register_first(&candidates)
     })
     .clone()
+}
+
+/// Registers the first file of `candidates` that reads and parses as a font.
+fn register_first(candidates: &[String]) -> Result<String, PlotError> {
+    for path in candidates {
+        let Ok(bytes) = std::fs::read(path) else {
+            continue;
+        };
+        // plotters keeps `'static` font bytes; one font per process.
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+            return Ok(path.clone());
+        }
+    }
+    Err(PlotError::NoFont {
+        tried: candidates.join(", "),
+    })
 }
 
 fn bounds<'a>(points: impl Iterator<Item = &'a (f64, f64)>) -> Option<((f64, f64), (f64, f64))> {
@@ -376,6 +381,20 @@ mod tests {
         assert_eq!(padded((0.0, 10.0)), (-0.5, 10.5));
         let (lo, hi) = padded((3.0, 3.0));
         assert!(lo < 3.0 && hi > 3.0);
+    }
+
+    #[test]
+    fn missing_or_invalid_fonts_give_a_clear_error() {
+        let tried = vec!["/nonexistent/font.ttf".to_owned(), "Cargo.toml".to_owned()];
+        let e = register_first(&tried).unwrap_err().to_string();
+        assert!(
+            e.contains("/nonexistent/font.ttf") && e.contains("Cargo.toml"),
+            "{e}"
+        );
+        assert!(
+            e.contains("fonts-dejavu-core") && e.contains("PHONOTAXIS_FONT"),
+            "{e}"
+        );
     }
 
     #[test]

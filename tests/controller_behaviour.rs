@@ -10,7 +10,6 @@ use phonotaxis::controller::{
 
 const DT: f64 = 0.005;
 
-#[allow(clippy::needless_pass_by_value)] // call sites read better by value
 fn armed(cfg: ControllerConfig) -> Controller {
     let mut c = Controller::new(&RobotConfig::default(), &cfg).expect("valid config");
     c.arm();
@@ -121,7 +120,7 @@ fn readings_beyond_range_contribute_nothing_below_range_count_as_minimum() {
 #[test]
 fn speed_limit_keeps_the_curvature_of_each_step() {
     let cfg = ControllerConfig::default();
-    let mut c = armed(cfg.clone());
+    let mut c = armed(cfg);
     let params = *c.params();
     let far_left = sound(0.6, 30.0);
     let mut saturated_steps = 0;
@@ -163,7 +162,7 @@ fn speed_limit_keeps_the_curvature_of_each_step() {
 #[test]
 fn acceleration_limit_bounds_every_step_and_keeps_the_ratio_of_the_change() {
     let cfg = ControllerConfig::default();
-    let mut c = armed(cfg.clone());
+    let mut c = armed(cfg);
     let params = *c.params();
     let mut prev = ModelState::default();
     let mut limited = 0;
@@ -184,7 +183,7 @@ fn acceleration_limit_bounds_every_step_and_keeps_the_ratio_of_the_change() {
         );
         // What the model (after the reverse and speed limits) asked for.
         let mut target = model::integrate(&params, prev, o.drive, DT);
-        target.v_mps = target.v_mps.max(-params.reverse_speed_max_mps);
+        target.v_mps = target.v_mps.max(-params.ctl.reverse_speed_max_mps);
         let (tl, tr) = model::wheels_from_body(&params, target);
         let (t, _) = limits::limit_speed(
             limits::Wheels {
@@ -217,7 +216,7 @@ fn acceleration_limit_bounds_every_step_and_keeps_the_ratio_of_the_change() {
 #[test]
 fn reverse_speed_is_limited() {
     let cfg = ControllerConfig::default();
-    let mut c = armed(cfg.clone());
+    let mut c = armed(cfg);
     // Much closer than r_s: eq. 10 asks to back off.
     let o = run(&mut c, &sound(0.0, 0.0), 10.0);
     assert!(o.v_mps < 0.0);
@@ -287,7 +286,7 @@ fn fields_of_invalid_inputs_are_not_read() {
 #[test]
 fn commanded_stop_ramps_down_within_the_acceleration_limit_along_the_arc() {
     let cfg = ControllerConfig::default();
-    let mut c = armed(cfg.clone());
+    let mut c = armed(cfg);
     let i = sound(0.5, 5.0);
     let mut o = run(&mut c, &i, 5.0);
     let ratio = o.wheel_left_radps / o.wheel_right_radps;
@@ -328,7 +327,7 @@ fn commanded_stop_ramps_down_within_the_acceleration_limit_along_the_arc() {
 #[test]
 fn arming_during_the_stop_ramp_resumes_without_a_jump() {
     let cfg = ControllerConfig::default();
-    let mut c = armed(cfg.clone());
+    let mut c = armed(cfg);
     let i = sound(0.2, 5.0);
     let o = run(&mut c, &i, 5.0);
     c.command_stop();
@@ -407,7 +406,7 @@ fn lost_or_stale_sound_fades_out_and_the_robot_comes_to_rest_with_avoidance_acti
 #[test]
 fn no_jump_when_the_sound_returns() {
     let cfg = ControllerConfig::default();
-    let mut c = armed(cfg.clone());
+    let mut c = armed(cfg);
     run(&mut c, &sound(0.0, 3.0), 3.0);
     run(&mut c, &Inputs::default(), 3.0); // sound lost, faded out
     // It returns from a very different direction.
@@ -447,13 +446,13 @@ fn invalid_infrared_is_held_briefly_then_ignored() {
 #[test]
 fn lowering_the_speed_limit_at_runtime_decelerates_within_the_acceleration_limit() {
     let cfg = ControllerConfig::default();
-    let mut c = armed(cfg.clone());
+    let mut c = armed(cfg);
     let i = sound(0.0, 10.0);
     let mut o = run(&mut c, &i, 6.0);
     assert!((o.wheel_left_radps - 15.0).abs() < 1e-6);
     let slow = ControllerConfig {
         wheel_speed_max_radps: 5.0,
-        ..cfg.clone()
+        ..cfg
     };
     c.reconfigure(&RobotConfig::default(), &slow).unwrap();
     for _ in 0..400 {

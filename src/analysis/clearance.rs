@@ -168,13 +168,13 @@ pub fn clearance(
     if walls.is_empty() {
         return Err(AnalysisError::NoWallSensors);
     }
-    let n = params.n;
+    let n = params.ctl.n;
     let e0 = (-n * spec.d0_m).exp();
     let (p, q) = (n * e0, e0 * (1.0 + n * spec.d0_m));
     let lin = Linear {
-        n0: params.c_v * spec.v_d_mps - params.k_v * spec.r_c_m,
+        n0: params.ctl.c_v * spec.v_d_mps - params.ctl.k_v * spec.r_c_m,
         big_p: walls.iter().map(|w| w.beta * (p * w.rho + q)).sum(),
-        d0: -params.k_v * s,
+        d0: -params.ctl.k_v * s,
         big_q: walls.iter().map(|w| w.beta * p / w.cos).sum(),
     };
     let phi_s = |y: f64| {
@@ -183,7 +183,7 @@ pub fn clearance(
                 .iter()
                 .map(|w| w.alpha * (p * y / w.cos + p * w.rho + q))
                 .sum::<f64>()
-                / params.k_phi
+                / params.ctl.k_phi
     };
     let poses: Vec<_> = (0..robot.ir_sensors.len())
         .filter_map(|i| robot.sensor_pose(i))

@@ -64,7 +64,7 @@ impl Section33 {
                 *r = IrReading::at(d);
             }
         }
-        let range = self.params.r_s_m + self.r_c_m - (c * z[1] + s * z[2]);
+        let range = self.params.ctl.r_s_m + self.r_c_m - (c * z[1] + s * z[2]);
         Inputs {
             sound: SoundInput::fresh(self.bearing_offset_rad - z[0], Some(range)),
             ir,
@@ -120,10 +120,10 @@ impl Section33 {
         let probe = sys.rhs(&z0)?;
         let p = &sys.params;
         // I φ̈ = k_φ C + τ_obs − C_φ·0  →  C = −I φ̈ / k_φ.
-        sys.bearing_offset_rad = -p.inertia_kgm2 * probe[3] / p.k_phi;
+        sys.bearing_offset_rad = -p.inertia_kgm2 * probe[3] / p.ctl.k_phi;
         // M v̇ = k_v (r_c − s y0) + F_obs − C_v v_d  →  shift r_c to zero it.
         let v_dot = probe[4] * phi_d_rad.cos() + probe[5] * s;
-        sys.r_c_m -= p.mass_kg * v_dot / p.k_v;
+        sys.r_c_m -= p.mass_kg * v_dot / p.ctl.k_v;
         Ok(sys)
     }
 
@@ -150,7 +150,7 @@ impl Section33 {
                     alpha: w.alpha,
                     beta: w.beta,
                     p: if in_range {
-                        p.n * (-p.n * d).exp()
+                        p.ctl.n * (-p.ctl.n * d).exp()
                     } else {
                         0.0
                     },

@@ -63,10 +63,10 @@ impl Plant {
         Plant {
             mass_kg: p.mass_kg,
             inertia_kgm2: p.inertia_kgm2,
-            c_v: p.c_v,
-            c_phi: p.c_phi,
-            k_v: p.k_v,
-            k_phi: p.k_phi,
+            c_v: p.ctl.c_v,
+            c_phi: p.ctl.c_phi,
+            k_v: p.ctl.k_v,
+            k_phi: p.ctl.k_phi,
         }
     }
 }
@@ -221,11 +221,12 @@ pub fn constraint_row(phi_d_rad: f64, v_d_mps: f64) -> SMatrix<f64, 1, 6> {
     SMatrix::<f64, 1, 6>::from_row_slice(&[v_d_mps, 0.0, 0.0, 0.0, s, -c])
 }
 
+/// Table I plant and the default wall-side sensors, for unit tests.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) mod fixtures {
+    use super::{Plant, WallSensor};
 
-    fn plant() -> Plant {
+    pub(crate) fn plant() -> Plant {
         Plant {
             mass_kg: 9.6,
             inertia_kgm2: 0.24,
@@ -236,7 +237,7 @@ mod tests {
         }
     }
 
-    fn wall() -> [WallSensor; 2] {
+    pub(crate) fn wall() -> [WallSensor; 2] {
         [
             WallSensor {
                 xi_rad: 60f64.to_radians(),
@@ -250,6 +251,12 @@ mod tests {
             },
         ]
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::{plant, wall};
+    use super::*;
 
     #[test]
     fn general_form_reduces_to_the_derived_eq_28() {

@@ -124,34 +124,9 @@ pub fn modes(plant: &Plant, op: &OperatingPoint) -> Modes {
 
 #[cfg(test)]
 mod tests {
-    use super::super::linear::{SensorLin, WallSensor};
+    use super::super::linear::SensorLin;
+    use super::super::linear::fixtures::{plant, wall};
     use super::*;
-
-    fn plant() -> Plant {
-        Plant {
-            mass_kg: 9.6,
-            inertia_kgm2: 0.24,
-            c_v: 5.0,
-            c_phi: 1.25,
-            k_v: 5.0,
-            k_phi: 3.0,
-        }
-    }
-
-    fn wall() -> [WallSensor; 2] {
-        [
-            WallSensor {
-                xi_rad: 60f64.to_radians(),
-                alpha: 6.0,
-                beta: 3.0,
-            },
-            WallSensor {
-                xi_rad: 20f64.to_radians(),
-                alpha: 3.6,
-                beta: 1.8,
-            },
-        ]
-    }
 
     #[test]
     fn with_the_wall_one_mode_is_fixed_at_zero() {

@@ -200,7 +200,14 @@ pub fn sweep(
             for &p in &spec.p {
                 for &k_v in &spec.k_v {
                     for &k_phi in &spec.k_phi {
-                        let params = Params { k_v, k_phi, ..base };
+                        let params = Params {
+                            ctl: ControllerConfig {
+                                k_v,
+                                k_phi,
+                                ..base.ctl
+                            },
+                            ..base
+                        };
                         let plant = Plant::from_params(&params);
                         let phi = phi_deg.to_radians();
                         let (op, y0) = match model {
@@ -214,7 +221,7 @@ pub fn sweep(
                                     bearing_offset_rad: 0.0,
                                     r_c_m: 0.0,
                                 };
-                                let d0 = (params.n / p).ln() / params.n;
+                                let d0 = (params.ctl.n / p).ln() / params.ctl.n;
                                 let y0 = offset_for_nearest(&sys, d0)
                                     .ok_or(AnalysisError::WallNotSeen { phi_d_deg: phi_deg })?;
                                 (sys.operating_point(y0), Some(y0))

@@ -214,7 +214,8 @@ impl Validate for RobotConfig {
 }
 
 /// `[controller]`: the reference model's gains (Table I) and the limits.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// `Copy`: [`Params`] carries it as is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
     /// k_φ: turning gain towards the sound (eq. 9), N·m/rad.
@@ -342,20 +343,6 @@ pub struct Params {
     pub half_track_m: f64,
     /// R_w, m.
     pub wheel_radius_m: f64,
-    /// k_φ, N·m/rad.
-    pub k_phi: f64,
-    /// k_v, N/m.
-    pub k_v: f64,
-    /// C_v, N·s/m.
-    pub c_v: f64,
-    /// C_φ, N·m·s/rad.
-    pub c_phi: f64,
-    /// n, 1/m.
-    pub n: f64,
-    /// r_s, m.
-    pub r_s_m: f64,
-    /// See [`ControllerConfig`].
-    pub sound_range_max_m: f64,
     /// Infrared range, m.
     pub ir_min_range_m: f64,
     /// Infrared range, m.
@@ -364,22 +351,8 @@ pub struct Params {
     pub ir_count: usize,
     /// Per-sensor weights.
     pub ir: [IrParams; MAX_IR_SENSORS],
-    /// See [`ControllerConfig`].
-    pub sound_max_age_s: f64,
-    /// See [`ControllerConfig`].
-    pub sound_fade_s: f64,
-    /// See [`ControllerConfig`].
-    pub ir_hold_s: f64,
-    /// See [`ControllerConfig`].
-    pub wheel_speed_max_radps: f64,
-    /// See [`ControllerConfig`].
-    pub wheel_accel_max_radps2: f64,
-    /// See [`ControllerConfig`].
-    pub stop_decel_radps2: f64,
-    /// See [`ControllerConfig`].
-    pub reverse_speed_max_mps: f64,
-    /// See [`ControllerConfig`].
-    pub max_dt_s: f64,
+    /// Gains, limits and timings, as configured.
+    pub ctl: ControllerConfig,
 }
 
 /// Why a controller could not be built from a configuration.
@@ -421,25 +394,11 @@ impl Params {
             inertia_kgm2: robot.inertia_kgm2,
             half_track_m: robot.half_track_m,
             wheel_radius_m: robot.wheel_radius_m,
-            k_phi: ctl.k_phi,
-            k_v: ctl.k_v,
-            c_v: ctl.c_v,
-            c_phi: ctl.c_phi,
-            n: ctl.n,
-            r_s_m: ctl.r_s_m,
-            sound_range_max_m: ctl.sound_range_max_m,
             ir_min_range_m: robot.ir_min_range_m,
             ir_max_range_m: robot.ir_max_range_m,
             ir_count: robot.ir_sensors.len(),
             ir,
-            sound_max_age_s: ctl.sound_max_age_s,
-            sound_fade_s: ctl.sound_fade_s,
-            ir_hold_s: ctl.ir_hold_s,
-            wheel_speed_max_radps: ctl.wheel_speed_max_radps,
-            wheel_accel_max_radps2: ctl.wheel_accel_max_radps2,
-            stop_decel_radps2: ctl.stop_decel_radps2,
-            reverse_speed_max_mps: ctl.reverse_speed_max_mps,
-            max_dt_s: ctl.max_dt_s,
+            ctl: *ctl,
         })
     }
 }
@@ -456,7 +415,7 @@ mod tests {
         assert_eq!((p.mass_kg, p.inertia_kgm2), (9.6, 0.24));
         assert_eq!((p.half_track_m, p.wheel_radius_m), (0.25, 0.03));
         assert_eq!(
-            (p.k_phi, p.k_v, p.c_v, p.c_phi, p.n),
+            (p.ctl.k_phi, p.ctl.k_v, p.ctl.c_v, p.ctl.c_phi, p.ctl.n),
             (3.0, 5.0, 5.0, 1.25, 10.0)
         );
         assert_eq!(p.ir_count, 4);

@@ -101,23 +101,23 @@ impl SoundFade {
     /// Advances the fade by `dt_s` and returns the sound part of the drive
     /// for this step. `s` must not be [`SoundInput::is_malformed`].
     pub fn update(&mut self, p: &Params, s: &SoundInput, dt_s: f64) -> Drive {
-        let fresh = s.valid && s.age_s <= p.sound_max_age_s;
+        let fresh = s.valid && s.age_s <= p.ctl.sound_max_age_s;
         if fresh {
             self.bearing_rad = wrap_angle(s.bearing_rad);
         }
         let range_fresh = fresh && s.distance_m.is_some();
         if let (true, Some(d)) = (fresh, s.distance_m) {
-            self.range_error_m = d.min(p.sound_range_max_m) - p.r_s_m;
+            self.range_error_m = d.min(p.ctl.sound_range_max_m) - p.ctl.r_s_m;
         }
-        let step = dt_s / p.sound_fade_s;
+        let step = dt_s / p.ctl.sound_fade_s;
         let (b0, r0) = (self.bearing_weight, self.range_weight);
         self.bearing_weight = toward(b0, if fresh { 1.0 } else { 0.0 }, step);
         self.range_weight = toward(r0, if range_fresh { 1.0 } else { 0.0 }, step);
         let wb = 0.5 * (b0 + self.bearing_weight);
         let wr = 0.5 * (r0 + self.range_weight);
         Drive {
-            yaw_torque_nm: wb * p.k_phi * self.bearing_rad, // eq. 9: k_φ ψ
-            force_n: wr * p.k_v * self.range_error_m,       // eq. 10: k_v (r_d − r_s)
+            yaw_torque_nm: wb * p.ctl.k_phi * self.bearing_rad, // eq. 9: k_φ ψ
+            force_n: wr * p.ctl.k_v * self.range_error_m,       // eq. 10: k_v (r_d − r_s)
         }
     }
 
@@ -130,15 +130,15 @@ impl SoundFade {
 /// The sound part of the drive with full weights: what eqs. 9–10 say for
 /// an estimate taken at face value (used by the analysis).
 pub fn instantaneous(p: &Params, s: &SoundInput) -> Drive {
-    let fresh = s.valid && s.age_s <= p.sound_max_age_s;
+    let fresh = s.valid && s.age_s <= p.ctl.sound_max_age_s;
     if !fresh {
         return Drive::default();
     }
     Drive {
-        yaw_torque_nm: p.k_phi * wrap_angle(s.bearing_rad),
-        force_n: s
-            .distance_m
-            .map_or(0.0, |d| p.k_v * (d.min(p.sound_range_max_m) - p.r_s_m)),
+        yaw_torque_nm: p.ctl.k_phi * wrap_angle(s.bearing_rad),
+        force_n: s.distance_m.map_or(0.0, |d| {
+            p.ctl.k_v * (d.min(p.ctl.sound_range_max_m) - p.ctl.r_s_m)
+        }),
     }
 }
 

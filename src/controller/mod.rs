@@ -298,7 +298,7 @@ impl Controller {
     /// never returns a non-finite number.
     pub fn step(&mut self, inputs: &Inputs, dt_s: f64) -> Output {
         let p = self.params;
-        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= p.max_dt_s) {
+        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= p.ctl.max_dt_s) {
             return self.trip(Fault::BadDt);
         }
         if let Err(f) = check_inputs(&p, inputs) {
@@ -308,7 +308,7 @@ impl Controller {
         let mut out = match self.mode {
             Mode::Disarmed | Mode::Faulted => return Output::zero(self.mode, self.fault),
             Mode::Stopping => {
-                self.wheels = limits::ramp_down(self.wheels, p.stop_decel_radps2, dt_s);
+                self.wheels = limits::ramp_down(self.wheels, p.ctl.stop_decel_radps2, dt_s);
                 if self.wheels == Wheels::default() {
                     self.rest();
                     self.mode = Mode::Disarmed;
@@ -321,15 +321,15 @@ impl Controller {
                     .update(&p, &inputs.sound, dt_s)
                     .plus(sensors::obstacle_drive(&p, &dist));
                 let mut s = model::integrate(&p, self.state, drive, dt_s);
-                s.v_mps = s.v_mps.max(-p.reverse_speed_max_mps);
+                s.v_mps = s.v_mps.max(-p.ctl.reverse_speed_max_mps);
                 let (l, r) = model::wheels_from_body(&p, s);
                 let target = Wheels {
                     left_radps: l,
                     right_radps: r,
                 };
-                let (target, by_speed) = limits::limit_speed(target, p.wheel_speed_max_radps);
+                let (target, by_speed) = limits::limit_speed(target, p.ctl.wheel_speed_max_radps);
                 let (w, by_accel) =
-                    limits::limit_accel(self.wheels, target, p.wheel_accel_max_radps2 * dt_s);
+                    limits::limit_accel(self.wheels, target, p.ctl.wheel_accel_max_radps2 * dt_s);
                 if !(w.left_radps.is_finite() && w.right_radps.is_finite()) {
                     return self.trip(Fault::NonFiniteState);
                 }
@@ -431,10 +431,14 @@ mod tests {
         };
         c.reconfigure(&RobotConfig::default(), &cfg).unwrap();
         assert_eq!(c.state(), before);
-        assert_eq!(c.params().k_v, 10.0);
+        assert_eq!(c.params().ctl.k_v, 10.0);
         assert_eq!(c.mode(), Mode::Running);
         cfg.k_v = f64::NAN;
         assert!(c.reconfigure(&RobotConfig::default(), &cfg).is_err());
-        assert_eq!(c.params().k_v, 10.0, "a rejected config changes nothing");
+        assert_eq!(
+            c.params().ctl.k_v,
+            10.0,
+            "a rejected config changes nothing"
+        );
     }
 }

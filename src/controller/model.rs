@@ -54,8 +54,8 @@ impl Drive {
 /// Time derivative of the state: (v̇, φ̈) from eqs. 10 and 9.
 pub fn derivative(p: &Params, s: ModelState, d: Drive) -> ModelState {
     ModelState {
-        v_mps: (d.force_n - p.c_v * s.v_mps) / p.mass_kg,
-        yaw_rate_radps: (d.yaw_torque_nm - p.c_phi * s.yaw_rate_radps) / p.inertia_kgm2,
+        v_mps: (d.force_n - p.ctl.c_v * s.v_mps) / p.mass_kg,
+        yaw_rate_radps: (d.yaw_torque_nm - p.ctl.c_phi * s.yaw_rate_radps) / p.inertia_kgm2,
     }
 }
 
@@ -68,11 +68,11 @@ fn relax(x: f64, u: f64, c: f64, j: f64, dt: f64) -> f64 {
 /// The state after `dt_s` seconds of constant drive `d` (exact).
 pub fn integrate(p: &Params, s: ModelState, d: Drive, dt_s: f64) -> ModelState {
     ModelState {
-        v_mps: relax(s.v_mps, d.force_n, p.c_v, p.mass_kg, dt_s),
+        v_mps: relax(s.v_mps, d.force_n, p.ctl.c_v, p.mass_kg, dt_s),
         yaw_rate_radps: relax(
             s.yaw_rate_radps,
             d.yaw_torque_nm,
-            p.c_phi,
+            p.ctl.c_phi,
             p.inertia_kgm2,
             dt_s,
         ),
@@ -118,9 +118,10 @@ mod tests {
             yaw_rate_radps: 0.3,
         };
         let t = 1.3;
-        let exact_v = 2.0 / p.c_v + (s0.v_mps - 2.0 / p.c_v) * (-p.c_v * t / p.mass_kg).exp();
-        let exact_w = 0.7 / p.c_phi
-            + (s0.yaw_rate_radps - 0.7 / p.c_phi) * (-p.c_phi * t / p.inertia_kgm2).exp();
+        let exact_v =
+            2.0 / p.ctl.c_v + (s0.v_mps - 2.0 / p.ctl.c_v) * (-p.ctl.c_v * t / p.mass_kg).exp();
+        let exact_w = 0.7 / p.ctl.c_phi
+            + (s0.yaw_rate_radps - 0.7 / p.ctl.c_phi) * (-p.ctl.c_phi * t / p.inertia_kgm2).exp();
         for steps in [1usize, 13, 130, 1300] {
             let dt = t / steps as f64;
             let mut s = s0;

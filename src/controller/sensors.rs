@@ -95,7 +95,7 @@ pub fn obstacle_drive(p: &Params, distances: &[Option<f64>; MAX_IR_SENSORS]) -> 
     let mut d = Drive::default();
     for (s, dist) in p.ir[..p.ir_count].iter().zip(distances) {
         if let Some(dist) = *dist {
-            let e = (-p.n * dist).exp();
+            let e = (-p.ctl.n * dist).exp();
             d.yaw_torque_nm += s.torque_sign * s.alpha * e; // eq. 9
             d.force_n -= s.beta * e; // eq. 10
         }
@@ -138,7 +138,7 @@ impl IrHold {
             } else {
                 invalid |= 1 << i;
                 self.since_valid_s[i] += dt_s;
-                if self.since_valid_s[i] <= p.ir_hold_s {
+                if self.since_valid_s[i] <= p.ctl.ir_hold_s {
                     out[i] = self.last[i];
                 }
             }
