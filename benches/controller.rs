@@ -12,7 +12,7 @@ fn inputs(k: usize) -> Inputs {
     let t = k as f64 * 0.005;
     let mut i = Inputs {
         sound: SoundInput::fresh(0.4 * (0.7 * t).sin(), Some(1.5 + 0.5 * t.cos())),
-        ..Inputs::default()
+        ..Inputs::clear()
     };
     // Two sensors see an obstacle, one reads nothing, one is missing.
     i.ir[0] = IrReading::at(0.3 + 0.1 * t.sin());

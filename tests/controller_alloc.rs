@@ -39,7 +39,7 @@ fn control_steps_do_not_allocate() {
                     valid: k % 500 < 400,
                     age_s: f64::from(k % 13) * 0.05,
                 },
-                ..Inputs::default()
+                ..Inputs::clear()
             };
             i.ir[k as usize % 4] = IrReading::at(0.05 + 0.1 * f64::from(k % 9));
             if k % 11 == 0 {

@@ -19,7 +19,7 @@ fn armed(cfg: ControllerConfig) -> Controller {
 fn sound(bearing: f64, distance: f64) -> Inputs {
     Inputs {
         sound: SoundInput::fresh(bearing, Some(distance)),
-        ..Inputs::default()
+        ..Inputs::clear()
     }
 }
 
@@ -374,7 +374,7 @@ fn lost_or_stale_sound_fades_out_and_the_robot_comes_to_rest_with_avoidance_acti
         run(&mut c, &sound(0.3, 3.0), 4.0);
         let mut i = Inputs {
             sound: lost,
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         let mut prev_w = 1.0;
         for k in 1..=200 {
@@ -408,10 +408,10 @@ fn no_jump_when_the_sound_returns() {
     let cfg = ControllerConfig::default();
     let mut c = armed(cfg);
     run(&mut c, &sound(0.0, 3.0), 3.0);
-    run(&mut c, &Inputs::default(), 3.0); // sound lost, faded out
+    run(&mut c, &Inputs::clear(), 3.0); // sound lost, faded out
     // It returns from a very different direction.
     let back = sound(1.2, 3.0);
-    let mut prev = c.step(&Inputs::default(), DT);
+    let mut prev = c.step(&Inputs::clear(), DT);
     let mut max_dtau = 0.0f64;
     for _ in 0..400 {
         let o = c.step(&back, DT);

@@ -48,7 +48,7 @@ fn wrap(a: f64) -> f64 {
 
 fn sense(w: &World, poses: &[SensorPose], r: Pose) -> Inputs {
     let (s, c) = r.th.sin_cos();
-    let mut i = Inputs::default();
+    let mut i = Inputs::clear();
     for (k, p) in poses.iter().enumerate() {
         let o = (r.x + c * p.x_m - s * p.y_m, r.y + s * p.x_m + c * p.y_m);
         let d = ((r.th + p.beam_rad).cos(), (r.th + p.beam_rad).sin());

@@ -99,7 +99,7 @@ fn extreme_finite_inputs_held_for_long_stay_finite_and_limited() {
         c.arm();
         let mut i = Inputs {
             sound: SoundInput::fresh(bearing, Some(distance)),
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         i.ir[2] = IrReading::at(f64::MAX);
         for _ in 0..2000 {

@@ -61,8 +61,19 @@ pub struct Inputs {
 }
 
 impl Default for Inputs {
-    /// No sound, every infrared reading "nothing seen".
+    /// No sound and no infrared measurement (each reading invalid, so it
+    /// contributes nothing and shows in `Output::ir_invalid_mask`).
     fn default() -> Self {
+        Inputs {
+            sound: SoundInput::none(),
+            ir: [IrReading::missing(); MAX_IR_SENSORS],
+        }
+    }
+}
+
+impl Inputs {
+    /// No sound, every sensor reporting "nothing within range".
+    pub fn clear() -> Self {
         Inputs {
             sound: SoundInput::none(),
             ir: [IrReading::clear(); MAX_IR_SENSORS],
@@ -367,7 +378,7 @@ mod tests {
         let mut c = Controller::new(&RobotConfig::default(), &ControllerConfig::default()).unwrap();
         let i = Inputs {
             sound: SoundInput::fresh(0.5, Some(3.0)),
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         let o = c.step(&i, 0.01);
         assert_eq!(o.mode, Mode::Disarmed);
@@ -385,7 +396,7 @@ mod tests {
         let mut c = ctl();
         let good = Inputs {
             sound: SoundInput::fresh(0.2, Some(2.0)),
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         for _ in 0..50 {
             c.step(&good, 0.01);
@@ -403,11 +414,19 @@ mod tests {
     }
 
     #[test]
+    fn default_inputs_are_unmeasured_and_flagged() {
+        let mut c = ctl();
+        let o = c.step(&Inputs::default(), 0.01);
+        assert_eq!((o.fault, o.ir_invalid_mask), (None, 0b1111));
+        assert_eq!(c.step(&Inputs::clear(), 0.01).ir_invalid_mask, 0);
+    }
+
+    #[test]
     fn dt_checks() {
         for dt in [0.0, -0.01, f64::INFINITY, 0.3] {
             let mut c = ctl();
             assert_eq!(
-                c.step(&Inputs::default(), dt).fault,
+                c.step(&Inputs::clear(), dt).fault,
                 Some(Fault::BadDt),
                 "{dt}"
             );
@@ -419,7 +438,7 @@ mod tests {
         let mut c = ctl();
         let i = Inputs {
             sound: SoundInput::fresh(0.0, Some(2.0)),
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         for _ in 0..200 {
             c.step(&i, 0.01);
