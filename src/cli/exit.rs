@@ -36,8 +36,20 @@ pub fn classify(err: &anyhow::Error) -> Exit {
         if cause
             .downcast_ref::<crate::protocol::can::ProtocolError>()
             .is_some()
+            || cause
+                .downcast_ref::<crate::controller::ControllerError>()
+                .is_some()
         {
             return Exit::Config;
+        }
+        if let Some(e) = cause.downcast_ref::<crate::analysis::AnalysisError>() {
+            return match e {
+                crate::analysis::AnalysisError::Config(_) => Exit::Config,
+                _ => Exit::DataErr,
+            };
+        }
+        if cause.downcast_ref::<crate::plot::PlotError>().is_some() {
+            return Exit::Failure;
         }
         if let Some(e) = cause.downcast_ref::<std::io::Error>() {
             if e.kind() == std::io::ErrorKind::NotFound {
