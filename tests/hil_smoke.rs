@@ -198,6 +198,7 @@ fn candump_logs_a_socketcan_frame() {
 
 const RATE_HZ: u32 = 48_000;
 const CHANNELS: usize = 2;
+const PERIOD_FRAMES: usize = 2_400;
 
 /// Opens one side of the Loopback at 48 kHz, S16_LE, 2 channels,
 /// interleaved, and checks the card accepted exactly that.
@@ -209,9 +210,13 @@ fn open_pcm(name: &str, dir: Direction) -> PCM {
         hw.set_format(Format::s16()).expect("S16_LE");
         hw.set_channels(CHANNELS as u32).expect("2 channels");
         hw.set_rate(RATE_HZ, ValueOr::Nearest).expect("48 kHz");
-        hw.set_period_size_near(480, ValueOr::Nearest)
-            .expect("10 ms periods");
-        hw.set_buffer_size_near(4 * 480).expect("40 ms buffer");
+        // Large buffers: under TCG on a loaded host a thread may stall for
+        // tens of milliseconds, and an xrun would fail this test for a
+        // reason that has nothing to do with the rig.
+        hw.set_period_size_near(PERIOD_FRAMES as alsa::pcm::Frames, ValueOr::Nearest)
+            .expect("50 ms periods");
+        hw.set_buffer_size_near(10 * PERIOD_FRAMES as alsa::pcm::Frames)
+            .expect("500 ms buffer");
         pcm.hw_params(&hw)
             .unwrap_or_else(|e| panic!("apply hw params to {name}: {e}"));
     }
@@ -253,7 +258,7 @@ fn loopback_carries_stereo_s16_at_48khz_with_channel_0_left() {
         // Bounded by the audio clock: at most 5 s of audio in all.
         let limit = FRAMES + 5 * RATE_HZ as usize;
         let mut got: Vec<i16> = Vec::with_capacity(limit * CHANNELS);
-        let mut chunk = [0i16; 480 * CHANNELS];
+        let mut chunk = [0i16; PERIOD_FRAMES * CHANNELS];
         let mut start: Option<usize> = None;
         while got.len() < limit * CHANNELS {
             assert!(
@@ -280,7 +285,7 @@ fn loopback_carries_stereo_s16_at_48khz_with_channel_0_left() {
 
     let pcm = open_pcm(LOOPBACK_PLAYBACK, Direction::Playback);
     let io = pcm.io_i16().expect("i16 io");
-    let silence = vec![0i16; 4 * 480 * CHANNELS];
+    let silence = vec![0i16; 2 * PERIOD_FRAMES * CHANNELS];
     for block in [signal.as_slice(), silence.as_slice()] {
         let mut done = 0;
         while done < block.len() {
