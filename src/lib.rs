@@ -10,6 +10,7 @@
 //! frames (x forward, y left, angles counter-clockwise, so a source on the
 //! left has a positive bearing); audio channel 0 is the left microphone.
 
+pub mod acoustics;
 pub mod cli;
 pub mod clock;
 pub mod config;
@@ -17,3 +18,4 @@ pub mod controller;
 pub mod localize;
 pub mod protocol;
 pub mod rt;
+pub mod wav;
