@@ -11,11 +11,13 @@
 //! left has a positive bearing); audio channel 0 is the left microphone.
 
 pub mod acoustics;
+pub mod analysis;
 pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod controller;
 pub mod localize;
+pub mod plot;
 pub mod protocol;
 pub mod rt;
 pub mod sim;
