@@ -16,8 +16,10 @@
 //! ```
 //!
 //! Row 5 column 2 is `−c²k_v/M`; the extracted text's `+c²k_v/M` is a sign
-//! error (it breaks the `c : s` proportionality of rows 5 and 6 that eq. 25
-//! imposes, and makes 574 of the 1600 Fig. 7 points unstable).
+//! error: it breaks the `c : s` proportionality of rows 5 and 6 that eq. 25
+//! imposes, so the constraint mode leaves 0, and every one of the 1600
+//! Fig. 7 points gets an eigenvalue with Re > 0 (574 even when the
+//! eigenvalue nearest 0 is set aside).
 //!
 //! This module builds the general form, in which every sensor `i`
 //! contributes through `p_i = n e^{−n d_i}` (the slope of its term), its
@@ -61,10 +63,10 @@ impl Plant {
         Plant {
             mass_kg: p.mass_kg,
             inertia_kgm2: p.inertia_kgm2,
-            c_v: p.c_v,
-            c_phi: p.c_phi,
-            k_v: p.k_v,
-            k_phi: p.k_phi,
+            c_v: p.ctl.c_v,
+            c_phi: p.ctl.c_phi,
+            k_v: p.ctl.k_v,
+            k_phi: p.ctl.k_phi,
         }
     }
 }
@@ -219,11 +221,12 @@ pub fn constraint_row(phi_d_rad: f64, v_d_mps: f64) -> SMatrix<f64, 1, 6> {
     SMatrix::<f64, 1, 6>::from_row_slice(&[v_d_mps, 0.0, 0.0, 0.0, s, -c])
 }
 
+/// Table I plant and the default wall-side sensors, for unit tests.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) mod fixtures {
+    use super::{Plant, WallSensor};
 
-    fn plant() -> Plant {
+    pub(crate) fn plant() -> Plant {
         Plant {
             mass_kg: 9.6,
             inertia_kgm2: 0.24,
@@ -234,7 +237,7 @@ mod tests {
         }
     }
 
-    fn wall() -> [WallSensor; 2] {
+    pub(crate) fn wall() -> [WallSensor; 2] {
         [
             WallSensor {
                 xi_rad: 60f64.to_radians(),
@@ -248,6 +251,12 @@ mod tests {
             },
         ]
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::{plant, wall};
+    use super::*;
 
     #[test]
     fn general_form_reduces_to_the_derived_eq_28() {
