@@ -17,6 +17,7 @@ pub mod clock;
 pub mod config;
 pub mod controller;
 pub mod localize;
+pub mod pilot;
 pub mod plot;
 pub mod protocol;
 pub mod rt;

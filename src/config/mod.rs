@@ -38,6 +38,9 @@ pub struct Config {
     pub controller: crate::controller::ControllerConfig,
     /// Microphones and the sound localization.
     pub localizer: crate::localize::LocalizerConfig,
+    /// The pilot's improvements over the paper's controller (all off by
+    /// default).
+    pub pilot: crate::pilot::PilotConfig,
     /// CAN interface, identifiers and timeouts.
     pub can: crate::protocol::can::CanConfig,
     /// ALSA capture.
@@ -55,6 +58,7 @@ impl Validate for Config {
         v.section("robot", |v| self.robot.validate(v));
         v.section("controller", |v| self.controller.validate(v));
         v.section("localizer", |v| self.localizer.validate(v));
+        v.section("pilot", |v| self.pilot.validate(v));
         v.section("can", |v| self.can.validate(v));
         v.section("audio", |v| self.audio.validate(v));
         v.section("control", |v| self.control.validate(v));

@@ -21,6 +21,7 @@
 //! (same seed, bit-identical results); queries and steps do not allocate.
 
 pub mod geometry;
+pub mod mics;
 pub mod paths;
 pub mod plant;
 pub mod random;
@@ -31,6 +32,7 @@ pub mod table2;
 pub mod world;
 
 pub use geometry::{Polygon, Segment, Vec2};
+pub use mics::{BurstSpec, MicParams, MicSynth};
 pub use paths::{PathParams, SoundPaths, Tap, TapKind, TapList};
 pub use plant::{Disturbance, ModelError, MotorParams, Plant, PlantParams, PlantState, Pose};
 pub use scenario::{Scenario, ScenarioError};

@@ -109,6 +109,15 @@ impl TapList {
         }
     }
 
+    /// A list of the first [`MAX_TAPS`] of `taps` (for tests and tools).
+    pub fn from_slice(taps: &[Tap]) -> TapList {
+        let mut l = TapList::new();
+        for &t in taps {
+            l.push(t);
+        }
+        l
+    }
+
     /// The taps.
     pub fn as_slice(&self) -> &[Tap] {
         &self.taps[..self.len]

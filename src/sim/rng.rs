@@ -20,6 +20,14 @@ pub(crate) mod stream {
     pub const INFRARED: u64 = 1;
     /// Wheel encoders.
     pub const ENCODERS: u64 = 2;
+    /// The speaker's noise loop (microphone synthesis).
+    pub const MIC_SOURCE: u64 = 16;
+    /// Self-noise loop of the left microphone.
+    pub const MIC_NOISE_LEFT: u64 = 17;
+    /// Self-noise loop of the right microphone.
+    pub const MIC_NOISE_RIGHT: u64 = 18;
+    /// Offsets into the self-noise loops.
+    pub const MIC_NOISE_OFFSETS: u64 = 19;
 }
 
 /// A seeded random stream with a normal-variate helper.

@@ -1,0 +1,287 @@
+//! `[pilot]`: the switches and parameters of the pilot's improvements over
+//! the paper's controller, and their compact run-time form.
+//!
+//! Every improvement is off by default: `[pilot]` with its defaults is the
+//! paper's controller exactly. [`PilotConfig::improved`] (the CLI's
+//! `--pilot improved`) switches all of them on with the documented values.
+//!
+//! Invariants: after [`Validate`] passes every number is finite and in its
+//! documented range, and the real plus virtual infrared sensors fit in
+//! [`crate::controller::MAX_IR_SENSORS`] (checked by [`super::PilotParams`]).
+
+use crate::config::{Validate, Validator};
+use crate::controller::{IrSensorConfig, Side};
+use serde::{Deserialize, Serialize};
+
+/// `[pilot]`: the robot's "brain" around the reference-model controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct PilotConfig {
+    /// Short-term obstacle memory in the odometry frame (the blind spot).
+    pub memory: MemoryConfig,
+    /// Front/back disambiguation of the two-microphone bearing.
+    pub front_back: FrontBackConfig,
+    /// Search when the sound is lost.
+    pub search: SearchConfig,
+}
+
+impl PilotConfig {
+    /// The paper's controller: every improvement off (the default).
+    pub fn paper() -> PilotConfig {
+        PilotConfig::default()
+    }
+
+    /// Every improvement on, with the default parameters.
+    pub fn improved() -> PilotConfig {
+        let mut c = PilotConfig::default();
+        c.memory.enabled = true;
+        c.front_back.enabled = true;
+        c.search.enabled = true;
+        c
+    }
+
+    /// Whether any improvement is on.
+    pub fn any_enabled(&self) -> bool {
+        self.memory.enabled || self.front_back.enabled || self.search.enabled
+    }
+}
+
+impl Validate for PilotConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.section("memory", |v| self.memory.validate(v));
+        v.section("front_back", |v| self.front_back.validate(v));
+        v.section("search", |v| self.search.validate(v));
+    }
+}
+
+/// `[pilot.memory]`: infrared hits remembered in the odometry frame and
+/// replayed as readings of virtual sensors that fill the real sensors' gaps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MemoryConfig {
+    /// Switch.
+    pub enabled: bool,
+    /// A remembered point is forgotten after this long, s.
+    pub duration_s: f64,
+    /// A sensor's new hit closer than this to its last remembered one
+    /// refreshes that point instead of adding one, m.
+    pub min_spacing_m: f64,
+    /// Points farther than this from the robot are forgotten, m.
+    pub forget_distance_m: f64,
+    /// Only readings closer than this are remembered (far readings are the
+    /// noisiest), m.
+    pub record_max_m: f64,
+    /// Half-width of the cone in which a (virtual or real) sensor sees a
+    /// remembered point, deg.
+    pub cone_half_width_deg: f64,
+    /// Also let the real sensors' slots see remembered points (the nearer
+    /// of the measured and the remembered distance is used).
+    pub apply_to_real: bool,
+    /// Virtual sensors (same keys as `[[robot.ir_sensors]]`); they read only
+    /// the memory. Appended after the real sensors.
+    pub virtual_sensors: Vec<IrSensorConfig>,
+}
+
+fn virtual_sensor(
+    side: Side,
+    xi_deg: f64,
+    alpha: f64,
+    beta: f64,
+    beam_offset_deg: f64,
+) -> IrSensorConfig {
+    IrSensorConfig {
+        side,
+        xi_deg,
+        alpha,
+        beta,
+        inset_m: 0.07,
+        beam_offset_deg,
+    }
+}
+
+impl Default for MemoryConfig {
+    fn default() -> Self {
+        MemoryConfig {
+            enabled: false,
+            duration_s: 8.0,
+            min_spacing_m: 0.04,
+            forget_distance_m: 2.0,
+            record_max_m: 0.7,
+            cone_half_width_deg: 12.0,
+            apply_to_real: true,
+            // Between and beside the real beams (30° and 70° off the
+            // heading): two looking straight ahead from 8° off the centre
+            // line, then 50° and 90° off the heading on each side.
+            virtual_sensors: vec![
+                virtual_sensor(Side::Left, 82.0, 4.0, 4.0, -8.0),
+                virtual_sensor(Side::Left, 40.0, 5.0, 2.0, 0.0),
+                virtual_sensor(Side::Left, 0.0, 3.0, 0.0, 0.0),
+                virtual_sensor(Side::Right, 82.0, 4.0, 4.0, 8.0),
+                virtual_sensor(Side::Right, 40.0, 5.0, 2.0, 0.0),
+                virtual_sensor(Side::Right, 0.0, 3.0, 0.0, 0.0),
+            ],
+        }
+    }
+}
+
+impl Validate for MemoryConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.range("duration_s", self.duration_s, 0.01, 600.0);
+        v.range("min_spacing_m", self.min_spacing_m, 0.001, 1.0);
+        v.range("forget_distance_m", self.forget_distance_m, 0.1, 100.0);
+        v.range("record_max_m", self.record_max_m, 0.01, 10.0);
+        v.range("cone_half_width_deg", self.cone_half_width_deg, 0.0, 60.0);
+        for (i, s) in self.virtual_sensors.iter().enumerate() {
+            v.section(&format!("virtual_sensors[{i}]"), |v| {
+                v.range("xi_deg", s.xi_deg, -90.0, 90.0);
+                v.range("alpha", s.alpha, 0.0, 1000.0);
+                v.range("beta", s.beta, 0.0, 1000.0);
+                v.range("inset_m", s.inset_m, 0.0, 1.0);
+                v.range("beam_offset_deg", s.beam_offset_deg, -90.0, 90.0);
+            });
+        }
+    }
+}
+
+/// `[pilot.front_back]`: two microphones hear a source behind as its mirror
+/// image in front; turning tells them apart (see `front_back.rs`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrontBackConfig {
+    /// Switch.
+    pub enabled: bool,
+    /// Memory of the evidence (exponential forgetting), s.
+    pub window_s: f64,
+    /// Lag applied to the motion before it is compared with the bearing:
+    /// the localizer's averaging and frame delay, s.
+    pub lag_s: f64,
+    /// |regression slope| needed to decide (+1 front, −1 back).
+    pub decide_slope: f64,
+    /// Expected change of sin ψ over the window needed to decide.
+    pub min_excitation: f64,
+    /// While "behind", a raw bearing beyond this means the source has come
+    /// round to the side: it is in front from now on, deg.
+    pub crossover_deg: f64,
+    /// Distance assumed when the level gives none, m.
+    pub default_range_m: f64,
+    /// Bearing offset of the probing turn made when the evidence is too
+    /// weak to decide, deg (0: no probe).
+    pub probe_deg: f64,
+    /// While the source is believed behind, do not approach (turn first).
+    pub turn_before_approach: bool,
+}
+
+impl Default for FrontBackConfig {
+    fn default() -> Self {
+        FrontBackConfig {
+            enabled: false,
+            window_s: 1.5,
+            lag_s: 0.1,
+            decide_slope: 0.4,
+            min_excitation: 0.15,
+            crossover_deg: 75.0,
+            default_range_m: 2.0,
+            probe_deg: 20.0,
+            turn_before_approach: true,
+        }
+    }
+}
+
+impl Validate for FrontBackConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.range("window_s", self.window_s, 0.05, 60.0);
+        v.range("lag_s", self.lag_s, 0.0, 5.0);
+        v.range("decide_slope", self.decide_slope, 0.0, 1.0);
+        v.range("min_excitation", self.min_excitation, 0.0, 10.0);
+        v.range("crossover_deg", self.crossover_deg, 0.0, 90.0);
+        v.range("default_range_m", self.default_range_m, 0.1, 100.0);
+        v.range("probe_deg", self.probe_deg, 0.0, 90.0);
+    }
+}
+
+/// `[pilot.search]`: what to do while no usable sound arrives.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SearchConfig {
+    /// Switch.
+    pub enabled: bool,
+    /// The sound counts as lost after this long without a fresh valid
+    /// estimate, s.
+    pub lost_after_s: f64,
+    /// Bearing fed to the controller to turn on the spot, deg.
+    pub turn_bearing_deg: f64,
+    /// Turn this far (odometry) before wandering, deg.
+    pub turn_deg: f64,
+    /// Then drive forward (infrared avoidance on) this long, s.
+    pub wander_s: f64,
+    /// Approach distance fed while wandering, m (beyond r_s).
+    pub wander_push_m: f64,
+}
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        SearchConfig {
+            enabled: false,
+            lost_after_s: 1.5,
+            turn_bearing_deg: 60.0,
+            turn_deg: 400.0,
+            wander_s: 3.0,
+            wander_push_m: 0.6,
+        }
+    }
+}
+
+impl Validate for SearchConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.range("lost_after_s", self.lost_after_s, 0.01, 60.0);
+        v.range("turn_bearing_deg", self.turn_bearing_deg, 1.0, 180.0);
+        v.range("turn_deg", self.turn_deg, 1.0, 3600.0);
+        v.range("wander_s", self.wander_s, 0.0, 60.0);
+        v.range("wander_push_m", self.wander_push_m, 0.0, 10.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_off_and_valid_improved_switches_everything_on() {
+        let d = PilotConfig::default();
+        assert!(!d.any_enabled());
+        let mut v = Validator::default();
+        d.validate(&mut v);
+        assert!(v.into_errors().is_empty());
+        let i = PilotConfig::improved();
+        assert!(i.memory.enabled && i.front_back.enabled && i.search.enabled);
+        assert_eq!(i.memory.virtual_sensors, d.memory.virtual_sensors);
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let mut c = PilotConfig::default();
+        c.memory.duration_s = f64::NAN;
+        c.memory.virtual_sensors[1].xi_deg = 100.0;
+        c.front_back.decide_slope = 2.0;
+        c.search.turn_bearing_deg = 0.0;
+        let mut v = Validator::default();
+        v.section("pilot", |v| c.validate(v));
+        let keys: Vec<String> = v.into_errors().into_iter().map(|e| e.key).collect();
+        assert_eq!(
+            keys,
+            [
+                "pilot.memory.duration_s",
+                "pilot.memory.virtual_sensors[1].xi_deg",
+                "pilot.front_back.decide_slope",
+                "pilot.search.turn_bearing_deg"
+            ]
+        );
+    }
+
+    #[test]
+    fn unknown_keys_are_refused() {
+        assert!(toml::from_str::<PilotConfig>("[memory]\nenabeld = true\n").is_err());
+        let c: PilotConfig = toml::from_str("[search]\nenabled = true\n").unwrap();
+        assert!(c.search.enabled && !c.memory.enabled);
+    }
+}

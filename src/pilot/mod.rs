@@ -1,0 +1,442 @@
+//! The pilot: the robot's "brain" that the simulator and the daemon both
+//! call — the paper's reference-model [`Controller`] plus the improvements
+//! of issue 4 §8, each behind a `[pilot]` switch.
+//!
+//! Purpose: the paper's failures (Table II) have two causes it names itself:
+//! an obstacle corner in the infrared blind spot (p3, low obstacle) and a
+//! sound that is lost or heard mirrored when the robot faces away from it
+//! (σ = 90°). The pilot removes both without touching the reference model:
+//! every improvement only rewrites the controller's INPUTS, so the motion is
+//! always the reference model's (eqs. 9–10), with its nonholonomic
+//! consistency, its limits and its obstacle terms.
+//!
+//! Algorithm, per step of caller-given `dt_s`:
+//! 1. malformed inputs (NaN, a bad dt) are handed to the controller as they
+//!    are: it faults (zero output) exactly as the bare controller does, and
+//!    the pilot's own state does not change;
+//! 2. odometry from the wheel angles ([`odometry`]);
+//! 3. obstacle memory ([`memory`], `[pilot.memory]`): record the real
+//!    sensors' hits, replay them to virtual sensors appended after the real
+//!    ones (and, optionally, into the real sensors' slots);
+//! 4. front/back disambiguation ([`front_back`], `[pilot.front_back]`):
+//!    compare how the bearing moves with how the robot moves; hand on the
+//!    true bearing when the source is behind;
+//! 5. search ([`search`], `[pilot.search]`): while no usable sound arrives,
+//!    hand the controller a synthetic estimate that turns it on the spot,
+//!    then wanders;
+//! 6. [`Controller::step`].
+//!
+//! With every switch off the pilot is the bare controller, bit for bit (no
+//! virtual sensors, inputs passed through; tested).
+//!
+//! Invariants: pure (no I/O, no clock); [`Pilot::step`] does not allocate;
+//! parameters are a `Copy` value ([`PilotParams`]) built off the real-time
+//! path and applied at a step boundary ([`Pilot::set_params`]).
+
+mod config;
+pub mod front_back;
+pub mod memory;
+pub mod odometry;
+pub mod search;
+
+pub use config::{FrontBackConfig, MemoryConfig, PilotConfig, SearchConfig};
+pub use front_back::Belief;
+pub use search::Phase;
+
+use crate::config::{FieldError, Validate, Validator};
+use crate::controller::{
+    self, Controller, ControllerConfig, ControllerError, Inputs, IrReading, MAX_IR_SENSORS, Mode,
+    Output, Params, RobotConfig, SensorPose, SoundInput,
+};
+use front_back::{FrontBack, FrontBackParams};
+use memory::{MemoryParams, ObstacleMemory};
+use odometry::{OdomPose, Odometry};
+use search::{Search, SearchParams};
+
+/// Why a pilot could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum PilotError {
+    /// `[robot]` or `[controller]` (with the virtual sensors) is invalid.
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+    /// `[pilot]` is invalid.
+    #[error("invalid [pilot] configuration: {}", list(.0))]
+    Config(Vec<FieldError>),
+}
+
+fn list(e: &[FieldError]) -> String {
+    e.iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Everything the pilot reads in one step. `Copy` and heap-free.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PilotInputs {
+    /// The sound estimate, as for the controller.
+    pub sound: SoundInput,
+    /// The real infrared readings, indexed like `robot.ir_sensors`.
+    pub ir: [IrReading; MAX_IR_SENSORS],
+    /// Wheel angles `[θ_l, θ_r]` from the encoders, rad, if read this step
+    /// (absolute: they keep counting while a read is lost).
+    pub wheel_angles_rad: Option<[f64; 2]>,
+}
+
+impl Default for PilotInputs {
+    fn default() -> Self {
+        PilotInputs {
+            sound: SoundInput::none(),
+            ir: [IrReading::clear(); MAX_IR_SENSORS],
+            wheel_angles_rad: None,
+        }
+    }
+}
+
+/// The validated, `Copy` form of `[robot]`, `[controller]` and `[pilot]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PilotParams {
+    /// The controller's parameters: the real sensors, then the virtual ones.
+    pub controller: Params,
+    /// Number of real infrared sensors (the first entries).
+    pub real_ir: usize,
+    /// Robot-frame pose of every sensor, real and virtual.
+    pub sensor_poses: [SensorPose; MAX_IR_SENSORS],
+    /// Obstacle memory, when on.
+    pub memory: Option<MemoryParams>,
+    /// Also replay the memory into the real sensors' slots.
+    pub memory_to_real: bool,
+    /// Front/back disambiguation, when on.
+    pub front_back: Option<FrontBackParams>,
+    /// Search, when on.
+    pub search: Option<SearchParams>,
+}
+
+impl PilotParams {
+    /// Validates the three sections and builds the run-time parameters.
+    pub fn new(
+        robot: &RobotConfig,
+        ctl: &ControllerConfig,
+        pilot: &PilotConfig,
+    ) -> Result<PilotParams, PilotError> {
+        let mut v = Validator::default();
+        v.section("pilot", |v| pilot.validate(v));
+        let real_ir = robot.ir_sensors.len();
+        let m = &pilot.memory;
+        if m.enabled && real_ir + m.virtual_sensors.len() > MAX_IR_SENSORS {
+            v.error(
+                "pilot.memory.virtual_sensors",
+                format!(
+                    "{real_ir} real and {} virtual sensors exceed the {MAX_IR_SENSORS} the controller takes",
+                    m.virtual_sensors.len()
+                ),
+            );
+        }
+        let errors = v.into_errors();
+        if !errors.is_empty() {
+            return Err(PilotError::Config(errors));
+        }
+        let mut extended = robot.clone();
+        if m.enabled {
+            extended
+                .ir_sensors
+                .extend(m.virtual_sensors.iter().cloned());
+        }
+        let controller = Params::new(&extended, ctl)?;
+        let mut sensor_poses = [SensorPose {
+            x_m: 0.0,
+            y_m: 0.0,
+            beam_rad: 0.0,
+        }; MAX_IR_SENSORS];
+        for (i, slot) in sensor_poses.iter_mut().enumerate() {
+            if let Some(p) = extended.sensor_pose(i) {
+                *slot = p;
+            }
+        }
+        let max_age_s = ctl.sound_max_age_s;
+        let fb = &pilot.front_back;
+        let s = &pilot.search;
+        Ok(PilotParams {
+            controller,
+            real_ir,
+            sensor_poses,
+            memory: m.enabled.then(|| MemoryParams {
+                duration_s: m.duration_s,
+                min_spacing_m: m.min_spacing_m,
+                forget_distance_m: m.forget_distance_m,
+                record_max_m: m.record_max_m,
+                cone_tan: m.cone_half_width_deg.to_radians().tan(),
+                min_range_m: robot.ir_min_range_m,
+                max_range_m: robot.ir_max_range_m,
+            }),
+            memory_to_real: m.apply_to_real,
+            front_back: fb.enabled.then(|| FrontBackParams {
+                window_s: fb.window_s,
+                lag_s: fb.lag_s,
+                decide_slope: fb.decide_slope,
+                min_excitation: fb.min_excitation,
+                crossover_rad: fb.crossover_deg.to_radians(),
+                default_range_m: fb.default_range_m,
+                probe_rad: fb.probe_deg.to_radians(),
+                turn_before_approach: fb.turn_before_approach,
+                max_age_s,
+            }),
+            search: s.enabled.then(|| SearchParams {
+                lost_after_s: s.lost_after_s,
+                turn_bearing_rad: s.turn_bearing_deg.to_radians(),
+                turn_rad: s.turn_deg.to_radians(),
+                wander_s: s.wander_s,
+                wander_push_m: s.wander_push_m,
+                max_age_s,
+            }),
+        })
+    }
+
+    /// From a whole configuration file.
+    pub fn from_config(c: &crate::config::Config) -> Result<PilotParams, PilotError> {
+        PilotParams::new(&c.robot, &c.controller, &c.pilot)
+    }
+}
+
+/// What the pilot's improvements are doing, for telemetry and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PilotStatus {
+    /// Dead-reckoned pose in the odometry frame.
+    pub odom: OdomPose,
+    /// Remembered obstacle points.
+    pub memory_points: usize,
+    /// Nearest virtual reading this step, m (`None`: nothing remembered in
+    /// any virtual cone, or no memory).
+    pub nearest_virtual_m: Option<f64>,
+    /// Front/back belief.
+    pub belief: Belief,
+    /// Whether the belief rests on evidence.
+    pub belief_confirmed: bool,
+    /// Front/back regression slope.
+    pub front_back_slope: f64,
+    /// Search phase.
+    pub search: Phase,
+    /// The sound input the controller was given this step.
+    pub sound_used: SoundInput,
+}
+
+/// The pilot. See the module documentation.
+#[derive(Debug, Clone)]
+pub struct Pilot {
+    params: PilotParams,
+    controller: Controller,
+    odometry: Odometry,
+    memory: ObstacleMemory,
+    front_back: FrontBack,
+    search: Search,
+    last_real_bearing: f64,
+    status: PilotStatus,
+}
+
+impl Pilot {
+    /// Validates `[robot]`, `[controller]` and `[pilot]` of `cfg` and builds
+    /// a disarmed pilot.
+    pub fn new(cfg: &crate::config::Config) -> Result<Pilot, PilotError> {
+        Ok(Pilot::from_params(PilotParams::from_config(cfg)?))
+    }
+
+    /// A disarmed pilot on already validated parameters.
+    pub fn from_params(params: PilotParams) -> Pilot {
+        Pilot {
+            params,
+            controller: Controller::from_params(params.controller),
+            odometry: Odometry::default(),
+            memory: ObstacleMemory::default(),
+            front_back: FrontBack::default(),
+            search: Search::default(),
+            last_real_bearing: 0.0,
+            status: PilotStatus::default(),
+        }
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &PilotParams {
+        &self.params
+    }
+
+    /// Replaces the parameters at a step boundary (runtime tuning; does not
+    /// allocate). The motion and the mode carry over; an improvement that is
+    /// switched off forgets its state.
+    pub fn set_params(&mut self, params: PilotParams) {
+        if params.memory.is_none() || params.real_ir != self.params.real_ir {
+            self.memory.clear();
+        }
+        if params.front_back.is_none() {
+            self.front_back.clear();
+        }
+        if params.search.is_none() {
+            self.search.clear();
+        }
+        self.controller.set_params(params.controller);
+        self.params = params;
+    }
+
+    /// Validates a new configuration and applies it like [`Self::set_params`].
+    pub fn set_config(&mut self, cfg: &crate::config::Config) -> Result<(), PilotError> {
+        self.set_params(PilotParams::from_config(cfg)?);
+        Ok(())
+    }
+
+    /// The controller's mode.
+    pub fn mode(&self) -> Mode {
+        self.controller.mode()
+    }
+
+    /// The wrapped controller (its state and parameters).
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// What the improvements are doing.
+    pub fn status(&self) -> PilotStatus {
+        self.status
+    }
+
+    /// The obstacle memory (for plots and tests).
+    pub fn memory(&self) -> &ObstacleMemory {
+        &self.memory
+    }
+
+    /// Starts (or resumes) following the sound; see [`Controller::arm`].
+    /// From `Disarmed`/`Faulted` the front/back belief and the search start
+    /// afresh (the robot may have been carried anywhere).
+    pub fn arm(&mut self) {
+        if matches!(self.controller.mode(), Mode::Disarmed | Mode::Faulted) {
+            self.front_back.clear();
+            self.search.clear();
+        }
+        self.controller.arm();
+    }
+
+    /// Decelerates to zero, then disarms; see [`Controller::command_stop`].
+    pub fn command_stop(&mut self) {
+        self.controller.command_stop();
+    }
+
+    /// Emergency stop; see [`Controller::estop`].
+    pub fn estop(&mut self) {
+        self.controller.estop();
+    }
+
+    /// Back to the state after construction.
+    pub fn reset(&mut self) {
+        *self = Pilot::from_params(self.params);
+    }
+
+    /// One step of `dt_s` seconds. Never allocates, never panics, never
+    /// returns a non-finite number.
+    pub fn step(&mut self, inputs: &PilotInputs, dt_s: f64) -> Output {
+        let p = self.params;
+        let n = p.controller.ir_count;
+        let mut ci = Inputs {
+            sound: inputs.sound,
+            ir: inputs.ir,
+        };
+        // Slots past the real sensors belong to the virtual ones.
+        for r in &mut ci.ir[p.real_ir..n] {
+            *r = IrReading::clear();
+        }
+        let malformed = !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= p.controller.ctl.max_dt_s)
+            || inputs.sound.is_malformed()
+            || controller::sensors::first_malformed(&p.controller, &ci.ir).is_some();
+        if malformed {
+            // The controller faults on exactly these; nothing else changes.
+            let out = self.controller.step(&ci, dt_s);
+            self.status.sound_used = ci.sound;
+            return out;
+        }
+        let state = self.controller.state();
+        self.odometry.update(
+            inputs.wheel_angles_rad,
+            (state.v_mps, state.yaw_rate_radps),
+            dt_s,
+            p.controller.wheel_radius_m,
+            p.controller.half_track_m,
+        );
+        let pose = self.odometry.pose();
+        self.status.nearest_virtual_m = None;
+        if let Some(mp) = &p.memory {
+            self.remember(&mut ci, &pose, mp, dt_s);
+        }
+        let r_s = p.controller.ctl.r_s_m;
+        if let Some(fp) = &p.front_back {
+            self.front_back.update(
+                &inputs.sound,
+                self.odometry.v_mps(),
+                self.odometry.yaw_rate_radps(),
+                dt_s,
+                fp,
+            );
+            ci.sound = self.front_back.apply(ci.sound, r_s, fp);
+        }
+        let fresh = ci.sound.valid && ci.sound.age_s <= p.controller.ctl.sound_max_age_s;
+        if fresh {
+            self.last_real_bearing = ci.sound.bearing_rad;
+        }
+        if let Some(sp) = &p.search {
+            let was = self.search.phase();
+            self.search.update(
+                &ci.sound,
+                self.last_real_bearing,
+                self.odometry.yaw_rate_radps(),
+                dt_s,
+                sp,
+            );
+            if was == Phase::Idle && self.search.phase() != Phase::Idle {
+                // The source may be anywhere when it is heard again.
+                self.front_back.unconfirm();
+            }
+            if let Some(s) = self.search.synthetic(r_s, sp) {
+                ci.sound = s;
+            }
+        }
+        let out = self.controller.step(&ci, dt_s);
+        self.status.odom = pose;
+        self.status.memory_points = self.memory.len();
+        self.status.belief = self.front_back.belief();
+        self.status.belief_confirmed = self.front_back.confirmed();
+        self.status.front_back_slope = self.front_back.slope();
+        self.status.search = self.search.phase();
+        self.status.sound_used = ci.sound;
+        out
+    }
+
+    /// Step 3: record the real hits, replay the memory into the slots.
+    fn remember(&mut self, ci: &mut Inputs, pose: &OdomPose, mp: &MemoryParams, dt_s: f64) {
+        let p = &self.params;
+        self.memory.age(dt_s, pose, mp);
+        for i in 0..p.real_ir {
+            let r = ci.ir[i];
+            if r.valid {
+                self.memory
+                    .record(i, &p.sensor_poses[i], r.distance_m, pose, mp);
+            }
+        }
+        let mut nearest: Option<f64> = None;
+        for i in 0..p.controller.ir_count {
+            let is_real = i < p.real_ir;
+            if is_real && !p.memory_to_real {
+                continue;
+            }
+            let Some(d) = self.memory.replay(&p.sensor_poses[i], pose, mp) else {
+                continue;
+            };
+            if !is_real {
+                nearest = Some(nearest.map_or(d, |n| n.min(d)));
+            }
+            let slot = &mut ci.ir[i];
+            if !slot.valid || d < slot.distance_m {
+                *slot = IrReading::at(d);
+            }
+        }
+        self.status.nearest_virtual_m = nearest;
+    }
+}
+
+#[cfg(test)]
+mod tests;

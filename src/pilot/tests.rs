@@ -1,0 +1,319 @@
+use super::*;
+use crate::config::Config;
+
+fn config(pilot: PilotConfig) -> Config {
+    Config {
+        pilot,
+        ..Config::default()
+    }
+}
+
+fn armed(pilot: PilotConfig) -> Pilot {
+    let mut p = Pilot::new(&config(pilot)).unwrap();
+    p.arm();
+    p
+}
+
+/// A deterministic pseudo-random sequence in [0, 1).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[test]
+fn with_every_switch_off_the_pilot_is_the_bare_controller_bit_for_bit() {
+    let cfg = Config::default();
+    let mut pilot = Pilot::new(&cfg).unwrap();
+    let mut bare = Controller::new(&cfg.robot, &cfg.controller).unwrap();
+    let mut rng = Lcg(7);
+    for k in 0..5000 {
+        // Commands now and then, like an operator.
+        match k % 1000 {
+            0 => {
+                pilot.arm();
+                bare.arm();
+            }
+            700 => {
+                pilot.command_stop();
+                bare.command_stop();
+            }
+            950 => {
+                pilot.estop();
+                bare.estop();
+            }
+            _ => {}
+        }
+        let mut inputs = PilotInputs {
+            sound: if rng.next() < 0.8 {
+                SoundInput {
+                    bearing_rad: 3.0 * (rng.next() - 0.5),
+                    distance_m: (rng.next() < 0.7).then(|| 0.3 + 3.0 * rng.next()),
+                    valid: rng.next() < 0.9,
+                    age_s: 0.6 * rng.next(),
+                }
+            } else {
+                SoundInput::none()
+            },
+            wheel_angles_rad: Some([rng.next(), rng.next()]),
+            ..PilotInputs::default()
+        };
+        for r in inputs.ir.iter_mut().take(4) {
+            let u = rng.next();
+            *r = if u < 0.1 {
+                IrReading::missing()
+            } else if u < 0.5 {
+                IrReading::clear()
+            } else {
+                IrReading::at(u)
+            };
+        }
+        // A malformed step once in a while.
+        let dt = if k % 777 == 776 { f64::NAN } else { 0.005 };
+        let a = pilot.step(&inputs, dt);
+        let b = bare.step(
+            &Inputs {
+                sound: inputs.sound,
+                ir: inputs.ir,
+            },
+            dt,
+        );
+        assert_eq!(a, b, "step {k}");
+        assert_eq!(pilot.mode(), bare.mode());
+    }
+}
+
+/// An ideal differential-drive robot following the pilot's setpoints, with
+/// a point source: the pilot hears `asin(sin θ)` (two microphones) and the
+/// true distance, and reads its wheel angles.
+struct Kinematic {
+    x: f64,
+    y: f64,
+    heading: f64,
+    wheels: [f64; 2],
+    source: (f64, f64),
+}
+
+impl Kinematic {
+    fn true_bearing(&self) -> f64 {
+        let b = (self.source.1 - self.y).atan2(self.source.0 - self.x) - self.heading;
+        crate::controller::fade::wrap_angle(b)
+    }
+
+    fn distance(&self) -> f64 {
+        (self.source.0 - self.x).hypot(self.source.1 - self.y)
+    }
+
+    fn inputs(&self, heard: bool) -> PilotInputs {
+        PilotInputs {
+            sound: if heard {
+                SoundInput::fresh(self.true_bearing().sin().asin(), Some(self.distance()))
+            } else {
+                SoundInput::none()
+            },
+            wheel_angles_rad: Some(self.wheels),
+            ..PilotInputs::default()
+        }
+    }
+
+    fn advance(&mut self, o: &Output, dt: f64) {
+        let (r, l) = (0.03, 0.25);
+        self.wheels[0] += o.wheel_left_radps * dt;
+        self.wheels[1] += o.wheel_right_radps * dt;
+        let v = r * (o.wheel_left_radps + o.wheel_right_radps) / 2.0;
+        let w = r * (o.wheel_right_radps - o.wheel_left_radps) / (2.0 * l);
+        self.heading += w * dt;
+        self.x += v * self.heading.cos() * dt;
+        self.y += v * self.heading.sin() * dt;
+    }
+}
+
+/// Runs `secs`; returns the robot and the largest distance from the source.
+fn drive(pilot: &mut Pilot, k: &mut Kinematic, secs: f64) -> f64 {
+    let dt = 0.005;
+    let mut farthest: f64 = 0.0;
+    for _ in 0..(secs / dt) as usize {
+        let o = pilot.step(&k.inputs(true), dt);
+        k.advance(&o, dt);
+        farthest = farthest.max(k.distance());
+    }
+    farthest
+}
+
+fn behind(bearing_deg: f64) -> Kinematic {
+    // Source 2 m away at `bearing_deg` from the robot's heading (+x).
+    let b = bearing_deg.to_radians();
+    Kinematic {
+        x: 0.0,
+        y: 0.0,
+        heading: 0.0,
+        wheels: [0.0; 2],
+        source: (2.0 * b.cos(), 2.0 * b.sin()),
+    }
+}
+
+#[test]
+fn front_back_turns_towards_a_source_straight_behind_where_the_paper_drives_away() {
+    // 176°: nearly straight behind, so the mirrored bearing is 4° ahead.
+    let only_fb = PilotConfig {
+        front_back: FrontBackConfig {
+            enabled: true,
+            ..FrontBackConfig::default()
+        },
+        ..PilotConfig::default()
+    };
+    let mut paper = armed(PilotConfig::paper());
+    let mut k = behind(176.0);
+    let far = drive(&mut paper, &mut k, 4.0);
+    assert!(far > 2.5, "the paper's controller drives away: {far}");
+
+    let mut improved = armed(only_fb);
+    let mut k = behind(176.0);
+    let far = drive(&mut improved, &mut k, 8.0);
+    assert!(far < 2.3, "no long drive away: {far}");
+    assert!(
+        k.true_bearing().abs() < 15f64.to_radians(),
+        "faces the source: {}",
+        k.true_bearing().to_degrees()
+    );
+    assert!(k.distance() < 1.5, "and approaches it: {}", k.distance());
+    assert_eq!(improved.status().belief, Belief::Front);
+}
+
+#[test]
+fn front_back_grid_of_start_bearings_all_end_facing_the_source() {
+    let mut cfg = PilotConfig::paper();
+    cfg.front_back.enabled = true;
+    for deg in [-170.0, -135.0, -100.0, -45.0, 0.0, 30.0, 95.0, 140.0, 179.0] {
+        let mut p = armed(cfg.clone());
+        let mut k = behind(deg);
+        drive(&mut p, &mut k, 12.0);
+        assert!(
+            k.true_bearing().abs() < 15f64.to_radians() && k.distance() < 1.0,
+            "{deg}: bearing {} distance {}",
+            k.true_bearing().to_degrees(),
+            k.distance()
+        );
+    }
+}
+
+#[test]
+fn search_turns_on_the_spot_when_the_sound_is_lost_where_the_paper_sits_still() {
+    let mut cfg = PilotConfig::paper();
+    cfg.search.enabled = true;
+    for (pilot_cfg, should_turn) in [(PilotConfig::paper(), false), (cfg, true)] {
+        let mut p = armed(pilot_cfg);
+        let mut k = behind(0.0);
+        let dt = 0.005;
+        let mut turned = 0.0;
+        let start = (k.x, k.y);
+        for _ in 0..(5.0 / dt) as usize {
+            let o = p.step(&k.inputs(false), dt);
+            k.advance(&o, dt);
+            turned += o.yaw_rate_radps.abs() * dt;
+        }
+        let moved = (k.x - start.0).hypot(k.y - start.1);
+        if should_turn {
+            assert!(turned > 2.0, "{turned}");
+            assert!(moved < 0.05, "on the spot: {moved}");
+            assert_eq!(p.status().search, Phase::Turning);
+        } else {
+            assert!(turned < 1e-9 && moved < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn memory_replays_an_obstacle_that_left_the_beams_and_steers_away() {
+    let mut cfg = PilotConfig::paper();
+    cfg.memory.enabled = true;
+    let mut with = armed(cfg);
+    let mut without = armed(PilotConfig::paper());
+    let n_real = RobotConfig::default().ir_sensors.len();
+    assert_eq!(with.params().controller.ir_count, n_real + 6);
+    // The right front sensor (index 2, 30° right) sees a post 0.25 m away
+    // for one step; then nothing is seen while the robot turns right on the
+    // spot by 30°, putting the post dead ahead, between the beams.
+    let mut inputs = PilotInputs {
+        wheel_angles_rad: Some([0.0, 0.0]),
+        ..PilotInputs::default()
+    };
+    inputs.ir[2] = IrReading::at(0.25);
+    with.step(&inputs, 0.005);
+    without.step(&inputs, 0.005);
+    inputs.ir[2] = IrReading::clear();
+    // 30° right: Δθ_l − Δθ_r = 2 L Δφ / R.
+    let dphi = 30f64.to_radians();
+    let d = 0.25 * dphi / 0.03;
+    inputs.wheel_angles_rad = Some([d, -d]);
+    let a = with.step(&inputs, 0.005);
+    let b = without.step(&inputs, 0.005);
+    let seen = with
+        .status()
+        .nearest_virtual_m
+        .expect("a virtual sensor sees it");
+    assert!((seen - 0.25).abs() < 0.03, "{seen}");
+    assert!(a.drive.force_n < b.drive.force_n, "brakes for it");
+    assert_eq!(b.drive, crate::controller::Drive::default());
+}
+
+#[test]
+fn malformed_inputs_fault_like_the_controller_and_leave_the_pilot_state() {
+    let mut p = armed(PilotConfig::improved());
+    let mut inputs = PilotInputs {
+        sound: SoundInput::fresh(0.3, Some(2.0)),
+        wheel_angles_rad: Some([0.0, 0.0]),
+        ..PilotInputs::default()
+    };
+    p.step(&inputs, 0.005);
+    let before = p.status();
+    inputs.sound.bearing_rad = f64::NAN;
+    let o = p.step(&inputs, 0.005);
+    assert_eq!(o.fault, Some(controller::Fault::SoundMalformed));
+    assert_eq!((o.wheel_left_radps, o.wheel_right_radps), (0.0, 0.0));
+    assert_eq!(p.status().odom, before.odom);
+    inputs.sound.bearing_rad = 0.3;
+    inputs.ir[1] = IrReading::at(f64::INFINITY);
+    assert!(matches!(
+        p.step(&inputs, 0.005).fault,
+        Some(controller::Fault::IrMalformed { index: 1 })
+    ));
+    inputs.ir[1] = IrReading::clear();
+    assert_eq!(p.step(&inputs, -1.0).fault, Some(controller::Fault::BadDt));
+    // Garbage in the virtual sensors' slots is ignored, not read.
+    let mut q = armed(PilotConfig::improved());
+    inputs.ir[6] = IrReading::at(f64::NAN);
+    assert_eq!(q.step(&inputs, 0.005).fault, None);
+}
+
+#[test]
+fn too_many_virtual_sensors_are_refused() {
+    let mut c = PilotConfig::improved();
+    let s = c.memory.virtual_sensors[0].clone();
+    c.memory.virtual_sensors = vec![s; 13];
+    match Pilot::new(&config(c)) {
+        Err(PilotError::Config(e)) => assert_eq!(e[0].key, "pilot.memory.virtual_sensors"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn set_params_switches_improvements_at_a_step_boundary() {
+    let mut p = armed(PilotConfig::improved());
+    let inputs = PilotInputs {
+        wheel_angles_rad: Some([0.0, 0.0]),
+        ..PilotInputs::default()
+    };
+    p.step(&inputs, 0.005);
+    let paper = PilotParams::from_config(&Config::default()).unwrap();
+    p.set_params(paper);
+    assert_eq!(p.params().controller.ir_count, 4);
+    assert_eq!(p.mode(), Mode::Running);
+    assert_eq!(p.step(&inputs, 0.005).fault, None);
+    assert!(p.memory().is_empty());
+}

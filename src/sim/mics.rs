@@ -1,0 +1,393 @@
+//! Microphone synthesis: the two signals the robot's microphones would
+//! record, from the sound paths of [`super::paths`] and the speaker's noise.
+//!
+//! Purpose: feed the REAL localizer with audio that carries every cue it
+//! uses — the interaural delay from the exact path lengths, the 1/r level
+//! (eq. 8's distance cue), the diffracted and reflected taps — at the
+//! configured sample rate, cheaply enough for a closed loop far faster than
+//! real time.
+//!
+//! Model:
+//! - The speaker plays unit-RMS Gaussian white noise from a seeded loop of
+//!   `source_loop_s` (a noise file on repeat; every delay in a room is far
+//!   shorter than the loop), optionally gated by on/off bursts. It has been
+//!   playing long before the run starts, so the first block already carries
+//!   every delayed tap.
+//! - Microphone `i` hears `Σ_taps p₁ · g · s(t − ℓ/c)`: `p₁` the speaker's
+//!   RMS pressure at 1 m (`20 µPa · 10^(L/20)`), `g` the tap's gain (1/r,
+//!   Maekawa's diffraction loss, the wall reflection coefficient), `ℓ` its
+//!   path length, `c` the speed of sound.
+//! - Pressure becomes digital full scale through the sensitivity: a 94 dB SPL
+//!   (1 Pa RMS) sound gives `sensitivity_dbfs` (default −26 dBFS, a typical
+//!   MEMS microphone), i.e. RMS `10^(−26/20) = 0.050` per Pa. The speaker's
+//!   80 dB at 1 m is then −40 dBFS, at 0.5 m −34 dBFS.
+//! - Self-noise: independent white noise per microphone at the equivalent
+//!   level `self_noise_db_spl` (30 dB SPL: −90 dBFS).
+//!
+//! Algorithm: the delays `ℓ/c·f_s` are fractional; each tap is read from the
+//! source history with the acoustics module's Kaiser-windowed sinc kernel
+//! ([`SincTable`], `2·kernel_half` taps). The taps are held constant over a
+//! block (one plant step, 1 ms) and the block crossfades linearly from the
+//! previous block's tap set to the new one, i.e. the impulse response is
+//! interpolated linearly in time: no clicks when the robot moves, a path
+//! appears or the diffraction corner changes. Per tap and block the kernel
+//! is looked up once; the inner loop is a short FIR over contiguous
+//! samples (the history is a mirrored ring), which the compiler vectorizes.
+//! Self-noise is read from two seeded noise loops at a random offset per
+//! block, so it costs a copy, not a Gaussian draw per sample.
+//!
+//! Invariants: deterministic for a seed; nothing allocates after
+//! [`MicSynth::new`]; delays beyond `max_path_m` are clamped (and counted);
+//! every output sample is finite.
+
+use super::paths::TapList;
+use super::rng::{Stream, stream};
+use super::{SimError, check_range};
+use crate::acoustics::fractional_delay::SincTable;
+use crate::acoustics::signal::{Bursts, WhiteNoise};
+
+/// Most frames one [`MicSynth::render`] call produces.
+pub const MAX_BLOCK_FRAMES: usize = 2048;
+
+/// Self-noise loop length per microphone, samples.
+const NOISE_LOOP: usize = 1 << 16;
+
+/// Pressure of 0 dB SPL, Pa.
+const P_REF_PA: f64 = 20e-6;
+
+/// On/off bursts of the speaker's noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BurstSpec {
+    /// Sound on, s.
+    pub on_s: f64,
+    /// Silence, s.
+    pub off_s: f64,
+    /// Raised-cosine ramp inside each burst, s.
+    pub ramp_s: f64,
+}
+
+/// Parameters of the microphone synthesis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MicParams {
+    /// Sample rate, Hz (`[audio] rate_hz`).
+    pub sample_rate_hz: u32,
+    /// Speed of sound, m/s (the scenario's).
+    pub speed_of_sound_mps: f64,
+    /// Level of a 94 dB SPL sound in the recording, dBFS (RMS 1.0 = 0 dBFS).
+    pub sensitivity_dbfs: f64,
+    /// Add microphone self-noise.
+    pub self_noise: bool,
+    /// Its equivalent level, dB SPL.
+    pub self_noise_db_spl: f64,
+    /// Half-length of the fractional-delay kernel, taps per side.
+    pub kernel_half: usize,
+    /// Length of the speaker's noise loop, s.
+    pub source_loop_s: f64,
+    /// Optional on/off bursts.
+    pub bursts: Option<BurstSpec>,
+    /// Longest path a tap may have; longer ones are clamped, m.
+    pub max_path_m: f64,
+}
+
+impl Default for MicParams {
+    fn default() -> Self {
+        MicParams {
+            sample_rate_hz: 48_000,
+            speed_of_sound_mps: 343.0,
+            sensitivity_dbfs: -26.0,
+            self_noise: true,
+            self_noise_db_spl: 30.0,
+            kernel_half: 8,
+            source_loop_s: 4.0,
+            bursts: None,
+            max_path_m: 40.0,
+        }
+    }
+}
+
+impl MicParams {
+    /// Full-scale RMS per pascal RMS: `10^((sensitivity − 0 dB re 1 Pa)/20)`.
+    pub fn fs_per_pa(&self) -> f64 {
+        10f64.powf(self.sensitivity_dbfs / 20.0)
+    }
+
+    /// The recorded level, dBFS, of a sound of `spl_db` dB SPL.
+    pub fn dbfs_of_spl(&self, spl_db: f64) -> f64 {
+        spl_db - 94.0 + self.sensitivity_dbfs
+    }
+
+    fn validate(&self) -> Result<(), SimError> {
+        check_range(
+            "mics.sample_rate_hz",
+            f64::from(self.sample_rate_hz),
+            8_000.0,
+            384_000.0,
+        )?;
+        check_range(
+            "mics.speed_of_sound_mps",
+            self.speed_of_sound_mps,
+            100.0,
+            2000.0,
+        )?;
+        check_range("mics.sensitivity_dbfs", self.sensitivity_dbfs, -120.0, 0.0)?;
+        check_range(
+            "mics.self_noise_db_spl",
+            self.self_noise_db_spl,
+            -50.0,
+            140.0,
+        )?;
+        check_range("mics.kernel_half", self.kernel_half as f64, 2.0, 64.0)?;
+        check_range("mics.source_loop_s", self.source_loop_s, 0.1, 60.0)?;
+        check_range("mics.max_path_m", self.max_path_m, 0.1, 1000.0)?;
+        if let Some(b) = self.bursts {
+            check_range("mics.bursts.on_s", b.on_s, 1e-3, 60.0)?;
+            check_range("mics.bursts.off_s", b.off_s, 0.0, 60.0)?;
+            check_range("mics.bursts.ramp_s", b.ramp_s, 0.0, 1.0)?;
+        }
+        Ok(())
+    }
+}
+
+/// The two-microphone synthesizer. See the module documentation.
+#[derive(Debug, Clone)]
+pub struct MicSynth {
+    kernel: SincTable,
+    half: usize,
+    samples_per_m: f64,
+    max_delay: f64,
+    /// Full-scale amplitude of a tap of gain 1.
+    amp_per_gain: f64,
+    noise_amp: f32,
+    self_noise: bool,
+    // The speaker's signal.
+    source: Vec<f32>,
+    source_pos: usize,
+    bursts: Option<Bursts>,
+    /// Mirrored ring of the source: sample `k` at `k & mask` and `+ cap`.
+    hist: Vec<f32>,
+    cap: usize,
+    mask: usize,
+    /// Source samples written so far.
+    written: u64,
+    /// Source index heard at zero delay by output frame 0.
+    offset: u64,
+    // Self-noise.
+    noise: [Vec<f32>; 2],
+    rng: Stream,
+    // Per-block state.
+    prev: [TapList; 2],
+    have_prev: bool,
+    frame: u64,
+    coef: Vec<f32>,
+    acc: Vec<f32>,
+    tmp: Vec<f32>,
+    ramp: Vec<f32>,
+    clamped: u64,
+}
+
+impl MicSynth {
+    /// A synthesizer for a speaker of `level_db` dB SPL at 1 m, seeded with
+    /// `seed`. Allocates every buffer.
+    pub fn new(params: MicParams, level_db: f64, seed: u64) -> Result<MicSynth, SimError> {
+        params.validate()?;
+        check_range("speaker.level_db", level_db, 0.0, 140.0)?;
+        let fs = f64::from(params.sample_rate_hz);
+        let kernel = SincTable::new(params.kernel_half);
+        let half = kernel.half();
+        let samples_per_m = fs / params.speed_of_sound_mps;
+        let max_delay = params.max_path_m * samples_per_m;
+        let need = MAX_BLOCK_FRAMES + max_delay.ceil() as usize + 2 * half + 4;
+        let cap = need.next_power_of_two();
+        let loop_len = (params.source_loop_s * fs).round().max(1.0) as usize;
+        let mut source = vec![0.0f32; loop_len];
+        WhiteNoise::with_stream(seed, stream::MIC_SOURCE, 1.0).fill(&mut source);
+        let mut noise = [vec![0.0f32; NOISE_LOOP], vec![0.0f32; NOISE_LOOP]];
+        WhiteNoise::with_stream(seed, stream::MIC_NOISE_LEFT, 1.0).fill(&mut noise[0]);
+        WhiteNoise::with_stream(seed, stream::MIC_NOISE_RIGHT, 1.0).fill(&mut noise[1]);
+        let fs_per_pa = params.fs_per_pa();
+        let bursts = params
+            .bursts
+            .map(|b| Bursts::new(b.on_s, b.off_s, b.ramp_s, fs, 0.0));
+        Ok(MicSynth {
+            kernel,
+            half,
+            samples_per_m,
+            max_delay,
+            amp_per_gain: P_REF_PA * 10f64.powf(level_db / 20.0) * fs_per_pa,
+            noise_amp: (P_REF_PA * 10f64.powf(params.self_noise_db_spl / 20.0) * fs_per_pa) as f32,
+            self_noise: params.self_noise,
+            source,
+            source_pos: 0,
+            bursts,
+            hist: vec![0.0; 2 * cap],
+            cap,
+            mask: cap - 1,
+            written: 0,
+            offset: max_delay.ceil() as u64 + 2 * half as u64 + 1,
+            noise,
+            rng: Stream::new(seed, stream::MIC_NOISE_OFFSETS),
+            prev: [TapList::new(), TapList::new()],
+            have_prev: false,
+            frame: 0,
+            coef: vec![0.0; 2 * half],
+            acc: vec![0.0; MAX_BLOCK_FRAMES],
+            tmp: vec![0.0; MAX_BLOCK_FRAMES],
+            ramp: vec![0.0; MAX_BLOCK_FRAMES],
+            clamped: 0,
+        })
+    }
+
+    /// Frames produced so far (the index of the next frame).
+    pub fn frames(&self) -> u64 {
+        self.frame
+    }
+
+    /// How many tap delays were beyond `max_path_m` and clamped.
+    pub fn clamped_delays(&self) -> u64 {
+        self.clamped
+    }
+
+    /// The full-scale RMS a tap of gain `g` produces.
+    pub fn tap_rms(&self, gain: f64) -> f64 {
+        self.amp_per_gain * gain
+    }
+
+    /// Renders the next `frames` frames, interleaved (channel 0 = LEFT) into
+    /// `out[..2·frames]`, crossfading from the previous call's taps to
+    /// `taps` (the first call uses `taps` throughout). `taps[0]` is the left
+    /// microphone's. No allocation.
+    pub fn render(
+        &mut self,
+        taps: &[TapList; 2],
+        frames: usize,
+        out: &mut [f32],
+    ) -> Result<(), SimError> {
+        if frames > MAX_BLOCK_FRAMES || out.len() < 2 * frames {
+            return Err(SimError::BufferLength {
+                got: out.len(),
+                expected: 2 * frames.min(MAX_BLOCK_FRAMES),
+            });
+        }
+        if frames == 0 {
+            return Ok(());
+        }
+        if !self.have_prev {
+            self.prev = *taps;
+            self.have_prev = true;
+        }
+        // The newest source sample any tap reads is
+        // frame + frames − 1 + offset + half − 1 (zero delay).
+        let newest = self.frame + frames as u64 + self.offset + self.half as u64;
+        self.write_source_to(newest);
+        for (i, r) in self.ramp[..frames].iter_mut().enumerate() {
+            *r = (i + 1) as f32 / frames as f32;
+        }
+        for ch in 0..2 {
+            self.acc[..frames].fill(0.0);
+            let prev = self.prev[ch];
+            if prev == taps[ch] {
+                for t in taps[ch].as_slice() {
+                    self.add_tap(t.length_m, t.gain, frames, Fade::Hold);
+                }
+            } else {
+                for t in prev.as_slice() {
+                    self.add_tap(t.length_m, t.gain, frames, Fade::Out);
+                }
+                for t in taps[ch].as_slice() {
+                    self.add_tap(t.length_m, t.gain, frames, Fade::In);
+                }
+            }
+            if self.self_noise {
+                let len = self.noise[ch].len();
+                let start =
+                    ((self.rng.uniform() * (len - frames) as f64) as usize).min(len - frames);
+                let a = self.noise_amp;
+                for (x, &n) in self.acc[..frames]
+                    .iter_mut()
+                    .zip(&self.noise[ch][start..start + frames])
+                {
+                    *x += a * n;
+                }
+            }
+            for (o, &x) in out[ch..2 * frames].iter_mut().step_by(2).zip(&self.acc) {
+                *o = x;
+            }
+        }
+        self.prev = *taps;
+        self.frame += frames as u64;
+        Ok(())
+    }
+
+    /// Writes source samples up to index `end` (exclusive).
+    fn write_source_to(&mut self, end: u64) {
+        while self.written < end {
+            let mut v = self.source[self.source_pos];
+            self.source_pos += 1;
+            if self.source_pos == self.source.len() {
+                self.source_pos = 0;
+            }
+            if let Some(b) = &mut self.bursts {
+                v *= b.next_gain();
+            }
+            let p = (self.written as usize) & self.mask;
+            self.hist[p] = v;
+            self.hist[p + self.cap] = v;
+            self.written += 1;
+        }
+    }
+
+    /// Adds one tap, faded as asked, to `acc[..frames]`.
+    fn add_tap(&mut self, length_m: f64, gain: f64, frames: usize, fade: Fade) {
+        let amp = (self.amp_per_gain * gain) as f32;
+        if amp == 0.0 || !amp.is_finite() || !length_m.is_finite() {
+            return;
+        }
+        let mut d = length_m * self.samples_per_m;
+        if d > self.max_delay {
+            self.clamped += 1;
+            d = self.max_delay;
+        }
+        let d = d.max(0.0);
+        let whole = d.floor();
+        self.kernel.taps(d - whole, &mut self.coef);
+        // Source index weighed by coefficient 0 at the block's first frame.
+        let s0 = self.frame + self.offset + self.half as u64 - 1 - whole as u64;
+        let tmp = &mut self.tmp[..frames];
+        tmp.fill(0.0);
+        for (t, &h) in self.coef.iter().enumerate() {
+            let start = ((s0 - t as u64) as usize) & self.mask;
+            let src = &self.hist[start..start + frames];
+            for (y, &x) in tmp.iter_mut().zip(src) {
+                *y += h * x;
+            }
+        }
+        let acc = &mut self.acc[..frames];
+        match fade {
+            Fade::Hold => {
+                for (a, &y) in acc.iter_mut().zip(tmp.iter()) {
+                    *a += amp * y;
+                }
+            }
+            Fade::In => {
+                for ((a, &y), &w) in acc.iter_mut().zip(tmp.iter()).zip(&self.ramp) {
+                    *a += amp * w * y;
+                }
+            }
+            Fade::Out => {
+                for ((a, &y), &w) in acc.iter_mut().zip(tmp.iter()).zip(&self.ramp) {
+                    *a += amp * (1.0 - w) * y;
+                }
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fade {
+    Hold,
+    In,
+    Out,
+}
+
+#[cfg(test)]
+mod tests;
