@@ -12,6 +12,7 @@ mod analyze;
 mod check_config;
 pub mod exit;
 mod logging;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -34,6 +35,8 @@ enum Command {
     CheckConfig(check_config::Args),
     /// Stability and positional analysis of the controller (eqs. 28-31).
     Analyze(analyze::Args),
+    /// Closed-loop simulation: a scenario, Table II, or random layouts.
+    Simulate(simulate::Args),
 }
 
 /// Entry point called by `main.rs`.
@@ -43,6 +46,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::CheckConfig(a) => check_config::run(&a),
         Command::Analyze(a) => analyze::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
     };
     match result {
         Ok(code) => code,

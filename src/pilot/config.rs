@@ -23,6 +23,8 @@ pub struct PilotConfig {
     pub front_back: FrontBackConfig,
     /// Search when the sound is lost.
     pub search: SearchConfig,
+    /// Gap steering on the obstacle memory (needs `memory`).
+    pub steer: SteerConfig,
 }
 
 impl PilotConfig {
@@ -37,12 +39,13 @@ impl PilotConfig {
         c.memory.enabled = true;
         c.front_back.enabled = true;
         c.search.enabled = true;
+        c.steer.enabled = true;
         c
     }
 
     /// Whether any improvement is on.
     pub fn any_enabled(&self) -> bool {
-        self.memory.enabled || self.front_back.enabled || self.search.enabled
+        self.memory.enabled || self.front_back.enabled || self.search.enabled || self.steer.enabled
     }
 }
 
@@ -51,6 +54,10 @@ impl Validate for PilotConfig {
         v.section("memory", |v| self.memory.validate(v));
         v.section("front_back", |v| self.front_back.validate(v));
         v.section("search", |v| self.search.validate(v));
+        v.section("steer", |v| self.steer.validate(v));
+        if self.steer.enabled && !self.memory.enabled {
+            v.error("steer.enabled", "gap steering needs pilot.memory.enabled");
+        }
     }
 }
 
@@ -241,6 +248,73 @@ impl Validate for SearchConfig {
     }
 }
 
+/// `[pilot.steer]`: gap steering on the obstacle memory (see `steer.rs`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SteerConfig {
+    /// Switch (needs `[pilot.memory] enabled`).
+    pub enabled: bool,
+    /// Clearance kept beyond the body radius, m.
+    pub margin_m: f64,
+    /// Free distance that makes a direction open, m.
+    pub lookahead_m: f64,
+    /// Spacing of the candidate directions, deg.
+    pub sector_deg: f64,
+    /// Cost per rad of turning away from the current heading.
+    pub heading_weight: f64,
+    /// Cost of passing an obstacle on the other side than decided, rad.
+    pub side_weight: f64,
+    /// Near the goal, the free distance needed is this fraction of r_d − r_s.
+    pub goal_fraction: f64,
+    /// Approach error allowed per metre of free distance.
+    pub slow_gain: f64,
+    /// Free distance at which the approach stops, m.
+    pub stop_m: f64,
+    /// Largest approach error handed on, m (the model's steady speed in
+    /// m/s with Table I's k_v = C_v).
+    pub max_err_m: f64,
+    /// Re-plan period, s.
+    pub period_s: f64,
+    /// Within this of r_s (by the level) the paper's controller alone
+    /// makes the final approach, m.
+    pub final_approach_m: f64,
+}
+
+impl Default for SteerConfig {
+    fn default() -> Self {
+        SteerConfig {
+            enabled: false,
+            margin_m: 0.06,
+            lookahead_m: 1.0,
+            sector_deg: 5.0,
+            heading_weight: 0.2,
+            side_weight: 0.8,
+            goal_fraction: 0.6,
+            slow_gain: 1.0,
+            stop_m: 0.1,
+            max_err_m: 0.3,
+            period_s: 0.02,
+            final_approach_m: 0.2,
+        }
+    }
+}
+
+impl Validate for SteerConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.range("margin_m", self.margin_m, 0.0, 1.0);
+        v.range("lookahead_m", self.lookahead_m, 0.05, 10.0);
+        v.range("sector_deg", self.sector_deg, 2.5, 45.0);
+        v.range("heading_weight", self.heading_weight, 0.0, 10.0);
+        v.range("side_weight", self.side_weight, 0.0, 10.0);
+        v.range("goal_fraction", self.goal_fraction, 0.0, 1.0);
+        v.range("slow_gain", self.slow_gain, 0.0, 100.0);
+        v.range("stop_m", self.stop_m, 0.0, 5.0);
+        v.range("max_err_m", self.max_err_m, 0.01, 100.0);
+        v.range("period_s", self.period_s, 0.0, 1.0);
+        v.range("final_approach_m", self.final_approach_m, 0.0, 10.0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -253,7 +327,7 @@ mod tests {
         d.validate(&mut v);
         assert!(v.into_errors().is_empty());
         let i = PilotConfig::improved();
-        assert!(i.memory.enabled && i.front_back.enabled && i.search.enabled);
+        assert!(i.memory.enabled && i.front_back.enabled && i.search.enabled && i.steer.enabled);
         assert_eq!(i.memory.virtual_sensors, d.memory.virtual_sensors);
     }
 
@@ -276,6 +350,17 @@ mod tests {
                 "pilot.search.turn_bearing_deg"
             ]
         );
+    }
+
+    #[test]
+    fn steering_needs_the_memory() {
+        let mut c = PilotConfig::default();
+        c.steer.enabled = true;
+        let mut v = Validator::default();
+        c.validate(&mut v);
+        let e = v.into_errors();
+        assert_eq!(e.len(), 1);
+        assert_eq!(e[0].key, "steer.enabled");
     }
 
     #[test]

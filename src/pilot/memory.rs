@@ -13,8 +13,9 @@
 //! - record: a valid reading `d ∈ [ir_min, record_max_m)` of sensor `i` at
 //!   robot-frame pose `(p_i, b_i)` is the point `p_i + d·b_i`, moved into
 //!   the odometry frame. If it is within `min_spacing_m` of the point that
-//!   sensor recorded last, that point is refreshed (moved and re-stamped)
-//!   instead, so a robot standing still does not flood the memory. Points
+//!   sensor recorded last, that point is only re-stamped, so a robot
+//!   standing still does not flood the memory while a hit that slides along
+//!   a face leaves a point every `min_spacing_m`. Points
 //!   live in a fixed ring of [`MAX_POINTS`]; the oldest is overwritten.
 //! - forget: points older than `duration_s` (odometry drifts) or farther than
 //!   `forget_distance_m` from the robot.
@@ -141,7 +142,9 @@ impl ObstacleMemory {
             let q = self.pts[k];
             let (dx, dy) = (q.x - x, q.y - y);
             if q.live && dx * dx + dy * dy < p.min_spacing_m * p.min_spacing_m {
-                self.pts[k] = point;
+                // Seen again: re-stamp it where it is (a hit sliding along a
+                // face adds a point every `min_spacing_m`).
+                self.pts[k].t_s = self.now_s;
                 return;
             }
         }
@@ -269,6 +272,18 @@ mod tests {
             m.record(0, &sensor(0.0), 0.4 + 0.0001 * f64::from(k), &o, &p);
         }
         assert_eq!(m.len(), 1, "a standing robot refreshes one point");
+        // A hit sliding 1 mm per reading adds a point every 4 cm.
+        let mut n = MemoryParams { ..p };
+        n.duration_s = 100.0;
+        let mut slide = ObstacleMemory::default();
+        for k in 0..200 {
+            let pose = OdomPose {
+                y_m: 0.001 * f64::from(k),
+                ..o
+            };
+            slide.record(0, &sensor(0.0), 0.4, &pose, &n);
+        }
+        assert_eq!(slide.len(), 5, "0.2 m of face, a point every 4 cm");
         m.record(0, &sensor(0.0), 0.5, &o, &p);
         m.record(1, &sensor(0.0), 0.5, &o, &p);
         assert_eq!(m.len(), 3);

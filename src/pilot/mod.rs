@@ -24,7 +24,10 @@
 //! 5. search ([`search`], `[pilot.search]`): while no usable sound arrives,
 //!    hand the controller a synthetic estimate that turns it on the spot,
 //!    then wanders;
-//! 6. [`Controller::step`].
+//! 6. gap steering ([`steer`], `[pilot.steer]`): when the memory says the
+//!    sound's direction is blocked, hand on the nearest free direction
+//!    instead, and bound the approach error by the free distance;
+//! 7. [`Controller::step`].
 //!
 //! With every switch off the pilot is the bare controller, bit for bit (no
 //! virtual sensors, inputs passed through; tested).
@@ -38,8 +41,9 @@ pub mod front_back;
 pub mod memory;
 pub mod odometry;
 pub mod search;
+pub mod steer;
 
-pub use config::{FrontBackConfig, MemoryConfig, PilotConfig, SearchConfig};
+pub use config::{FrontBackConfig, MemoryConfig, PilotConfig, SearchConfig, SteerConfig};
 pub use front_back::Belief;
 pub use search::Phase;
 
@@ -52,6 +56,7 @@ use front_back::{FrontBack, FrontBackParams};
 use memory::{MemoryParams, ObstacleMemory};
 use odometry::{OdomPose, Odometry};
 use search::{Search, SearchParams};
+use steer::{Steer, SteerParams};
 
 /// Why a pilot could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -110,6 +115,8 @@ pub struct PilotParams {
     pub front_back: Option<FrontBackParams>,
     /// Search, when on.
     pub search: Option<SearchParams>,
+    /// Gap steering, when on.
+    pub steer: Option<SteerParams>,
 }
 
 impl PilotParams {
@@ -156,6 +163,7 @@ impl PilotParams {
         let max_age_s = ctl.sound_max_age_s;
         let fb = &pilot.front_back;
         let s = &pilot.search;
+        let st = &pilot.steer;
         Ok(PilotParams {
             controller,
             real_ir,
@@ -189,6 +197,19 @@ impl PilotParams {
                 wander_push_m: s.wander_push_m,
                 max_age_s,
             }),
+            steer: (st.enabled && m.enabled).then(|| SteerParams {
+                radius_m: robot.body_radius_m + st.margin_m,
+                lookahead_m: st.lookahead_m,
+                sectors: ((360.0 / st.sector_deg).round() as usize).min(steer::MAX_SECTORS),
+                heading_weight: st.heading_weight,
+                side_weight: st.side_weight,
+                goal_fraction: st.goal_fraction,
+                slow_gain: st.slow_gain,
+                stop_m: st.stop_m,
+                max_err_m: st.max_err_m,
+                period_s: st.period_s,
+                final_approach_m: st.final_approach_m,
+            }),
         })
     }
 
@@ -216,6 +237,8 @@ pub struct PilotStatus {
     pub front_back_slope: f64,
     /// Search phase.
     pub search: Phase,
+    /// Whether the gap steering found the sound's direction blocked.
+    pub steer_blocked: bool,
     /// The sound input the controller was given this step.
     pub sound_used: SoundInput,
 }
@@ -229,6 +252,7 @@ pub struct Pilot {
     memory: ObstacleMemory,
     front_back: FrontBack,
     search: Search,
+    steer: Steer,
     last_real_bearing: f64,
     status: PilotStatus,
 }
@@ -249,6 +273,7 @@ impl Pilot {
             memory: ObstacleMemory::default(),
             front_back: FrontBack::default(),
             search: Search::default(),
+            steer: Steer::default(),
             last_real_bearing: 0.0,
             status: PilotStatus::default(),
         }
@@ -271,6 +296,9 @@ impl Pilot {
         }
         if params.search.is_none() {
             self.search.clear();
+        }
+        if params.steer.is_none() {
+            self.steer.clear();
         }
         self.controller.set_params(params.controller);
         self.params = params;
@@ -395,6 +423,22 @@ impl Pilot {
                 ci.sound = s;
             }
         }
+        if let Some(stp) = &p.steer {
+            let s = &mut ci.sound;
+            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            if fresh && self.search.phase() != Phase::Turning {
+                let err = s
+                    .distance_m
+                    .map(|d| d.min(p.controller.ctl.sound_range_max_m) - r_s);
+                let (b, e) =
+                    self.steer
+                        .update(&self.memory, &pose, s.bearing_rad, err, r_s, dt_s, stp);
+                s.bearing_rad = b;
+                s.distance_m = e.map(|e| (r_s + e).max(0.0));
+            } else {
+                self.steer.clear();
+            }
+        }
         let out = self.controller.step(&ci, dt_s);
         self.status.odom = pose;
         self.status.memory_points = self.memory.len();
@@ -402,6 +446,7 @@ impl Pilot {
         self.status.belief_confirmed = self.front_back.confirmed();
         self.status.front_back_slope = self.front_back.slope();
         self.status.search = self.search.phase();
+        self.status.steer_blocked = self.steer.goal_blocked();
         self.status.sound_used = ci.sound;
         out
     }

@@ -21,17 +21,23 @@
 //! (same seed, bit-identical results); queries and steps do not allocate.
 
 pub mod geometry;
+pub mod lockstep;
 pub mod mics;
+pub mod onboard;
 pub mod paths;
 pub mod plant;
+pub mod plots;
 pub mod random;
+pub mod record;
 pub(crate) mod rng;
+pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod table2;
 pub mod world;
 
 pub use geometry::{Polygon, Segment, Vec2};
+pub use lockstep::{Lockstep, LoopError, LoopParams, Outcome, RunSummary};
 pub use mics::{BurstSpec, MicParams, MicSynth};
 pub use paths::{PathParams, SoundPaths, Tap, TapKind, TapList};
 pub use plant::{Disturbance, ModelError, MotorParams, Plant, PlantParams, PlantState, Pose};

@@ -1,0 +1,502 @@
+//! `phonotaxis simulate`: the closed loop on a scenario, the paper's Table II
+//! (27 cases beside the paper's ○/×), or the randomized benchmark.
+//!
+//! The run's outcome is printed (text or `--json`); the exit code is 0
+//! whenever the simulation ran, whatever its outcome.
+
+use crate::config::Config;
+use crate::pilot::PilotConfig;
+use crate::sim::lockstep::{LoopParams, Outcome, RunSummary};
+use crate::sim::mics::BurstSpec;
+use crate::sim::plots::{self, MapStyle};
+use crate::sim::runner::{self, RandomResult, Table2Result};
+use crate::sim::{Scenario, Target};
+use anyhow::Context as _;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Which pilot to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PilotArg {
+    /// `[pilot]` as configured (all off by default: the paper).
+    Config,
+    /// Every improvement off: the paper's controller.
+    Paper,
+    /// Every improvement on, other `[pilot]` values as configured.
+    Improved,
+    /// Both `paper` and `improved`, side by side (Table II, random).
+    Both,
+}
+
+/// Arguments of `simulate`.
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("what").required(true).args(["scenario", "table2", "random"])))]
+pub struct Args {
+    /// A built-in scenario (`empty-room`, `fig4-wall`, `table2`,
+    /// `table2-low-p3-s45`, …) or a scenario TOML file.
+    #[arg(long, value_name = "NAME|FILE")]
+    scenario: Option<String>,
+    /// The paper's Table II: 27 runs beside the paper's outcomes.
+    #[arg(long)]
+    table2: bool,
+    /// N random start poses and obstacle layouts.
+    #[arg(long, value_name = "N")]
+    random: Option<u64>,
+    /// Seed: the scenario's noise seed, or the random layouts' seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Configuration file (default: the built-in defaults).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Which pilot.
+    #[arg(long, value_enum, default_value = "config")]
+    pilot: PilotArg,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Write the trajectory and the time series (PNG) into DIR.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
+    /// Write the time series of a scenario run as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    record: Option<PathBuf>,
+    /// Threads for batches (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Override the scenario's time limit, s.
+    #[arg(long, value_name = "S")]
+    timeout: Option<f64>,
+    /// Speaker bursts "ON,OFF" seconds (default: continuous noise).
+    #[arg(long, value_name = "ON,OFF")]
+    bursts: Option<String>,
+}
+
+fn load_config(path: Option<&Path>) -> anyhow::Result<Config> {
+    Ok(match path {
+        Some(p) => Config::from_file(p)?,
+        None => Config::default(),
+    })
+}
+
+fn with_pilot(base: &Config, which: PilotArg) -> Config {
+    let mut c = base.clone();
+    match which {
+        PilotArg::Config | PilotArg::Both => {}
+        PilotArg::Paper => {
+            c.pilot.memory.enabled = false;
+            c.pilot.front_back.enabled = false;
+            c.pilot.search.enabled = false;
+            c.pilot.steer.enabled = false;
+        }
+        PilotArg::Improved => {
+            let on = PilotConfig::improved();
+            c.pilot.memory.enabled = on.memory.enabled;
+            c.pilot.front_back.enabled = on.front_back.enabled;
+            c.pilot.search.enabled = on.search.enabled;
+            c.pilot.steer.enabled = on.steer.enabled;
+        }
+    }
+    c
+}
+
+fn pilot_name(c: &Config) -> &'static str {
+    let p = &c.pilot;
+    match (
+        p.memory.enabled,
+        p.front_back.enabled,
+        p.search.enabled,
+        p.steer.enabled,
+    ) {
+        (false, false, false, false) => "paper",
+        (true, true, true, true) => "improved",
+        _ => "custom",
+    }
+}
+
+fn load_scenario(spec: &str) -> anyhow::Result<Scenario> {
+    let path = Path::new(spec);
+    if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+        Ok(Scenario::from_file(path)?)
+    } else {
+        Ok(Scenario::builtin(spec)?)
+    }
+}
+
+fn parse_bursts(s: &str) -> anyhow::Result<BurstSpec> {
+    let (on, off) = s
+        .split_once(',')
+        .context("--bursts wants ON,OFF in seconds, e.g. 0.2,0.1")?;
+    let on: f64 = on.trim().parse().context("--bursts: ON is not a number")?;
+    let off: f64 = off
+        .trim()
+        .parse()
+        .context("--bursts: OFF is not a number")?;
+    Ok(BurstSpec {
+        on_s: on,
+        off_s: off,
+        ramp_s: (on / 10.0).min(0.01),
+    })
+}
+
+fn jobs(a: &Args) -> usize {
+    a.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    })
+}
+
+/// Runs the subcommand.
+pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+    let base = load_config(a.config.as_deref())?;
+    let lp = LoopParams {
+        bursts: a.bursts.as_deref().map(parse_bursts).transpose()?,
+        ..LoopParams::default()
+    };
+    let pilots: Vec<Config> = match a.pilot {
+        PilotArg::Both => vec![
+            with_pilot(&base, PilotArg::Paper),
+            with_pilot(&base, PilotArg::Improved),
+        ],
+        p => vec![with_pilot(&base, p)],
+    };
+    let started = std::time::Instant::now();
+    let mut out = String::new();
+    if let Some(spec) = &a.scenario {
+        let mut s = load_scenario(spec)?;
+        if let Some(seed) = a.seed {
+            s.seed = seed;
+        }
+        if let Some(t) = a.timeout {
+            s.timeout_s = t;
+        }
+        let cfg = &pilots[0];
+        scenario_run(a, cfg, &s, &lp, &mut out)?;
+    } else if a.table2 {
+        let mut all = Vec::new();
+        for cfg in &pilots {
+            all.push((
+                pilot_name(cfg),
+                runner::run_table2(cfg, &lp, a.seed, jobs(a))?,
+            ));
+        }
+        if a.json {
+            let v: Vec<_> = all.iter().map(|(n, r)| table2_json(n, r)).collect();
+            let doc = if v.len() == 1 { v[0].clone() } else { json!(v) };
+            writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
+        } else {
+            for (n, r) in &all {
+                out.push_str(&table2_text(n, r));
+            }
+        }
+    } else if let Some(n) = a.random {
+        let seed = a.seed.unwrap_or(1);
+        let mut all = Vec::new();
+        for cfg in &pilots {
+            all.push((
+                pilot_name(cfg),
+                runner::run_random(cfg, &lp, n, seed, jobs(a))?,
+            ));
+        }
+        if a.json {
+            let v: Vec<_> = all.iter().map(|(n, r)| random_json(n, seed, r)).collect();
+            let doc = if v.len() == 1 { v[0].clone() } else { json!(v) };
+            writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
+        } else {
+            for (n, r) in &all {
+                out.push_str(&random_text(n, seed, r));
+            }
+        }
+    }
+    if !a.json {
+        writeln!(out, "(wall time {:.2} s)", started.elapsed().as_secs_f64())?;
+    }
+    std::io::stdout().write_all(out.as_bytes())?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn target_name(t: Option<Target>) -> String {
+    match t {
+        None => String::new(),
+        Some(Target::Wall) => "wall".into(),
+        Some(Target::Obstacle(i)) => format!("obstacle {i}"),
+    }
+}
+
+fn summary_json(s: &RunSummary) -> serde_json::Value {
+    json!({
+        "outcome": s.outcome.as_str(),
+        "time_s": round(s.time_s, 3),
+        "min_clearance_m": round(s.min_clearance_m, 4),
+        "collided_with": (s.outcome == Outcome::Collision).then(|| target_name(s.collided_with)),
+        "final_distance_m": round(s.final_distance_m, 4),
+        "final_bearing_deg": round(s.final_bearing_deg, 2),
+        "path_length_m": round(s.path_length_m, 3),
+        "estimates": s.estimates.0,
+        "valid_estimates": s.estimates.1,
+        "faulted_steps": s.faulted_steps,
+        "clipped_samples": s.clipped_samples,
+    })
+}
+
+fn round(x: f64, digits: i32) -> f64 {
+    let k = 10f64.powi(digits);
+    (x * k).round() / k
+}
+
+fn scenario_run(
+    a: &Args,
+    cfg: &Config,
+    s: &Scenario,
+    lp: &LoopParams,
+    out: &mut String,
+) -> anyhow::Result<()> {
+    let lp = LoopParams {
+        trace: a.plot.is_some() || a.record.is_some(),
+        ..*lp
+    };
+    let (summary, trace) = runner::run_scenario(cfg, s, &lp)?;
+    if let (Some(path), Some(t)) = (&a.record, &trace) {
+        let f = std::fs::File::create(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        t.write_csv(std::io::BufWriter::new(f))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let (Some(dir), Some(t)) = (&a.plot, &trace) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let world = s.world()?;
+        let title = format!(
+            "{} ({} pilot): {} after {:.1} s",
+            s.name,
+            pilot_name(cfg),
+            summary.outcome.as_str(),
+            summary.time_s
+        );
+        let style = MapStyle {
+            body_radius_m: cfg.robot.body_radius_m,
+            r_s_m: s.success.target_distance_m.unwrap_or(cfg.controller.r_s_m),
+            tolerance_m: s.success.distance_tolerance_m,
+        };
+        plots::write_trajectory(
+            &dir.join("trajectory.png"),
+            &title,
+            &world,
+            t.samples(),
+            &style,
+        )?;
+        plots::write_time_series(
+            &dir.join("timeseries.png"),
+            &s.name,
+            t.samples(),
+            style.r_s_m,
+            cfg.localizer.mic_spacing_m,
+            s.acoustics.speed_of_sound_mps,
+        )?;
+    }
+    if a.json {
+        let mut v = summary_json(&summary);
+        v["scenario"] = json!(s.name);
+        v["pilot"] = json!(pilot_name(cfg));
+        v["seed"] = json!(s.seed);
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+    } else {
+        let (n, valid) = summary.estimates;
+        writeln!(
+            out,
+            "{} ({} pilot, seed {}): {} after {:.2} s",
+            s.name,
+            pilot_name(cfg),
+            s.seed,
+            summary.outcome.as_str(),
+            summary.time_s
+        )?;
+        if summary.outcome == Outcome::Collision {
+            writeln!(out, "  hit: {}", target_name(summary.collided_with))?;
+        }
+        writeln!(
+            out,
+            "  final distance {:.3} m, bearing {:.1}°, path {:.2} m, min clearance {:.3} m",
+            summary.final_distance_m,
+            summary.final_bearing_deg,
+            summary.path_length_m,
+            summary.min_clearance_m
+        )?;
+        writeln!(
+            out,
+            "  estimates {n} ({:.0} % valid)",
+            if n > 0 {
+                100.0 * valid as f64 / n as f64
+            } else {
+                0.0
+            }
+        )?;
+    }
+    Ok(())
+}
+
+fn mark(success: bool) -> &'static str {
+    if success { "○" } else { "×" }
+}
+
+fn table2_text(pilot: &str, results: &[Table2Result]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Table II, {pilot} pilot: paper / simulated (time s, min clearance m)"
+    );
+    let _ = writeln!(
+        s,
+        "No. obstacle pos  | σ = 0°                | σ = 45°               | σ = 90°"
+    );
+    for row in results.chunks(3) {
+        let c = &row[0].case;
+        let _ = write!(
+            s,
+            "{:>3} {:<8} p{}   ",
+            c.row,
+            c.obstacle.label(),
+            c.position
+        );
+        for r in row {
+            let o = &r.summary;
+            let _ = write!(
+                s,
+                "| {} {} {:>9} {:4.1} {:5.2} ",
+                mark(r.case.paper_success),
+                mark(o.outcome == Outcome::Success),
+                o.outcome.as_str(),
+                o.time_s,
+                o.min_clearance_m
+            );
+        }
+        s.push('\n');
+    }
+    let t = table2_totals(results);
+    let _ = writeln!(
+        s,
+        "agreement with the paper: {}/27; simulated successes {}/27 (paper 20/27); \
+         no-obstacle successes {}/9; collisions {}, timeouts {}\n",
+        t.agreements, t.successes, t.no_obstacle_successes, t.collisions, t.timeouts
+    );
+    s
+}
+
+struct Table2Totals {
+    agreements: usize,
+    successes: usize,
+    no_obstacle_successes: usize,
+    collisions: usize,
+    timeouts: usize,
+}
+
+fn table2_totals(results: &[Table2Result]) -> Table2Totals {
+    let ok = |r: &&Table2Result| r.summary.outcome == Outcome::Success;
+    Table2Totals {
+        agreements: results.iter().filter(|r| r.agrees()).count(),
+        successes: results.iter().filter(ok).count(),
+        no_obstacle_successes: results.iter().take(9).filter(ok).count(),
+        collisions: results
+            .iter()
+            .filter(|r| r.summary.outcome == Outcome::Collision)
+            .count(),
+        timeouts: results
+            .iter()
+            .filter(|r| r.summary.outcome == Outcome::Timeout)
+            .count(),
+    }
+}
+
+fn table2_json(pilot: &str, results: &[Table2Result]) -> serde_json::Value {
+    let cases: Vec<_> = results
+        .iter()
+        .map(|r| {
+            let c = &r.case;
+            let mut v = summary_json(&r.summary);
+            v["name"] = json!(c.scenario.name);
+            v["row"] = json!(c.row);
+            v["obstacle"] = json!(c.obstacle.label());
+            v["position"] = json!(format!("p{}", c.position));
+            v["start_m"] = json!(c.start_m);
+            v["sigma_deg"] = json!(c.sigma_deg);
+            v["paper"] = json!(if c.paper_success {
+                "success"
+            } else {
+                "failure"
+            });
+            v["agrees"] = json!(r.agrees());
+            v
+        })
+        .collect();
+    let t = table2_totals(results);
+    json!({
+        "pilot": pilot,
+        "cases": cases,
+        "totals": {
+            "cases": results.len(),
+            "successes": t.successes,
+            "paper_successes": results.iter().filter(|r| r.case.paper_success).count(),
+            "agreements": t.agreements,
+            "no_obstacle_successes": t.no_obstacle_successes,
+            "collisions": t.collisions,
+            "timeouts": t.timeouts,
+        }
+    })
+}
+
+fn random_text(pilot: &str, seed: u64, results: &[RandomResult]) -> String {
+    let t = runner::random_totals(results);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Random benchmark, {pilot} pilot, seed {seed}: {}/{} succeeded ({:.1} %), {} collisions, {} timeouts; mean time to success {:.1} s",
+        t.successes,
+        t.runs,
+        100.0 * t.success_rate,
+        t.collisions,
+        t.timeouts,
+        t.mean_success_time_s
+    );
+    for r in results
+        .iter()
+        .filter(|r| r.summary.outcome != Outcome::Success)
+    {
+        let _ = writeln!(
+            s,
+            "  {:<16} {:>9} at {:5.1} s  obstacles {} ({} high)  start {:.2} m  end {:.2} m {:6.1}°  {}",
+            r.name,
+            r.summary.outcome.as_str(),
+            r.summary.time_s,
+            r.obstacles.0,
+            r.obstacles.1,
+            r.start_distance_m,
+            r.summary.final_distance_m,
+            r.summary.final_bearing_deg,
+            target_name(r.summary.collided_with)
+        );
+    }
+    s.push('\n');
+    s
+}
+
+fn random_json(pilot: &str, seed: u64, results: &[RandomResult]) -> serde_json::Value {
+    let runs: Vec<_> = results
+        .iter()
+        .map(|r| {
+            let mut v = summary_json(&r.summary);
+            v["name"] = json!(r.name);
+            v["obstacles"] = json!(r.obstacles.0);
+            v["high_obstacles"] = json!(r.obstacles.1);
+            v["start_distance_m"] = json!(round(r.start_distance_m, 3));
+            v
+        })
+        .collect();
+    json!({
+        "pilot": pilot,
+        "seed": seed,
+        "runs": runs,
+        "totals": runner::random_totals(results),
+    })
+}

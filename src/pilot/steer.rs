@@ -1,0 +1,415 @@
+//! Gap steering on the obstacle memory: which way to go when the sound's
+//! direction is blocked, and how fast.
+//!
+//! Purpose: with Table I's gains the approach force `k_v (r_d − r_s)`
+//! (≈ 10 N two metres out) dwarfs the infrared braking `Σ β e^{−n d}` (a few
+//! newtons even at contact), so the paper's controller drives into an
+//! obstacle that lies across the way (docs/analysis.md finds β × 8 needed
+//! at r_c = 1 m). Instead of retuning the paper's gains, the pilot hands the
+//! reference model a bearing that is free and an approach error that the
+//! free distance can absorb — the vector-field-histogram idea (Borenstein
+//! and Koren, the paper's ref. 13) on the remembered infrared hits.
+//!
+//! Algorithm (robot frame, every `period_s`):
+//! 1. free distance per direction: for candidate directions every
+//!    `sector_deg` (plus the goal's own), the distance the body circle,
+//!    inflated to `radius_m`, can travel straight before it meets a
+//!    remembered point, up to `lookahead_m`. A point at range ρ, angle β
+//!    blocks the directions within `asin(R/ρ)` of β, at
+//!    `ρ cos(φ − β) − sqrt(R² − ρ² sin²(φ − β))`; a point inside the
+//!    inflated body blocks the whole half-plane towards it;
+//! 2. a direction is open when its free distance reaches
+//!    `min(lookahead_m, goal_fraction · (r_d − r_s))` (near the goal less
+//!    room is needed: the speaker's own body is in the way there);
+//! 3. the chosen direction minimizes `|φ − goal| + heading_weight·|φ|`
+//!    over the open ones, plus `side_weight` for passing the obstacle on
+//!    the other side than last time while the goal is blocked (commitment,
+//!    so the robot does not dither in front of an obstacle); with no open
+//!    direction, the freest one;
+//! 4. the controller gets the chosen bearing and the approach error
+//!    `min(r_d − r_s, slow_gain·(free − stop_m), max_err_m)·max(cos φ, 0)`
+//!    (negative down to −r_s: the model brakes), so it slows where the way
+//!    is short and turns before it drives when the way is to the side. The
+//!    cap `max_err_m` bounds the speed (with Table I's k_v = C_v the model's
+//!    steady speed in m/s is the approach error in m): a perpendicular face
+//!    enters the inflated body's corridor only ~0.35 m before contact with
+//!    sensors 30° off the heading, and the model can brake at ~0.5 m/s².
+//!
+//! Invariants: no allocation (fixed sector array); outputs finite.
+
+use super::memory::ObstacleMemory;
+use super::odometry::OdomPose;
+use std::f64::consts::{PI, TAU};
+
+/// Most candidate directions.
+pub const MAX_SECTORS: usize = 144;
+
+/// Run-time parameters (angles in radians).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteerParams {
+    /// Body radius plus margin, m.
+    pub radius_m: f64,
+    /// Free distance that counts as open, m.
+    pub lookahead_m: f64,
+    /// Candidate directions.
+    pub sectors: usize,
+    /// Cost per rad of turning away from the current heading.
+    pub heading_weight: f64,
+    /// Cost of changing the side of the pass while blocked, rad.
+    pub side_weight: f64,
+    /// Needed free distance near the goal, as a fraction of `r_d − r_s`.
+    pub goal_fraction: f64,
+    /// Approach error per metre of free distance.
+    pub slow_gain: f64,
+    /// Free distance at which the approach error is zero, m.
+    pub stop_m: f64,
+    /// Largest approach error handed on, m (with Table I's k_v = C_v it is
+    /// the model's steady speed in m/s).
+    pub max_err_m: f64,
+    /// Re-plan period, s.
+    pub period_s: f64,
+    /// Within this of r_s the steering stands aside (final approach), m.
+    pub final_approach_m: f64,
+}
+
+/// The steering state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Steer {
+    since_s: f64,
+    /// Chosen direction in the odometry frame (held between plans).
+    chosen_odom: Option<f64>,
+    free_m: f64,
+    side: f64,
+    goal_blocked: bool,
+    free: [f64; MAX_SECTORS],
+}
+
+impl Default for Steer {
+    fn default() -> Self {
+        Steer {
+            since_s: f64::INFINITY,
+            chosen_odom: None,
+            free_m: 0.0,
+            side: 0.0,
+            goal_blocked: false,
+            free: [0.0; MAX_SECTORS],
+        }
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    crate::controller::fade::wrap_angle(a)
+}
+
+impl Steer {
+    /// Forgets the plan.
+    pub fn clear(&mut self) {
+        *self = Steer::default();
+    }
+
+    /// Whether the goal's direction was blocked at the last plan.
+    pub fn goal_blocked(&self) -> bool {
+        self.goal_blocked
+    }
+
+    /// The free distance along the chosen direction at the last plan, m.
+    pub fn free_m(&self) -> f64 {
+        self.free_m
+    }
+
+    /// Free distance along robot-frame direction `phi` among `points`.
+    fn free_along(points: &ObstacleMemory, pose: &OdomPose, phi: f64, p: &SteerParams) -> f64 {
+        let (s, c) = (pose.heading_rad + phi).sin_cos();
+        let r2 = p.radius_m * p.radius_m;
+        let mut best = p.lookahead_m;
+        for (x, y) in points.points() {
+            let (dx, dy) = (x - pose.x_m, y - pose.y_m);
+            let along = dx * c + dy * s;
+            let lat = dy * c - dx * s;
+            let d2 = dx * dx + dy * dy;
+            if d2 <= r2 {
+                if along > 0.0 {
+                    return 0.0;
+                }
+                continue;
+            }
+            if along <= 0.0 || lat * lat >= r2 {
+                continue;
+            }
+            let hit = along - (r2 - lat * lat).sqrt();
+            if hit < best {
+                best = hit.max(0.0);
+            }
+        }
+        best
+    }
+
+    /// Fills the sector array with free distances.
+    fn histogram(&mut self, points: &ObstacleMemory, pose: &OdomPose, p: &SteerParams) {
+        let n = p.sectors.clamp(8, MAX_SECTORS);
+        let w = TAU / n as f64;
+        self.free[..n].fill(p.lookahead_m);
+        let r = p.radius_m;
+        let reach = p.lookahead_m + r;
+        for (x, y) in points.points() {
+            let (rx, ry) = pose.to_robot(x, y);
+            let rho = rx.hypot(ry);
+            if rho >= reach {
+                continue;
+            }
+            let beta = ry.atan2(rx);
+            if rho <= r {
+                // Inside the inflated body: everything towards it is shut.
+                for k in 0..n {
+                    let phi = -PI + k as f64 * w;
+                    if wrap(phi - beta).abs() < PI / 2.0 {
+                        self.free[k] = 0.0;
+                    }
+                }
+                continue;
+            }
+            let h = (r / rho).asin();
+            let lo = ((beta - h + PI) / w).ceil() as i64;
+            let hi = ((beta + h + PI) / w).floor() as i64;
+            for kk in lo..=hi {
+                let k = kk.rem_euclid(n as i64) as usize;
+                let phi = -PI + k as f64 * w;
+                let d = wrap(phi - beta);
+                let lat = rho * d.sin();
+                let hit = rho * d.cos() - (r * r - lat * lat).max(0.0).sqrt();
+                if hit < self.free[k] {
+                    self.free[k] = hit.max(0.0);
+                }
+            }
+        }
+    }
+
+    /// Plans (when due) and returns the bearing and approach error to hand
+    /// on for a goal at robot-frame bearing `goal_rad` whose approach error
+    /// is `err_m = r_d − r_s` (`None`: no distance known).
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        points: &ObstacleMemory,
+        pose: &OdomPose,
+        goal_rad: f64,
+        err_m: Option<f64>,
+        r_s_m: f64,
+        dt_s: f64,
+        p: &SteerParams,
+    ) -> (f64, Option<f64>) {
+        if err_m.is_some_and(|e| e < p.final_approach_m) {
+            self.chosen_odom = None;
+            self.goal_blocked = false;
+            return (goal_rad, err_m);
+        }
+        self.since_s += dt_s;
+        if self.since_s >= p.period_s || self.chosen_odom.is_none() {
+            self.since_s = 0.0;
+            self.plan(points, pose, goal_rad, err_m, p);
+        }
+        let chosen = match self.chosen_odom {
+            Some(a) => wrap(a - pose.heading_rad),
+            None => goal_rad,
+        };
+        let err = err_m.map(|e| {
+            let room = p.slow_gain * (self.free_m - p.stop_m);
+            (e.min(room).min(p.max_err_m) * chosen.cos().max(0.0)).max(-r_s_m)
+        });
+        (chosen, err)
+    }
+
+    fn plan(
+        &mut self,
+        points: &ObstacleMemory,
+        pose: &OdomPose,
+        goal: f64,
+        err_m: Option<f64>,
+        p: &SteerParams,
+    ) {
+        let need = err_m.map_or(p.lookahead_m, |e| {
+            (p.goal_fraction * e).clamp(0.0, p.lookahead_m)
+        });
+        let goal_free = Self::free_along(points, pose, goal, p);
+        if goal_free >= need {
+            self.goal_blocked = false;
+            self.side = 0.0;
+            self.free_m = goal_free;
+            self.chosen_odom = Some(pose.heading_rad + goal);
+            return;
+        }
+        self.goal_blocked = true;
+        self.histogram(points, pose, p);
+        let n = p.sectors.clamp(8, MAX_SECTORS);
+        let w = TAU / n as f64;
+        let mut best: Option<(f64, f64, f64)> = None; // (cost, phi, free)
+        let mut freest = (0.0f64, goal);
+        for k in 0..n {
+            let phi = -PI + k as f64 * w;
+            let f = self.free[k];
+            if f > freest.0 {
+                freest = (f, phi);
+            }
+            if f < need {
+                continue;
+            }
+            let off = wrap(phi - goal);
+            let mut cost = off.abs() + p.heading_weight * phi.abs();
+            if self.side != 0.0 && off.signum() != self.side {
+                cost += p.side_weight;
+            }
+            if best.is_none_or(|b| cost < b.0) {
+                best = Some((cost, phi, f));
+            }
+        }
+        let (phi, f) = match best {
+            Some((_, phi, f)) => (phi, f),
+            None => (freest.1, freest.0),
+        };
+        let off = wrap(phi - goal);
+        if off != 0.0 {
+            self.side = off.signum();
+        }
+        self.free_m = f;
+        self.chosen_odom = Some(pose.heading_rad + phi);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::SensorPose;
+    use crate::pilot::memory::MemoryParams;
+
+    fn params() -> SteerParams {
+        SteerParams {
+            radius_m: 0.38,
+            lookahead_m: 1.0,
+            sectors: 72,
+            heading_weight: 0.2,
+            side_weight: 0.8,
+            goal_fraction: 0.6,
+            slow_gain: 1.0,
+            stop_m: 0.1,
+            max_err_m: 10.0,
+            period_s: 0.0,
+            final_approach_m: 0.2,
+        }
+    }
+
+    fn mem_params() -> MemoryParams {
+        MemoryParams {
+            duration_s: 100.0,
+            min_spacing_m: 0.001,
+            forget_distance_m: 100.0,
+            record_max_m: 10.0,
+            cone_tan: 0.2,
+            min_range_m: 0.0,
+            max_range_m: 10.0,
+        }
+    }
+
+    /// A memory holding a wall segment from `a` to `b` (robot at the origin
+    /// facing +x), one point per 2 cm.
+    fn wall(a: (f64, f64), b: (f64, f64)) -> ObstacleMemory {
+        let mut m = ObstacleMemory::default();
+        let mp = mem_params();
+        let o = OdomPose::default();
+        let n = (((b.0 - a.0) as f64).hypot(b.1 - a.1) / 0.02).ceil() as usize;
+        for k in 0..=n {
+            let t = k as f64 / n as f64;
+            let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+            // Record as a sensor at the origin looking at the point.
+            let s = SensorPose {
+                x_m: 0.0,
+                y_m: 0.0,
+                beam_rad: y.atan2(x),
+            };
+            m.record(k % 16, &s, x.hypot(y), &o, &mp);
+        }
+        m
+    }
+
+    #[test]
+    fn a_free_way_to_the_goal_is_taken_as_it_is() {
+        let p = params();
+        let mut s = Steer::default();
+        let m = ObstacleMemory::default();
+        let (b, e) = s.update(&m, &OdomPose::default(), 0.4, Some(2.0), 0.5, 0.01, &p);
+        assert!((b - 0.4).abs() < 1e-12);
+        // Nothing in the way: the error is the goal's, scaled by cos φ.
+        assert!((e.unwrap() - 0.9 * 0.4f64.cos()).abs() < 1e-9, "{e:?}");
+        assert!(!s.goal_blocked());
+    }
+
+    #[test]
+    fn a_wall_across_the_way_is_passed_at_its_nearer_end_and_the_approach_slows() {
+        let p = params();
+        let o = OdomPose::default();
+        // Wall 0.7 m ahead from y = −1.0 to y = +0.4: the left end is nearer.
+        let m = wall((0.7, -1.0), (0.7, 0.4));
+        let mut s = Steer::default();
+        let (b, e) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
+        assert!(s.goal_blocked());
+        assert!(b > 0.3 && b < 1.3, "passes left: {b}");
+        // The chosen way clears the wall's end by the inflated radius.
+        let end = (0.7f64, 0.4f64);
+        let lat = (end.1 * b.cos() - end.0 * b.sin()).abs();
+        assert!(lat >= p.radius_m - 0.03, "{lat}");
+        let e = e.unwrap();
+        assert!(
+            e <= 0.9 * b.cos() + 1e-12 && e < 0.5,
+            "turns before it drives: {e}"
+        );
+        // Mirror image: passes right.
+        let m = wall((0.7, 1.0), (0.7, -0.4));
+        let mut s = Steer::default();
+        let (b, _) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
+        assert!(b < -0.3, "passes right: {b}");
+    }
+
+    #[test]
+    fn the_side_is_kept_while_the_goal_stays_blocked() {
+        let p = params();
+        let o = OdomPose::default();
+        // A symmetric wall: either side would do; once one is chosen, a
+        // slightly cheaper other side must not win.
+        let m = wall((0.7, -0.6), (0.7, 0.6));
+        let mut s = Steer::default();
+        let (b1, _) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b2, _) = s.update(&m, &o, -0.05 * b1.signum(), Some(2.0), 0.5, 0.01, &p);
+        assert_eq!(b1.signum(), b2.signum(), "{b1} {b2}");
+    }
+
+    #[test]
+    fn boxed_in_it_turns_to_the_freest_direction_and_brakes() {
+        let p = params();
+        let o = OdomPose::default();
+        let mut m = wall((0.5, -0.5), (0.5, 0.5));
+        let mp = mem_params();
+        for (a, b) in [((0.5, 0.5), (-0.5, 0.5)), ((0.5, -0.5), (-0.5, -0.5))] {
+            let side = wall(a, b);
+            for (x, y) in side.points() {
+                let s = SensorPose {
+                    x_m: 0.0,
+                    y_m: 0.0,
+                    beam_rad: y.atan2(x),
+                };
+                m.record(3, &s, x.hypot(y), &o, &mp);
+            }
+        }
+        let mut s = Steer::default();
+        let (b, e) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
+        assert!(b.abs() > 2.5, "turns to the open back: {b}");
+        assert!(e.unwrap() <= 0.0, "no approach: {e:?}");
+    }
+
+    #[test]
+    fn near_the_goal_the_steering_stands_aside() {
+        let p = params();
+        let m = wall((0.5, -0.3), (0.5, 0.3));
+        let mut s = Steer::default();
+        let (b, e) = s.update(&m, &OdomPose::default(), 0.1, Some(0.1), 0.5, 0.01, &p);
+        assert_eq!((b, e), (0.1, Some(0.1)));
+    }
+}

@@ -1,0 +1,300 @@
+//! Plots of a closed-loop run: the trajectory over the map, and the time
+//! series of the paper's Figs. 8–10 (level difference, ITD, desired and
+//! actual wheel speeds, motor voltages) plus the bearing.
+//!
+//! Purpose: `phonotaxis simulate --plot DIR`. Drawing goes through the
+//! shared [`crate::plot`] helper (PNG or SVG by the file extension).
+//!
+//! Invariants: I/O only in [`crate::plot::render`]; empty or non-finite
+//! data give empty series, never a panic.
+
+use super::geometry::Vec2;
+use super::record::TraceSample;
+use super::world::{ObstacleKind, World};
+use crate::plot::{self, Legend, Panel, PlotError, Series, Style};
+use std::path::Path;
+
+/// What the trajectory plot shows besides the trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MapStyle {
+    /// The robot's body radius, m (start and end circles).
+    pub body_radius_m: f64,
+    /// The keep distance r_s, m (a ring round the speaker).
+    pub r_s_m: f64,
+    /// Tolerance of the success distance, m (two more rings).
+    pub tolerance_m: f64,
+}
+
+fn circle(c: Vec2, r: f64) -> Vec<(f64, f64)> {
+    (0..=72)
+        .map(|k| {
+            let a = std::f64::consts::TAU * f64::from(k) / 72.0;
+            (c.x + r * a.cos(), c.y + r * a.sin())
+        })
+        .collect()
+}
+
+fn closed(vs: &[Vec2]) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = vs.iter().map(|v| (v.x, v.y)).collect();
+    if let Some(&first) = p.first() {
+        p.push(first);
+    }
+    p
+}
+
+fn heading_tick(s: &TraceSample, len: f64) -> Vec<(f64, f64)> {
+    vec![
+        (s.x_m, s.y_m),
+        (
+            s.x_m + len * s.heading_rad.cos(),
+            s.y_m + len * s.heading_rad.sin(),
+        ),
+    ]
+}
+
+/// Draws the room, the obstacles, the speaker with its target rings and the
+/// robot's path into `path` (`.png` or `.svg`).
+pub fn write_trajectory(
+    path: &Path,
+    title: &str,
+    world: &World,
+    trace: &[TraceSample],
+    style: &MapStyle,
+) -> Result<(), PlotError> {
+    let walls = closed(world.room().vertices());
+    let user = world.user_obstacles();
+    let low: Vec<Vec<(f64, f64)>> = user
+        .iter()
+        .filter(|o| o.kind == ObstacleKind::Low)
+        .map(|o| closed(o.polygon.vertices()))
+        .collect();
+    let high: Vec<Vec<(f64, f64)>> = user
+        .iter()
+        .filter(|o| o.kind == ObstacleKind::High)
+        .map(|o| closed(o.polygon.vertices()))
+        .collect();
+    let spk = world.speaker();
+    let speaker = [(spk.position.x, spk.position.y)];
+    let speaker_body = circle(spk.position, spk.body_radius_m.max(0.02));
+    let ring = circle(spk.position, style.r_s_m);
+    let ring_in = circle(spk.position, (style.r_s_m - style.tolerance_m).max(0.0));
+    let ring_out = circle(spk.position, style.r_s_m + style.tolerance_m);
+    let route: Vec<(f64, f64)> = trace.iter().map(|s| (s.x_m, s.y_m)).collect();
+    let (start, end) = match (trace.first(), trace.last()) {
+        (Some(a), Some(b)) => (
+            (
+                circle(Vec2::new(a.x_m, a.y_m), style.body_radius_m),
+                heading_tick(a, style.body_radius_m),
+            ),
+            (
+                circle(Vec2::new(b.x_m, b.y_m), style.body_radius_m),
+                heading_tick(b, style.body_radius_m),
+            ),
+        ),
+        _ => ((Vec::new(), Vec::new()), (Vec::new(), Vec::new())),
+    };
+    let mut series = vec![Series {
+        label: "walls",
+        points: &walls,
+        style: Style::Line(3),
+        color: 7,
+    }];
+    for (i, o) in low.iter().enumerate() {
+        series.push(Series {
+            label: if i == 0 { "low obstacle" } else { "" },
+            points: o,
+            style: Style::Line(3),
+            color: 5,
+        });
+    }
+    for (i, o) in high.iter().enumerate() {
+        series.push(Series {
+            label: if i == 0 { "high obstacle" } else { "" },
+            points: o,
+            style: Style::Line(3),
+            color: 4,
+        });
+    }
+    series.extend([
+        Series {
+            label: "",
+            points: &speaker_body,
+            style: Style::Line(2),
+            color: 1,
+        },
+        Series {
+            label: "speaker",
+            points: &speaker,
+            style: Style::Dots(5),
+            color: 1,
+        },
+        Series {
+            label: "r_s and its tolerance",
+            points: &ring,
+            style: Style::Line(1),
+            color: 2,
+        },
+        Series {
+            label: "",
+            points: &ring_in,
+            style: Style::Line(1),
+            color: 2,
+        },
+        Series {
+            label: "",
+            points: &ring_out,
+            style: Style::Line(1),
+            color: 2,
+        },
+        Series {
+            label: "robot path",
+            points: &route,
+            style: Style::Line(2),
+            color: 0,
+        },
+        Series {
+            label: "start",
+            points: &start.0,
+            style: Style::Line(1),
+            color: 0,
+        },
+        Series {
+            label: "",
+            points: &start.1,
+            style: Style::Line(2),
+            color: 0,
+        },
+        Series {
+            label: "end",
+            points: &end.0,
+            style: Style::Line(2),
+            color: 3,
+        },
+        Series {
+            label: "",
+            points: &end.1,
+            style: Style::Line(2),
+            color: 3,
+        },
+    ]);
+    let panel = Panel {
+        title,
+        x_label: "x [m]",
+        y_label: "y [m]",
+        equal_aspect: true,
+        legend: Legend::UpperRight,
+        series,
+        ..Panel::default()
+    };
+    plot::render(path, &[panel], 1, (900, 860))
+}
+
+/// Draws the time series (Figs. 8–10 and the bearing) into `path`.
+/// `mic_spacing_m` and `speed_of_sound_mps` give the far-field ITD of the
+/// true bearing for comparison.
+pub fn write_time_series(
+    path: &Path,
+    title: &str,
+    trace: &[TraceSample],
+    r_s_m: f64,
+    mic_spacing_m: f64,
+    speed_of_sound_mps: f64,
+) -> Result<(), PlotError> {
+    let pts = |f: &dyn Fn(&TraceSample) -> f64| -> Vec<(f64, f64)> {
+        trace.iter().map(|s| (s.t_s, f(s))).collect()
+    };
+    let ld = pts(&|s| s.level_difference_db);
+    let ld_true = pts(&|s| 20.0 * (s.true_distance_m / r_s_m).log10());
+    let itd = pts(&|s| s.itd_s * 1e3);
+    let itd_true = pts(&|s| mic_spacing_m * s.true_bearing_rad.sin() / speed_of_sound_mps * 1e3);
+    let psi = pts(&|s| {
+        if s.estimate_valid {
+            s.bearing_rad.to_degrees()
+        } else {
+            f64::NAN
+        }
+    });
+    let used = pts(&|s| s.bearing_used_rad.to_degrees());
+    let truth = pts(&|s| s.true_bearing_rad.to_degrees());
+    let wd = [pts(&|s| s.desired_radps[0]), pts(&|s| s.desired_radps[1])];
+    let wa = [pts(&|s| s.actual_radps[0]), pts(&|s| s.actual_radps[1])];
+    let volts = [pts(&|s| s.voltage_v[0]), pts(&|s| s.voltage_v[1])];
+    let line = |label, points, color| Series {
+        label,
+        points,
+        style: Style::Line(2),
+        color,
+    };
+    let thin = |label, points, color| Series {
+        label,
+        points,
+        style: Style::Line(1),
+        color,
+    };
+    let caption_ld = format!("{title}: level difference l_d (eq. 8)");
+    let panels = [
+        Panel {
+            title: &caption_ld,
+            x_label: "t [s]",
+            y_label: "l_d [dB]",
+            series: vec![
+                line("from the level (r_d)", &ld, 0),
+                thin("true distance", &ld_true, 7),
+            ],
+            ..Panel::default()
+        },
+        Panel {
+            title: "interaural time difference t_l",
+            x_label: "t [s]",
+            y_label: "ITD [ms]",
+            series: vec![
+                Series {
+                    label: "estimated",
+                    points: &itd,
+                    style: Style::Dots(1),
+                    color: 0,
+                },
+                thin("far field, true bearing", &itd_true, 7),
+            ],
+            ..Panel::default()
+        },
+        Panel {
+            title: "bearing of the sound",
+            x_label: "t [s]",
+            y_label: "bearing [deg]",
+            series: vec![
+                Series {
+                    label: "estimated ψ (valid)",
+                    points: &psi,
+                    style: Style::Dots(1),
+                    color: 0,
+                },
+                thin("given to the controller", &used, 3),
+                thin("true", &truth, 7),
+            ],
+            ..Panel::default()
+        },
+        Panel {
+            title: "wheel angular velocities",
+            x_label: "t [s]",
+            y_label: "rad/s",
+            legend: Legend::LowerRight,
+            series: vec![
+                line("desired left", &wd[0], 0),
+                line("desired right", &wd[1], 1),
+                thin("actual left", &wa[0], 6),
+                thin("actual right", &wa[1], 3),
+            ],
+            ..Panel::default()
+        },
+        Panel {
+            title: "motor voltages v_l, v_r",
+            x_label: "t [s]",
+            y_label: "V",
+            legend: Legend::LowerRight,
+            series: vec![line("v_l", &volts[0], 0), line("v_r", &volts[1], 1)],
+            ..Panel::default()
+        },
+    ];
+    plot::render(path, &panels, 1, (1000, 1500))
+}
