@@ -36,7 +36,8 @@ enum PilotArg {
 #[command(group(clap::ArgGroup::new("what").required(true).args(["scenario", "table2", "random"])))]
 pub struct Args {
     /// A built-in scenario (`empty-room`, `fig4-wall`, `table2`,
-    /// `table2-low-p3-s45`, …) or a scenario TOML file.
+    /// `table2-low-p3-s45`, …), a random one (`random-<seed>-<index>`), or a
+    /// scenario TOML file.
     #[arg(long, value_name = "NAME|FILE")]
     scenario: Option<String>,
     /// The paper's Table II: 27 runs beside the paper's outcomes.
@@ -90,6 +91,7 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
             c.pilot.front_back.enabled = false;
             c.pilot.search.enabled = false;
             c.pilot.steer.enabled = false;
+            c.pilot.scan.enabled = false;
         }
         PilotArg::Improved => {
             let on = PilotConfig::improved();
@@ -97,6 +99,7 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
             c.pilot.front_back.enabled = on.front_back.enabled;
             c.pilot.search.enabled = on.search.enabled;
             c.pilot.steer.enabled = on.steer.enabled;
+            c.pilot.scan.enabled = on.scan.enabled;
         }
     }
     c
@@ -104,22 +107,43 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
 
 fn pilot_name(c: &Config) -> &'static str {
     let p = &c.pilot;
-    match (
+    let on = [
         p.memory.enabled,
         p.front_back.enabled,
         p.search.enabled,
         p.steer.enabled,
-    ) {
-        (false, false, false, false) => "paper",
-        (true, true, true, true) => "improved",
-        _ => "custom",
+        p.scan.enabled,
+    ];
+    if on.iter().all(|&b| !b) {
+        "paper"
+    } else if on.iter().all(|&b| b) {
+        "improved"
+    } else {
+        "custom"
     }
 }
 
-fn load_scenario(spec: &str) -> anyhow::Result<Scenario> {
+/// `random-<seed>-<index>`: the randomized benchmark's scenario.
+fn random_by_name(spec: &str, cfg: &Config) -> Option<Scenario> {
+    let rest = spec.strip_prefix("random-")?;
+    let (seed, index) = rest.split_once('-')?;
+    let params = crate::sim::random::RandomParams {
+        body_radius_m: cfg.robot.body_radius_m,
+        ..Default::default()
+    };
+    Some(crate::sim::random::random_scenario(
+        seed.parse().ok()?,
+        index.parse().ok()?,
+        &params,
+    ))
+}
+
+fn load_scenario(spec: &str, cfg: &Config) -> anyhow::Result<Scenario> {
     let path = Path::new(spec);
     if path.extension().is_some_and(|e| e == "toml") || path.exists() {
         Ok(Scenario::from_file(path)?)
+    } else if let Some(s) = random_by_name(spec, cfg) {
+        Ok(s)
     } else {
         Ok(Scenario::builtin(spec)?)
     }
@@ -166,7 +190,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let mut out = String::new();
     if let Some(spec) = &a.scenario {
-        let mut s = load_scenario(spec)?;
+        let mut s = load_scenario(spec, &base)?;
         if let Some(seed) = a.seed {
             s.seed = seed;
         }

@@ -25,6 +25,8 @@ pub struct PilotConfig {
     pub search: SearchConfig,
     /// Gap steering on the obstacle memory (needs `memory`).
     pub steer: SteerConfig,
+    /// Active sensing of the blind spot: a weave while driving.
+    pub scan: ScanConfig,
 }
 
 impl PilotConfig {
@@ -40,12 +42,17 @@ impl PilotConfig {
         c.front_back.enabled = true;
         c.search.enabled = true;
         c.steer.enabled = true;
+        c.scan.enabled = true;
         c
     }
 
     /// Whether any improvement is on.
     pub fn any_enabled(&self) -> bool {
-        self.memory.enabled || self.front_back.enabled || self.search.enabled || self.steer.enabled
+        self.memory.enabled
+            || self.front_back.enabled
+            || self.search.enabled
+            || self.steer.enabled
+            || self.scan.enabled
     }
 }
 
@@ -55,6 +62,7 @@ impl Validate for PilotConfig {
         v.section("front_back", |v| self.front_back.validate(v));
         v.section("search", |v| self.search.validate(v));
         v.section("steer", |v| self.steer.validate(v));
+        v.section("scan", |v| self.scan.validate(v));
         if self.steer.enabled && !self.memory.enabled {
             v.error("steer.enabled", "gap steering needs pilot.memory.enabled");
         }
@@ -256,12 +264,20 @@ pub struct SteerConfig {
     pub enabled: bool,
     /// Clearance kept beyond the body radius, m.
     pub margin_m: f64,
-    /// Free distance that makes a direction open, m.
+    /// Free distance that makes a direction fully open, m.
     pub lookahead_m: f64,
+    /// Directions with less free distance than this are not taken, m.
+    pub open_min_m: f64,
+    /// Side gap beyond the body that costs nothing, m.
+    pub gap_pref_m: f64,
     /// Spacing of the candidate directions, deg.
     pub sector_deg: f64,
     /// Cost per rad of turning away from the current heading.
     pub heading_weight: f64,
+    /// Cost of a free distance short of the need (full at zero), rad.
+    pub free_weight: f64,
+    /// Cost of a side gap short of `gap_pref_m` (full at zero), rad.
+    pub gap_weight: f64,
     /// Cost of passing an obstacle on the other side than decided, rad.
     pub side_weight: f64,
     /// Near the goal, the free distance needed is this fraction of r_d − r_s.
@@ -286,8 +302,12 @@ impl Default for SteerConfig {
             enabled: false,
             margin_m: 0.06,
             lookahead_m: 1.0,
+            open_min_m: 0.3,
+            gap_pref_m: 0.15,
             sector_deg: 5.0,
-            heading_weight: 0.2,
+            heading_weight: 0.5,
+            free_weight: 1.0,
+            gap_weight: 1.0,
             side_weight: 0.8,
             goal_fraction: 0.6,
             slow_gain: 1.0,
@@ -303,6 +323,10 @@ impl Validate for SteerConfig {
     fn validate(&self, v: &mut Validator) {
         v.range("margin_m", self.margin_m, 0.0, 1.0);
         v.range("lookahead_m", self.lookahead_m, 0.05, 10.0);
+        v.range("open_min_m", self.open_min_m, 0.0, 10.0);
+        v.range("gap_pref_m", self.gap_pref_m, 0.001, 2.0);
+        v.range("free_weight", self.free_weight, 0.0, 10.0);
+        v.range("gap_weight", self.gap_weight, 0.0, 10.0);
         v.range("sector_deg", self.sector_deg, 2.5, 45.0);
         v.range("heading_weight", self.heading_weight, 0.0, 10.0);
         v.range("side_weight", self.side_weight, 0.0, 10.0);
@@ -312,6 +336,44 @@ impl Validate for SteerConfig {
         v.range("max_err_m", self.max_err_m, 0.01, 100.0);
         v.range("period_s", self.period_s, 0.0, 1.0);
         v.range("final_approach_m", self.final_approach_m, 0.0, 10.0);
+    }
+}
+
+/// `[pilot.scan]`: a gentle weave that swings the front beams over the
+/// blind strip ahead (see `scan.rs`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScanConfig {
+    /// Switch.
+    pub enabled: bool,
+    /// Amplitude of the bearing offset, deg.
+    pub amplitude_deg: f64,
+    /// Period, s.
+    pub period_s: f64,
+    /// Full amplitude at or beyond this approach error r_d − r_s, m.
+    pub full_err_m: f64,
+    /// No weave at or below this approach error, m.
+    pub off_err_m: f64,
+}
+
+impl Default for ScanConfig {
+    fn default() -> Self {
+        ScanConfig {
+            enabled: false,
+            amplitude_deg: 25.0,
+            period_s: 4.0,
+            full_err_m: 0.6,
+            off_err_m: 0.25,
+        }
+    }
+}
+
+impl Validate for ScanConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.range("amplitude_deg", self.amplitude_deg, 0.0, 90.0);
+        v.range("period_s", self.period_s, 0.1, 60.0);
+        v.range("full_err_m", self.full_err_m, 0.0, 100.0);
+        v.range("off_err_m", self.off_err_m, 0.0, 100.0);
     }
 }
 
@@ -327,7 +389,8 @@ mod tests {
         d.validate(&mut v);
         assert!(v.into_errors().is_empty());
         let i = PilotConfig::improved();
-        assert!(i.memory.enabled && i.front_back.enabled && i.search.enabled && i.steer.enabled);
+        assert!(i.memory.enabled && i.front_back.enabled && i.search.enabled);
+        assert!(i.steer.enabled && i.scan.enabled);
         assert_eq!(i.memory.virtual_sensors, d.memory.virtual_sensors);
     }
 

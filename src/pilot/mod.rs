@@ -24,10 +24,12 @@
 //! 5. search ([`search`], `[pilot.search]`): while no usable sound arrives,
 //!    hand the controller a synthetic estimate that turns it on the spot,
 //!    then wanders;
-//! 6. gap steering ([`steer`], `[pilot.steer]`): when the memory says the
+//! 6. weave ([`scan`], `[pilot.scan]`): a small sinusoidal bearing offset
+//!    that swings the front beams over the blind strip ahead;
+//! 7. gap steering ([`steer`], `[pilot.steer]`): when the memory says the
 //!    sound's direction is blocked, hand on the nearest free direction
 //!    instead, and bound the approach error by the free distance;
-//! 7. [`Controller::step`].
+//! 8. [`Controller::step`].
 //!
 //! With every switch off the pilot is the bare controller, bit for bit (no
 //! virtual sensors, inputs passed through; tested).
@@ -40,10 +42,13 @@ mod config;
 pub mod front_back;
 pub mod memory;
 pub mod odometry;
+pub mod scan;
 pub mod search;
 pub mod steer;
 
-pub use config::{FrontBackConfig, MemoryConfig, PilotConfig, SearchConfig, SteerConfig};
+pub use config::{
+    FrontBackConfig, MemoryConfig, PilotConfig, ScanConfig, SearchConfig, SteerConfig,
+};
 pub use front_back::Belief;
 pub use search::Phase;
 
@@ -55,6 +60,7 @@ use crate::controller::{
 use front_back::{FrontBack, FrontBackParams};
 use memory::{MemoryParams, ObstacleMemory};
 use odometry::{OdomPose, Odometry};
+use scan::{Scan, ScanParams};
 use search::{Search, SearchParams};
 use steer::{Steer, SteerParams};
 
@@ -117,6 +123,8 @@ pub struct PilotParams {
     pub search: Option<SearchParams>,
     /// Gap steering, when on.
     pub steer: Option<SteerParams>,
+    /// The weave, when on.
+    pub scan: Option<ScanParams>,
 }
 
 impl PilotParams {
@@ -164,6 +172,7 @@ impl PilotParams {
         let fb = &pilot.front_back;
         let s = &pilot.search;
         let st = &pilot.steer;
+        let sc = &pilot.scan;
         Ok(PilotParams {
             controller,
             real_ir,
@@ -198,8 +207,13 @@ impl PilotParams {
                 max_age_s,
             }),
             steer: (st.enabled && m.enabled).then(|| SteerParams {
+                body_radius_m: robot.body_radius_m,
                 radius_m: robot.body_radius_m + st.margin_m,
                 lookahead_m: st.lookahead_m,
+                open_min_m: st.open_min_m,
+                gap_pref_m: st.gap_pref_m,
+                free_weight: st.free_weight,
+                gap_weight: st.gap_weight,
                 sectors: ((360.0 / st.sector_deg).round() as usize).min(steer::MAX_SECTORS),
                 heading_weight: st.heading_weight,
                 side_weight: st.side_weight,
@@ -209,6 +223,12 @@ impl PilotParams {
                 max_err_m: st.max_err_m,
                 period_s: st.period_s,
                 final_approach_m: st.final_approach_m,
+            }),
+            scan: sc.enabled.then(|| ScanParams {
+                amplitude_rad: sc.amplitude_deg.to_radians(),
+                period_s: sc.period_s,
+                full_err_m: sc.full_err_m,
+                off_err_m: sc.off_err_m,
             }),
         })
     }
@@ -253,6 +273,7 @@ pub struct Pilot {
     front_back: FrontBack,
     search: Search,
     steer: Steer,
+    scan: Scan,
     last_real_bearing: f64,
     status: PilotStatus,
 }
@@ -274,6 +295,7 @@ impl Pilot {
             front_back: FrontBack::default(),
             search: Search::default(),
             steer: Steer::default(),
+            scan: Scan::default(),
             last_real_bearing: 0.0,
             status: PilotStatus::default(),
         }
@@ -299,6 +321,9 @@ impl Pilot {
         }
         if params.steer.is_none() {
             self.steer.clear();
+        }
+        if params.scan.is_none() {
+            self.scan.clear();
         }
         self.controller.set_params(params.controller);
         self.params = params;
@@ -423,6 +448,17 @@ impl Pilot {
                 ci.sound = s;
             }
         }
+        let mut weave = 0.0;
+        if let Some(scp) = &p.scan {
+            let s = &mut ci.sound;
+            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            let err = s.distance_m.map(|d| d - r_s);
+            let offset = self.scan.offset(err, dt_s, scp);
+            if fresh && self.search.phase() != Phase::Turning {
+                s.bearing_rad += offset;
+                weave = offset;
+            }
+        }
         if let Some(stp) = &p.steer {
             let s = &mut ci.sound;
             let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
@@ -430,9 +466,16 @@ impl Pilot {
                 let err = s
                     .distance_m
                     .map(|d| d.min(p.controller.ctl.sound_range_max_m) - r_s);
-                let (b, e) =
-                    self.steer
-                        .update(&self.memory, &pose, s.bearing_rad, err, r_s, dt_s, stp);
+                let (b, e) = self.steer.update(
+                    &self.memory,
+                    &pose,
+                    s.bearing_rad,
+                    weave,
+                    err,
+                    r_s,
+                    dt_s,
+                    stp,
+                );
                 s.bearing_rad = b;
                 s.distance_m = e.map(|e| (r_s + e).max(0.0));
             } else {

@@ -18,14 +18,22 @@
 //!    blocks the directions within `asin(R/ρ)` of β, at
 //!    `ρ cos(φ − β) − sqrt(R² − ρ² sin²(φ − β))`; a point inside the
 //!    inflated body blocks the whole half-plane towards it;
-//! 2. a direction is open when its free distance reaches
-//!    `min(lookahead_m, goal_fraction · (r_d − r_s))` (near the goal less
-//!    room is needed: the speaker's own body is in the way there);
-//! 3. the chosen direction minimizes `|φ − goal| + heading_weight·|φ|`
-//!    over the open ones, plus `side_weight` for passing the obstacle on
-//!    the other side than last time while the goal is blocked (commitment,
-//!    so the robot does not dither in front of an obstacle); with no open
-//!    direction, the freest one;
+//!    Also the side gap: how close (beyond the body) the points beside the
+//!    swept corridor come, up to `gap_pref_m`. Only points up to the travel
+//!    wanted, `r_d − r_s` (capped at `lookahead_m`), plus the body radius
+//!    count: the speaker's own body lies beyond the body's front on arrival
+//!    (by `r_s − body − speaker radius`, 8 cm with our defaults);
+//! 2. the need is `min(lookahead_m, goal_fraction · (r_d − r_s))` (near the
+//!    goal less room is needed: the speaker's own body is in the way
+//!    there). The goal's direction is taken as it is when its free distance
+//!    meets the need with the full side gap;
+//! 3. otherwise the chosen direction minimizes
+//!    `|φ − goal| + heading_weight·|φ| + free_weight·(1 − free/need)⁺ +
+//!    gap_weight·(1 − gap/gap_pref_m)⁺` over the directions with at least
+//!    `min(need, open_min_m)` free, plus `side_weight` for passing the
+//!    obstacle on the other side than decided while the goal stays blocked
+//!    (commitment, so the robot does not dither in front of an obstacle);
+//!    with no such direction, the freest one;
 //! 4. the controller gets the chosen bearing and the approach error
 //!    `min(r_d − r_s, slow_gain·(free − stop_m), max_err_m)·max(cos φ, 0)`
 //!    (negative down to −r_s: the model brakes), so it slows where the way
@@ -47,14 +55,24 @@ pub const MAX_SECTORS: usize = 144;
 /// Run-time parameters (angles in radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SteerParams {
-    /// Body radius plus margin, m.
+    /// The body's radius, m.
+    pub body_radius_m: f64,
+    /// Body radius plus margin: the hard clearance, m.
     pub radius_m: f64,
-    /// Free distance that counts as open, m.
+    /// Free distance that counts as fully open, m.
     pub lookahead_m: f64,
+    /// A direction with less free distance than this is not taken, m.
+    pub open_min_m: f64,
+    /// Side gap (beyond the body) that costs nothing, m.
+    pub gap_pref_m: f64,
     /// Candidate directions.
     pub sectors: usize,
     /// Cost per rad of turning away from the current heading.
     pub heading_weight: f64,
+    /// Cost of a free distance short of the need (full cost at zero), rad.
+    pub free_weight: f64,
+    /// Cost of a side gap short of `gap_pref_m` (full cost at zero), rad.
+    pub gap_weight: f64,
     /// Cost of changing the side of the pass while blocked, rad.
     pub side_weight: f64,
     /// Needed free distance near the goal, as a fraction of `r_d − r_s`.
@@ -82,6 +100,7 @@ pub struct Steer {
     side: f64,
     goal_blocked: bool,
     free: [f64; MAX_SECTORS],
+    gap: [f64; MAX_SECTORS],
 }
 
 impl Default for Steer {
@@ -93,12 +112,41 @@ impl Default for Steer {
             side: 0.0,
             goal_blocked: false,
             free: [0.0; MAX_SECTORS],
+            gap: [0.0; MAX_SECTORS],
         }
     }
 }
 
 fn wrap(a: f64) -> f64 {
     crate::controller::fade::wrap_angle(a)
+}
+
+/// How a point at range `rho` and angle `d` off a direction limits motion
+/// along it: `(free distance, side gap)` bounds, each `INFINITY` if none.
+/// Points beyond `horizon_m` (the travel wanted) plus the body radius (the
+/// body's front on arrival) are not in the way.
+#[inline]
+fn effect(rho: f64, d: f64, horizon_m: f64, p: &SteerParams) -> (f64, f64) {
+    let (sd, cd) = d.sin_cos();
+    let along = rho * cd;
+    if along <= 0.0 || along > horizon_m + p.body_radius_m {
+        return (f64::INFINITY, f64::INFINITY);
+    }
+    let lat = (rho * sd).abs();
+    let r = p.radius_m;
+    let free = if rho <= r {
+        0.0
+    } else if lat < r {
+        (along - (r * r - lat * lat).sqrt()).max(0.0)
+    } else {
+        f64::INFINITY
+    };
+    let gap = if lat < p.body_radius_m + p.gap_pref_m {
+        (lat - p.body_radius_m).max(0.0)
+    } else {
+        f64::INFINITY
+    };
+    (free, gap)
 }
 
 impl Steer {
@@ -117,40 +165,38 @@ impl Steer {
         self.free_m
     }
 
-    /// Free distance along robot-frame direction `phi` among `points`.
-    fn free_along(points: &ObstacleMemory, pose: &OdomPose, phi: f64, p: &SteerParams) -> f64 {
-        let (s, c) = (pose.heading_rad + phi).sin_cos();
-        let r2 = p.radius_m * p.radius_m;
-        let mut best = p.lookahead_m;
+    /// Free distance and side gap along robot-frame direction `phi`.
+    fn along(
+        points: &ObstacleMemory,
+        pose: &OdomPose,
+        phi: f64,
+        horizon_m: f64,
+        p: &SteerParams,
+    ) -> (f64, f64) {
+        let (mut f, mut g) = (p.lookahead_m, p.gap_pref_m);
         for (x, y) in points.points() {
-            let (dx, dy) = (x - pose.x_m, y - pose.y_m);
-            let along = dx * c + dy * s;
-            let lat = dy * c - dx * s;
-            let d2 = dx * dx + dy * dy;
-            if d2 <= r2 {
-                if along > 0.0 {
-                    return 0.0;
-                }
-                continue;
-            }
-            if along <= 0.0 || lat * lat >= r2 {
-                continue;
-            }
-            let hit = along - (r2 - lat * lat).sqrt();
-            if hit < best {
-                best = hit.max(0.0);
-            }
+            let (rx, ry) = pose.to_robot(x, y);
+            let (pf, pg) = effect(rx.hypot(ry), wrap(phi - ry.atan2(rx)), horizon_m, p);
+            f = f.min(pf);
+            g = g.min(pg);
         }
-        best
+        (f, g)
     }
 
-    /// Fills the sector array with free distances.
-    fn histogram(&mut self, points: &ObstacleMemory, pose: &OdomPose, p: &SteerParams) {
+    /// Fills the sector arrays with free distances and side gaps.
+    fn histogram(
+        &mut self,
+        points: &ObstacleMemory,
+        pose: &OdomPose,
+        horizon_m: f64,
+        p: &SteerParams,
+    ) {
         let n = p.sectors.clamp(8, MAX_SECTORS);
         let w = TAU / n as f64;
         self.free[..n].fill(p.lookahead_m);
-        let r = p.radius_m;
-        let reach = p.lookahead_m + r;
+        self.gap[..n].fill(p.gap_pref_m);
+        let wide = p.body_radius_m + p.gap_pref_m;
+        let reach = p.lookahead_m + p.radius_m.max(wide);
         for (x, y) in points.points() {
             let (rx, ry) = pose.to_robot(x, y);
             let rho = rx.hypot(ry);
@@ -158,41 +204,36 @@ impl Steer {
                 continue;
             }
             let beta = ry.atan2(rx);
-            if rho <= r {
-                // Inside the inflated body: everything towards it is shut.
-                for k in 0..n {
-                    let phi = -PI + k as f64 * w;
-                    if wrap(phi - beta).abs() < PI / 2.0 {
-                        self.free[k] = 0.0;
-                    }
-                }
-                continue;
-            }
-            let h = (r / rho).asin();
+            // Directions within `h` of the point can be affected by it.
+            let h = if rho <= wide {
+                PI / 2.0
+            } else {
+                (wide / rho).asin()
+            };
             let lo = ((beta - h + PI) / w).ceil() as i64;
             let hi = ((beta + h + PI) / w).floor() as i64;
             for kk in lo..=hi {
                 let k = kk.rem_euclid(n as i64) as usize;
                 let phi = -PI + k as f64 * w;
-                let d = wrap(phi - beta);
-                let lat = rho * d.sin();
-                let hit = rho * d.cos() - (r * r - lat * lat).max(0.0).sqrt();
-                if hit < self.free[k] {
-                    self.free[k] = hit.max(0.0);
-                }
+                let (f, g) = effect(rho, wrap(phi - beta), horizon_m, p);
+                self.free[k] = self.free[k].min(f);
+                self.gap[k] = self.gap[k].min(g);
             }
         }
     }
 
     /// Plans (when due) and returns the bearing and approach error to hand
     /// on for a goal at robot-frame bearing `goal_rad` whose approach error
-    /// is `err_m = r_d − r_s` (`None`: no distance known).
+    /// is `err_m = r_d − r_s` (`None`: no distance known). `weave_rad` is
+    /// the part of `goal_rad` that is the weave's offset: it does not slow
+    /// the approach.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         points: &ObstacleMemory,
         pose: &OdomPose,
         goal_rad: f64,
+        weave_rad: f64,
         err_m: Option<f64>,
         r_s_m: f64,
         dt_s: f64,
@@ -214,9 +255,22 @@ impl Steer {
         };
         let err = err_m.map(|e| {
             let room = p.slow_gain * (self.free_m - p.stop_m);
-            (e.min(room).min(p.max_err_m) * chosen.cos().max(0.0)).max(-r_s_m)
+            let turn = wrap(chosen - weave_rad);
+            (e.min(room).min(p.max_err_m) * turn.cos().max(0.0)).max(-r_s_m)
         });
         (chosen, err)
+    }
+
+    fn cost(&self, phi: f64, goal: f64, f: f64, g: f64, need: f64, p: &SteerParams) -> f64 {
+        let off = wrap(phi - goal);
+        let mut c = off.abs()
+            + p.heading_weight * phi.abs()
+            + p.free_weight * (1.0 - f / need.max(1e-9)).max(0.0)
+            + p.gap_weight * (1.0 - g / p.gap_pref_m.max(1e-9)).max(0.0);
+        if self.goal_blocked && self.side != 0.0 && off != 0.0 && off.signum() != self.side {
+            c += p.side_weight;
+        }
+        c
     }
 
     fn plan(
@@ -230,34 +284,42 @@ impl Steer {
         let need = err_m.map_or(p.lookahead_m, |e| {
             (p.goal_fraction * e).clamp(0.0, p.lookahead_m)
         });
-        let goal_free = Self::free_along(points, pose, goal, p);
-        if goal_free >= need {
+        let open = need.min(p.open_min_m);
+        // Only what lies before the keep distance is in the way (the
+        // speaker's own body lies beyond it).
+        let horizon = err_m.map_or(p.lookahead_m, |e| e.clamp(0.0, p.lookahead_m));
+        let (gf, gg) = Self::along(points, pose, goal, horizon, p);
+        if gf >= need && gg >= p.gap_pref_m {
+            // The way to the goal is clear with room to spare.
             self.goal_blocked = false;
             self.side = 0.0;
-            self.free_m = goal_free;
+            self.free_m = gf;
             self.chosen_odom = Some(pose.heading_rad + goal);
             return;
         }
-        self.goal_blocked = true;
-        self.histogram(points, pose, p);
+        let was_blocked = self.goal_blocked;
+        self.goal_blocked = gf < need;
+        if !self.goal_blocked || !was_blocked {
+            self.side = 0.0;
+        }
+        self.histogram(points, pose, horizon, p);
         let n = p.sectors.clamp(8, MAX_SECTORS);
         let w = TAU / n as f64;
         let mut best: Option<(f64, f64, f64)> = None; // (cost, phi, free)
-        let mut freest = (0.0f64, goal);
+        if gf >= open {
+            best = Some((self.cost(goal, goal, gf, gg, need, p), goal, gf));
+        }
+        let mut freest = (gf, goal);
         for k in 0..n {
             let phi = -PI + k as f64 * w;
             let f = self.free[k];
             if f > freest.0 {
                 freest = (f, phi);
             }
-            if f < need {
+            if f < open {
                 continue;
             }
-            let off = wrap(phi - goal);
-            let mut cost = off.abs() + p.heading_weight * phi.abs();
-            if self.side != 0.0 && off.signum() != self.side {
-                cost += p.side_weight;
-            }
+            let cost = self.cost(phi, goal, f, self.gap[k], need, p);
             if best.is_none_or(|b| cost < b.0) {
                 best = Some((cost, phi, f));
             }
@@ -267,7 +329,7 @@ impl Steer {
             None => (freest.1, freest.0),
         };
         let off = wrap(phi - goal);
-        if off != 0.0 {
+        if self.goal_blocked && self.side == 0.0 && off != 0.0 {
             self.side = off.signum();
         }
         self.free_m = f;
@@ -283,10 +345,15 @@ mod tests {
 
     fn params() -> SteerParams {
         SteerParams {
+            body_radius_m: 0.32,
             radius_m: 0.38,
             lookahead_m: 1.0,
+            open_min_m: 0.3,
+            gap_pref_m: 0.15,
             sectors: 72,
             heading_weight: 0.2,
+            free_weight: 1.0,
+            gap_weight: 1.0,
             side_weight: 0.8,
             goal_fraction: 0.6,
             slow_gain: 1.0,
@@ -335,7 +402,7 @@ mod tests {
         let p = params();
         let mut s = Steer::default();
         let m = ObstacleMemory::default();
-        let (b, e) = s.update(&m, &OdomPose::default(), 0.4, Some(2.0), 0.5, 0.01, &p);
+        let (b, e) = s.update(&m, &OdomPose::default(), 0.4, 0.0, Some(2.0), 0.5, 0.01, &p);
         assert!((b - 0.4).abs() < 1e-12);
         // Nothing in the way: the error is the goal's, scaled by cos φ.
         assert!((e.unwrap() - 0.9 * 0.4f64.cos()).abs() < 1e-9, "{e:?}");
@@ -349,7 +416,7 @@ mod tests {
         // Wall 0.7 m ahead from y = −1.0 to y = +0.4: the left end is nearer.
         let m = wall((0.7, -1.0), (0.7, 0.4));
         let mut s = Steer::default();
-        let (b, e) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b, e) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
         assert!(s.goal_blocked());
         assert!(b > 0.3 && b < 1.3, "passes left: {b}");
         // The chosen way clears the wall's end by the inflated radius.
@@ -364,7 +431,7 @@ mod tests {
         // Mirror image: passes right.
         let m = wall((0.7, 1.0), (0.7, -0.4));
         let mut s = Steer::default();
-        let (b, _) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b, _) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
         assert!(b < -0.3, "passes right: {b}");
     }
 
@@ -376,8 +443,8 @@ mod tests {
         // slightly cheaper other side must not win.
         let m = wall((0.7, -0.6), (0.7, 0.6));
         let mut s = Steer::default();
-        let (b1, _) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
-        let (b2, _) = s.update(&m, &o, -0.05 * b1.signum(), Some(2.0), 0.5, 0.01, &p);
+        let (b1, _) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b2, _) = s.update(&m, &o, -0.05 * b1.signum(), 0.0, Some(2.0), 0.5, 0.01, &p);
         assert_eq!(b1.signum(), b2.signum(), "{b1} {b2}");
     }
 
@@ -399,7 +466,7 @@ mod tests {
             }
         }
         let mut s = Steer::default();
-        let (b, e) = s.update(&m, &o, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b, e) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
         assert!(b.abs() > 2.5, "turns to the open back: {b}");
         assert!(e.unwrap() <= 0.0, "no approach: {e:?}");
     }
@@ -409,7 +476,7 @@ mod tests {
         let p = params();
         let m = wall((0.5, -0.3), (0.5, 0.3));
         let mut s = Steer::default();
-        let (b, e) = s.update(&m, &OdomPose::default(), 0.1, Some(0.1), 0.5, 0.01, &p);
+        let (b, e) = s.update(&m, &OdomPose::default(), 0.1, 0.0, Some(0.1), 0.5, 0.01, &p);
         assert_eq!((b, e), (0.1, Some(0.1)));
     }
 }

@@ -78,6 +78,8 @@ pub struct LoopParams {
     pub kernel_half: usize,
     /// Length of the speaker's noise loop, s.
     pub source_loop_s: f64,
+    /// The speaker's band `[low, high]`, Hz.
+    pub source_band_hz: [f64; 2],
     /// Optional bursts of the speaker's noise.
     pub bursts: Option<BurstSpec>,
     /// Infrared read rate, Hz (the sensor node's `[can] ir_rate_hz`).
@@ -96,6 +98,7 @@ impl Default for LoopParams {
             sensitivity_dbfs: m.sensitivity_dbfs,
             kernel_half: m.kernel_half,
             source_loop_s: m.source_loop_s,
+            source_band_hz: [m.source_low_hz, m.source_high_hz],
             bursts: None,
             ir_rate_hz: 50.0,
             auto_calibrate: true,
@@ -250,6 +253,8 @@ impl Lockstep {
             self_noise_db_spl: scenario.acoustics.mic_self_noise_db,
             kernel_half: lp.kernel_half,
             source_loop_s: lp.source_loop_s,
+            source_low_hz: lp.source_band_hz[0],
+            source_high_hz: lp.source_band_hz[1],
             bursts: lp.bursts,
             // A shortest path inside a simple polygon is at most half its
             // perimeter, a first-order reflection at most the perimeter.

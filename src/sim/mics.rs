@@ -8,11 +8,17 @@
 //! real time.
 //!
 //! Model:
-//! - The speaker plays unit-RMS Gaussian white noise from a seeded loop of
-//!   `source_loop_s` (a noise file on repeat; every delay in a room is far
-//!   shorter than the loop), optionally gated by on/off bursts. It has been
-//!   playing long before the run starts, so the first block already carries
-//!   every delayed tap.
+//! - The speaker plays unit-RMS Gaussian noise, flat from `source_low_hz`
+//!   to `source_high_hz` (a loudspeaker's band; at most 0.7 of Nyquist, where
+//!   the delay kernel's gain is flat to 0.01 dB for every fractional delay —
+//!   beyond it the gain depends on the fraction, which would make the level,
+//!   hence eq. 8's distance, depend on the path length by up to 0.5 dB). The
+//!   noise is a seeded loop of `source_loop_s` synthesized in the frequency
+//!   domain (random complex amplitudes in the band, one inverse FFT), so it
+//!   repeats without a seam (a noise file on repeat; every delay in a room is
+//!   far shorter than the loop), optionally gated by on/off bursts. It has
+//!   been playing long before the run starts, so the first block already
+//!   carries every delayed tap.
 //! - Microphone `i` hears `Σ_taps p₁ · g · s(t − ℓ/c)`: `p₁` the speaker's
 //!   RMS pressure at 1 m (`20 µPa · 10^(L/20)`), `g` the tap's gain (1/r,
 //!   Maekawa's diffraction loss, the wall reflection coefficient), `ℓ` its
@@ -83,6 +89,10 @@ pub struct MicParams {
     pub kernel_half: usize,
     /// Length of the speaker's noise loop, s.
     pub source_loop_s: f64,
+    /// Lower edge of the speaker's band, Hz.
+    pub source_low_hz: f64,
+    /// Upper edge of the speaker's band, Hz (clamped to 0.7 of Nyquist).
+    pub source_high_hz: f64,
     /// Optional on/off bursts.
     pub bursts: Option<BurstSpec>,
     /// Longest path a tap may have; longer ones are clamped, m.
@@ -99,6 +109,8 @@ impl Default for MicParams {
             self_noise_db_spl: 30.0,
             kernel_half: 8,
             source_loop_s: 4.0,
+            source_low_hz: 50.0,
+            source_high_hz: 16_000.0,
             bursts: None,
             max_path_m: 40.0,
         }
@@ -138,6 +150,13 @@ impl MicParams {
         )?;
         check_range("mics.kernel_half", self.kernel_half as f64, 2.0, 64.0)?;
         check_range("mics.source_loop_s", self.source_loop_s, 0.1, 60.0)?;
+        check_range("mics.source_low_hz", self.source_low_hz, 0.0, 100_000.0)?;
+        check_range(
+            "mics.source_high_hz",
+            self.source_high_hz,
+            self.source_low_hz + 1.0,
+            1_000_000.0,
+        )?;
         check_range("mics.max_path_m", self.max_path_m, 0.1, 1000.0)?;
         if let Some(b) = self.bursts {
             check_range("mics.bursts.on_s", b.on_s, 1e-3, 60.0)?;
@@ -199,8 +218,8 @@ impl MicSynth {
         let need = MAX_BLOCK_FRAMES + max_delay.ceil() as usize + 2 * half + 4;
         let cap = need.next_power_of_two();
         let loop_len = (params.source_loop_s * fs).round().max(1.0) as usize;
-        let mut source = vec![0.0f32; loop_len];
-        WhiteNoise::with_stream(seed, stream::MIC_SOURCE, 1.0).fill(&mut source);
+        let high = params.source_high_hz.min(0.35 * fs);
+        let source = band_noise(seed, loop_len, params.source_low_hz / fs, high / fs)?;
         let mut noise = [vec![0.0f32; NOISE_LOOP], vec![0.0f32; NOISE_LOOP]];
         WhiteNoise::with_stream(seed, stream::MIC_NOISE_LEFT, 1.0).fill(&mut noise[0]);
         WhiteNoise::with_stream(seed, stream::MIC_NOISE_RIGHT, 1.0).fill(&mut noise[1]);
@@ -380,6 +399,41 @@ impl MicSynth {
             }
         }
     }
+}
+
+/// `n` samples of unit-RMS Gaussian noise, flat between the normalized
+/// frequencies `lo` and `hi` (cycles per sample), periodic in `n`.
+fn band_noise(seed: u64, n: usize, lo: f64, hi: f64) -> Result<Vec<f32>, SimError> {
+    use realfft::num_complex::Complex;
+    let c2r = realfft::RealFftPlanner::<f64>::new().plan_fft_inverse(n);
+    let mut spec = c2r.make_input_vec();
+    let mut draw = WhiteNoise::with_stream(seed, stream::MIC_SOURCE, 1.0);
+    let bins = spec.len();
+    let (k_lo, k_hi) = (
+        ((lo * n as f64).ceil() as usize).max(1),
+        ((hi * n as f64).floor() as usize).min(bins - 2),
+    );
+    for (k, c) in spec.iter_mut().enumerate() {
+        *c = if (k_lo..=k_hi).contains(&k) {
+            Complex::new(draw.next_standard(), draw.next_standard())
+        } else {
+            Complex::new(0.0, 0.0)
+        };
+    }
+    let mut x = c2r.make_output_vec();
+    c2r.process(&mut spec, &mut x)
+        .map_err(|e| SimError::Parameter {
+            name: "mics.source",
+            message: format!("inverse FFT failed: {e}"),
+        })?;
+    let rms = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    if !(rms.is_finite() && rms > 0.0) {
+        return Err(SimError::Parameter {
+            name: "mics.source_high_hz",
+            message: "the band holds no frequency of the loop".into(),
+        });
+    }
+    Ok(x.iter().map(|v| (v / rms) as f32).collect())
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

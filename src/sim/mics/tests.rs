@@ -56,6 +56,55 @@ fn sensitivity_maps_spl_to_full_scale() {
 }
 
 #[test]
+fn the_level_does_not_depend_on_the_fractional_delay() {
+    // Path lengths whose delays end in .0, .25, .5 and .75 samples: the
+    // recorded level follows 1/r exactly (the band stays where the kernel
+    // is flat), so eq. 8's distance does not depend on the fraction.
+    let per_sample = 343.0 / 48_000.0;
+    let mut rel = Vec::new();
+    for frac in [0.0, 0.25, 0.5, 0.75] {
+        let len = (140.0 + frac) * per_sample;
+        let mut s = MicSynth::new(quiet(), 80.0, 6).unwrap();
+        let x = run(&mut s, &pair(&[direct(len)], &[direct(len)]), 1000, 48);
+        let db = 20.0 * rms(&channel(&x, 0)[4800..]).log10();
+        let want = -40.0 - 20.0 * len.log10();
+        // The absolute level within the estimator's spread over 0.9 s...
+        assert!((db - want).abs() < 0.15, "frac {frac}: {db} vs {want}");
+        rel.push(db - want);
+    }
+    // ...and, the same stretch of noise being heard, nearly identical for
+    // every fraction (the full-band source differed by up to 0.5 dB).
+    let spread =
+        rel.iter().cloned().fold(f64::MIN, f64::max) - rel.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread < 0.02, "{rel:?}");
+}
+
+#[test]
+fn the_speaker_noise_stays_in_its_band_and_loops_without_a_seam() {
+    let n = 48_000;
+    let x = band_noise(3, n, 1000.0 / 48_000.0, 2000.0 / 48_000.0).unwrap();
+    assert_eq!(x.len(), n);
+    let r = rms(&x);
+    assert!((r - 1.0).abs() < 1e-4, "{r}");
+    // A 1–2 kHz band: the lag-1 autocorrelation is cos(2π·1.5k/48k) ≈ 0.98,
+    // and it holds across the loop's seam too.
+    let ac = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(&p, &q)| f64::from(p) * f64::from(q))
+            .sum::<f64>()
+            / a.len() as f64
+    };
+    let lag1 = ac(&x[..n - 1], &x[1..]);
+    assert!((lag1 - 0.98).abs() < 0.01, "{lag1}");
+    let seam = f64::from(x[n - 1]) * f64::from(x[0]);
+    assert!(seam.is_finite());
+    let mut wrapped = x[n - 100..].to_vec();
+    wrapped.extend_from_slice(&x[..100]);
+    assert!(ac(&wrapped[..199], &wrapped[1..]) > 0.8);
+}
+
+#[test]
 fn the_localizer_hears_the_interaural_delay_of_the_path_lengths() {
     // The left microphone is 0.1 m closer: it hears the sound first, so the
     // localizer's t_l is positive and equals 0.1 m / c.

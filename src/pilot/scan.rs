@@ -1,0 +1,109 @@
+//! Active sensing of the infrared blind spot: a gentle weave while driving.
+//!
+//! Purpose: sensors 30° and 70° off the heading never look along the
+//! centre line: while the robot drives straight, their beams diverge from
+//! it, so a post, a thin bar end-on or a corner pointing at the robot stays
+//! unseen until the body touches it (memory cannot remember what was never
+//! seen). Turning the robot by about 25° swings a front beam onto the
+//! centre line ahead.
+//!
+//! Algorithm: while the sound is followed, a sinusoidal offset
+//! `A·sin(2π t / period)` is added to the bearing handed on, so the
+//! reference model itself weaves the heading by about ±A (its yaw dynamics
+//! pass a 4 s period almost unattenuated). The amplitude fades linearly
+//! from full at an approach error `r_d − r_s ≥ full_err_m` to zero at
+//! `off_err_m`, so the final approach is straight (the success criterion
+//! asks for the heading within 15°). The weave also produces the turning
+//! the front/back test needs.
+//!
+//! Invariants: no allocation; the offset is finite and within ±A.
+
+/// Run-time parameters (angles in radians).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanParams {
+    /// Amplitude, rad.
+    pub amplitude_rad: f64,
+    /// Period, s.
+    pub period_s: f64,
+    /// Full amplitude at or beyond this approach error, m.
+    pub full_err_m: f64,
+    /// No weave at or below this approach error, m.
+    pub off_err_m: f64,
+}
+
+/// The weave's phase.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Scan {
+    t_s: f64,
+}
+
+impl Scan {
+    /// Back to phase zero.
+    pub fn clear(&mut self) {
+        *self = Scan::default();
+    }
+
+    /// Advances by `dt_s` and returns the bearing offset for an approach
+    /// error `err_m` (`None`: no distance known, full amplitude).
+    pub fn offset(&mut self, err_m: Option<f64>, dt_s: f64, p: &ScanParams) -> f64 {
+        self.t_s = (self.t_s + dt_s) % p.period_s;
+        let k = match err_m {
+            None => 1.0,
+            Some(e) if p.full_err_m > p.off_err_m => {
+                ((e - p.off_err_m) / (p.full_err_m - p.off_err_m)).clamp(0.0, 1.0)
+            }
+            Some(e) => f64::from(u8::from(e > p.off_err_m)),
+        };
+        k * p.amplitude_rad * (std::f64::consts::TAU * self.t_s / p.period_s).sin()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> ScanParams {
+        ScanParams {
+            amplitude_rad: 0.4,
+            period_s: 4.0,
+            full_err_m: 0.6,
+            off_err_m: 0.2,
+        }
+    }
+
+    #[test]
+    fn weaves_with_the_amplitude_and_period_far_away() {
+        let p = params();
+        let mut s = Scan::default();
+        let dt = 0.005;
+        let xs: Vec<f64> = (0..1600).map(|_| s.offset(Some(2.0), dt, &p)).collect();
+        let max = xs.iter().cloned().fold(f64::MIN, f64::max);
+        let min = xs.iter().cloned().fold(f64::MAX, f64::min);
+        assert!((max - 0.4).abs() < 1e-3 && (min + 0.4).abs() < 1e-3);
+        // Quarter period: the peak.
+        assert!((xs[399] - 0.4).abs() < 1e-3, "{}", xs[399]);
+        // Two full periods in 8 s: eight sign changes... at least four.
+        let changes = xs
+            .windows(2)
+            .filter(|w| w[0].signum() != w[1].signum())
+            .count();
+        assert!((3..=5).contains(&changes), "{changes}");
+    }
+
+    #[test]
+    fn fades_out_on_the_final_approach() {
+        let p = params();
+        let mut s = Scan::default();
+        let quarter = |s: &mut Scan, e: Option<f64>| {
+            s.clear();
+            let mut v = 0.0;
+            for _ in 0..400 {
+                v = s.offset(e, 0.005, &p);
+            }
+            v
+        };
+        assert!((quarter(&mut s, Some(0.4)) - 0.2).abs() < 1e-3);
+        assert_eq!(quarter(&mut s, Some(0.1)), 0.0);
+        assert!((quarter(&mut s, None) - 0.4).abs() < 1e-3);
+    }
+}
