@@ -354,6 +354,10 @@ pub struct ScanConfig {
     pub full_err_m: f64,
     /// No weave at or below this approach error, m.
     pub off_err_m: f64,
+    /// Look round on the spot for this long after arming, s (0: no).
+    pub look_s: f64,
+    /// Amplitude of the look round, deg.
+    pub look_deg: f64,
 }
 
 impl Default for ScanConfig {
@@ -364,6 +368,8 @@ impl Default for ScanConfig {
             period_s: 4.0,
             full_err_m: 0.6,
             off_err_m: 0.25,
+            look_s: 3.0,
+            look_deg: 60.0,
         }
     }
 }
@@ -374,6 +380,8 @@ impl Validate for ScanConfig {
         v.range("period_s", self.period_s, 0.1, 60.0);
         v.range("full_err_m", self.full_err_m, 0.0, 100.0);
         v.range("off_err_m", self.off_err_m, 0.0, 100.0);
+        v.range("look_s", self.look_s, 0.0, 60.0);
+        v.range("look_deg", self.look_deg, 0.0, 180.0);
     }
 }
 

@@ -137,10 +137,11 @@ impl FrontBack {
         p: &FrontBackParams,
     ) {
         let fresh = sound.valid && sound.age_s <= p.max_age_s;
-        if !fresh
-            || !sound.bearing_rad.is_finite()
-            || !(v_mps.is_finite() && yaw_rate_radps.is_finite())
-        {
+        let usable = fresh
+            && sound.bearing_rad.is_finite()
+            && v_mps.is_finite()
+            && yaw_rate_radps.is_finite();
+        if !usable {
             self.last_x = None;
             return;
         }
@@ -302,8 +303,10 @@ mod tests {
     #[test]
     fn behind_the_bearing_is_mirrored_and_the_approach_held() {
         let p = params();
-        let mut f = FrontBack::default();
-        f.belief = Belief::Back;
+        let f = FrontBack {
+            belief: Belief::Back,
+            ..FrontBack::default()
+        };
         let s = f.apply(SoundInput::fresh(0.3, Some(2.0)), 0.5, &p);
         assert!((s.bearing_rad - (PI - 0.3)).abs() < 1e-12);
         assert_eq!(s.distance_m, Some(0.5));

@@ -229,6 +229,8 @@ impl PilotParams {
                 period_s: sc.period_s,
                 full_err_m: sc.full_err_m,
                 off_err_m: sc.off_err_m,
+                look_s: sc.look_s,
+                look_rad: sc.look_deg.to_radians(),
             }),
         })
     }
@@ -362,6 +364,7 @@ impl Pilot {
         if matches!(self.controller.mode(), Mode::Disarmed | Mode::Faulted) {
             self.front_back.clear();
             self.search.clear();
+            self.scan.clear();
         }
         self.controller.arm();
     }
@@ -449,12 +452,20 @@ impl Pilot {
             }
         }
         let mut weave = 0.0;
+        let mut looking = false;
         if let Some(scp) = &p.scan {
             let s = &mut ci.sound;
+            if self.controller.mode() == Mode::Running {
+                if let Some(offset) = self.scan.look(dt_s, scp) {
+                    // Look round on the spot before driving off.
+                    *s = SoundInput::fresh(offset, Some(r_s));
+                    looking = true;
+                }
+            }
             let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
             let err = s.distance_m.map(|d| d - r_s);
             let offset = self.scan.offset(err, dt_s, scp);
-            if fresh && self.search.phase() != Phase::Turning {
+            if !looking && fresh && self.search.phase() != Phase::Turning {
                 s.bearing_rad += offset;
                 weave = offset;
             }
@@ -462,7 +473,7 @@ impl Pilot {
         if let Some(stp) = &p.steer {
             let s = &mut ci.sound;
             let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
-            if fresh && self.search.phase() != Phase::Turning {
+            if fresh && !looking && self.search.phase() != Phase::Turning {
                 let err = s
                     .distance_m
                     .map(|d| d.min(p.controller.ctl.sound_range_max_m) - r_s);

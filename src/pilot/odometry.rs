@@ -158,9 +158,9 @@ mod tests {
         let (v, w) = (0.2, 0.5);
         let (wl, wr) = ((v - L * w) / R, (v + L * w) / R);
         let n = 1000;
-        let dt = std::f64::consts::TAU / n as f64;
+        let dt = std::f64::consts::TAU / f64::from(n);
         for k in 0..=n {
-            let t = k as f64 * dt;
+            let t = f64::from(k) * dt;
             o.update(Some([wl * t, wr * t]), (0.0, 0.0), dt, R, L);
         }
         let p = o.pose();

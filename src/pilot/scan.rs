@@ -16,7 +16,14 @@
 //! asks for the heading within 15°). The weave also produces the turning
 //! the front/back test needs.
 //!
-//! Invariants: no allocation; the offset is finite and within ±A.
+//! Before driving off (the first `look_s` after arming) the robot looks
+//! round on the spot: the offset is `look_deg·sin(2π t / look_s)` with the
+//! approach held, one swing left and one right, which sweeps the beams over
+//! everything within reach in front and gives the front/back test a real
+//! turn to judge.
+//!
+//! Invariants: no allocation; the offset is finite and within ±A (±look_deg
+//! while looking round).
 
 /// Run-time parameters (angles in radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,18 +36,34 @@ pub struct ScanParams {
     pub full_err_m: f64,
     /// No weave at or below this approach error, m.
     pub off_err_m: f64,
+    /// Duration of the look round at the start, s (0: none).
+    pub look_s: f64,
+    /// Amplitude of the look round, rad.
+    pub look_rad: f64,
 }
 
 /// The weave's phase.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Scan {
     t_s: f64,
+    since_arm_s: f64,
 }
 
 impl Scan {
-    /// Back to phase zero.
+    /// Back to phase zero (and a new look round).
     pub fn clear(&mut self) {
         *self = Scan::default();
+    }
+
+    /// While looking round at the start: the offset (advancing by `dt_s`).
+    pub fn look(&mut self, dt_s: f64, p: &ScanParams) -> Option<f64> {
+        // (A tolerance: the time is a sum of steps.)
+        if self.since_arm_s >= p.look_s - 1e-9 {
+            return None;
+        }
+        self.since_arm_s += dt_s;
+        let x = (std::f64::consts::TAU * self.since_arm_s / p.look_s).sin();
+        Some(p.look_rad * x)
     }
 
     /// Advances by `dt_s` and returns the bearing offset for an approach
@@ -68,7 +91,22 @@ mod tests {
             period_s: 4.0,
             full_err_m: 0.6,
             off_err_m: 0.2,
+            look_s: 2.0,
+            look_rad: 1.0,
         }
+    }
+
+    #[test]
+    fn looks_round_once_after_arming() {
+        let p = params();
+        let mut s = Scan::default();
+        let xs: Vec<Option<f64>> = (0..500).map(|_| s.look(0.005, &p)).collect();
+        assert!(xs[..400].iter().all(Option::is_some));
+        assert!(xs[400..].iter().all(Option::is_none));
+        let v: Vec<f64> = xs.iter().flatten().copied().collect();
+        assert!((v[99] - 1.0).abs() < 1e-3 && (v[299] + 1.0).abs() < 1e-3);
+        s.clear();
+        assert!(s.look(0.005, &p).is_some());
     }
 
     #[test]
@@ -80,8 +118,8 @@ mod tests {
         let max = xs.iter().cloned().fold(f64::MIN, f64::max);
         let min = xs.iter().cloned().fold(f64::MAX, f64::min);
         assert!((max - 0.4).abs() < 1e-3 && (min + 0.4).abs() < 1e-3);
-        // Quarter period: the peak.
-        assert!((xs[399] - 0.4).abs() < 1e-3, "{}", xs[399]);
+        // Quarter period (1 s): the peak.
+        assert!((xs[199] - 0.4).abs() < 1e-3, "{}", xs[199]);
         // Two full periods in 8 s: eight sign changes... at least four.
         let changes = xs
             .windows(2)
@@ -97,7 +135,7 @@ mod tests {
         let quarter = |s: &mut Scan, e: Option<f64>| {
             s.clear();
             let mut v = 0.0;
-            for _ in 0..400 {
+            for _ in 0..200 {
                 v = s.offset(e, 0.005, &p);
             }
             v

@@ -42,6 +42,10 @@
 //!    steady speed in m/s is the approach error in m): a perpendicular face
 //!    enters the inflated body's corridor only ~0.35 m before contact with
 //!    sensors 30° off the heading, and the model can brake at ~0.5 m/s².
+//!    The error is also bounded by `slow_gain·(free ahead − stop_m)`, the
+//!    free distance along the current heading, where the robot is actually
+//!    going while it turns: below `stop_m` it is negative and the model
+//!    brakes instead of coasting into an obstacle it is turning away from.
 //!
 //! Invariants: no allocation (fixed sector array); outputs finite.
 
@@ -97,6 +101,8 @@ pub struct Steer {
     /// Chosen direction in the odometry frame (held between plans).
     chosen_odom: Option<f64>,
     free_m: f64,
+    /// Free distance straight ahead (the way the robot is moving).
+    ahead_m: f64,
     side: f64,
     goal_blocked: bool,
     free: [f64; MAX_SECTORS],
@@ -109,6 +115,7 @@ impl Default for Steer {
             since_s: f64::INFINITY,
             chosen_odom: None,
             free_m: 0.0,
+            ahead_m: 0.0,
             side: 0.0,
             goal_blocked: false,
             free: [0.0; MAX_SECTORS],
@@ -256,7 +263,11 @@ impl Steer {
         let err = err_m.map(|e| {
             let room = p.slow_gain * (self.free_m - p.stop_m);
             let turn = wrap(chosen - weave_rad);
-            (e.min(room).min(p.max_err_m) * turn.cos().max(0.0)).max(-r_s_m)
+            let wanted = e.min(room).min(p.max_err_m) * turn.cos().max(0.0);
+            // Whatever the chosen way, do not drive into what is ahead:
+            // short of `stop_m` the error turns negative and the model brakes.
+            let ahead = p.slow_gain * (self.ahead_m - p.stop_m);
+            wanted.min(ahead).max(-r_s_m)
         });
         (chosen, err)
     }
@@ -289,6 +300,7 @@ impl Steer {
         // speaker's own body lies beyond it).
         let horizon = err_m.map_or(p.lookahead_m, |e| e.clamp(0.0, p.lookahead_m));
         let (gf, gg) = Self::along(points, pose, goal, horizon, p);
+        self.ahead_m = Self::along(points, pose, 0.0, horizon, p).0;
         if gf >= need && gg >= p.gap_pref_m {
             // The way to the goal is clear with room to spare.
             self.goal_blocked = false;
@@ -382,7 +394,7 @@ mod tests {
         let mut m = ObstacleMemory::default();
         let mp = mem_params();
         let o = OdomPose::default();
-        let n = (((b.0 - a.0) as f64).hypot(b.1 - a.1) / 0.02).ceil() as usize;
+        let n = ((b.0 - a.0).hypot(b.1 - a.1) / 0.02).ceil() as usize;
         for k in 0..=n {
             let t = k as f64 / n as f64;
             let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
