@@ -25,6 +25,19 @@ pub fn classify(err: &anyhow::Error) -> Exit {
                 _ => Exit::Config,
             };
         }
+        if let Some(e) = cause.downcast_ref::<crate::wav::WavError>() {
+            return match e {
+                crate::wav::WavError::Io { .. } => Exit::NoInput,
+                _ => Exit::DataErr,
+            };
+        }
+        if let Some(e) = cause.downcast_ref::<crate::localize::LocalizeError>() {
+            return match e {
+                crate::localize::LocalizeError::Config(_) => Exit::Config,
+                // The configuration does not fit the file's sample rate.
+                crate::localize::LocalizeError::SampleRate { .. } => Exit::DataErr,
+            };
+        }
         if let Some(e) = cause.downcast_ref::<std::io::Error>() {
             if e.kind() == std::io::ErrorKind::NotFound {
                 return Exit::NoInput;

@@ -10,6 +10,7 @@
 
 mod check_config;
 pub mod exit;
+pub mod localize;
 mod logging;
 
 use clap::{Parser, Subcommand};
@@ -31,6 +32,8 @@ pub struct Cli {
 enum Command {
     /// Validate a configuration file and exit.
     CheckConfig(check_config::Args),
+    /// Estimate bearing and distance, hop by hop, from a stereo WAV file.
+    Localize(localize::Args),
 }
 
 /// Entry point called by `main.rs`.
@@ -39,6 +42,7 @@ pub fn main() -> ExitCode {
     logging::init_stderr(&cli.log);
     let result = match cli.command {
         Command::CheckConfig(a) => check_config::run(&a),
+        Command::Localize(a) => localize::run(&a),
     };
     match result {
         Ok(code) => code,

@@ -50,20 +50,26 @@ pub struct LocalizerConfig {
     pub hop_samples: u32,
     /// Lower edge of the GCC-PHAT band, Hz.
     pub band_low_hz: f64,
-    /// Upper edge of the GCC-PHAT band, Hz (below Nyquist).
+    /// Upper edge of the GCC-PHAT band, Hz; lowered to 0.45·f_s when the
+    /// sample rate is too low for it.
     pub band_high_hz: f64,
     /// Lags searched beyond the geometric limit `d_m / v_s`, samples.
     pub lag_margin_samples: u32,
     /// Time constant of the recursive averaging of the cross-spectrum
     /// (GCC-PHAT) or of the correlation sums (NCC), seconds; 0: none.
     pub averaging_s: f64,
-    /// Coherence weighting exponent `p` of GCC-PHAT: each bin is weighted
-    /// by its interaural coherence to the power `p` (0: plain PHAT).
-    pub coherence_exponent: f64,
+    /// Minimum-phase (cepstral) equalization of each channel before
+    /// GCC-PHAT: removes the echo of a reflecting floor near the
+    /// microphones.
+    pub minimum_phase_equalization: bool,
     /// Hops whose level is below this are `Silent`, dB re full scale.
     pub noise_floor_db: f64,
     /// Hops whose interaural coherence is below this are `Incoherent`.
     pub min_coherence: f64,
+    /// Hops whose interaural coherence is below this many times its chance
+    /// level (the standard deviation it has for independent noise at the
+    /// two microphones, given the band and the averaging) are `Incoherent`.
+    pub coherence_sigmas: f64,
     /// Time constant of the exponential smoothing of valid bearings, s;
     /// 0: none.
     pub bearing_smoothing_s: f64,
@@ -86,12 +92,13 @@ impl Default for LocalizerConfig {
             frame_samples: 1024,
             hop_samples: 512,
             band_low_hz: 200.0,
-            band_high_hz: 8000.0,
+            band_high_hz: 20_000.0,
             lag_margin_samples: 3,
             averaging_s: 0.1,
-            coherence_exponent: 0.0,
+            minimum_phase_equalization: true,
             noise_floor_db: -70.0,
-            min_coherence: 0.2,
+            min_coherence: 0.05,
+            coherence_sigmas: 4.0,
             bearing_smoothing_s: 0.0,
             level_smoothing_s: 0.0,
             reference_distance_m: 1.0,
@@ -132,9 +139,9 @@ impl Validate for LocalizerConfig {
         );
         v.int_range("lag_margin_samples", self.lag_margin_samples.into(), 1, 256);
         v.range("averaging_s", self.averaging_s, 0.0, 60.0);
-        v.range("coherence_exponent", self.coherence_exponent, 0.0, 8.0);
         v.range("noise_floor_db", self.noise_floor_db, -200.0, 0.0);
         v.range("min_coherence", self.min_coherence, 0.0, 1.0);
+        v.range("coherence_sigmas", self.coherence_sigmas, 0.0, 100.0);
         v.range("bearing_smoothing_s", self.bearing_smoothing_s, 0.0, 60.0);
         v.range("level_smoothing_s", self.level_smoothing_s, 0.0, 60.0);
         v.range(
@@ -161,7 +168,7 @@ mod tests {
         let bad = LocalizerConfig {
             mic_spacing_m: f64::NAN,
             hop_samples: 2048,
-            band_low_hz: 9000.0,
+            band_low_hz: 25_000.0,
             min_coherence: 1.5,
             speed_of_sound_mps: Some(0.0),
             ..LocalizerConfig::default()

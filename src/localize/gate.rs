@@ -10,9 +10,23 @@
 //! [`super::ncc`]), and a hop is valid only when
 //! 1. its samples were all finite and in range,
 //! 2. its level is at or above the noise floor,
-//! 3. its coherence is at or above `min_coherence`, and
+//! 3. its coherence is at or above both `min_coherence` and
+//!    `coherence_sigmas` times its chance level, and
 //! 4. the correlation peak lies inside the searched lags (a maximum on the
 //!    edge means the true one is outside the geometry, i.e. no direction).
+//!
+//! The chance level is what independent noise at the two microphones
+//! yields: the coherence estimate of two independent signals has a standard
+//! deviation of about `1/sqrt(D)`, `D` being the number of independent
+//! values it averages — the band's FFT bins over the Hann window's noise
+//! bandwidth (1.5 bins), times the effective number of independent frames of
+//! the recursive average, `(2 − α')/α'` with `α'` the averaging factor per
+//! half frame (frames overlapping by more than half are not independent).
+//! A threshold in multiples of it keeps the gate's false-alarm rate on noise
+//! the same for every band, frame and averaging setting, while still letting
+//! through the weak but significant coherence of a source at 0 dB SNR in a
+//! reverberant room (where Faller and Merimaa's absolute thresholds near 1
+//! would reject everything).
 //!
 //! Invariants: the first failing rule, in that order, is the reason given;
 //! NaN levels or coherences fail their rule.
@@ -43,12 +57,22 @@ impl InvalidReason {
     }
 }
 
+/// The standard deviation of the coherence estimate for independent noise:
+/// `1/sqrt(values · frames)`, with `frames = (2 − α)/α` for a recursive
+/// average of factor `α ∈ (0, 1]` over independent frames.
+pub fn chance_coherence(values_per_frame: f64, alpha: f64) -> f64 {
+    let alpha = alpha.clamp(1e-9, 1.0);
+    let frames = (2.0 - alpha) / alpha;
+    1.0 / (values_per_frame.max(1.0) * frames).sqrt()
+}
+
 /// The thresholds of the gate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gate {
     /// Levels below this are silent, dB re full scale.
     pub noise_floor_db: f64,
-    /// Coherences below this are incoherent.
+    /// Coherences below this are incoherent (the larger of `min_coherence`
+    /// and `coherence_sigmas` × the chance level).
     pub min_coherence: f64,
 }
 
@@ -111,5 +135,13 @@ mod tests {
             Some(InvalidReason::NoPeak)
         );
         assert_eq!(InvalidReason::NoPeak.as_str(), "no_peak");
+    }
+
+    #[test]
+    fn chance_level_falls_with_more_averaging() {
+        assert!((chance_coherence(100.0, 1.0) - 0.1).abs() < 1e-12);
+        // α = 0.1: 19 frames.
+        assert!((chance_coherence(100.0, 0.1) - 1.0 / 1900f64.sqrt()).abs() < 1e-12);
+        assert!(chance_coherence(0.0, 0.0).is_finite());
     }
 }

@@ -1,57 +1,88 @@
-//! Band-limited GCC-PHAT with recursive cross-spectrum averaging and an
-//! optional coherence weighting per bin.
+//! Band-limited GCC-PHAT with recursive cross-spectrum averaging and
+//! minimum-phase equalization ([`super::equalize`]).
 //!
 //! Algorithm, per hop, for frames `l`, `r` of `N` samples:
 //! 1. One complex FFT of `w·(l + j·r)` (periodic Hann window `w`) gives both
 //!    spectra: `L_k = (Z_k + Z*_{N−k})/2`, `R_k = (Z_k − Z*_{N−k})/(2j)`.
-//! 2. For the bins `k` inside `[band_low_hz, band_high_hz]` only: the cross
-//!    spectrum `X_k = L*_k·R_k` and the powers `|L_k|²`, `|R_k|²` are
-//!    averaged recursively, `S ← S + α·(X − S)` with
-//!    `α = 1 − exp(−hop/(f_s·averaging_s))` (one hop: α = 1).
-//! 3. The phase transform keeps only the phase, `Y_k = S_k/|S_k|·γ_k^p`,
-//!    optionally weighting each bin by its interaural coherence
-//!    `γ_k = |S_k| / sqrt(P_L,k·P_R,k)` (Faller–Merimaa cue selection in
-//!    frequency; `p = 0` is plain PHAT).
-//! 4. One inverse real FFT of `Y` gives `c(τ) = Σ_t l(t)·r(t + τ)`
-//!    (PHAT-weighted) at every lag; only `|τ| ≤ max_lag` is copied out. A
-//!    positive lag means the right channel lags, i.e. the sound reached the
-//!    LEFT microphone first, so the lag is `t_l` directly.
+//! 2. The cross spectrum `X_k = L*_k·R_k` and the powers `|L_k|²`, `|R_k|²`
+//!    are averaged recursively, `S ← S + α·(X − S)` with
+//!    `α = 1 − exp(−hop/(f_s·averaging_s))`.
+//! 3. Optionally, each channel's minimum-phase part is removed:
+//!    `X̃_k = S_k·e^{j(φ_L,k − φ_R,k)}` (see [`super::equalize`]).
+//! 4. The phase transform keeps only the phase of the band bins,
+//!    `Y_k = X̃_k/|X̃_k|` for `band_low ≤ f_k ≤ band_high`, 0 elsewhere.
+//! 5. An inverse real FFT gives `c(τ) = Σ_t l(t)·r(t + τ)` (PHAT-weighted)
+//!    at every lag, of which `|τ| ≤ max_lag` is kept. It is done as one
+//!    complex FFT of `N/2` points: `x[2m] + j·x[2m+1] = IDFT(E + jO)[m]`
+//!    with `E_k = Y_k + Y*_{N/2−k}` and
+//!    `O_k = (Y_k − Y*_{N/2−k})·e^{j2πk/N}`. A positive lag means the right
+//!    channel lags, i.e. the sound reached the LEFT microphone first, so the
+//!    lag is `t_l` directly.
+//! 6. The peak of `c` is refined to the exact maximum of the band-limited
+//!    correlation: the parabolic estimate ([`super::peak`]) is followed by
+//!    a Newton step on `c′(τ) = 0`, with `c′` and `c″` summed directly
+//!    over the band bins (removes the parabola's bias on the sharp peak of a
+//!    wide band, up to 0.1 sample at 20 kHz).
+//! 7. The interaural coherence is the unweighted normalised
+//!    cross-correlation of the band-passed (equalized) signals at the
+//!    refined peak lag, `Σ Re(X̃_k·e^{jω_kτ}) / sqrt(Σ P_L,k · Σ P_R,k)`,
+//!    evaluated directly at that one fractional lag.
 //!
-//! Confidence: the peak of `c` over its largest possible value `2·Σ|Y_k|`
-//! (1 for a single clean delay). Coherence: the unweighted normalised
-//! cross-correlation of the band-passed signals at the peak lag,
-//! `Σ Re(S_k·e^{jω_kτ}) / sqrt(Σ P_L,k · Σ P_R,k)`, evaluated at the three
-//! integer lags around the peak through a twiddle table and interpolated.
+//! Confidence: the PHAT peak over its largest possible value `2·bins`.
+//! Coherence and the Newton sums use eight interleaved phase recurrences
+//! `e^{jω_{k+8}τ} = e^{jω_kτ}·e^{j8·2πτ/N}` instead of a sine per bin.
+//!
+//! Speed: every per-bin loop works on plain `f32` arrays (structure of
+//! arrays) so that it vectorizes; on x86-64 CPUs with AVX2 and FMA (checked
+//! at run time) the whole hop is compiled for them, which halves the
+//! instruction count of those loops. The FFTs are rustfft's, which picks its
+//! own SIMD.
 //!
 //! Invariants: all buffers are allocated in [`GccPhat::new`];
 //! [`GccPhat::analyse`] does not allocate and writes exactly
 //! `2·max_lag + 1` correlation values.
 
-use super::peak::{Peak, parabolic};
+use super::equalize::MinPhase;
+use super::peak::Peak;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
+
+type C32 = Complex<f32>;
 
 /// Per-hop GCC-PHAT state.
 pub(crate) struct GccPhat {
     n: usize,
     k_lo: usize,
+    bins: usize,
     max_lag: usize,
     alpha: f32,
-    exponent: f32,
+    /// AVX2 and FMA are available (x86-64 only).
+    wide: bool,
     window: Vec<f32>,
     fft: Arc<dyn Fft<f32>>,
-    ifft: Arc<dyn realfft::ComplexToReal<f32>>,
-    buf: Vec<Complex<f32>>,
-    scratch: Vec<Complex<f32>>,
-    spec: Vec<Complex<f32>>,
-    out: Vec<f32>,
-    iscratch: Vec<Complex<f32>>,
-    cross: Vec<Complex<f32>>,
+    ifft_half: Arc<dyn Fft<f32>>,
+    buf: Vec<C32>,
+    half: Vec<C32>,
+    scratch: Vec<C32>,
+    /// Averaged cross spectrum `4·L*R` and powers `4|L|²`, `4|R|²`, bins
+    /// `0..=N/2`.
+    cross_re: Vec<f32>,
+    cross_im: Vec<f32>,
     pow_l: Vec<f32>,
     pow_r: Vec<f32>,
-    twiddle: Vec<Complex<f32>>,
-    weight_sum: f32,
+    /// Equalized cross spectrum, band bins.
+    xt_re: Vec<f32>,
+    xt_im: Vec<f32>,
+    /// PHAT spectrum, bins `0..=N/2` (zero outside the band).
+    y_re: Vec<f32>,
+    y_im: Vec<f32>,
+    /// `2πk/N` of the band bins.
+    omega: Vec<f32>,
+    /// `e^{j2πk/N}`, `k < N/2`.
+    tw_re: Vec<f32>,
+    tw_im: Vec<f32>,
+    eq: Option<MinPhase>,
     energy_norm: f32,
 }
 
@@ -59,171 +90,371 @@ impl std::fmt::Debug for GccPhat {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("GccPhat")
             .field("n", &self.n)
-            .field("bins", &self.cross.len())
+            .field("bins", &self.bins)
             .field("max_lag", &self.max_lag)
+            .field("wide", &self.wide)
+            .field("eq", &self.eq)
             .finish_non_exhaustive()
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+fn wide_simd() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn wide_simd() -> bool {
+    false
+}
+
 impl GccPhat {
-    /// A GCC-PHAT over frames of `n` samples for band bins `k_lo..=k_hi`
-    /// (`1 ≤ k_lo ≤ k_hi < n/2`), lags `±max_lag` (`< n/2`), averaging
-    /// factor `alpha ∈ (0, 1]` and coherence exponent `exponent ≥ 0`.
+    /// A GCC-PHAT over frames of `n` samples (even) for band bins
+    /// `k_lo..=k_hi` (`1 ≤ k_lo ≤ k_hi < n/2`), lags `±max_lag`
+    /// (`< n/2`), averaging factor `alpha ∈ (0, 1]`, with or without
+    /// minimum-phase equalization.
     pub(crate) fn new(
         n: usize,
         k_lo: usize,
         k_hi: usize,
         max_lag: usize,
         alpha: f32,
-        exponent: f32,
+        equalize: bool,
     ) -> Self {
+        let h = n / 2;
         let mut planner = FftPlanner::<f32>::new();
         let fft = planner.plan_fft_forward(n);
-        let ifft = realfft::RealFftPlanner::<f32>::new().plan_fft_inverse(n);
+        let ifft_half = planner.plan_fft_inverse(h);
         let window = (0..n)
             .map(|i| (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos()) as f32)
             .collect();
         let bins = k_hi + 1 - k_lo;
-        let twiddle = (0..n)
-            .map(|i| {
-                let (s, c) = (std::f64::consts::TAU * i as f64 / n as f64).sin_cos();
-                Complex::new(c as f32, s as f32)
-            })
-            .collect();
+        let scratch = vec![
+            C32::default();
+            fft.get_inplace_scratch_len()
+                .max(ifft_half.get_inplace_scratch_len())
+        ];
+        let tw = |f: fn(f64) -> f64| -> Vec<f32> {
+            (0..h)
+                .map(|k| f(std::f64::consts::TAU * k as f64 / n as f64) as f32)
+                .collect()
+        };
         GccPhat {
             n,
             k_lo,
+            bins,
             max_lag,
             alpha,
-            exponent,
+            wide: wide_simd(),
             window,
-            scratch: vec![Complex::default(); fft.get_inplace_scratch_len()],
             fft,
-            buf: vec![Complex::default(); n],
-            spec: ifft.make_input_vec(),
-            out: ifft.make_output_vec(),
-            iscratch: ifft.make_scratch_vec(),
-            ifft,
-            cross: vec![Complex::default(); bins],
-            pow_l: vec![0.0; bins],
-            pow_r: vec![0.0; bins],
-            twiddle,
-            weight_sum: 0.0,
+            ifft_half,
+            buf: vec![C32::default(); n],
+            half: vec![C32::default(); h],
+            scratch,
+            cross_re: vec![0.0; h + 1],
+            cross_im: vec![0.0; h + 1],
+            pow_l: vec![0.0; h + 1],
+            pow_r: vec![0.0; h + 1],
+            xt_re: vec![0.0; bins],
+            xt_im: vec![0.0; bins],
+            y_re: vec![0.0; h + 1],
+            y_im: vec![0.0; h + 1],
+            omega: (k_lo..=k_hi)
+                .map(|k| (std::f64::consts::TAU * k as f64 / n as f64) as f32)
+                .collect(),
+            tw_re: tw(f64::cos),
+            tw_im: tw(f64::sin),
+            eq: equalize.then(|| MinPhase::new(n, k_lo, bins)),
             energy_norm: 0.0,
         }
     }
 
-    /// Forgets the averaged spectra.
+    /// Forgets the averaged spectra and the equalization.
     pub(crate) fn reset(&mut self) {
-        self.cross.fill(Complex::default());
+        self.cross_re.fill(0.0);
+        self.cross_im.fill(0.0);
         self.pow_l.fill(0.0);
         self.pow_r.fill(0.0);
+        if let Some(eq) = &mut self.eq {
+            eq.reset();
+        }
     }
 
-    /// Analyses one frame; writes `c(τ)` for `τ = −max_lag..=max_lag` into
-    /// `corr` (length `2·max_lag + 1`).
-    pub(crate) fn analyse(&mut self, l: &[f32], r: &[f32], corr: &mut [f32]) {
-        let n = self.n;
+    /// Analyses one frame: writes the PHAT correlation `c(τ)` for
+    /// `τ = −max_lag..=max_lag` into `corr` (length `2·max_lag + 1`) and
+    /// returns its refined peak, confidence and coherence.
+    pub(crate) fn analyse(&mut self, l: &[f32], r: &[f32], corr: &mut [f32]) -> Analysis {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is set only when the CPU reports AVX2 and FMA,
+            // the features `analyse_wide` is compiled for.
+            return unsafe { self.analyse_wide(l, r, corr) };
+        }
+        self.analyse_body(l, r, corr)
+    }
+
+    /// [`Self::analyse_body`] compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn analyse_wide(&mut self, l: &[f32], r: &[f32], corr: &mut [f32]) -> Analysis {
+        self.analyse_body(l, r, corr)
+    }
+
+    #[inline(always)]
+    fn analyse_body(&mut self, l: &[f32], r: &[f32], corr: &mut [f32]) -> Analysis {
+        self.spectra(l, r, corr);
+        let peak = self.refined_peak(corr);
+        let confidence = (peak.value / (2.0 * self.bins as f64)).clamp(0.0, 1.0);
+        let coherence = if self.energy_norm.is_nan() || self.energy_norm <= 0.0 {
+            0.0
+        } else {
+            let tau = peak.index as f64 - self.max_lag as f64 + peak.offset;
+            let (s0, _, _) = self.band_sums(&self.xt_re, &self.xt_im, tau);
+            (s0 / f64::from(self.energy_norm)).clamp(0.0, 1.0)
+        };
+        Analysis {
+            peak,
+            confidence,
+            coherence,
+        }
+    }
+
+    /// Steps 1–5 of the module header.
+    #[inline(always)]
+    fn spectra(&mut self, l: &[f32], r: &[f32], corr: &mut [f32]) {
         for (((z, &w), &a), &b) in self.buf.iter_mut().zip(&self.window).zip(l).zip(r) {
-            *z = Complex::new(w * a, w * b);
+            *z = C32::new(w * a, w * b);
         }
         self.fft
             .process_with_scratch(&mut self.buf, &mut self.scratch);
-        self.spec.fill(Complex::default());
-        let alpha = self.alpha;
-        let (mut wsum, mut el, mut er) = (0.0f32, 0.0f32, 0.0f32);
-        for (i, ((c, pl), pr)) in self
-            .cross
-            .iter_mut()
-            .zip(self.pow_l.iter_mut())
-            .zip(self.pow_r.iter_mut())
+        self.accumulate();
+        if let Some(eq) = &mut self.eq {
+            eq.step(&self.pow_l, &self.pow_r);
+        }
+        self.phat();
+        self.inverse(corr);
+        let band = self.k_lo..self.k_lo + self.bins;
+        let el: f32 = self.pow_l[band.clone()].iter().sum();
+        let er: f32 = self.pow_r[band].iter().sum();
+        self.energy_norm = (el * er).sqrt();
+    }
+
+    /// Step 2: averages the cross spectrum and the powers of bins `0..=N/2`.
+    #[inline(always)]
+    fn accumulate(&mut self) {
+        let (n, h, alpha) = (self.n, self.n / 2, self.alpha);
+        let update = |a: C32, b: C32, cr: &mut f32, ci: &mut f32, pl: &mut f32, pr: &mut f32| {
+            // b = Z*_{N−k}; s = 2L, d = 2jR; 4·L*·R = s*·d·(−j).
+            let (sr, si, dr, di) = (a.re + b.re, a.im + b.im, a.re - b.re, a.im - b.im);
+            let xr = sr * di - si * dr;
+            let xi = -(sr * dr + si * di);
+            *cr += alpha * (xr - *cr);
+            *ci += alpha * (xi - *ci);
+            *pl += alpha * (sr * sr + si * si - *pl);
+            *pr += alpha * (dr * dr + di * di - *pr);
+        };
+        let fwd = &self.buf[1..h];
+        let rev = &self.buf[h + 1..n];
+        let cr = &mut self.cross_re[1..h];
+        let ci = &mut self.cross_im[1..h];
+        let pl = &mut self.pow_l[1..h];
+        let pr = &mut self.pow_r[1..h];
+        let m = h - 1;
+        for i in 0..m {
+            let b = rev[m - 1 - i];
+            update(
+                fwd[i],
+                C32::new(b.re, -b.im),
+                &mut cr[i],
+                &mut ci[i],
+                &mut pl[i],
+                &mut pr[i],
+            );
+        }
+        for k in [0, h] {
+            let a = self.buf[k];
+            update(
+                a,
+                a.conj(),
+                &mut self.cross_re[k],
+                &mut self.cross_im[k],
+                &mut self.pow_l[k],
+                &mut self.pow_r[k],
+            );
+        }
+    }
+
+    /// Steps 3–4: equalize the band bins and keep only their phase.
+    #[inline(always)]
+    fn phat(&mut self) {
+        let (k0, b) = (self.k_lo, self.bins);
+        let cr = &self.cross_re[k0..k0 + b];
+        let ci = &self.cross_im[k0..k0 + b];
+        let (tr, ti) = (&mut self.xt_re[..b], &mut self.xt_im[..b]);
+        let (yr, yi) = (&mut self.y_re[k0..k0 + b], &mut self.y_im[k0..k0 + b]);
+        let finish = |xr: f32, xi: f32, tr: &mut f32, ti: &mut f32, yr: &mut f32, yi: &mut f32| {
+            *tr = xr;
+            *ti = xi;
+            // A bin without power gives 0, not NaN.
+            let g = 1.0 / (xr * xr + xi * xi + 1e-36).sqrt();
+            *yr = xr * g;
+            *yi = xi * g;
+        };
+        match &self.eq {
+            Some(eq) => {
+                let (qr, qi) = (&eq.rot_re[..b], &eq.rot_im[..b]);
+                for i in 0..b {
+                    let xr = cr[i] * qr[i] - ci[i] * qi[i];
+                    let xi = cr[i] * qi[i] + ci[i] * qr[i];
+                    finish(xr, xi, &mut tr[i], &mut ti[i], &mut yr[i], &mut yi[i]);
+                }
+            }
+            None => {
+                for i in 0..b {
+                    finish(cr[i], ci[i], &mut tr[i], &mut ti[i], &mut yr[i], &mut yi[i]);
+                }
+            }
+        }
+    }
+
+    /// Step 5: the inverse real FFT of `Y` through an `N/2`-point complex
+    /// FFT; copies lags `±max_lag` into `corr`.
+    #[inline(always)]
+    fn inverse(&mut self, corr: &mut [f32]) {
+        let (n, h) = (self.n, self.n / 2);
+        {
+            let (yr, yi) = (&self.y_re[..h], &self.y_im[..h]);
+            // Y_{N/2−k} for k = 0..N/2: indices N/2 down to 1.
+            let (rr, ri) = (&self.y_re[1..=h], &self.y_im[1..=h]);
+            let (wr, wi) = (&self.tw_re[..h], &self.tw_im[..h]);
+            let half = &mut self.half[..h];
+            for k in 0..h {
+                let (ar, ai) = (yr[k], yi[k]);
+                // b = conj(Y_{N/2−k}).
+                let (br, bi) = (rr[h - 1 - k], -ri[h - 1 - k]);
+                let (er, ei) = (ar + br, ai + bi);
+                let (dr, di) = (ar - br, ai - bi);
+                let (or, oi) = (dr * wr[k] - di * wi[k], dr * wi[k] + di * wr[k]);
+                // Z = E + j·O.
+                half[k] = C32::new(er - oi, ei + or);
+            }
+        }
+        self.ifft_half
+            .process_with_scratch(&mut self.half, &mut self.scratch);
+        let at = |i: usize| {
+            let z = self.half[i / 2];
+            if i % 2 == 0 { z.re } else { z.im }
+        };
+        let m = self.max_lag;
+        for (j, c) in corr.iter_mut().enumerate() {
+            // Lag τ = j − m, stored at index τ mod N.
+            *c = at((j + n - m) % n);
+        }
+    }
+
+    /// Sums over the band bins of `Z_k·e^{jω_kτ}` (ω_k = 2πk/N):
+    /// `(Σ Re, Σ ω·Im, Σ ω²·Re)`, i.e. `c(τ)/2`, `−c′(τ)/2` and `−c″(τ)/2`
+    /// for `c(τ) = 2·Σ Re(Z_k·e^{jω_kτ})`. Eight interleaved phase
+    /// recurrences, so it vectorizes.
+    #[inline(always)]
+    fn band_sums(&self, re: &[f32], im: &[f32], tau: f64) -> (f64, f64, f64) {
+        const LANES: usize = 8;
+        // Two sines: the first bin's phasor and the step between bins; the
+        // lanes and the 8-bin step follow by multiplication (in f64).
+        let w = std::f64::consts::TAU * tau / self.n as f64;
+        let (s0, c0) = (w * self.k_lo as f64).sin_cos();
+        let (s1, c1) = w.sin_cos();
+        let (mut er, mut ei) = ([0.0f32; LANES], [0.0f32; LANES]);
+        let (mut pr, mut pi) = (c0, s0);
+        for j in 0..LANES {
+            er[j] = pr as f32;
+            ei[j] = pi as f32;
+            (pr, pi) = (pr * c1 - pi * s1, pr * s1 + pi * c1);
+        }
+        // (pr, pi) is now e^{jω(k_lo+8)τ}; the 8-bin step is e^{j8wτ}.
+        let (mut sr, mut si) = (c1, s1);
+        for _ in 0..3 {
+            (sr, si) = (sr * sr - si * si, 2.0 * sr * si);
+        }
+        let (sr, si) = (sr as f32, si as f32);
+        let (mut a0, mut a1, mut a2) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+        let b = self.bins;
+        let whole = b / LANES * LANES;
+        let om = &self.omega[..b];
+        for ((cr, ci), o) in re[..whole]
+            .chunks_exact(LANES)
+            .zip(im[..whole].chunks_exact(LANES))
+            .zip(om[..whole].chunks_exact(LANES))
+        {
+            for j in 0..LANES {
+                let pr = cr[j] * er[j] - ci[j] * ei[j];
+                let pi = cr[j] * ei[j] + ci[j] * er[j];
+                a0[j] += pr;
+                a1[j] += o[j] * pi;
+                a2[j] += o[j] * o[j] * pr;
+                let t = er[j] * sr - ei[j] * si;
+                ei[j] = er[j] * si + ei[j] * sr;
+                er[j] = t;
+            }
+        }
+        for (j, ((cr, ci), o)) in re[whole..b]
+            .iter()
+            .zip(&im[whole..b])
+            .zip(&om[whole..b])
             .enumerate()
         {
-            let k = self.k_lo + i;
-            let a = self.buf[k];
-            let b = self.buf[n - k].conj();
-            // s = 2L, d = 2jR; 4·L*·R = s*·d·(−j).
-            let s = a + b;
-            let d = a - b;
-            let m = s.conj() * d;
-            let x = Complex::new(m.im, -m.re);
-            *c += (x - *c) * alpha;
-            *pl += alpha * (s.norm_sqr() - *pl);
-            *pr += alpha * (d.norm_sqr() - *pr);
-            el += *pl;
-            er += *pr;
-            let mag = c.norm();
-            if mag > 1e-30 {
-                let w = match self.exponent {
-                    0.0 => 1.0,
-                    e => {
-                        let g = (mag / (*pl * *pr).sqrt().max(1e-30)).min(1.0);
-                        if e == 1.0 {
-                            g
-                        } else if e == 2.0 {
-                            g * g
-                        } else {
-                            g.powf(e)
-                        }
-                    }
-                };
-                self.spec[k] = *c * (w / mag);
-                wsum += w;
-            }
+            let pr = cr * er[j] - ci * ei[j];
+            let pi = cr * ei[j] + ci * er[j];
+            a0[j] += pr;
+            a1[j] += o * pi;
+            a2[j] += o * o * pr;
         }
-        self.weight_sum = wsum;
-        self.energy_norm = (el * er).sqrt();
-        // The lengths are the plan's own and DC/Nyquist are zero: no error.
-        let _ = self
-            .ifft
-            .process_with_scratch(&mut self.spec, &mut self.out, &mut self.iscratch);
-        let m = self.max_lag;
-        corr[m..].copy_from_slice(&self.out[..=m]);
-        corr[..m].copy_from_slice(&self.out[n - m..]);
+        let sum = |a: [f32; LANES]| f64::from(a.iter().sum::<f32>());
+        (sum(a0), sum(a1), sum(a2))
     }
 
-    /// Normalised peak height in `[0, 1]`.
-    pub(crate) fn confidence(&self, peak: &Peak) -> f64 {
-        if self.weight_sum <= 0.0 {
-            return 0.0;
+    /// Peak of the correlation written into `corr`, refined to the maximum
+    /// of the band-limited PHAT correlation by a Newton step on `c′(τ) = 0`
+    /// from the parabolic estimate (see [`super::peak`]): the parabola is
+    /// within 0.1 sample, so one quadratically converging step leaves a
+    /// negligible error. The parabolic estimate is kept when the step would
+    /// leave its ±1-sample neighbourhood.
+    #[inline(always)]
+    fn refined_peak(&self, corr: &[f32]) -> Peak {
+        let mut pk = super::peak::find_peak(corr);
+        if !pk.interior {
+            return pk;
         }
-        (peak.value / (2.0 * f64::from(self.weight_sum))).clamp(0.0, 1.0)
-    }
-
-    /// The unweighted normalised cross-correlation at integer lag `lag`.
-    fn coherence_at_lag(&self, lag: isize) -> f64 {
-        let n = self.n as isize;
-        let step = lag.rem_euclid(n) as usize;
-        let mut idx = (self.k_lo * step) % self.n;
-        let mut acc = 0.0f32;
-        for c in &self.cross {
-            let t = self.twiddle[idx];
-            acc += c.re * t.re - c.im * t.im;
-            idx += step;
-            if idx >= self.n {
-                idx -= self.n;
-            }
-        }
-        f64::from(acc)
-    }
-
-    /// Interaural coherence in the direction of `peak` (an index into the
-    /// correlation written by [`Self::analyse`]), in `[0, 1]`.
-    pub(crate) fn coherence(&self, peak: &Peak) -> f64 {
-        if self.energy_norm.is_nan() || self.energy_norm <= 0.0 {
-            return 0.0;
-        }
-        let lag = peak.index as isize - self.max_lag as isize;
-        let (ym, y0, yp) = (
-            self.coherence_at_lag(lag - 1),
-            self.coherence_at_lag(lag),
-            self.coherence_at_lag(lag + 1),
+        let base = pk.index as f64 - self.max_lag as f64;
+        let k0 = self.k_lo;
+        let (yr, yi) = (
+            &self.y_re[k0..k0 + self.bins],
+            &self.y_im[k0..k0 + self.bins],
         );
-        let v = if y0 >= ym && y0 >= yp {
-            parabolic(ym, y0, yp).1
-        } else {
-            y0.max(ym).max(yp)
-        };
-        (v / f64::from(self.energy_norm)).clamp(0.0, 1.0)
+        let (s0, s1, s2) = self.band_sums(yr, yi, base + pk.offset);
+        // c = 2·s0, c′ = −2·s1, c″ = −2·s2: Newton's step δ = −c′/c″.
+        if s2.is_nan() || s2 <= 0.0 {
+            return pk;
+        }
+        let off = pk.offset - s1 / s2;
+        if off.is_nan() || off.abs() > 1.0 {
+            return pk;
+        }
+        pk.offset = off;
+        // The value at the new vertex, to second order.
+        pk.value = 2.0 * (s0 + 0.5 * s1 * s1 / s2);
+        pk
     }
+}
+
+/// What one hop's correlation says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Analysis {
+    /// The correlation peak (index into the lags, refined offset).
+    pub(crate) peak: Peak,
+    /// Normalised peak height, `[0, 1]`.
+    pub(crate) confidence: f64,
+    /// Interaural coherence at the peak lag, `[0, 1]`.
+    pub(crate) coherence: f64,
 }

@@ -30,6 +30,8 @@
 //! averaging, its effective memory is `averaging_s` more.
 
 mod config;
+mod equalize;
+mod fastmath;
 pub mod gate;
 mod gcc_phat;
 pub mod level;
@@ -46,6 +48,19 @@ use gate::Gate;
 use gcc_phat::GccPhat;
 use ncc::Ncc;
 use smooth::Ema;
+
+/// `Σ x²`, with eight independent accumulators (vectorizes).
+fn energy(x: &[f32]) -> f64 {
+    let mut acc = [0.0f32; 8];
+    let chunks = x.chunks_exact(8);
+    let tail: f32 = chunks.remainder().iter().map(|v| v * v).sum();
+    for c in chunks {
+        for i in 0..8 {
+            acc[i] += c[i] * c[i];
+        }
+    }
+    f64::from(acc.iter().sum::<f32>() + tail)
+}
 
 /// Samples beyond this magnitude are treated as corrupt (like NaN).
 const MAX_SAMPLE: f32 = 1e6;
@@ -174,29 +189,45 @@ impl Localizer {
         } else {
             1.0
         };
+        // The averaging factor per half frame: frames that overlap more are
+        // not independent, so they do not lower the chance level further.
+        let step = hop.max(n / 2) as f64;
+        let alpha_indep = if cfg.averaging_s > 0.0 {
+            1.0 - (-step / (fs * cfg.averaging_s)).exp()
+        } else {
+            1.0
+        };
+        let values_per_frame;
         let engine = match cfg.method {
             Method::GccPhat => {
                 let k_lo = ((cfg.band_low_hz * n as f64 / fs).ceil() as usize).max(1);
-                let k_hi = (cfg.band_high_hz * n as f64 / fs).floor() as usize;
+                let high = cfg.band_high_hz.min(0.45 * fs);
+                let k_hi = (high * n as f64 / fs).floor() as usize;
                 if k_hi >= n / 2 || k_hi < k_lo + 2 {
                     return Err(misfit(format!(
-                        "the band {}–{} Hz must hold at least 3 FFT bins below Nyquist ({} Hz)",
+                        "the band {}–{high} Hz must hold at least 3 FFT bins below 0.45·f_s ({} Hz)",
                         cfg.band_low_hz,
-                        cfg.band_high_hz,
-                        fs / 2.0
+                        0.45 * fs
                     )));
                 }
+                // Independent bins: the Hann window's noise bandwidth is 1.5.
+                values_per_frame = (k_hi + 1 - k_lo) as f64 / 1.5;
                 Engine::Gcc(Box::new(GccPhat::new(
                     n,
                     k_lo,
                     k_hi,
                     max_lag,
                     alpha as f32,
-                    cfg.coherence_exponent as f32,
+                    cfg.minimum_phase_equalization,
                 )))
             }
-            Method::Ncc => Engine::Ncc(Box::new(Ncc::new(n, max_lag, alpha))),
+            Method::Ncc => {
+                // Independent samples of the core, for white noise.
+                values_per_frame = (n - 2 * max_lag) as f64;
+                Engine::Ncc(Box::new(Ncc::new(n, max_lag, alpha)))
+            }
         };
+        let chance = gate::chance_coherence(values_per_frame, alpha_indep);
         Ok(Localizer {
             fs,
             n,
@@ -205,7 +236,7 @@ impl Localizer {
             sin_per_lag: speed / (cfg.mic_spacing_m * fs),
             gate: Gate {
                 noise_floor_db: cfg.noise_floor_db,
-                min_coherence: cfg.min_coherence,
+                min_coherence: cfg.min_coherence.max(cfg.coherence_sigmas * chance),
             },
             reference: cfg
                 .reference_level_db
@@ -222,6 +253,12 @@ impl Localizer {
             bearing_filter: Ema::new(cfg.bearing_smoothing_s),
             level_filter: Ema::new(cfg.level_smoothing_s),
         })
+    }
+
+    /// The coherence below which a hop is `Incoherent`: the larger of
+    /// `min_coherence` and `coherence_sigmas` times the chance level.
+    pub fn coherence_threshold(&self) -> f64 {
+        self.gate.min_coherence
     }
 
     /// The largest lag searched, samples.
@@ -370,13 +407,11 @@ impl Localizer {
 
     fn analyse(&mut self, t_first: Time, newest: i64) -> Estimate {
         let t = self.frame_time(t_first, newest);
-        let energy = |x: &[f32]| x.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>();
         let raw_level = level::mean_level_db(energy(&self.frame_l), energy(&self.frame_r), self.n);
         let (confidence, coherence, pk) = match &mut self.engine {
             Engine::Gcc(g) => {
-                g.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
-                let pk = peak::find_peak(&self.corr);
-                (g.confidence(&pk), g.coherence(&pk), pk)
+                let a = g.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
+                (a.confidence, a.coherence, a.peak)
             }
             Engine::Ncc(c) => {
                 c.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
@@ -453,7 +488,7 @@ mod tests {
             let est = run(&cfg, &x);
             assert_eq!(est.len(), (48_000 - 1024) / 512 + 1);
             // Parabolic refinement is biased on the sharp full-band NCC peak.
-            let tol = if method == Method::Ncc { 0.15 } else { 0.03 };
+            let tol = if method == Method::Ncc { 0.15 } else { 0.02 };
             for e in &est[5..] {
                 assert!(e.valid, "{method:?} {e:?}");
                 assert!((e.itd_s * 48_000.0 - 10.3).abs() < tol, "{method:?} {e:?}");
@@ -480,7 +515,17 @@ mod tests {
     fn config_that_does_not_fit_the_rate_is_refused() {
         let cfg = LocalizerConfig::default();
         assert!(matches!(
-            Localizer::new(&cfg, 8_000),
+            Localizer::new(&cfg, 500),
+            Err(LocalizeError::SampleRate { .. })
+        ));
+        // Low rates work with the default band: its top is lowered.
+        assert!(Localizer::new(&cfg, 8_000).is_ok());
+        let narrow = LocalizerConfig {
+            band_low_hz: 3_700.0,
+            ..cfg.clone()
+        };
+        assert!(matches!(
+            Localizer::new(&narrow, 8_000),
             Err(LocalizeError::SampleRate { .. })
         ));
         let small = LocalizerConfig {
