@@ -22,9 +22,11 @@
 //!
 //! The work is spread over a cycle of [`EQ_CYCLE`] hops: hop 0 takes the
 //! logarithms and the inverse FFT, hop 1 folds and takes the forward FFT,
-//! hop 2 computes the rotations; the rest are idle. The averaged spectra it
-//! follows change over `averaging_s` (100 ms), so a refresh every 85 ms
-//! loses nothing.
+//! hop 2 computes the rotations; the rest are idle. What it removes changes
+//! slowly: the floor echo's delay `δ ≈ 2·h_source·h_mic / r` depends on the
+//! heights and the distance, not on where the robot points, so a refresh
+//! every 171 ms (at 48 kHz, hop 512) follows a moving robot; the averaged
+//! spectra themselves change over `averaging_s` (100 ms).
 //!
 //! Invariants: buffers are allocated in [`MinPhase::new`]; [`MinPhase::step`]
 //! does not allocate; the rotations always have unit magnitude (1 before the
@@ -37,8 +39,8 @@ use std::sync::Arc;
 
 type C32 = Complex<f32>;
 
-/// Hops per refresh cycle (8 hops of 512 samples are 85 ms at 48 kHz).
-pub(crate) const EQ_CYCLE: u8 = 8;
+/// Hops per refresh cycle (16 hops of 512 samples are 171 ms at 48 kHz).
+pub(crate) const EQ_CYCLE: u8 = 16;
 
 /// The equalizer's state.
 pub(crate) struct MinPhase {

@@ -41,14 +41,19 @@ pub fn fast_ln(x: f32) -> f32 {
     e as f32 * LN_2 + 2.0 * t * p
 }
 
-/// `(sin x, cos x)` for `|x| < 2²²` (larger arguments lose all accuracy).
-/// Branch-free, so loops over it vectorize.
+/// `(sin x, cos x)` for `|x| < 2²¹` (larger arguments lose all accuracy).
+/// Branch-free and free of float-to-integer conversions, so loops over it
+/// vectorize.
 #[inline]
 pub fn fast_sin_cos(x: f32) -> (f32, f32) {
-    // Round to nearest by the 1.5·2²³ trick: `f32::round` is a library call
-    // on baseline x86-64 (no SSE4.1) and would stop the loop vectorizing.
+    // Round x·2/π to the nearest integer q by adding 1.5·2²³: the sum's
+    // last mantissa bits are then q + 2²² (so its two low bits are q mod 4),
+    // and subtracting the constant again gives q as a float. `f32::round`
+    // would be a library call on baseline x86-64 (no SSE4.1).
     const MAGIC: f32 = 12_582_912.0;
-    let q = (x * std::f32::consts::FRAC_2_PI + MAGIC) - MAGIC;
+    let y = x * std::f32::consts::FRAC_2_PI + MAGIC;
+    let quadrant = y.to_bits();
+    let q = y - MAGIC;
     // Cody–Waite reduction: π/2 = C1 + C2 + C3 with C1, C2 short enough that
     // q·C1 and q·C2 are exact for |q| < 2^12.
     const C1: f32 = 1.570_312_5;
@@ -59,12 +64,14 @@ pub fn fast_sin_cos(x: f32) -> (f32, f32) {
     let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0))));
     let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40320.0))));
     // Quadrant q mod 4: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s).
-    let qi = q as i32;
-    let odd = qi & 1 != 0;
+    let odd = quadrant & 1 != 0;
     let (a, b) = if odd { (c, s) } else { (s, c) };
-    let sin_neg = qi & 2 != 0;
-    let cos_neg = (qi + 1) & 2 != 0;
-    (if sin_neg { -a } else { a }, if cos_neg { -b } else { b })
+    let sin_sign = (quadrant & 2) << 30;
+    let cos_sign = (quadrant.wrapping_add(1) & 2) << 30;
+    (
+        f32::from_bits(a.to_bits() ^ sin_sign),
+        f32::from_bits(b.to_bits() ^ cos_sign),
+    )
 }
 
 #[cfg(test)]

@@ -43,6 +43,7 @@
 //! `2·max_lag + 1` correlation values.
 
 use super::equalize::MinPhase;
+use super::fastmath::fast_sin_cos;
 use super::peak::Peak;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
@@ -77,8 +78,11 @@ pub(crate) struct GccPhat {
     /// PHAT spectrum, bins `0..=N/2` (zero outside the band).
     y_re: Vec<f32>,
     y_im: Vec<f32>,
-    /// `2πk/N` of the band bins.
+    /// `2πk/N` of the band bins, and its square.
     omega: Vec<f32>,
+    omega2: Vec<f32>,
+    /// Scratch for [`Self::band_sums`], band bins.
+    tmp: [Vec<f32>; 4],
     /// `e^{j2πk/N}`, `k < N/2`.
     tw_re: Vec<f32>,
     tw_im: Vec<f32>,
@@ -163,6 +167,10 @@ impl GccPhat {
             omega: (k_lo..=k_hi)
                 .map(|k| (std::f64::consts::TAU * k as f64 / n as f64) as f32)
                 .collect(),
+            omega2: (k_lo..=k_hi)
+                .map(|k| (std::f64::consts::TAU * k as f64 / n as f64).powi(2) as f32)
+                .collect(),
+            tmp: std::array::from_fn(|_| vec![0.0; bins]),
             tw_re: tw(f64::cos),
             tw_im: tw(f64::sin),
             eq: equalize.then(|| MinPhase::new(n, k_lo, bins)),
@@ -204,14 +212,30 @@ impl GccPhat {
     #[inline(always)]
     fn analyse_body(&mut self, l: &[f32], r: &[f32], corr: &mut [f32]) -> Analysis {
         self.spectra(l, r, corr);
-        let peak = self.refined_peak(corr);
+        // Steps 6–7: one pass of band sums at the parabolic peak serves the
+        // Newton step and, by a second-order Taylor step, the coherence at
+        // the refined lag.
+        let mut peak = super::peak::find_peak(corr);
+        let tau = peak.index as f64 - self.max_lag as f64 + peak.offset;
+        let ([p0, p1, p2], [c0, c1, c2]) = self.band_sums(tau);
+        let mut delta = 0.0;
+        // c = 2·p0, c′ = −2·p1, c″ = −2·p2: Newton's step δ = −c′/c″. It is
+        // skipped when the peak is on the edge, the curvature is wrong, or
+        // the step would leave the parabola's ±1-sample neighbourhood.
+        if peak.interior && p2 > 0.0 {
+            let d = -p1 / p2;
+            if (peak.offset + d).abs() <= 1.0 {
+                delta = d;
+                peak.offset += d;
+                peak.value = 2.0 * (p0 + 0.5 * p1 * p1 / p2);
+            }
+        }
         let confidence = (peak.value / (2.0 * self.bins as f64)).clamp(0.0, 1.0);
         let coherence = if self.energy_norm.is_nan() || self.energy_norm <= 0.0 {
             0.0
         } else {
-            let tau = peak.index as f64 - self.max_lag as f64 + peak.offset;
-            let (s0, _, _) = self.band_sums(&self.xt_re, &self.xt_im, tau);
-            (s0 / f64::from(self.energy_norm)).clamp(0.0, 1.0)
+            let v = c0 - c1 * delta - 0.5 * c2 * delta * delta;
+            (v / f64::from(self.energy_norm)).clamp(0.0, 1.0)
         };
         Analysis {
             peak,
@@ -353,99 +377,67 @@ impl GccPhat {
         }
     }
 
-    /// Sums over the band bins of `Z_k·e^{jω_kτ}` (ω_k = 2πk/N):
-    /// `(Σ Re, Σ ω·Im, Σ ω²·Re)`, i.e. `c(τ)/2`, `−c′(τ)/2` and `−c″(τ)/2`
-    /// for `c(τ) = 2·Σ Re(Z_k·e^{jω_kτ})`. Eight interleaved phase
-    /// recurrences, so it vectorizes.
+    /// Sums over the band bins of `Z_k·e^{jω_kτ}` (ω_k = 2πk/N) for the
+    /// PHAT spectrum `Y` and the equalized spectrum `X̃`:
+    /// `[Σ Re, Σ ω·Im, Σ ω²·Re]`, i.e. `c(τ)/2`, `−c′(τ)/2` and `−c″(τ)/2`
+    /// for `c(τ) = 2·Σ Re(Z_k·e^{jω_kτ})`. One phasor per bin serves both;
+    /// element-wise products first, then dot products, so it vectorizes.
     #[inline(always)]
-    fn band_sums(&self, re: &[f32], im: &[f32], tau: f64) -> (f64, f64, f64) {
-        const LANES: usize = 8;
-        // Two sines: the first bin's phasor and the step between bins; the
-        // lanes and the 8-bin step follow by multiplication (in f64).
-        let w = std::f64::consts::TAU * tau / self.n as f64;
-        let (s0, c0) = (w * self.k_lo as f64).sin_cos();
-        let (s1, c1) = w.sin_cos();
-        let (mut er, mut ei) = ([0.0f32; LANES], [0.0f32; LANES]);
-        let (mut pr, mut pi) = (c0, s0);
-        for j in 0..LANES {
-            er[j] = pr as f32;
-            ei[j] = pi as f32;
-            (pr, pi) = (pr * c1 - pi * s1, pr * s1 + pi * c1);
-        }
-        // (pr, pi) is now e^{jω(k_lo+8)τ}; the 8-bin step is e^{j8wτ}.
-        let (mut sr, mut si) = (c1, s1);
-        for _ in 0..3 {
-            (sr, si) = (sr * sr - si * si, 2.0 * sr * si);
-        }
-        let (sr, si) = (sr as f32, si as f32);
-        let (mut a0, mut a1, mut a2) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-        let b = self.bins;
-        let whole = b / LANES * LANES;
+    fn band_sums(&mut self, tau: f64) -> ([f64; 3], [f64; 3]) {
+        let t = tau as f32;
+        let (b, k0) = (self.bins, self.k_lo);
+        let (yr, yi) = (&self.y_re[k0..k0 + b], &self.y_im[k0..k0 + b]);
+        let (xr, xi) = (&self.xt_re[..b], &self.xt_im[..b]);
         let om = &self.omega[..b];
-        for ((cr, ci), o) in re[..whole]
-            .chunks_exact(LANES)
-            .zip(im[..whole].chunks_exact(LANES))
-            .zip(om[..whole].chunks_exact(LANES))
-        {
-            for j in 0..LANES {
-                let pr = cr[j] * er[j] - ci[j] * ei[j];
-                let pi = cr[j] * ei[j] + ci[j] * er[j];
-                a0[j] += pr;
-                a1[j] += o[j] * pi;
-                a2[j] += o[j] * o[j] * pr;
-                let t = er[j] * sr - ei[j] * si;
-                ei[j] = er[j] * si + ei[j] * sr;
-                er[j] = t;
-            }
+        let [pr, pi, qr, qi] = &mut self.tmp;
+        let (pr, pi, qr, qi) = (&mut pr[..b], &mut pi[..b], &mut qr[..b], &mut qi[..b]);
+        for i in 0..b {
+            let (s, c) = fast_sin_cos(om[i] * t);
+            pr[i] = yr[i] * c - yi[i] * s;
+            pi[i] = yr[i] * s + yi[i] * c;
+            qr[i] = xr[i] * c - xi[i] * s;
+            qi[i] = xr[i] * s + xi[i] * c;
         }
-        for (j, ((cr, ci), o)) in re[whole..b]
-            .iter()
-            .zip(&im[whole..b])
-            .zip(&om[whole..b])
-            .enumerate()
-        {
-            let pr = cr * er[j] - ci * ei[j];
-            let pi = cr * ei[j] + ci * er[j];
-            a0[j] += pr;
-            a1[j] += o * pi;
-            a2[j] += o * o * pr;
-        }
-        let sum = |a: [f32; LANES]| f64::from(a.iter().sum::<f32>());
-        (sum(a0), sum(a1), sum(a2))
+        let om2 = &self.omega2[..b];
+        (
+            [sum8(pr), dot8(om, pi), dot8(om2, pr)],
+            [sum8(qr), dot8(om, qi), dot8(om2, qr)],
+        )
     }
+}
 
-    /// Peak of the correlation written into `corr`, refined to the maximum
-    /// of the band-limited PHAT correlation by a Newton step on `c′(τ) = 0`
-    /// from the parabolic estimate (see [`super::peak`]): the parabola is
-    /// within 0.1 sample, so one quadratically converging step leaves a
-    /// negligible error. The parabolic estimate is kept when the step would
-    /// leave its ±1-sample neighbourhood.
-    #[inline(always)]
-    fn refined_peak(&self, corr: &[f32]) -> Peak {
-        let mut pk = super::peak::find_peak(corr);
-        if !pk.interior {
-            return pk;
+/// `Σ x` with eight accumulators (vectorizes), in f64 at the end.
+#[inline(always)]
+fn sum8(x: &[f32]) -> f64 {
+    let mut acc = [0.0f32; 8];
+    let c = x.chunks_exact(8);
+    let tail: f32 = c.remainder().iter().sum();
+    for v in c {
+        for j in 0..8 {
+            acc[j] += v[j];
         }
-        let base = pk.index as f64 - self.max_lag as f64;
-        let k0 = self.k_lo;
-        let (yr, yi) = (
-            &self.y_re[k0..k0 + self.bins],
-            &self.y_im[k0..k0 + self.bins],
-        );
-        let (s0, s1, s2) = self.band_sums(yr, yi, base + pk.offset);
-        // c = 2·s0, c′ = −2·s1, c″ = −2·s2: Newton's step δ = −c′/c″.
-        if s2.is_nan() || s2 <= 0.0 {
-            return pk;
-        }
-        let off = pk.offset - s1 / s2;
-        if off.is_nan() || off.abs() > 1.0 {
-            return pk;
-        }
-        pk.offset = off;
-        // The value at the new vertex, to second order.
-        pk.value = 2.0 * (s0 + 0.5 * s1 * s1 / s2);
-        pk
     }
+    f64::from(acc.iter().sum::<f32>() + tail)
+}
+
+/// `Σ a·b` with eight accumulators (vectorizes), in f64 at the end.
+#[inline(always)]
+fn dot8(a: &[f32], b: &[f32]) -> f64 {
+    let mut acc = [0.0f32; 8];
+    let ca = a.chunks_exact(8);
+    let cb = b.chunks_exact(8);
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for j in 0..8 {
+            acc[j] += x[j] * y[j];
+        }
+    }
+    f64::from(acc.iter().sum::<f32>() + tail)
 }
 
 /// What one hop's correlation says.
