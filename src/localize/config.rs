@@ -64,6 +64,9 @@ pub struct LocalizerConfig {
     pub minimum_phase_equalization: bool,
     /// Hops whose level is below this are `Silent`, dB re full scale.
     pub noise_floor_db: f64,
+    /// Hops whose energy is more than this below the recent average are
+    /// `Faded` (the sound stopped), dB.
+    pub max_fade_db: f64,
     /// Hops whose interaural coherence is below this are `Incoherent`.
     pub min_coherence: f64,
     /// Hops whose interaural coherence is below this many times its chance
@@ -97,8 +100,9 @@ impl Default for LocalizerConfig {
             averaging_s: 0.1,
             minimum_phase_equalization: true,
             noise_floor_db: -70.0,
+            max_fade_db: 3.0,
             min_coherence: 0.05,
-            coherence_sigmas: 4.0,
+            coherence_sigmas: 5.0,
             bearing_smoothing_s: 0.0,
             level_smoothing_s: 0.0,
             reference_distance_m: 1.0,
@@ -140,6 +144,7 @@ impl Validate for LocalizerConfig {
         v.int_range("lag_margin_samples", self.lag_margin_samples.into(), 1, 256);
         v.range("averaging_s", self.averaging_s, 0.0, 60.0);
         v.range("noise_floor_db", self.noise_floor_db, -200.0, 0.0);
+        v.range("max_fade_db", self.max_fade_db, 0.0, 200.0);
         v.range("min_coherence", self.min_coherence, 0.0, 1.0);
         v.range("coherence_sigmas", self.coherence_sigmas, 0.0, 100.0);
         v.range("bearing_smoothing_s", self.bearing_smoothing_s, 0.0, 60.0);

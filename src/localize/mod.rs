@@ -142,6 +142,12 @@ pub struct Localizer {
     /// `v_s / (d_m · f_s)`: lag in samples → `sin ψ`.
     sin_per_lag: f64,
     gate: Gate,
+    /// Averaging factor per hop.
+    alpha: f64,
+    /// Recursive average of the frame energy (mean of the channels).
+    energy_avg: f64,
+    /// Hops analysed since the last reset.
+    hops: u64,
     reference: Option<(f64, f64)>,
     engine: Engine,
     frame_l: Vec<f32>,
@@ -189,15 +195,7 @@ impl Localizer {
         } else {
             1.0
         };
-        // The averaging factor per half frame: frames that overlap more are
-        // not independent, so they do not lower the chance level further.
-        let step = hop.max(n / 2) as f64;
-        let alpha_indep = if cfg.averaging_s > 0.0 {
-            1.0 - (-step / (fs * cfg.averaging_s)).exp()
-        } else {
-            1.0
-        };
-        let values_per_frame;
+        let (values_per_frame, frame_spacing);
         let engine = match cfg.method {
             Method::GccPhat => {
                 let k_lo = ((cfg.band_low_hz * n as f64 / fs).ceil() as usize).max(1);
@@ -210,8 +208,10 @@ impl Localizer {
                         0.45 * fs
                     )));
                 }
-                // Independent bins: the Hann window's noise bandwidth is 1.5.
+                // Independent bins: the Hann window's noise bandwidth is 1.5;
+                // Hann frames half a frame apart are nearly independent.
                 values_per_frame = (k_hi + 1 - k_lo) as f64 / 1.5;
+                frame_spacing = (n / 2) as f64;
                 Engine::Gcc(Box::new(GccPhat::new(
                     n,
                     k_lo,
@@ -222,12 +222,20 @@ impl Localizer {
                 )))
             }
             Method::Ncc => {
-                // Independent samples of the core, for white noise.
+                // Independent samples of the core, for white noise;
+                // rectangular frames are independent only when disjoint.
                 values_per_frame = (n - 2 * max_lag) as f64;
+                frame_spacing = n as f64;
                 Engine::Ncc(Box::new(Ncc::new(n, max_lag, alpha)))
             }
         };
-        let chance = gate::chance_coherence(values_per_frame, alpha_indep);
+        // The averaging factor per independent frame.
+        let step = (hop as f64).max(frame_spacing);
+        let alpha_independent = if cfg.averaging_s > 0.0 {
+            1.0 - (-step / (fs * cfg.averaging_s)).exp()
+        } else {
+            1.0
+        };
         Ok(Localizer {
             fs,
             n,
@@ -236,8 +244,16 @@ impl Localizer {
             sin_per_lag: speed / (cfg.mic_spacing_m * fs),
             gate: Gate {
                 noise_floor_db: cfg.noise_floor_db,
-                min_coherence: cfg.min_coherence.max(cfg.coherence_sigmas * chance),
+                max_fade_db: cfg.max_fade_db,
+                min_coherence: cfg.min_coherence,
+                coherence_sigmas: cfg.coherence_sigmas,
+                values_per_frame,
+                alpha_independent,
+                independent_per_hop: (hop as f64 / frame_spacing).min(1.0),
             },
+            alpha,
+            energy_avg: 0.0,
+            hops: 0,
             reference: cfg
                 .reference_level_db
                 .map(|l| (l, cfg.reference_distance_m)),
@@ -255,10 +271,11 @@ impl Localizer {
         })
     }
 
-    /// The coherence below which a hop is `Incoherent`: the larger of
-    /// `min_coherence` and `coherence_sigmas` times the chance level.
+    /// The coherence below which a hop is `Incoherent` in the steady state:
+    /// the larger of `min_coherence` and `coherence_sigmas` times the chance
+    /// level (higher during the first hops after a reset).
     pub fn coherence_threshold(&self) -> f64 {
-        self.gate.min_coherence
+        self.gate.coherence_threshold(u64::MAX / 2)
     }
 
     /// The largest lag searched, samples.
@@ -334,6 +351,8 @@ impl Localizer {
         self.seen = 0;
         self.tainted_until = 0;
         self.corr.fill(0.0);
+        self.energy_avg = 0.0;
+        self.hops = 0;
         match &mut self.engine {
             Engine::Gcc(g) => g.reset(),
             Engine::Ncc(c) => c.reset(),
@@ -407,7 +426,16 @@ impl Localizer {
 
     fn analyse(&mut self, t_first: Time, newest: i64) -> Estimate {
         let t = self.frame_time(t_first, newest);
-        let raw_level = level::mean_level_db(energy(&self.frame_l), energy(&self.frame_r), self.n);
+        let (e_l, e_r) = (energy(&self.frame_l), energy(&self.frame_r));
+        let raw_level = level::mean_level_db(e_l, e_r, self.n);
+        let e_now = 0.5 * (e_l + e_r);
+        self.energy_avg += self.alpha * (e_now - self.energy_avg);
+        self.hops = self.hops.saturating_add(1);
+        let fade_db = if self.energy_avg > 0.0 {
+            10.0 * (e_now.max(1e-30) / self.energy_avg).log10()
+        } else {
+            0.0
+        };
         let (confidence, coherence, pk) = match &mut self.engine {
             Engine::Gcc(g) => {
                 let a = g.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
@@ -424,9 +452,15 @@ impl Localizer {
         let itd_s = lag / self.fs;
         let raw_bearing = (lag * self.sin_per_lag).clamp(-1.0, 1.0).asin(); // eq. 5
         let samples_ok = self.seen >= self.tainted_until;
-        let reason = self
-            .gate
-            .judge(samples_ok, raw_level, coherence, pk.interior);
+        let threshold = self.gate.coherence_threshold(self.hops);
+        let reason = self.gate.judge(
+            samples_ok,
+            raw_level,
+            fade_db,
+            coherence,
+            threshold,
+            pk.interior,
+        );
         let valid = reason.is_none();
         let bearing_rad = if valid {
             self.bearing_filter.update(t, raw_bearing)
