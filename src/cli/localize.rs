@@ -22,7 +22,6 @@ use crate::clock::Time;
 use crate::config::Config;
 use crate::localize::{Estimate, Localizer, LocalizerConfig, Method};
 use crate::wav::{Samples, Wav};
-use anyhow::Context as _;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -133,8 +132,10 @@ pub fn write_json_line(out: &mut impl Write, e: &Estimate) -> std::io::Result<()
         valid: e.valid,
         invalid_reason: e.invalid_reason.map(|r| r.as_str()),
     };
-    serde_json::to_writer(&mut *out, &line).map_err(std::io::Error::other)?;
-    out.write_all(b"\n")
+    // Serialize first, so that write errors (a closed pipe) keep their kind.
+    let mut text = serde_json::to_vec(&line).map_err(std::io::Error::other)?;
+    text.push(b'\n');
+    out.write_all(&text)
 }
 
 /// Runs the localizer over `wav` in hop-sized blocks, as the audio thread
@@ -185,15 +186,18 @@ pub fn process(
 /// Runs the command.
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let cfg = localizer_config(args)?;
-    let wav = crate::wav::read_file(&args.file)
-        .with_context(|| format!("cannot localize {}", args.file.display()))?;
+    // An I/O error names the file itself; a format error gets it prefixed.
+    let wav = crate::wav::read_file(&args.file).map_err(|e| match e {
+        crate::wav::WavError::Io { .. } => anyhow::Error::from(e),
+        other => anyhow::Error::from(other).context(args.file.display().to_string()),
+    })?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
     let result = process(&wav, &cfg, &mut out, args.valid_only, |_| {})
         .and_then(|_| out.flush().map_err(anyhow::Error::from));
     match result {
         Err(e) if is_broken_pipe(&e) => Ok(ExitCode::SUCCESS),
-        Err(e) => Err(e.context(format!("cannot localize {}", args.file.display()))),
+        Err(e) => Err(e.context(args.file.display().to_string())),
         Ok(()) => Ok(ExitCode::SUCCESS),
     }
 }

@@ -30,8 +30,8 @@ pub use write::{WavSpec, encode, write};
 /// Why a WAV file could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum WavError {
-    /// The file could not be opened or read.
-    #[error("cannot read {path}: {source}")]
+    /// The file could not be opened or read (the OS error is the source).
+    #[error("cannot read {path}")]
     Io {
         /// The file.
         path: String,

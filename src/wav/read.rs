@@ -70,14 +70,16 @@ fn encoding_of(f: &Format) -> Result<Encoding, WavError> {
 
 /// Decodes a stereo WAV file held in memory.
 pub fn parse(bytes: &[u8]) -> Result<Wav, WavError> {
+    let head = &bytes[..bytes.len().min(4)];
+    if !b"RIFF".starts_with(head) {
+        return Err(WavError::NotRiffWave);
+    }
     if bytes.len() < 12 {
-        return if bytes.len() >= 4 && &bytes[..4] != b"RIFF" {
-            Err(WavError::NotRiffWave)
-        } else if bytes.is_empty() {
-            Err(WavError::Truncated("empty file"))
+        return Err(if bytes.is_empty() {
+            WavError::Truncated("empty file")
         } else {
-            Err(WavError::Truncated("shorter than the 12-byte RIFF header"))
-        };
+            WavError::Truncated("shorter than the 12-byte RIFF header")
+        });
     }
     if &bytes[..4] != b"RIFF" || &bytes[8..12] != b"WAVE" {
         return Err(WavError::NotRiffWave);
@@ -254,6 +256,8 @@ mod tests {
     fn typed_errors_for_bad_files() {
         let good = encode(&spec(Encoding::Pcm16, false), &stereo_ramp(10)).unwrap();
         assert!(matches!(parse(b""), Err(WavError::Truncated(_))));
+        assert!(matches!(parse(b"RIF"), Err(WavError::Truncated(_))));
+        assert!(matches!(parse(b"hi\n"), Err(WavError::NotRiffWave)));
         assert!(matches!(
             parse(b"OggS\0\0\0\0\0\0\0\0\0\0"),
             Err(WavError::NotRiffWave)
@@ -319,6 +323,8 @@ mod tests {
             matches!(&e, WavError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound)
         );
         assert!(e.to_string().contains("/nonexistent/x.wav"));
+        // The OS error is the source, not repeated in the message.
+        assert!(!e.to_string().contains("No such file"));
     }
 
     proptest! {
