@@ -13,6 +13,8 @@
 //! - [`room`]: shoebox rooms, RT60 → wall absorption (Eyring or Sabine),
 //!   image-source impulse responses, the Schroeder RT60 estimate.
 //! - [`convolve`]: FFT convolution.
+//! - [`render`]: a moving source heard by a moving microphone pair in the
+//!   free field, sample by sample (exact time-varying delays, 1/r gain).
 //! - [`signal`]: white noise, bursts and sensor noise at a given SNR
 //!   (ChaCha8, so every signal is reproducible from its seed).
 //!
@@ -36,6 +38,7 @@
 pub mod convolve;
 pub mod fractional_delay;
 pub mod geometry;
+pub mod render;
 pub mod room;
 pub mod signal;
 

@@ -7,17 +7,22 @@
 //!
 //! Algorithm, per hop (each step in its own file):
 //! 1. The newest `frame_samples` of each channel are analysed every
-//!    `hop_samples` ([`Localizer::push_f32`] and friends).
+//!    `hop_samples` ([`Localizer::push_f32`] and friends); non-finite or
+//!    absurd samples are zeroed and taint the frames that hold them.
 //! 2. Level ([`level`]): mean of the two channels' levels, dB re full scale.
 //! 3. Correlation over the lags the geometry allows, `|τ| ≤ d_m/v_s` plus a
-//!    margin: band-limited, averaged GCC-PHAT ([`gcc_phat`], the default) or
-//!    the paper's normalized cross-correlation, eqs. 6–7 ([`ncc`]).
-//! 4. Peak and sub-sample refinement ([`peak`]): `t_l`, positive when the
-//!    LEFT microphone hears the sound first.
+//!    margin: band-limited GCC-PHAT with recursively averaged spectra and
+//!    minimum-phase equalization of each channel (`gcc_phat.rs`,
+//!    `equalize.rs`; the default), or the paper's normalized
+//!    cross-correlation, eqs. 6–7 (`ncc.rs`).
+//! 4. Peak and sub-sample refinement ([`peak`]; GCC-PHAT adds a Newton step
+//!    on the band-limited correlation): `t_l`, positive when the LEFT
+//!    microphone hears the sound first.
 //! 5. Bearing, eq. 5: `ψ = asin(clamp(v_s·t_l/d_m, −1, 1))`, positive on the
 //!    left (ROS REP-103).
-//! 6. Gate ([`gate`]): non-finite input, silence, low interaural coherence
-//!    (Faller and Merimaa) or a peak outside the geometry make the estimate
+//! 6. Gate ([`gate`]): non-finite input, silence, a faded level, low
+//!    interaural coherence (Faller and Merimaa's cue selection, against a
+//!    chance level) or a peak outside the geometry make the estimate
 //!    invalid; an invalid estimate must never steer the robot.
 //! 7. Optional smoothing of ψ and of the level ([`smooth`]); distance by
 //!    eq. 8 from a calibration pair ([`level::distance_m`]).
@@ -26,8 +31,9 @@
 //! [`Localizer::new`] and the push path allocates nothing (proved by
 //! `tests/localize_alloc.rs`); every number in an [`Estimate`] is finite.
 //! Latency: an estimate describes the frame centred at [`Estimate::t`],
-//! `frame_samples/2` samples before the newest sample it used; with
-//! averaging, its effective memory is `averaging_s` more.
+//! `frame_samples/2` samples before the newest sample it used; the averaged
+//! spectra remember the last `averaging_s` (0.1 s) on top of that, and
+//! smoothing adds its own time constant.
 
 mod config;
 mod equalize;
