@@ -11,6 +11,7 @@
 mod analyze;
 mod check_config;
 pub mod exit;
+pub mod localize;
 mod logging;
 mod simulate;
 
@@ -37,6 +38,8 @@ enum Command {
     Analyze(analyze::Args),
     /// Closed-loop simulation: a scenario, Table II, or random layouts.
     Simulate(simulate::Args),
+    /// Estimate bearing and distance, hop by hop, from a stereo WAV file.
+    Localize(localize::Args),
 }
 
 /// Entry point called by `main.rs`.
@@ -47,6 +50,7 @@ pub fn main() -> ExitCode {
         Command::CheckConfig(a) => check_config::run(&a),
         Command::Analyze(a) => analyze::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Localize(a) => localize::run(&a),
     };
     match result {
         Ok(code) => code,

@@ -7,17 +7,22 @@
 //!
 //! Algorithm, per hop (each step in its own file):
 //! 1. The newest `frame_samples` of each channel are analysed every
-//!    `hop_samples` ([`Localizer::push_f32`] and friends).
+//!    `hop_samples` ([`Localizer::push_f32`] and friends); non-finite or
+//!    absurd samples are zeroed and taint the frames that hold them.
 //! 2. Level ([`level`]): mean of the two channels' levels, dB re full scale.
 //! 3. Correlation over the lags the geometry allows, `|τ| ≤ d_m/v_s` plus a
-//!    margin: band-limited, averaged GCC-PHAT ([`gcc_phat`], the default) or
-//!    the paper's normalized cross-correlation, eqs. 6–7 ([`ncc`]).
-//! 4. Peak and sub-sample refinement ([`peak`]): `t_l`, positive when the
-//!    LEFT microphone hears the sound first.
+//!    margin: band-limited GCC-PHAT with recursively averaged spectra and
+//!    minimum-phase equalization of each channel (`gcc_phat.rs`,
+//!    `equalize.rs`; the default), or the paper's normalized
+//!    cross-correlation, eqs. 6–7 (`ncc.rs`).
+//! 4. Peak and sub-sample refinement ([`peak`]; GCC-PHAT adds a Newton step
+//!    on the band-limited correlation): `t_l`, positive when the LEFT
+//!    microphone hears the sound first.
 //! 5. Bearing, eq. 5: `ψ = asin(clamp(v_s·t_l/d_m, −1, 1))`, positive on the
 //!    left (ROS REP-103).
-//! 6. Gate ([`gate`]): non-finite input, silence, low interaural coherence
-//!    (Faller and Merimaa) or a peak outside the geometry make the estimate
+//! 6. Gate ([`gate`]): non-finite input, silence, a faded level, low
+//!    interaural coherence (Faller and Merimaa's cue selection, against a
+//!    chance level) or a peak outside the geometry make the estimate
 //!    invalid; an invalid estimate must never steer the robot.
 //! 7. Optional smoothing of ψ and of the level ([`smooth`]); distance by
 //!    eq. 8 from a calibration pair ([`level::distance_m`]).
@@ -26,10 +31,13 @@
 //! [`Localizer::new`] and the push path allocates nothing (proved by
 //! `tests/localize_alloc.rs`); every number in an [`Estimate`] is finite.
 //! Latency: an estimate describes the frame centred at [`Estimate::t`],
-//! `frame_samples/2` samples before the newest sample it used; with
-//! averaging, its effective memory is `averaging_s` more.
+//! `frame_samples/2` samples before the newest sample it used; the averaged
+//! spectra remember the last `averaging_s` (0.1 s) on top of that, and
+//! smoothing adds its own time constant.
 
 mod config;
+mod equalize;
+mod fastmath;
 pub mod gate;
 mod gcc_phat;
 pub mod level;
@@ -46,6 +54,19 @@ use gate::Gate;
 use gcc_phat::GccPhat;
 use ncc::Ncc;
 use smooth::Ema;
+
+/// `Σ x²`, with eight independent accumulators (vectorizes).
+fn energy(x: &[f32]) -> f64 {
+    let mut acc = [0.0f32; 8];
+    let chunks = x.chunks_exact(8);
+    let tail: f32 = chunks.remainder().iter().map(|v| v * v).sum();
+    for c in chunks {
+        for i in 0..8 {
+            acc[i] += c[i] * c[i];
+        }
+    }
+    f64::from(acc.iter().sum::<f32>() + tail)
+}
 
 /// Samples beyond this magnitude are treated as corrupt (like NaN).
 const MAX_SAMPLE: f32 = 1e6;
@@ -127,6 +148,12 @@ pub struct Localizer {
     /// `v_s / (d_m · f_s)`: lag in samples → `sin ψ`.
     sin_per_lag: f64,
     gate: Gate,
+    /// Averaging factor per hop.
+    alpha: f64,
+    /// Recursive average of the frame energy (mean of the channels).
+    energy_avg: f64,
+    /// Hops analysed since the last reset.
+    hops: u64,
     reference: Option<(f64, f64)>,
     engine: Engine,
     frame_l: Vec<f32>,
@@ -174,28 +201,46 @@ impl Localizer {
         } else {
             1.0
         };
+        let (values_per_frame, frame_spacing);
         let engine = match cfg.method {
             Method::GccPhat => {
                 let k_lo = ((cfg.band_low_hz * n as f64 / fs).ceil() as usize).max(1);
-                let k_hi = (cfg.band_high_hz * n as f64 / fs).floor() as usize;
+                let high = cfg.band_high_hz.min(0.45 * fs);
+                let k_hi = (high * n as f64 / fs).floor() as usize;
                 if k_hi >= n / 2 || k_hi < k_lo + 2 {
                     return Err(misfit(format!(
-                        "the band {}–{} Hz must hold at least 3 FFT bins below Nyquist ({} Hz)",
+                        "the band {}–{high} Hz must hold at least 3 FFT bins below 0.45·f_s ({} Hz)",
                         cfg.band_low_hz,
-                        cfg.band_high_hz,
-                        fs / 2.0
+                        0.45 * fs
                     )));
                 }
+                // Independent bins: the Hann window's noise bandwidth is 1.5;
+                // Hann frames half a frame apart are nearly independent.
+                values_per_frame = (k_hi + 1 - k_lo) as f64 / 1.5;
+                frame_spacing = (n / 2) as f64;
                 Engine::Gcc(Box::new(GccPhat::new(
                     n,
                     k_lo,
                     k_hi,
                     max_lag,
                     alpha as f32,
-                    cfg.coherence_exponent as f32,
+                    cfg.minimum_phase_equalization,
                 )))
             }
-            Method::Ncc => Engine::Ncc(Box::new(Ncc::new(n, max_lag, alpha))),
+            Method::Ncc => {
+                // Independent samples of the core, for white noise;
+                // rectangular frames are independent only when disjoint.
+                values_per_frame = (n - 2 * max_lag) as f64;
+                frame_spacing = n as f64;
+                Engine::Ncc(Box::new(Ncc::new(n, max_lag, alpha)))
+            }
+        };
+        // The averaging factor per independent frame.
+        let step = (hop as f64).max(frame_spacing);
+        let alpha_independent = if cfg.averaging_s > 0.0 {
+            1.0 - (-step / (fs * cfg.averaging_s)).exp()
+        } else {
+            1.0
         };
         Ok(Localizer {
             fs,
@@ -205,8 +250,16 @@ impl Localizer {
             sin_per_lag: speed / (cfg.mic_spacing_m * fs),
             gate: Gate {
                 noise_floor_db: cfg.noise_floor_db,
+                max_fade_db: cfg.max_fade_db,
                 min_coherence: cfg.min_coherence,
+                coherence_sigmas: cfg.coherence_sigmas,
+                values_per_frame,
+                alpha_independent,
+                independent_per_hop: (hop as f64 / frame_spacing).min(1.0),
             },
+            alpha,
+            energy_avg: 0.0,
+            hops: 0,
             reference: cfg
                 .reference_level_db
                 .map(|l| (l, cfg.reference_distance_m)),
@@ -222,6 +275,13 @@ impl Localizer {
             bearing_filter: Ema::new(cfg.bearing_smoothing_s),
             level_filter: Ema::new(cfg.level_smoothing_s),
         })
+    }
+
+    /// The coherence below which a hop is `Incoherent` in the steady state:
+    /// the larger of `min_coherence` and `coherence_sigmas` times the chance
+    /// level (higher during the first hops after a reset).
+    pub fn coherence_threshold(&self) -> f64 {
+        self.gate.coherence_threshold(u64::MAX / 2)
     }
 
     /// The largest lag searched, samples.
@@ -297,6 +357,8 @@ impl Localizer {
         self.seen = 0;
         self.tainted_until = 0;
         self.corr.fill(0.0);
+        self.energy_avg = 0.0;
+        self.hops = 0;
         match &mut self.engine {
             Engine::Gcc(g) => g.reset(),
             Engine::Ncc(c) => c.reset(),
@@ -370,13 +432,20 @@ impl Localizer {
 
     fn analyse(&mut self, t_first: Time, newest: i64) -> Estimate {
         let t = self.frame_time(t_first, newest);
-        let energy = |x: &[f32]| x.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>();
-        let raw_level = level::mean_level_db(energy(&self.frame_l), energy(&self.frame_r), self.n);
+        let (e_l, e_r) = (energy(&self.frame_l), energy(&self.frame_r));
+        let raw_level = level::mean_level_db(e_l, e_r, self.n);
+        let e_now = 0.5 * (e_l + e_r);
+        self.energy_avg += self.alpha * (e_now - self.energy_avg);
+        self.hops = self.hops.saturating_add(1);
+        let fade_db = if self.energy_avg > 0.0 {
+            10.0 * (e_now.max(1e-30) / self.energy_avg).log10()
+        } else {
+            0.0
+        };
         let (confidence, coherence, pk) = match &mut self.engine {
             Engine::Gcc(g) => {
-                g.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
-                let pk = peak::find_peak(&self.corr);
-                (g.confidence(&pk), g.coherence(&pk), pk)
+                let a = g.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
+                (a.confidence, a.coherence, a.peak)
             }
             Engine::Ncc(c) => {
                 c.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
@@ -389,9 +458,15 @@ impl Localizer {
         let itd_s = lag / self.fs;
         let raw_bearing = (lag * self.sin_per_lag).clamp(-1.0, 1.0).asin(); // eq. 5
         let samples_ok = self.seen >= self.tainted_until;
-        let reason = self
-            .gate
-            .judge(samples_ok, raw_level, coherence, pk.interior);
+        let threshold = self.gate.coherence_threshold(self.hops);
+        let reason = self.gate.judge(
+            samples_ok,
+            raw_level,
+            fade_db,
+            coherence,
+            threshold,
+            pk.interior,
+        );
         let valid = reason.is_none();
         let bearing_rad = if valid {
             self.bearing_filter.update(t, raw_bearing)
@@ -453,7 +528,7 @@ mod tests {
             let est = run(&cfg, &x);
             assert_eq!(est.len(), (48_000 - 1024) / 512 + 1);
             // Parabolic refinement is biased on the sharp full-band NCC peak.
-            let tol = if method == Method::Ncc { 0.15 } else { 0.03 };
+            let tol = if method == Method::Ncc { 0.15 } else { 0.02 };
             for e in &est[5..] {
                 assert!(e.valid, "{method:?} {e:?}");
                 assert!((e.itd_s * 48_000.0 - 10.3).abs() < tol, "{method:?} {e:?}");
@@ -480,7 +555,17 @@ mod tests {
     fn config_that_does_not_fit_the_rate_is_refused() {
         let cfg = LocalizerConfig::default();
         assert!(matches!(
-            Localizer::new(&cfg, 8_000),
+            Localizer::new(&cfg, 500),
+            Err(LocalizeError::SampleRate { .. })
+        ));
+        // Low rates work with the default band: its top is lowered.
+        assert!(Localizer::new(&cfg, 8_000).is_ok());
+        let narrow = LocalizerConfig {
+            band_low_hz: 3_700.0,
+            ..cfg.clone()
+        };
+        assert!(matches!(
+            Localizer::new(&narrow, 8_000),
             Err(LocalizeError::SampleRate { .. })
         ));
         let small = LocalizerConfig {
