@@ -125,7 +125,9 @@ fn the_localizer_hears_the_interaural_delay_of_the_path_lengths() {
         let want = (dr - dl) / c;
         for t in &itd[4..] {
             assert!(
-                (t - want).abs() < 0.05 / 48_000.0,
+                // A tenth of a sample: the sub-sample refinement's bias
+                // (docs in src/localize) plus the fractional-delay filter's.
+                (t - want).abs() < 0.1 / 48_000.0,
                 "{dl} {dr}: {t} vs {want}"
             );
         }
