@@ -11,7 +11,9 @@
 mod analyze;
 mod check_config;
 pub mod exit;
+pub mod localize;
 mod logging;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -34,6 +36,10 @@ enum Command {
     CheckConfig(check_config::Args),
     /// Stability and positional analysis of the controller (eqs. 28-31).
     Analyze(analyze::Args),
+    /// Closed-loop simulation: a scenario, Table II, or random layouts.
+    Simulate(simulate::Args),
+    /// Estimate bearing and distance, hop by hop, from a stereo WAV file.
+    Localize(localize::Args),
 }
 
 /// Entry point called by `main.rs`.
@@ -43,6 +49,8 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::CheckConfig(a) => check_config::run(&a),
         Command::Analyze(a) => analyze::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
+        Command::Localize(a) => localize::run(&a),
     };
     match result {
         Ok(code) => code,
