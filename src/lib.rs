@@ -14,6 +14,7 @@ pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod controller;
+pub mod daemon;
 pub mod localize;
 pub mod protocol;
 pub mod rt;

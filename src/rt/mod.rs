@@ -7,6 +7,8 @@
 //! - [`Histogram`]: fixed log-spaced buckets of atomic counts (loop lateness).
 //! - [`latest`]: a triple buffer that hands the newest value of a `Copy` type
 //!   from one producer thread to one consumer thread, wait-free on both ends.
+//! - [`mailbox`]: hands a heap value (a new configuration) to a real-time
+//!   thread, which swaps it in without allocating or freeing.
 //! - [`alloc_count`]: a counting global allocator for the tests that prove the
 //!   per-hop and per-tick paths allocate nothing.
 //! - [`RateLimit`]: lets through at most one log line per interval for a line
@@ -19,6 +21,7 @@ pub mod alloc_count;
 mod counter;
 mod histogram;
 pub mod latest;
+pub mod mailbox;
 mod rate_limit;
 
 pub use counter::Counter;

@@ -1,0 +1,10 @@
+//! The daemon: threads, run states and I/O adapters around the pure cores.
+//!
+//! (Grows with issue 5; see ARCHITECTURE.md for the thread diagram.)
+
+pub mod audio;
+pub mod audio_alsa;
+pub mod notify;
+pub mod rtsched;
+pub mod state;
+pub mod tuning;
