@@ -4,6 +4,8 @@
 
 pub mod audio;
 pub mod audio_alsa;
+pub mod can;
+pub mod can_socket;
 pub mod notify;
 pub mod rtsched;
 pub mod state;
