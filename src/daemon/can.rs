@@ -52,11 +52,13 @@ impl CanIoError {
     pub fn from_io(interface: &str, what: &'static str, e: std::io::Error) -> CanIoError {
         match e.raw_os_error() {
             Some(libc::ENOBUFS | libc::EAGAIN) => CanIoError::QueueFull,
-            Some(libc::ENODEV | libc::ENETDOWN | libc::ENXIO | libc::ENETUNREACH) => CanIoError::Down {
-                interface: interface.to_owned(),
-                what,
-                source: e,
-            },
+            Some(libc::ENODEV | libc::ENETDOWN | libc::ENXIO | libc::ENETUNREACH) => {
+                CanIoError::Down {
+                    interface: interface.to_owned(),
+                    what,
+                    source: e,
+                }
+            }
             _ if e.kind() == std::io::ErrorKind::WouldBlock => CanIoError::QueueFull,
             _ => CanIoError::Io {
                 interface: interface.to_owned(),
@@ -165,7 +167,11 @@ mod tests {
         assert_eq!(rx.recv(&clock).unwrap().unwrap().0, f(1));
         assert_eq!(rx.recv(&clock).unwrap().unwrap().0, f(2));
         assert!(rx.recv(&clock).unwrap().is_none());
-        assert_eq!(clock.now(), Time::from_nanos(5_000_000), "waited one poll interval");
+        assert_eq!(
+            clock.now(),
+            Time::from_nanos(5_000_000),
+            "waited one poll interval"
+        );
         drop(tx);
         assert!(matches!(rx.recv(&clock), Err(CanIoError::Closed)));
     }
@@ -173,7 +179,10 @@ mod tests {
     #[test]
     fn os_errors_are_classified() {
         let e = |n| std::io::Error::from_raw_os_error(n);
-        assert!(matches!(CanIoError::from_io("c", "s", e(libc::ENOBUFS)), CanIoError::QueueFull));
+        assert!(matches!(
+            CanIoError::from_io("c", "s", e(libc::ENOBUFS)),
+            CanIoError::QueueFull
+        ));
         assert!(CanIoError::from_io("c", "s", e(libc::ENODEV)).is_down());
         assert!(CanIoError::from_io("c", "s", e(libc::ENETDOWN)).is_down());
         assert!(!CanIoError::from_io("c", "s", e(libc::EIO)).is_down());

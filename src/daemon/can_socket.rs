@@ -54,9 +54,16 @@ impl std::fmt::Debug for SocketCanTx {
 }
 
 /// Opens the receive socket with kernel filters `(id, mask)` for our frames.
-pub fn open_rx(interface: &str, filters: &[(u32, u32)], poll: Duration) -> Result<SocketCanRx, CanIoError> {
+pub fn open_rx(
+    interface: &str,
+    filters: &[(u32, u32)],
+    poll: Duration,
+) -> Result<SocketCanRx, CanIoError> {
     let socket = CanSocket::open(interface).map_err(|e| io_err(interface, "open", e))?;
-    let filters: Vec<CanFilter> = filters.iter().map(|&(id, mask)| CanFilter::new(id, mask)).collect();
+    let filters: Vec<CanFilter> = filters
+        .iter()
+        .map(|&(id, mask)| CanFilter::new(id, mask))
+        .collect();
     socket
         .set_filters(&filters)
         .map_err(|e| io_err(interface, "set filters", e))?;
@@ -135,14 +142,18 @@ impl CanRx for SocketCanRx {
                 let now = clock.now();
                 // The kernel dates frames on the wall clock; move the age to
                 // our monotonic clock.
-                let age = SystemTime::now().duration_since(stamp).unwrap_or(Duration::ZERO);
+                let age = SystemTime::now()
+                    .duration_since(stamp)
+                    .unwrap_or(Duration::ZERO);
                 let t = Time::from_nanos(now.as_nanos().saturating_sub(age.as_nanos() as u64));
                 Ok(Some((to_frame(&f), t)))
             }
             Err(e)
                 if matches!(
                     e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
                 ) =>
             {
                 Ok(None)

@@ -257,6 +257,27 @@ impl Machine {
         Ok(self.state)
     }
 
+    /// A cause found after this tick's [`Machine::tick`] (a controller fault
+    /// while stepping): moves to `Fault` at once if the wheels were moving.
+    pub fn report(&mut self, causes: Faults) {
+        if causes.is_empty() {
+            return;
+        }
+        if matches!(self.state, RunState::Running | RunState::Stopping) {
+            self.state = RunState::Fault;
+            self.latched = causes;
+        } else if self.state == RunState::Fault {
+            self.latched |= causes;
+        }
+    }
+
+    /// The stop ramp reached zero during this tick.
+    pub fn ramp_done(&mut self) {
+        if self.state == RunState::Stopping {
+            self.state = RunState::Disarmed;
+        }
+    }
+
     /// Called once per tick with the active causes and whether the stop ramp
     /// has reached zero; returns what the tick must do.
     pub fn tick(&mut self, active: Faults, at_rest: bool) -> Drive {
@@ -399,6 +420,31 @@ mod tests {
         m.command(Command::Stop, Faults::ENCODER_STALE).unwrap();
         assert_eq!(m.state(), RunState::Fault);
         m.command(Command::Stop, Faults::NONE).unwrap();
+        assert_eq!(m.state(), RunState::Disarmed);
+    }
+
+    #[test]
+    fn report_and_ramp_done_act_only_where_they_apply() {
+        let mut m = running();
+        m.report(Faults::NONE);
+        assert_eq!(m.state(), RunState::Running);
+        m.report(Faults::NON_FINITE);
+        assert_eq!(
+            (m.state(), m.latched()),
+            (RunState::Fault, Faults::NON_FINITE)
+        );
+        m.ramp_done();
+        assert_eq!(
+            m.state(),
+            RunState::Fault,
+            "ramp_done does not clear a fault"
+        );
+        let mut m = Machine::new(false);
+        m.report(Faults::NON_FINITE);
+        assert_eq!(m.state(), RunState::Disarmed, "no latch when not moving");
+        let mut m = running();
+        m.command(Command::Stop, Faults::NONE).unwrap();
+        m.ramp_done();
         assert_eq!(m.state(), RunState::Disarmed);
     }
 

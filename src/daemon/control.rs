@@ -1,0 +1,713 @@
+//! One control tick, as a pure function of its inputs: ages and faults, the
+//! run-state machine, the reference-model controller and the setpoint
+//! frames. The control thread (`control_loop`) wraps it with a clock and a
+//! CAN port; tests and the simulator call it directly.
+//!
+//! Algorithm, per tick at time `now`:
+//! 1. apply an operator command (start/stop/estop) to the state machine and
+//!    mirror it onto the controller;
+//! 2. derive the active fault causes from the sensor snapshot: infrared,
+//!    encoder or heartbeat data older than its timeout (or never heard), a
+//!    driver in fault or not ready, the bus
+//!    off, error-passive or down, setpoints that could not be sent for
+//!    several ticks;
+//! 3. step the state machine; in `Running`/`Stopping` step the controller
+//!    with the sound estimate (its age measured on `now`) and the fresh
+//!    infrared readings; a controller fault (NaN, bad dt) becomes a fault of
+//!    this very tick;
+//! 4. encode the setpoint: velocities in `Running`/`Stopping`, zero in
+//!    "disarmed" mode otherwise, "estop" mode in `EStop`. Profiles that need
+//!    explicit arm/disarm commands get them on the edges.
+//!
+//! Invariants: no allocation, no clock, no I/O. A tick with any active fault
+//! cause never produces a non-zero velocity. After an estop the first
+//! frame of a new start is a "disarmed" one, so drivers see the edge they
+//! arm on.
+
+use super::sensors::SensorSnapshot;
+use super::state::{Command, Drive, Faults, Machine, Refused, RunState};
+use crate::clock::Time;
+use crate::controller::{self, Controller, Inputs, MAX_IR_SENSORS, Params, SoundInput};
+use crate::localize::Estimate;
+use crate::protocol::can::{
+    BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, Transition,
+};
+use std::time::Duration;
+
+/// Setpoint sends that may fail in a row before it is a fault.
+pub const TX_FAILURES_BEFORE_FAULT: u32 = 3;
+
+/// The tunable part of the core: controller parameters and timeouts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreConfig {
+    /// Controller parameters (from `[robot]` and `[controller]`).
+    pub params: Params,
+    /// Nominal tick period.
+    pub period: Duration,
+    /// `control.ir_timeout_s`.
+    pub ir_timeout: Duration,
+    /// `control.encoder_timeout_s`.
+    pub encoder_timeout: Duration,
+    /// `control.heartbeat_timeout_s`.
+    pub heartbeat_timeout: Duration,
+}
+
+impl CoreConfig {
+    /// From a validated configuration.
+    pub fn from_config(c: &crate::config::Config) -> Result<Self, controller::ControllerError> {
+        Ok(CoreConfig {
+            params: Params::new(&c.robot, &c.controller)?,
+            period: Duration::from_secs_f64(1.0 / c.control.rate_hz),
+            ir_timeout: Duration::from_secs_f64(c.control.ir_timeout_s),
+            encoder_timeout: Duration::from_secs_f64(c.control.encoder_timeout_s),
+            heartbeat_timeout: Duration::from_secs_f64(c.control.heartbeat_timeout_s),
+        })
+    }
+}
+
+/// What the tick saw and did, for status replies and telemetry. `Copy`, so
+/// it crosses to the socket thread through a triple buffer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlStatus {
+    /// Time of the tick.
+    pub t: Time,
+    /// Tick number.
+    pub tick: u64,
+    /// Run state after the tick.
+    pub state: RunState,
+    /// Causes latched in `Fault`.
+    pub latched: Faults,
+    /// Causes active at this tick.
+    pub active: Faults,
+    /// Waiting for the causes to clear before an autostart.
+    pub autostart_pending: bool,
+    /// Desired wheel speeds sent, `[left, right]`, rad/s.
+    pub desired_radps: [f64; 2],
+    /// Measured wheel speeds from the encoders, rad/s.
+    pub measured_radps: [Option<f64>; 2],
+    /// Reference model speed, m/s.
+    pub v_mps: f64,
+    /// Reference model yaw rate, rad/s.
+    pub yaw_rate_radps: f64,
+    /// The sound input given to the controller.
+    pub sound: SoundInput,
+    /// The newest estimate, if any.
+    pub estimate: Option<Estimate>,
+    /// Age of the oldest infrared reading, s.
+    pub ir_age_s: Option<f64>,
+    /// Ages of the encoder feedback, s.
+    pub encoder_age_s: [Option<f64>; 2],
+    /// Ages of the driver heartbeats, s.
+    pub heartbeat_age_s: [Option<f64>; 2],
+    /// Bus state from error frames.
+    pub bus: BusState,
+    /// The controller's last fault.
+    pub controller_fault: Option<controller::Fault>,
+    /// Weights of the sound terms, `[bearing, range]`.
+    pub sound_weights: [f64; 2],
+    /// Whether a wheel limit shaped the setpoint.
+    pub limited: bool,
+    /// Mode field of the setpoint sent.
+    pub mode_sent: Mode,
+}
+
+/// The result of one tick.
+#[derive(Debug, Clone, Copy)]
+pub struct TickOut {
+    /// Frames to send, in order.
+    pub frames: FrameBatch,
+    /// The status after the tick.
+    pub status: ControlStatus,
+    /// The answer to the command given to this tick, if any.
+    pub reply: Option<Result<RunState, Refused>>,
+}
+
+/// The inputs of one tick.
+#[derive(Debug, Clone, Copy)]
+pub struct TickIn<'a> {
+    /// The tick's time.
+    pub now: Time,
+    /// The newest sensor state.
+    pub sensors: &'a SensorSnapshot,
+    /// The newest sound estimate.
+    pub estimate: Option<&'a Estimate>,
+    /// An operator command to apply first.
+    pub command: Option<Command>,
+    /// Whether sending the previous tick's frames failed.
+    pub tx_failed: bool,
+}
+
+/// The control core.
+#[derive(Debug, Clone)]
+pub struct ControlCore {
+    cfg: CoreConfig,
+    machine: Machine,
+    controller: Controller,
+    profile: CanProfile,
+    last_tick: Option<Time>,
+    mode_sent: Mode,
+    tx_fail_streak: u32,
+    ticks: u64,
+}
+
+fn age(now: Time, t: Time) -> f64 {
+    now.secs_since(t).max(0.0)
+}
+
+fn to_controller_ir(r: IrReading) -> controller::IrReading {
+    match r {
+        IrReading::Distance { mm } => controller::IrReading::at(f64::from(mm) / 1000.0),
+        // Inside the minimum range: the controller clamps up to it.
+        IrReading::TooClose => controller::IrReading::at(0.0),
+        IrReading::NoTarget => controller::IrReading::clear(),
+        IrReading::Fault => controller::IrReading::missing(),
+    }
+}
+
+impl ControlCore {
+    /// A disarmed core (armed at the first clean tick with `autostart`).
+    pub fn new(cfg: CoreConfig, profile: CanProfile, autostart: bool) -> Self {
+        ControlCore {
+            cfg,
+            machine: Machine::new(autostart),
+            controller: Controller::from_params(cfg.params),
+            profile,
+            last_tick: None,
+            mode_sent: Mode::Disarmed,
+            tx_fail_streak: 0,
+            ticks: 0,
+        }
+    }
+
+    /// Replaces the tunable configuration at a tick boundary.
+    pub fn set_config(&mut self, cfg: CoreConfig) {
+        self.controller.set_params(cfg.params);
+        self.cfg = cfg;
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &CoreConfig {
+        &self.cfg
+    }
+
+    /// The run state.
+    pub fn state(&self) -> RunState {
+        self.machine.state()
+    }
+
+    /// A sensor that never reported is stale: nothing may move before
+    /// every feedback has been heard.
+    fn stale(now: Time, t: Option<Time>, timeout: Duration) -> bool {
+        t.is_none_or(|t| now.saturating_since(t) > timeout)
+    }
+
+    /// The fault causes present in `s` at `now`.
+    pub fn active_faults(&self, now: Time, s: &SensorSnapshot) -> Faults {
+        let mut f = Faults::NONE;
+        let n_ir = self.cfg.params.ir_count;
+        if n_ir > 0 && Self::stale(now, s.oldest_ir(n_ir), self.cfg.ir_timeout) {
+            f |= Faults::IR_STALE;
+        }
+        for side in 0..2 {
+            if Self::stale(now, s.encoders[side].map(|e| e.t), self.cfg.encoder_timeout) {
+                f |= Faults::ENCODER_STALE;
+            }
+            let hb = s.drivers[side];
+            if Self::stale(now, hb.map(|d| d.t), self.cfg.heartbeat_timeout) {
+                f |= Faults::HEARTBEAT_LOST;
+            }
+            if let Some(d) = hb {
+                if matches!(d.value.state, DriverState::Fault | DriverState::Init)
+                    || d.value.errors != 0
+                {
+                    f |= Faults::DRIVER_ERROR;
+                }
+            }
+        }
+        match s.bus {
+            BusState::BusOff => f |= Faults::CAN_BUS_OFF,
+            BusState::ErrorPassive => f |= Faults::CAN_ERROR_PASSIVE,
+            BusState::ErrorActive | BusState::ErrorWarning => {}
+        }
+        if s.link_down {
+            f |= Faults::CAN_DOWN;
+        }
+        if self.tx_fail_streak >= TX_FAILURES_BEFORE_FAULT {
+            f |= Faults::CAN_TX;
+        }
+        f
+    }
+
+    fn inputs(&self, now: Time, s: &SensorSnapshot, est: Option<&Estimate>) -> Inputs {
+        let mut inputs = Inputs::default();
+        inputs.sound = match est {
+            Some(e) => SoundInput {
+                bearing_rad: e.bearing_rad,
+                distance_m: e.distance_m,
+                valid: e.valid,
+                age_s: age(now, e.t),
+            },
+            None => SoundInput::none(),
+        };
+        let n = self.cfg.params.ir_count.min(MAX_IR_SENSORS);
+        for (slot, r) in inputs.ir.iter_mut().zip(&s.ir).take(n) {
+            *slot = match r {
+                Some(r) if now.saturating_since(r.t) <= self.cfg.ir_timeout => {
+                    to_controller_ir(r.value)
+                }
+                _ => controller::IrReading::missing(),
+            };
+        }
+        inputs
+    }
+
+    fn dt_s(&self, now: Time) -> f64 {
+        let period = self.cfg.period.as_secs_f64();
+        match self.last_tick {
+            // Whole periods since the last tick: a late tick still advances
+            // the model by the time that really passed.
+            Some(last) => ((now.secs_since(last) / period).round().max(1.0)) * period,
+            None => period,
+        }
+    }
+
+    fn apply(&mut self, cmd: Command, active: Faults) -> Result<RunState, Refused> {
+        let r = self.machine.command(cmd, active);
+        if r.is_ok() {
+            match cmd {
+                Command::Start => self.controller.arm(),
+                Command::Stop => self.controller.command_stop(),
+                Command::EStop => self.controller.estop(),
+            }
+        }
+        r
+    }
+
+    /// Runs one tick.
+    pub fn tick(&mut self, input: TickIn<'_>) -> TickOut {
+        let now = input.now;
+        let s = input.sensors;
+        self.ticks += 1;
+        if input.tx_failed {
+            self.tx_fail_streak = self.tx_fail_streak.saturating_add(1);
+        } else {
+            self.tx_fail_streak = 0;
+        }
+        let mut active = self.active_faults(now, s);
+        let reply = input.command.map(|c| self.apply(c, active));
+        let dt_s = self.dt_s(now);
+        self.last_tick = Some(now);
+        let inputs = self.inputs(now, s, input.estimate);
+
+        let at_rest = self.controller.mode() == controller::Mode::Disarmed;
+        let drive = self.machine.tick(active, at_rest);
+        let mut out = None;
+        let (mode, left, right) = match drive {
+            Drive::Run | Drive::Ramp if self.mode_sent == Mode::Estop => {
+                // Leave the drivers' estop latch first: one disarmed frame.
+                (Mode::Disarmed, 0.0, 0.0)
+            }
+            Drive::Run | Drive::Ramp => {
+                if self.controller.mode() == controller::Mode::Disarmed && drive == Drive::Run {
+                    // Autostart (or a start that raced a fault) arms here.
+                    self.controller.arm();
+                }
+                let o = self.controller.step(&inputs, dt_s);
+                out = Some(o);
+                if o.fault.is_some() {
+                    active |= Faults::NON_FINITE;
+                    self.machine.report(Faults::NON_FINITE);
+                    self.controller.estop();
+                    (Mode::Disarmed, 0.0, 0.0)
+                } else if self.controller.mode() == controller::Mode::Disarmed {
+                    // The stop ramp reached zero in this step.
+                    self.machine.ramp_done();
+                    (Mode::Disarmed, 0.0, 0.0)
+                } else {
+                    (Mode::Velocity, o.wheel_left_radps, o.wheel_right_radps)
+                }
+            }
+            Drive::Zero => {
+                if self.controller.mode() != controller::Mode::Disarmed {
+                    self.controller.estop();
+                }
+                (Mode::Disarmed, 0.0, 0.0)
+            }
+            Drive::EStop => {
+                self.controller.estop();
+                (Mode::Estop, 0.0, 0.0)
+            }
+        };
+
+        let mut frames = FrameBatch::default();
+        if mode == Mode::Velocity && self.mode_sent != Mode::Velocity {
+            for f in self.profile.encode_transition(Transition::Arm).as_slice() {
+                frames.push(*f);
+            }
+        }
+        let (mode, left, right) = match self.profile.encode_setpoint(left, right, mode) {
+            Ok(batch) => {
+                for f in batch.as_slice() {
+                    frames.push(*f);
+                }
+                (mode, left, right)
+            }
+            Err(_) => {
+                // Not representable on the wire: a fault, and zero instead.
+                active |= Faults::NON_FINITE;
+                self.machine.report(Faults::NON_FINITE);
+                self.controller.estop();
+                let zero = self
+                    .profile
+                    .encode_setpoint(0.0, 0.0, Mode::Disarmed)
+                    .unwrap_or_default();
+                for f in zero.as_slice() {
+                    frames.push(*f);
+                }
+                (Mode::Disarmed, 0.0, 0.0)
+            }
+        };
+        if self.mode_sent == Mode::Velocity && mode != Mode::Velocity {
+            for f in self
+                .profile
+                .encode_transition(Transition::Disarm)
+                .as_slice()
+            {
+                frames.push(*f);
+            }
+        }
+        self.mode_sent = mode;
+
+        let measured = |i: usize| s.encoders[i].map(|e| e.value.velocity_radps);
+        let status = ControlStatus {
+            t: now,
+            tick: self.ticks,
+            state: self.machine.state(),
+            latched: self.machine.latched(),
+            active,
+            autostart_pending: self.machine.autostart_pending(),
+            desired_radps: [left, right],
+            measured_radps: [measured(0), measured(1)],
+            v_mps: out.map_or(0.0, |o| o.v_mps),
+            yaw_rate_radps: out.map_or(0.0, |o| o.yaw_rate_radps),
+            sound: inputs.sound,
+            estimate: input.estimate.copied(),
+            ir_age_s: s.oldest_ir(self.cfg.params.ir_count).map(|t| age(now, t)),
+            encoder_age_s: [0, 1].map(|i| s.encoders[i].map(|e| age(now, e.t))),
+            heartbeat_age_s: [0, 1].map(|i| s.drivers[i].map(|d| age(now, d.t))),
+            bus: s.bus,
+            controller_fault: out.and_then(|o| o.fault),
+            sound_weights: out.map_or([0.0; 2], |o| [o.bearing_weight, o.range_weight]),
+            limited: out.is_some_and(|o| o.limited),
+            mode_sent: mode,
+        };
+        TickOut {
+            frames,
+            status,
+            reply,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::daemon::sensors::SensorHub;
+    use crate::protocol::can::{
+        CanConfig, Command as DevCommand, DeviceCodec, DriverStatus, Side, phonotaxis,
+    };
+
+    const MS: u64 = 1_000_000;
+
+    /// Plays the devices: fresh encoder, status and infrared frames.
+    struct Bench {
+        core: ControlCore,
+        hub: SensorHub,
+        dev: DeviceCodec,
+        now: Time,
+        counter: u8,
+    }
+
+    fn est(t: Time, bearing_rad: f64, distance_m: f64) -> Estimate {
+        Estimate {
+            t,
+            itd_s: 0.0,
+            bearing_rad,
+            level_db: -40.0,
+            distance_m: Some(distance_m),
+            confidence: 0.9,
+            coherence: 0.9,
+            valid: true,
+            invalid_reason: None,
+        }
+    }
+
+    impl Bench {
+        fn new(autostart: bool) -> Bench {
+            let c = Config::default();
+            let can = CanConfig::default();
+            Bench {
+                core: ControlCore::new(
+                    CoreConfig::from_config(&c).unwrap(),
+                    CanProfile::from_config(&can).unwrap(),
+                    autostart,
+                ),
+                hub: SensorHub::new(CanProfile::from_config(&can).unwrap()),
+                dev: DeviceCodec::from_config(&can).unwrap(),
+                now: Time::ZERO,
+                counter: 0,
+            }
+        }
+
+        /// Feeds one round of device frames; `ir` for every sensor.
+        fn feed(&mut self, ir: IrReading, driver: DriverState) {
+            self.counter = self.counter.wrapping_add(1);
+            let t = self.now;
+            for side in Side::BOTH {
+                let f = self
+                    .dev
+                    .encode_encoder(side, 0.0, 0.0, self.counter)
+                    .unwrap();
+                self.hub.on_frame(&f, t);
+                let st = DriverStatus {
+                    state: driver,
+                    errors: 0,
+                    supply_v: Some(24.0),
+                    temperature_c: Some(30.0),
+                    counter: Some(self.counter),
+                    last_setpoint_counter: None,
+                };
+                let f = self.dev.encode_status(side, &st).unwrap();
+                self.hub.on_frame(&f, t);
+            }
+            let f = self.dev.encode_ir(0, &[ir; 4], self.counter).unwrap();
+            self.hub.on_frame(&f, t);
+        }
+
+        fn tick(&mut self, cmd: Option<Command>, e: Option<&Estimate>) -> TickOut {
+            let snap = *self.hub.snapshot();
+            let out = self.core.tick(TickIn {
+                now: self.now,
+                sensors: &snap,
+                estimate: e,
+                command: cmd,
+                tx_failed: false,
+            });
+            self.now = self.now + Duration::from_millis(5);
+            out
+        }
+
+        fn setpoint(&self, out: &TickOut) -> (Mode, f64, f64) {
+            let frames = out.frames.as_slice();
+            assert_eq!(frames.len(), 1, "one setpoint frame per tick");
+            match self.dev.decode_command(&frames[0]).unwrap().unwrap() {
+                DevCommand::Setpoint {
+                    mode,
+                    left_radps,
+                    right_radps,
+                    ..
+                } => (mode, left_radps, right_radps),
+                other => panic!("not a setpoint: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn starts_disarmed_sending_zero_and_refuses_start_without_feedback() {
+        let mut b = Bench::new(false);
+        let out = b.tick(None, None);
+        assert_eq!(b.setpoint(&out), (Mode::Disarmed, 0.0, 0.0));
+        // Nothing heard from the devices for longer than the timeouts.
+        b.now = Time::from_nanos(500 * MS);
+        let out = b.tick(Some(Command::Start), None);
+        let err = out.reply.unwrap().unwrap_err();
+        assert!(err.to_string().contains("heartbeat"), "{err}");
+        assert_eq!(out.status.state, RunState::Disarmed);
+        assert_eq!(b.setpoint(&out).0, Mode::Disarmed);
+    }
+
+    #[test]
+    fn source_on_the_left_turns_left_once_started() {
+        let mut b = Bench::new(false);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        let out = b.tick(Some(Command::Start), None);
+        assert_eq!(out.reply, Some(Ok(RunState::Running)));
+        let mut last = (Mode::Disarmed, 0.0, 0.0);
+        for _ in 0..100 {
+            b.feed(IrReading::NoTarget, DriverState::Running);
+            let e = est(b.now, 0.5, 2.0);
+            let out = b.tick(None, Some(&e));
+            assert!(out.status.active.is_empty(), "{}", out.status.active);
+            last = b.setpoint(&out);
+        }
+        let (mode, l, r) = last;
+        assert_eq!(mode, Mode::Velocity);
+        assert!(r > l, "right wheel faster turns left: l={l} r={r}");
+        assert!(l + r > 0.0, "approaches a source 2 m away");
+    }
+
+    #[test]
+    fn stale_infrared_zeroes_within_one_tick_and_latches_until_start() {
+        let mut b = Bench::new(false);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(Command::Start), None);
+        for _ in 0..50 {
+            b.feed(IrReading::NoTarget, DriverState::Running);
+            let e = est(b.now, 0.0, 2.0);
+            b.tick(None, Some(&e));
+        }
+        // Infrared stops; encoders and heartbeats continue.
+        let timeout = b.core.config().ir_timeout;
+        let ir_last = b.now;
+        let mut faulted_at = None;
+        for _ in 0..200 {
+            let t = b.now;
+            for side in Side::BOTH {
+                let f = b.dev.encode_encoder(side, 0.0, 0.0, 1).unwrap();
+                b.hub.on_frame(&f, t);
+                let st = DriverStatus {
+                    state: DriverState::Running,
+                    errors: 0,
+                    supply_v: None,
+                    temperature_c: None,
+                    counter: None,
+                    last_setpoint_counter: None,
+                };
+                b.hub.on_frame(&b.dev.encode_status(side, &st).unwrap(), t);
+            }
+            let e = est(t, 0.0, 2.0);
+            let out = b.tick(None, Some(&e));
+            let (mode, l, r) = b.setpoint(&out);
+            if out.status.state == RunState::Fault {
+                assert_eq!((mode, l, r), (Mode::Disarmed, 0.0, 0.0));
+                assert!(out.status.latched.contains(Faults::IR_STALE));
+                faulted_at.get_or_insert(t);
+            } else {
+                assert!(t.saturating_since(ir_last) <= timeout);
+            }
+        }
+        let at = faulted_at.expect("faulted");
+        // Within one tick of the timeout.
+        assert!(at.saturating_since(ir_last) <= timeout + b.core.config().period);
+        // The cause is gone: start recovers.
+        b.feed(IrReading::NoTarget, DriverState::Running);
+        let out = b.tick(Some(Command::Start), None);
+        assert_eq!(out.reply, Some(Ok(RunState::Running)));
+    }
+
+    #[test]
+    fn nan_in_the_sound_estimate_is_a_fault_with_zero_output() {
+        let mut b = Bench::new(false);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(Command::Start), None);
+        b.feed(IrReading::NoTarget, DriverState::Running);
+        let e = est(b.now, f64::NAN, 2.0);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(out.status.state, RunState::Fault);
+        assert!(out.status.latched.contains(Faults::NON_FINITE));
+        assert_eq!(b.setpoint(&out), (Mode::Disarmed, 0.0, 0.0));
+    }
+
+    #[test]
+    fn estop_is_immediate_and_a_restart_sends_the_disarm_edge_first() {
+        let mut b = Bench::new(false);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(Command::Start), None);
+        for _ in 0..40 {
+            b.feed(IrReading::NoTarget, DriverState::Running);
+            let e = est(b.now, 0.0, 2.0);
+            b.tick(None, Some(&e));
+        }
+        b.feed(IrReading::NoTarget, DriverState::Running);
+        let out = b.tick(Some(Command::EStop), None);
+        assert_eq!(b.setpoint(&out), (Mode::Estop, 0.0, 0.0));
+        b.feed(IrReading::NoTarget, DriverState::Estop);
+        let out = b.tick(Some(Command::Start), None);
+        assert_eq!(out.reply, Some(Ok(RunState::Running)));
+        assert_eq!(
+            b.setpoint(&out).0,
+            Mode::Disarmed,
+            "edge for the drivers' latch"
+        );
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        let e = est(b.now, 0.0, 2.0);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+    }
+
+    #[test]
+    fn stop_ramps_down_within_the_deceleration_limit_then_disarms() {
+        let mut b = Bench::new(false);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(Command::Start), None);
+        let mut speed = 0.0;
+        for _ in 0..400 {
+            b.feed(IrReading::NoTarget, DriverState::Running);
+            let e = est(b.now, 0.0, 3.0);
+            let out = b.tick(None, Some(&e));
+            speed = b.setpoint(&out).1;
+        }
+        assert!(speed > 0.5, "cruising: {speed}");
+        let decel = b.core.config().params.stop_decel_radps2;
+        let dt = b.core.config().period.as_secs_f64();
+        let mut cmd = Some(Command::Stop);
+        let mut prev = speed;
+        let mut ticks = 0;
+        loop {
+            b.feed(IrReading::NoTarget, DriverState::Running);
+            let e = est(b.now, 0.0, 3.0);
+            let out = b.tick(cmd.take(), Some(&e));
+            let (mode, l, _) = b.setpoint(&out);
+            assert!(
+                prev - l <= decel * dt + 2e-3,
+                "decelerates within the limit"
+            );
+            prev = l;
+            ticks += 1;
+            if out.status.state == RunState::Disarmed {
+                assert_eq!((mode, l), (Mode::Disarmed, 0.0));
+                break;
+            }
+            assert!(ticks < 10_000, "never stopped");
+        }
+        assert!(
+            ticks as f64 * dt >= speed / decel - 2.0 * dt,
+            "not faster than the limit"
+        );
+    }
+
+    #[test]
+    fn autostart_arms_once_feedback_is_there() {
+        let mut b = Bench::new(true);
+        let out = b.tick(None, None);
+        assert_eq!(out.status.state, RunState::Disarmed);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        let e = est(b.now, 0.0, 2.0);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(out.status.state, RunState::Running);
+        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+    }
+
+    #[test]
+    fn failing_sends_become_a_fault() {
+        let mut b = Bench::new(false);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(Command::Start), None);
+        let mut state = RunState::Running;
+        for _ in 0..TX_FAILURES_BEFORE_FAULT {
+            b.feed(IrReading::NoTarget, DriverState::Running);
+            let snap = *b.hub.snapshot();
+            let out = b.core.tick(TickIn {
+                now: b.now,
+                sensors: &snap,
+                estimate: None,
+                command: None,
+                tx_failed: true,
+            });
+            state = out.status.state;
+        }
+        assert_eq!(state, RunState::Fault);
+        let _ = phonotaxis::MAX_VELOCITY_RADPS;
+    }
+}

@@ -1,0 +1,277 @@
+//! The sensor state the CAN receive thread assembles from frames. Pure.
+//!
+//! Purpose: turn a stream of timestamped frames into one `Copy` snapshot of
+//! the newest infrared readings, encoder feedback, driver statuses and bus
+//! state, each with the time it arrived, so the control thread can read it
+//! through a triple buffer and judge every age against its own clock.
+//!
+//! Algorithm: `SensorHub::on_frame` decodes with the configured profile.
+//! Frames not addressed to us are counted and ignored; a malformed frame on
+//! one of our identifiers is counted and remembered (the reporter logs it,
+//! rate-limited) and changes nothing else — a bad frame is never mistaken
+//! for data. Error frames drive the bus state: bus-off and error-passive are
+//! faults until the controller reports itself error-active or restarted.
+//!
+//! Invariants: no allocation, no clock; a snapshot only ever holds values
+//! that decoded cleanly.
+
+use crate::clock::Time;
+use crate::protocol::can::{
+    BusState, CanProfile, DecodeError, DriverStatus, EncoderFeedback, Frame, Inbound, IrReading,
+    MAX_IR_SENSORS, Side,
+};
+
+const N_IR: usize = MAX_IR_SENSORS as usize;
+
+/// A value with the time it arrived.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stamped<T> {
+    /// The value.
+    pub value: T,
+    /// Arrival time on the daemon's clock.
+    pub t: Time,
+}
+
+/// The newest state of every sensor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorSnapshot {
+    /// Infrared readings by sensor index (`robot.ir_sensors`).
+    pub ir: [Option<Stamped<IrReading>>; N_IR],
+    /// Encoder feedback, `[left, right]`.
+    pub encoders: [Option<Stamped<EncoderFeedback>>; 2],
+    /// Driver status/heartbeat, `[left, right]`.
+    pub drivers: [Option<Stamped<DriverStatus>>; 2],
+    /// Controller state from error frames (error-active until told otherwise).
+    pub bus: BusState,
+    /// Whether the interface is down (set by the receive thread).
+    pub link_down: bool,
+    /// Frames decoded into a snapshot field.
+    pub frames_used: u64,
+    /// Frames not addressed to us.
+    pub frames_ignored: u64,
+    /// Malformed frames on our identifiers.
+    pub frames_rejected: u64,
+    /// The last rejection, with its identifier.
+    pub last_rejection: Option<(u32, DecodeError)>,
+}
+
+impl Default for SensorSnapshot {
+    fn default() -> Self {
+        SensorSnapshot {
+            ir: [None; N_IR],
+            encoders: [None; 2],
+            drivers: [None; 2],
+            bus: BusState::ErrorActive,
+            link_down: false,
+            frames_used: 0,
+            frames_ignored: 0,
+            frames_rejected: 0,
+            last_rejection: None,
+        }
+    }
+}
+
+impl SensorSnapshot {
+    /// The oldest arrival time among the first `count` infrared sensors, or
+    /// `None` when one of them has never reported.
+    pub fn oldest_ir(&self, count: usize) -> Option<Time> {
+        self.ir[..count.min(N_IR)]
+            .iter()
+            .try_fold(None::<Time>, |acc, s| {
+                let t = s.as_ref()?.t;
+                Some(Some(acc.map_or(t, |a| a.min(t))))
+            })
+            .flatten()
+    }
+}
+
+/// What happened to one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameOutcome {
+    /// Decoded into the snapshot.
+    Used,
+    /// Not ours.
+    Ignored,
+    /// Malformed on one of our identifiers.
+    Rejected(DecodeError),
+    /// An error frame changed the bus state.
+    Bus,
+}
+
+/// Builds [`SensorSnapshot`]s from frames.
+#[derive(Debug, Clone)]
+pub struct SensorHub {
+    profile: CanProfile,
+    snap: SensorSnapshot,
+}
+
+fn index(side: Side) -> usize {
+    match side {
+        Side::Left => 0,
+        Side::Right => 1,
+    }
+}
+
+impl SensorHub {
+    /// A hub decoding with `profile` (its encoder side is not used).
+    pub fn new(profile: CanProfile) -> Self {
+        SensorHub {
+            profile,
+            snap: SensorSnapshot::default(),
+        }
+    }
+
+    /// The current snapshot.
+    pub fn snapshot(&self) -> &SensorSnapshot {
+        &self.snap
+    }
+
+    /// Marks the interface down or up again (a reopened link starts
+    /// error-active).
+    pub fn set_link_down(&mut self, down: bool) {
+        if self.snap.link_down && !down {
+            self.snap.bus = BusState::ErrorActive;
+        }
+        self.snap.link_down = down;
+    }
+
+    /// Takes one frame that arrived at `t`.
+    pub fn on_frame(&mut self, f: &Frame, t: Time) -> FrameOutcome {
+        let s = &mut self.snap;
+        match self.profile.decode_inbound(f) {
+            Ok(None) => {
+                s.frames_ignored += 1;
+                FrameOutcome::Ignored
+            }
+            Err(e) => {
+                s.frames_rejected += 1;
+                s.last_rejection = Some((f.id, e));
+                FrameOutcome::Rejected(e)
+            }
+            Ok(Some(msg)) => {
+                match msg {
+                    Inbound::Encoder { side, feedback } => {
+                        s.encoders[index(side)] = Some(Stamped { value: feedback, t });
+                    }
+                    Inbound::Status { side, status } => {
+                        s.drivers[index(side)] = Some(Stamped { value: status, t });
+                    }
+                    Inbound::Ir(frame) => {
+                        let first = usize::from(frame.first_sensor);
+                        for (k, r) in frame.sensors().iter().enumerate() {
+                            if let Some(slot) = s.ir.get_mut(first + k) {
+                                *slot = Some(Stamped { value: *r, t });
+                            }
+                        }
+                    }
+                    Inbound::BusError(e) => {
+                        if e.is_recovery() {
+                            s.bus = BusState::ErrorActive;
+                        }
+                        if let Some(state) = e.state() {
+                            s.bus = state;
+                        }
+                        return FrameOutcome::Bus;
+                    }
+                }
+                s.frames_used += 1;
+                FrameOutcome::Used
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::can::{CanConfig, DeviceCodec, DriverState};
+
+    fn hub() -> (SensorHub, DeviceCodec) {
+        let c = CanConfig::default();
+        (
+            SensorHub::new(CanProfile::from_config(&c).unwrap()),
+            DeviceCodec::from_config(&c).unwrap(),
+        )
+    }
+
+    #[test]
+    fn frames_from_the_devices_fill_the_snapshot_with_their_times() {
+        let (mut hub, dev) = hub();
+        let t = Time::from_nanos(5);
+        let enc = dev.encode_encoder(Side::Right, 1.0, 2.0, 3).unwrap();
+        assert_eq!(hub.on_frame(&enc, t), FrameOutcome::Used);
+        let got = hub.snapshot().encoders[1].unwrap();
+        assert_eq!(got.t, t);
+        assert!((got.value.velocity_radps - 2.0).abs() < 0.01);
+        assert!(hub.snapshot().encoders[0].is_none());
+
+        let readings = [
+            IrReading::Distance { mm: 300 },
+            IrReading::NoTarget,
+            IrReading::TooClose,
+            IrReading::Fault,
+        ];
+        let f = dev.encode_ir(0, &readings, 1).unwrap();
+        assert_eq!(hub.on_frame(&f, Time::from_nanos(9)), FrameOutcome::Used);
+        let s = hub.snapshot();
+        assert_eq!(s.ir[0].unwrap().value, IrReading::Distance { mm: 300 });
+        assert_eq!(s.ir[3].unwrap().value, IrReading::Fault);
+        assert_eq!(s.oldest_ir(4), Some(Time::from_nanos(9)));
+        assert_eq!(s.oldest_ir(5), None, "sensor 4 never reported");
+    }
+
+    #[test]
+    fn malformed_and_foreign_frames_change_nothing_but_counters() {
+        let (mut hub, dev) = hub();
+        let status = DriverStatus {
+            state: DriverState::Running,
+            errors: 0,
+            supply_v: Some(24.0),
+            temperature_c: Some(30.0),
+            counter: Some(1),
+            last_setpoint_counter: Some(0),
+        };
+        let good = dev.encode_status(Side::Left, &status).unwrap();
+        // Same identifier, wrong length.
+        let mut bad = good;
+        bad.len = 3;
+        let before = *hub.snapshot();
+        assert!(matches!(
+            hub.on_frame(&bad, Time::ZERO),
+            FrameOutcome::Rejected(_)
+        ));
+        let foreign = Frame::standard(0x7A5, &[1, 2, 3]).unwrap();
+        assert_eq!(hub.on_frame(&foreign, Time::ZERO), FrameOutcome::Ignored);
+        let after = hub.snapshot();
+        assert_eq!(after.drivers, before.drivers);
+        assert_eq!(after.frames_rejected, 1);
+        assert_eq!(after.frames_ignored, 1);
+        assert_eq!(after.last_rejection.map(|r| r.0), Some(good.id));
+        assert_eq!(hub.on_frame(&good, Time::ZERO), FrameOutcome::Used);
+        assert_eq!(
+            hub.snapshot().drivers[0].unwrap().value.state,
+            DriverState::Running
+        );
+    }
+
+    #[test]
+    fn error_frames_drive_the_bus_state() {
+        let (mut hub, _) = hub();
+        // linux/can/error.h: CAN_ERR_BUSOFF in the id, no data needed.
+        let busoff = Frame {
+            id: crate::protocol::can::CAN_ERR_FLAG | 0x40,
+            len: 8,
+            data: [0; 8],
+        };
+        assert_eq!(hub.on_frame(&busoff, Time::ZERO), FrameOutcome::Bus);
+        assert_eq!(hub.snapshot().bus, BusState::BusOff);
+        // CAN_ERR_RESTARTED.
+        let restarted = Frame {
+            id: crate::protocol::can::CAN_ERR_FLAG | 0x100,
+            len: 8,
+            data: [0; 8],
+        };
+        hub.on_frame(&restarted, Time::ZERO);
+        assert_eq!(hub.snapshot().bus, BusState::ErrorActive);
+    }
+}
