@@ -80,6 +80,12 @@ pub trait CanTx: Send {
     fn send(&mut self, frame: &Frame) -> Result<(), CanIoError>;
 }
 
+impl std::fmt::Debug for dyn CanTx {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("dyn CanTx")
+    }
+}
+
 /// Receives frames.
 pub trait CanRx: Send {
     /// The next frame with its arrival time on `clock`; `Ok(None)` after a

@@ -111,6 +111,34 @@ pub struct ControlStatus {
     pub mode_sent: Mode,
 }
 
+impl Default for ControlStatus {
+    /// The status before the first tick: disarmed, nothing heard.
+    fn default() -> Self {
+        ControlStatus {
+            t: Time::ZERO,
+            tick: 0,
+            state: RunState::Disarmed,
+            latched: Faults::NONE,
+            active: Faults::NONE,
+            autostart_pending: false,
+            desired_radps: [0.0; 2],
+            measured_radps: [None; 2],
+            v_mps: 0.0,
+            yaw_rate_radps: 0.0,
+            sound: SoundInput::none(),
+            estimate: None,
+            ir_age_s: None,
+            encoder_age_s: [None; 2],
+            heartbeat_age_s: [None; 2],
+            bus: BusState::ErrorActive,
+            controller_fault: None,
+            sound_weights: [0.0; 2],
+            limited: false,
+            mode_sent: Mode::Disarmed,
+        }
+    }
+}
+
 /// The result of one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct TickOut {

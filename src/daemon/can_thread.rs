@@ -1,0 +1,97 @@
+//! The CAN receive thread: frames in, sensor snapshots out, and the
+//! recovery of a lost interface.
+//!
+//! Purpose: block on the receive port, decode every frame into the
+//! [`SensorHub`], and publish the snapshot for the control thread. When the
+//! interface goes away (unplugged adapter, `ip link set can0 down`), mark
+//! the link down (a fault for the control thread), reopen both ports with
+//! exponential backoff, and hand the new transmit port to the control thread
+//! through its mailbox.
+//!
+//! Invariants: in steady state nothing here allocates, locks or logs;
+//! rejected frames are counted in the snapshot for the reporter. The
+//! snapshot is republished after every frame and every poll timeout, so its
+//! ages never depend on traffic.
+
+use super::audio::sleep_checking;
+use super::can::{CanIoError, CanRx, CanTx};
+use super::control_loop::LoopStats;
+use super::sensors::{FrameOutcome, SensorHub, SensorSnapshot};
+use crate::clock::Clock;
+use crate::rt::{Counter, latest, mailbox};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Counters of the receive thread.
+#[derive(Debug, Default)]
+pub struct CanStats {
+    /// Frames received.
+    pub frames: Counter,
+    /// Error frames received.
+    pub error_frames: Counter,
+    /// Successful (re)opens of the interface.
+    pub opens: Counter,
+    /// Failed open attempts.
+    pub open_failures: Counter,
+    /// Receive errors that were not a lost interface.
+    pub rx_errors: Counter,
+}
+
+/// A pair of ports on one interface.
+pub type PortPair = (Box<dyn CanRx>, Box<dyn CanTx>);
+
+/// Runs until `shutdown`. `open` (re)opens the interface.
+#[allow(clippy::too_many_arguments)]
+pub fn run_can_rx(
+    mut open: impl FnMut() -> Result<PortPair, CanIoError>,
+    hub: &mut SensorHub,
+    tx_poster: &mut mailbox::Poster<Box<dyn CanTx>>,
+    out: &mut latest::Writer<SensorSnapshot>,
+    clock: &dyn Clock,
+    stats: &CanStats,
+    loop_stats: &LoopStats,
+    shutdown: &AtomicBool,
+    backoff_max: Duration,
+) {
+    let mut backoff = Duration::from_millis(100);
+    while !shutdown.load(Ordering::Relaxed) {
+        let (mut rx, tx) = match open() {
+            Ok(p) => p,
+            Err(_) => {
+                stats.open_failures.inc();
+                hub.set_link_down(true);
+                out.publish(*hub.snapshot());
+                sleep_checking(clock, backoff, shutdown);
+                backoff = (backoff * 2).min(backoff_max);
+                continue;
+            }
+        };
+        stats.opens.inc();
+        backoff = Duration::from_millis(100);
+        tx_poster.post(tx);
+        loop_stats.tx_down.store(false, Ordering::Relaxed);
+        hub.set_link_down(false);
+        out.publish(*hub.snapshot());
+        while !shutdown.load(Ordering::Relaxed) {
+            match rx.recv(clock) {
+                Ok(Some((frame, t))) => {
+                    stats.frames.inc();
+                    if hub.on_frame(&frame, t) == FrameOutcome::Bus {
+                        stats.error_frames.inc();
+                    }
+                }
+                Ok(None) => {}
+                Err(e) if e.is_down() => break,
+                Err(_) => stats.rx_errors.inc(),
+            }
+            tx_poster.collect();
+            out.publish(*hub.snapshot());
+            if loop_stats.tx_down.load(Ordering::Relaxed) {
+                // The transmit side lost the interface: reopen both.
+                break;
+            }
+        }
+        hub.set_link_down(true);
+        out.publish(*hub.snapshot());
+    }
+}

@@ -1,0 +1,239 @@
+//! The control thread: a fixed-rate loop with absolute deadlines around
+//! [`ControlCore::tick`].
+//!
+//! Purpose: every period, read the newest sensor snapshot and sound estimate,
+//! take at most one operator command and any new configuration, run the
+//! tick, send its frames without blocking, and publish the status.
+//!
+//! Algorithm: deadlines advance by exactly one period from the start, and the
+//! thread sleeps to each with [`Clock::sleep_until`] (`clock_nanosleep`
+//! `TIMER_ABSTIME` on the real clock), so lateness does not accumulate. The
+//! lateness of each wake-up goes into a histogram; a wake-up more than one
+//! period late is an overrun, and deadlines that already passed are skipped
+//! (counted), never run in a burst. On shutdown the loop commands a stop,
+//! keeps ticking while the wheels ramp down (at most `SHUTDOWN_RAMP_MAX`),
+//! then sends a final zero "disarmed" setpoint and returns.
+//!
+//! Invariants: in steady state a tick allocates nothing, takes no lock and
+//! formats nothing. A frame the queue will not take is dropped and counted,
+//! never retried later (a stale setpoint is worse than none).
+
+use super::can::{CanIoError, CanTx};
+use super::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
+use super::notify::Notifier;
+use super::sensors::SensorSnapshot;
+use super::state::{Command, Refused, RunState};
+use crate::clock::{Clock, Time};
+use crate::localize::Estimate;
+use crate::protocol::can::Mode;
+use crate::rt::{Counter, Histogram, latest, mailbox};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// The longest a shutdown waits for the stop ramp before zeroing at once.
+pub const SHUTDOWN_RAMP_MAX: Duration = Duration::from_secs(3);
+
+/// An operator command with the id its reply is routed by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CommandMsg {
+    /// Request id chosen by the socket thread.
+    pub id: u64,
+    /// The command.
+    pub cmd: Command,
+}
+
+/// The control thread's answer to a [`CommandMsg`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ReplyMsg {
+    /// The request id.
+    pub id: u64,
+    /// The state after the command, or why it was refused.
+    pub result: Result<RunState, Refused>,
+}
+
+/// Timing and transmit statistics of the control thread.
+#[derive(Debug, Default)]
+pub struct LoopStats {
+    /// Ticks run.
+    pub ticks: Counter,
+    /// Wake-ups more than one period late.
+    pub overruns: Counter,
+    /// Deadlines skipped because they had already passed.
+    pub missed: Counter,
+    /// Lateness of each wake-up after its deadline.
+    pub lateness: Histogram,
+    /// Frames sent.
+    pub tx_frames: Counter,
+    /// Frames dropped because the transmit queue was full.
+    pub tx_dropped: Counter,
+    /// Frames that failed otherwise (interface down, …).
+    pub tx_errors: Counter,
+    /// Watchdog pings sent to systemd.
+    pub watchdog_pings: Counter,
+    /// Set by the loop when the transmit side reports the interface down;
+    /// cleared by the receive thread when it hands over a new socket.
+    pub tx_down: AtomicBool,
+}
+
+/// Everything the control thread talks through.
+#[derive(Debug)]
+pub struct ControlPorts {
+    /// The transmit port.
+    pub tx: Box<dyn CanTx>,
+    /// A new transmit port after a reopen.
+    pub tx_replace: mailbox::Taker<Box<dyn CanTx>>,
+    /// Newest sensor state.
+    pub sensors: latest::Reader<SensorSnapshot>,
+    /// Newest sound estimate.
+    pub sound: latest::Reader<Option<Estimate>>,
+    /// Operator commands.
+    pub commands: rtrb::Consumer<CommandMsg>,
+    /// Replies to the commands.
+    pub replies: rtrb::Producer<ReplyMsg>,
+    /// New tunable configuration.
+    pub config: mailbox::Taker<CoreConfig>,
+    /// Status after each tick.
+    pub status: latest::Writer<ControlStatus>,
+}
+
+/// A transmit port that is not connected (before the first open).
+#[derive(Debug, Default)]
+pub struct NoTx;
+
+impl CanTx for NoTx {
+    fn send(&mut self, _frame: &crate::protocol::can::Frame) -> Result<(), CanIoError> {
+        Err(CanIoError::Closed)
+    }
+}
+
+fn send_all(
+    ports: &mut ControlPorts,
+    frames: &[crate::protocol::can::Frame],
+    stats: &LoopStats,
+) -> bool {
+    let mut failed = false;
+    for f in frames {
+        match ports.tx.send(f) {
+            Ok(()) => stats.tx_frames.inc(),
+            Err(CanIoError::QueueFull) => {
+                stats.tx_dropped.inc();
+                failed = true;
+            }
+            Err(e) => {
+                stats.tx_errors.inc();
+                if e.is_down() {
+                    stats.tx_down.store(true, Ordering::Relaxed);
+                }
+                failed = true;
+            }
+        }
+    }
+    failed
+}
+
+/// Runs the control loop until `shutdown` is set and the wheels are at rest.
+pub fn run_control(
+    core: &mut ControlCore,
+    ports: &mut ControlPorts,
+    clock: &dyn Clock,
+    stats: &LoopStats,
+    shutdown: &AtomicBool,
+    notifier: &Notifier,
+) {
+    let period = core.config().period;
+    let watchdog_every = notifier.watchdog_interval();
+    let mut next_watchdog = clock.now();
+    let mut deadline = clock.now() + period;
+    let mut tx_failed = false;
+    let mut live_cfg = *core.config();
+    let mut stopping_since: Option<Time> = None;
+    loop {
+        let woke = clock.sleep_until(deadline);
+        let late = woke.saturating_since(deadline);
+        stats.lateness.record(late);
+        if late > period {
+            stats.overruns.inc();
+        }
+        if ports.config.take_into(&mut live_cfg) {
+            core.set_config(live_cfg);
+        }
+        // A reopened port: the old one goes back through the mailbox to be
+        // closed on the receive thread, so nothing is freed here.
+        if ports.tx_replace.take_into(&mut ports.tx) {
+            tx_failed = false;
+        }
+
+        let shutting_down = shutdown.load(Ordering::Relaxed);
+        let mut command = None;
+        let mut command_id = None;
+        if shutting_down {
+            if stopping_since.is_none() {
+                stopping_since = Some(woke);
+                if core.state() == RunState::Running {
+                    command = Some(Command::Stop);
+                }
+            }
+        } else if let Ok(msg) = ports.commands.pop() {
+            command = Some(msg.cmd);
+            command_id = Some(msg.id);
+        }
+        let sensors = ports.sensors.read();
+        let sound = ports.sound.read();
+        let out = core.tick(TickIn {
+            now: woke,
+            sensors: &sensors,
+            estimate: sound.as_ref(),
+            command,
+            tx_failed,
+        });
+        tx_failed = send_all(ports, out.frames.as_slice(), stats);
+        ports.status.publish(out.status);
+        if let (Some(id), Some(result)) = (command_id, out.reply) {
+            // The socket thread drains replies every few ms; a full queue
+            // means it is gone, and the reply has nobody to go to.
+            let _ = ports.replies.push(ReplyMsg { id, result });
+        }
+        stats.ticks.inc();
+        if let Some(every) = watchdog_every {
+            if woke >= next_watchdog {
+                notifier.watchdog();
+                stats.watchdog_pings.inc();
+                next_watchdog = woke + every;
+            }
+        }
+        if let Some(since) = stopping_since {
+            let at_rest = !matches!(core.state(), RunState::Running | RunState::Stopping);
+            if (at_rest && out.status.mode_sent != Mode::Velocity)
+                || woke.saturating_since(since) > SHUTDOWN_RAMP_MAX
+            {
+                final_zero(core, ports, woke, stats);
+                return;
+            }
+        }
+        deadline = deadline + period;
+        let now = clock.now();
+        if deadline < now {
+            // Skip deadlines that passed while the tick ran; never burst.
+            let behind = now.saturating_since(deadline).as_nanos() / period.as_nanos().max(1);
+            stats.missed.add(behind as u64 + 1);
+            deadline = deadline + period * (behind as u32 + 1);
+        }
+    }
+}
+
+/// Sends the last setpoint of the process: zero, drivers disarmed (or estop
+/// if the ramp did not finish in time).
+fn final_zero(core: &mut ControlCore, ports: &mut ControlPorts, now: Time, stats: &LoopStats) {
+    let sensors = ports.sensors.read();
+    let moving = matches!(core.state(), RunState::Running | RunState::Stopping);
+    let cmd = if moving { Some(Command::EStop) } else { None };
+    let out = core.tick(TickIn {
+        now,
+        sensors: &sensors,
+        estimate: None,
+        command: cmd,
+        tx_failed: false,
+    });
+    send_all(ports, out.frames.as_slice(), stats);
+    ports.status.publish(out.status);
+}
