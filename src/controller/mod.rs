@@ -61,8 +61,19 @@ pub struct Inputs {
 }
 
 impl Default for Inputs {
-    /// No sound, every infrared reading "nothing seen".
+    /// No sound and no infrared measurement (each reading invalid, so it
+    /// contributes nothing and shows in `Output::ir_invalid_mask`).
     fn default() -> Self {
+        Inputs {
+            sound: SoundInput::none(),
+            ir: [IrReading::missing(); MAX_IR_SENSORS],
+        }
+    }
+}
+
+impl Inputs {
+    /// No sound, every sensor reporting "nothing within range".
+    pub fn clear() -> Self {
         Inputs {
             sound: SoundInput::none(),
             ir: [IrReading::clear(); MAX_IR_SENSORS],
@@ -298,7 +309,7 @@ impl Controller {
     /// never returns a non-finite number.
     pub fn step(&mut self, inputs: &Inputs, dt_s: f64) -> Output {
         let p = self.params;
-        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= p.max_dt_s) {
+        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= p.ctl.max_dt_s) {
             return self.trip(Fault::BadDt);
         }
         if let Err(f) = check_inputs(&p, inputs) {
@@ -308,7 +319,7 @@ impl Controller {
         let mut out = match self.mode {
             Mode::Disarmed | Mode::Faulted => return Output::zero(self.mode, self.fault),
             Mode::Stopping => {
-                self.wheels = limits::ramp_down(self.wheels, p.stop_decel_radps2, dt_s);
+                self.wheels = limits::ramp_down(self.wheels, p.ctl.stop_decel_radps2, dt_s);
                 if self.wheels == Wheels::default() {
                     self.rest();
                     self.mode = Mode::Disarmed;
@@ -321,15 +332,15 @@ impl Controller {
                     .update(&p, &inputs.sound, dt_s)
                     .plus(sensors::obstacle_drive(&p, &dist));
                 let mut s = model::integrate(&p, self.state, drive, dt_s);
-                s.v_mps = s.v_mps.max(-p.reverse_speed_max_mps);
+                s.v_mps = s.v_mps.max(-p.ctl.reverse_speed_max_mps);
                 let (l, r) = model::wheels_from_body(&p, s);
                 let target = Wheels {
                     left_radps: l,
                     right_radps: r,
                 };
-                let (target, by_speed) = limits::limit_speed(target, p.wheel_speed_max_radps);
+                let (target, by_speed) = limits::limit_speed(target, p.ctl.wheel_speed_max_radps);
                 let (w, by_accel) =
-                    limits::limit_accel(self.wheels, target, p.wheel_accel_max_radps2 * dt_s);
+                    limits::limit_accel(self.wheels, target, p.ctl.wheel_accel_max_radps2 * dt_s);
                 if !(w.left_radps.is_finite() && w.right_radps.is_finite()) {
                     return self.trip(Fault::NonFiniteState);
                 }
@@ -367,7 +378,7 @@ mod tests {
         let mut c = Controller::new(&RobotConfig::default(), &ControllerConfig::default()).unwrap();
         let i = Inputs {
             sound: SoundInput::fresh(0.5, Some(3.0)),
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         let o = c.step(&i, 0.01);
         assert_eq!(o.mode, Mode::Disarmed);
@@ -385,7 +396,7 @@ mod tests {
         let mut c = ctl();
         let good = Inputs {
             sound: SoundInput::fresh(0.2, Some(2.0)),
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         for _ in 0..50 {
             c.step(&good, 0.01);
@@ -403,11 +414,19 @@ mod tests {
     }
 
     #[test]
+    fn default_inputs_are_unmeasured_and_flagged() {
+        let mut c = ctl();
+        let o = c.step(&Inputs::default(), 0.01);
+        assert_eq!((o.fault, o.ir_invalid_mask), (None, 0b1111));
+        assert_eq!(c.step(&Inputs::clear(), 0.01).ir_invalid_mask, 0);
+    }
+
+    #[test]
     fn dt_checks() {
         for dt in [0.0, -0.01, f64::INFINITY, 0.3] {
             let mut c = ctl();
             assert_eq!(
-                c.step(&Inputs::default(), dt).fault,
+                c.step(&Inputs::clear(), dt).fault,
                 Some(Fault::BadDt),
                 "{dt}"
             );
@@ -419,7 +438,7 @@ mod tests {
         let mut c = ctl();
         let i = Inputs {
             sound: SoundInput::fresh(0.0, Some(2.0)),
-            ..Inputs::default()
+            ..Inputs::clear()
         };
         for _ in 0..200 {
             c.step(&i, 0.01);
@@ -431,10 +450,14 @@ mod tests {
         };
         c.reconfigure(&RobotConfig::default(), &cfg).unwrap();
         assert_eq!(c.state(), before);
-        assert_eq!(c.params().k_v, 10.0);
+        assert_eq!(c.params().ctl.k_v, 10.0);
         assert_eq!(c.mode(), Mode::Running);
         cfg.k_v = f64::NAN;
         assert!(c.reconfigure(&RobotConfig::default(), &cfg).is_err());
-        assert_eq!(c.params().k_v, 10.0, "a rejected config changes nothing");
+        assert_eq!(
+            c.params().ctl.k_v,
+            10.0,
+            "a rejected config changes nothing"
+        );
     }
 }

@@ -81,9 +81,11 @@ impl Frame {
     }
 
     /// The 11-bit identifier of a standard data or remote frame; `None` for
-    /// extended and error frames.
+    /// extended and error frames, and for a malformed word with bits set
+    /// between the identifier and the flags (the kernel never delivers one;
+    /// a codec must not read it as one of ours).
     pub const fn std_id(&self) -> Option<u16> {
-        if self.is_extended() || self.is_error() {
+        if self.id & !(CAN_SFF_MASK | CAN_RTR_FLAG) != 0 {
             None
         } else {
             Some((self.id & CAN_SFF_MASK) as u16)
@@ -98,9 +100,12 @@ impl Frame {
 
 impl std::fmt::Display for Frame {
     /// candump style: `123#DEADBEEF`, `12345678#…` for extended frames,
-    /// `123#R` for remote frames.
+    /// `123#R` for remote frames, `20000040#…` for error frames.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.is_extended() {
+        if self.is_error() {
+            // candump prints error frames with the flag in the id word.
+            write!(f, "{:08X}#", self.id & (CAN_EFF_MASK | CAN_ERR_FLAG))?;
+        } else if self.is_extended() {
             write!(f, "{:08X}#", self.id & CAN_EFF_MASK)?;
         } else {
             write!(f, "{:03X}#", self.id & CAN_SFF_MASK)?;
@@ -140,6 +145,9 @@ mod tests {
         assert_eq!(f.std_id(), None);
         f.id = CAN_ERR_FLAG | 0x40;
         assert!(f.is_error());
+        assert_eq!(f.std_id(), None);
+        assert_eq!(f.to_string(), "20000040#0101010101010101");
+        f.id = 0x0808_0808;
         assert_eq!(f.std_id(), None);
         f.id = CAN_RTR_FLAG | 0x100;
         assert!(f.is_remote());

@@ -46,7 +46,7 @@ impl Plan {
             return Err(ProtocolError::InvalidConfig(errors));
         }
         // Validation guarantees every sum below fits in 11 bits.
-        let wheel = |w: &super::config::WheelCanConfig| Wheel {
+        let wheel = |w: super::config::WheelParams| Wheel {
             node: w.node_id,
             sign: w.sign(),
             gear: w.gear_ratio,
@@ -60,7 +60,7 @@ impl Plan {
             ir_base_id: c.ir_base_id,
             ir_frames: c.ir_frames(),
             ir_sensor_count: c.ir_sensor_count,
-            wheels: [wheel(&c.left), wheel(&c.right)],
+            wheels: [wheel(c.left.params()), wheel(c.right.params())],
         })
     }
 
@@ -74,6 +74,16 @@ impl Plan {
     /// The side whose ODrive node id is `node`.
     pub(crate) fn side_of_node(&self, node: u8) -> Option<Side> {
         Side::BOTH.into_iter().find(|&s| self.wheel(s).node == node)
+    }
+
+    /// ODrive dispatch: the side and command of a data frame addressed to one
+    /// of our nodes. `None` for other nodes and for remote requests, which
+    /// are ordinary CAN Simple traffic (a host polling a `Get_` message): not
+    /// ours to answer, not an error.
+    pub(crate) fn odrive_target(&self, id: u16, remote: bool) -> Option<(Side, u8, Wheel)> {
+        let (node, cmd) = super::odrive::split_id(id);
+        let side = self.side_of_node(node)?;
+        (!remote).then(|| (side, cmd, *self.wheel(side)))
     }
 
     /// The IR frame index of identifier `id`, if it is one of ours.
