@@ -3,6 +3,8 @@
 //! The test thread plays the drivers and the infrared node and steps the
 //! clock one period at a time.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use phonotaxis::clock::{Clock, MockClock, MockMode, Time};
 use phonotaxis::config::Config;
 use phonotaxis::daemon::can::{CanTx, MemoryBus, MemoryRx};
@@ -80,7 +82,15 @@ impl Rig {
         );
         let thread = std::thread::spawn(move || {
             let _keep = (_cfg_post, _tx_post);
-            run_control(&mut core, &mut ports, &*c2, &s2, &d2, &Notifier::disabled());
+            run_control(
+                &mut core,
+                &mut ports,
+                &*c2,
+                &s2,
+                &d2,
+                &AtomicBool::new(false),
+                &Notifier::disabled(),
+            );
         });
         Rig {
             clock,

@@ -12,6 +12,8 @@ pub enum Exit {
     NoInput = 66,
     /// A required service or device is unavailable (EX_UNAVAILABLE).
     Unavailable = 69,
+    /// An internal error: a thread panicked (EX_SOFTWARE).
+    Software = 70,
     /// An invalid configuration (EX_CONFIG).
     Config = 78,
 }
@@ -19,6 +21,17 @@ pub enum Exit {
 /// The exit code for an error: the first cause in the chain that is known.
 pub fn classify(err: &anyhow::Error) -> Exit {
     for cause in err.chain() {
+        if let Some(e) = cause.downcast_ref::<crate::daemon::run::DaemonError>() {
+            use crate::daemon::run::DaemonError as D;
+            match e {
+                D::Panicked(_) => return Exit::Software,
+                D::Socket(crate::daemon::socket::SocketError::InUse(_)) => {
+                    return Exit::Unavailable;
+                }
+                D::Controller(_) | D::Localizer(_) | D::Protocol(_) => return Exit::Config,
+                D::Socket(_) | D::Start(_) => return Exit::Unavailable,
+            }
+        }
         if let Some(e) = cause.downcast_ref::<crate::sim::ScenarioError>() {
             return match e {
                 crate::sim::ScenarioError::Load(crate::config::ConfigError::Io { .. }) => {

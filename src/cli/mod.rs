@@ -10,8 +10,12 @@
 
 mod analyze;
 mod check_config;
+mod ctl;
 pub mod exit;
 mod logging;
+pub mod paths;
+mod run;
+mod run_sim;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -34,15 +38,26 @@ enum Command {
     CheckConfig(check_config::Args),
     /// Stability and positional analysis of the controller (eqs. 28-31).
     Analyze(analyze::Args),
+    /// The daemon: sound tracking on CAN and ALSA, or on the simulator.
+    Run(run::Args),
+    /// Talk to a running daemon over its control socket.
+    Ctl(ctl::Args),
 }
 
 /// Entry point called by `main.rs`.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    logging::init_stderr(&cli.log);
+    match cli.command {
+        Command::Run(_) => {
+            logging::init_for_daemon(&cli.log);
+        }
+        _ => logging::init_stderr(&cli.log),
+    }
     let result = match cli.command {
         Command::CheckConfig(a) => check_config::run(&a),
         Command::Analyze(a) => analyze::run(&a),
+        Command::Run(a) => run::run(&a),
+        Command::Ctl(a) => ctl::run(&a),
     };
     match result {
         Ok(code) => code,

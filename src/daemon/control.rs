@@ -109,6 +109,12 @@ pub struct ControlStatus {
     pub limited: bool,
     /// Mode field of the setpoint sent.
     pub mode_sent: Mode,
+    /// Frames on our identifiers rejected as malformed (from the snapshot).
+    pub can_rejected: u64,
+    /// Frames not addressed to us.
+    pub can_ignored: u64,
+    /// The last rejected frame's identifier and why.
+    pub last_rejection: Option<(u32, crate::protocol::can::DecodeError)>,
 }
 
 impl Default for ControlStatus {
@@ -135,6 +141,9 @@ impl Default for ControlStatus {
             sound_weights: [0.0; 2],
             limited: false,
             mode_sent: Mode::Disarmed,
+            can_rejected: 0,
+            can_ignored: 0,
+            last_rejection: None,
         }
     }
 }
@@ -163,6 +172,8 @@ pub struct TickIn<'a> {
     pub command: Option<Command>,
     /// Whether sending the previous tick's frames failed.
     pub tx_failed: bool,
+    /// Causes found outside the tick's inputs (a panicked thread).
+    pub extra_faults: Faults,
 }
 
 /// The control core.
@@ -267,7 +278,10 @@ impl ControlCore {
     }
 
     fn inputs(&self, now: Time, s: &SensorSnapshot, est: Option<&Estimate>) -> Inputs {
-        let mut inputs = Inputs::default();
+        let mut inputs = Inputs {
+            sound: SoundInput::none(),
+            ..Inputs::default()
+        };
         inputs.sound = match est {
             Some(e) => SoundInput {
                 bearing_rad: e.bearing_rad,
@@ -321,7 +335,7 @@ impl ControlCore {
         } else {
             self.tx_fail_streak = 0;
         }
-        let mut active = self.active_faults(now, s);
+        let mut active = self.active_faults(now, s) | input.extra_faults;
         let reply = input.command.map(|c| self.apply(c, active));
         let dt_s = self.dt_s(now);
         self.last_tick = Some(now);
@@ -428,6 +442,9 @@ impl ControlCore {
             sound_weights: out.map_or([0.0; 2], |o| [o.bearing_weight, o.range_weight]),
             limited: out.is_some_and(|o| o.limited),
             mode_sent: mode,
+            can_rejected: s.frames_rejected,
+            can_ignored: s.frames_ignored,
+            last_rejection: s.last_rejection,
         };
         TickOut {
             frames,
@@ -521,6 +538,7 @@ mod tests {
                 estimate: e,
                 command: cmd,
                 tx_failed: false,
+                extra_faults: Faults::NONE,
             });
             self.now = self.now + Duration::from_millis(5);
             out
@@ -677,7 +695,7 @@ mod tests {
             speed = b.setpoint(&out).1;
         }
         assert!(speed > 0.5, "cruising: {speed}");
-        let decel = b.core.config().params.stop_decel_radps2;
+        let decel = b.core.config().params.ctl.stop_decel_radps2;
         let dt = b.core.config().period.as_secs_f64();
         let mut cmd = Some(Command::Stop);
         let mut prev = speed;
@@ -700,7 +718,7 @@ mod tests {
             assert!(ticks < 10_000, "never stopped");
         }
         assert!(
-            ticks as f64 * dt >= speed / decel - 2.0 * dt,
+            f64::from(ticks) * dt >= speed / decel - 2.0 * dt,
             "not faster than the limit"
         );
     }
@@ -732,6 +750,7 @@ mod tests {
                 estimate: None,
                 command: None,
                 tx_failed: true,
+                extra_faults: Faults::NONE,
             });
             state = out.status.state;
         }

@@ -22,7 +22,7 @@ use super::can::{CanIoError, CanTx};
 use super::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
 use super::notify::Notifier;
 use super::sensors::SensorSnapshot;
-use super::state::{Command, Refused, RunState};
+use super::state::{Command, Faults, Refused, RunState};
 use crate::clock::{Clock, Time};
 use crate::localize::Estimate;
 use crate::protocol::can::Mode;
@@ -138,6 +138,7 @@ pub fn run_control(
     clock: &dyn Clock,
     stats: &LoopStats,
     shutdown: &AtomicBool,
+    panicked: &AtomicBool,
     notifier: &Notifier,
 ) {
     let period = core.config().period;
@@ -185,6 +186,11 @@ pub fn run_control(
             estimate: sound.as_ref(),
             command,
             tx_failed,
+            extra_faults: if panicked.load(Ordering::Relaxed) {
+                Faults::PANIC
+            } else {
+                Faults::NONE
+            },
         });
         tx_failed = send_all(ports, out.frames.as_slice(), stats);
         ports.status.publish(out.status);
@@ -233,6 +239,7 @@ fn final_zero(core: &mut ControlCore, ports: &mut ControlPorts, now: Time, stats
         estimate: None,
         command: cmd,
         tx_failed: false,
+        extra_faults: Faults::NONE,
     });
     send_all(ports, out.frames.as_slice(), stats);
     ports.status.publish(out.status);

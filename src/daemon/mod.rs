@@ -1,6 +1,12 @@
 //! The daemon: threads, run states and I/O adapters around the pure cores.
 //!
-//! (Grows with issue 5; see ARCHITECTURE.md for the thread diagram.)
+//! Pure parts: [`state`] (run states and safety rules), [`control`] (one
+//! control tick), [`sensors`] (frames → snapshot), [`tuning`] (dotted keys,
+//! `save`). Threads: [`audio`] (capture + localization), [`can_thread`]
+//! (receive), [`control_loop`] (fixed rate, SCHED_FIFO), [`socket`] (tokio,
+//! control socket) with the [`reporter`]. Adapters: [`audio_alsa`],
+//! [`can_socket`], the in-memory bus in [`can`], [`notify`], [`rtsched`].
+//! [`run`] wires them together. See ARCHITECTURE.md for the thread diagram.
 
 pub mod audio;
 pub mod audio_alsa;
@@ -10,7 +16,11 @@ pub mod can_thread;
 pub mod control;
 pub mod control_loop;
 pub mod notify;
+pub mod reporter;
 pub mod rtsched;
+pub mod run;
 pub mod sensors;
+pub mod socket;
 pub mod state;
+pub mod stats;
 pub mod tuning;

@@ -117,9 +117,10 @@ impl<T: Send> Taker<T> {
         if p.is_null() {
             return false;
         }
-        // SAFETY: `p` came from Box::into_raw in `post`; the swap made this
-        // thread its only owner until it is parked in `retired` below.
-        unsafe { std::mem::swap(&mut *p, live) };
+        // SAFETY: `p` came from Box::into_raw in `post` (valid, aligned,
+        // initialised); the swap made this thread its only owner until it is
+        // parked in `retired` below, so it cannot overlap `live`.
+        unsafe { std::ptr::swap(p, live) };
         // `retired` was null (checked above) and only this thread fills it.
         self.slots.retired.store(p, Ordering::Release);
         true

@@ -71,7 +71,8 @@ impl Value {
         }
     }
 
-    fn to_json(&self) -> Json {
+    /// The JSON form of the value.
+    pub fn to_json(&self) -> Json {
         match self {
             // A non-finite number has no JSON form; serde_json would write
             // null, which the server rejects as a bad value.

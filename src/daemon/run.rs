@@ -1,0 +1,404 @@
+//! Wiring the daemon together: threads, queues, the socket runtime,
+//! signals, panics and shutdown.
+//!
+//! Purpose: `phonotaxis run` (with real hardware or `--sim`) and the
+//! integration tests call [`run`] with a [`Backend`] that opens the audio
+//! and CAN ports; everything else is the same code.
+//!
+//! Algorithm:
+//! 1. build every fallible piece first (controller, codecs, localizer,
+//!    socket), so a bad configuration fails before anything starts;
+//! 2. lock memory if configured; start the audio, CAN receive and control
+//!    threads (the last one asks for SCHED_FIFO);
+//! 3. on the calling thread, run a current-thread tokio runtime with the
+//!    control socket, the reply pump, the reporter and the signal handlers
+//!    (SIGTERM/SIGINT: shut down; SIGHUP: reload); notify READY=1;
+//! 4. on shutdown: STOPPING=1, the control thread ramps to zero and sends a
+//!    final zero frame, then the other threads stop.
+//!
+//! A panic in any thread (caught at the thread's top) sets a flag the
+//! control thread turns into a `PANIC` fault (zero setpoints at the next
+//! tick) and starts the shutdown; a panicking socket task does the same;
+//! if the control thread itself died, a last zero frame goes out on the
+//! backend's emergency port. Either way [`run`] returns an error, so the
+//! process exits non-zero and systemd restarts it.
+
+use super::audio::{AudioBlock, AudioError, AudioSource, BlockSink, run_capture};
+use super::can::{CanIoError, CanTx};
+use super::can_thread::{PortPair, run_can_rx};
+use super::control::{ControlCore, ControlStatus, CoreConfig};
+use super::control_loop::{ControlPorts, NoTx, ReplyMsg, run_control};
+use super::notify::Notifier;
+use super::reporter::Reporter;
+use super::sensors::{SensorHub, SensorSnapshot};
+use super::socket::{self, SocketError, hub::Hub};
+use super::stats::Stats;
+use super::{rtsched, state::RunState};
+use crate::clock::{Clock, Time};
+use crate::config::Config;
+use crate::localize::{Estimate, LocalizeError, Localizer};
+use crate::protocol::can::{CanProfile, Mode, ProtocolError};
+use crate::rt::{latest, mailbox};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Opens the audio source (called again after a loss).
+pub type OpenAudio = Box<dyn FnMut() -> Result<Box<dyn AudioSource>, AudioError> + Send>;
+/// Opens the CAN ports (called again after a loss).
+pub type OpenCan = Box<dyn FnMut() -> Result<PortPair, CanIoError> + Send>;
+
+/// The hardware side of the daemon.
+pub struct Backend {
+    /// Opens the audio source.
+    pub open_audio: OpenAudio,
+    /// Opens the CAN receive and transmit ports.
+    pub open_can: OpenCan,
+    /// A separate transmit port for the last zero frame after a panic of
+    /// the control thread (None: rely on the drivers' own watchdog).
+    pub emergency_tx: Option<Box<dyn CanTx>>,
+}
+
+impl std::fmt::Debug for Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Backend").finish_non_exhaustive()
+    }
+}
+
+/// What the daemon runs with.
+#[derive(Debug)]
+pub struct RunOptions {
+    /// The validated configuration.
+    pub config: Config,
+    /// The file it came from (for `reload`, `save` and SIGHUP).
+    pub config_path: Option<PathBuf>,
+    /// The clock of every thread.
+    pub clock: Arc<dyn Clock>,
+    /// systemd's notify socket.
+    pub notifier: Arc<Notifier>,
+}
+
+/// Why the daemon stopped abnormally.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The control socket could not be set up.
+    #[error(transparent)]
+    Socket(#[from] SocketError),
+    /// The controller configuration is unusable.
+    #[error(transparent)]
+    Controller(#[from] crate::controller::ControllerError),
+    /// The localizer configuration is unusable.
+    #[error(transparent)]
+    Localizer(#[from] LocalizeError),
+    /// The CAN configuration is unusable.
+    #[error(transparent)]
+    Protocol(#[from] ProtocolError),
+    /// The async runtime or a thread could not start.
+    #[error("cannot start: {0}")]
+    Start(std::io::Error),
+    /// A thread panicked.
+    #[error("the {0} thread panicked; wheels were zeroed")]
+    Panicked(&'static str),
+}
+
+impl std::fmt::Debug for dyn Clock {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("dyn Clock")
+    }
+}
+
+/// Feeds audio blocks to the localizer and publishes its estimates.
+struct LocalizerSink {
+    localizer: Localizer,
+    swap: mailbox::Taker<Localizer>,
+    out: latest::Writer<Option<Estimate>>,
+}
+
+impl BlockSink for LocalizerSink {
+    fn block(&mut self, block: AudioBlock<'_>, t_first: Time) {
+        // A retuned localizer takes over at a block boundary.
+        if self.swap.take_into(&mut self.localizer) {
+            self.localizer.reset();
+        }
+        let out = &mut self.out;
+        let mut publish = |e: &Estimate| out.publish(Some(*e));
+        match block {
+            AudioBlock::I16(s) => self.localizer.push_i16(s, t_first, &mut publish),
+            AudioBlock::I32(s) => self.localizer.push_i32(s, t_first, &mut publish),
+            AudioBlock::F32(s) => self.localizer.push_f32(s, t_first, &mut publish),
+        }
+    }
+
+    fn gap(&mut self) {
+        self.localizer.reset();
+    }
+}
+
+/// Starts a named thread whose panic flags the daemon (the control thread
+/// zeroes the wheels at its next tick) and starts the shutdown, then
+/// propagates to `join`.
+fn spawn<F: FnOnce() + Send + 'static>(
+    name: &'static str,
+    stats: &Arc<Stats>,
+    shutdown: &Arc<AtomicBool>,
+    f: F,
+) -> Result<std::thread::JoinHandle<()>, DaemonError> {
+    let (stats, shutdown) = (Arc::clone(stats), Arc::clone(shutdown));
+    std::thread::Builder::new()
+        .name(name.into())
+        .spawn(move || {
+            if let Err(p) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+                stats.panicked.store(true, Ordering::SeqCst);
+                shutdown.store(true, Ordering::SeqCst);
+                std::panic::resume_unwind(p);
+            }
+        })
+        .map_err(DaemonError::Start)
+}
+
+/// Runs the daemon until `shutdown` is set (by a signal or the caller).
+/// `on_ready` is called once everything runs, with the hub and stats (tests
+/// use it; `phonotaxis run --sim` prints progress from it).
+pub fn run(
+    opts: &RunOptions,
+    mut backend: Backend,
+    shutdown: &Arc<AtomicBool>,
+    on_ready: impl FnOnce(&Arc<Hub>, &Arc<Stats>),
+) -> Result<(), DaemonError> {
+    let cfg = opts.config.clone();
+    let clock = Arc::clone(&opts.clock);
+    let core_cfg = CoreConfig::from_config(&cfg)?;
+    let tx_profile = CanProfile::from_config(&cfg.can)?;
+    let rx_profile = CanProfile::from_config(&cfg.can)?;
+    let localizer = Localizer::new(&cfg.localizer, cfg.audio.rate_hz)?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(DaemonError::Start)?;
+    let listener = runtime.block_on(async { socket::bind(&cfg.socket) })?;
+
+    let stats = Arc::new(Stats::default());
+    let locked = cfg.control.lock_memory && rtsched::lock_all_memory().is_ok();
+
+    // Queues between the threads.
+    let (sensors_w, sensors_r) = latest::channel(SensorSnapshot::default());
+    let (sound_w, sound_r) = latest::channel(None::<Estimate>);
+    let (status_w, status_r) = latest::channel(ControlStatus::default());
+    let (cmd_p, cmd_c) = rtrb::RingBuffer::new(16);
+    let (rep_p, mut rep_c) = rtrb::RingBuffer::<ReplyMsg>::new(16);
+    let (core_post, core_take) = mailbox::mailbox::<CoreConfig>();
+    let (loc_post, loc_take) = mailbox::mailbox::<Localizer>();
+    let (mut tx_post, tx_take) = mailbox::mailbox::<Box<dyn CanTx>>();
+
+    // Audio thread.
+    let audio = {
+        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(shutdown));
+        let mut open = backend.open_audio;
+        let backoff = Duration::from_secs_f64(cfg.audio.reopen_backoff_max_s);
+        let mut sink = LocalizerSink {
+            localizer,
+            swap: loc_take,
+            out: sound_w,
+        };
+        spawn("audio", &stats, shutdown, move || {
+            run_capture(&mut open, &mut sink, &*clock, &st.audio, &sd, backoff);
+        })?
+    };
+
+    // CAN receive thread.
+    let can_rx = {
+        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(shutdown));
+        let mut open = backend.open_can;
+        let mut hub = SensorHub::new(rx_profile);
+        let mut out = sensors_w;
+        spawn("can-rx", &stats, shutdown, move || {
+            run_can_rx(
+                &mut open,
+                &mut hub,
+                &mut tx_post,
+                &mut out,
+                &*clock,
+                &st.can,
+                &st.control,
+                &sd,
+                Duration::from_secs(5),
+            );
+        })?
+    };
+
+    // Control thread.
+    let control = {
+        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(shutdown));
+        let notifier = Arc::clone(&opts.notifier);
+        let priority = cfg.control.rt_priority;
+        let mut core = ControlCore::new(core_cfg, tx_profile, cfg.daemon.autostart);
+        let mut ports = ControlPorts {
+            tx: Box::new(NoTx),
+            tx_replace: tx_take,
+            sensors: sensors_r,
+            sound: sound_r,
+            commands: cmd_c,
+            replies: rep_p,
+            config: core_take,
+            status: status_w,
+        };
+        spawn("control", &stats, shutdown, move || {
+            let fifo = priority > 0 && rtsched::set_fifo_priority(priority).is_ok();
+            st.rt.record(fifo, locked);
+            run_control(
+                &mut core,
+                &mut ports,
+                &*clock,
+                &st.control,
+                &sd,
+                &st.panicked,
+                &notifier,
+            );
+        })?
+    };
+
+    let hub = Arc::new(Hub::new(
+        cfg.clone(),
+        opts.config_path.clone(),
+        cmd_p,
+        core_post,
+        loc_post,
+        status_r,
+        Arc::clone(&clock),
+    ));
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let notifier = Arc::clone(&opts.notifier);
+    runtime.block_on(async {
+        let server = tokio::spawn(socket::serve(
+            listener,
+            Arc::clone(&hub),
+            Arc::clone(&stats),
+            cfg.socket.clone(),
+            cfg.control.rate_hz,
+            stop_rx.clone(),
+        ));
+        // Replies of the control thread, routed to their waiting commands.
+        let pump_hub = Arc::clone(&hub);
+        let pump = tokio::spawn(async move {
+            let mut every = tokio::time::interval(Duration::from_millis(2));
+            loop {
+                every.tick().await;
+                while let Ok(r) = rep_c.pop() {
+                    pump_hub.deliver(r);
+                }
+            }
+        });
+        let mut reporter =
+            Reporter::new(Arc::clone(&hub), Arc::clone(&stats), Arc::clone(&notifier));
+        let report = tokio::spawn(async move { reporter.run().await });
+        notifier.ready();
+        tracing::info!(
+            socket = %cfg.socket.path,
+            autostart = cfg.daemon.autostart,
+            "phonotaxis ready; the wheels move only after `start`"
+        );
+        on_ready(&hub, &stats);
+        wait_for_shutdown(&hub, shutdown).await;
+        notifier.stopping();
+        shutdown.store(true, Ordering::SeqCst);
+        let _ = stop_tx.send(true);
+        // Let the control thread finish its ramp while the socket winds down.
+        let _ = tokio::time::timeout(Duration::from_secs(1), server).await;
+        pump.abort();
+        report.abort();
+    });
+
+    let control_result = control.join();
+    let audio_result = audio.join();
+    let can_result = can_rx.join();
+    if control_result.is_err() {
+        if let Some(tx) = backend.emergency_tx.as_mut() {
+            emergency_zero(&cfg, tx.as_mut());
+        }
+        return Err(DaemonError::Panicked("control"));
+    }
+    if audio_result.is_err() {
+        return Err(DaemonError::Panicked("audio"));
+    }
+    if can_result.is_err() {
+        return Err(DaemonError::Panicked("can-rx"));
+    }
+    if stats.panicked.load(Ordering::SeqCst) {
+        return Err(DaemonError::Panicked("socket"));
+    }
+    let st = hub.status().state;
+    tracing::info!(
+        state = st.name(),
+        "phonotaxis stopped; last setpoint was zero"
+    );
+    debug_assert!(st != RunState::Running);
+    Ok(())
+}
+
+/// Sends a zero "disarmed" setpoint on the emergency port.
+fn emergency_zero(cfg: &Config, tx: &mut dyn CanTx) {
+    if let Ok(mut p) = CanProfile::from_config(&cfg.can) {
+        if let Ok(frames) = p.encode_setpoint(0.0, 0.0, Mode::Disarmed) {
+            for f in frames.as_slice() {
+                let _ = tx.send(f);
+            }
+        }
+    }
+}
+
+/// Waits for SIGTERM/SIGINT or the shutdown flag; SIGHUP reloads.
+async fn wait_for_shutdown(hub: &Arc<Hub>, shutdown: &AtomicBool) {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut term = signal(SignalKind::terminate()).ok();
+    let mut int = signal(SignalKind::interrupt()).ok();
+    let mut hup = signal(SignalKind::hangup()).ok();
+    let mut poll = tokio::time::interval(Duration::from_millis(20));
+    loop {
+        tokio::select! {
+            _ = async { match term.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => {
+                tracing::info!("SIGTERM: stopping");
+                return;
+            }
+            _ = async { match int.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => {
+                tracing::info!("SIGINT: stopping");
+                return;
+            }
+            _ = async { match hup.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => {
+                match hub.reload() {
+                    Ok(r) => tracing::info!(applied = ?r.applied, need_restart = ?r.need_restart, "SIGHUP: configuration reloaded"),
+                    Err(e) => tracing::warn!(error = %e, "SIGHUP: reload failed; the old configuration stays"),
+                }
+            }
+            _ = poll.tick() => {
+                if shutdown.load(Ordering::SeqCst) {
+                    return;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_configuration_fails_before_anything_starts() {
+        let mut cfg = Config::default();
+        cfg.socket.path = "/proc/definitely/not/here.sock".into();
+        let opts = RunOptions {
+            config: cfg,
+            config_path: None,
+            clock: Arc::new(crate::clock::MonotonicClock),
+            notifier: Arc::new(Notifier::disabled()),
+        };
+        let backend = Backend {
+            open_audio: Box::new(|| Err(AudioError::Closed)),
+            open_can: Box::new(|| Err(CanIoError::Closed)),
+            emergency_tx: None,
+        };
+        let err = run(&opts, backend, &Arc::new(AtomicBool::new(false)), |_, _| {}).unwrap_err();
+        assert!(matches!(err, DaemonError::Socket(_)), "{err}");
+    }
+}

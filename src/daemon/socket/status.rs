@@ -1,0 +1,137 @@
+//! The JSON bodies of `status` replies and telemetry lines.
+
+use crate::daemon::control::ControlStatus;
+use crate::daemon::stats::Stats;
+use serde_json::{Map, Value as Json, json};
+use std::sync::atomic::Ordering;
+
+fn num(x: f64) -> Json {
+    serde_json::Number::from_f64(x).map_or(Json::Null, Json::Number)
+}
+
+fn opt(x: Option<f64>) -> Json {
+    x.map_or(Json::Null, num)
+}
+
+fn us(d: Option<std::time::Duration>) -> Json {
+    d.map_or(Json::Null, |d| num(d.as_secs_f64() * 1e6))
+}
+
+/// The compact state part, shared by `status` and telemetry.
+fn state_fields(s: &ControlStatus, out: &mut Map<String, Json>) {
+    out.insert("state".into(), json!(s.state.name()));
+    let reason: Vec<&str> = s.latched.names().collect();
+    out.insert(
+        "fault".into(),
+        if reason.is_empty() {
+            Json::Null
+        } else {
+            json!(reason.join(", "))
+        },
+    );
+    out.insert(
+        "active_faults".into(),
+        json!(s.active.names().collect::<Vec<_>>()),
+    );
+    let e = s.estimate;
+    out.insert(
+        "sound".into(),
+        json!({
+            "bearing_deg": e.map_or(Json::Null, |e| num(e.bearing_rad.to_degrees())),
+            "distance_m": opt(e.and_then(|e| e.distance_m)),
+            "level_db": e.map_or(Json::Null, |e| num(e.level_db)),
+            "confidence": e.map_or(Json::Null, |e| num(e.confidence)),
+            "valid": e.is_some_and(|e| e.valid),
+            "age_s": if e.is_some() { num(s.sound.age_s) } else { Json::Null },
+        }),
+    );
+    out.insert(
+        "wheels".into(),
+        json!({
+            "desired_radps": [num(s.desired_radps[0]), num(s.desired_radps[1])],
+            "measured_radps": [opt(s.measured_radps[0]), opt(s.measured_radps[1])],
+            "v_mps": num(s.v_mps),
+            "yaw_rate_radps": num(s.yaw_rate_radps),
+        }),
+    );
+}
+
+/// The body of a `status` reply.
+pub fn status_json(
+    s: &ControlStatus,
+    stats: &Stats,
+    rate_hz: f64,
+    uptime_s: f64,
+) -> Map<String, Json> {
+    let mut m = Map::new();
+    state_fields(s, &mut m);
+    m.insert("autostart_pending".into(), json!(s.autostart_pending));
+    m.insert(
+        "sensor_ages_s".into(),
+        json!({
+            "infrared": opt(s.ir_age_s),
+            "encoder_left": opt(s.encoder_age_s[0]),
+            "encoder_right": opt(s.encoder_age_s[1]),
+            "heartbeat_left": opt(s.heartbeat_age_s[0]),
+            "heartbeat_right": opt(s.heartbeat_age_s[1]),
+        }),
+    );
+    let lat = stats.control.lateness.snapshot();
+    m.insert(
+        "loop".into(),
+        json!({
+            "rate_hz": num(rate_hz),
+            "ticks": stats.control.ticks.get(),
+            "overruns": stats.control.overruns.get(),
+            "missed_deadlines": stats.control.missed.get(),
+            "lateness_p50_us": us(lat.quantile_upper(0.5)),
+            "lateness_p99_us": us(lat.quantile_upper(0.99)),
+            "lateness_max_us": num(lat.max_ns as f64 / 1e3),
+            "sched_fifo": stats.rt.fifo.load(Ordering::Relaxed),
+            "memory_locked": stats.rt.memory_locked.load(Ordering::Relaxed),
+        }),
+    );
+    m.insert(
+        "can".into(),
+        json!({
+            "bus": format!("{:?}", s.bus),
+            "frames_rx": stats.can.frames.get(),
+            "frames_rejected": s.can_rejected,
+            "frames_ignored": s.can_ignored,
+            "last_rejection": s.last_rejection.map_or(Json::Null, |(id, e)| json!(format!("{id:#x}: {e}"))),
+            "error_frames": stats.can.error_frames.get(),
+            "opens": stats.can.opens.get(),
+            "tx_frames": stats.control.tx_frames.get(),
+            "tx_dropped": stats.control.tx_dropped.get(),
+            "tx_errors": stats.control.tx_errors.get(),
+        }),
+    );
+    m.insert(
+        "audio".into(),
+        json!({
+            "state": stats.audio.state().name(),
+            "periods": stats.audio.periods.get(),
+            "overruns": stats.audio.overruns.get(),
+            "opens": stats.audio.opens.get(),
+        }),
+    );
+    m.insert(
+        "socket".into(),
+        json!({
+            "connections": stats.socket.connections.get(),
+            "refused": stats.socket.refused.get(),
+            "bad_requests": stats.socket.bad_requests.get(),
+            "slow_clients": stats.socket.slow_clients.get(),
+        }),
+    );
+    m.insert("uptime_s".into(), num(uptime_s));
+    m
+}
+
+/// The body of one telemetry line.
+pub fn telemetry_json(s: &ControlStatus) -> Map<String, Json> {
+    let mut m = Map::new();
+    m.insert("t_s".into(), num(s.t.as_secs_f64()));
+    state_fields(s, &mut m);
+    m
+}

@@ -1,0 +1,268 @@
+//! Test support: the whole daemon in-process on an in-memory CAN bus, with a
+//! thread that plays the motor drivers and the infrared node.
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+
+use phonotaxis::clock::{Clock, MonotonicClock, Time};
+use phonotaxis::config::Config;
+use phonotaxis::daemon::audio::{AudioBlock, AudioError, AudioSource};
+use phonotaxis::daemon::can::{CanRx, CanTx, MemoryBus, MemoryRx, MemoryTx};
+use phonotaxis::daemon::notify::Notifier;
+use phonotaxis::daemon::run::{Backend, RunOptions, run};
+use phonotaxis::protocol::can::{
+    CanConfig, Command, DeviceCodec, DriverState, DriverStatus, IrReading, Mode, Side,
+};
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// A silent microphone pair in real time: 10 ms blocks of zeros.
+struct Silence {
+    buf: Vec<i16>,
+    next: Option<Time>,
+}
+
+impl AudioSource for Silence {
+    fn sample_rate_hz(&self) -> u32 {
+        48_000
+    }
+    fn read(&mut self, clock: &dyn Clock) -> Result<(AudioBlock<'_>, Time), AudioError> {
+        let t = self.next.unwrap_or_else(|| clock.now());
+        clock.sleep_until(t + Duration::from_millis(10));
+        self.next = Some(t + Duration::from_millis(10));
+        Ok((AudioBlock::I16(&self.buf), t))
+    }
+}
+
+/// A setpoint as the drivers decoded it: (mode, left, right).
+pub type Setpoint = (Mode, f64, f64);
+
+/// What the fake devices saw and do.
+#[derive(Default)]
+pub struct Devices {
+    /// Setpoints received, decoded: (mode, left, right).
+    pub setpoints: Mutex<Vec<Setpoint>>,
+    /// Stop sending infrared frames.
+    pub mute_ir: AtomicBool,
+    /// Frames received that did not decode.
+    pub garbage_rx: AtomicU64,
+}
+
+/// A running daemon.
+pub struct Daemon {
+    pub socket: PathBuf,
+    pub config_path: PathBuf,
+    pub devices: Arc<Devices>,
+    pub shutdown: Arc<AtomicBool>,
+    pub inject: Arc<Mutex<Option<MemoryTx>>>,
+    thread: Option<std::thread::JoinHandle<Result<(), String>>>,
+    devices_thread: Option<std::thread::JoinHandle<()>>,
+    _dir: tempfile::TempDir,
+}
+
+fn device_thread(
+    mut from_daemon: MemoryRx,
+    to_daemon: &Mutex<Option<MemoryTx>>,
+    devices: &Devices,
+    stop: &AtomicBool,
+) {
+    let dev = DeviceCodec::from_config(&CanConfig::default()).unwrap();
+    let clock = MonotonicClock;
+    let mut counter = 0u8;
+    let mut next = clock.now();
+    loop {
+        let stopping = stop.load(Ordering::Relaxed);
+        next = next + Duration::from_millis(10);
+        clock.sleep_until(next);
+        while let Some(f) = from_daemon.try_recv() {
+            match dev.decode_command(&f) {
+                Ok(Some(Command::Setpoint {
+                    mode,
+                    left_radps,
+                    right_radps,
+                    ..
+                })) => devices
+                    .setpoints
+                    .lock()
+                    .unwrap()
+                    .push((mode, left_radps, right_radps)),
+                Ok(_) => {}
+                Err(_) => {
+                    devices.garbage_rx.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+        if stopping {
+            return;
+        }
+        counter = counter.wrapping_add(1);
+        let mut g = to_daemon.lock().unwrap();
+        let Some(tx) = g.as_mut() else { continue };
+        for side in Side::BOTH {
+            let _ = tx.send(&dev.encode_encoder(side, 0.0, 0.0, counter).unwrap());
+            let st = DriverStatus {
+                state: DriverState::Disarmed,
+                errors: 0,
+                supply_v: Some(24.0),
+                temperature_c: Some(30.0),
+                counter: Some(counter),
+                last_setpoint_counter: None,
+            };
+            let _ = tx.send(&dev.encode_status(side, &st).unwrap());
+        }
+        if !devices.mute_ir.load(Ordering::Relaxed) {
+            let _ = tx.send(
+                &dev.encode_ir(0, &[IrReading::NoTarget; 4], counter)
+                    .unwrap(),
+            );
+        }
+    }
+}
+
+/// Fast enough for tests, slow enough to be real: `write_timeout_s` short.
+pub const CONFIG: &str = "# test config\n[control]\nrate_hz = 200.0\nrt_priority = 0\nlock_memory = false\n\n[controller]\n# the gain\nk_v = 5.0\n\n[socket]\nmax_clients = 4\nwrite_timeout_s = 0.3\n";
+
+impl Daemon {
+    pub fn start() -> Daemon {
+        let dir = tempfile::tempdir().unwrap();
+        let socket = dir.path().join("ctl.sock");
+        let config_path = dir.path().join("phonotaxis.toml");
+        std::fs::write(&config_path, CONFIG).unwrap();
+        let mut config = Config::from_file(&config_path).unwrap();
+        config.socket.path = socket.display().to_string();
+        let (daemon_tx, from_daemon) = MemoryBus::link(256, Duration::from_millis(5));
+        let (to_daemon, daemon_rx) = MemoryBus::link(1024, Duration::from_millis(5));
+        let inject = Arc::new(Mutex::new(Some(to_daemon)));
+        let devices = Arc::new(Devices::default());
+        let stop_devices = Arc::new(AtomicBool::new(false));
+        let devices_thread = {
+            let (inject, devices, stop) = (
+                Arc::clone(&inject),
+                Arc::clone(&devices),
+                Arc::clone(&stop_devices),
+            );
+            std::thread::spawn(move || device_thread(from_daemon, &inject, &devices, &stop))
+        };
+        let mut ports = Some((daemon_rx, daemon_tx));
+        let backend = Backend {
+            open_audio: Box::new(|| {
+                Ok(Box::new(Silence {
+                    buf: vec![0; 960],
+                    next: None,
+                }) as Box<dyn AudioSource>)
+            }),
+            open_can: Box::new(move || match ports.take() {
+                Some((rx, tx)) => Ok((
+                    Box::new(rx) as Box<dyn CanRx>,
+                    Box::new(tx) as Box<dyn CanTx>,
+                )),
+                None => Err(phonotaxis::daemon::can::CanIoError::Closed),
+            }),
+            emergency_tx: None,
+        };
+        let shutdown = Arc::new(AtomicBool::new(false));
+        let opts = RunOptions {
+            config,
+            config_path: Some(config_path.clone()),
+            clock: Arc::new(MonotonicClock),
+            notifier: Arc::new(Notifier::disabled()),
+        };
+        let sd = Arc::clone(&shutdown);
+        let thread = std::thread::spawn(move || {
+            let r = run(&opts, backend, &sd, |_, _| {}).map_err(|e| e.to_string());
+            stop_devices.store(true, Ordering::Relaxed);
+            r
+        });
+        let d = Daemon {
+            socket,
+            config_path,
+            devices,
+            shutdown,
+            inject,
+            thread: Some(thread),
+            devices_thread: Some(devices_thread),
+            _dir: dir,
+        };
+        d.wait_for_socket();
+        d
+    }
+
+    fn wait_for_socket(&self) {
+        for _ in 0..500 {
+            if UnixStream::connect(&self.socket).is_ok() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        panic!("daemon socket never appeared");
+    }
+
+    pub fn client(&self) -> Client {
+        Client::connect(&self.socket)
+    }
+
+    /// Waits until `cond` holds on a status reply, up to `secs`.
+    pub fn wait_status(
+        &self,
+        secs: f64,
+        cond: impl Fn(&serde_json::Value) -> bool,
+    ) -> serde_json::Value {
+        let mut c = self.client();
+        let end = std::time::Instant::now() + Duration::from_secs_f64(secs);
+        loop {
+            let s = c.request(r#"{"cmd":"status"}"#);
+            if cond(&s) {
+                return s;
+            }
+            assert!(
+                std::time::Instant::now() < end,
+                "condition not met; last status: {s}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Stops the daemon like SIGTERM would and returns its result.
+    pub fn stop(mut self) -> (Result<(), String>, Vec<Setpoint>) {
+        self.shutdown.store(true, Ordering::SeqCst);
+        let r = self.thread.take().unwrap().join().unwrap();
+        self.devices_thread.take().unwrap().join().unwrap();
+        let sp = std::mem::take(&mut *self.devices.setpoints.lock().unwrap());
+        (r, sp)
+    }
+}
+
+/// A line client.
+pub struct Client {
+    pub stream: UnixStream,
+    reader: BufReader<UnixStream>,
+}
+
+impl Client {
+    pub fn connect(path: &Path) -> Client {
+        let stream = UnixStream::connect(path).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .unwrap();
+        let reader = BufReader::new(stream.try_clone().unwrap());
+        Client { stream, reader }
+    }
+
+    pub fn send_raw(&mut self, bytes: &[u8]) {
+        self.stream.write_all(bytes).unwrap();
+    }
+
+    pub fn read_reply(&mut self) -> serde_json::Value {
+        let mut line = String::new();
+        self.reader.read_line(&mut line).unwrap();
+        serde_json::from_str(&line).unwrap_or_else(|e| panic!("bad reply {line:?}: {e}"))
+    }
+
+    pub fn request(&mut self, line: &str) -> serde_json::Value {
+        self.send_raw(line.as_bytes());
+        self.send_raw(b"\n");
+        self.read_reply()
+    }
+}
