@@ -20,7 +20,11 @@ use phonotaxis::protocol::can::{
     CanConfig, CanProfile, Command as DevCommand, DeviceCodec, DriverState, DriverStatus,
     IrReading, Mode, Side,
 };
+use phonotaxis::rt::alloc_count::{CountingAlloc, count_allocations};
 use phonotaxis::rt::{latest, mailbox};
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -38,7 +42,8 @@ struct Rig {
     replies: rtrb::Consumer<ReplyMsg>,
     status: latest::Reader<ControlStatus>,
     period: Duration,
-    thread: Option<std::thread::JoinHandle<()>>,
+    config_post: mailbox::Poster<CoreConfig>,
+    thread: Option<std::thread::JoinHandle<u64>>,
     feed_ir: bool,
     seq: u8,
     sent: Vec<(Mode, f64, f64)>,
@@ -61,7 +66,7 @@ impl Rig {
         let (sound_w, sound_r) = latest::channel(None);
         let (cmd_p, cmd_c) = rtrb::RingBuffer::new(8);
         let (rep_p, rep_c) = rtrb::RingBuffer::new(8);
-        let (_cfg_post, cfg_take) = mailbox::mailbox();
+        let (config_post, cfg_take) = mailbox::mailbox();
         let (_tx_post, tx_take) = mailbox::mailbox::<Box<dyn CanTx>>();
         let (status_w, status_r) = latest::channel(ControlStatus::default());
         let mut ports = ControlPorts {
@@ -81,16 +86,15 @@ impl Rig {
             Arc::clone(&shutdown),
         );
         let thread = std::thread::spawn(move || {
-            let _keep = (_cfg_post, _tx_post);
-            run_control(
-                &mut core,
-                &mut ports,
-                &*c2,
-                &s2,
-                &d2,
-                &AtomicBool::new(false),
-                &Notifier::disabled(),
-            );
+            let _keep = _tx_post;
+            let notifier = Notifier::disabled();
+            let panicked = AtomicBool::new(false);
+            // Everything the control thread does, from its first deadline to
+            // its final zero frame, under the counting allocator.
+            let ((), allocations) = count_allocations(|| {
+                run_control(&mut core, &mut ports, &*c2, &s2, &d2, &panicked, &notifier);
+            });
+            allocations
         });
         Rig {
             clock,
@@ -105,6 +109,7 @@ impl Rig {
             replies: rep_c,
             status: status_r,
             period,
+            config_post,
             thread: Some(thread),
             feed_ir: true,
             seq: 0,
@@ -195,7 +200,9 @@ impl Rig {
         r.result.map_err(|e| e.to_string())
     }
 
-    fn finish(mut self) -> Vec<(Mode, f64, f64)> {
+    /// Stops the loop; returns the setpoints sent and the allocations the
+    /// control thread made over its whole run.
+    fn finish_counting(mut self) -> (Vec<(Mode, f64, f64)>, u64) {
         self.shutdown.store(true, Ordering::Relaxed);
         let h = self.thread.take().unwrap();
         while !h.is_finished() {
@@ -205,8 +212,12 @@ impl Rig {
             self.drain();
             std::thread::yield_now();
         }
-        h.join().unwrap();
-        self.setpoints()
+        let allocations = h.join().unwrap();
+        (self.setpoints(), allocations)
+    }
+
+    fn finish(self) -> Vec<(Mode, f64, f64)> {
+        self.finish_counting().0
     }
 }
 
@@ -305,4 +316,31 @@ fn shutdown_ramps_down_and_ends_with_a_zero_frame() {
     for w in sp.windows(2) {
         assert!(w[1].1 <= w[0].1 + 1e-9);
     }
+}
+
+#[test]
+fn the_control_thread_allocates_nothing_per_tick() {
+    let mut rig = Rig::new();
+    rig.tick();
+    rig.command(1, Command::Start).unwrap();
+    for k in 0..600 {
+        if k == 200 {
+            // Retuning at a tick boundary: the swap must not allocate either.
+            let mut c = Config::default();
+            c.controller.k_v = 4.0;
+            rig.config_post.post(CoreConfig::from_config(&c).unwrap());
+        }
+        if k == 300 {
+            rig.feed_ir = false; // a fault and its zero setpoints
+        }
+        if k == 400 {
+            rig.feed_ir = true;
+        }
+        rig.tick();
+    }
+    rig.command(2, Command::Start).unwrap();
+    rig.command(3, Command::EStop).unwrap();
+    let (sp, allocations) = rig.finish_counting();
+    assert!(sp.len() > 600);
+    assert_eq!(allocations, 0, "heap allocations on the control thread");
 }

@@ -62,6 +62,9 @@ pub struct LoopStats {
     pub missed: Counter,
     /// Lateness of each wake-up after its deadline.
     pub lateness: Histogram,
+    /// From the arrival of the newest sensor frame to the tick that used it
+    /// (recorded when a tick sees frames it had not seen before).
+    pub sensor_to_setpoint: Histogram,
     /// Frames sent.
     pub tx_frames: Counter,
     /// Frames dropped because the transmit queue was full.
@@ -148,6 +151,7 @@ pub fn run_control(
     let mut tx_failed = false;
     let mut live_cfg = *core.config();
     let mut stopping_since: Option<Time> = None;
+    let mut frames_seen = 0u64;
     loop {
         let woke = clock.sleep_until(deadline);
         let late = woke.saturating_since(deadline);
@@ -179,6 +183,12 @@ pub fn run_control(
             command_id = Some(msg.id);
         }
         let sensors = ports.sensors.read();
+        if sensors.frames_used != frames_seen {
+            frames_seen = sensors.frames_used;
+            if let Some(t) = sensors.newest_t {
+                stats.sensor_to_setpoint.record(woke.saturating_since(t));
+            }
+        }
         let sound = ports.sound.read();
         let out = core.tick(TickIn {
             now: woke,

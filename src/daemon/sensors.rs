@@ -47,6 +47,8 @@ pub struct SensorSnapshot {
     pub link_down: bool,
     /// Frames decoded into a snapshot field.
     pub frames_used: u64,
+    /// Arrival time of the newest such frame.
+    pub newest_t: Option<Time>,
     /// Frames not addressed to us.
     pub frames_ignored: u64,
     /// Malformed frames on our identifiers.
@@ -64,6 +66,7 @@ impl Default for SensorSnapshot {
             bus: BusState::ErrorActive,
             link_down: false,
             frames_used: 0,
+            newest_t: None,
             frames_ignored: 0,
             frames_rejected: 0,
             last_rejection: None,
@@ -175,6 +178,7 @@ impl SensorHub {
                     }
                 }
                 s.frames_used += 1;
+                s.newest_t = Some(s.newest_t.map_or(t, |n| n.max(t)));
                 FrameOutcome::Used
             }
         }

@@ -1,16 +1,22 @@
 //! A fixed-bucket histogram of durations with atomic counts.
 //!
-//! Algorithm: bucket 0 holds values below 1 µs; bucket `k` (1 ≤ k < N−1)
-//! holds `[2^(k−1), 2^k)` µs; the last bucket holds everything above. A
-//! quantile is reported as the upper edge of the bucket that contains it, so
-//! it over-estimates by at most a factor of two, never under-estimates.
+//! Algorithm: log-linear buckets over nanoseconds, HDR-style. Values below
+//! 8 ns share bucket 0–7 exactly; above, each power of two is split into 8
+//! equal sub-buckets, so a bucket is at most 12.5 % wide relative to its
+//! lower edge. A quantile is reported as the upper edge of the bucket that
+//! holds it (capped by the largest value seen): it over-estimates by at most
+//! 12.5 %, never under-estimates. Values beyond ~2^40 ns (18 min) share the
+//! last bucket.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-const BUCKETS: usize = 24;
+const SUB_BITS: u32 = 3;
+const SUB: usize = 1 << SUB_BITS;
+const OCTAVES: usize = 40;
+const BUCKETS: usize = SUB + OCTAVES * SUB;
 
-/// Log2-spaced histogram of durations, recorded without locks.
+/// Log-linear histogram of durations, recorded without locks.
 #[derive(Debug)]
 pub struct Histogram {
     counts: [AtomicU64; BUCKETS],
@@ -26,10 +32,31 @@ impl Default for Histogram {
 /// A copy of a histogram's counts at one moment.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct HistogramSnapshot {
-    /// Count per bucket (see the module header for the edges).
-    pub counts: [u64; BUCKETS],
+    counts: Vec<u64>,
     /// The largest value recorded, in nanoseconds.
     pub max_ns: u64,
+}
+
+/// Bucket of a value in ns.
+fn bucket(ns: u64) -> usize {
+    if ns < SUB as u64 {
+        return ns as usize;
+    }
+    let octave = 63 - ns.leading_zeros(); // >= SUB_BITS
+    let sub = ((ns >> (octave - SUB_BITS)) & (SUB as u64 - 1)) as usize;
+    let idx = SUB + (octave - SUB_BITS) as usize * SUB + sub;
+    idx.min(BUCKETS - 1)
+}
+
+/// Exclusive upper edge of bucket `k`, ns.
+fn upper_edge_ns(k: usize) -> u64 {
+    if k < SUB {
+        return k as u64 + 1;
+    }
+    let octave = (k - SUB) / SUB + SUB_BITS as usize;
+    let sub = ((k - SUB) % SUB) as u64;
+    let width = 1u64 << (octave - SUB_BITS as usize);
+    (1u64 << octave) + (sub + 1) * width
 }
 
 impl Histogram {
@@ -41,41 +68,22 @@ impl Histogram {
         }
     }
 
-    fn bucket(d: Duration) -> usize {
-        let us = d.as_micros();
-        if us == 0 {
-            return 0;
-        }
-        // us in [2^(k-1), 2^k) -> k = bits(us)
-        let k = (128 - us.leading_zeros()) as usize;
-        k.min(BUCKETS - 1)
-    }
-
-    /// Upper edge of bucket `k`.
-    fn upper_edge(k: usize) -> Duration {
-        if k + 1 >= BUCKETS {
-            Duration::MAX
-        } else {
-            Duration::from_micros(1u64 << k)
-        }
-    }
-
     /// Records one value.
     #[inline]
     pub fn record(&self, d: Duration) {
-        self.counts[Self::bucket(d)].fetch_add(1, Ordering::Relaxed);
         let ns = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
+        self.counts[bucket(ns)].fetch_add(1, Ordering::Relaxed);
         self.max_ns.fetch_max(ns, Ordering::Relaxed);
     }
 
-    /// Copies the counts.
+    /// Copies the counts (allocates: not for the real-time side).
     pub fn snapshot(&self) -> HistogramSnapshot {
-        let mut counts = [0u64; BUCKETS];
-        for (c, a) in counts.iter_mut().zip(&self.counts) {
-            *c = a.load(Ordering::Relaxed);
-        }
         HistogramSnapshot {
-            counts,
+            counts: self
+                .counts
+                .iter()
+                .map(|a| a.load(Ordering::Relaxed))
+                .collect(),
             max_ns: self.max_ns.load(Ordering::Relaxed),
         }
     }
@@ -99,7 +107,7 @@ impl HistogramSnapshot {
         for (k, c) in self.counts.iter().enumerate() {
             seen += c;
             if seen >= rank {
-                return Some(Histogram::upper_edge(k).min(Duration::from_nanos(self.max_ns)));
+                return Some(Duration::from_nanos(upper_edge_ns(k).min(self.max_ns)));
             }
         }
         Some(Duration::from_nanos(self.max_ns))
@@ -111,16 +119,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn bucket_edges() {
-        assert_eq!(Histogram::bucket(Duration::from_nanos(999)), 0);
-        assert_eq!(Histogram::bucket(Duration::from_micros(1)), 1);
-        assert_eq!(Histogram::bucket(Duration::from_micros(3)), 2);
-        assert_eq!(Histogram::bucket(Duration::from_micros(4)), 3);
-        assert_eq!(Histogram::bucket(Duration::from_secs(1_000)), BUCKETS - 1);
+    fn buckets_cover_values_and_are_at_most_an_eighth_wide() {
+        for ns in (0..100_000u64).chain([1 << 20, (1 << 33) + 12345, u64::MAX / 4]) {
+            let k = bucket(ns);
+            let hi = upper_edge_ns(k);
+            if k + 1 < BUCKETS {
+                assert!(ns < hi, "{ns} not below the upper edge {hi} of {k}");
+                let lo = if k == 0 { 0 } else { upper_edge_ns(k - 1) };
+                assert!(ns >= lo, "{ns} below the lower edge {lo} of {k}");
+                if ns >= 8 {
+                    assert!((hi - lo) * 8 <= lo, "bucket {k} [{lo}, {hi}) too wide");
+                }
+            }
+        }
     }
 
     #[test]
-    fn quantile_is_an_upper_bound_within_factor_two() {
+    fn quantile_is_an_upper_bound_within_an_eighth() {
         let h = Histogram::new();
         for us in 1..=1000u64 {
             h.record(Duration::from_micros(us));
@@ -131,7 +146,10 @@ mod tests {
         assert!(p99 >= Duration::from_micros(990), "{p99:?}");
         assert!(p99 <= Duration::from_micros(1000), "{p99:?} capped by max");
         let p50 = s.quantile_upper(0.5).unwrap();
-        assert!(p50 >= Duration::from_micros(500) && p50 <= Duration::from_micros(1000));
+        assert!(
+            p50 >= Duration::from_micros(500) && p50 <= Duration::from_micros(563),
+            "{p50:?}"
+        );
         assert_eq!(Histogram::new().snapshot().quantile_upper(0.5), None);
     }
 }

@@ -87,6 +87,8 @@ pub fn status_json(
             "lateness_p50_us": us(lat.quantile_upper(0.5)),
             "lateness_p99_us": us(lat.quantile_upper(0.99)),
             "lateness_max_us": num(lat.max_ns as f64 / 1e3),
+            "sensor_to_setpoint_p99_us": us(stats.control.sensor_to_setpoint.snapshot().quantile_upper(0.99)),
+            "sensor_to_setpoint_max_us": num(stats.control.sensor_to_setpoint.snapshot().max_ns as f64 / 1e3),
             "sched_fifo": stats.rt.fifo.load(Ordering::Relaxed),
             "memory_locked": stats.rt.memory_locked.load(Ordering::Relaxed),
         }),
