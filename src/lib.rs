@@ -22,4 +22,5 @@ pub mod plot;
 pub mod protocol;
 pub mod rt;
 pub mod sim;
+pub mod simnode;
 pub mod wav;

@@ -1,0 +1,6 @@
+//! The robot's hardware, simulated in real time: the motor drivers, the
+//! infrared node and the microphones, speaking the daemon's real interfaces
+//! (`phonotaxis sim-node` on vcan0 and an ALSA playback device; the
+//! in-process backend of `phonotaxis run --sim`).
+
+pub mod driver;
