@@ -3,4 +3,6 @@
 //! (`phonotaxis sim-node` on vcan0 and an ALSA playback device; the
 //! in-process backend of `phonotaxis run --sim`).
 
+pub mod alsa_play;
+pub mod audio_link;
 pub mod driver;

@@ -1,0 +1,174 @@
+//! An in-memory stereo link from the simulated microphones to the daemon's
+//! audio thread (`run --sim`): the producer pushes samples as the simulated
+//! world renders them; the consumer is an [`AudioSource`] that hands out one
+//! period at a time, dated on the shared clock.
+//!
+//! Invariants: lock-free (one SPSC ring of samples); neither end allocates
+//! after construction; a full ring drops the newest samples and counts them
+//! (the daemon's capture fell behind, like an ALSA overrun).
+
+use crate::clock::{Clock, Time};
+use crate::daemon::audio::{AudioBlock, AudioError, AudioSource};
+use crate::rt::Counter;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+/// Shared between the two ends.
+#[derive(Debug, Default)]
+struct Shared {
+    /// Clock time of the first frame ever pushed, ns + 1 (0 = none yet).
+    t0_ns: AtomicU64,
+    dropped: Counter,
+}
+
+/// The simulated microphones' end.
+#[derive(Debug)]
+pub struct AudioFeed {
+    tx: rtrb::Producer<f32>,
+    shared: Arc<Shared>,
+}
+
+/// The daemon's end: an [`AudioSource`].
+#[derive(Debug)]
+pub struct LinkedSource {
+    rx: rtrb::Consumer<f32>,
+    shared: Arc<Shared>,
+    rate_hz: u32,
+    period: Vec<f32>,
+    frames_read: u64,
+    overrun_reported: u64,
+}
+
+/// A link holding up to `capacity_frames` stereo frames, read in periods of
+/// `period_frames`.
+pub fn link(
+    capacity_frames: usize,
+    period_frames: usize,
+    rate_hz: u32,
+) -> (AudioFeed, LinkedSource) {
+    let (tx, rx) = rtrb::RingBuffer::new(2 * capacity_frames.max(period_frames));
+    let shared = Arc::new(Shared::default());
+    (
+        AudioFeed {
+            tx,
+            shared: Arc::clone(&shared),
+        },
+        LinkedSource {
+            rx,
+            shared,
+            rate_hz,
+            period: vec![0.0; 2 * period_frames.max(1)],
+            frames_read: 0,
+            overrun_reported: 0,
+        },
+    )
+}
+
+impl AudioFeed {
+    /// Pushes interleaved stereo frames whose first frame was captured at
+    /// `t_first` (only the first call's time is used: the stream is
+    /// continuous from there).
+    pub fn push(&mut self, interleaved: &[f32], t_first: Time) {
+        let _ = self.shared.t0_ns.compare_exchange(
+            0,
+            t_first.as_nanos().saturating_add(1),
+            Ordering::Relaxed,
+            Ordering::Relaxed,
+        );
+        let room = self.tx.slots() & !1;
+        let n = interleaved.len().min(room);
+        if n < interleaved.len() {
+            self.shared
+                .dropped
+                .add(((interleaved.len() - n) / 2) as u64);
+        }
+        if let Ok(mut chunk) = self.tx.write_chunk_uninit(n) {
+            let (a, b) = chunk.as_mut_slices();
+            let (x, y) = interleaved[..n].split_at(a.len());
+            for (d, s) in a.iter_mut().zip(x) {
+                d.write(*s);
+            }
+            for (d, s) in b.iter_mut().zip(y) {
+                d.write(*s);
+            }
+            // SAFETY: every slot of both slices was initialised above
+            // (`a.len() + b.len() == n == x.len() + y.len()`).
+            unsafe { chunk.commit_all() };
+        }
+    }
+
+    /// Frames dropped because the daemon did not keep up.
+    pub fn dropped_frames(&self) -> u64 {
+        self.shared.dropped.get()
+    }
+}
+
+impl AudioSource for LinkedSource {
+    fn sample_rate_hz(&self) -> u32 {
+        self.rate_hz
+    }
+
+    fn read(&mut self, clock: &dyn Clock) -> Result<(AudioBlock<'_>, Time), AudioError> {
+        let need = self.period.len();
+        let deadline = clock.now() + Duration::from_millis(500);
+        while self.rx.slots() < need {
+            if self.rx.is_abandoned() {
+                return Err(AudioError::Closed);
+            }
+            if clock.now() >= deadline {
+                return Err(AudioError::Again);
+            }
+            clock.sleep_until(clock.now() + Duration::from_millis(1));
+        }
+        let dropped = self.shared.dropped.get();
+        if dropped != self.overrun_reported {
+            // Samples were lost on the way: the stream has a gap (the caller
+            // resets its analysis), and their time has passed.
+            self.frames_read += dropped - self.overrun_reported;
+            self.overrun_reported = dropped;
+            return Err(AudioError::Overrun);
+        }
+        let chunk = self.rx.read_chunk(need).map_err(|_| AudioError::Again)?;
+        let (a, b) = chunk.as_slices();
+        self.period[..a.len()].copy_from_slice(a);
+        self.period[a.len()..].copy_from_slice(b);
+        chunk.commit_all();
+        let t0 = self.shared.t0_ns.load(Ordering::Relaxed).saturating_sub(1);
+        let t_first =
+            Time::from_nanos(t0 + self.frames_read * 1_000_000_000 / u64::from(self.rate_hz));
+        self.frames_read += (need / 2) as u64;
+        Ok((AudioBlock::F32(&self.period), t_first))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clock::{MockClock, MockMode};
+
+    #[test]
+    fn periods_arrive_in_order_with_their_times() {
+        let clock = MockClock::new(Time::ZERO, MockMode::AutoAdvance);
+        let (mut feed, mut src) = link(1024, 4, 1000);
+        let samples: Vec<f32> = (0..16).map(|i| i as f32).collect();
+        feed.push(&samples[..6], Time::from_nanos(7_000_000));
+        feed.push(&samples[6..], Time::from_nanos(999));
+        let (b, t) = src.read(&clock).unwrap();
+        match b {
+            AudioBlock::F32(s) => assert_eq!(s, &samples[..8]),
+            _ => panic!(),
+        }
+        assert_eq!(t, Time::from_nanos(7_000_000));
+        let (b, t) = src.read(&clock).unwrap();
+        match b {
+            AudioBlock::F32(s) => assert_eq!(s, &samples[8..16]),
+            _ => panic!(),
+        }
+        assert_eq!(t, Time::from_nanos(11_000_000), "4 frames later at 1 kHz");
+        // Nothing more: gives up after its wait, without blocking forever.
+        assert!(matches!(src.read(&clock), Err(AudioError::Again)));
+        drop(feed);
+        assert!(matches!(src.read(&clock), Err(AudioError::Closed)));
+    }
+}
