@@ -2,6 +2,7 @@
 
 use crate::config::Config;
 use std::path::PathBuf;
+use std::io::Write as _;
 use std::process::ExitCode;
 
 /// Arguments of `check-config`.
@@ -14,6 +15,7 @@ pub struct Args {
 /// Parses and validates the file; prints `FILE: ok` on success.
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     Config::from_file(&args.file)?;
-    println!("{}: ok", args.file.display());
+    // A closed pipe (`| head`) is not an error of the check.
+    let _ = writeln!(std::io::stdout(), "{}: ok", args.file.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -60,6 +60,18 @@ impl Validate for Config {
         v.section("control", |v| self.control.validate(v));
         v.section("socket", |v| self.socket.validate(v));
         v.section("daemon", |v| self.daemon.validate(v));
+        // Across sections: the infrared node reports one reading per
+        // configured sensor, in the order of the robot's sensor list.
+        if usize::from(self.can.ir_sensor_count) != self.robot.ir_sensors.len() {
+            v.error(
+                "can.ir_sensor_count",
+                format!(
+                    "must equal the number of [[robot.ir_sensors]] ({}), got {}",
+                    self.robot.ir_sensors.len(),
+                    self.can.ir_sensor_count
+                ),
+            );
+        }
     }
 }
 
@@ -128,6 +140,14 @@ mod tests {
             .to_string();
         assert!(e.contains("control.rate_hz"), "{e}");
         assert!(e.contains("t.toml:3"), "{e}");
+    }
+
+    #[test]
+    fn infrared_counts_must_agree_between_sections() {
+        let e = Config::from_toml("[can]\nir_sensor_count = 3\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("can.ir_sensor_count") && e.contains("t.toml:2"), "{e}");
     }
 
     #[test]
