@@ -45,6 +45,9 @@ pub enum CanIoError {
     /// The other end of an in-memory bus is gone.
     #[error("CAN peer closed")]
     Closed,
+    /// No port yet: the interface has not been opened (start-up, reopen).
+    #[error("CAN interface not open yet")]
+    NotOpen,
 }
 
 impl CanIoError {

@@ -71,6 +71,8 @@ pub struct LoopStats {
     pub tx_dropped: Counter,
     /// Frames that failed otherwise (interface down, …).
     pub tx_errors: Counter,
+    /// Frames not sent because no port was open yet.
+    pub tx_not_open: Counter,
     /// Watchdog pings sent to systemd.
     pub watchdog_pings: Counter,
     /// Set by the loop when the transmit side reports the interface down;
@@ -105,7 +107,7 @@ pub struct NoTx;
 
 impl CanTx for NoTx {
     fn send(&mut self, _frame: &crate::protocol::can::Frame) -> Result<(), CanIoError> {
-        Err(CanIoError::Closed)
+        Err(CanIoError::NotOpen)
     }
 }
 
@@ -120,6 +122,12 @@ fn send_all(
             Ok(()) => stats.tx_frames.inc(),
             Err(CanIoError::QueueFull) => {
                 stats.tx_dropped.inc();
+                failed = true;
+            }
+            // Before the receive thread hands over the first port: nothing
+            // to send on yet (and the link is reported down meanwhile).
+            Err(CanIoError::NotOpen) => {
+                stats.tx_not_open.inc();
                 failed = true;
             }
             Err(e) => {

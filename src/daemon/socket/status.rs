@@ -106,6 +106,7 @@ pub fn status_json(
             "tx_frames": stats.control.tx_frames.get(),
             "tx_dropped": stats.control.tx_dropped.get(),
             "tx_errors": stats.control.tx_errors.get(),
+            "tx_not_open": stats.control.tx_not_open.get(),
         }),
     );
     m.insert(
