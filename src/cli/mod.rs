@@ -10,10 +10,14 @@
 
 mod analyze;
 mod check_config;
+mod ctl;
 pub mod exit;
 pub mod localize;
 mod logging;
 mod simulate;
+pub mod paths;
+mod run;
+mod run_sim;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -40,17 +44,28 @@ enum Command {
     Simulate(simulate::Args),
     /// Estimate bearing and distance, hop by hop, from a stereo WAV file.
     Localize(localize::Args),
+    /// The daemon: sound tracking on CAN and ALSA, or on the simulator.
+    Run(run::Args),
+    /// Talk to a running daemon over its control socket.
+    Ctl(ctl::Args),
 }
 
 /// Entry point called by `main.rs`.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    logging::init_stderr(&cli.log);
+    match cli.command {
+        Command::Run(_) => {
+            logging::init_for_daemon(&cli.log);
+        }
+        _ => logging::init_stderr(&cli.log),
+    }
     let result = match cli.command {
         Command::CheckConfig(a) => check_config::run(&a),
         Command::Analyze(a) => analyze::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Localize(a) => localize::run(&a),
+        Command::Run(a) => run::run(&a),
+        Command::Ctl(a) => ctl::run(&a),
     };
     match result {
         Ok(code) => code,
