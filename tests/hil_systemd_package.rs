@@ -1,0 +1,510 @@
+//! The Debian package on a systemd machine (issue 7), in the VM rig booted
+//! with systemd as init (`scripts/hil --systemd`): `dpkg -i` of the .deb that
+//! `scripts/package` built, then the hardened `phonotaxis.service` against
+//! vcan0 and the snd-aloop Loopback card.
+//!
+//! The test plays the robot's hardware on vcan0 itself (both wheel drivers
+//! and the infrared node, through the crate's `DeviceCodec`), with an
+//! obstacle close on the left so that an armed daemon commands non-zero
+//! wheel speeds even without sound. What it checks:
+//! - the package creates the user (in `audio`), makes /etc/phonotaxis
+//!   writable for its group, and enables and starts nothing;
+//! - the service becomes active (READY=1), with the watchdog armed, and the
+//!   daemon keeps pinging it over several watchdog periods; under the unit's
+//!   hardening it still gets SCHED_FIFO, locked memory, CAN and the sound card;
+//! - `systemctl stop` of a running robot leaves a zero setpoint as the last
+//!   frame on the bus, and the service exits cleanly;
+//! - `phonotaxis ctl set` + `save` survive `systemctl restart`.
+//!
+//! Every test is ignored so a plain `cargo test` reports it as not run; each
+//! leaves the service stopped. The VM's RAM overlay takes every change away.
+
+mod hil_support;
+mod packaging_support;
+
+use phonotaxis::protocol::can::phonotaxis::decode_setpoint;
+use phonotaxis::protocol::can::{
+    DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Mode, Side,
+};
+use serde_json::Value as Json;
+use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Socket, SocketOptions};
+use std::path::Path;
+use std::process::Command;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+const UNIT: &str = "phonotaxis.service";
+const CONFIG: &str = "/etc/phonotaxis/phonotaxis.toml";
+const BIN: &str = "/usr/bin/phonotaxis";
+
+/// Runs a command; returns (success, stdout, stderr).
+fn run(cmd: &str, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(cmd)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("run {cmd} {args:?}: {e}"));
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The service's journal, kept as an artifact and quoted in failures.
+fn journal() -> String {
+    let (_, text, _) = run(
+        "journalctl",
+        &[
+            "-u",
+            UNIT,
+            "--no-pager",
+            "-o",
+            "short-monotonic",
+            "-n",
+            "200",
+        ],
+    );
+    let _ = std::fs::write(hil_support::out_dir().join("phonotaxis-journal.txt"), &text);
+    text
+}
+
+/// Runs a command that must succeed.
+fn ok(cmd: &str, args: &[&str]) -> String {
+    let (success, out, err) = run(cmd, args);
+    assert!(
+        success,
+        "{cmd} {args:?} failed:\n{out}\n{err}\n--- journal ---\n{}",
+        journal()
+    );
+    out
+}
+
+fn show(prop: &str) -> String {
+    ok("systemctl", &["show", "--value", "-p", prop, UNIT])
+        .trim()
+        .to_owned()
+}
+
+/// `phonotaxis ctl --json ...` against the installed daemon.
+fn ctl(args: &[&str]) -> Json {
+    let mut all = vec!["ctl", "--json"];
+    all.extend_from_slice(args);
+    let (_, out, err) = run(BIN, &all);
+    serde_json::from_str(out.trim()).unwrap_or_else(|e| {
+        panic!(
+            "phonotaxis {all:?}: not JSON ({e}): {out}\n{err}\n--- journal ---\n{}",
+            journal()
+        )
+    })
+}
+
+fn ctl_ok(args: &[&str]) -> Json {
+    let r = ctl(args);
+    assert_eq!(
+        r["ok"],
+        Json::Bool(true),
+        "ctl {args:?}: {r}\n{}",
+        journal()
+    );
+    r
+}
+
+/// Polls `f` until it returns Some, or fails with `what` after `limit` (a
+/// hang guard: the emulated CPU is slow).
+fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "timed out after {limit:?} waiting for {what}\n--- journal ---\n{}",
+            journal()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Installs the package once per VM and points its config at the rig.
+fn installed() {
+    static DONE: OnceLock<()> = OnceLock::new();
+    DONE.get_or_init(|| {
+        let deb = packaging_support::deb();
+        ok("dpkg", &["-i", deb.to_str().expect("a UTF-8 path")]);
+        // The .deb must be the source tree's: a stale one would test old files.
+        for (pkg, src, _) in packaging_support::VERBATIM {
+            if pkg.starts_with("etc/") {
+                continue; // the config is edited below
+            }
+            assert!(
+                packaging_support::same_as_source(Path::new("/"), pkg, src),
+                "/{pkg} differs from {src}: the .deb is stale; {}",
+                packaging_support::BUILD_HINT
+            );
+        }
+        // Fresh from dpkg: nothing enabled, nothing running.
+        let (_, enabled, _) = run("systemctl", &["is-enabled", UNIT]);
+        assert_eq!(
+            enabled.trim(),
+            "disabled",
+            "the package must not enable {UNIT}"
+        );
+        let (_, active, _) = run("systemctl", &["is-active", UNIT]);
+        assert_eq!(
+            active.trim(),
+            "inactive",
+            "the package must not start {UNIT}"
+        );
+        configure_for_the_rig();
+    });
+}
+
+/// vcan0 and the Loopback capture side; roomier audio buffers and sensor
+/// timeouts for the emulated CPU (the test's node player is not real-time).
+fn configure_for_the_rig() {
+    let text = std::fs::read_to_string(CONFIG).expect("read the installed config");
+    let mut doc: toml_edit::DocumentMut = text.parse().expect("the installed config is TOML");
+    doc["can"]["interface"] = toml_edit::value(hil_support::can_iface());
+    doc["audio"]["device"] = toml_edit::value(hil_support::LOOPBACK_CAPTURE);
+    doc["audio"]["period_frames"] = toml_edit::value(1024);
+    doc["audio"]["buffer_frames"] = toml_edit::value(8192);
+    doc["control"]["ir_timeout_s"] = toml_edit::value(1.0);
+    doc["control"]["encoder_timeout_s"] = toml_edit::value(1.0);
+    doc["control"]["heartbeat_timeout_s"] = toml_edit::value(1.5);
+    // Written in place (as an operator's editor would): the file keeps the
+    // owner and mode dpkg gave it.
+    std::fs::write(CONFIG, doc.to_string()).expect("write the config");
+    ok(BIN, &["check-config", CONFIG]);
+}
+
+/// Plays both wheel drivers and the infrared node on the bus until dropped.
+struct Nodes {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Nodes {
+    fn start() -> Nodes {
+        let cfg = phonotaxis::config::Config::from_file(Path::new(CONFIG))
+            .expect("the installed config loads");
+        let codec = DeviceCodec::from_config(&cfg.can).expect("a device codec");
+        let sock = CanSocket::open(&hil_support::can_iface()).expect("open vcan0");
+        sock.set_filter_drop_all().expect("receive nothing");
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let send = |f: Frame| {
+                let id = socketcan::StandardId::new(f.id as u16).expect("an 11-bit id");
+                let frame = CanFrame::new(id, f.payload()).expect("a classic frame");
+                let _ = sock.write_frame(&frame);
+            };
+            // An obstacle 15 cm in front of the first left sensor.
+            let ir = [
+                IrReading::Distance { mm: 150 },
+                IrReading::NoTarget,
+                IrReading::NoTarget,
+                IrReading::NoTarget,
+            ];
+            let mut n: u32 = 0;
+            while !flag.load(Ordering::Relaxed) {
+                let c = n as u8;
+                for side in [Side::Left, Side::Right] {
+                    send(
+                        codec
+                            .encode_encoder(side, 0.0, 0.0, c)
+                            .expect("encoder frame"),
+                    );
+                }
+                if n % 2 == 0 {
+                    send(codec.encode_ir(0, &ir, (n / 2) as u8).expect("IR frame"));
+                }
+                if n % 10 == 0 {
+                    let s = DriverStatus {
+                        state: DriverState::Running,
+                        errors: 0,
+                        supply_v: Some(24.0),
+                        temperature_c: Some(30.0),
+                        counter: Some((n / 10) as u8),
+                        last_setpoint_counter: None,
+                    };
+                    for side in [Side::Left, Side::Right] {
+                        send(codec.encode_status(side, &s).expect("status frame"));
+                    }
+                }
+                n = n.wrapping_add(1);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        });
+        Nodes {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for Nodes {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// One setpoint frame seen on the bus.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    at: Instant,
+    mode: Mode,
+    left_radps: f64,
+    right_radps: f64,
+}
+
+/// Records every setpoint frame on the bus (a raw socket, as candump).
+struct Capture {
+    frames: Arc<Mutex<Vec<Seen>>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Capture {
+    fn start() -> Capture {
+        let setpoint_id = phonotaxis::config::Config::default().can.setpoint_id;
+        let sock = CanSocket::open(&hil_support::can_iface()).expect("open vcan0");
+        sock.set_filters(&[CanFilter::new(u32::from(setpoint_id), 0x7FF)])
+            .expect("filter the setpoint id");
+        sock.set_read_timeout(Duration::from_millis(50))
+            .expect("read timeout");
+        let frames = Arc::new(Mutex::new(Vec::new()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (out, flag) = (Arc::clone(&frames), Arc::clone(&stop));
+        let thread = std::thread::spawn(move || {
+            while !flag.load(Ordering::Relaxed) {
+                let Ok(f) = sock.read_frame() else { continue };
+                let frame = Frame::standard(setpoint_id, f.data()).expect("a classic frame");
+                let m = decode_setpoint(&frame).expect("the daemon's setpoints decode");
+                out.lock().expect("not poisoned").push(Seen {
+                    at: Instant::now(),
+                    mode: m.mode,
+                    left_radps: m.left_radps,
+                    right_radps: m.right_radps,
+                });
+            }
+        });
+        Capture {
+            frames,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    fn seen(&self) -> Vec<Seen> {
+        self.frames.lock().expect("not poisoned").clone()
+    }
+}
+
+impl Drop for Capture {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Stops the service when a test ends, however it ends.
+struct Stopped;
+
+impl Drop for Stopped {
+    fn drop(&mut self) {
+        let _ = run("systemctl", &["stop", UNIT]);
+        let _ = run("systemctl", &["reset-failed", UNIT]);
+    }
+}
+
+/// Starts the service (returns once it sent READY=1) and waits until the
+/// daemon sees fresh sensor frames (no active fault).
+fn start_service() -> Stopped {
+    ok("systemctl", &["start", UNIT]);
+    wait_for(
+        "a disarmed daemon without active faults",
+        Duration::from_secs(30),
+        || {
+            let s = ctl_ok(&["status"]);
+            let clear = s["active_faults"].as_array().is_some_and(Vec::is_empty);
+            (s["state"] == "disarmed" && clear).then_some(())
+        },
+    );
+    Stopped
+}
+
+fn gid_of(group: &str) -> String {
+    ok("getent", &["group", group])
+        .split(':')
+        .nth(2)
+        .expect("a gid field")
+        .to_owned()
+}
+
+#[test]
+#[ignore = "needs the VM rig booted with systemd as init and the .deb: run by scripts/test"]
+fn package_creates_the_user_and_enables_nothing() {
+    installed();
+    let (_, groups, _) = run("id", &["-nG", "phonotaxis"]);
+    let groups: Vec<&str> = groups.split_whitespace().collect();
+    assert!(
+        groups.contains(&"phonotaxis") && groups.contains(&"audio"),
+        "the phonotaxis user's groups: {groups:?}"
+    );
+    let shell = ok("getent", &["passwd", "phonotaxis"]);
+    assert!(shell.trim().ends_with(":/usr/sbin/nologin"), "{shell}");
+    let stat = ok("stat", &["-c", "%U:%G %a", "/etc/phonotaxis"]);
+    assert_eq!(stat.trim(), "root:phonotaxis 775");
+    let (_, enabled, _) = run("systemctl", &["is-enabled", UNIT]);
+    assert_eq!(enabled.trim(), "disabled");
+    // The installed unit passes verify with its real paths, too.
+    let (success, _, err) = run(
+        "systemd-analyze",
+        &["verify", "/usr/lib/systemd/system/phonotaxis.service"],
+    );
+    let ours: Vec<&str> = err.lines().filter(|l| l.contains("phonotaxis")).collect();
+    assert!(success && ours.is_empty(), "systemd-analyze verify: {err}");
+}
+
+#[test]
+#[ignore = "needs the VM rig booted with systemd as init and the .deb: run by scripts/test"]
+fn service_runs_hardened_with_the_watchdog_armed() {
+    installed();
+    let _nodes = Nodes::start();
+    let _stopped = start_service();
+    let status = ok("systemctl", &["status", "--no-pager", UNIT]);
+    assert!(status.contains("Active: active (running)"), "{status}");
+    assert_eq!(show("WatchdogUSec"), "2s", "the watchdog is armed");
+    // The daemon keeps pinging: the timestamp of the last WATCHDOG=1 moves,
+    // and the same process survives several watchdog periods.
+    let pid = show("MainPID");
+    let ping0 = show("WatchdogTimestampMonotonic");
+    std::thread::sleep(Duration::from_secs(7));
+    let ping1 = show("WatchdogTimestampMonotonic");
+    assert_ne!(ping0, "0");
+    assert_ne!(ping0, ping1, "no WATCHDOG=1 over 7 s");
+    assert_eq!(show("MainPID"), pid, "the daemon was restarted");
+    assert_eq!(show("NRestarts"), "0");
+    assert_eq!(show("ActiveState"), "active");
+    assert!(!show("StatusText").is_empty(), "the daemon sends STATUS=");
+
+    // Who it runs as: the package's user, in `audio`, without capabilities.
+    let proc_status =
+        std::fs::read_to_string(format!("/proc/{pid}/status")).expect("the daemon's status");
+    let field = |name: &str| {
+        proc_status
+            .lines()
+            .find_map(|l| l.strip_prefix(name))
+            .unwrap_or_default()
+            .split_whitespace()
+            .map(str::to_owned)
+            .collect::<Vec<_>>()
+    };
+    let uid = ok("id", &["-u", "phonotaxis"]).trim().to_owned();
+    assert_eq!(field("Uid:").first(), Some(&uid), "{proc_status}");
+    assert!(field("Groups:").contains(&gid_of("audio")), "{proc_status}");
+    assert_eq!(
+        field("CapEff:").first().map(String::as_str),
+        Some("0000000000000000")
+    );
+    assert_eq!(field("NoNewPrivs:").first().map(String::as_str), Some("1"));
+
+    // Under that hardening the daemon still has what it needs.
+    let s = ctl_ok(&["status"]);
+    assert_eq!(s["loop"]["sched_fifo"], true, "SCHED_FIFO refused: {s}");
+    assert_eq!(s["loop"]["memory_locked"], true, "mlockall refused: {s}");
+    assert!(
+        s["can"]["frames_rx"].as_u64().unwrap_or(0) > 0,
+        "no CAN frames: {s}"
+    );
+    assert!(
+        s["can"]["tx_frames"].as_u64().unwrap_or(0) > 0,
+        "no setpoints: {s}"
+    );
+    let audio = wait_for("audio periods", Duration::from_secs(20), || {
+        let s = ctl_ok(&["status"]);
+        (s["audio"]["periods"].as_u64().unwrap_or(0) > 0).then_some(s["audio"].clone())
+    });
+    eprintln!("audio: {audio}");
+    // The control socket: 0660, owned by the service user.
+    let sock = ok("stat", &["-c", "%U:%G %a", "/run/phonotaxis/control.sock"]);
+    assert_eq!(sock.trim(), "phonotaxis:phonotaxis 660");
+}
+
+#[test]
+#[ignore = "needs the VM rig booted with systemd as init and the .deb: run by scripts/test"]
+fn systemctl_stop_leaves_zero_setpoints_on_the_bus() {
+    installed();
+    let _nodes = Nodes::start();
+    let capture = Capture::start();
+    let _stopped = start_service();
+    ctl_ok(&["start"]);
+    // Armed, with the obstacle on the left: the wheels turn.
+    wait_for("non-zero setpoints", Duration::from_secs(20), || {
+        capture
+            .seen()
+            .iter()
+            .any(|f| f.mode == Mode::Velocity && (f.left_radps != 0.0 || f.right_radps != 0.0))
+            .then_some(())
+    });
+    let stop_at = Instant::now();
+    ok("systemctl", &["stop", UNIT]);
+    std::thread::sleep(Duration::from_millis(500));
+    let seen = capture.seen();
+    drop(capture);
+    let _ = std::fs::write(
+        hil_support::out_dir().join("stop-setpoints.txt"),
+        seen.iter().map(|f| format!("{f:?}\n")).collect::<String>(),
+    );
+    let last = seen.last().expect("setpoint frames");
+    assert!(last.at > stop_at, "no setpoint after `systemctl stop`");
+    assert_eq!(
+        (last.left_radps, last.right_radps),
+        (0.0, 0.0),
+        "the last setpoint on the bus is not zero: {last:?}"
+    );
+    assert_ne!(
+        last.mode,
+        Mode::Velocity,
+        "the last setpoint still arms the drivers"
+    );
+    // It stopped on its own (SIGTERM handled, exit 0), not by SIGKILL.
+    assert_eq!(show("Result"), "success", "{}", journal());
+    assert_eq!(show("ExecMainStatus"), "0");
+    assert!(journal().contains("SIGTERM"), "{}", journal());
+}
+
+#[test]
+#[ignore = "needs the VM rig booted with systemd as init and the .deb: run by scripts/test"]
+fn ctl_set_and_save_survive_a_restart() {
+    installed();
+    let _nodes = Nodes::start();
+    let _stopped = start_service();
+    let before = ctl_ok(&["get", "controller.k_v"]);
+    assert_eq!(before["value"], 5.0, "the default k_v: {before}");
+    ctl_ok(&["set", "controller.k_v", "4"]);
+    let saved = ctl_ok(&["save"]);
+    assert_eq!(saved["keys_written"], 1, "{saved}");
+    assert_eq!(saved["path"], CONFIG);
+    let text = std::fs::read_to_string(CONFIG).expect("read the saved config");
+    assert!(text.contains("k_v = 4.0"), "{text}");
+    assert!(
+        text.contains("# k_v: approach gain"),
+        "save lost the comments:\n{text}"
+    );
+    let owner = ok("stat", &["-c", "%U %a", CONFIG]);
+    assert_eq!(owner.trim(), "phonotaxis 644", "the file the daemon wrote");
+    ok(BIN, &["check-config", CONFIG]);
+
+    ok("systemctl", &["restart", UNIT]);
+    let after = ctl_ok(&["get", "controller.k_v"]);
+    assert_eq!(after["value"], 4.0, "k_v after the restart: {after}");
+}
