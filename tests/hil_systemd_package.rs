@@ -14,7 +14,15 @@
 //!   hardening it still gets SCHED_FIFO, locked memory, CAN and the sound card;
 //! - `systemctl stop` of a running robot leaves a zero setpoint as the last
 //!   frame on the bus, and the service exits cleanly;
-//! - `phonotaxis ctl set` + `save` survive `systemctl restart`.
+//! - `phonotaxis ctl set` + `save` survive `systemctl restart`;
+//! - the package's udev rules parse, and their two forms (a CAN interface
+//!   renamed on `add` with its queue length set, a sound card's ALSA id set)
+//!   work with systemd-udevd, on rules derived from them for vcan and the
+//!   Loopback card (real adapters are matched by USB ids and serials, which
+//!   the VM has not).
+//!
+//! The rig starts no systemd-udevd; the test starts it (as every real
+//! system runs it) so that /dev/snd belongs to group `audio`.
 //!
 //! Every test is ignored so a plain `cargo test` reports it as not run; each
 //! leaves the service stopped. The VM's RAM overlay takes every change away.
@@ -159,7 +167,27 @@ fn installed() {
             "the package must not start {UNIT}"
         );
         configure_for_the_rig();
+        start_udev();
     });
+}
+
+/// systemd-udevd, which the rig does not start (docs/rig.md): on a real
+/// system it gives /dev/snd/* to group `audio` (mode 0660), without which
+/// the service user cannot open the sound card, and it applies the
+/// package's rules. Replays the sound devices' `add` events.
+fn start_udev() {
+    ok("systemctl", &["start", "systemd-udevd.service"]);
+    ok(
+        "udevadm",
+        &[
+            "trigger",
+            "--action=add",
+            "--subsystem-match=sound",
+            "--settle",
+        ],
+    );
+    let control = ok("stat", &["-c", "%G %a", "/dev/snd/controlC0"]);
+    assert_eq!(control.trim(), "audio 660", "udev's rules for /dev/snd");
 }
 
 /// vcan0 and the Loopback capture side; roomier audio buffers and sensor
@@ -507,4 +535,107 @@ fn ctl_set_and_save_survive_a_restart() {
     ok("systemctl", &["restart", UNIT]);
     let after = ctl_ok(&["get", "controller.k_v"]);
     assert_eq!(after["value"], 4.0, "k_v after the restart: {after}");
+}
+
+/// The installed rules file.
+const RULES: &str = "/etc/udev/rules.d/70-phonotaxis.rules";
+/// Rules derived from it for the rig's virtual devices.
+const RIG_RULES: &str = "/etc/udev/rules.d/71-phonotaxis-rig.rules";
+
+/// The active rule of the installed file that contains `needle`.
+fn rule_with(text: &str, needle: &str) -> String {
+    text.lines()
+        .find(|l| !l.trim_start().starts_with('#') && l.contains(needle))
+        .unwrap_or_else(|| panic!("no active rule with {needle} in {RULES}"))
+        .to_owned()
+}
+
+/// Removes the derived rules and gives the Loopback card its id back.
+struct RigRules;
+
+impl Drop for RigRules {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(RIG_RULES);
+        let _ = run("udevadm", &["control", "--reload"]);
+        let _ = std::fs::write("/sys/class/sound/card0/id", "Loopback");
+        let _ = run("ip", &["link", "del", "robotcan"]);
+    }
+}
+
+#[test]
+#[ignore = "needs the VM rig booted with systemd as init and the .deb: run by scripts/test"]
+fn udev_rules_parse_and_their_forms_name_devices() {
+    installed();
+    // As shipped, udev reads the file and the placeholders match nothing: it
+    // says nothing else about the file (a syntax error or a match would be
+    // logged as "RULES:LINE ...").
+    let (_, out, err) = run(
+        "udevadm",
+        &["test", "--action=add", "/sys/class/sound/card0"],
+    );
+    let all = format!("{out}{err}");
+    let ours: Vec<&str> = all.lines().filter(|l| l.contains(RULES)).collect();
+    let read_line = format!("Reading rules file: {RULES}");
+    assert!(
+        ours.contains(&read_line.as_str()) && ours.iter().all(|l| *l == read_line),
+        "udevadm test on the Loopback card:\n{}",
+        ours.join("\n")
+    );
+    let cards = std::fs::read_to_string("/proc/asound/cards").expect("cards");
+    assert!(
+        !cards.contains("robotmic"),
+        "the shipped rule matched: {cards}"
+    );
+
+    // The same rules with the hardware match keys swapped for the rig's
+    // devices: the gs_usb rule (renames a CAN interface, sets its queue) and
+    // the sound rule (sets the ALSA card id).
+    let text = std::fs::read_to_string(RULES).expect("the installed rules");
+    let can = rule_with(&text, "ATTRS{serial}==\"YOUR_ADAPTER_SERIAL\"")
+        .replace(
+            "KERNEL==\"can*\", ATTRS{idVendor}==\"1d50\", ATTRS{idProduct}==\"606f\", ATTRS{serial}==\"YOUR_ADAPTER_SERIAL\"",
+            "KERNEL==\"vcanrig*\"",
+        )
+        .replace("ATTR{tx_queue_len}=\"1000\"", "ATTR{tx_queue_len}=\"777\"");
+    let sound = rule_with(&text, "ATTR{id}=\"robotmic\"").replace(
+        "ATTRS{idVendor}==\"YOUR_VENDOR_ID\", ATTRS{idProduct}==\"YOUR_PRODUCT_ID\"",
+        "DRIVERS==\"snd_aloop\"",
+    );
+    assert!(
+        can.contains("vcanrig") && sound.contains("snd_aloop"),
+        "{can}\n{sound}"
+    );
+    let _cleanup = RigRules;
+    std::fs::write(RIG_RULES, format!("{can}\n{sound}\n")).expect("write the rig rules");
+    ok("udevadm", &["control", "--reload"]);
+
+    ok("ip", &["link", "add", "vcanrig0", "type", "vcan"]);
+    ok("udevadm", &["settle"]);
+    let link = wait_for(
+        "the interface renamed to robotcan",
+        Duration::from_secs(20),
+        || {
+            let (found, out, _) = run("ip", &["link", "show", "robotcan"]);
+            found.then_some(out)
+        },
+    );
+    assert!(link.contains("qlen 777"), "tx_queue_len not set: {link}");
+
+    ok(
+        "udevadm",
+        &[
+            "trigger",
+            "--action=add",
+            "--settle",
+            "/sys/class/sound/card0",
+        ],
+    );
+    let cards = std::fs::read_to_string("/proc/asound/cards").expect("cards");
+    assert!(
+        cards.contains("[robotmic"),
+        "the card id was not set:\n{cards}"
+    );
+    // ALSA opens the card by its new id.
+    let (found, out, err) = run("arecord", &["-l"]);
+    assert!(found && out.contains("robotmic"), "{out}{err}");
 }
