@@ -23,6 +23,10 @@
 //!
 //! The rig starts no systemd-udevd; the test starts it (as every real
 //! system runs it) so that /dev/snd belongs to group `audio`.
+//! The host's /usr/sbin/policy-rc.d (a Docker image's, which makes
+//! deb-systemd-invoke skip every start and stop) is removed in the VM's
+//! overlay first, so that "the package starts nothing" and "removal stops
+//! the daemon" are real observations.
 //!
 //! Every test is ignored so a plain `cargo test` reports it as not run; each
 //! leaves the service stopped. The VM's RAM overlay takes every change away.
@@ -140,35 +144,58 @@ fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) ->
 fn installed() {
     static DONE: OnceLock<()> = OnceLock::new();
     DONE.get_or_init(|| {
-        let deb = packaging_support::deb();
-        ok("dpkg", &["-i", deb.to_str().expect("a UTF-8 path")]);
-        // The .deb must be the source tree's: a stale one would test old files.
-        for (pkg, src, _) in packaging_support::VERBATIM {
-            if pkg.starts_with("etc/") {
-                continue; // the config is edited below
-            }
-            assert!(
-                packaging_support::same_as_source(Path::new("/"), pkg, src),
-                "/{pkg} differs from {src}: the .deb is stale; {}",
-                packaging_support::BUILD_HINT
-            );
-        }
-        // Fresh from dpkg: nothing enabled, nothing running.
-        let (_, enabled, _) = run("systemctl", &["is-enabled", UNIT]);
-        assert_eq!(
-            enabled.trim(),
-            "disabled",
-            "the package must not enable {UNIT}"
-        );
-        let (_, active, _) = run("systemctl", &["is-active", UNIT]);
-        assert_eq!(
-            active.trim(),
-            "inactive",
-            "the package must not start {UNIT}"
-        );
-        configure_for_the_rig();
+        install_fresh();
         start_udev();
     });
+}
+
+/// Docker images ship /usr/sbin/policy-rc.d (`exit 101`) so that packages
+/// start no services while an image is built; the VM boots the host's root
+/// and inherits it. It makes deb-systemd-invoke skip every action: a
+/// package's start on install would go unnoticed, and its stop on removal
+/// would not happen. A real robot has no such file; in the VM (its RAM
+/// overlay) it goes, natively the test refuses to run with it.
+fn allow_service_actions() {
+    let p = Path::new("/usr/sbin/policy-rc.d");
+    if !p.exists() {
+        return;
+    }
+    let in_vm = std::env::var("PHONOTAXIS_HIL_INIT").as_deref() == Ok("systemd");
+    assert!(
+        in_vm,
+        "{} denies deb-systemd-invoke's actions; remove it to run this test natively",
+        p.display()
+    );
+    std::fs::remove_file(p).expect("remove policy-rc.d from the VM's overlay");
+}
+
+/// `dpkg -i` on a machine without the package; checks what it left.
+fn install_fresh() {
+    allow_service_actions();
+    let deb = packaging_support::deb();
+    ok("dpkg", &["-i", deb.to_str().expect("a UTF-8 path")]);
+    // The .deb must be the source tree's: a stale one would test old files.
+    for (pkg, src, _) in packaging_support::VERBATIM {
+        assert!(
+            packaging_support::same_as_source(Path::new("/"), pkg, src),
+            "/{pkg} differs from {src}: the .deb is stale; {}",
+            packaging_support::BUILD_HINT
+        );
+    }
+    // Fresh from dpkg: nothing enabled, nothing running.
+    let (_, enabled, _) = run("systemctl", &["is-enabled", UNIT]);
+    assert_eq!(
+        enabled.trim(),
+        "disabled",
+        "the package must not enable {UNIT}"
+    );
+    let (_, active, _) = run("systemctl", &["is-active", UNIT]);
+    assert_eq!(
+        active.trim(),
+        "inactive",
+        "the package must not start {UNIT}"
+    );
+    configure_for_the_rig();
 }
 
 /// systemd-udevd, which the rig does not start (docs/rig.md): on a real
@@ -444,6 +471,14 @@ fn service_runs_hardened_with_the_watchdog_armed() {
         Some("0000000000000000")
     );
     assert_eq!(field("NoNewPrivs:").first().map(String::as_str), Some("1"));
+    // Locked memory with mlockall(MCL_CURRENT | MCL_FUTURE) (for the record:
+    // LimitMEMLOCK=infinity in the unit).
+    eprintln!(
+        "daemon memory: VmLck {:?} kB, VmRSS {:?} kB, VmSize {:?} kB",
+        field("VmLck:").first(),
+        field("VmRSS:").first(),
+        field("VmSize:").first()
+    );
 
     // Under that hardening the daemon still has what it needs.
     let s = ctl_ok(&["status"]);
@@ -474,6 +509,18 @@ fn systemctl_stop_leaves_zero_setpoints_on_the_bus() {
     let _nodes = Nodes::start();
     let capture = Capture::start();
     let _stopped = start_service();
+    // Started but not armed (autostart is off): only zero "disarmed"
+    // setpoints, although the obstacle would make an armed robot turn.
+    std::thread::sleep(Duration::from_secs(1));
+    let before = capture.seen();
+    assert!(!before.is_empty(), "no setpoints from the started daemon");
+    assert!(
+        before
+            .iter()
+            .all(|f| f.mode == Mode::Disarmed && f.left_radps == 0.0 && f.right_radps == 0.0),
+        "the daemon moved the wheels before `start`: {:?}",
+        before.iter().find(|f| f.mode != Mode::Disarmed)
+    );
     ctl_ok(&["start"]);
     // Armed, with the obstacle on the left: the wheels turn.
     wait_for("non-zero setpoints", Duration::from_secs(20), || {
@@ -638,4 +685,52 @@ fn udev_rules_parse_and_their_forms_name_devices() {
     // ALSA opens the card by its new id.
     let (found, out, err) = run("arecord", &["-l"]);
     assert!(found && out.contains("robotmic"), "{out}{err}");
+}
+
+#[test]
+#[ignore = "needs the VM rig booted with systemd as init and the .deb: run by scripts/test"]
+fn purge_stops_the_daemon_and_removes_the_package_s_files() {
+    installed();
+    let _nodes = Nodes::start();
+    let stopped = start_service();
+    // A save makes the daemon's user own the config file.
+    ctl_ok(&["set", "controller.k_phi", "2.5"]);
+    ctl_ok(&["save"]);
+    ok("dpkg", &["--purge", "phonotaxis"]);
+    // The unit is gone after the purge: what systemd still knows of it, and
+    // the daemon's own last words.
+    let state = ["ActiveState", "Result"].map(|p| {
+        let (_, v, _) = run("systemctl", &["show", "--value", "-p", p, UNIT]);
+        format!("{p}={}", v.trim())
+    });
+    let log = journal();
+    let left: Vec<&str> = [
+        BIN,
+        "/etc/phonotaxis",
+        RULES,
+        "/usr/lib/systemd/system/phonotaxis.service",
+        "/usr/lib/sysusers.d/phonotaxis.conf",
+    ]
+    .into_iter()
+    .filter(|p| Path::new(p).exists())
+    .collect();
+    // The user stays (Debian practice), so a reinstall finds it.
+    let (user_kept, _, _) = run("id", &["phonotaxis"]);
+    drop(stopped);
+    // Put the package back for the other tests (any order), then judge.
+    install_fresh();
+    assert_eq!(
+        state,
+        ["ActiveState=inactive", "Result=success"].map(str::to_owned),
+        "purge must stop the daemon cleanly:\n{log}"
+    );
+    assert!(
+        log.contains("phonotaxis stopped; last setpoint was zero"),
+        "no clean stop in the journal:\n{log}"
+    );
+    assert!(!log.contains("Watchdog timeout"), "{log}");
+    assert!(left.is_empty(), "purge left {left:?}");
+    assert!(user_kept, "purge removed the phonotaxis user");
+    let stat = ok("stat", &["-c", "%U:%G %a", "/etc/phonotaxis"]);
+    assert_eq!(stat.trim(), "root:phonotaxis 775");
 }
