@@ -1,8 +1,8 @@
 //! `phonotaxis check-config FILE`: validate a configuration file.
 
 use crate::config::Config;
-use std::path::PathBuf;
 use std::io::Write as _;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Arguments of `check-config`.

@@ -14,10 +14,10 @@ mod ctl;
 pub mod exit;
 pub mod localize;
 mod logging;
-mod simulate;
 pub mod paths;
 mod run;
 mod run_sim;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

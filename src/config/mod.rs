@@ -151,7 +151,10 @@ mod tests {
         let e = Config::from_toml("[can]\nir_sensor_count = 3\n", "t.toml")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("can.ir_sensor_count") && e.contains("t.toml:2"), "{e}");
+        assert!(
+            e.contains("can.ir_sensor_count") && e.contains("t.toml:2"),
+            "{e}"
+        );
     }
 
     #[test]

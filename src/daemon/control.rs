@@ -29,7 +29,6 @@ use super::state::{Command, Drive, Faults, Machine, Refused, RunState};
 use crate::clock::Time;
 use crate::controller::{self, Controller, Inputs, MAX_IR_SENSORS, Params, SoundInput};
 use crate::localize::Estimate;
-use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
     BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, Transition,
 };
