@@ -42,6 +42,51 @@ fn closed(vs: &[Vec2]) -> Vec<(f64, f64)> {
     p
 }
 
+/// Points every `step_m` along the closed outline `vs` (a dotted line).
+fn dotted(vs: &[Vec2], step_m: f64) -> Vec<(f64, f64)> {
+    let mut p = Vec::new();
+    for (i, &a) in vs.iter().enumerate() {
+        let b = vs[(i + 1) % vs.len()];
+        let n = (a.dist(b) / step_m).ceil().max(1.0) as usize;
+        for k in 0..n {
+            let f = k as f64 / n as f64;
+            p.push((a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)));
+        }
+    }
+    p
+}
+
+/// Positions at every whole multiple of `every_s` seconds after the start.
+fn time_marks(trace: &[TraceSample], every_s: f64) -> Vec<(f64, f64)> {
+    let mut next = every_s;
+    let mut p = Vec::new();
+    for s in trace {
+        if s.t_s >= next {
+            p.push((s.x_m, s.y_m));
+            next += every_s;
+        }
+    }
+    p
+}
+
+/// The map's ranges: the room (and the path, should it leave it) with a
+/// margin, and free space right of it for the legend.
+fn map_ranges(walls: &[(f64, f64)], route: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
+    let mut x = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y = x;
+    for &(px, py) in walls.iter().chain(route) {
+        if px.is_finite() && py.is_finite() {
+            x = (x.0.min(px), x.1.max(px));
+            y = (y.0.min(py), y.1.max(py));
+        }
+    }
+    if !(x.0 < x.1 && y.0 < y.1) {
+        return ((0.0, 1.0), (0.0, 1.0));
+    }
+    let m = 0.05 * (x.1 - x.0).max(y.1 - y.0);
+    ((x.0 - m, x.1 + m + 0.45 * (x.1 - x.0)), (y.0 - m, y.1 + m))
+}
+
 fn heading_tick(s: &TraceSample, len: f64) -> Vec<(f64, f64)> {
     vec![
         (s.x_m, s.y_m),
@@ -66,7 +111,7 @@ pub fn write_trajectory(
     let low: Vec<Vec<(f64, f64)>> = user
         .iter()
         .filter(|o| o.kind == ObstacleKind::Low)
-        .map(|o| closed(o.polygon.vertices()))
+        .map(|o| dotted(o.polygon.vertices(), 0.025))
         .collect();
     let high: Vec<Vec<(f64, f64)>> = user
         .iter()
@@ -80,6 +125,8 @@ pub fn write_trajectory(
     let ring_in = circle(spk.position, (style.r_s_m - style.tolerance_m).max(0.0));
     let ring_out = circle(spk.position, style.r_s_m + style.tolerance_m);
     let route: Vec<(f64, f64)> = trace.iter().map(|s| (s.x_m, s.y_m)).collect();
+    let marks = time_marks(trace, 5.0);
+    let (x_range, y_range) = map_ranges(&walls, &route);
     let (start, end) = match (trace.first(), trace.last()) {
         (Some(a), Some(b)) => (
             (
@@ -101,17 +148,25 @@ pub fn write_trajectory(
     }];
     for (i, o) in low.iter().enumerate() {
         series.push(Series {
-            label: if i == 0 { "low obstacle" } else { "" },
+            label: if i == 0 {
+                "low obstacle (blocks motion, IR)"
+            } else {
+                ""
+            },
             points: o,
-            style: Style::Line(3),
+            style: Style::Dots(2),
             color: 5,
         });
     }
     for (i, o) in high.iter().enumerate() {
         series.push(Series {
-            label: if i == 0 { "high obstacle" } else { "" },
+            label: if i == 0 {
+                "high obstacle (blocks sound too)"
+            } else {
+                ""
+            },
             points: o,
-            style: Style::Line(3),
+            style: Style::Line(5),
             color: 4,
         });
     }
@@ -129,22 +184,22 @@ pub fn write_trajectory(
             color: 1,
         },
         Series {
-            label: "r_s and its tolerance",
+            label: "r_s ± tolerance (success)",
             points: &ring,
             style: Style::Line(1),
-            color: 2,
+            color: 6,
         },
         Series {
             label: "",
             points: &ring_in,
             style: Style::Line(1),
-            color: 2,
+            color: 6,
         },
         Series {
             label: "",
             points: &ring_out,
             style: Style::Line(1),
-            color: 2,
+            color: 6,
         },
         Series {
             label: "robot path",
@@ -153,19 +208,25 @@ pub fn write_trajectory(
             color: 0,
         },
         Series {
-            label: "start",
-            points: &start.0,
-            style: Style::Line(1),
+            label: "every 5 s",
+            points: &marks,
+            style: Style::Dots(4),
             color: 0,
+        },
+        Series {
+            label: "start pose (body, heading)",
+            points: &start.0,
+            style: Style::Line(2),
+            color: 2,
         },
         Series {
             label: "",
             points: &start.1,
-            style: Style::Line(2),
-            color: 0,
+            style: Style::Line(3),
+            color: 2,
         },
         Series {
-            label: "end",
+            label: "end pose",
             points: &end.0,
             style: Style::Line(2),
             color: 3,
@@ -181,15 +242,17 @@ pub fn write_trajectory(
         title,
         x_label: "x [m]",
         y_label: "y [m]",
+        x_range: Some(x_range),
+        y_range: Some(y_range),
         equal_aspect: true,
         legend: Legend::UpperRight,
         series,
-        ..Panel::default()
     };
-    plot::render(path, &[panel], 1, (900, 860))
+    plot::render(path, &[panel], 1, (1150, 860))
 }
 
-/// Draws the time series (Figs. 8–10 and the bearing) into `path`.
+/// Draws the time series (Figs. 8–10 and the bearing, plus the wheels'
+/// tracking error) into `path`.
 /// `mic_spacing_m` and `speed_of_sound_mps` give the far-field ITD of the
 /// true bearing for comparison.
 pub fn write_time_series(
@@ -218,11 +281,21 @@ pub fn write_time_series(
     let truth = pts(&|s| s.true_bearing_rad.to_degrees());
     let wd = [pts(&|s| s.desired_radps[0]), pts(&|s| s.desired_radps[1])];
     let wa = [pts(&|s| s.actual_radps[0]), pts(&|s| s.actual_radps[1])];
+    let err = [
+        pts(&|s| s.desired_radps[0] - s.actual_radps[0]),
+        pts(&|s| s.desired_radps[1] - s.actual_radps[1]),
+    ];
     let volts = [pts(&|s| s.voltage_v[0]), pts(&|s| s.voltage_v[1])];
     let line = |label, points, color| Series {
         label,
         points,
         style: Style::Line(2),
+        color,
+    };
+    let wide = |label, points, color| Series {
+        label,
+        points,
+        style: Style::Line(3),
         color,
     };
     let thin = |label, points, color| Series {
@@ -246,7 +319,7 @@ pub fn write_time_series(
         Panel {
             title: "interaural time difference t_l",
             x_label: "t [s]",
-            y_label: "ITD [ms]",
+            y_label: "ITD t_l [ms]",
             series: vec![
                 Series {
                     label: "estimated",
@@ -275,26 +348,34 @@ pub fn write_time_series(
             ..Panel::default()
         },
         Panel {
-            title: "wheel angular velocities",
+            title: "wheel angular velocities: desired (reference model) and actual",
             x_label: "t [s]",
-            y_label: "rad/s",
+            y_label: "wheel speed [rad/s]",
             legend: Legend::LowerRight,
             series: vec![
-                line("desired left", &wd[0], 0),
-                line("desired right", &wd[1], 1),
-                thin("actual left", &wa[0], 6),
-                thin("actual right", &wa[1], 3),
+                wide("desired left", &wd[0], 0),
+                wide("desired right", &wd[1], 1),
+                thin("actual (left, right)", &wa[0], 7),
+                thin("", &wa[1], 7),
             ],
+            ..Panel::default()
+        },
+        Panel {
+            title: "wheel speed tracking error (desired − actual)",
+            x_label: "t [s]",
+            y_label: "error [rad/s]",
+            legend: Legend::LowerRight,
+            series: vec![thin("left", &err[0], 0), thin("right", &err[1], 1)],
             ..Panel::default()
         },
         Panel {
             title: "motor voltages v_l, v_r",
             x_label: "t [s]",
-            y_label: "V",
+            y_label: "voltage [V]",
             legend: Legend::LowerRight,
             series: vec![line("v_l", &volts[0], 0), line("v_r", &volts[1], 1)],
             ..Panel::default()
         },
     ];
-    plot::render(path, &panels, 1, (1000, 1500))
+    plot::render(path, &panels, 1, (1000, 1750))
 }
