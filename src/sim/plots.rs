@@ -379,3 +379,82 @@ pub fn write_time_series(
     ];
     plot::render(path, &panels, 1, (1000, 1750))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t_s: f64, x_m: f64) -> TraceSample {
+        TraceSample {
+            t_s,
+            x_m,
+            y_m: 0.0,
+            heading_rad: 0.0,
+            true_distance_m: 1.0,
+            true_bearing_rad: 0.0,
+            clearance_m: 1.0,
+            desired_radps: [0.0; 2],
+            actual_radps: [0.0; 2],
+            voltage_v: [0.0; 2],
+            itd_s: f64::NAN,
+            bearing_rad: f64::NAN,
+            level_db: f64::NAN,
+            distance_m: f64::NAN,
+            level_difference_db: f64::NAN,
+            estimate_valid: false,
+            bearing_used_rad: f64::NAN,
+            v_mps: 0.0,
+            yaw_rate_radps: 0.0,
+            belief: Default::default(),
+            search: Default::default(),
+            memory_points: 0,
+        }
+    }
+
+    #[test]
+    fn dotted_outline_lies_on_the_edges_at_the_spacing() {
+        let sq = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+        ];
+        let p = dotted(&sq, 0.1);
+        assert_eq!(p.len(), 40);
+        for (a, b) in p.iter().zip(p.iter().skip(1)) {
+            let d = ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt();
+            assert!(d <= 0.1 + 1e-12, "{a:?} {b:?}");
+        }
+        for &(x, y) in &p {
+            let on_edge = [x, y]
+                .iter()
+                .any(|&c| c.abs() < 1e-12 || (c - 1.0).abs() < 1e-12);
+            assert!(on_edge, "({x}, {y})");
+        }
+    }
+
+    #[test]
+    fn time_marks_fall_on_multiples_of_the_interval() {
+        let trace: Vec<TraceSample> = (0..=1200)
+            .map(|k| sample(f64::from(k) * 0.01, f64::from(k)))
+            .collect();
+        let m = time_marks(&trace, 5.0);
+        assert_eq!(m.len(), 2);
+        assert!(
+            (m[0].0 - 500.0).abs() <= 1.0 && (m[1].0 - 1000.0).abs() <= 1.0,
+            "{m:?}"
+        );
+        assert!(time_marks(&[], 5.0).is_empty());
+    }
+
+    #[test]
+    fn map_ranges_hold_the_room_and_leave_room_for_the_legend() {
+        let walls = [(0.0, 0.0), (4.0, 0.0), (4.0, 3.0), (0.0, 3.0), (0.0, 0.0)];
+        let route = [(1.0, 1.0), (f64::NAN, 2.0), (5.0, 1.0)];
+        let (x, y) = map_ranges(&walls, &route);
+        assert!(x.0 < 0.0 && y.0 < 0.0 && y.1 > 3.0);
+        // The path outside the room stays in view, with space beyond it.
+        assert!(x.1 > 5.0 + 0.4 * 5.0, "{x:?}");
+        assert_eq!(map_ranges(&[], &[]), ((0.0, 1.0), (0.0, 1.0)));
+    }
+}
