@@ -326,3 +326,30 @@ fn simulate_plot_writes_both_pngs_and_record_writes_the_csv() {
     // 2 s at the 200 Hz control rate.
     assert!((399..=402).contains(&(lines.len() - 1)), "{}", lines.len());
 }
+
+#[test]
+fn simulate_plot_format_svg_writes_svg_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_phonotaxis"))
+        .args([
+            "simulate",
+            "--scenario",
+            "table2-high-p1-s0",
+            "--timeout",
+            "1",
+        ])
+        .args(["--plot-format", "svg", "--plot"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["trajectory.svg", "timeseries.svg"] {
+        let text = std::fs::read_to_string(dir.path().join(f)).unwrap();
+        assert!(text.contains("<svg") && text.contains("</svg>"), "{f}");
+    }
+    assert!(!dir.path().join("trajectory.png").exists());
+}

@@ -31,6 +31,24 @@ enum PilotArg {
     Both,
 }
 
+/// Image format of `--plot`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PlotFormat {
+    /// Bitmap images.
+    Png,
+    /// Vector images.
+    Svg,
+}
+
+impl PlotFormat {
+    fn ext(self) -> &'static str {
+        match self {
+            PlotFormat::Png => "png",
+            PlotFormat::Svg => "svg",
+        }
+    }
+}
+
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("what").required(true).args(["scenario", "table2", "random"])))]
@@ -58,9 +76,13 @@ pub struct Args {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// Write the trajectory and the time series (PNG) into DIR.
+    /// Write the trajectory over the map and the time series of the paper's
+    /// Figs. 8–10 into DIR (`trajectory.png`, `timeseries.png`).
     #[arg(long, value_name = "DIR")]
     plot: Option<PathBuf>,
+    /// Image format of `--plot`.
+    #[arg(long, value_enum, default_value = "png", requires = "plot")]
+    plot_format: PlotFormat,
     /// Write the time series of a scenario run as CSV.
     #[arg(long, value_name = "FILE.csv")]
     record: Option<PathBuf>,
@@ -305,14 +327,14 @@ fn scenario_run(
             tolerance_m: s.success.distance_tolerance_m,
         };
         plots::write_trajectory(
-            &dir.join("trajectory.png"),
+            &dir.join(format!("trajectory.{}", a.plot_format.ext())),
             &title,
             &world,
             t.samples(),
             &style,
         )?;
         plots::write_time_series(
-            &dir.join("timeseries.png"),
+            &dir.join(format!("timeseries.{}", a.plot_format.ext())),
             &s.name,
             t.samples(),
             style.r_s_m,

@@ -1,0 +1,42 @@
+//! The full lockstep loop (synthesis, localizer, pilot, plant, sensors)
+//! allocates nothing per step, with and without a trace.
+
+#![allow(clippy::unwrap_used)]
+
+use phonotaxis::config::Config;
+use phonotaxis::pilot::PilotConfig;
+use phonotaxis::rt::alloc_count::{CountingAlloc, count_allocations};
+use phonotaxis::sim::Scenario;
+use phonotaxis::sim::lockstep::{Lockstep, LoopParams};
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+#[test]
+fn lockstep_steps_allocate_nothing() {
+    for (improved, trace, name) in [
+        (false, false, "table2-none-p1-s0"),
+        (true, false, "table2-high-p1-s90"),
+        (true, true, "table2-low-p3-s45"),
+    ] {
+        let mut cfg = Config::default();
+        if improved {
+            cfg.pilot = PilotConfig::improved();
+        }
+        let s = Scenario::builtin(name).unwrap();
+        let lp = LoopParams {
+            trace,
+            ..LoopParams::default()
+        };
+        let mut l = Lockstep::new(&cfg, &s, &lp).unwrap();
+        assert!(l.step().is_none());
+        // 3 s: every rate's events (audio periods, estimates, control
+        // ticks, infrared reads) many times over.
+        let (ended, n) = count_allocations(|| (0..3000).filter_map(|_| l.step()).count());
+        assert_eq!(ended, 0, "{name} ended within 3 s");
+        assert_eq!(n, 0, "{name}: {n} allocations in 3000 steps");
+        if trace {
+            assert!(l.trace().unwrap().samples().len() >= 600);
+        }
+    }
+}
