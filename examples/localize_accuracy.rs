@@ -6,7 +6,10 @@
 //! `phonotaxis::acoustics`, runs `phonotaxis::cli::localize::process` — the
 //! code path of `phonotaxis localize` — on each file, and prints, per
 //! condition (RT60 × SNR × source), the share of files whose median valid
-//! bearing is within 5° of the true lateral angle `asin(Δ / d_m)`.
+//! bearing is within 5° of the true lateral angle `asin(Δ / d_m)`, then the
+//! totals and, with both sources pooled, each RT60 × SNR condition (the
+//! issue's "worst condition" is the last of these: RT60 0.6 s, 0 dB).
+//! A file without any valid hop counts as a miss.
 //!
 //! Run: `cargo run --release --example localize_accuracy -- [OPTIONS]`
 //!   --files N         files per condition (default 25)
@@ -302,6 +305,8 @@ fn main() {
     let sources = [Source::White, Source::Bursts];
     let mut totals: Vec<(usize, usize)> = vec![(0, 0); o.methods.len()];
     let mut worst: Vec<(f64, String)> = vec![(101.0, String::new()); o.methods.len()];
+    // Per method, per (RT60, SNR) with both sources pooled: (pass, files).
+    let mut pooled: Vec<Vec<(f64, f64, usize, usize)>> = vec![Vec::new(); o.methods.len()];
     print!(
         "{:<8} {:>5} {:<7} {:>8}",
         "RT60(s)", "SNR", "source", "T20(s)"
@@ -374,6 +379,13 @@ fn main() {
                     let pct = 100.0 * pass as f64 / res.len() as f64;
                     totals[mi].0 += pass;
                     totals[mi].1 += res.len();
+                    match pooled[mi].iter_mut().find(|c| c.0 == rt60 && c.1 == snr) {
+                        Some(c) => {
+                            c.2 += pass;
+                            c.3 += res.len();
+                        }
+                        None => pooled[mi].push((rt60, snr, pass, res.len())),
+                    }
                     if pct < worst[mi].0 {
                         worst[mi] = (pct, format!("RT60 {rt60} s, {snr} dB, {src:?}"));
                     }
@@ -392,10 +404,27 @@ fn main() {
     for (mi, m) in o.methods.iter().enumerate() {
         let (p, n) = totals[mi];
         println!(
-            "# {m:?}: {p}/{n} files = {:.1} % within 5°; worst condition {} at {:.1} %",
+            "# {m:?}: {p}/{n} files = {:.1} % within 5°; worst cell {} at {:.1} %",
             100.0 * p as f64 / n as f64,
             worst[mi].1,
             worst[mi].0
         );
+        // The conditions pool both sources: per RT60 × SNR.
+        let cells: Vec<String> = pooled[mi]
+            .iter()
+            .map(|&(rt, snr, p, n)| {
+                format!("{rt}s/{snr}dB {:.1}%", 100.0 * p as f64 / n.max(1) as f64)
+            })
+            .collect();
+        println!("# {m:?} by RT60/SNR (sources pooled): {}", cells.join(", "));
+        if let Some(&(rt, snr, p, n)) = pooled[mi]
+            .iter()
+            .max_by(|a, b| a.0.total_cmp(&b.0).then(b.1.total_cmp(&a.1)))
+        {
+            println!(
+                "# {m:?}: hardest condition (RT60 {rt} s, SNR {snr} dB, both sources): {p}/{n} = {:.1} % within 5°",
+                100.0 * p as f64 / n.max(1) as f64
+            );
+        }
     }
 }

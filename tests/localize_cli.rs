@@ -218,10 +218,28 @@ fn bad_input_gives_one_message_and_the_right_exit_code() {
         "unsupported encoding",
     );
 
+    // 64-bit float: a valid WAV this reader does not decode.
+    let mut f64wav = encode(&stereo(Encoding::Float32, FS), &x).expect("encode");
+    f64wav[32] = 16; // block align: 2 × 8 bytes
+    f64wav[34] = 64;
+    let p = d.join("float64.wav");
+    std::fs::write(&p, &f64wav).expect("write");
+    assert_fails(
+        &localize(&[p.to_str().expect("utf-8")]),
+        65,
+        "unsupported encoding",
+    );
+
     let full = encode(&stereo(Encoding::Pcm24, FS), &x).expect("encode");
     let p = d.join("cut.wav");
     std::fs::write(&p, &full[..full.len() / 2 + 1]).expect("write");
     assert_fails(&localize(&[p.to_str().expect("utf-8")]), 65, "truncated");
+    // Cut inside the fmt chunk, and inside the RIFF header.
+    for (name, len) in [("cut_fmt.wav", 30), ("cut_riff.wav", 7)] {
+        let p = d.join(name);
+        std::fs::write(&p, &full[..len]).expect("write");
+        assert_fails(&localize(&[p.to_str().expect("utf-8")]), 65, "truncated");
+    }
 
     let p = write_wav(d, "empty.wav", &stereo(Encoding::Float32, FS), &[]);
     assert_fails(&localize(&[p.to_str().expect("utf-8")]), 65, "no audio");
@@ -254,12 +272,7 @@ fn bad_input_gives_one_message_and_the_right_exit_code() {
         "--hop",
         "64",
     ]);
-    assert_eq!(
-        out.status.code(),
-        Some(65),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_fails(&out, 65, "frames of at least");
 }
 
 #[test]

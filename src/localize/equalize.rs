@@ -33,6 +33,7 @@
 //! first refresh).
 
 use super::fastmath::{fast_ln, fast_sin_cos};
+use super::gcc_phat::sum8;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
@@ -108,8 +109,7 @@ impl MinPhase {
         let (n, h) = (self.n, self.n / 2);
         match self.stage {
             0 => {
-                let mean = (pow_l.iter().sum::<f32>() + pow_r.iter().sum::<f32>())
-                    / (2 * pow_l.len()) as f32;
+                let mean = ((sum8(pow_l) + sum8(pow_r)) / (2 * pow_l.len()) as f64) as f32;
                 // A floor keeps empty bins (digital silence) out of −∞.
                 let eps = 1e-6 * mean + 1e-30;
                 for ((z, &pl), &pr) in self.buf[..=h].iter_mut().zip(pow_l).zip(pow_r) {

@@ -259,9 +259,11 @@ impl GccPhat {
         self.phat();
         self.inverse(corr);
         let band = self.k_lo..self.k_lo + self.bins;
-        let el: f32 = self.pow_l[band.clone()].iter().sum();
-        let er: f32 = self.pow_r[band].iter().sum();
-        self.energy_norm = (el * er).sqrt();
+        // Eight accumulators: a plain `sum()` of f32 is one serial chain of
+        // additions (it may not be reordered), a fifth of the hop's time.
+        let el = sum8(&self.pow_l[band.clone()]);
+        let er = sum8(&self.pow_r[band]);
+        self.energy_norm = (el * er).sqrt() as f32;
     }
 
     /// Step 2: averages the cross spectrum and the powers of bins `0..=N/2`.
@@ -370,10 +372,15 @@ impl GccPhat {
             let z = self.half[i / 2];
             if i % 2 == 0 { z.re } else { z.im }
         };
+        // Lag τ = j − m is stored at index τ mod N: the negative lags at the
+        // end of the buffer, the others at its start (no division per lag).
         let m = self.max_lag;
-        for (j, c) in corr.iter_mut().enumerate() {
-            // Lag τ = j − m, stored at index τ mod N.
-            *c = at((j + n - m) % n);
+        let (neg, pos) = corr.split_at_mut(m);
+        for (j, c) in neg.iter_mut().enumerate() {
+            *c = at(n - m + j);
+        }
+        for (j, c) in pos.iter_mut().enumerate() {
+            *c = at(j);
         }
     }
 
@@ -408,7 +415,7 @@ impl GccPhat {
 
 /// `Σ x` with eight accumulators (vectorizes), in f64 at the end.
 #[inline(always)]
-fn sum8(x: &[f32]) -> f64 {
+pub(super) fn sum8(x: &[f32]) -> f64 {
     let mut acc = [0.0f32; 8];
     let c = x.chunks_exact(8);
     let tail: f32 = c.remainder().iter().sum();

@@ -4,17 +4,16 @@
 //! through it and its two neighbours; the vertex gives the sub-sample
 //! offset `δ = (y₋ − y₊) / (2·(y₋ − 2y₀ + y₊))`, clamped to ±0.5.
 //!
-//! Why parabolic: the band-limited GCC-PHAT peak is smooth over several
-//! samples (an 8 kHz band at 48 kHz makes its main lobe about six samples
-//! wide), where a parabola is a close fit: for a sinc-shaped peak band-limited
-//! to a third of Nyquist its bias is at most 0.011 sample (0.015° at
-//! broadside for 0.3 m at 48 kHz; `tests/localize_grid.rs` checks the
-//! fractional-delay grid), far under the 5° target, for three loads and a
-//! division. Sinc or Newton refinement on the spectrum would remove that
-//! bias at ~170 complex operations per iteration: not worth it. The
-//! full-band NCC peak is sharper (main lobe ±1 sample), where the parabola's
-//! bias grows to about 0.12 sample (0.16° at broadside): one more reason
-//! GCC-PHAT is the default.
+//! Why parabolic: three loads and a division, and a close fit wherever the
+//! peak is smooth over several samples (a peak band-limited to a third of
+//! Nyquist: bias at most 0.011 sample). It is the whole refinement for the
+//! paper's NCC, whose full-band peak is sharp (main lobe ±1 sample), so the
+//! parabola's bias grows there to about 0.12 sample (0.16° at broadside for
+//! 0.3 m at 48 kHz). GCC-PHAT's default band (200 Hz – 20 kHz) makes its
+//! peak just as sharp, so [`super::gcc_phat`] starts from the parabola's
+//! vertex and adds one Newton step on the derivative of the band-limited
+//! correlation, summed over the band bins, which removes that bias
+//! (`tests/localize_grid.rs` checks a fractional-delay grid to 0.02 sample).
 //!
 //! Invariants: total on any input, NaN included (a NaN never wins the
 //! comparison); a peak on the first or last searched lag is reported as not
