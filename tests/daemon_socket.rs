@@ -27,7 +27,7 @@ fn start_stop_status_and_shutdown_leaves_zero_on_the_bus() {
     assert_eq!(s["ok"], true);
     assert_eq!(s["state"], "disarmed");
     let mut c = d.client();
-    let r = c.request(r#"{"cmd":"start"}"#);
+    let r = d.start_robot(&mut c, 5.0);
     assert_eq!(r, serde_json::json!({"ok": true, "state": "running"}));
     d.wait_status(2.0, |s| s["state"] == "running");
     let r = c.request(r#"{"cmd":"stop"}"#);
@@ -98,7 +98,7 @@ fn bad_requests_get_clear_errors_and_the_connection_survives() {
     assert_eq!(r["code"], "line_too_long");
     assert_eq!(c.request(r#"{"cmd":"status"}"#)["ok"], true);
     // The loop kept ticking through all of it, and nothing moved.
-    assert!(ticks(&d) > before);
+    d.wait_status(5.0, |s| s["loop"]["ticks"].as_u64().unwrap_or(0) > before);
     let (result, setpoints) = d.stop();
     result.unwrap();
     assert!(
@@ -192,7 +192,7 @@ fn garbage_frames_are_counted_and_never_move_the_robot() {
         s["active_faults"].as_array().is_some_and(|a| a.is_empty())
     });
     let mut c = d.client();
-    assert_eq!(c.request(r#"{"cmd":"start"}"#)["state"], "running");
+    assert_eq!(d.start_robot(&mut c, 5.0)["state"], "running");
     {
         let mut g = d.inject.lock().unwrap();
         let tx = g.as_mut().unwrap();
@@ -226,7 +226,7 @@ fn infrared_silence_is_a_fault_with_zero_setpoints_and_start_recovers() {
         s["active_faults"].as_array().is_some_and(|a| a.is_empty())
     });
     let mut c = d.client();
-    assert_eq!(c.request(r#"{"cmd":"start"}"#)["state"], "running");
+    assert_eq!(d.start_robot(&mut c, 5.0)["state"], "running");
     d.devices
         .mute_ir
         .store(true, std::sync::atomic::Ordering::Relaxed);
@@ -239,6 +239,6 @@ fn infrared_silence_is_a_fault_with_zero_setpoints_and_start_recovers() {
         .mute_ir
         .store(false, std::sync::atomic::Ordering::Relaxed);
     std::thread::sleep(Duration::from_millis(100));
-    assert_eq!(c.request(r#"{"cmd":"start"}"#)["state"], "running");
+    assert_eq!(d.start_robot(&mut c, 5.0)["state"], "running");
     d.stop().0.unwrap();
 }

@@ -28,7 +28,7 @@ pub fn classify(err: &anyhow::Error) -> Exit {
                 D::Socket(crate::daemon::socket::SocketError::InUse(_)) => {
                     return Exit::Unavailable;
                 }
-                D::Controller(_) | D::Localizer(_) | D::Protocol(_) => return Exit::Config,
+                D::Pilot(_) | D::Localizer(_) | D::Protocol(_) => return Exit::Config,
                 D::Socket(_) | D::Start(_) => return Exit::Unavailable,
             }
         }

@@ -27,7 +27,8 @@
 use super::sensors::SensorSnapshot;
 use super::state::{Command, Drive, Faults, Machine, Refused, RunState};
 use crate::clock::Time;
-use crate::controller::{self, Controller, Inputs, MAX_IR_SENSORS, Params, SoundInput};
+use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
+use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::localize::Estimate;
 use crate::protocol::can::{
     BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, Transition,
@@ -40,8 +41,9 @@ pub const TX_FAILURES_BEFORE_FAULT: u32 = 3;
 /// The tunable part of the core: controller parameters and timeouts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoreConfig {
-    /// Controller parameters (from `[robot]` and `[controller]`).
-    pub params: Params,
+    /// Pilot parameters (from `[robot]`, `[controller]` and `[pilot]`):
+    /// the same pilot the simulator drives.
+    pub params: PilotParams,
     /// Nominal tick period.
     pub period: Duration,
     /// `control.ir_timeout_s`.
@@ -54,9 +56,9 @@ pub struct CoreConfig {
 
 impl CoreConfig {
     /// From a validated configuration.
-    pub fn from_config(c: &crate::config::Config) -> Result<Self, controller::ControllerError> {
+    pub fn from_config(c: &crate::config::Config) -> Result<Self, PilotError> {
         Ok(CoreConfig {
-            params: Params::new(&c.robot, &c.controller)?,
+            params: PilotParams::from_config(c)?,
             period: Duration::from_secs_f64(1.0 / c.control.rate_hz),
             ir_timeout: Duration::from_secs_f64(c.control.ir_timeout_s),
             encoder_timeout: Duration::from_secs_f64(c.control.encoder_timeout_s),
@@ -181,7 +183,7 @@ pub struct TickIn<'a> {
 pub struct ControlCore {
     cfg: CoreConfig,
     machine: Machine,
-    controller: Controller,
+    pilot: Pilot,
     profile: CanProfile,
     last_tick: Option<Time>,
     mode_sent: Mode,
@@ -209,7 +211,7 @@ impl ControlCore {
         ControlCore {
             cfg,
             machine: Machine::new(autostart),
-            controller: Controller::from_params(cfg.params),
+            pilot: Pilot::from_params(cfg.params),
             profile,
             last_tick: None,
             mode_sent: Mode::Disarmed,
@@ -220,7 +222,7 @@ impl ControlCore {
 
     /// Replaces the tunable configuration at a tick boundary.
     pub fn set_config(&mut self, cfg: CoreConfig) {
-        self.controller.set_params(cfg.params);
+        self.pilot.set_params(cfg.params);
         self.cfg = cfg;
     }
 
@@ -243,7 +245,7 @@ impl ControlCore {
     /// The fault causes present in `s` at `now`.
     pub fn active_faults(&self, now: Time, s: &SensorSnapshot) -> Faults {
         let mut f = Faults::NONE;
-        let n_ir = self.cfg.params.ir_count;
+        let n_ir = self.cfg.params.real_ir;
         if n_ir > 0 && Self::stale(now, s.oldest_ir(n_ir), self.cfg.ir_timeout) {
             f |= Faults::IR_STALE;
         }
@@ -277,10 +279,10 @@ impl ControlCore {
         f
     }
 
-    fn inputs(&self, now: Time, s: &SensorSnapshot, est: Option<&Estimate>) -> Inputs {
-        let mut inputs = Inputs {
+    fn inputs(&self, now: Time, s: &SensorSnapshot, est: Option<&Estimate>) -> PilotInputs {
+        let mut inputs = PilotInputs {
             sound: SoundInput::none(),
-            ..Inputs::default()
+            ..PilotInputs::default()
         };
         inputs.sound = match est {
             Some(e) => SoundInput {
@@ -291,7 +293,7 @@ impl ControlCore {
             },
             None => SoundInput::none(),
         };
-        let n = self.cfg.params.ir_count.min(MAX_IR_SENSORS);
+        let n = self.cfg.params.real_ir.min(MAX_IR_SENSORS);
         for (slot, r) in inputs.ir.iter_mut().zip(&s.ir).take(n) {
             *slot = match r {
                 Some(r) if now.saturating_since(r.t) <= self.cfg.ir_timeout => {
@@ -300,6 +302,16 @@ impl ControlCore {
                 _ => controller::IrReading::missing(),
             };
         }
+        // Odometry for the pilot's improvements: both wheels, both fresh.
+        let fresh = |side: usize| {
+            s.encoders[side]
+                .filter(|e| now.saturating_since(e.t) <= self.cfg.encoder_timeout)
+                .map(|e| e.value.position_rad)
+        };
+        inputs.wheel_angles_rad = match (fresh(0), fresh(1)) {
+            (Some(l), Some(r)) => Some([l, r]),
+            _ => None,
+        };
         inputs
     }
 
@@ -317,9 +329,9 @@ impl ControlCore {
         let r = self.machine.command(cmd, active);
         if r.is_ok() {
             match cmd {
-                Command::Start => self.controller.arm(),
-                Command::Stop => self.controller.command_stop(),
-                Command::EStop => self.controller.estop(),
+                Command::Start => self.pilot.arm(),
+                Command::Stop => self.pilot.command_stop(),
+                Command::EStop => self.pilot.estop(),
             }
         }
         r
@@ -341,7 +353,7 @@ impl ControlCore {
         self.last_tick = Some(now);
         let inputs = self.inputs(now, s, input.estimate);
 
-        let at_rest = self.controller.mode() == controller::Mode::Disarmed;
+        let at_rest = self.pilot.mode() == controller::Mode::Disarmed;
         let drive = self.machine.tick(active, at_rest);
         let mut out = None;
         let (mode, left, right) = match drive {
@@ -350,18 +362,18 @@ impl ControlCore {
                 (Mode::Disarmed, 0.0, 0.0)
             }
             Drive::Run | Drive::Ramp => {
-                if self.controller.mode() == controller::Mode::Disarmed && drive == Drive::Run {
+                if self.pilot.mode() == controller::Mode::Disarmed && drive == Drive::Run {
                     // Autostart (or a start that raced a fault) arms here.
-                    self.controller.arm();
+                    self.pilot.arm();
                 }
-                let o = self.controller.step(&inputs, dt_s);
+                let o = self.pilot.step(&inputs, dt_s);
                 out = Some(o);
                 if o.fault.is_some() {
                     active |= Faults::NON_FINITE;
                     self.machine.report(Faults::NON_FINITE);
-                    self.controller.estop();
+                    self.pilot.estop();
                     (Mode::Disarmed, 0.0, 0.0)
-                } else if self.controller.mode() == controller::Mode::Disarmed {
+                } else if self.pilot.mode() == controller::Mode::Disarmed {
                     // The stop ramp reached zero in this step.
                     self.machine.ramp_done();
                     (Mode::Disarmed, 0.0, 0.0)
@@ -370,13 +382,13 @@ impl ControlCore {
                 }
             }
             Drive::Zero => {
-                if self.controller.mode() != controller::Mode::Disarmed {
-                    self.controller.estop();
+                if self.pilot.mode() != controller::Mode::Disarmed {
+                    self.pilot.estop();
                 }
                 (Mode::Disarmed, 0.0, 0.0)
             }
             Drive::EStop => {
-                self.controller.estop();
+                self.pilot.estop();
                 (Mode::Estop, 0.0, 0.0)
             }
         };
@@ -398,7 +410,7 @@ impl ControlCore {
                 // Not representable on the wire: a fault, and zero instead.
                 active |= Faults::NON_FINITE;
                 self.machine.report(Faults::NON_FINITE);
-                self.controller.estop();
+                self.pilot.estop();
                 let zero = self
                     .profile
                     .encode_setpoint(0.0, 0.0, Mode::Disarmed)
@@ -434,7 +446,7 @@ impl ControlCore {
             yaw_rate_radps: out.map_or(0.0, |o| o.yaw_rate_radps),
             sound: inputs.sound,
             estimate: input.estimate.copied(),
-            ir_age_s: s.oldest_ir(self.cfg.params.ir_count).map(|t| age(now, t)),
+            ir_age_s: s.oldest_ir(self.cfg.params.real_ir).map(|t| age(now, t)),
             encoder_age_s: [0, 1].map(|i| s.encoders[i].map(|e| age(now, e.t))),
             heartbeat_age_s: [0, 1].map(|i| s.drivers[i].map(|d| age(now, d.t))),
             bus: s.bus,
@@ -695,7 +707,7 @@ mod tests {
             speed = b.setpoint(&out).1;
         }
         assert!(speed > 0.5, "cruising: {speed}");
-        let decel = b.core.config().params.ctl.stop_decel_radps2;
+        let decel = b.core.config().params.controller.ctl.stop_decel_radps2;
         let dt = b.core.config().period.as_secs_f64();
         let mut cmd = Some(Command::Stop);
         let mut prev = speed;

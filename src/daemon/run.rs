@@ -87,7 +87,7 @@ pub enum DaemonError {
     Socket(#[from] SocketError),
     /// The controller configuration is unusable.
     #[error(transparent)]
-    Controller(#[from] crate::controller::ControllerError),
+    Pilot(#[from] crate::pilot::PilotError),
     /// The localizer configuration is unusable.
     #[error(transparent)]
     Localizer(#[from] LocalizeError),

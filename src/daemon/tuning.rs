@@ -25,7 +25,7 @@ use std::path::Path;
 /// Sections whose keys may change while the robot runs; they are applied at
 /// a tick boundary. Everything else (devices, CAN ids, rates, socket) only
 /// takes effect at restart.
-pub const LIVE_SECTIONS: &[&str] = &["controller", "robot", "localizer"];
+pub const LIVE_SECTIONS: &[&str] = &["controller", "robot", "pilot", "localizer"];
 
 /// Why a tuning request was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]

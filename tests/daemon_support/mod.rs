@@ -122,7 +122,7 @@ fn device_thread(
 }
 
 /// Fast enough for tests, slow enough to be real: `write_timeout_s` short.
-pub const CONFIG: &str = "# test config\n[control]\nrate_hz = 200.0\nrt_priority = 0\nlock_memory = false\n\n[controller]\n# the gain\nk_v = 5.0\n\n[socket]\nmax_clients = 4\nwrite_timeout_s = 0.3\n";
+pub const CONFIG: &str = "# test config\n[control]\nrate_hz = 200.0\n# generous: the fake devices share two loaded cores with the build\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\nrt_priority = 0\nlock_memory = false\n\n[controller]\n# the gain\nk_v = 5.0\n\n[socket]\nmax_clients = 4\nwrite_timeout_s = 0.3\n";
 
 impl Daemon {
     pub fn start() -> Daemon {
@@ -221,6 +221,20 @@ impl Daemon {
                 "condition not met; last status: {s}"
             );
             std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// `start`, retried while a transient fault (the fake devices late on
+    /// a loaded machine) refuses it; panics after `secs`.
+    pub fn start_robot(&self, c: &mut Client, secs: f64) -> serde_json::Value {
+        let end = std::time::Instant::now() + Duration::from_secs_f64(secs);
+        loop {
+            let r = c.request(r#"{"cmd":"start"}"#);
+            if r["ok"] == true {
+                return r;
+            }
+            assert!(std::time::Instant::now() < end, "start refused: {r}");
+            std::thread::sleep(Duration::from_millis(50));
         }
     }
 

@@ -55,7 +55,7 @@ pub enum HubError {
     NoFile,
     /// The new configuration cannot drive the controller.
     #[error("{0}")]
-    Controller(#[from] crate::controller::ControllerError),
+    Pilot(#[from] crate::pilot::PilotError),
     /// The new configuration cannot drive the localizer.
     #[error("{0}")]
     Localizer(#[from] LocalizeError),
