@@ -30,8 +30,9 @@ use crate::clock::Time;
 use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
 use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::localize::Estimate;
+use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
-    BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, Transition,
+    BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, ProfileKind, Transition,
 };
 use std::time::Duration;
 
@@ -258,8 +259,14 @@ impl ControlCore {
                 f |= Faults::HEARTBEAT_LOST;
             }
             if let Some(d) = hb {
+                // A rejected setpoint is reported, not a fault: the driver
+                // kept the previous one and its watchdog still runs.
+                let benign = match self.profile.kind() {
+                    ProfileKind::Phonotaxis => u32::from(status_flags::SETPOINT_REJECTED),
+                    ProfileKind::Odrive => 0,
+                };
                 if matches!(d.value.state, DriverState::Fault | DriverState::Init)
-                    || d.value.errors != 0
+                    || d.value.errors & !benign != 0
                 {
                     f |= Faults::DRIVER_ERROR;
                 }
@@ -519,6 +526,11 @@ mod tests {
 
         /// Feeds one round of device frames; `ir` for every sensor.
         fn feed(&mut self, ir: IrReading, driver: DriverState) {
+            self.feed_flags(ir, driver, 0);
+        }
+
+        /// [`Self::feed`] with the drivers reporting `errors`.
+        fn feed_flags(&mut self, ir: IrReading, driver: DriverState, errors: u32) {
             self.counter = self.counter.wrapping_add(1);
             let t = self.now;
             for side in Side::BOTH {
@@ -529,7 +541,7 @@ mod tests {
                 self.hub.on_frame(&f, t);
                 let st = DriverStatus {
                     state: driver,
-                    errors: 0,
+                    errors,
                     supply_v: Some(24.0),
                     temperature_c: Some(30.0),
                     counter: Some(self.counter),
@@ -583,6 +595,21 @@ mod tests {
         assert!(err.to_string().contains("heartbeat"), "{err}");
         assert_eq!(out.status.state, RunState::Disarmed);
         assert_eq!(b.setpoint(&out).0, Mode::Disarmed);
+    }
+
+    #[test]
+    fn a_rejected_setpoint_is_no_fault_but_other_driver_flags_are() {
+        use crate::protocol::can::phonotaxis::status_flags as fl;
+        let mut b = Bench::new(false);
+        let rejected = u32::from(fl::SETPOINT_REJECTED);
+        b.feed_flags(IrReading::NoTarget, DriverState::Disarmed, rejected);
+        let out = b.tick(Some(Command::Start), None);
+        assert_eq!(out.reply, Some(Ok(RunState::Running)));
+        let hot = u32::from(fl::OVERTEMPERATURE) | rejected;
+        b.feed_flags(IrReading::NoTarget, DriverState::Running, hot);
+        let out = b.tick(None, None);
+        assert_eq!(out.status.state, RunState::Fault);
+        assert_eq!(b.setpoint(&out).1, 0.0);
     }
 
     #[test]

@@ -21,6 +21,7 @@
 //! (same seed, bit-identical results); queries and steps do not allocate.
 
 pub mod geometry;
+pub mod hardware;
 pub mod lockstep;
 pub mod mics;
 pub mod onboard;
@@ -37,6 +38,7 @@ pub mod table2;
 pub mod world;
 
 pub use geometry::{Polygon, Segment, Vec2};
+pub use hardware::{Hardware, WorldEnd};
 pub use lockstep::{Lockstep, LoopError, LoopParams, Outcome, RunSummary};
 pub use mics::{BurstSpec, MicParams, MicSynth};
 pub use paths::{PathParams, SoundPaths, Tap, TapKind, TapList};
