@@ -17,6 +17,7 @@ mod logging;
 pub mod paths;
 mod run;
 mod run_sim;
+mod sim_node;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -48,6 +49,9 @@ enum Command {
     Run(run::Args),
     /// Talk to a running daemon over its control socket.
     Ctl(ctl::Args),
+    /// The robot's hardware, simulated in real time on a CAN interface and
+    /// an ALSA playback device (the HIL rig's other end).
+    SimNode(sim_node::Args),
 }
 
 /// Entry point called by `main.rs`.
@@ -66,6 +70,7 @@ pub fn main() -> ExitCode {
         Command::Localize(a) => localize::run(&a),
         Command::Run(a) => run::run(&a),
         Command::Ctl(a) => ctl::run(&a),
+        Command::SimNode(a) => sim_node::run(&a),
     };
     match result {
         Ok(code) => code,

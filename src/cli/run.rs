@@ -30,7 +30,7 @@ pub struct Args {
     #[arg(long)]
     pub sim: bool,
     /// Scenario for `--sim` (a built-in name or a TOML file).
-    #[arg(long, requires = "sim", default_value = "table2-low-p1-s0")]
+    #[arg(long, requires = "sim", default_value = "table2-none-p1-s45")]
     pub scenario: String,
     /// Seed of the simulated world's noise (`--sim`).
     #[arg(long, requires = "sim", default_value_t = 1)]
@@ -118,7 +118,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         notifier,
     };
     if args.sim {
-        return super::run_sim::run(args, opts, shutdown);
+        return super::run_sim::run(args, opts, &shutdown);
     }
     let backend = hardware_backend(&config)?;
     tracing::info!(

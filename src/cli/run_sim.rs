@@ -1,16 +1,201 @@
 //! `phonotaxis run --sim`: the daemon on the built-in simulator.
+//!
+//! The daemon's real threads, control socket and safety logic run
+//! unchanged; only the backend differs: its CAN ports are an in-memory bus
+//! and its audio source an in-memory link, both ending at a simulated robot
+//! ([`HardwareNode`]) that a thread steps in real time. Progress (the
+//! truth of the simulated world next to the daemon's state) goes to stderr
+//! once a second.
 
 use super::run::Args;
-use crate::daemon::run::RunOptions;
+use crate::clock::Clock;
+use crate::daemon::audio::AudioSource;
+use crate::daemon::can::{CanIoError, CanRx, CanTx, MemoryBus};
+use crate::daemon::run::{Backend, RunOptions, run as run_daemon};
+use crate::daemon::socket::hub::Hub;
+use crate::protocol::can::DriverState;
+use crate::sim::{LoopParams, Outcome, lockstep::calibrated, scenario::Scenario};
+use crate::simnode::audio_link;
+use crate::simnode::node::{HardwareNode, NodeStatus};
+use crate::simnode::realtime::{self, NodeControl, Ports};
+use anyhow::Context as _;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::Duration;
+
+fn scenario(name: &str) -> anyhow::Result<Scenario> {
+    let p = std::path::Path::new(name);
+    if p.exists() {
+        return Scenario::from_file(p).with_context(|| format!("scenario file {name}"));
+    }
+    Scenario::builtin(name).with_context(|| {
+        format!(
+            "unknown scenario `{name}` (built-in: {}, table2-<none|low|high>-p<1|2|3>-s<0|45|90>)",
+            Scenario::builtin_names().join(", ")
+        )
+    })
+}
+
+/// One progress line.
+fn progress(s: &NodeStatus, hub: Option<&Arc<Hub>>) -> String {
+    let daemon = hub.map_or_else(
+        || "starting".to_owned(),
+        |h| {
+            let c = h.status();
+            let bearing = c.estimate.filter(|e| e.valid).map_or_else(
+                || "  --  ".to_owned(),
+                |e| format!("{:+5.1}°", e.bearing_rad.to_degrees()),
+            );
+            format!("daemon {:<9} heard {bearing}", c.state.name())
+        },
+    );
+    let wheels = match s.drivers {
+        [DriverState::Running, DriverState::Running] => format!(
+            "wheels {:+5.1} {:+5.1} rad/s",
+            s.command_radps[0], s.command_radps[1]
+        ),
+        [l, r] if l == r => format!("drivers {l:?}").to_lowercase(),
+        [l, r] => format!("drivers {l:?}/{r:?}").to_lowercase(),
+    };
+    format!(
+        "t {:6.1} s  {daemon}  {wheels}  robot at ({:5.2}, {:5.2}) m  speaker {:4.2} m {:+6.1}°  clearance {:4.2} m",
+        s.t_s,
+        s.pose[0],
+        s.pose[1],
+        s.distance_m,
+        s.bearing_rad.to_degrees(),
+        s.clearance_m,
+    )
+}
 
 /// Runs the daemon against the simulated robot.
 pub fn run(
-    _args: &Args,
-    _opts: RunOptions,
-    _shutdown: Arc<AtomicBool>,
+    args: &Args,
+    mut opts: RunOptions,
+    shutdown: &Arc<AtomicBool>,
 ) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("the simulator backend is not built yet")
+    let sc = scenario(&args.scenario)?;
+    let sc = Scenario {
+        seed: args.seed,
+        ..sc
+    };
+    let lp = LoopParams::default();
+    let node = HardwareNode::new(&opts.config, &sc, &lp).context("simulated robot")?;
+    // Eq. 8 needs a reference level: the free-field calibration a user
+    // would do with this speaker, unless the config has one.
+    let hw = node.hardware();
+    opts.config.localizer = calibrated(
+        &opts.config.localizer,
+        hw.mic_params(),
+        hw.speaker_level_db(),
+        &lp,
+    );
+    let cfg = opts.config.clone();
+    let clock: Arc<dyn Clock> = Arc::clone(&opts.clock);
+
+    let (to_node, from_daemon) = MemoryBus::link(4096, Duration::from_millis(20));
+    let (to_daemon, daemon_rx) = MemoryBus::link(4096, Duration::from_millis(20));
+    let period = cfg.audio.period_frames as usize;
+    let rate = cfg.audio.rate_hz;
+    let (mut feed, source) = audio_link::link(rate as usize / 2, period, rate);
+    let can_ports = Mutex::new(Some((
+        Box::new(daemon_rx) as Box<dyn CanRx>,
+        Box::new(to_node) as Box<dyn CanTx>,
+    )));
+    let audio_port = Mutex::new(Some(Box::new(source) as Box<dyn AudioSource>));
+    let backend = Backend {
+        open_can: Box::new(move || {
+            can_ports
+                .lock()
+                .ok()
+                .and_then(|mut g| g.take())
+                .ok_or(CanIoError::Closed)
+        }),
+        open_audio: Box::new(move || {
+            audio_port
+                .lock()
+                .ok()
+                .and_then(|mut g| g.take())
+                .ok_or_else(|| crate::daemon::audio::AudioError::Open {
+                    device: "sim".to_owned(),
+                    what: "reopen of the simulated microphones",
+                    errno: libc::ENODEV,
+                })
+        }),
+        emergency_tx: None,
+    };
+
+    let control = Arc::new(NodeControl::default());
+    let hub: Arc<OnceLock<Arc<Hub>>> = Arc::new(OnceLock::new());
+    let verdict: Arc<Mutex<Option<Outcome>>> = Arc::new(Mutex::new(None));
+    let exit_on_arrival = args.exit_on_arrival;
+    let node_thread = {
+        let control = Arc::clone(&control);
+        let hub = Arc::clone(&hub);
+        let verdict = Arc::clone(&verdict);
+        let shutdown = Arc::clone(shutdown);
+        let clock = Arc::clone(&clock);
+        let can = cfg.can.clone();
+        let mut node = node;
+        std::thread::Builder::new()
+            .name("sim-robot".into())
+            .spawn(move || {
+                let mut to_daemon = to_daemon;
+                let mut audio = |b: &[f32], t| feed.push(b, t);
+                let ports = Ports {
+                    from_daemon,
+                    to_daemon: &mut to_daemon,
+                    audio: &mut audio,
+                };
+                let mut reported = false;
+                realtime::run(
+                    &mut node,
+                    clock.as_ref(),
+                    ports,
+                    &control,
+                    &can,
+                    Duration::from_secs(1),
+                    |s| {
+                        eprintln!("{}", progress(s, hub.get()));
+                        if let (Some(end), false) = (s.end, reported) {
+                            reported = true;
+                            eprintln!(
+                                "simulated robot: {} at t = {:.1} s ({:.2} m from the speaker, {:+.1}°)",
+                                end.outcome.as_str(),
+                                end.time_s,
+                                end.final_distance_m,
+                                end.final_bearing_deg
+                            );
+                            if let Ok(mut v) = verdict.lock() {
+                                *v = Some(end.outcome);
+                            }
+                            if exit_on_arrival {
+                                shutdown.store(true, Ordering::Relaxed);
+                            }
+                        }
+                    },
+                );
+            })
+            .context("spawn the simulated robot")?
+    };
+    tracing::info!(
+        scenario = %args.scenario,
+        seed = args.seed,
+        socket = %cfg.socket.path,
+        "starting on the simulator; try: phonotaxis ctl --socket {} start",
+        cfg.socket.path
+    );
+    let hub_slot = Arc::clone(&hub);
+    let result = run_daemon(&opts, backend, shutdown, move |h, _| {
+        let _ = hub_slot.set(Arc::clone(h));
+    });
+    control.stop.store(true, Ordering::Relaxed);
+    let _ = node_thread.join();
+    result?;
+    let outcome = verdict.lock().ok().and_then(|v| *v);
+    Ok(match (exit_on_arrival, outcome) {
+        (true, Some(Outcome::Success)) | (false, _) => ExitCode::SUCCESS,
+        (true, _) => ExitCode::FAILURE,
+    })
 }

@@ -28,8 +28,8 @@ use super::sensors::SensorSnapshot;
 use super::state::{Command, Drive, Faults, Machine, Refused, RunState};
 use crate::clock::Time;
 use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
-use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::localize::Estimate;
+use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
     BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, ProfileKind, Transition,
@@ -225,6 +225,14 @@ impl ControlCore {
     pub fn set_config(&mut self, cfg: CoreConfig) {
         self.pilot.set_params(cfg.params);
         self.cfg = cfg;
+    }
+
+    /// A new transmit port: the drivers heard none of the frames sent
+    /// before (or have timed out since). They arm only on a disarmed →
+    /// velocity edge, so the next motion starts with one disarmed frame,
+    /// exactly as after an estop.
+    pub fn port_replaced(&mut self) {
+        self.mode_sent = Mode::Estop;
     }
 
     /// The configuration in use.
@@ -610,6 +618,25 @@ mod tests {
         let out = b.tick(None, None);
         assert_eq!(out.status.state, RunState::Fault);
         assert_eq!(b.setpoint(&out).1, 0.0);
+    }
+
+    #[test]
+    fn a_new_port_gets_the_disarmed_edge_before_motion() {
+        // Regression: with autostart the first frame on a fresh port was a
+        // velocity frame, and drivers that arm on the edge only never moved.
+        let mut b = Bench::new(true);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        let e = est(b.now, 0.3, 2.0);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        b.core.port_replaced();
+        b.feed(IrReading::NoTarget, DriverState::Running);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(b.setpoint(&out), (Mode::Disarmed, 0.0, 0.0));
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        assert_eq!(out.status.state, RunState::Running);
     }
 
     #[test]

@@ -174,6 +174,7 @@ pub fn run_control(
         // closed on the receive thread, so nothing is freed here.
         if ports.tx_replace.take_into(&mut ports.tx) {
             tx_failed = false;
+            core.port_replaced();
         }
 
         let shutting_down = shutdown.load(Ordering::Relaxed);

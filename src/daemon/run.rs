@@ -191,9 +191,13 @@ pub fn run(
     let (loc_post, loc_take) = mailbox::mailbox::<Localizer>();
     let (mut tx_post, tx_take) = mailbox::mailbox::<Box<dyn CanTx>>();
 
+    // The input threads stop only after the control thread: its stop ramp
+    // needs fresh sensors, or it would fault to an abrupt zero.
+    let io_stop = Arc::new(AtomicBool::new(false));
+
     // Audio thread.
     let audio = {
-        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(shutdown));
+        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(&io_stop));
         let mut open = backend.open_audio;
         let backoff = Duration::from_secs_f64(cfg.audio.reopen_backoff_max_s);
         let mut sink = LocalizerSink {
@@ -208,7 +212,7 @@ pub fn run(
 
     // CAN receive thread.
     let can_rx = {
-        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(shutdown));
+        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(&io_stop));
         let mut open = backend.open_can;
         let mut hub = SensorHub::new(rx_profile);
         let mut out = sensors_w;
@@ -310,6 +314,7 @@ pub fn run(
     });
 
     let control_result = control.join();
+    io_stop.store(true, Ordering::SeqCst);
     let audio_result = audio.join();
     let can_result = can_rx.join();
     if control_result.is_err() {

@@ -6,3 +6,5 @@
 pub mod alsa_play;
 pub mod audio_link;
 pub mod driver;
+pub mod node;
+pub mod realtime;
