@@ -1,0 +1,507 @@
+//! The HIL suite proper: the real `phonotaxis run` on vcan0 and the
+//! Loopback capture device, against `phonotaxis sim-node` playing the
+//! robot's hardware on vcan0 and the Loopback playback device (issue 6,
+//! cases a–h).
+//!
+//! Every test is ignored: a plain `cargo test` on a machine without vcan
+//! reports them as not run; `scripts/hil` runs them in the VM (or natively
+//! with `--native`), one at a time (they share vcan0 and the card).
+//!
+//! The rig's configuration (`rig_config`) differs from the shipped default
+//! only where the emulated machine needs it: feedback timeouts of 0.5–1 s
+//! instead of 0.1–0.35 s (a TCG guest stalls for tens of ms), and the
+//! socket in the test's directory. Waits are deadlines on conditions, never
+//! sleeps that assert speed.
+
+mod hil_support;
+
+use hil_support::{
+    ChildGuard, LOOPBACK_CAPTURE, LOOPBACK_PLAYBACK, can_iface, out_dir, phonotaxis_bin,
+};
+use phonotaxis::protocol::can::{CanConfig, Command as DevCommand, DeviceCodec, Frame, Mode};
+use serde_json::Value;
+use socketcan::{CanFilter, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{ChildStdin, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The daemon's config for the rig.
+fn rig_config(dir: &Path, reference_level_db: f64, improved: bool) -> String {
+    let pilot = if improved {
+        "\n[pilot.memory]\nenabled = true\n[pilot.front_back]\nenabled = true\n\
+         [pilot.search]\nenabled = true\n[pilot.steer]\nenabled = true\n\
+         [pilot.scan]\nenabled = true\n"
+    } else {
+        ""
+    };
+    format!(
+        "# HIL rig\n[can]\ninterface = \"{}\"\nsetpoint_timeout_s = 0.5\n\n\
+         [audio]\ndevice = \"{LOOPBACK_CAPTURE}\"\n\n\
+         [control]\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\n\n\
+         [localizer]\nreference_level_db = {reference_level_db}\n\n\
+         [socket]\npath = \"{}\"\n{pilot}",
+        can_iface(),
+        dir.join("control.sock").display()
+    )
+}
+
+/// Everything a test runs: sim-node, the daemon, their directory.
+struct Rig {
+    dir: tempfile::TempDir,
+    config: PathBuf,
+    node: ChildGuard,
+    node_in: ChildStdin,
+    node_status: Arc<Mutex<Option<Value>>>,
+    daemon: ChildGuard,
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("run a command");
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+impl Rig {
+    fn start(scenario: &str, improved: bool) -> Rig {
+        let dir = tempfile::tempdir().expect("a temp dir");
+        let cal = run_ok(Command::new(phonotaxis_bin()).args([
+            "sim-node",
+            "--scenario",
+            scenario,
+            "--print-calibration",
+        ]));
+        let cal: f64 = cal.trim().parse().expect("a calibration level");
+        let config = dir.path().join("phonotaxis.toml");
+        std::fs::write(&config, rig_config(dir.path(), cal, improved)).expect("write the config");
+        let mut node = ChildGuard::new(
+            Command::new(phonotaxis_bin())
+                .args(["sim-node", "--config"])
+                .arg(&config)
+                .args([
+                    "--scenario",
+                    scenario,
+                    "--audio",
+                    LOOPBACK_PLAYBACK,
+                    "--status-every-s",
+                    "0.2",
+                ])
+                .stdin(Stdio::piped())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::inherit())
+                .spawn()
+                .expect("start sim-node"),
+        );
+        let node_in = node.child().stdin.take().expect("sim-node's stdin");
+        let out = node.child().stdout.take().expect("sim-node's stdout");
+        let node_status = Arc::new(Mutex::new(None));
+        {
+            let st = Arc::clone(&node_status);
+            std::thread::spawn(move || {
+                for line in BufReader::new(out).lines() {
+                    let Ok(line) = line else { return };
+                    if let Ok(v) = serde_json::from_str::<Value>(&line) {
+                        *st.lock().expect("not poisoned") = Some(v);
+                    }
+                }
+            });
+        }
+        let log = std::fs::File::create(out_dir().join(format!("daemon-{scenario}.log"))).ok();
+        let daemon = ChildGuard::new(
+            Command::new(phonotaxis_bin())
+                .args(["run", "--config"])
+                .arg(&config)
+                .stderr(log.map_or_else(Stdio::inherit, Stdio::from))
+                .spawn()
+                .expect("start the daemon"),
+        );
+        let rig = Rig {
+            dir,
+            config,
+            node,
+            node_in,
+            node_status,
+            daemon,
+        };
+        rig.wait(30.0, "the daemon's socket", || rig.sock().exists());
+        rig
+    }
+
+    fn sock(&self) -> PathBuf {
+        self.dir.path().join("control.sock")
+    }
+
+    /// `phonotaxis ctl --json ARGS`: exit status and the parsed reply.
+    fn ctl(&self, args: &[&str]) -> (bool, Value) {
+        let out = Command::new(phonotaxis_bin())
+            .arg("ctl")
+            .arg("--socket")
+            .arg(self.sock())
+            .arg("--json")
+            .args(args)
+            .output()
+            .expect("run phonotaxis ctl");
+        let v = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+        (out.status.success(), v)
+    }
+
+    fn status(&self) -> Value {
+        self.ctl(&["status"]).1
+    }
+
+    fn node(&self) -> Value {
+        self.node_status
+            .lock()
+            .expect("not poisoned")
+            .clone()
+            .unwrap_or(Value::Null)
+    }
+
+    fn node_cmd(&mut self, line: &str) {
+        writeln!(self.node_in, "{line}").expect("write to sim-node");
+    }
+
+    fn wait(&self, secs: f64, what: &str, mut cond: impl FnMut() -> bool) {
+        let end = Instant::now() + Duration::from_secs_f64(secs);
+        while !cond() {
+            assert!(
+                Instant::now() < end,
+                "{what}: not within {secs} s; daemon {}; node {}",
+                self.status(),
+                self.node()
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// `ctl start`, retried until no fault refuses it (feedback arriving).
+    fn start_robot(&self) {
+        let mut last = Value::Null;
+        self.wait(30.0, "start accepted", || {
+            let (ok, v) = self.ctl(&["start"]);
+            last = v;
+            ok
+        });
+        assert_eq!(last["state"], "running", "{last}");
+    }
+
+    fn sigterm(&mut self) -> std::process::ExitStatus {
+        let pid = self.daemon.child().id();
+        // SAFETY: kill(2) on our own child's pid with a valid signal number.
+        unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+        let end = Instant::now() + Duration::from_secs(30);
+        loop {
+            if let Some(s) = self.daemon.child().try_wait().expect("wait for the daemon") {
+                return s;
+            }
+            assert!(
+                Instant::now() < end,
+                "the daemon did not stop after SIGTERM"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Rig {
+    fn drop(&mut self) {
+        let _ = writeln!(self.node_in, "quit");
+        // Give sim-node a moment to quit on its own; the guard kills it.
+        let end = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < end {
+            if matches!(self.node.child().try_wait(), Ok(Some(_))) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = &self.config;
+    }
+}
+
+/// One setpoint seen on the bus: arrival, mode, left and right rad/s.
+type Seen = (Instant, Mode, f64, f64);
+
+/// Records the setpoint frames on the bus, decoded, with their arrival.
+struct Capture {
+    stop: Arc<AtomicBool>,
+    frames: Arc<Mutex<Vec<Seen>>>,
+}
+
+impl Capture {
+    fn start() -> Capture {
+        let c = CanConfig::default();
+        let s = CanSocket::open(&can_iface()).expect("open the CAN interface");
+        s.set_filters(&[CanFilter::new(u32::from(c.setpoint_id), 0x7ff)])
+            .expect("filter");
+        s.set_read_timeout(Duration::from_millis(50))
+            .expect("timeout");
+        let dev = DeviceCodec::from_config(&c).expect("codec");
+        let stop = Arc::new(AtomicBool::new(false));
+        let frames = Arc::new(Mutex::new(Vec::new()));
+        {
+            let (stop, frames) = (Arc::clone(&stop), Arc::clone(&frames));
+            std::thread::spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    let Ok(f) = s.read_frame() else { continue };
+                    let raw = f.raw_id() as u16;
+                    let Some(fr) = Frame::standard(raw, f.data()) else {
+                        continue;
+                    };
+                    if let Ok(Some(DevCommand::Setpoint {
+                        mode,
+                        left_radps,
+                        right_radps,
+                        ..
+                    })) = dev.decode_command(&fr)
+                    {
+                        frames.lock().expect("not poisoned").push((
+                            Instant::now(),
+                            mode,
+                            left_radps,
+                            right_radps,
+                        ));
+                    }
+                }
+            });
+        }
+        Capture { stop, frames }
+    }
+
+    fn since(&self, t: Instant) -> Vec<Seen> {
+        self.frames
+            .lock()
+            .expect("not poisoned")
+            .iter()
+            .filter(|f| f.0 >= t)
+            .copied()
+            .collect()
+    }
+}
+
+impl Drop for Capture {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+fn is_zero(f: &Seen) -> bool {
+    f.1 != Mode::Velocity || (f.2 == 0.0 && f.3 == 0.0)
+}
+
+fn moving(node: &Value) -> bool {
+    node["command_radps"]
+        .as_array()
+        .is_some_and(|a| a.iter().any(|w| w.as_f64().is_some_and(|x| x.abs() > 0.5)))
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn a_without_obstacles_the_robot_reaches_the_speaker() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    rig.start_robot();
+    rig.wait(90.0, "the robot reaches the speaker", || {
+        rig.node()["outcome"] == "success"
+    });
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn b_with_an_obstacle_the_improved_pilot_gets_round_it() {
+    let mut rig = Rig::start("table2-high-p1-s0", true);
+    rig.start_robot();
+    rig.wait(120.0, "the robot gets round the obstacle", || {
+        let n = rig.node();
+        assert_ne!(n["outcome"], "collision", "{n}");
+        n["outcome"] == "success"
+    });
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn c_ctl_start_stop_status_and_set_work_on_the_running_daemon() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    let s = rig.status();
+    assert_eq!(s["ok"], true, "{s}");
+    assert_eq!(s["state"], "disarmed", "{s}");
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    let (ok, r) = rig.ctl(&["stop"]);
+    assert!(ok, "{r}");
+    rig.wait(20.0, "the daemon disarms after the ramp", || {
+        rig.status()["state"] == "disarmed"
+    });
+    rig.wait(10.0, "the drivers stop", || !moving(&rig.node()));
+    let (ok, r) = rig.ctl(&["set", "controller.k_v", "3.5"]);
+    assert!(ok, "{r}");
+    let (ok, r) = rig.ctl(&["get", "controller.k_v"]);
+    assert!(ok, "{r}");
+    assert_eq!(r["value"], 3.5, "{r}");
+    let (ok, r) = rig.ctl(&["set", "controller.k_v", "nan"]);
+    assert!(!ok, "a NaN gain is refused: {r}");
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn d_infrared_silence_gives_zero_setpoints_within_the_timeout() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    let cap = Capture::start();
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    rig.node_cmd("mute-ir");
+    let muted = Instant::now();
+    rig.wait(10.0, "fault: infrared", || {
+        rig.status()["fault"]
+            .as_str()
+            .is_some_and(|f| f.contains("infrared"))
+    });
+    // From the raw capture: after the timeout (0.5 s) plus one tick and a
+    // generous emulation allowance, every setpoint is zero.
+    std::thread::sleep(Duration::from_secs(1));
+    let after = cap.since(muted + Duration::from_millis(1500));
+    assert!(!after.is_empty(), "setpoints keep coming");
+    assert!(
+        after.iter().all(is_zero),
+        "non-zero setpoint after the IR timeout"
+    );
+    // Recovery: IR back, start again.
+    rig.node_cmd("unmute-ir");
+    rig.start_robot();
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn e_sigterm_leaves_final_zero_setpoints_on_the_bus() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    let cap = Capture::start();
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    let t = Instant::now();
+    assert_eq!(rig.sigterm().code(), Some(0));
+    std::thread::sleep(Duration::from_millis(300));
+    let frames = cap.since(t);
+    let last = frames.last().expect("frames after SIGTERM");
+    assert!(is_zero(last), "the last setpoint is zero: {:?}", last.1);
+    assert_ne!(last.1, Mode::Velocity, "the drivers are left disarmed");
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn f_garbage_and_a_flood_leave_the_daemon_up_and_count_rejections() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    let cap = Capture::start();
+    rig.wait(20.0, "feedback heard", || {
+        rig.status()["active_faults"]
+            .as_array()
+            .is_some_and(Vec::is_empty)
+    });
+    let before = rig.status()["can"]["frames_rejected"].as_u64().unwrap_or(0);
+    let t = Instant::now();
+    rig.node_cmd("garbage 200");
+    // A flood of random frames from cangen (can-utils), 1 ms apart.
+    let _ = Command::new("cangen")
+        .args([
+            can_iface().as_str(),
+            "-g",
+            "1",
+            "-n",
+            "2000",
+            "-I",
+            "r",
+            "-L",
+            "r",
+        ])
+        .status();
+    rig.wait(20.0, "rejections counted", || {
+        rig.status()["can"]["frames_rejected"].as_u64().unwrap_or(0) > before
+    });
+    let s = rig.status();
+    assert_eq!(s["ok"], true, "still answering: {s}");
+    // Disarmed all along: no motion artefact on the bus.
+    assert!(cap.since(t).iter().all(is_zero));
+    assert!(!moving(&rig.node()));
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn g_when_the_audio_stops_the_robot_stops_approaching() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    rig.node_cmd("mute-audio");
+    rig.wait(20.0, "the robot comes to rest", || !moving(&rig.node()));
+    let d0 = rig.node()["distance_m"].as_f64().unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let d1 = rig.node()["distance_m"].as_f64().unwrap();
+    assert!(
+        (d1 - d0).abs() < 0.02,
+        "no approach without sound: {d0} -> {d1}"
+    );
+    assert_eq!(rig.status()["state"], "running", "silence is no fault");
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn h_a_candump_log_of_a_run_decodes_with_the_dbc() {
+    let log = out_dir().join("hil-run.candump");
+    let file = std::fs::File::create(&log).expect("create the log");
+    let mut dump = ChildGuard::new(
+        Command::new("candump")
+            .args(["-L", can_iface().as_str()])
+            .stdout(file)
+            .spawn()
+            .expect("start candump"),
+    );
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    assert_eq!(rig.sigterm().code(), Some(0));
+    let _ = dump.child().kill();
+    let _ = dump.child().wait();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let py = root.join(".cache/venv/bin/python");
+    assert!(py.exists(), "{} missing: run scripts/setup", py.display());
+    let script = r#"
+import sys, cantools
+db = cantools.database.load_file(sys.argv[1])
+ids = {m.frame_id for m in db.messages}
+seen = {}
+for line in open(sys.argv[2]):
+    parts = line.split()
+    if len(parts) < 3 or '#' not in parts[2]:
+        continue
+    fid, data = parts[2].split('#', 1)
+    fid = int(fid, 16)
+    if fid not in ids:
+        continue
+    m = db.get_message_by_frame_id(fid)
+    m.decode(bytes.fromhex(data))
+    seen[m.name] = seen.get(m.name, 0) + 1
+print(' '.join(f'{k}={v}' for k, v in sorted(seen.items())))
+"#;
+    let out = run_ok(
+        Command::new(py)
+            .arg("-c")
+            .arg(script)
+            .arg(root.join("config/phonotaxis.dbc"))
+            .arg(&log),
+    );
+    for name in ["Setpoint", "Encoder", "Status", "Ir"] {
+        assert!(
+            out.split_whitespace()
+                .any(|w| w.to_lowercase().starts_with(&name.to_lowercase())),
+            "no {name} message decoded: {out}"
+        );
+    }
+}
