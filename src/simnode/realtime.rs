@@ -11,6 +11,8 @@
 //! to the transmit port and its audio to the audio sink. A loop that falls
 //! behind catches up step by step (the world's time stays tied to the
 //! clock); one more than [`MAX_LAG`] behind skips ahead and counts a slip.
+//! `on_status` runs every `status_every`, and at once on the step where
+//! the world reaches its verdict.
 //!
 //! Invariants: the world's time never runs ahead of the clock; a failing
 //! transmit never stops the loop (counted, like a real node that lost the
@@ -99,6 +101,7 @@ pub fn run(
     let mut garbage_k = 0u32;
     let rate = f64::from(node.hardware().mic_params().sample_rate_hz);
     let mut frames_out = 0u64;
+    let mut verdict_reported = false;
     while !control.stop.load(Ordering::Relaxed) {
         let now = clock.now();
         if now < next {
@@ -129,12 +132,18 @@ pub fn run(
             send(&garbage_frame(can, garbage_k));
             garbage_k = garbage_k.wrapping_add(1);
         }
-        node.step(t, &mut send, |block, frames| {
-            let ns = (frames_out as f64 / rate * 1e9) as u64;
-            audio(block, start + Duration::from_nanos(ns));
-            frames_out += frames as u64;
-        });
-        if t >= next_status {
+        let ended = node
+            .step(t, &mut send, |block, frames| {
+                let ns = (frames_out as f64 / rate * 1e9) as u64;
+                audio(block, start + Duration::from_nanos(ns));
+                frames_out += frames as u64;
+            })
+            .is_some();
+        // The verdict is reported on the step it happens, not a period late.
+        if ended && !verdict_reported {
+            verdict_reported = true;
+            on_status(&node.status());
+        } else if t >= next_status {
             next_status = next_status + status_every;
             on_status(&node.status());
         }
