@@ -95,7 +95,7 @@ pub fn run(
     let clock: Arc<dyn Clock> = Arc::clone(&opts.clock);
 
     let (to_node, from_daemon) = MemoryBus::link(4096, Duration::from_millis(20));
-    let (to_daemon, daemon_rx) = MemoryBus::link(4096, Duration::from_millis(20));
+    let (to_daemon, daemon_rx) = MemoryBus::link_waking(4096, Duration::from_millis(20));
     let period = cfg.audio.period_frames as usize;
     let rate = cfg.audio.rate_hz;
     let (mut feed, source) = audio_link::link(rate as usize / 2, period, rate);

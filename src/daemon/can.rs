@@ -98,14 +98,20 @@ pub trait CanRx: Send {
 
 /// One direction of an in-memory bus: a bounded lock-free queue.
 #[derive(Debug)]
-pub struct MemoryTx(rtrb::Producer<Frame>);
+pub struct MemoryTx(rtrb::Producer<Frame>, Option<std::sync::Arc<Wake>>);
 
 /// The receiving end of one direction of an in-memory bus.
 #[derive(Debug)]
 pub struct MemoryRx {
     rx: rtrb::Consumer<Frame>,
     poll: std::time::Duration,
+    wake: Option<std::sync::Arc<Wake>>,
 }
+
+/// The receiving thread of a waking link, registered by its first `recv`;
+/// the sender unparks it (a futex wake, no lock) after each push.
+#[derive(Debug, Default)]
+struct Wake(std::sync::OnceLock<std::thread::Thread>);
 
 /// A point-to-point in-memory CAN link (one direction).
 #[derive(Debug)]
@@ -116,7 +122,31 @@ impl MemoryBus {
     /// (on the clock it is given) when the link is empty.
     pub fn link(capacity: usize, poll: std::time::Duration) -> (MemoryTx, MemoryRx) {
         let (p, c) = rtrb::RingBuffer::new(capacity);
-        (MemoryTx(p), MemoryRx { rx: c, poll })
+        (
+            MemoryTx(p, None),
+            MemoryRx {
+                rx: c,
+                poll,
+                wake: None,
+            },
+        )
+    }
+
+    /// Like [`Self::link`], but `recv` blocks in the OS (parked, on real
+    /// time, up to `poll`) until the sender pushes, instead of polling on
+    /// the clock: for a real-time backend (`run --sim`), where a polling
+    /// receive thread would cost CPU that real SocketCAN does not.
+    pub fn link_waking(capacity: usize, poll: std::time::Duration) -> (MemoryTx, MemoryRx) {
+        let (p, c) = rtrb::RingBuffer::new(capacity);
+        let wake = std::sync::Arc::new(Wake::default());
+        (
+            MemoryTx(p, Some(std::sync::Arc::clone(&wake))),
+            MemoryRx {
+                rx: c,
+                poll,
+                wake: Some(wake),
+            },
+        )
     }
 }
 
@@ -125,7 +155,11 @@ impl CanTx for MemoryTx {
         if self.0.is_abandoned() {
             return Err(CanIoError::Closed);
         }
-        self.0.push(*frame).map_err(|_| CanIoError::QueueFull)
+        self.0.push(*frame).map_err(|_| CanIoError::QueueFull)?;
+        if let Some(t) = self.1.as_ref().and_then(|w| w.0.get()) {
+            t.unpark();
+        }
+        Ok(())
     }
 }
 
@@ -143,6 +177,16 @@ impl CanRx for MemoryRx {
         }
         if self.rx.is_abandoned() {
             return Err(CanIoError::Closed);
+        }
+        if let Some(w) = &self.wake {
+            let _ = w.0.set(std::thread::current());
+            // Registered now: a frame pushed before is popped here, one
+            // pushed after leaves the unpark token set and park returns.
+            if let Ok(f) = self.rx.pop() {
+                return Ok(Some((f, clock.now())));
+            }
+            std::thread::park_timeout(self.poll);
+            return Ok(self.rx.pop().ok().map(|f| (f, clock.now())));
         }
         // Wait in small slices so a frame is picked up soon after it is sent.
         let end = clock.now() + self.poll;
@@ -183,6 +227,27 @@ mod tests {
         );
         drop(tx);
         assert!(matches!(rx.recv(&clock), Err(CanIoError::Closed)));
+    }
+
+    #[test]
+    fn a_waking_link_delivers_across_threads_and_reports_closure() {
+        let clock = crate::clock::MonotonicClock;
+        let (mut tx, mut rx) = MemoryBus::link_waking(4, Duration::from_secs(10));
+        let f = Frame::standard(7, &[1]).unwrap();
+        let t = std::thread::spawn(move || {
+            let mut got = Vec::new();
+            while got.len() < 3 {
+                if let Some((f, _)) = rx.recv(&clock).unwrap() {
+                    got.push(f);
+                }
+            }
+            got
+        });
+        for _ in 0..3 {
+            std::thread::sleep(Duration::from_millis(5));
+            tx.send(&f).unwrap();
+        }
+        assert_eq!(t.join().unwrap(), vec![f; 3]);
     }
 
     #[test]

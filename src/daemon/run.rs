@@ -285,7 +285,7 @@ pub fn run(
         // Replies of the control thread, routed to their waiting commands.
         let pump_hub = Arc::clone(&hub);
         let pump = tokio::spawn(async move {
-            let mut every = tokio::time::interval(Duration::from_millis(2));
+            let mut every = tokio::time::interval(Duration::from_millis(5));
             loop {
                 every.tick().await;
                 while let Ok(r) = rep_c.pop() {
