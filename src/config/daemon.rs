@@ -77,6 +77,10 @@ pub struct ControlConfig {
     pub rt_priority: u8,
     /// Lock all memory (mlockall) at start-up when permitted.
     pub lock_memory: bool,
+    /// Wake this many microseconds before each deadline and spin to it:
+    /// trades CPU (about `wake_early_us / period`) for the kernel's wake-up
+    /// latency, e.g. in a VM. 0 sleeps straight to the deadline.
+    pub wake_early_us: u32,
     /// Infrared readings older than this are a fault, seconds.
     pub ir_timeout_s: f64,
     /// Encoder feedback older than this is a fault, seconds.
@@ -91,6 +95,7 @@ impl Default for ControlConfig {
             rate_hz: 200.0,
             rt_priority: 49,
             lock_memory: true,
+            wake_early_us: 0,
             ir_timeout_s: 0.2,
             encoder_timeout_s: 0.1,
             heartbeat_timeout_s: 0.35,
@@ -102,6 +107,10 @@ impl Validate for ControlConfig {
     fn validate(&self, v: &mut Validator) {
         v.range("rate_hz", self.rate_hz, 10.0, 2_000.0);
         v.int_range("rt_priority", self.rt_priority.into(), 0, 99);
+        v.int_range("wake_early_us", self.wake_early_us.into(), 0, 1_000);
+        if f64::from(self.wake_early_us) * 1e-6 * self.rate_hz >= 0.5 {
+            v.error("wake_early_us", "must be under half the control period");
+        }
         v.range("ir_timeout_s", self.ir_timeout_s, 0.005, 10.0);
         v.range("encoder_timeout_s", self.encoder_timeout_s, 0.005, 10.0);
         v.range("heartbeat_timeout_s", self.heartbeat_timeout_s, 0.005, 10.0);

@@ -47,6 +47,8 @@ pub struct CoreConfig {
     pub params: PilotParams,
     /// Nominal tick period.
     pub period: Duration,
+    /// `control.wake_early_us`: wake this much early and spin.
+    pub wake_early: Duration,
     /// `control.ir_timeout_s`.
     pub ir_timeout: Duration,
     /// `control.encoder_timeout_s`.
@@ -61,6 +63,7 @@ impl CoreConfig {
         Ok(CoreConfig {
             params: PilotParams::from_config(c)?,
             period: Duration::from_secs_f64(1.0 / c.control.rate_hz),
+            wake_early: Duration::from_micros(c.control.wake_early_us.into()),
             ir_timeout: Duration::from_secs_f64(c.control.ir_timeout_s),
             encoder_timeout: Duration::from_secs_f64(c.control.encoder_timeout_s),
             heartbeat_timeout: Duration::from_secs_f64(c.control.heartbeat_timeout_s),

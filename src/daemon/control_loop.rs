@@ -160,8 +160,24 @@ pub fn run_control(
     let mut live_cfg = *core.config();
     let mut stopping_since: Option<Time> = None;
     let mut frames_seen = 0u64;
+    let wake_early = core.config().wake_early;
     loop {
-        let woke = clock.sleep_until(deadline);
+        let woke = if wake_early.is_zero() {
+            clock.sleep_until(deadline)
+        } else {
+            // Sleep to just before the deadline, then spin to it.
+            let early = Time::from_nanos(
+                deadline
+                    .as_nanos()
+                    .saturating_sub(wake_early.as_nanos() as u64),
+            );
+            let mut now = clock.sleep_until(early);
+            while now < deadline {
+                std::hint::spin_loop();
+                now = clock.now();
+            }
+            now
+        };
         let late = woke.saturating_since(deadline);
         stats.lateness.record(late);
         if late > period {
