@@ -140,6 +140,7 @@ pub fn run(
         let mut node = node;
         std::thread::Builder::new()
             .name("sim-robot".into())
+            .stack_size(crate::daemon::run::THREAD_STACK_BYTES)
             .spawn(move || {
                 let mut to_daemon = to_daemon;
                 let mut audio = |b: &[f32], t| feed.push(b, t);

@@ -138,6 +138,12 @@ impl BlockSink for LocalizerSink {
 /// Starts a named thread whose panic flags the daemon (the control thread
 /// zeroes the wheels at its next tick) and starts the shutdown, then
 /// propagates to `join`.
+/// Stack of each daemon thread. With `mlockall` every page of a stack is
+/// resident, so the default 2 MiB per thread would be most of the RSS; the
+/// threads keep their buffers on the heap (allocated at start-up) and need
+/// far less.
+pub const THREAD_STACK_BYTES: usize = 512 * 1024;
+
 fn spawn<F: FnOnce() + Send + 'static>(
     name: &'static str,
     stats: &Arc<Stats>,
@@ -147,6 +153,7 @@ fn spawn<F: FnOnce() + Send + 'static>(
     let (stats, shutdown) = (Arc::clone(stats), Arc::clone(shutdown));
     std::thread::Builder::new()
         .name(name.into())
+        .stack_size(THREAD_STACK_BYTES)
         .spawn(move || {
             if let Err(p) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
                 stats.panicked.store(true, Ordering::SeqCst);
