@@ -27,10 +27,12 @@
 use super::sensors::SensorSnapshot;
 use super::state::{Command, Drive, Faults, Machine, Refused, RunState};
 use crate::clock::Time;
-use crate::controller::{self, Controller, Inputs, MAX_IR_SENSORS, Params, SoundInput};
+use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
 use crate::localize::Estimate;
+use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
+use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
-    BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, Transition,
+    BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, ProfileKind, Transition,
 };
 use std::time::Duration;
 
@@ -40,10 +42,13 @@ pub const TX_FAILURES_BEFORE_FAULT: u32 = 3;
 /// The tunable part of the core: controller parameters and timeouts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoreConfig {
-    /// Controller parameters (from `[robot]` and `[controller]`).
-    pub params: Params,
+    /// Pilot parameters (from `[robot]`, `[controller]` and `[pilot]`):
+    /// the same pilot the simulator drives.
+    pub params: PilotParams,
     /// Nominal tick period.
     pub period: Duration,
+    /// `control.wake_early_us`: wake this much early and spin.
+    pub wake_early: Duration,
     /// `control.ir_timeout_s`.
     pub ir_timeout: Duration,
     /// `control.encoder_timeout_s`.
@@ -54,10 +59,11 @@ pub struct CoreConfig {
 
 impl CoreConfig {
     /// From a validated configuration.
-    pub fn from_config(c: &crate::config::Config) -> Result<Self, controller::ControllerError> {
+    pub fn from_config(c: &crate::config::Config) -> Result<Self, PilotError> {
         Ok(CoreConfig {
-            params: Params::new(&c.robot, &c.controller)?,
+            params: PilotParams::from_config(c)?,
             period: Duration::from_secs_f64(1.0 / c.control.rate_hz),
+            wake_early: Duration::from_micros(c.control.wake_early_us.into()),
             ir_timeout: Duration::from_secs_f64(c.control.ir_timeout_s),
             encoder_timeout: Duration::from_secs_f64(c.control.encoder_timeout_s),
             heartbeat_timeout: Duration::from_secs_f64(c.control.heartbeat_timeout_s),
@@ -181,7 +187,7 @@ pub struct TickIn<'a> {
 pub struct ControlCore {
     cfg: CoreConfig,
     machine: Machine,
-    controller: Controller,
+    pilot: Pilot,
     profile: CanProfile,
     last_tick: Option<Time>,
     mode_sent: Mode,
@@ -209,7 +215,7 @@ impl ControlCore {
         ControlCore {
             cfg,
             machine: Machine::new(autostart),
-            controller: Controller::from_params(cfg.params),
+            pilot: Pilot::from_params(cfg.params),
             profile,
             last_tick: None,
             mode_sent: Mode::Disarmed,
@@ -220,8 +226,16 @@ impl ControlCore {
 
     /// Replaces the tunable configuration at a tick boundary.
     pub fn set_config(&mut self, cfg: CoreConfig) {
-        self.controller.set_params(cfg.params);
+        self.pilot.set_params(cfg.params);
         self.cfg = cfg;
+    }
+
+    /// A new transmit port: the drivers heard none of the frames sent
+    /// before (or have timed out since). They arm only on a disarmed →
+    /// velocity edge, so the next motion starts with one disarmed frame,
+    /// exactly as after an estop.
+    pub fn port_replaced(&mut self) {
+        self.mode_sent = Mode::Estop;
     }
 
     /// The configuration in use.
@@ -243,7 +257,7 @@ impl ControlCore {
     /// The fault causes present in `s` at `now`.
     pub fn active_faults(&self, now: Time, s: &SensorSnapshot) -> Faults {
         let mut f = Faults::NONE;
-        let n_ir = self.cfg.params.ir_count;
+        let n_ir = self.cfg.params.real_ir;
         if n_ir > 0 && Self::stale(now, s.oldest_ir(n_ir), self.cfg.ir_timeout) {
             f |= Faults::IR_STALE;
         }
@@ -256,8 +270,14 @@ impl ControlCore {
                 f |= Faults::HEARTBEAT_LOST;
             }
             if let Some(d) = hb {
+                // A rejected setpoint is reported, not a fault: the driver
+                // kept the previous one and its watchdog still runs.
+                let benign = match self.profile.kind() {
+                    ProfileKind::Phonotaxis => u32::from(status_flags::SETPOINT_REJECTED),
+                    ProfileKind::Odrive => 0,
+                };
                 if matches!(d.value.state, DriverState::Fault | DriverState::Init)
-                    || d.value.errors != 0
+                    || d.value.errors & !benign != 0
                 {
                     f |= Faults::DRIVER_ERROR;
                 }
@@ -277,10 +297,10 @@ impl ControlCore {
         f
     }
 
-    fn inputs(&self, now: Time, s: &SensorSnapshot, est: Option<&Estimate>) -> Inputs {
-        let mut inputs = Inputs {
+    fn inputs(&self, now: Time, s: &SensorSnapshot, est: Option<&Estimate>) -> PilotInputs {
+        let mut inputs = PilotInputs {
             sound: SoundInput::none(),
-            ..Inputs::default()
+            ..PilotInputs::default()
         };
         inputs.sound = match est {
             Some(e) => SoundInput {
@@ -291,7 +311,7 @@ impl ControlCore {
             },
             None => SoundInput::none(),
         };
-        let n = self.cfg.params.ir_count.min(MAX_IR_SENSORS);
+        let n = self.cfg.params.real_ir.min(MAX_IR_SENSORS);
         for (slot, r) in inputs.ir.iter_mut().zip(&s.ir).take(n) {
             *slot = match r {
                 Some(r) if now.saturating_since(r.t) <= self.cfg.ir_timeout => {
@@ -300,6 +320,16 @@ impl ControlCore {
                 _ => controller::IrReading::missing(),
             };
         }
+        // Odometry for the pilot's improvements: both wheels, both fresh.
+        let fresh = |side: usize| {
+            s.encoders[side]
+                .filter(|e| now.saturating_since(e.t) <= self.cfg.encoder_timeout)
+                .map(|e| e.value.position_rad)
+        };
+        inputs.wheel_angles_rad = match (fresh(0), fresh(1)) {
+            (Some(l), Some(r)) => Some([l, r]),
+            _ => None,
+        };
         inputs
     }
 
@@ -317,9 +347,9 @@ impl ControlCore {
         let r = self.machine.command(cmd, active);
         if r.is_ok() {
             match cmd {
-                Command::Start => self.controller.arm(),
-                Command::Stop => self.controller.command_stop(),
-                Command::EStop => self.controller.estop(),
+                Command::Start => self.pilot.arm(),
+                Command::Stop => self.pilot.command_stop(),
+                Command::EStop => self.pilot.estop(),
             }
         }
         r
@@ -341,7 +371,7 @@ impl ControlCore {
         self.last_tick = Some(now);
         let inputs = self.inputs(now, s, input.estimate);
 
-        let at_rest = self.controller.mode() == controller::Mode::Disarmed;
+        let at_rest = self.pilot.mode() == controller::Mode::Disarmed;
         let drive = self.machine.tick(active, at_rest);
         let mut out = None;
         let (mode, left, right) = match drive {
@@ -350,18 +380,18 @@ impl ControlCore {
                 (Mode::Disarmed, 0.0, 0.0)
             }
             Drive::Run | Drive::Ramp => {
-                if self.controller.mode() == controller::Mode::Disarmed && drive == Drive::Run {
+                if self.pilot.mode() == controller::Mode::Disarmed && drive == Drive::Run {
                     // Autostart (or a start that raced a fault) arms here.
-                    self.controller.arm();
+                    self.pilot.arm();
                 }
-                let o = self.controller.step(&inputs, dt_s);
+                let o = self.pilot.step(&inputs, dt_s);
                 out = Some(o);
                 if o.fault.is_some() {
                     active |= Faults::NON_FINITE;
                     self.machine.report(Faults::NON_FINITE);
-                    self.controller.estop();
+                    self.pilot.estop();
                     (Mode::Disarmed, 0.0, 0.0)
-                } else if self.controller.mode() == controller::Mode::Disarmed {
+                } else if self.pilot.mode() == controller::Mode::Disarmed {
                     // The stop ramp reached zero in this step.
                     self.machine.ramp_done();
                     (Mode::Disarmed, 0.0, 0.0)
@@ -370,13 +400,13 @@ impl ControlCore {
                 }
             }
             Drive::Zero => {
-                if self.controller.mode() != controller::Mode::Disarmed {
-                    self.controller.estop();
+                if self.pilot.mode() != controller::Mode::Disarmed {
+                    self.pilot.estop();
                 }
                 (Mode::Disarmed, 0.0, 0.0)
             }
             Drive::EStop => {
-                self.controller.estop();
+                self.pilot.estop();
                 (Mode::Estop, 0.0, 0.0)
             }
         };
@@ -398,7 +428,7 @@ impl ControlCore {
                 // Not representable on the wire: a fault, and zero instead.
                 active |= Faults::NON_FINITE;
                 self.machine.report(Faults::NON_FINITE);
-                self.controller.estop();
+                self.pilot.estop();
                 let zero = self
                     .profile
                     .encode_setpoint(0.0, 0.0, Mode::Disarmed)
@@ -434,7 +464,7 @@ impl ControlCore {
             yaw_rate_radps: out.map_or(0.0, |o| o.yaw_rate_radps),
             sound: inputs.sound,
             estimate: input.estimate.copied(),
-            ir_age_s: s.oldest_ir(self.cfg.params.ir_count).map(|t| age(now, t)),
+            ir_age_s: s.oldest_ir(self.cfg.params.real_ir).map(|t| age(now, t)),
             encoder_age_s: [0, 1].map(|i| s.encoders[i].map(|e| age(now, e.t))),
             heartbeat_age_s: [0, 1].map(|i| s.drivers[i].map(|d| age(now, d.t))),
             bus: s.bus,
@@ -507,6 +537,11 @@ mod tests {
 
         /// Feeds one round of device frames; `ir` for every sensor.
         fn feed(&mut self, ir: IrReading, driver: DriverState) {
+            self.feed_flags(ir, driver, 0);
+        }
+
+        /// [`Self::feed`] with the drivers reporting `errors`.
+        fn feed_flags(&mut self, ir: IrReading, driver: DriverState, errors: u32) {
             self.counter = self.counter.wrapping_add(1);
             let t = self.now;
             for side in Side::BOTH {
@@ -517,7 +552,7 @@ mod tests {
                 self.hub.on_frame(&f, t);
                 let st = DriverStatus {
                     state: driver,
-                    errors: 0,
+                    errors,
                     supply_v: Some(24.0),
                     temperature_c: Some(30.0),
                     counter: Some(self.counter),
@@ -571,6 +606,40 @@ mod tests {
         assert!(err.to_string().contains("heartbeat"), "{err}");
         assert_eq!(out.status.state, RunState::Disarmed);
         assert_eq!(b.setpoint(&out).0, Mode::Disarmed);
+    }
+
+    #[test]
+    fn a_rejected_setpoint_is_no_fault_but_other_driver_flags_are() {
+        use crate::protocol::can::phonotaxis::status_flags as fl;
+        let mut b = Bench::new(false);
+        let rejected = u32::from(fl::SETPOINT_REJECTED);
+        b.feed_flags(IrReading::NoTarget, DriverState::Disarmed, rejected);
+        let out = b.tick(Some(Command::Start), None);
+        assert_eq!(out.reply, Some(Ok(RunState::Running)));
+        let hot = u32::from(fl::OVERTEMPERATURE) | rejected;
+        b.feed_flags(IrReading::NoTarget, DriverState::Running, hot);
+        let out = b.tick(None, None);
+        assert_eq!(out.status.state, RunState::Fault);
+        assert_eq!(b.setpoint(&out).1, 0.0);
+    }
+
+    #[test]
+    fn a_new_port_gets_the_disarmed_edge_before_motion() {
+        // Regression: with autostart the first frame on a fresh port was a
+        // velocity frame, and drivers that arm on the edge only never moved.
+        let mut b = Bench::new(true);
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        let e = est(b.now, 0.3, 2.0);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        b.core.port_replaced();
+        b.feed(IrReading::NoTarget, DriverState::Running);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(b.setpoint(&out), (Mode::Disarmed, 0.0, 0.0));
+        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        let out = b.tick(None, Some(&e));
+        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        assert_eq!(out.status.state, RunState::Running);
     }
 
     #[test]
@@ -695,7 +764,7 @@ mod tests {
             speed = b.setpoint(&out).1;
         }
         assert!(speed > 0.5, "cruising: {speed}");
-        let decel = b.core.config().params.ctl.stop_decel_radps2;
+        let decel = b.core.config().params.controller.ctl.stop_decel_radps2;
         let dt = b.core.config().period.as_secs_f64();
         let mut cmd = Some(Command::Stop);
         let mut prev = speed;

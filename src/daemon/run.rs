@@ -87,7 +87,7 @@ pub enum DaemonError {
     Socket(#[from] SocketError),
     /// The controller configuration is unusable.
     #[error(transparent)]
-    Controller(#[from] crate::controller::ControllerError),
+    Pilot(#[from] crate::pilot::PilotError),
     /// The localizer configuration is unusable.
     #[error(transparent)]
     Localizer(#[from] LocalizeError),
@@ -138,6 +138,12 @@ impl BlockSink for LocalizerSink {
 /// Starts a named thread whose panic flags the daemon (the control thread
 /// zeroes the wheels at its next tick) and starts the shutdown, then
 /// propagates to `join`.
+/// Stack of each daemon thread. With `mlockall` every page of a stack is
+/// resident, so the default 2 MiB per thread would be most of the RSS; the
+/// threads keep their buffers on the heap (allocated at start-up) and need
+/// far less.
+pub const THREAD_STACK_BYTES: usize = 512 * 1024;
+
 fn spawn<F: FnOnce() + Send + 'static>(
     name: &'static str,
     stats: &Arc<Stats>,
@@ -147,6 +153,7 @@ fn spawn<F: FnOnce() + Send + 'static>(
     let (stats, shutdown) = (Arc::clone(stats), Arc::clone(shutdown));
     std::thread::Builder::new()
         .name(name.into())
+        .stack_size(THREAD_STACK_BYTES)
         .spawn(move || {
             if let Err(p) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
                 stats.panicked.store(true, Ordering::SeqCst);
@@ -191,9 +198,13 @@ pub fn run(
     let (loc_post, loc_take) = mailbox::mailbox::<Localizer>();
     let (mut tx_post, tx_take) = mailbox::mailbox::<Box<dyn CanTx>>();
 
+    // The input threads stop only after the control thread: its stop ramp
+    // needs fresh sensors, or it would fault to an abrupt zero.
+    let io_stop = Arc::new(AtomicBool::new(false));
+
     // Audio thread.
     let audio = {
-        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(shutdown));
+        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(&io_stop));
         let mut open = backend.open_audio;
         let backoff = Duration::from_secs_f64(cfg.audio.reopen_backoff_max_s);
         let mut sink = LocalizerSink {
@@ -208,7 +219,7 @@ pub fn run(
 
     // CAN receive thread.
     let can_rx = {
-        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(shutdown));
+        let (clock, st, sd) = (Arc::clone(&clock), Arc::clone(&stats), Arc::clone(&io_stop));
         let mut open = backend.open_can;
         let mut hub = SensorHub::new(rx_profile);
         let mut out = sensors_w;
@@ -281,7 +292,7 @@ pub fn run(
         // Replies of the control thread, routed to their waiting commands.
         let pump_hub = Arc::clone(&hub);
         let pump = tokio::spawn(async move {
-            let mut every = tokio::time::interval(Duration::from_millis(2));
+            let mut every = tokio::time::interval(Duration::from_millis(5));
             loop {
                 every.tick().await;
                 while let Ok(r) = rep_c.pop() {
@@ -310,6 +321,7 @@ pub fn run(
     });
 
     let control_result = control.join();
+    io_stop.store(true, Ordering::SeqCst);
     let audio_result = audio.join();
     let can_result = can_rx.join();
     if control_result.is_err() {
