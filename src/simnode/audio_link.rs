@@ -121,7 +121,8 @@ impl AudioSource for LinkedSource {
             }
             // Sleep about until the period is complete (at least 1 ms):
             // a real capture device blocks that long too.
-            let missing = (need - self.rx.slots()) / 2;
+            // (The producer may have filled the ring since the check.)
+            let missing = need.saturating_sub(self.rx.slots()) / 2;
             let wait_ns =
                 (missing as u64 * 1_000_000_000 / u64::from(self.rate_hz.max(1))).max(1_000_000);
             clock.sleep_until(clock.now() + Duration::from_nanos(wait_ns));
