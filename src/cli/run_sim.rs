@@ -14,7 +14,7 @@ use crate::daemon::can::{CanIoError, CanRx, CanTx, MemoryBus};
 use crate::daemon::run::{Backend, RunOptions, run as run_daemon};
 use crate::daemon::socket::hub::Hub;
 use crate::protocol::can::DriverState;
-use crate::sim::{LoopParams, Outcome, lockstep::calibrated, scenario::Scenario};
+use crate::sim::{LoopParams, Outcome, scenario::Scenario};
 use crate::simnode::audio_link;
 use crate::simnode::node::{HardwareNode, NodeStatus};
 use crate::simnode::realtime::{self, NodeControl, Ports};
@@ -23,19 +23,6 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
-
-fn scenario(name: &str) -> anyhow::Result<Scenario> {
-    let p = std::path::Path::new(name);
-    if p.exists() {
-        return Scenario::from_file(p).with_context(|| format!("scenario file {name}"));
-    }
-    Scenario::builtin(name).with_context(|| {
-        format!(
-            "unknown scenario `{name}` (built-in: {}, table2-<none|low|high>-p<1|2|3>-s<0|45|90>)",
-            Scenario::builtin_names().join(", ")
-        )
-    })
-}
 
 /// One progress line.
 fn progress(s: &NodeStatus, hub: Option<&Arc<Hub>>) -> String {
@@ -75,7 +62,7 @@ pub fn run(
     mut opts: RunOptions,
     shutdown: &Arc<AtomicBool>,
 ) -> anyhow::Result<ExitCode> {
-    let sc = scenario(&args.scenario)?;
+    let sc = super::simulate::load_scenario(&args.scenario, &opts.config)?;
     let sc = Scenario {
         seed: args.seed,
         ..sc
@@ -85,12 +72,7 @@ pub fn run(
     // Eq. 8 needs a reference level: the free-field calibration a user
     // would do with this speaker, unless the config has one.
     let hw = node.hardware();
-    opts.config.localizer = calibrated(
-        &opts.config.localizer,
-        hw.mic_params(),
-        hw.speaker_level_db(),
-        &lp,
-    );
+    opts.config.localizer = hw.calibrated(&opts.config.localizer, &lp);
     let cfg = opts.config.clone();
     let clock: Arc<dyn Clock> = Arc::clone(&opts.clock);
 

@@ -17,7 +17,7 @@ use crate::daemon::audio::{AudioBlock, AudioError, AudioSource};
 use crate::daemon::can::{CanRx, MemoryBus};
 use crate::daemon::can_socket;
 use crate::protocol::can::DeviceCodec;
-use crate::sim::{LoopParams, lockstep::calibrated, scenario::Scenario};
+use crate::sim::{LoopParams, scenario::Scenario};
 use crate::simnode::alsa_play::AlsaPlayback;
 use crate::simnode::audio_link;
 use crate::simnode::node::{HardwareNode, NodeStatus};
@@ -111,12 +111,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     if let Some(i) = &args.can {
         config.can.interface.clone_from(i);
     }
-    let p = std::path::Path::new(&args.scenario);
-    let sc = if p.exists() {
-        Scenario::from_file(p)?
-    } else {
-        Scenario::builtin(&args.scenario)?
-    };
+    let sc = super::simulate::load_scenario(&args.scenario, &config)?;
     let sc = Scenario {
         seed: args.seed,
         ..sc
@@ -125,12 +120,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mut node = HardwareNode::new(&config, &sc, &lp).context("simulated robot")?;
     if args.print_calibration {
         let hw = node.hardware();
-        let c = calibrated(
-            &config.localizer,
-            hw.mic_params(),
-            hw.speaker_level_db(),
-            &lp,
-        );
+        let c = hw.calibrated(&config.localizer, &lp);
         println!("{}", c.reference_level_db.unwrap_or(f64::NAN));
         return Ok(ExitCode::SUCCESS);
     }

@@ -160,7 +160,9 @@ fn random_by_name(spec: &str, cfg: &Config) -> Option<Scenario> {
     ))
 }
 
-fn load_scenario(spec: &str, cfg: &Config) -> anyhow::Result<Scenario> {
+/// A scenario by file, random name or built-in name (also `run --sim` and
+/// `sim-node`).
+pub(super) fn load_scenario(spec: &str, cfg: &Config) -> anyhow::Result<Scenario> {
     let path = Path::new(spec);
     if path.extension().is_some_and(|e| e == "toml") || path.exists() {
         Ok(Scenario::from_file(path)?)

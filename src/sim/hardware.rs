@@ -227,6 +227,16 @@ impl Hardware {
         self.speaker
     }
 
+    /// `cfg` with the free-field calibration of eq. 8 for this speaker and
+    /// these microphones ([`super::lockstep::calibrated`]).
+    pub fn calibrated(
+        &self,
+        cfg: &crate::localize::LocalizerConfig,
+        lp: &LoopParams,
+    ) -> crate::localize::LocalizerConfig {
+        super::lockstep::calibrated(cfg, &self.mic_params, self.speaker_level_db, lp)
+    }
+
     /// The encoders' parameters (counts per wheel revolution).
     pub fn encoder_params(&self) -> &EncoderParams {
         &self.enc_params

@@ -242,7 +242,7 @@ impl Lockstep {
     pub fn new(cfg: &Config, scenario: &Scenario, lp: &LoopParams) -> Result<Lockstep, LoopError> {
         let hw = Hardware::new(cfg, scenario, lp)?;
         let fs = cfg.audio.rate_hz;
-        let localizer = calibrated(&cfg.localizer, hw.mic_params(), hw.speaker_level_db(), lp);
+        let localizer = hw.calibrated(&cfg.localizer, lp);
         let counts = hw.encoder_params().counts_per_wheel_rev();
         let onboard = Onboard::new(cfg, &localizer, fs, counts)?;
         let rate = cfg.control.rate_hz;
