@@ -4,7 +4,7 @@ use super::paths;
 use crate::protocol::ctl::{LineFramer, Reply, Request, Value, parse_reply};
 use anyhow::{Context as _, bail};
 use serde_json::{Map, Value as Json};
-use std::io::{Read as _, Write as _};
+use std::io::{Read as _, Write};
 use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -48,9 +48,11 @@ pub enum CtlCommand {
     },
     /// Change a tuning value; applied at the next control tick.
     Set {
-        /// Dotted key.
+        /// Dotted key, e.g. `controller.k_v` or `robot.ir_sensors[0].alpha`.
         key: String,
-        /// New value (a number, true/false, or text).
+        /// New value (a number, true/false, or text); a negative number
+        /// works as written: `ctl set localizer.reference_level_db -23.5`.
+        #[arg(allow_hyphen_values = true)]
         value: String,
     },
     /// Re-read the configuration file.
@@ -170,45 +172,49 @@ fn fmt_num(v: &Json, unit: &str, digits: usize) -> String {
     }
 }
 
-fn print_status(m: &Map<String, Json>) {
+fn print_status(out: &mut dyn Write, m: &Map<String, Json>) -> std::io::Result<()> {
     let get = |k: &str| m.get(k).cloned().unwrap_or(Json::Null);
     let state = get("state");
-    println!("state:     {}", state.as_str().unwrap_or("?"));
+    writeln!(out, "state:     {}", state.as_str().unwrap_or("?"))?;
     if let Some(f) = get("fault").as_str() {
-        println!("fault:     {f}");
+        writeln!(out, "fault:     {f}")?;
     }
     let active = get("active_faults");
     if active.as_array().is_some_and(|a| !a.is_empty()) {
-        println!("active:    {active}");
+        writeln!(out, "active:    {active}")?;
     }
     let s = get("sound");
-    println!(
+    writeln!(
+        out,
         "sound:     bearing {}  distance {}  level {}  confidence {}  valid {}",
         fmt_num(&s["bearing_deg"], " deg", 1),
         fmt_num(&s["distance_m"], " m", 2),
         fmt_num(&s["level_db"], " dB", 1),
         fmt_num(&s["confidence"], "", 2),
         s["valid"]
-    );
+    )?;
     let w = get("wheels");
-    println!(
+    writeln!(
+        out,
         "wheels:    desired {} / {} rad/s  measured {} / {} rad/s",
         fmt_num(&w["desired_radps"][0], "", 2),
         fmt_num(&w["desired_radps"][1], "", 2),
         fmt_num(&w["measured_radps"][0], "", 2),
         fmt_num(&w["measured_radps"][1], "", 2)
-    );
+    )?;
     let a = get("sensor_ages_s");
-    println!(
+    writeln!(
+        out,
         "ages:      infrared {}  encoders {} / {}  heartbeats {} / {}",
         fmt_num(&a["infrared"], " s", 3),
         fmt_num(&a["encoder_left"], " s", 3),
         fmt_num(&a["encoder_right"], " s", 3),
         fmt_num(&a["heartbeat_left"], " s", 3),
         fmt_num(&a["heartbeat_right"], " s", 3)
-    );
+    )?;
     let l = get("loop");
-    println!(
+    writeln!(
+        out,
         "loop:      {} Hz  ticks {}  overruns {}  lateness p99 {}  max {}  SCHED_FIFO {}",
         fmt_num(&l["rate_hz"], "", 0),
         l["ticks"],
@@ -216,29 +222,31 @@ fn print_status(m: &Map<String, Json>) {
         fmt_num(&l["lateness_p99_us"], " us", 0),
         fmt_num(&l["lateness_max_us"], " us", 0),
         l["sched_fifo"]
-    );
+    )?;
     let c = get("can");
-    println!(
+    writeln!(
+        out,
         "can:       bus {}  rx {}  rejected {}  tx {}  dropped {}",
         c["bus"].as_str().unwrap_or("?"),
         c["frames_rx"],
         c["frames_rejected"],
         c["tx_frames"],
         c["tx_dropped"]
-    );
+    )?;
     let au = get("audio");
-    println!(
+    writeln!(
+        out,
         "audio:     {}  periods {}  overruns {}",
         au["state"].as_str().unwrap_or("?"),
         au["periods"],
         au["overruns"]
-    );
-    println!("uptime:    {}", fmt_num(&get("uptime_s"), " s", 0));
+    )?;
+    writeln!(out, "uptime:    {}", fmt_num(&get("uptime_s"), " s", 0))
 }
 
-fn print_reply(cmd: &CtlCommand, r: &Reply) {
+fn print_reply(out: &mut dyn Write, cmd: &CtlCommand, r: &Reply) -> std::io::Result<()> {
     match (cmd, r) {
-        (CtlCommand::Status, Reply::Ok(m)) => print_status(m),
+        (CtlCommand::Status, Reply::Ok(m)) => print_status(out, m),
         (_, Reply::Ok(m)) => {
             let fields: Vec<String> = m
                 .iter()
@@ -250,39 +258,80 @@ fn print_reply(cmd: &CtlCommand, r: &Reply) {
                     )
                 })
                 .collect();
-            println!(
+            writeln!(
+                out,
                 "ok{}{}",
                 if fields.is_empty() { "" } else { ": " },
                 fields.join(", ")
-            );
+            )
         }
-        (_, Reply::Error { message, .. }) => eprintln!("error: {message}"),
+        (_, Reply::Error { message, .. }) => {
+            // With stderr gone too there is nobody left to tell.
+            let _ = writeln!(std::io::stderr(), "error: {message}");
+            Ok(())
+        }
     }
 }
 
 /// Sends the request and prints the reply; exit 1 when the daemon says no.
+/// A reader that goes away (`ctl status | head -1`) ends the output
+/// quietly: exit 0 once the request was answered, never a panic.
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let path = socket_path(args)?;
     let timeout = Duration::from_secs_f64(args.timeout.clamp(0.1, 3600.0));
     let mut conn = Conn::open(&path, timeout)?;
     let req = request(&args.request);
-    conn.send(&req)?;
-    let reply = conn.next()?;
+    let reply = match conn.send(&req) {
+        Ok(()) => conn.next()?,
+        // The daemon may have answered and closed before reading (a refused
+        // connection): its message beats "Broken pipe".
+        Err(e) => conn.next().map_err(|_| e)?,
+    };
     let ok = reply.is_ok();
-    if args.json {
-        print!("{}", reply.to_line());
+    let mut out = std::io::stdout().lock();
+    match print_all(&mut out, args, &mut conn, &reply, ok) {
+        Ok(()) => {}
+        Err(e) if is_broken_pipe(&e) => return Ok(exit(ok)),
+        Err(e) => return Err(e),
+    }
+    Ok(exit(ok))
+}
+
+fn exit(ok: bool) -> ExitCode {
+    if ok {
+        ExitCode::SUCCESS
     } else {
-        print_reply(&args.request, &reply);
+        ExitCode::FAILURE
+    }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.downcast_ref::<std::io::Error>()
+        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+}
+
+fn print_all(
+    out: &mut dyn Write,
+    args: &Args,
+    conn: &mut Conn,
+    reply: &Reply,
+    ok: bool,
+) -> anyhow::Result<()> {
+    if args.json {
+        write!(out, "{}", reply.to_line())?;
+    } else {
+        print_reply(out, &args.request, reply)?;
     }
     if let (CtlCommand::Subscribe { count, .. }, true) = (&args.request, ok) {
         let mut seen = 0u64;
         while count.is_none_or(|c| seen < c) {
             let line = conn.next()?;
             if args.json {
-                print!("{}", line.to_line());
+                write!(out, "{}", line.to_line())?;
             } else if let Reply::Ok(m) = &line {
                 let s = &m["sound"];
-                println!(
+                writeln!(
+                    out,
                     "t {}  {}  bearing {}  distance {}  wheels {} / {} rad/s",
                     fmt_num(&m["t_s"], " s", 2),
                     m["state"].as_str().unwrap_or("?"),
@@ -290,15 +339,52 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                     fmt_num(&s["distance_m"], " m", 2),
                     fmt_num(&m["wheels"]["desired_radps"][0], "", 2),
                     fmt_num(&m["wheels"]["desired_radps"][1], "", 2),
-                );
+                )?;
             }
+            out.flush()?;
             seen += 1;
         }
     }
-    std::io::stdout().flush()?;
-    Ok(if ok {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    out.flush()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser as _;
+
+    #[derive(Debug, clap::Parser)]
+    struct Cli {
+        #[command(subcommand)]
+        cmd: CtlCommand,
+    }
+
+    #[test]
+    fn issue_13_negative_values_parse_as_written() {
+        let c =
+            Cli::try_parse_from(["ctl", "set", "localizer.reference_level_db", "-23.5"]).unwrap();
+        let CtlCommand::Set { key, value } = c.cmd else {
+            panic!("not a set: {c:?}");
+        };
+        assert_eq!(key, "localizer.reference_level_db");
+        assert_eq!(Value::from_cli(&value), Value::Number(-23.5));
+        let c = Cli::try_parse_from(["ctl", "set", "controller.k_v", "-1e-3"]).unwrap();
+        assert!(matches!(c.cmd, CtlCommand::Set { value, .. } if value == "-1e-3"));
+    }
+
+    #[test]
+    fn issue_13_a_closed_stdout_is_no_error_for_the_printer() {
+        struct Closed;
+        impl Write for Closed {
+            fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+                Err(std::io::ErrorKind::BrokenPipe.into())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let e = print_reply(&mut Closed, &CtlCommand::Status, &Reply::ok(Map::new())).unwrap_err();
+        assert!(is_broken_pipe(&e.into()));
+    }
 }

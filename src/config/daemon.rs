@@ -129,6 +129,9 @@ pub struct SocketConfig {
     pub max_clients: u32,
     /// A client that does not read its replies for this long is dropped, s.
     pub write_timeout_s: f64,
+    /// A client that sends no complete request line for this long is
+    /// dropped and frees its slot (subscribers are exempt), s.
+    pub idle_timeout_s: f64,
 }
 
 impl Default for SocketConfig {
@@ -138,6 +141,7 @@ impl Default for SocketConfig {
             mode: 0o660,
             max_clients: 16,
             write_timeout_s: 2.0,
+            idle_timeout_s: 60.0,
         }
     }
 }
@@ -153,6 +157,7 @@ impl Validate for SocketConfig {
         v.int_range("mode", self.mode.into(), 0, 0o777);
         v.int_range("max_clients", self.max_clients.into(), 1, 1024);
         v.range("write_timeout_s", self.write_timeout_s, 0.01, 600.0);
+        v.range("idle_timeout_s", self.idle_timeout_s, 0.05, 86_400.0);
     }
 }
 

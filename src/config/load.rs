@@ -66,11 +66,34 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Config, ConfigError> {
 /// (the simulator's scenario files use this), with the same errors as the
 /// configuration file.
 pub(crate) fn read_as<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+    let text = read_regular_file(path).map_err(|source| ConfigError::Io {
         path: path.display().to_string(),
         source,
     })?;
     parse_as(&text, &path.display().to_string())
+}
+
+/// Reads a configuration-like file as UTF-8 text, refusing anything that is
+/// not a regular file (after following symlinks): a FIFO, a device or a
+/// directory at the path would block or feed the reader forever. The open
+/// is non-blocking, so even a FIFO without a writer returns at once.
+pub fn read_regular_file(path: &Path) -> std::io::Result<String> {
+    use std::io::Read as _;
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK | libc::O_CLOEXEC)
+        .open(path)?;
+    let meta = f.metadata()?;
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    let mut text = String::new();
+    f.read_to_string(&mut text)?;
+    Ok(text)
 }
 
 /// Parses and validates any TOML document type; see [`read_as`].
@@ -171,6 +194,25 @@ pub(crate) fn key_line(text: &str, path: &str) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn issue_13_a_fifo_or_directory_is_refused_at_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("fifo.toml");
+        let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        // Without the check this read would block forever (no writer).
+        let e = read_regular_file(&fifo).unwrap_err();
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+        let e = read_regular_file(dir.path()).unwrap_err();
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+        let file = dir.path().join("ok.toml");
+        std::fs::write(&file, "a = 1\n").unwrap();
+        let link = dir.path().join("link.toml");
+        std::os::unix::fs::symlink(&file, &link).unwrap();
+        assert_eq!(read_regular_file(&link).unwrap(), "a = 1\n");
+    }
 
     #[test]
     fn key_line_finds_nested_and_array_keys() {

@@ -22,7 +22,7 @@ mod load;
 mod validate;
 
 pub use daemon::{AudioConfig, ControlConfig, DaemonConfig, SampleFormat, SocketConfig};
-pub use load::ConfigError;
+pub use load::{ConfigError, read_regular_file};
 pub(crate) use load::{parse_as, read_as};
 pub use validate::{FieldError, Validate, Validator};
 

@@ -12,7 +12,9 @@
 //! period late is an overrun, and deadlines that already passed are skipped
 //! (counted), never run in a burst. On shutdown the loop commands a stop,
 //! keeps ticking while the wheels ramp down (at most `SHUTDOWN_RAMP_MAX`),
-//! then sends a final zero "disarmed" setpoint and returns.
+//! then sends a final zero "disarmed" setpoint and returns; during the ramp
+//! it still takes operator commands (an `estop` cuts the ramp short, a
+//! `start` counts as a `stop`).
 //!
 //! Invariants: in steady state a tick allocates nothing, takes no lock and
 //! formats nothing. A frame the queue will not take is dropped and counted,
@@ -196,15 +198,18 @@ pub fn run_control(
         let shutting_down = shutdown.load(Ordering::Relaxed);
         let mut command = None;
         let mut command_id = None;
-        if shutting_down {
-            if stopping_since.is_none() {
-                stopping_since = Some(woke);
-                if core.state() == RunState::Running {
-                    command = Some(Command::Stop);
-                }
+        if shutting_down && stopping_since.is_none() {
+            stopping_since = Some(woke);
+            if core.state() == RunState::Running {
+                command = Some(Command::Stop);
             }
         } else if let Ok(msg) = ports.commands.pop() {
-            command = Some(msg.cmd);
+            // Operator commands are obeyed in every state, the shutdown ramp
+            // included (estop!); only nothing may arm the wheels then.
+            command = Some(match msg.cmd {
+                Command::Start if shutting_down => Command::Stop,
+                c => c,
+            });
             command_id = Some(msg.id);
         }
         let sensors = ports.sensors.read();

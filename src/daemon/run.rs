@@ -14,7 +14,9 @@
 //!    control socket, the reply pump, the reporter and the signal handlers
 //!    (SIGTERM/SIGINT: shut down; SIGHUP: reload); notify READY=1;
 //! 4. on shutdown: STOPPING=1, the control thread ramps to zero and sends a
-//!    final zero frame, then the other threads stop.
+//!    final zero frame, then the other threads stop. The control socket
+//!    keeps serving until the ramp is over, so `estop` is obeyed during it
+//!    (`start` is refused); then it closes and its file is removed.
 //!
 //! A panic in any thread (caught at the thread's top) sets a flag the
 //! control thread turns into a `PANIC` fault (zero setpoints at the next
@@ -27,7 +29,7 @@ use super::audio::{AudioBlock, AudioError, AudioSource, BlockSink, run_capture};
 use super::can::{CanIoError, CanTx};
 use super::can_thread::{PortPair, run_can_rx};
 use super::control::{ControlCore, ControlStatus, CoreConfig};
-use super::control_loop::{ControlPorts, NoTx, ReplyMsg, run_control};
+use super::control_loop::{ControlPorts, NoTx, ReplyMsg, SHUTDOWN_RAMP_MAX, run_control};
 use super::notify::Notifier;
 use super::reporter::Reporter;
 use super::sensors::{SensorHub, SensorSnapshot};
@@ -183,7 +185,14 @@ pub fn run(
         .enable_all()
         .build()
         .map_err(DaemonError::Start)?;
-    let listener = runtime.block_on(async { socket::bind(&cfg.socket) })?;
+    let (listener, socket_file) = runtime.block_on(async { socket::bind(&cfg.socket) })?;
+    // What the file itself says (without command-line overrides or the
+    // simulator's calibration): `reload` and `save` work against it.
+    let file_config = opts
+        .config_path
+        .as_deref()
+        .and_then(|p| Config::from_file(p).ok())
+        .unwrap_or_else(|| cfg.clone());
 
     let stats = Arc::new(Stats::default());
     let locked = cfg.control.lock_memory && rtsched::lock_all_memory().is_ok();
@@ -271,6 +280,7 @@ pub fn run(
 
     let hub = Arc::new(Hub::new(
         cfg.clone(),
+        file_config,
         opts.config_path.clone(),
         cmd_p,
         core_post,
@@ -311,14 +321,23 @@ pub fn run(
         );
         on_ready(&hub, &stats);
         wait_for_shutdown(&hub, shutdown).await;
+        hub.begin_shutdown();
         notifier.stopping();
         shutdown.store(true, Ordering::SeqCst);
+        // The socket keeps serving (estop!) while the control thread ramps
+        // down; it gives up after SHUTDOWN_RAMP_MAX, so this wait is bounded.
+        let ramp_end = tokio::time::Instant::now() + SHUTDOWN_RAMP_MAX + Duration::from_secs(1);
+        while !control.is_finished() && tokio::time::Instant::now() < ramp_end {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
         let _ = stop_tx.send(true);
-        // Let the control thread finish its ramp while the socket winds down.
         let _ = tokio::time::timeout(Duration::from_secs(1), server).await;
+        socket_file.remove();
         pump.abort();
         report.abort();
     });
+    // A reload or save stuck in the file system must not hold the exit.
+    runtime.shutdown_background();
 
     let control_result = control.join();
     io_stop.store(true, Ordering::SeqCst);
@@ -377,10 +396,15 @@ async fn wait_for_shutdown(hub: &Arc<Hub>, shutdown: &AtomicBool) {
                 return;
             }
             _ = async { match hup.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => {
-                match hub.reload() {
-                    Ok(r) => tracing::info!(applied = ?r.applied, need_restart = ?r.need_restart, "SIGHUP: configuration reloaded"),
-                    Err(e) => tracing::warn!(error = %e, "SIGHUP: reload failed; the old configuration stays"),
-                }
+                // A task of its own: the file system must not hold up the
+                // signal loop (a SIGTERM right after must still be seen).
+                let hub = Arc::clone(hub);
+                tokio::spawn(async move {
+                    match hub.reload().await {
+                        Ok(r) => tracing::info!(applied = ?r.applied, need_restart = ?r.need_restart, "SIGHUP: configuration reloaded"),
+                        Err(e) => tracing::warn!(error = %e, "SIGHUP: reload failed; the old configuration stays"),
+                    }
+                });
             }
             _ = poll.tick() => {
                 if shutdown.load(Ordering::SeqCst) {

@@ -20,6 +20,9 @@ pub struct SocketStats {
     pub lines_too_long: Counter,
     /// Clients dropped for not reading their replies.
     pub slow_clients: Counter,
+    /// Clients dropped for sending no complete request for
+    /// `socket.idle_timeout_s`.
+    pub idle_dropped: Counter,
     /// Telemetry lines dropped because a subscriber fell behind.
     pub telemetry_dropped: Counter,
 }

@@ -124,14 +124,31 @@ fn device_thread(
 /// Fast enough for tests, slow enough to be real: `write_timeout_s` short.
 pub const CONFIG: &str = "# test config\n[control]\nrate_hz = 200.0\n# generous: the fake devices share two loaded cores with the build\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\nrt_priority = 0\nlock_memory = false\n\n[controller]\n# the gain\nk_v = 5.0\n\n[socket]\nmax_clients = 4\nwrite_timeout_s = 0.3\n";
 
+/// What [`Daemon::stop_full`] returns.
+pub struct Stopped {
+    /// The daemon's result.
+    pub result: Result<(), String>,
+    /// Setpoints the drivers saw.
+    pub setpoints: Vec<Setpoint>,
+    /// The directory of the socket and the config file, still there.
+    pub dir: tempfile::TempDir,
+}
+
 impl Daemon {
     pub fn start() -> Daemon {
+        Daemon::start_with(CONFIG, |_| {})
+    }
+
+    /// A daemon on a config file holding `text`, running with `overrides`
+    /// applied on top of it (as the command line or the simulator do).
+    pub fn start_with(text: &str, overrides: impl FnOnce(&mut Config)) -> Daemon {
         let dir = tempfile::tempdir().unwrap();
         let socket = dir.path().join("ctl.sock");
         let config_path = dir.path().join("phonotaxis.toml");
-        std::fs::write(&config_path, CONFIG).unwrap();
+        std::fs::write(&config_path, text).unwrap();
         let mut config = Config::from_file(&config_path).unwrap();
         config.socket.path = socket.display().to_string();
+        overrides(&mut config);
         let (daemon_tx, from_daemon) = MemoryBus::link(256, Duration::from_millis(5));
         let (to_daemon, daemon_rx) = MemoryBus::link(1024, Duration::from_millis(5));
         let inject = Arc::new(Mutex::new(Some(to_daemon)));
@@ -192,6 +209,9 @@ impl Daemon {
     fn wait_for_socket(&self) {
         for _ in 0..500 {
             if UnixStream::connect(&self.socket).is_ok() {
+                // Let the daemon see this probe close, so that it holds no
+                // slot when a test counts them.
+                std::thread::sleep(Duration::from_millis(50));
                 return;
             }
             std::thread::sleep(Duration::from_millis(10));
@@ -239,12 +259,22 @@ impl Daemon {
     }
 
     /// Stops the daemon like SIGTERM would and returns its result.
-    pub fn stop(mut self) -> (Result<(), String>, Vec<Setpoint>) {
+    pub fn stop(self) -> (Result<(), String>, Vec<Setpoint>) {
+        let s = self.stop_full();
+        (s.result, s.setpoints)
+    }
+
+    /// [`Daemon::stop`], keeping the directory for a look at what is left.
+    pub fn stop_full(mut self) -> Stopped {
         self.shutdown.store(true, Ordering::SeqCst);
-        let r = self.thread.take().unwrap().join().unwrap();
+        let result = self.thread.take().unwrap().join().unwrap();
         self.devices_thread.take().unwrap().join().unwrap();
-        let sp = std::mem::take(&mut *self.devices.setpoints.lock().unwrap());
-        (r, sp)
+        let setpoints = std::mem::take(&mut *self.devices.setpoints.lock().unwrap());
+        Stopped {
+            result,
+            setpoints,
+            dir: self._dir,
+        }
     }
 }
 
@@ -255,6 +285,11 @@ pub struct Client {
 }
 
 impl Client {
+    /// A client that has not sent anything (for holding a slot).
+    pub fn idle(path: &Path) -> UnixStream {
+        UnixStream::connect(path).unwrap()
+    }
+
     pub fn connect(path: &Path) -> Client {
         let stream = UnixStream::connect(path).unwrap();
         stream

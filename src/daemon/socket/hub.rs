@@ -7,8 +7,25 @@
 //! real-time path) and posts the control thread's part through its mailbox,
 //! to be swapped in at the next tick boundary.
 //!
+//! Algorithm:
+//! - `reload` compares the file with what the file said when it was last
+//!   read (or saved), not with the running configuration, so command-line
+//!   overrides (`--autostart`, `--socket`) and the simulator's calibration
+//!   survive it. Changed keys of the live sections are applied (the whole
+//!   new configuration validated first); changed keys elsewhere, and
+//!   `[robot]` geometry, are only reported in `need_restart` and keep their
+//!   running values, so the reply, `get` and the control thread agree. A
+//!   file with no settings at all is refused.
+//! - `set` records its key as tuned; `save` writes only tuned keys, so an
+//!   edit of the file that was not reloaded and the command-line overrides
+//!   are never written back.
+//! - File reads and writes run on tokio's blocking pool under a deadline,
+//!   one at a time; the socket runtime keeps serving `estop` meanwhile.
+//! - Ordinary commands may fill at most half of the command queue; `estop`
+//!   never waits for that and retries a full queue until its deadline.
+//!
 //! Invariants: the hub's lock is only taken by tasks of the socket thread's
-//! single-threaded runtime and never held across an `.await`, so it can
+//! runtime and never held across an `.await` or any file I/O, so it can
 //! neither deadlock nor delay the control loop, which never takes it.
 
 use crate::clock::{Clock, Time};
@@ -16,18 +33,23 @@ use crate::config::Config;
 use crate::daemon::control::{ControlStatus, CoreConfig};
 use crate::daemon::control_loop::{CommandMsg, ReplyMsg};
 use crate::daemon::state::{Command, RunState};
-use crate::daemon::tuning::{self, TuneError};
+use crate::daemon::tuning::{self, Change, TuneError};
 use crate::localize::{LocalizeError, Localizer};
 use crate::rt::{latest, mailbox};
 use serde_json::Value as Json;
-use std::collections::HashMap;
-use std::path::PathBuf;
+use std::collections::{BTreeSet, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 use tokio::sync::oneshot;
 
 /// How long a command waits for the control thread's answer.
 pub const COMMAND_TIMEOUT: Duration = Duration::from_secs(1);
+/// How long `reload` or `save` waits for the file system.
+pub const FILE_IO_TIMEOUT: Duration = Duration::from_secs(10);
+/// Commands other than `estop` in flight at once (the queue holds 16).
+pub const ORDINARY_COMMANDS_IN_FLIGHT: usize = 8;
 
 /// Why a command or a tuning request failed.
 #[derive(Debug, thiserror::Error)]
@@ -41,15 +63,30 @@ pub enum HubError {
     /// The command queue is full (many commands at once).
     #[error("busy: too many commands in flight, try again")]
     Busy,
+    /// The daemon is shutting down: nothing may arm the wheels.
+    #[error("the daemon is shutting down; only stop and estop are accepted")]
+    ShuttingDown,
     /// A tuning request failed.
     #[error(transparent)]
     Tune(#[from] TuneError),
     /// `reload` could not use the file.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    /// `reload` found a file without a single setting.
+    #[error(
+        "refusing to reload {0}: it holds no settings at all (it would reset \
+         everything to the defaults); the old configuration stays"
+    )]
+    EmptyFile(String),
     /// `save` failed.
     #[error(transparent)]
     Save(#[from] tuning::SaveError),
+    /// The file system did not answer in time.
+    #[error("the config file did not answer within {0:?}; nothing was changed")]
+    FileTimeout(Duration),
+    /// The task reading or writing the file failed.
+    #[error("the config file task failed; nothing was changed")]
+    FileTask,
     /// There is no config file to reload or save to.
     #[error("the daemon was started without a config file")]
     NoFile,
@@ -62,7 +99,15 @@ pub enum HubError {
 }
 
 struct Inner {
+    /// What runs.
     config: Config,
+    /// What the file said at start: `need_restart` is measured from it.
+    boot_file: Config,
+    /// What the file said when it was last read or saved: `reload` applies
+    /// what changed since.
+    file_config: Config,
+    /// Keys changed by `set` and not yet saved or reloaded.
+    tuned: BTreeSet<String>,
     config_path: Option<PathBuf>,
     commands: rtrb::Producer<CommandMsg>,
     waiting: HashMap<u64, oneshot::Sender<ReplyMsg>>,
@@ -77,6 +122,11 @@ pub struct Hub {
     inner: Mutex<Inner>,
     clock: Arc<dyn Clock>,
     started: Time,
+    /// One `reload` or `save` at a time.
+    file_ops: tokio::sync::Mutex<()>,
+    /// Room in the command queue for commands other than `estop`.
+    ordinary: tokio::sync::Semaphore,
+    shutting_down: AtomicBool,
 }
 
 impl std::fmt::Debug for Hub {
@@ -90,14 +140,19 @@ impl std::fmt::Debug for Hub {
 pub struct ReloadReport {
     /// Keys applied now.
     pub applied: Vec<String>,
-    /// Keys that changed in the file but only take effect after a restart.
+    /// Keys whose value in the file differs from the one running since the
+    /// start; they only take effect after a restart.
     pub need_restart: Vec<String>,
 }
 
 impl Hub {
-    /// A hub over the control thread's queues.
+    /// A hub over the control thread's queues. `config` is what runs (with
+    /// command-line overrides); `file_config` is what the file at
+    /// `config_path` says (without them).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         config: Config,
+        file_config: Config,
         config_path: Option<PathBuf>,
         commands: rtrb::Producer<CommandMsg>,
         core_config: mailbox::Poster<CoreConfig>,
@@ -109,6 +164,9 @@ impl Hub {
         Hub {
             inner: Mutex::new(Inner {
                 config,
+                boot_file: file_config.clone(),
+                file_config,
+                tuned: BTreeSet::new(),
                 config_path,
                 commands,
                 waiting: HashMap::new(),
@@ -119,6 +177,9 @@ impl Hub {
             }),
             clock,
             started,
+            file_ops: tokio::sync::Mutex::new(()),
+            ordinary: tokio::sync::Semaphore::new(ORDINARY_COMMANDS_IN_FLIGHT),
+            shutting_down: AtomicBool::new(false),
         }
     }
 
@@ -141,6 +202,11 @@ impl Hub {
         self.lock().config.clone()
     }
 
+    /// From now on `start` is refused (the shutdown ramp runs).
+    pub fn begin_shutdown(&self) {
+        self.shutting_down.store(true, Ordering::SeqCst);
+    }
+
     /// Routes one reply of the control thread to its waiting command.
     pub fn deliver(&self, reply: ReplyMsg) {
         if let Some(tx) = self.lock().waiting.remove(&reply.id) {
@@ -150,18 +216,39 @@ impl Hub {
 
     /// Sends a command to the control thread and waits for its answer.
     pub async fn command(&self, cmd: Command) -> Result<RunState, HubError> {
+        if cmd == Command::Start && self.shutting_down.load(Ordering::SeqCst) {
+            return Err(HubError::ShuttingDown);
+        }
+        let deadline = tokio::time::Instant::now() + COMMAND_TIMEOUT;
+        // `estop` never queues behind other commands for room.
+        let _permit = if cmd == Command::EStop {
+            None
+        } else {
+            match tokio::time::timeout_at(deadline, self.ordinary.acquire()).await {
+                Ok(Ok(p)) => Some(p),
+                _ => return Err(HubError::Busy),
+            }
+        };
         let (tx, rx) = oneshot::channel();
-        let id = {
-            let mut g = self.lock();
-            let id = g.next_id;
-            g.next_id += 1;
-            if g.commands.push(CommandMsg { id, cmd }).is_err() {
+        let mut tx = Some(tx);
+        let id = loop {
+            {
+                let mut g = self.lock();
+                let id = g.next_id;
+                g.next_id += 1;
+                if g.commands.push(CommandMsg { id, cmd }).is_ok() {
+                    if let Some(tx) = tx.take() {
+                        g.waiting.insert(id, tx);
+                    }
+                    break id;
+                }
+            }
+            if cmd != Command::EStop || tokio::time::Instant::now() >= deadline {
                 return Err(HubError::Busy);
             }
-            g.waiting.insert(id, tx);
-            id
+            tokio::time::sleep(Duration::from_millis(1)).await;
         };
-        match tokio::time::timeout(COMMAND_TIMEOUT, rx).await {
+        match tokio::time::timeout_at(deadline, rx).await {
             Ok(Ok(reply)) => Ok(reply.result?),
             _ => {
                 self.lock().waiting.remove(&id);
@@ -180,110 +267,290 @@ impl Hub {
     pub fn set(&self, key: &str, value: Json) -> Result<Json, HubError> {
         let mut g = self.lock();
         let new = tuning::set(&g.config, key, value)?;
-        let core = CoreConfig::from_config(&new)?;
-        let loc = if new.localizer != g.config.localizer {
-            Some(Localizer::new(&new.localizer, new.audio.rate_hz)?)
-        } else {
-            None
-        };
-        g.core_config.post(core);
-        if let Some(l) = loc {
-            g.localizer.post(l);
-        }
+        let canonical = tuning::canonical_key(&new, key)?;
+        post_live(&mut g, &new)?;
         g.config = new;
+        g.tuned.insert(canonical);
         Ok(tuning::get(&g.config, key)?)
     }
 
-    /// `reload`: re-reads the file; on any error the old config stays.
-    pub fn reload(&self) -> Result<ReloadReport, HubError> {
+    /// `reload`: re-reads the file (off this runtime); on any error the old
+    /// configuration stays.
+    pub async fn reload(&self) -> Result<ReloadReport, HubError> {
+        let _one = self.file_ops.lock().await;
         let path = self.lock().config_path.clone().ok_or(HubError::NoFile)?;
-        let fresh = Config::from_file(&path)?;
-        let core = CoreConfig::from_config(&fresh)?;
+        let fresh = off_runtime(move || read_for_reload(&path)).await??;
+        self.apply_reload(fresh)
+    }
+
+    /// Applies a freshly read file; see the module header.
+    fn apply_reload(&self, fresh: Config) -> Result<ReloadReport, HubError> {
         let mut g = self.lock();
-        let loc = if fresh.localizer != g.config.localizer {
-            Some(Localizer::new(&fresh.localizer, g.config.audio.rate_hz)?)
-        } else {
-            None
-        };
-        if let Some(l) = loc {
-            g.localizer.post(l);
+        let now: Vec<Change> = tuning::changes(&g.file_config, &fresh)
+            .into_iter()
+            .filter(|c| tuning::applies_on_reload(&c.key))
+            .collect();
+        let need_restart: Vec<String> = tuning::changes(&g.boot_file, &fresh)
+            .into_iter()
+            .filter(|c| !tuning::applies_on_reload(&c.key))
+            .map(|c| c.key)
+            .collect();
+        let live = tuning::apply(&g.config, &now)?;
+        if live != g.config {
+            post_live(&mut g, &live)?;
         }
-        let (applied, need_restart) = changed_keys(&g.config, &fresh);
-        // Live sections take effect now; the others keep their running values
-        // until a restart (they stay as they are in memory, so `get` and
-        // `save` keep telling the truth about what runs).
-        let mut live = g.config.clone();
-        live.robot = fresh.robot;
-        live.controller = fresh.controller;
-        live.localizer = fresh.localizer;
-        g.core_config.post(core);
+        // The file now decides these keys.
+        for c in &now {
+            g.tuned.remove(&c.key);
+        }
         g.config = live;
+        g.file_config = fresh;
         Ok(ReloadReport {
-            applied,
+            applied: now.into_iter().map(|c| c.key).collect(),
             need_restart,
         })
     }
 
-    /// `save`: writes the live tuning into the file, keeping its comments.
-    pub fn save(&self) -> Result<(usize, PathBuf), HubError> {
-        let g = self.lock();
-        let path = g.config_path.clone().ok_or(HubError::NoFile)?;
-        let n = tuning::save(&path, &g.config)?;
+    /// `save`: writes the tuned keys into the file (off this runtime),
+    /// keeping its comments and everything else in it.
+    pub async fn save(&self) -> Result<(usize, PathBuf), HubError> {
+        let _one = self.file_ops.lock().await;
+        let (path, running, tuned) = {
+            let g = self.lock();
+            let path = g.config_path.clone().ok_or(HubError::NoFile)?;
+            (path, g.config.clone(), g.tuned.clone())
+        };
+        let job = (path.clone(), running.clone(), tuned.clone());
+        let n = off_runtime(move || {
+            let (p, r, t) = job;
+            tuning::save(&p, &r, t.iter().map(String::as_str))
+        })
+        .await??;
+        let saved: Vec<Change> = tuned
+            .into_iter()
+            .filter_map(|key| {
+                let value = tuning::get(&running, &key).ok()?;
+                Some(Change { key, value })
+            })
+            .collect();
+        let mut g = self.lock();
+        // The file holds these values now: a reload compares against them,
+        // and they are pending no more (unless `set` changed them since).
+        if let Ok(f) = tuning::apply(&g.file_config, &saved) {
+            g.file_config = f;
+        }
+        for c in saved {
+            if tuning::get(&g.config, &c.key).ok().as_ref() == Some(&c.value) {
+                g.tuned.remove(&c.key);
+            }
+        }
         Ok((n, path))
     }
 }
 
-/// Keys whose values differ, split into live-tunable and restart-only.
-fn changed_keys(old: &Config, new: &Config) -> (Vec<String>, Vec<String>) {
-    let mut live = Vec::new();
-    let mut restart = Vec::new();
-    let a = serde_json::to_value(old).unwrap_or(Json::Null);
-    let b = serde_json::to_value(new).unwrap_or(Json::Null);
-    let mut path = String::new();
-    walk(&a, &b, &mut path, &mut |k| {
-        let section = k.split(['.', '[']).next().unwrap_or("");
-        if tuning::LIVE_SECTIONS.contains(&section) {
-            live.push(k.to_owned());
-        } else {
-            restart.push(k.to_owned());
-        }
-    });
-    (live, restart)
+/// Posts the control thread's and the localizer's parts of `new` (the
+/// localizer only when its section changed); nothing when either fails.
+fn post_live(g: &mut Inner, new: &Config) -> Result<(), HubError> {
+    let core = CoreConfig::from_config(new)?;
+    let loc = if new.localizer != g.config.localizer {
+        Some(Localizer::new(&new.localizer, new.audio.rate_hz)?)
+    } else {
+        None
+    };
+    g.core_config.post(core);
+    if let Some(l) = loc {
+        g.localizer.post(l);
+    }
+    Ok(())
 }
 
-fn walk(a: &Json, b: &Json, path: &mut String, out: &mut dyn FnMut(&str)) {
-    match (a, b) {
-        (Json::Object(x), Json::Object(y)) => {
-            for (k, vb) in y {
-                let len = path.len();
-                if !path.is_empty() {
-                    path.push('.');
-                }
-                path.push_str(k);
-                match x.get(k) {
-                    Some(va) => walk(va, vb, path, out),
-                    None => out(path),
-                }
-                path.truncate(len);
-            }
-        }
-        _ if a != b => out(path),
-        _ => {}
+/// Runs blocking file I/O on tokio's blocking pool, under [`FILE_IO_TIMEOUT`].
+async fn off_runtime<T: Send + 'static>(
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, HubError> {
+    match tokio::time::timeout(FILE_IO_TIMEOUT, tokio::task::spawn_blocking(f)).await {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(_)) => Err(HubError::FileTask),
+        Err(_) => Err(HubError::FileTimeout(FILE_IO_TIMEOUT)),
     }
+}
+
+/// Reads and validates the file for `reload`; refuses one without settings.
+fn read_for_reload(path: &Path) -> Result<Config, HubError> {
+    let origin = path.display().to_string();
+    let text = crate::config::read_regular_file(path).map_err(|source| {
+        crate::config::ConfigError::Io {
+            path: origin.clone(),
+            source,
+        }
+    })?;
+    if text.parse::<toml::Table>().is_ok_and(|t| t.is_empty()) {
+        return Err(HubError::EmptyFile(origin));
+    }
+    Ok(Config::from_toml(&text, &origin)?)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::clock::MonotonicClock;
+
+    struct Rig {
+        hub: Hub,
+        core: mailbox::Taker<CoreConfig>,
+        _status: latest::Writer<ControlStatus>,
+        _commands: rtrb::Consumer<CommandMsg>,
+        _loc: mailbox::Taker<Localizer>,
+        dir: tempfile::TempDir,
+        rt: tokio::runtime::Runtime,
+    }
+
+    impl Rig {
+        /// A hub over a file holding `text`, running `running(file)`.
+        fn new(text: &str, running: impl FnOnce(&Config) -> Config) -> Rig {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("p.toml");
+            std::fs::write(&path, text).unwrap();
+            let file = Config::from_file(&path).unwrap();
+            let (cmd_p, cmd_c) = rtrb::RingBuffer::new(16);
+            let (core_post, core) = mailbox::mailbox();
+            let (loc_post, loc) = mailbox::mailbox();
+            let (status_w, status_r) = latest::channel(ControlStatus::default());
+            let hub = Hub::new(
+                running(&file),
+                file,
+                Some(path),
+                cmd_p,
+                core_post,
+                loc_post,
+                status_r,
+                Arc::new(MonotonicClock),
+            );
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .unwrap();
+            Rig {
+                hub,
+                core,
+                _status: status_w,
+                _commands: cmd_c,
+                _loc: loc,
+                dir,
+                rt,
+            }
+        }
+
+        fn rewrite(&self, text: &str) {
+            std::fs::write(self.dir.path().join("p.toml"), text).unwrap();
+        }
+
+        fn reload(&self) -> Result<ReloadReport, HubError> {
+            self.rt.block_on(self.hub.reload())
+        }
+
+        /// The control thread's configuration after the posts so far.
+        fn posted(&mut self, before: CoreConfig) -> CoreConfig {
+            let mut c = before;
+            self.core.take_into(&mut c);
+            c
+        }
+    }
+
+    const BOOT: &str = "[controller]\nk_v = 5.0\n";
 
     #[test]
-    fn changed_keys_are_split_by_section() {
-        let a = Config::default();
-        let mut b = a.clone();
-        b.controller.k_v = 7.0;
-        b.control.rate_hz = 100.0;
-        let (live, restart) = changed_keys(&a, &b);
-        assert_eq!(live, ["controller.k_v"]);
-        assert_eq!(restart, ["control.rate_hz"]);
+    fn issue_13_reload_keeps_restart_only_keys() {
+        let mut rig = Rig::new(BOOT, Config::clone);
+        let before = CoreConfig::from_config(&rig.hub.config()).unwrap();
+        rig.rewrite(
+            "[controller]\nk_v = 4.5\n[control]\nrate_hz = 10.0\nheartbeat_timeout_s = 0.005\nir_timeout_s = 10.0\n",
+        );
+        let r = rig.reload().unwrap();
+        assert_eq!(r.applied, ["controller.k_v"]);
+        for k in [
+            "control.rate_hz",
+            "control.heartbeat_timeout_s",
+            "control.ir_timeout_s",
+        ] {
+            assert!(r.need_restart.iter().any(|n| n == k), "{k}: {r:?}");
+        }
+        let posted = rig.posted(before);
+        assert_eq!(posted.period, before.period, "rate_hz applied live");
+        assert_eq!(posted.heartbeat_timeout, before.heartbeat_timeout);
+        assert_eq!(posted.ir_timeout, before.ir_timeout);
+        assert_ne!(posted.params, before.params, "k_v was applied");
+        assert_eq!(rig.hub.get("control.rate_hz").unwrap(), 200.0);
+        assert_eq!(rig.hub.get("controller.k_v").unwrap(), 4.5);
+        // Still pending at the next reload of the same file.
+        assert!(rig.reload().unwrap().need_restart.len() >= 3);
+    }
+
+    #[test]
+    fn issue_13_reload_copies_pilot_and_keeps_overrides_and_calibration() {
+        // As `run --sim --socket … --autostart` does: overrides and a
+        // calibrated reference level that the file does not have.
+        let rig = Rig::new(BOOT, |f| {
+            let mut c = f.clone();
+            c.socket.path = "/tmp/elsewhere.sock".into();
+            c.daemon.autostart = true;
+            c.localizer.reference_level_db = Some(-31.0);
+            c
+        });
+        let r = rig.reload().unwrap();
+        assert!(r.applied.is_empty() && r.need_restart.is_empty(), "{r:?}");
+        rig.rewrite(&format!("{BOOT}[pilot.memory]\nenabled = true\n"));
+        let r = rig.reload().unwrap();
+        assert_eq!(r.applied, ["pilot.memory.enabled"]);
+        assert!(r.need_restart.is_empty(), "{r:?}");
+        assert_eq!(rig.hub.get("pilot.memory.enabled").unwrap(), true);
+        assert_eq!(rig.hub.get("localizer.reference_level_db").unwrap(), -31.0);
+        assert_eq!(rig.hub.get("daemon.autostart").unwrap(), true);
+        // An unrelated set keeps the reloaded pilot.
+        rig.hub.set("controller.k_v", serde_json::json!(4)).unwrap();
+        assert_eq!(rig.hub.get("pilot.memory.enabled").unwrap(), true);
+    }
+
+    #[test]
+    fn issue_13_reload_refuses_an_empty_file_and_defers_geometry() {
+        let rig = Rig::new(
+            "[robot]\nmass_kg = 9.0\n[controller]\nk_v = 4.0\n",
+            Config::clone,
+        );
+        for empty in ["", "\n# nothing but a comment\n"] {
+            rig.rewrite(empty);
+            let e = rig.reload().unwrap_err();
+            assert!(matches!(e, HubError::EmptyFile(_)), "{e}");
+            assert_eq!(rig.hub.get("robot.mass_kg").unwrap(), 9.0);
+            assert_eq!(rig.hub.get("controller.k_v").unwrap(), 4.0);
+        }
+        rig.rewrite("[robot]\nmass_kg = 3.0\n[controller]\nk_v = 4.0\n");
+        let r = rig.reload().unwrap();
+        assert!(r.applied.is_empty(), "{r:?}");
+        assert_eq!(r.need_restart, ["robot.mass_kg"]);
+        assert_eq!(rig.hub.get("robot.mass_kg").unwrap(), 9.0);
+    }
+
+    #[test]
+    fn issue_13_save_after_reload_keeps_file_edits() {
+        let rig = Rig::new(BOOT, |f| {
+            let mut c = f.clone();
+            c.daemon.autostart = true;
+            c
+        });
+        // A restart-only edit, not reloaded.
+        rig.rewrite(&format!("{BOOT}[can]\ninterface = \"can7\"\n"));
+        rig.hub
+            .set("robot.ir_sensors[0].alpha", serde_json::json!(0.25))
+            .unwrap();
+        let (n, path) = rig.rt.block_on(rig.hub.save()).unwrap();
+        assert_eq!(n, 1);
+        let text = std::fs::read_to_string(path).unwrap();
+        assert!(text.contains("interface = \"can7\""), "{text}");
+        assert!(!text.contains("autostart"), "{text}");
+        let saved = Config::from_toml(&text, "saved").unwrap();
+        assert_eq!(saved.robot.ir_sensors[0].alpha, 0.25);
+        // Nothing is pending any more: a second save writes nothing.
+        assert_eq!(rig.rt.block_on(rig.hub.save()).unwrap().0, 0);
     }
 }

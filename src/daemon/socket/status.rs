@@ -125,6 +125,7 @@ pub fn status_json(
             "refused": stats.socket.refused.get(),
             "bad_requests": stats.socket.bad_requests.get(),
             "slow_clients": stats.socket.slow_clients.get(),
+            "idle_dropped": stats.socket.idle_dropped.get(),
         }),
     );
     m.insert("uptime_s".into(), num(uptime_s));

@@ -402,8 +402,9 @@ impl Args {
             Json::String(k) => Err(self.bad(
                 "key",
                 format!(
-                    "\"{}\" is not a dotted key such as \"controller.k_v\" \
-                     (lower-case letters, digits and _, at most {MAX_KEY_BYTES} bytes)",
+                    "\"{}\" is not a dotted key such as \"controller.k_v\" or \
+                     \"robot.ir_sensors[0].alpha\" (lower-case letters, digits, _ \
+                     and [index], at most {MAX_KEY_BYTES} bytes)",
                     echo(&k)
                 ),
             )),
@@ -422,17 +423,37 @@ impl Args {
     }
 }
 
-/// `a.b_c.d2`: non-empty segments of `[a-z0-9_]`, at most
-/// [`MAX_KEY_BYTES`].
+/// `a.b_c.d2` or `robot.ir_sensors[0].alpha`: non-empty segments of
+/// `[a-z0-9_]`, each optionally followed by list indices `[N]` (decimal
+/// digits), at most [`MAX_KEY_BYTES`].
 fn valid_key(k: &str) -> bool {
-    !k.is_empty()
-        && k.len() <= MAX_KEY_BYTES
-        && k.split('.').all(|seg| {
-            !seg.is_empty()
-                && seg
-                    .bytes()
-                    .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_')
-        })
+    !k.is_empty() && k.len() <= MAX_KEY_BYTES && k.split('.').all(valid_segment)
+}
+
+fn valid_segment(seg: &str) -> bool {
+    let name_end = seg.find('[').unwrap_or(seg.len());
+    let (name, mut rest) = seg.split_at(name_end);
+    if name.is_empty()
+        || !name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_')
+    {
+        return false;
+    }
+    while !rest.is_empty() {
+        let Some(inner) = rest.strip_prefix('[') else {
+            return false;
+        };
+        let Some(close) = inner.find(']') else {
+            return false;
+        };
+        let digits = &inner[..close];
+        if digits.is_empty() || digits.len() > 6 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return false;
+        }
+        rest = &inner[close + 1..];
+    }
+    true
 }
 
 /// Parses one request line.
@@ -547,6 +568,28 @@ mod tests {
             assert!(valid_key(ok), "{ok}");
         }
         for bad in ["", ".", "a.", ".a", "A.b", "a b", "a-b", &"x".repeat(129)] {
+            assert!(!valid_key(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn issue_13_indexed_keys_are_valid() {
+        for ok in ["robot.ir_sensors[0].alpha", "a[12][3].b", "x.y[7]"] {
+            assert!(valid_key(ok), "{ok}");
+            let line = format!(r#"{{"cmd":"set","key":"{ok}","value":1}}"#);
+            assert!(parse_request(line.as_bytes()).is_ok(), "{ok}");
+        }
+        for bad in [
+            "[0]",
+            "a[]",
+            "a[x]",
+            "a[0",
+            "a]0[",
+            "a[0]b",
+            "a[-1]",
+            "a[1234567]",
+            "a.[0]",
+        ] {
             assert!(!valid_key(bad), "{bad}");
         }
     }
