@@ -598,3 +598,46 @@ fn issue_13_estop_is_obeyed_in_the_shutdown_ramp_and_sighup_never_delays_it() {
     assert!(st.success(), "{st}");
     assert!(!socket.exists(), "socket file left behind");
 }
+
+#[test]
+fn issue_13_save_survives_planted_temp_files_and_keeps_a_symlinked_config() {
+    let d = Daemon::start();
+    let dir = d.config_path.parent().unwrap().to_path_buf();
+    // The config as a symlink to a file elsewhere.
+    let real = dir.join("real.toml");
+    std::fs::rename(&d.config_path, &real).unwrap();
+    std::os::unix::fs::symlink(&real, &d.config_path).unwrap();
+    // A victim behind the temporary name a predictable scheme would use
+    // (the daemon runs in this process), and a stale temporary file.
+    let victim = dir.join("victim");
+    std::fs::write(&victim, "precious").unwrap();
+    for name in ["phonotaxis.toml", "real.toml"] {
+        let planted = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+        std::os::unix::fs::symlink(&victim, &planted).unwrap();
+    }
+    std::fs::write(dir.join(".real.toml.tmp-00000000deadbeef"), "stale").unwrap();
+    let mut c = d.client();
+    let r = c.request(r#"{"cmd":"set","key":"controller.k_v","value":4}"#);
+    assert_eq!(r["ok"], true, "{r}");
+    let r = c.request(r#"{"cmd":"save"}"#);
+    assert_eq!(r["ok"], true, "{r}");
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+    let meta = std::fs::symlink_metadata(&d.config_path).unwrap();
+    assert!(meta.file_type().is_symlink(), "the symlink became a file");
+    assert!(
+        std::fs::read_to_string(&real)
+            .unwrap()
+            .contains("k_v = 4.0")
+    );
+    let stale = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(".real.toml.tmp-")
+        })
+        .count();
+    assert_eq!(stale, 0, "temporary files left beside the config");
+    d.stop().0.unwrap();
+}
