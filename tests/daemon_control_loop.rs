@@ -139,7 +139,9 @@ impl Rig {
                 errors: 0,
                 supply_v: None,
                 temperature_c: None,
-                counter: None,
+                // A live driver advances its alive counter (issue 13: a
+                // repeated one is stale).
+                counter: Some(self.seq),
                 last_setpoint_counter: None,
             };
             self.hub

@@ -1,7 +1,13 @@
 //! The HIL suite proper: the real `phonotaxis run` on vcan0 and the
 //! Loopback capture device, against `phonotaxis sim-node` playing the
 //! robot's hardware on vcan0 and the Loopback playback device (issue 6,
-//! cases a–h).
+//! cases a–h; issue 13: the same cases on the `odrive` profile, estop then
+//! start, the drivers' watchdog, bus-off and an interface that goes down).
+//!
+//! Profiles: [`Profile::Phonotaxis`] (the default) and [`Profile::Odrive`]
+//! (`[can] profile = "odrive"`: sim-node emulates two ODrive CAN Simple
+//! axes). The cases that exercise the drive link run on both: reach the
+//! speaker, estop then start, the watchdog, SIGTERM.
 //!
 //! Every test is ignored: a plain `cargo test` on a machine without vcan
 //! reports them as not run; `scripts/hil` runs them in the VM (or natively
@@ -18,7 +24,10 @@ mod hil_support;
 use hil_support::{
     ChildGuard, LOOPBACK_CAPTURE, LOOPBACK_PLAYBACK, can_iface, out_dir, phonotaxis_bin,
 };
-use phonotaxis::protocol::can::{CanConfig, Command as DevCommand, DeviceCodec, Frame, Mode};
+use phonotaxis::protocol::can::{
+    CAN_ERR_FLAG, CanConfig, Command as DevCommand, DeviceCodec, Frame, Mode, ProfileKind, Side,
+    errframe as ef, odrive as od,
+};
 use serde_json::Value;
 use socketcan::{CanFilter, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
 use std::io::{BufRead, BufReader, Write};
@@ -28,8 +37,41 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// The drive protocol of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Profile {
+    Phonotaxis,
+    Odrive,
+}
+
+impl Profile {
+    fn can_config(self) -> CanConfig {
+        CanConfig {
+            profile: match self {
+                Profile::Phonotaxis => ProfileKind::Phonotaxis,
+                Profile::Odrive => ProfileKind::Odrive,
+            },
+            ..CanConfig::default()
+        }
+    }
+
+    fn toml(self) -> &'static str {
+        match self {
+            Profile::Phonotaxis => "",
+            Profile::Odrive => "profile = \"odrive\"\n",
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Profile::Phonotaxis => "phonotaxis",
+            Profile::Odrive => "odrive",
+        }
+    }
+}
+
 /// The daemon's config for the rig.
-fn rig_config(dir: &Path, reference_level_db: f64, improved: bool) -> String {
+fn rig_config(dir: &Path, reference_level_db: f64, improved: bool, profile: Profile) -> String {
     let pilot = if improved {
         "\n[pilot.memory]\nenabled = true\n[pilot.front_back]\nenabled = true\n\
          [pilot.search]\nenabled = true\n[pilot.steer]\nenabled = true\n\
@@ -38,12 +80,13 @@ fn rig_config(dir: &Path, reference_level_db: f64, improved: bool) -> String {
         ""
     };
     format!(
-        "# HIL rig\n[can]\ninterface = \"{}\"\nsetpoint_timeout_s = 0.5\n\n\
+        "# HIL rig\n[can]\ninterface = \"{}\"\nsetpoint_timeout_s = 0.5\n{}\n\
          [audio]\ndevice = \"{LOOPBACK_CAPTURE}\"\n\n\
          [control]\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\n\n\
          [localizer]\nreference_level_db = {reference_level_db}\n\n\
          [socket]\npath = \"{}\"\n{pilot}",
         can_iface(),
+        profile.toml(),
         dir.join("control.sock").display()
     )
 }
@@ -70,6 +113,10 @@ fn run_ok(cmd: &mut Command) -> String {
 
 impl Rig {
     fn start(scenario: &str, improved: bool) -> Rig {
+        Rig::start_on(scenario, improved, Profile::Phonotaxis)
+    }
+
+    fn start_on(scenario: &str, improved: bool, profile: Profile) -> Rig {
         let dir = tempfile::tempdir().expect("a temp dir");
         let cal = run_ok(Command::new(phonotaxis_bin()).args([
             "sim-node",
@@ -79,7 +126,8 @@ impl Rig {
         ]));
         let cal: f64 = cal.trim().parse().expect("a calibration level");
         let config = dir.path().join("phonotaxis.toml");
-        std::fs::write(&config, rig_config(dir.path(), cal, improved)).expect("write the config");
+        std::fs::write(&config, rig_config(dir.path(), cal, improved, profile))
+            .expect("write the config");
         let mut node = ChildGuard::new(
             Command::new(phonotaxis_bin())
                 .args(["sim-node", "--config"])
@@ -112,7 +160,10 @@ impl Rig {
                 }
             });
         }
-        let log = std::fs::File::create(out_dir().join(format!("daemon-{scenario}.log"))).ok();
+        let log = std::fs::File::create(
+            out_dir().join(format!("daemon-{scenario}-{}.log", profile.name())),
+        )
+        .ok();
         let daemon = ChildGuard::new(
             Command::new(phonotaxis_bin())
                 .args(["run", "--config"])
@@ -180,7 +231,9 @@ impl Rig {
         }
     }
 
-    /// `ctl start`, retried until no fault refuses it (feedback arriving).
+    /// `ctl start`, retried until no fault refuses it (feedback arriving;
+    /// on the `odrive` profile a refused start clears latched axis errors,
+    /// so the next one arms).
     fn start_robot(&self) {
         let mut last = Value::Null;
         self.wait(30.0, "start accepted", || {
@@ -191,10 +244,14 @@ impl Rig {
         assert_eq!(last["state"], "running", "{last}");
     }
 
-    fn sigterm(&mut self) -> std::process::ExitStatus {
+    fn signal(&mut self, sig: i32) {
         let pid = self.daemon.child().id();
         // SAFETY: kill(2) on our own child's pid with a valid signal number.
-        unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+        unsafe { libc::kill(pid as i32, sig) };
+    }
+
+    fn sigterm(&mut self) -> std::process::ExitStatus {
+        self.signal(libc::SIGTERM);
         let end = Instant::now() + Duration::from_secs(30);
         loop {
             if let Some(s) = self.daemon.child().try_wait().expect("wait for the daemon") {
@@ -233,39 +290,83 @@ struct Capture {
     frames: Arc<Mutex<Vec<Seen>>>,
 }
 
+/// Turns the drive commands of either profile into [`Seen`] setpoints:
+/// `odrive` velocities count as `Velocity` only while the axes were last
+/// told closed loop (an idle axis ignores them).
+#[derive(Default)]
+struct Decoder {
+    armed: bool,
+    wheels: [f64; 2],
+}
+
+impl Decoder {
+    fn seen(&mut self, cmd: DevCommand) -> Option<(Mode, f64, f64)> {
+        match cmd {
+            DevCommand::Setpoint {
+                mode,
+                left_radps,
+                right_radps,
+                ..
+            } => Some((mode, left_radps, right_radps)),
+            DevCommand::WheelVelocity { side, radps, .. } => {
+                self.wheels[usize::from(side == Side::Right)] = radps;
+                let mode = if self.armed {
+                    Mode::Velocity
+                } else {
+                    Mode::Disarmed
+                };
+                Some((mode, self.wheels[0], self.wheels[1]))
+            }
+            DevCommand::AxisState { requested, .. } => {
+                self.armed = requested == od::AXIS_STATE_CLOSED_LOOP;
+                None
+            }
+            DevCommand::Estop { .. } => {
+                self.armed = false;
+                Some((Mode::Estop, 0.0, 0.0))
+            }
+            DevCommand::ControllerMode { .. } | DevCommand::ClearErrors { .. } => None,
+        }
+    }
+}
+
 impl Capture {
     fn start() -> Capture {
-        let c = CanConfig::default();
+        Capture::on(Profile::Phonotaxis)
+    }
+
+    fn on(profile: Profile) -> Capture {
+        let c = profile.can_config();
+        let dev = DeviceCodec::from_config(&c).expect("codec");
         let s = CanSocket::open(&can_iface()).expect("open the CAN interface");
-        s.set_filters(&[CanFilter::new(u32::from(c.setpoint_id), 0x7ff)])
-            .expect("filter");
+        let filters: Vec<CanFilter> = dev
+            .receive_filters()
+            .as_slice()
+            .iter()
+            .map(|f| CanFilter::new(f.id, f.mask))
+            .collect();
+        s.set_filters(&filters).expect("filter");
         s.set_read_timeout(Duration::from_millis(50))
             .expect("timeout");
-        let dev = DeviceCodec::from_config(&c).expect("codec");
         let stop = Arc::new(AtomicBool::new(false));
         let frames = Arc::new(Mutex::new(Vec::new()));
         {
             let (stop, frames) = (Arc::clone(&stop), Arc::clone(&frames));
             std::thread::spawn(move || {
+                let mut decoder = Decoder::default();
                 while !stop.load(Ordering::Relaxed) {
                     let Ok(f) = s.read_frame() else { continue };
                     let raw = f.raw_id() as u16;
                     let Some(fr) = Frame::standard(raw, f.data()) else {
                         continue;
                     };
-                    if let Ok(Some(DevCommand::Setpoint {
-                        mode,
-                        left_radps,
-                        right_radps,
-                        ..
-                    })) = dev.decode_command(&fr)
+                    if let Ok(Some(cmd)) = dev.decode_command(&fr)
+                        && let Some((mode, l, r)) = decoder.seen(cmd)
                     {
-                        frames.lock().expect("not poisoned").push((
-                            Instant::now(),
-                            mode,
-                            left_radps,
-                            right_radps,
-                        ));
+                        frames
+                            .lock()
+                            .expect("not poisoned")
+                            .push((Instant::now(), mode, l, r));
                     }
                 }
             });
@@ -300,15 +401,25 @@ fn moving(node: &Value) -> bool {
         .is_some_and(|a| a.iter().any(|w| w.as_f64().is_some_and(|x| x.abs() > 0.5)))
 }
 
-#[test]
-#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
-fn a_without_obstacles_the_robot_reaches_the_speaker() {
-    let mut rig = Rig::start("table2-none-p1-s45", false);
+fn reaches_the_speaker(profile: Profile) {
+    let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
     rig.start_robot();
     rig.wait(90.0, "the robot reaches the speaker", || {
         rig.node()["outcome"] == "success"
     });
     assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn a_without_obstacles_the_robot_reaches_the_speaker() {
+    reaches_the_speaker(Profile::Phonotaxis);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn a_odrive_without_obstacles_the_robot_reaches_the_speaker() {
+    reaches_the_speaker(Profile::Odrive);
 }
 
 #[test]
@@ -378,11 +489,9 @@ fn d_infrared_silence_gives_zero_setpoints_within_the_timeout() {
     assert_eq!(rig.sigterm().code(), Some(0));
 }
 
-#[test]
-#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
-fn e_sigterm_leaves_final_zero_setpoints_on_the_bus() {
-    let mut rig = Rig::start("table2-none-p1-s45", false);
-    let cap = Capture::start();
+fn sigterm_leaves_zero(profile: Profile) {
+    let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
+    let cap = Capture::on(profile);
     rig.start_robot();
     rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
     let t = Instant::now();
@@ -392,6 +501,211 @@ fn e_sigterm_leaves_final_zero_setpoints_on_the_bus() {
     let last = frames.last().expect("frames after SIGTERM");
     assert!(is_zero(last), "the last setpoint is zero: {:?}", last.1);
     assert_ne!(last.1, Mode::Velocity, "the drivers are left disarmed");
+    rig.wait(10.0, "the drives stop", || !moving(&rig.node()));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn e_sigterm_leaves_final_zero_setpoints_on_the_bus() {
+    sigterm_leaves_zero(Profile::Phonotaxis);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn e_odrive_sigterm_leaves_the_axes_idle() {
+    sigterm_leaves_zero(Profile::Odrive);
+}
+
+fn estop_then_start(profile: Profile) {
+    let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
+    let cap = Capture::on(profile);
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    let t = Instant::now();
+    let (ok, r) = rig.ctl(&["estop"]);
+    assert!(ok, "{r}");
+    rig.wait(10.0, "the drives stop", || !moving(&rig.node()));
+    assert_eq!(rig.status()["state"], "estop");
+    let after = cap.since(t + Duration::from_millis(500));
+    assert!(after.iter().all(is_zero), "motion after estop");
+    assert!(
+        cap.since(t).iter().any(|f| f.1 == Mode::Estop),
+        "the estop reached the bus"
+    );
+    // The drives latch the estop; start (retried: on ODrive the first one
+    // clears the latched axis errors) brings the robot back.
+    rig.start_robot();
+    rig.wait(30.0, "the wheels turn again", || moving(&rig.node()));
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn i_estop_stops_at_once_and_start_recovers() {
+    estop_then_start(Profile::Phonotaxis);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn i_odrive_estop_stops_at_once_and_start_recovers() {
+    estop_then_start(Profile::Odrive);
+}
+
+fn watchdog_stops_a_frozen_daemon(profile: Profile) {
+    let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    // The daemon freezes: no more setpoints. The drives' own watchdog
+    // (setpoint_timeout_s = 0.5 in the rig) must stop the wheels.
+    rig.signal(libc::SIGSTOP);
+    let frozen = Instant::now();
+    let end = frozen + Duration::from_secs(10);
+    while moving(&rig.node()) {
+        assert!(Instant::now() < end, "still driving: {}", rig.node());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let drivers = rig.node()["drivers"].clone();
+    rig.signal(libc::SIGCONT);
+    assert!(
+        drivers
+            .as_array()
+            .is_some_and(|d| d.iter().all(|s| s == "fault")),
+        "the watchdog latched: {drivers}"
+    );
+    // The daemon wakes up to stale feedback ages and a latched driver
+    // fault: it must not drive again on its own.
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(
+        !moving(&rig.node()),
+        "moved after the watchdog: {}",
+        rig.node()
+    );
+    rig.start_robot();
+    rig.wait(30.0, "the wheels turn again", || moving(&rig.node()));
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn j_the_drivers_watchdog_stops_the_wheels_when_the_daemon_freezes() {
+    watchdog_stops_a_frozen_daemon(Profile::Phonotaxis);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn j_odrive_the_axes_watchdog_stops_the_wheels_when_the_daemon_freezes() {
+    watchdog_stops_a_frozen_daemon(Profile::Odrive);
+}
+
+/// Writes a Linux error frame (`CAN_ERR_FLAG | classes`, `data[1]` =
+/// controller status) on the CAN interface. vcan loops it back to every
+/// raw socket whose error mask has one of its classes: the daemon's receive
+/// path sees what a real controller's driver would report.
+fn inject_error_frame(classes: u32, controller: u8) {
+    use std::os::fd::AsRawFd;
+    let s = CanSocket::open(&can_iface()).expect("open the CAN interface");
+    let mut frame = [0u8; 16]; // struct can_frame
+    frame[0..4].copy_from_slice(&(CAN_ERR_FLAG | classes).to_ne_bytes());
+    frame[4] = 8;
+    frame[9] = controller;
+    // SAFETY: write(2) of a 16-byte struct can_frame from a live buffer to
+    // our own open raw CAN socket.
+    let n = unsafe { libc::write(s.as_raw_fd(), frame.as_ptr().cast(), frame.len()) };
+    assert_eq!(
+        n,
+        16,
+        "write an error frame: {}",
+        std::io::Error::last_os_error()
+    );
+}
+
+fn bus(rig: &Rig) -> String {
+    rig.status()["can"]["bus"].as_str().unwrap_or("").to_owned()
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn k_issue_13_bus_off_faults_a_warning_does_not_hide_it_and_a_restart_recovers() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    inject_error_frame(ef::CAN_ERR_BUSOFF, 0);
+    rig.wait(10.0, "bus-off seen", || bus(&rig) == "BusOff");
+    rig.wait(10.0, "fault: bus-off", || {
+        rig.status()["fault"]
+            .as_str()
+            .is_some_and(|f| f.contains("bus-off"))
+    });
+    rig.wait(10.0, "the drives stop", || !moving(&rig.node()));
+    // A warning-level report after bus-off must not make it look better.
+    inject_error_frame(ef::CAN_ERR_CRTL, ef::CAN_ERR_CRTL_TX_WARNING);
+    std::thread::sleep(Duration::from_secs(1));
+    assert_eq!(bus(&rig), "BusOff", "{}", rig.status());
+    let (ok, r) = rig.ctl(&["start"]);
+    assert!(!ok, "start refused while bus-off: {r}");
+    // Not subscribed: a bus error (one per bad frame on a real bus).
+    let before = rig.status()["can"]["error_frames"].as_u64().unwrap_or(0);
+    inject_error_frame(ef::CAN_ERR_BUSERROR, 0);
+    // The controller restarted (restart-ms, or `ip link set can0 type can
+    // restart`): error-active again, start works.
+    inject_error_frame(ef::CAN_ERR_RESTARTED, 0);
+    rig.wait(10.0, "error-active again", || bus(&rig) == "ErrorActive");
+    let after = rig.status()["can"]["error_frames"].as_u64().unwrap_or(0);
+    assert_eq!(after, before + 1, "only the restart frame was delivered");
+    rig.start_robot();
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+fn ip_link(state: &str) {
+    let ok = Command::new("ip")
+        .args(["link", "set", can_iface().as_str(), state])
+        .status()
+        .expect("run ip");
+    assert!(ok.success(), "ip link set {state}");
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn l_issue_13_interface_down_faults_and_up_reopens() {
+    let mut rig = Rig::start("table2-none-p1-s45", false);
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    let opens = rig.status()["can"]["opens"].as_u64().unwrap_or(0);
+    ip_link("down");
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        rig.wait(10.0, "fault: interface down", || {
+            rig.status()["fault"]
+                .as_str()
+                .is_some_and(|f| f.contains("interface down"))
+        });
+    }));
+    ip_link("up");
+    if let Err(e) = result {
+        std::panic::resume_unwind(e);
+    }
+    rig.wait(20.0, "reopened", || {
+        rig.status()["can"]["opens"].as_u64().unwrap_or(0) > opens
+    });
+    assert_eq!(rig.status()["state"], "fault", "latched until start");
+    assert!(
+        !moving(&rig.node()),
+        "no motion on its own after the reopen"
+    );
+    rig.start_robot();
+    rig.wait(30.0, "the wheels turn again", || moving(&rig.node()));
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn m_issue_13_the_receive_socket_subscribes_to_the_recommended_error_mask() {
+    let rx = phonotaxis::daemon::can_socket::open_rx(&can_iface(), &[], Duration::from_millis(50))
+        .expect("open the receive socket");
+    assert_eq!(
+        rx.error_mask().expect("getsockopt"),
+        ef::RECOMMENDED_ERR_MASK,
+        "CAN_RAW_ERR_FILTER"
+    );
 }
 
 #[test]

@@ -228,13 +228,20 @@ fn golden_odrive_disarm_estop_and_transitions() {
     assert_eq!(
         arm.as_slice(),
         [
-            frame(0x038, "00"),                      // Clear_Errors, node 1
             frame(0x02B, "02 00 00 00 01 00 00 00"), // velocity, passthrough
             frame(0x027, "08 00 00 00"),             // closed loop
-            frame(0x058, "00"),
             frame(0x04B, "02 00 00 00 01 00 00 00"),
             frame(0x047, "08 00 00 00"),
         ]
+    );
+    // Issue 13: errors are cleared only on the operator's request, never as
+    // a side effect of arming, and a retry repeats only the state request.
+    let clear = p.encode_transition(Transition::ClearErrors);
+    assert_eq!(clear.as_slice(), [frame(0x038, "00"), frame(0x058, "00")]);
+    let retry = p.encode_transition(Transition::RetryArm);
+    assert_eq!(
+        retry.as_slice(),
+        [frame(0x027, "08 00 00 00"), frame(0x047, "08 00 00 00")]
     );
     let disarm = p.encode_transition(Transition::Disarm);
     assert_eq!(

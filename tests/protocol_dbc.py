@@ -1,13 +1,14 @@
-"""Decodes CAN frames with config/phonotaxis.dbc through cantools, for the
-cross-check in tests/protocol_dbc.rs.
+"""Decodes CAN frames with a DBC (config/phonotaxis.dbc, config/odrive.dbc)
+through cantools, for the cross-checks in tests/protocol_dbc.rs.
 
 stdin:  {"dbc": PATH, "frames": [{"id": INT, "data": HEX}, ...]}
 stdout: {"messages": [{"id", "name", "length", "cycle_time_ms"}, ...],
          "decoded": [{"name", "signals": {...}, "crc_ok": bool}, ...]}
 
 Signals are decoded with scaling and without value tables (raw codes stay
-numbers). crc_ok recomputes the profile's CRC-8/SAE-J1850 with crccheck (a
-cantools dependency), an implementation independent of the Rust codec.
+numbers). crc_ok recomputes the phonotaxis profile's CRC-8/SAE-J1850 with
+crccheck (a cantools dependency), an implementation independent of the Rust
+codec; it is null for frames shorter than 8 bytes (ODrive commands).
 """
 
 import json
@@ -39,7 +40,9 @@ def main() -> None:
             {
                 "name": msg.name,
                 "signals": signals,
-                "crc_ok": Crc8SaeJ1850.calc(crc_input) == data[7],
+                "crc_ok": (
+                    Crc8SaeJ1850.calc(crc_input) == data[7] if len(data) == 8 else None
+                ),
             }
         )
     json.dump({"messages": messages, "decoded": decoded}, sys.stdout)

@@ -1,4 +1,5 @@
-//! Cross-check of config/phonotaxis.dbc against the codec: frames built by
+//! Cross-check of config/phonotaxis.dbc and config/odrive.dbc against the
+//! codecs: frames built by
 //! the Rust encoders are decoded by Python `cantools` with the DBC, and the
 //! signals must equal the physical values the frames were built from; the
 //! CRC byte is recomputed by `crccheck`, a third implementation.
@@ -11,8 +12,8 @@
 
 use phonotaxis::config::ControlConfig;
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Mode, Side,
-    phonotaxis as pt,
+    CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Mode,
+    ProfileKind, Side, Transition, odrive as od, phonotaxis as pt,
 };
 use serde_json::{Value, json};
 use std::f64::consts::TAU;
@@ -163,21 +164,33 @@ fn num(sig: &Value, name: &str) -> f64 {
         .unwrap_or_else(|| panic!("signal {name} missing or not a number in {sig}"))
 }
 
-#[test]
-fn dbc_decodes_codec_frames_to_the_values_they_were_built_from() {
-    let mut rng = Lcg(0x5eed);
-    let (cfg, frames) = build(&mut rng);
-    let dbc = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/phonotaxis.dbc");
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/protocol_dbc.py");
+/// Every identifier the host and device codecs of `cfg` use, sorted.
+fn codec_ids(cfg: &CanConfig) -> Vec<u64> {
+    let host = CanProfile::from_config(cfg).unwrap();
+    let dev = DeviceCodec::from_config(cfg).unwrap();
+    let mut ids: Vec<u64> = host
+        .receive_filters()
+        .as_slice()
+        .iter()
+        .chain(dev.receive_filters().as_slice())
+        .map(|f| u64::from(f.id))
+        .collect();
+    ids.sort_unstable();
+    ids
+}
+
+/// Decodes `frames` with `dbc` (under config/) through the cantools helper.
+fn cantools(dbc: &str, frames: &[Frame]) -> Value {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let req = json!({
-        "dbc": dbc,
-        "frames": frames.iter().map(|(f, _)| json!({
+        "dbc": root.join("config").join(dbc),
+        "frames": frames.iter().map(|f| json!({
             "id": f.id,
             "data": f.payload().iter().map(|b| format!("{b:02x}")).collect::<String>(),
         })).collect::<Vec<_>>(),
     });
     let mut child = Command::new(python())
-        .arg(&script)
+        .arg(root.join("tests/protocol_dbc.py"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -195,20 +208,19 @@ fn dbc_decodes_codec_frames_to_the_values_they_were_built_from() {
         "cantools helper failed (run scripts/setup?):\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let reply: Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn dbc_decodes_codec_frames_to_the_values_they_were_built_from() {
+    let mut rng = Lcg(0x5eed);
+    let (cfg, frames) = build(&mut rng);
+    let only: Vec<Frame> = frames.iter().map(|(f, _)| *f).collect();
+    let reply = cantools("phonotaxis.dbc", &only);
 
     // The DBC lists exactly the identifiers both codecs use, all DLC 8, with
     // cycle times matching the default rates.
-    let host = CanProfile::from_config(&cfg).unwrap();
-    let dev = DeviceCodec::from_config(&cfg).unwrap();
-    let mut ours: Vec<u64> = host
-        .receive_filters()
-        .as_slice()
-        .iter()
-        .chain(dev.receive_filters().as_slice())
-        .map(|f| u64::from(f.id))
-        .collect();
-    ours.sort_unstable();
+    let ours = codec_ids(&cfg);
     let msgs = reply["messages"].as_array().unwrap();
     let mut in_dbc: Vec<u64> = msgs.iter().map(|m| m["id"].as_u64().unwrap()).collect();
     in_dbc.sort_unstable();
@@ -313,4 +325,125 @@ fn dbc_decodes_codec_frames_to_the_values_they_were_built_from() {
             }
         }
     }
+}
+
+/// Issue 13: config/odrive.dbc, the `odrive` profile's frames through
+/// cantools: every identifier the two codecs use is in it, and every signal
+/// decodes to what the frame was built from.
+#[test]
+fn issue_13_odrive_dbc_decodes_the_odrive_profile() {
+    let cfg = CanConfig {
+        profile: ProfileKind::Odrive,
+        ..CanConfig::default()
+    };
+    let mut host = CanProfile::from_config(&cfg).unwrap();
+    let dev = DeviceCodec::from_config(&cfg).unwrap();
+    let mut rng = Lcg(0x0d21);
+    let mut frames = Vec::new();
+    // (frame, expected signals)
+    let mut expect: Vec<Vec<(&str, f64)>> = Vec::new();
+    for _ in 0..20 {
+        let (l, r) = (rng.range(-40.0, 40.0), rng.range(-40.0, 40.0));
+        for (k, f) in host
+            .encode_setpoint(l, r, Mode::Velocity)
+            .unwrap()
+            .as_slice()
+            .iter()
+            .enumerate()
+        {
+            let wheel = [l, r][k];
+            frames.push(*f);
+            expect.push(vec![("Input_Vel", wheel / TAU), ("Input_Torque_FF", 0.0)]);
+        }
+    }
+    for t in [
+        Transition::Arm,
+        Transition::RetryArm,
+        Transition::Disarm,
+        Transition::ClearErrors,
+    ] {
+        for f in host.encode_transition(t).as_slice() {
+            let (_, cmd) = od::split_id(f.std_id().unwrap());
+            let d =
+                |at: usize| f64::from(u32::from_le_bytes(f.data[at..at + 4].try_into().unwrap()));
+            frames.push(*f);
+            expect.push(match cmd {
+                od::CMD_SET_AXIS_STATE => vec![("Axis_Requested_State", d(0))],
+                od::CMD_SET_CONTROLLER_MODE => vec![("Control_Mode", 2.0), ("Input_Mode", 1.0)],
+                od::CMD_CLEAR_ERRORS => vec![("Identify", 0.0)],
+                other => panic!("unexpected command {other:#x}"),
+            });
+        }
+    }
+    for f in host
+        .encode_setpoint(0.0, 0.0, Mode::Estop)
+        .unwrap()
+        .as_slice()
+    {
+        frames.push(*f);
+        expect.push(vec![]);
+    }
+    for i in 0..20 {
+        let side = Side::BOTH[i % 2];
+        let (pos, vel) = (rng.range(-500.0, 500.0), rng.range(-40.0, 40.0));
+        frames.push(dev.encode_encoder(side, pos, vel, 0).unwrap());
+        expect.push(vec![
+            ("Pos_Estimate", pos / TAU),
+            ("Vel_Estimate", vel / TAU),
+        ]);
+        let m = od::HeartbeatMsg {
+            axis_error: (rng.next() & 0xFFFF_FFFF) as u32,
+            axis_state: rng.byte(),
+            extra: [0; 3],
+        };
+        frames.push(dev.encode_heartbeat(side, &m).unwrap());
+        expect.push(vec![
+            ("Axis_Error", f64::from(m.axis_error)),
+            ("Axis_State", f64::from(m.axis_state)),
+        ]);
+    }
+    frames.push(
+        dev.encode_ir(0, &[IrReading::Distance { mm: 250 }; 4], 7)
+            .unwrap(),
+    );
+    expect.push(vec![("ir_0", 250.0), ("counter", 7.0)]);
+    let reply = cantools("odrive.dbc", &frames);
+
+    let ours = codec_ids(&cfg);
+    let mut in_dbc: Vec<u64> = reply["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["id"].as_u64().unwrap())
+        .collect();
+    in_dbc.sort_unstable();
+    assert_eq!(
+        in_dbc, ours,
+        "the DBC lists exactly the profile's identifiers"
+    );
+
+    let decoded = reply["decoded"].as_array().unwrap();
+    assert_eq!(decoded.len(), frames.len());
+    for ((f, want), d) in frames.iter().zip(&expect).zip(decoded) {
+        let sig = &d["signals"];
+        for (name, v) in want {
+            let got = num(sig, name);
+            // f32 on the wire: relative precision 2^-24.
+            assert!(
+                (got - v).abs() <= 1e-6 * v.abs().max(1.0),
+                "{f}: {name} {got} != {v}"
+            );
+        }
+    }
+    // The 8-byte Set_Axis_State that ODrive's own DBC declares decodes too.
+    let long = Frame::standard(
+        od::can_id(1, od::CMD_SET_AXIS_STATE),
+        &[8, 0, 0, 0, 0, 0, 0, 0],
+    )
+    .unwrap();
+    let reply = cantools("odrive.dbc", &[long]);
+    assert_eq!(
+        num(&reply["decoded"][0]["signals"], "Axis_Requested_State"),
+        8.0
+    );
 }

@@ -3,8 +3,10 @@
 //! Purpose: the thin adapter between the pure codecs' [`Frame`] and the
 //! kernel. Two raw sockets on the same interface:
 //! - the receive socket has kernel filters for our identifiers only, the
-//!   error-frame mask set to everything (so bus-off, error-passive and
-//!   controller problems arrive as error frames), `SO_TIMESTAMPNS` for the
+//!   error-frame mask set to [`errframe::RECOMMENDED_ERR_MASK`] (bus-off,
+//!   restart, controller state, transceiver and TX timeout arrive as error
+//!   frames; per-frame bus errors, protocol violations, lost arbitration
+//!   and missing ACKs, which can flood, do not), `SO_TIMESTAMPNS` for the
 //!   kernel's arrival time, and a read timeout so its thread can notice a
 //!   shutdown;
 //! - the transmit socket receives nothing (drop-all filter) and is
@@ -18,12 +20,12 @@
 
 use super::can::{CanIoError, CanRx, CanTx};
 use crate::clock::{Clock, Time};
-use crate::protocol::can::Frame;
+use crate::protocol::can::{Frame, errframe};
 use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Socket, SocketOptions};
 use std::time::{Duration, SystemTime};
 
-/// Error classes ORed into the error mask: everything the kernel reports.
-const CAN_ERR_MASK: u32 = 0x1FFF_FFFF;
+/// The error classes the receive socket subscribes to.
+pub const RX_ERR_MASK: u32 = errframe::RECOMMENDED_ERR_MASK;
 
 fn io_err(interface: &str, what: &'static str, e: std::io::Error) -> CanIoError {
     CanIoError::from_io(interface, what, e)
@@ -68,7 +70,7 @@ pub fn open_rx(
         .set_filters(&filters)
         .map_err(|e| io_err(interface, "set filters", e))?;
     socket
-        .set_error_filter(CAN_ERR_MASK)
+        .set_error_filter(RX_ERR_MASK)
         .map_err(|e| io_err(interface, "set error mask", e))?;
     socket
         .set_recv_timestamp(true)
@@ -80,6 +82,32 @@ pub fn open_rx(
         socket,
         interface: interface.to_owned(),
     })
+}
+
+impl SocketCanRx {
+    /// The error-frame mask the kernel applies to this socket
+    /// (`CAN_RAW_ERR_FILTER`, read back with `getsockopt`).
+    pub fn error_mask(&self) -> std::io::Result<u32> {
+        use std::os::fd::AsRawFd;
+        let mut mask: u32 = 0;
+        let mut len = std::mem::size_of::<u32>() as libc::socklen_t;
+        // SAFETY: getsockopt on our own open socket, writing at most `len`
+        // bytes into a u32 that lives across the call.
+        let rc = unsafe {
+            libc::getsockopt(
+                self.socket.as_raw_fd(),
+                libc::SOL_CAN_RAW,
+                libc::CAN_RAW_ERR_FILTER,
+                (&raw mut mask).cast(),
+                &mut len,
+            )
+        };
+        if rc == 0 {
+            Ok(mask)
+        } else {
+            Err(std::io::Error::last_os_error())
+        }
+    }
 }
 
 /// Opens the transmit socket.

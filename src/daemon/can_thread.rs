@@ -8,6 +8,11 @@
 //! exponential backoff, and hand the new transmit port to the control thread
 //! through its mailbox.
 //!
+//! An interface that is down but present opens fine and then fails its
+//! first receive (`ENETDOWN`): a link that fails before it delivered a
+//! single frame counts as a failed open, so the backoff applies and the
+//! thread does not spin reopening it.
+//!
 //! Invariants: in steady state nothing here allocates, locks or logs;
 //! rejected frames are counted in the snapshot for the reporter. The
 //! snapshot is republished after every frame and every poll timeout, so its
@@ -67,14 +72,18 @@ pub fn run_can_rx(
             }
         };
         stats.opens.inc();
-        backoff = Duration::from_millis(100);
         tx_poster.post(tx);
         loop_stats.tx_down.store(false, Ordering::Relaxed);
         hub.set_link_down(false);
         out.publish(*hub.snapshot());
+        let mut delivered = false;
         while !shutdown.load(Ordering::Relaxed) {
             match rx.recv(clock) {
                 Ok(Some((frame, t))) => {
+                    if !delivered {
+                        delivered = true;
+                        backoff = Duration::from_millis(100);
+                    }
                     stats.frames.inc();
                     if hub.on_frame(&frame, t) == FrameOutcome::Bus {
                         stats.error_frames.inc();
@@ -93,5 +102,12 @@ pub fn run_can_rx(
         }
         hub.set_link_down(true);
         out.publish(*hub.snapshot());
+        if !delivered && !shutdown.load(Ordering::Relaxed) {
+            // Down right after opening (ENETDOWN on a down interface):
+            // back off as after a failed open.
+            stats.open_failures.inc();
+            sleep_checking(clock, backoff, shutdown);
+            backoff = (backoff * 2).min(backoff_max);
+        }
     }
 }

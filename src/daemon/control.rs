@@ -17,13 +17,17 @@
 //!    this very tick;
 //! 4. encode the setpoint: velocities in `Running`/`Stopping`, zero in
 //!    "disarmed" mode otherwise, "estop" mode in `EStop`. Profiles that need
-//!    explicit arm/disarm commands get them on the edges.
+//!    explicit arm/disarm commands get them on the edges; where only the
+//!    drivers' heartbeat confirms arming (`odrive`), motion waits for it
+//!    ([`super::arming::ArmGate`], which also clears driver errors on a
+//!    refused `start`).
 //!
 //! Invariants: no allocation, no clock, no I/O. A tick with any active fault
 //! cause never produces a non-zero velocity. After an estop the first
 //! frame of a new start is a "disarmed" one, so drivers see the edge they
 //! arm on.
 
+use super::arming::ArmGate;
 use super::sensors::SensorSnapshot;
 use super::state::{Command, Drive, Faults, Machine, Refused, RunState};
 use crate::clock::Time;
@@ -189,6 +193,7 @@ pub struct ControlCore {
     machine: Machine,
     pilot: Pilot,
     profile: CanProfile,
+    arming: ArmGate,
     last_tick: Option<Time>,
     mode_sent: Mode,
     tx_fail_streak: u32,
@@ -216,6 +221,7 @@ impl ControlCore {
             cfg,
             machine: Machine::new(autostart),
             pilot: Pilot::from_params(cfg.params),
+            arming: ArmGate::new(&profile),
             profile,
             last_tick: None,
             mode_sent: Mode::Disarmed,
@@ -294,7 +300,7 @@ impl ControlCore {
         if self.tx_fail_streak >= TX_FAILURES_BEFORE_FAULT {
             f |= Faults::CAN_TX;
         }
-        f
+        f | self.arming.faults(s)
     }
 
     fn inputs(&self, now: Time, s: &SensorSnapshot, est: Option<&Estimate>) -> PilotInputs {
@@ -345,6 +351,11 @@ impl ControlCore {
 
     fn apply(&mut self, cmd: Command, active: Faults) -> Result<RunState, Refused> {
         let r = self.machine.command(cmd, active);
+        match (cmd, r) {
+            (Command::Start, Err(_)) => self.arming.start_refused(active),
+            (Command::EStop, _) => self.arming.estop_commanded(),
+            _ => {}
+        }
         if r.is_ok() {
             match cmd {
                 Command::Start => self.pilot.arm(),
@@ -373,10 +384,36 @@ impl ControlCore {
 
         let at_rest = self.pilot.mode() == controller::Mode::Disarmed;
         let drive = self.machine.tick(active, at_rest);
+        let mut frames = FrameBatch::default();
+        let moving = matches!(drive, Drive::Run | Drive::Ramp);
+        if !moving {
+            self.arming.release(&self.profile, &mut frames);
+        }
+        if drive != Drive::EStop {
+            self.arming.estop_over();
+        }
+        self.arming
+            .take_clear(&self.profile, drive == Drive::EStop, &mut frames);
         let mut out = None;
         let (mode, left, right) = match drive {
             Drive::Run | Drive::Ramp if self.mode_sent == Mode::Estop => {
                 // Leave the drivers' estop latch first: one disarmed frame.
+                (Mode::Disarmed, 0.0, 0.0)
+            }
+            Drive::Run | Drive::Ramp
+                if !self.arming.may_move(now, s, &self.profile, &mut frames) =>
+            {
+                // Not confirmed armed: zero, and the pilot waits. A stop
+                // before the confirmation has nothing to ramp down.
+                if drive == Drive::Ramp {
+                    self.pilot.estop();
+                    self.machine.ramp_done();
+                }
+                let refused = self.arming.faults(s);
+                if !refused.is_empty() {
+                    active |= refused;
+                    self.machine.report(refused);
+                }
                 (Mode::Disarmed, 0.0, 0.0)
             }
             Drive::Run | Drive::Ramp => {
@@ -405,14 +442,22 @@ impl ControlCore {
                 }
                 (Mode::Disarmed, 0.0, 0.0)
             }
+            Drive::EStop if self.arming.estop_cleared() => {
+                // The operator cleared the drivers' estop latch: do not set
+                // it again; they stay idle until a start arms them.
+                self.pilot.estop();
+                (Mode::Disarmed, 0.0, 0.0)
+            }
             Drive::EStop => {
                 self.pilot.estop();
                 (Mode::Estop, 0.0, 0.0)
             }
         };
 
-        let mut frames = FrameBatch::default();
-        if mode == Mode::Velocity && self.mode_sent != Mode::Velocity {
+        if mode == Mode::Velocity
+            && self.mode_sent != Mode::Velocity
+            && !self.profile.confirms_arming()
+        {
             for f in self.profile.encode_transition(Transition::Arm).as_slice() {
                 frames.push(*f);
             }
@@ -676,17 +721,18 @@ mod tests {
         let timeout = b.core.config().ir_timeout;
         let ir_last = b.now;
         let mut faulted_at = None;
-        for _ in 0..200 {
+        for k in 0..200u8 {
             let t = b.now;
             for side in Side::BOTH {
-                let f = b.dev.encode_encoder(side, 0.0, 0.0, 1).unwrap();
+                // A live node: its alive counter advances.
+                let f = b.dev.encode_encoder(side, 0.0, 0.0, k).unwrap();
                 b.hub.on_frame(&f, t);
                 let st = DriverStatus {
                     state: DriverState::Running,
                     errors: 0,
                     supply_v: None,
                     temperature_c: None,
-                    counter: None,
+                    counter: Some(k),
                     last_setpoint_counter: None,
                 };
                 b.hub.on_frame(&b.dev.encode_status(side, &st).unwrap(), t);

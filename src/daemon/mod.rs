@@ -8,6 +8,7 @@
 //! [`can_socket`], the in-memory bus in [`can`], [`notify`], [`rtsched`].
 //! [`run`] wires them together. See ARCHITECTURE.md for the thread diagram.
 
+pub mod arming;
 pub mod audio;
 pub mod audio_alsa;
 pub mod can;

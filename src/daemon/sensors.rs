@@ -9,19 +9,30 @@
 //! Frames not addressed to us are counted and ignored; a malformed frame on
 //! one of our identifiers is counted and remembered (the reporter logs it,
 //! rate-limited) and changes nothing else — a bad frame is never mistaken
-//! for data. Error frames drive the bus state: bus-off and error-passive are
-//! faults until the controller reports itself error-active or restarted.
+//! for data. Error frames drive the bus state ([`BusState::after`]):
+//! bus-off and error-passive are faults; bus-off is left only when the
+//! controller reports itself restarted or error-active, or the interface is
+//! reopened — a later warning-only frame does not hide it.
+//!
+//! Alive counters (docs/can-protocol.md): every sender's counter is tracked
+//! per stream (each wheel's encoder and status, each IR frame) with an
+//! [`AliveMonitor`]. A frame whose counter repeats the previous one is a
+//! stuck or replaying sender: it is counted and does **not** refresh the
+//! value or its arrival time, so a frozen counter ages into the same
+//! timeout as silence. A gap (lost frames) is accepted. ODrive frames carry
+//! no counter; only their age is checked.
 //!
 //! Invariants: no allocation, no clock; a snapshot only ever holds values
-//! that decoded cleanly.
+//! that decoded cleanly and, where the wire has a counter, advanced it.
 
 use crate::clock::Time;
 use crate::protocol::can::{
-    BusState, CanProfile, DecodeError, DriverStatus, EncoderFeedback, Frame, Inbound, IrReading,
-    MAX_IR_SENSORS, Side,
+    AliveMonitor, AliveStatus, BusState, CanProfile, DecodeError, DriverStatus, EncoderFeedback,
+    Frame, Inbound, IrReading, MAX_IR_SENSORS, Side,
 };
 
 const N_IR: usize = MAX_IR_SENSORS as usize;
+const N_IR_FRAMES: usize = N_IR.div_ceil(4);
 
 /// A value with the time it arrived.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,6 +64,9 @@ pub struct SensorSnapshot {
     pub frames_ignored: u64,
     /// Malformed frames on our identifiers.
     pub frames_rejected: u64,
+    /// Frames that repeated their sender's previous alive counter (stuck or
+    /// replayed): not used.
+    pub frames_repeated: u64,
     /// The last rejection, with its identifier.
     pub last_rejection: Option<(u32, DecodeError)>,
 }
@@ -69,6 +83,7 @@ impl Default for SensorSnapshot {
             newest_t: None,
             frames_ignored: 0,
             frames_rejected: 0,
+            frames_repeated: 0,
             last_rejection: None,
         }
     }
@@ -97,6 +112,8 @@ pub enum FrameOutcome {
     Ignored,
     /// Malformed on one of our identifiers.
     Rejected(DecodeError),
+    /// Well-formed, but its alive counter repeats the previous one: stale.
+    Repeated,
     /// An error frame changed the bus state.
     Bus,
 }
@@ -106,6 +123,14 @@ pub enum FrameOutcome {
 pub struct SensorHub {
     profile: CanProfile,
     snap: SensorSnapshot,
+    alive_encoder: [AliveMonitor; 2],
+    alive_status: [AliveMonitor; 2],
+    alive_ir: [AliveMonitor; N_IR_FRAMES],
+}
+
+/// Whether a frame with `counter` (if its wire has one) is new.
+fn advances(m: &mut AliveMonitor, counter: Option<u8>) -> bool {
+    counter.is_none_or(|c| m.observe(c) != AliveStatus::Repeated)
 }
 
 fn index(side: Side) -> usize {
@@ -121,6 +146,9 @@ impl SensorHub {
         SensorHub {
             profile,
             snap: SensorSnapshot::default(),
+            alive_encoder: [AliveMonitor::new(); 2],
+            alive_status: [AliveMonitor::new(); 2],
+            alive_ir: [AliveMonitor::new(); N_IR_FRAMES],
         }
     }
 
@@ -152,30 +180,44 @@ impl SensorHub {
                 FrameOutcome::Rejected(e)
             }
             Ok(Some(msg)) => {
-                match msg {
+                let fresh = match msg {
                     Inbound::Encoder { side, feedback } => {
-                        s.encoders[index(side)] = Some(Stamped { value: feedback, t });
+                        let i = index(side);
+                        let new = advances(&mut self.alive_encoder[i], feedback.counter);
+                        if new {
+                            s.encoders[i] = Some(Stamped { value: feedback, t });
+                        }
+                        new
                     }
                     Inbound::Status { side, status } => {
-                        s.drivers[index(side)] = Some(Stamped { value: status, t });
+                        let i = index(side);
+                        let new = advances(&mut self.alive_status[i], status.counter);
+                        if new {
+                            s.drivers[i] = Some(Stamped { value: status, t });
+                        }
+                        new
                     }
                     Inbound::Ir(frame) => {
-                        let first = usize::from(frame.first_sensor);
-                        for (k, r) in frame.sensors().iter().enumerate() {
-                            if let Some(slot) = s.ir.get_mut(first + k) {
-                                *slot = Some(Stamped { value: *r, t });
+                        let monitor = self.alive_ir.get_mut(usize::from(frame.frame_index));
+                        let new = monitor.is_none_or(|m| advances(m, Some(frame.counter)));
+                        if new {
+                            let first = usize::from(frame.first_sensor);
+                            for (k, r) in frame.sensors().iter().enumerate() {
+                                if let Some(slot) = s.ir.get_mut(first + k) {
+                                    *slot = Some(Stamped { value: *r, t });
+                                }
                             }
                         }
+                        new
                     }
                     Inbound::BusError(e) => {
-                        if e.is_recovery() {
-                            s.bus = BusState::ErrorActive;
-                        }
-                        if let Some(state) = e.state() {
-                            s.bus = state;
-                        }
+                        s.bus = s.bus.after(&e);
                         return FrameOutcome::Bus;
                     }
+                };
+                if !fresh {
+                    s.frames_repeated += 1;
+                    return FrameOutcome::Repeated;
                 }
                 s.frames_used += 1;
                 s.newest_t = Some(s.newest_t.map_or(t, |n| n.max(t)));
@@ -256,6 +298,78 @@ mod tests {
             hub.snapshot().drivers[0].unwrap().value.state,
             DriverState::Running
         );
+    }
+
+    #[test]
+    fn issue_13_a_repeated_alive_counter_does_not_refresh_the_data() {
+        let (mut hub, dev) = hub();
+        let ms = |n: u64| Time::from_nanos(n * 1_000_000);
+        let enc = dev.encode_encoder(Side::Left, 1.0, 2.0, 7).unwrap();
+        assert_eq!(hub.on_frame(&enc, ms(0)), FrameOutcome::Used);
+        // A stuck node resends the same frame: counter 7 again.
+        assert_eq!(hub.on_frame(&enc, ms(50)), FrameOutcome::Repeated);
+        assert_eq!(hub.snapshot().encoders[0].unwrap().t, ms(0), "still old");
+        let ir = dev.encode_ir(0, &[IrReading::NoTarget; 4], 3).unwrap();
+        assert_eq!(hub.on_frame(&ir, ms(10)), FrameOutcome::Used);
+        assert_eq!(hub.on_frame(&ir, ms(60)), FrameOutcome::Repeated);
+        assert_eq!(hub.snapshot().oldest_ir(4), Some(ms(10)));
+        let st = DriverStatus {
+            state: DriverState::Running,
+            errors: 0,
+            supply_v: None,
+            temperature_c: None,
+            counter: Some(9),
+            last_setpoint_counter: Some(0),
+        };
+        let f = dev.encode_status(Side::Right, &st).unwrap();
+        assert_eq!(hub.on_frame(&f, ms(20)), FrameOutcome::Used);
+        assert_eq!(hub.on_frame(&f, ms(70)), FrameOutcome::Repeated);
+        assert_eq!(hub.snapshot().drivers[1].unwrap().t, ms(20));
+        assert_eq!(hub.snapshot().frames_repeated, 3);
+        // The next counter (and a gap: lost frames) refresh again.
+        let enc = dev.encode_encoder(Side::Left, 1.0, 2.0, 9).unwrap();
+        assert_eq!(hub.on_frame(&enc, ms(80)), FrameOutcome::Used);
+        assert_eq!(hub.snapshot().encoders[0].unwrap().t, ms(80));
+        // Streams are independent: the right encoder has its own counter.
+        let right = dev.encode_encoder(Side::Right, 1.0, 2.0, 9).unwrap();
+        assert_eq!(hub.on_frame(&right, ms(81)), FrameOutcome::Used);
+    }
+
+    #[test]
+    fn issue_13_odrive_frames_without_counters_always_refresh() {
+        let c = CanConfig {
+            profile: crate::protocol::can::ProfileKind::Odrive,
+            ..CanConfig::default()
+        };
+        let mut hub = SensorHub::new(CanProfile::from_config(&c).unwrap());
+        let dev = DeviceCodec::from_config(&c).unwrap();
+        let enc = dev.encode_encoder(Side::Left, 1.0, 0.0, 0).unwrap();
+        assert_eq!(hub.on_frame(&enc, Time::from_nanos(1)), FrameOutcome::Used);
+        assert_eq!(hub.on_frame(&enc, Time::from_nanos(2)), FrameOutcome::Used);
+        assert_eq!(hub.snapshot().encoders[0].unwrap().t, Time::from_nanos(2));
+    }
+
+    #[test]
+    fn issue_13_a_warning_frame_after_bus_off_keeps_bus_off() {
+        use crate::protocol::can::errframe as ef;
+        let (mut hub, _) = hub();
+        let err = |classes: u32, d1: u8| Frame {
+            id: crate::protocol::can::CAN_ERR_FLAG | classes,
+            len: 8,
+            data: [0, d1, 0, 0, 0, 0, 0, 0],
+        };
+        hub.on_frame(&err(ef::CAN_ERR_BUSOFF, 0), Time::ZERO);
+        assert_eq!(hub.snapshot().bus, BusState::BusOff);
+        let warn = err(ef::CAN_ERR_CRTL, ef::CAN_ERR_CRTL_TX_WARNING);
+        assert_eq!(hub.on_frame(&warn, Time::ZERO), FrameOutcome::Bus);
+        assert_eq!(hub.snapshot().bus, BusState::BusOff);
+        hub.on_frame(&err(ef::CAN_ERR_RESTARTED, 0), Time::ZERO);
+        assert_eq!(hub.snapshot().bus, BusState::ErrorActive);
+        // Reopening the interface also starts error-active.
+        hub.on_frame(&err(ef::CAN_ERR_BUSOFF, 0), Time::ZERO);
+        hub.set_link_down(true);
+        hub.set_link_down(false);
+        assert_eq!(hub.snapshot().bus, BusState::ErrorActive);
     }
 
     #[test]

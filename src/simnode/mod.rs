@@ -6,5 +6,7 @@
 pub mod alsa_play;
 pub mod audio_link;
 pub mod driver;
+pub mod emulator;
 pub mod node;
+pub mod odrive;
 pub mod realtime;

@@ -9,8 +9,9 @@
 //!
 //! Algorithm, per plant step (1 ms), given the clock time `now`:
 //! 1. setpoint frames that arrived since the last step go through the
-//!    drivers' rules ([`DriverModel`], docs/can-protocol.md); each driver
-//!    ticks its watchdog;
+//!    drives of the configured profile ([`DriveEmulator`]: the `phonotaxis`
+//!    drivers' rules of docs/can-protocol.md, or emulated ODrive axes);
+//!    each drive ticks its watchdog;
 //! 2. infrared frames when the world's sensors are due (`[can]
 //!    ir_rate_hz`), unless muted; encoder frames at `encoder_rate_hz` and
 //!    driver status at `status_rate_hz`, from the plant's wheels;
@@ -22,15 +23,12 @@
 //! frames out are built by the project's device codec (so the DBC decodes
 //! them); a step does not allocate.
 
-use super::driver::DriverModel;
+use super::emulator::{self, DriveEmulator};
 use crate::clock::Time;
 use crate::config::Config;
-use crate::protocol::can::{
-    DeviceCodec, DriverState, DriverStatus, Frame, IrReading, ProtocolError, Side,
-};
+use crate::protocol::can::{DeviceCodec, DriverState, Frame, IrReading, ProtocolError, Side};
 use crate::sim::sensors::IrStatus;
 use crate::sim::{Hardware, LoopParams, Outcome, SimError, WorldEnd, scenario::Scenario};
-use std::time::Duration;
 
 /// Why the node could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -84,7 +82,7 @@ pub struct NodeStatus {
 pub struct HardwareNode {
     hw: Hardware,
     dev: DeviceCodec,
-    drivers: [DriverModel; 2],
+    drives: Box<dyn DriveEmulator>,
     encoder_period_ns: u64,
     status_period_ns: u64,
     next_encoder_ns: u64,
@@ -113,15 +111,11 @@ impl HardwareNode {
         };
         let hw = Hardware::new(cfg, scenario, &lp)?;
         let dev = DeviceCodec::from_config(c)?;
-        let timeout = Duration::from_secs_f64(c.setpoint_timeout_s);
         let rad_per_count = std::f64::consts::TAU / hw.encoder_params().counts_per_wheel_rev();
         Ok(HardwareNode {
             hw,
             dev,
-            drivers: [
-                DriverModel::new(Side::Left, timeout),
-                DriverModel::new(Side::Right, timeout),
-            ],
+            drives: emulator::for_config(c),
             encoder_period_ns: period_ns(c.encoder_rate_hz),
             status_period_ns: period_ns(c.status_rate_hz),
             next_encoder_ns: 0,
@@ -164,9 +158,7 @@ impl HardwareNode {
         if decoded.is_err() {
             self.rejected += 1;
         }
-        for d in &mut self.drivers {
-            d.on_frame(decoded, now);
-        }
+        self.drives.on_command(decoded, now);
     }
 
     /// One plant step at clock time `now`: frames out through `send`, the
@@ -179,9 +171,7 @@ impl HardwareNode {
         mut audio: impl FnMut(&[f32], usize),
     ) -> Option<WorldEnd> {
         let t_ns = self.hw.now().as_nanos();
-        for d in &mut self.drivers {
-            d.tick(now);
-        }
+        self.drives.tick(now);
         let mut sent = 0u64;
         let mut out = |f: &Frame| {
             sent += 1;
@@ -200,7 +190,7 @@ impl HardwareNode {
                     let Some(c) = counts[i] else { continue };
                     let pos = c as f64 * self.rad_per_count;
                     let vel = wheels.wheel_speed_radps[i];
-                    if let Ok(f) = self.dev.encode_encoder(side, pos, vel, self.counter) {
+                    if let Ok(f) = self.drives.encoder_frame(&self.dev, side, pos, vel) {
                         out(&f);
                     }
                 }
@@ -209,17 +199,8 @@ impl HardwareNode {
         if t_ns >= self.next_status_ns {
             self.next_status_ns += self.status_period_ns;
             if !self.injected.mute_drivers {
-                for (i, side) in Side::BOTH.into_iter().enumerate() {
-                    let d = &mut self.drivers[i];
-                    let st = DriverStatus {
-                        state: d.state(),
-                        errors: u32::from(d.take_flags()),
-                        supply_v: Some(24.0),
-                        temperature_c: Some(35.0),
-                        counter: Some(self.counter),
-                        last_setpoint_counter: Some(d.last_counter()),
-                    };
-                    if let Ok(f) = self.dev.encode_status(side, &st) {
+                for side in Side::BOTH {
+                    if let Ok(f) = self.drives.status_frame(&self.dev, side) {
                         out(&f);
                     }
                 }
@@ -234,10 +215,7 @@ impl HardwareNode {
         let cmd = if stuck {
             [0.0; 2]
         } else {
-            [
-                self.drivers[0].command_radps(),
-                self.drivers[1].command_radps(),
-            ]
+            self.drives.command_radps()
         };
         let mute = self.injected.mute_audio;
         let silence = &self.silence;
@@ -283,11 +261,8 @@ impl HardwareNode {
             distance_m,
             bearing_rad,
             clearance_m: self.hw.clearance().0,
-            drivers: [self.drivers[0].state(), self.drivers[1].state()],
-            command_radps: [
-                self.drivers[0].command_radps(),
-                self.drivers[1].command_radps(),
-            ],
+            drivers: self.drives.states(),
+            command_radps: self.drives.command_radps(),
             rejected_frames: self.rejected,
             sent_frames: self.sent,
             end: self.hw.end(),

@@ -77,6 +77,11 @@ pub const VERBATIM: &[(&str, &str, u32)] = &[
         0o644,
     ),
     (
+        "usr/share/phonotaxis/odrive.dbc",
+        "config/odrive.dbc",
+        0o644,
+    ),
+    (
         "usr/lib/systemd/system/phonotaxis.service",
         "systemd/phonotaxis.service",
         0o644,

@@ -170,6 +170,18 @@ impl DeviceCodec {
         }
     }
 
+    /// An ODrive heartbeat with the axis's own error word and state code
+    /// (what an emulated axis reports; [`Self::encode_status`] maps the
+    /// common states instead). Not in the `phonotaxis` profile.
+    pub fn encode_heartbeat(&self, side: Side, m: &od::HeartbeatMsg) -> Result<Frame, EncodeError> {
+        match self.plan.kind {
+            ProfileKind::Odrive => Ok(od::encode_heartbeat(self.plan.wheel(side).node, m)),
+            ProfileKind::Phonotaxis => Err(EncodeError::NotInProfile {
+                what: "an ODrive heartbeat",
+            }),
+        }
+    }
+
     /// Infrared frame `frame_index` (sensors `4 * frame_index ..`). Slots
     /// past the configured sensors should carry `NoTarget`.
     pub fn encode_ir(

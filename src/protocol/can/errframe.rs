@@ -221,6 +221,29 @@ impl BusErrors {
     }
 }
 
+impl BusState {
+    /// The state after error frame `e`, starting from `self`.
+    ///
+    /// Bus-off is left only by a recovery (`CAN_ERR_RESTARTED`, or the
+    /// controller reporting error-active again) or by reopening the
+    /// interface: a controller that is off the bus sends nothing, so a
+    /// warning- or passive-level report arriving after bus-off (queued
+    /// before it, or from a second controller state field) must not make it
+    /// look better. Below bus-off the kernel reports decreasing error
+    /// counters as the lower state, which is taken as it is. A frame
+    /// reporting no state (overflow, TX timeout, ...) changes nothing.
+    pub fn after(self, e: &BusErrors) -> BusState {
+        if e.is_recovery() {
+            return BusState::ErrorActive;
+        }
+        match e.state() {
+            Some(s) if self == BusState::BusOff && s != BusState::BusOff => BusState::BusOff,
+            Some(s) => s,
+            None => self,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::frame::CAN_ERR_FLAG;
@@ -291,6 +314,39 @@ mod tests {
         };
         // A short error frame reads its missing bytes as zero.
         assert_eq!(classify(&short).unwrap().controller, 0);
+    }
+
+    #[test]
+    fn issue_13_only_a_recovery_leaves_bus_off() {
+        let warn = classify(&err(
+            CAN_ERR_CRTL,
+            [0, CAN_ERR_CRTL_TX_WARNING, 0, 0, 0, 0, 0, 0],
+        ))
+        .unwrap();
+        let passive = classify(&err(
+            CAN_ERR_CRTL,
+            [0, CAN_ERR_CRTL_TX_PASSIVE, 0, 0, 0, 0, 0, 0],
+        ))
+        .unwrap();
+        let overflow = classify(&err(
+            CAN_ERR_CRTL,
+            [0, CAN_ERR_CRTL_RX_OVERFLOW, 0, 0, 0, 0, 0, 0],
+        ))
+        .unwrap();
+        let restarted = classify(&err(CAN_ERR_RESTARTED, [0; 8])).unwrap();
+        let busoff = classify(&err(CAN_ERR_BUSOFF, [0; 8])).unwrap();
+        let s = BusState::ErrorActive.after(&busoff);
+        assert_eq!(s, BusState::BusOff);
+        assert_eq!(s.after(&warn), BusState::BusOff);
+        assert_eq!(s.after(&passive), BusState::BusOff);
+        assert_eq!(s.after(&overflow), BusState::BusOff);
+        assert_eq!(s.after(&restarted), BusState::ErrorActive);
+        // Below bus-off, decreasing counters are reported as the lower state.
+        assert_eq!(BusState::ErrorPassive.after(&warn), BusState::ErrorWarning);
+        assert_eq!(
+            BusState::ErrorWarning.after(&overflow),
+            BusState::ErrorWarning
+        );
     }
 
     #[test]

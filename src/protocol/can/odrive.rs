@@ -8,19 +8,27 @@
 //! | cmd   | name                   | dir      | DLC | data                                   |
 //! |-------|------------------------|----------|-----|----------------------------------------|
 //! | 0x001 | Heartbeat              | drive →  | 8   | u32 Axis_Error, u8 Axis_State, u8, u8, u8 |
-//! | 0x002 | Estop                  | → drive  | 0   | —                                      |
-//! | 0x007 | Set_Axis_State         | → drive  | 4   | u32 Axis_Requested_State               |
+//! | 0x002 | Estop                  | → drive  | 0–8 | — (payload ignored)                    |
+//! | 0x007 | Set_Axis_State         | → drive  | 4–8 | u32 Axis_Requested_State               |
 //! | 0x009 | Get_Encoder_Estimates  | drive →  | 8   | f32 Pos_Estimate, f32 Vel_Estimate     |
 //! | 0x00B | Set_Controller_Mode    | → drive  | 8   | u32 Control_Mode, u32 Input_Mode       |
 //! | 0x00D | Set_Input_Vel          | → drive  | 8   | f32 Input_Vel, f32 Input_Torque_FF     |
-//! | 0x018 | Clear_Errors           | → drive  | 0/1 | (u8 Identify, firmware 0.6)            |
+//! | 0x018 | Clear_Errors           | → drive  | 0–8 | (u8 Identify, firmware 0.6)            |
 //!
 //! Heartbeat bytes 5–7 differ between firmware versions (procedure result
 //! and trajectory flag in 0.6, error summary flags in 0.5); they are kept
-//! raw and not interpreted.
+//! raw and not interpreted. An `Axis_State` above the highest code we know
+//! ([`AXIS_STATE_MAX`]) is a state of a newer firmware, not a malformed
+//! frame: it decodes, and the host treats it as "not ready".
 //!
-//! Invariants: decoders check DLC and finiteness; `Ok` values re-encode to
-//! the same bytes (floats bit-exact). Nothing allocates.
+//! Lengths: we send the DLCs of the table's first value (4 for
+//! Set_Axis_State, 1 for Clear_Errors, 0 for Estop) and accept the longer
+//! frames other ODrive tools send (ODrive's own DBC declares every command
+//! with 8 bytes); bytes past the signals are ignored.
+//!
+//! Invariants: decoders check DLC and finiteness; `Ok` values of the
+//! fixed-length messages re-encode to the same bytes (floats bit-exact).
+//! Nothing allocates.
 
 use super::error::{DecodeError, EncodeError};
 use super::frame::Frame;
@@ -44,8 +52,19 @@ pub const CMD_CLEAR_ERRORS: u8 = 0x018;
 pub const AXIS_STATE_IDLE: u32 = 1;
 /// `AXIS_STATE_CLOSED_LOOP_CONTROL`.
 pub const AXIS_STATE_CLOSED_LOOP: u32 = 8;
-/// Highest axis state code defined by the firmware (anticogging, 0.6).
+/// Highest axis state code defined by the firmware we know (anticogging,
+/// 0.6). Higher codes still decode (see the module documentation).
 pub const AXIS_STATE_MAX: u8 = 14;
+/// `AXIS_STATE_UNDEFINED`: what an axis reports while it boots.
+pub const AXIS_STATE_UNDEFINED: u8 = 0;
+/// `AXIS_ERROR_WATCHDOG_TIMER_EXPIRED` (firmware 0.5.x numbering; 0.6
+/// renumbered its `ODriveError` flags, a host should treat any non-zero
+/// `Axis_Error` alike).
+pub const AXIS_ERROR_WATCHDOG_TIMER_EXPIRED: u32 = 0x800;
+/// `AXIS_ERROR_ESTOP_REQUESTED` (firmware 0.5.x numbering).
+pub const AXIS_ERROR_ESTOP_REQUESTED: u32 = 0x4000;
+/// `CONTROL_MODE_POSITION_CONTROL`: the firmware's default.
+pub const CONTROL_MODE_POSITION: u32 = 3;
 /// `CONTROL_MODE_VELOCITY_CONTROL`.
 pub const CONTROL_MODE_VELOCITY: u32 = 2;
 /// `INPUT_MODE_PASSTHROUGH`.
@@ -99,14 +118,23 @@ fn frame(id: u16, payload: &[u8]) -> Frame {
 }
 
 fn check_len(f: &Frame, ok: &[u8]) -> Result<u16, DecodeError> {
+    check_len_in(
+        f,
+        ok.first().copied().unwrap_or(0),
+        ok.last().copied().unwrap_or(0),
+    )
+}
+
+/// The DLC must be within `min..=max`.
+fn check_len_in(f: &Frame, min: u8, max: u8) -> Result<u16, DecodeError> {
     let id = (f.id & super::frame::CAN_SFF_MASK) as u16;
     if f.is_remote() {
         return Err(DecodeError::RemoteFrame { id });
     }
-    if !ok.contains(&f.len) {
+    if !(min..=max).contains(&f.len) {
         return Err(DecodeError::BadLength {
             id,
-            expected: ok.last().copied().unwrap_or(0),
+            expected: max,
             got: f.len,
         });
     }
@@ -146,17 +174,11 @@ pub fn encode_heartbeat(node: u8, m: &HeartbeatMsg) -> Frame {
     frame(can_id(node, CMD_HEARTBEAT), &d)
 }
 
-/// Decodes a heartbeat.
+/// Decodes a heartbeat. Every `Axis_State` value decodes (see the module
+/// documentation).
 pub fn decode_heartbeat(f: &Frame) -> Result<HeartbeatMsg, DecodeError> {
-    let id = check_len(f, &[8])?;
+    check_len(f, &[8])?;
     let d = f.data;
-    if d[4] > AXIS_STATE_MAX {
-        return Err(DecodeError::Reserved {
-            id,
-            field: "Axis_State",
-            value: d[4].into(),
-        });
-    }
     Ok(HeartbeatMsg {
         axis_error: u32_at(&d, 0),
         axis_state: d[4],
@@ -203,9 +225,11 @@ pub fn encode_axis_state(node: u8, requested: u32) -> Frame {
     frame(can_id(node, CMD_SET_AXIS_STATE), &requested.to_le_bytes())
 }
 
-/// Decodes Set_Axis_State.
+/// Decodes Set_Axis_State (DLC 4, or up to 8 from tools following ODrive's
+/// DBC). A requested state above [`AXIS_STATE_MAX`] is refused: a drive
+/// must not guess what an unknown request means.
 pub fn decode_axis_state(f: &Frame) -> Result<u32, DecodeError> {
-    let id = check_len(f, &[4])?;
+    let id = check_len_in(f, 4, 8)?;
     let s = u32_at(&f.data, 0);
     if s > u32::from(AXIS_STATE_MAX) {
         return Err(DecodeError::Reserved {
@@ -236,9 +260,10 @@ pub fn encode_clear_errors(node: u8) -> Frame {
     frame(can_id(node, CMD_CLEAR_ERRORS), &[0])
 }
 
-/// Decodes Clear_Errors (DLC 0 from firmware 0.5 hosts, 1 from 0.6).
+/// Decodes Clear_Errors (DLC 0 from firmware 0.5 hosts, 1 from 0.6, 8 from
+/// tools following ODrive's DBC).
 pub fn decode_clear_errors(f: &Frame) -> Result<(), DecodeError> {
-    check_len(f, &[0, 1]).map(|_| ())
+    check_len_in(f, 0, 8).map(|_| ())
 }
 
 /// Encodes Estop.
@@ -246,9 +271,9 @@ pub fn encode_estop(node: u8) -> Frame {
     frame(can_id(node, CMD_ESTOP), &[])
 }
 
-/// Decodes Estop.
+/// Decodes Estop (DLC 0, or up to 8 with an ignored payload).
 pub fn decode_estop(f: &Frame) -> Result<(), DecodeError> {
-    check_len(f, &[0]).map(|_| ())
+    check_len_in(f, 0, 8).map(|_| ())
 }
 
 #[cfg(test)]
@@ -294,7 +319,34 @@ mod tests {
         assert!(decode_clear_errors(&f).is_ok());
         f.len = 0;
         assert!(decode_clear_errors(&f).is_ok());
-        f.len = 2;
-        assert!(decode_clear_errors(&f).is_err());
+        f.len = 8;
+        assert!(decode_clear_errors(&f).is_ok());
+        f.id |= super::super::frame::CAN_RTR_FLAG;
+        assert!(decode_clear_errors(&f).is_err(), "a remote request");
+    }
+
+    #[test]
+    fn issue_13_eight_byte_commands_from_odrive_tools_decode() {
+        // ODrive's DBC declares Set_Axis_State (and every command) with 8
+        // bytes; cantools and python-can users send exactly that.
+        let mut f = encode_axis_state(1, AXIS_STATE_CLOSED_LOOP);
+        f.len = 8;
+        assert_eq!(decode_axis_state(&f), Ok(AXIS_STATE_CLOSED_LOOP));
+        let mut e = encode_estop(1);
+        e.len = 8;
+        assert_eq!(decode_estop(&e), Ok(()));
+        f.len = 3;
+        assert!(decode_axis_state(&f).is_err(), "too short for the u32");
+    }
+
+    #[test]
+    fn issue_13_heartbeat_with_an_unknown_axis_state_decodes() {
+        let m = HeartbeatMsg {
+            axis_error: 0,
+            axis_state: AXIS_STATE_MAX + 5,
+            extra: [1, 2, 3],
+        };
+        let f = encode_heartbeat(2, &m);
+        assert_eq!(decode_heartbeat(&f), Ok(m));
     }
 }

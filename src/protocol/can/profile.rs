@@ -51,6 +51,18 @@ impl CanProfile {
         self.plan.kind
     }
 
+    /// Whether the drivers need explicit commands to arm, whose success only
+    /// their heartbeat confirms (`odrive`), rather than the setpoint's mode
+    /// field (`phonotaxis`).
+    pub fn confirms_arming(&self) -> bool {
+        self.plan.kind == ProfileKind::Odrive
+    }
+
+    /// The drivers' status period (`[can] status_rate_hz`).
+    pub fn status_period(&self) -> std::time::Duration {
+        self.plan.status_period
+    }
+
     /// The alive counter the next `phonotaxis` setpoint will carry.
     pub fn next_counter(&self) -> u8 {
         self.counter
@@ -112,17 +124,22 @@ impl CanProfile {
     }
 
     /// The explicit commands a state change needs, in send order. Empty in
-    /// the `phonotaxis` profile (the mode field carries it). `odrive`:
-    /// `Arm` = Clear_Errors, Set_Controller_Mode (velocity, passthrough),
-    /// Set_Axis_State (closed loop) per wheel; `Disarm` = Set_Axis_State
-    /// (idle) per wheel.
+    /// the `phonotaxis` profile (the mode field carries it; its drivers
+    /// clear their faults on a disarmed frame). `odrive`: `Arm` =
+    /// Set_Controller_Mode (velocity, passthrough), Set_Axis_State (closed
+    /// loop) per wheel; `RetryArm` = Set_Axis_State (closed loop) per wheel;
+    /// `Disarm` = Set_Axis_State (idle) per wheel; `ClearErrors` =
+    /// Clear_Errors per wheel (the axes stay idle).
     pub fn encode_transition(&self, t: Transition) -> FrameBatch {
         let mut out = FrameBatch::default();
         if self.plan.kind == ProfileKind::Odrive {
             for w in self.plan.wheels {
                 match t {
+                    Transition::ClearErrors => out.push(od::encode_clear_errors(w.node)),
+                    Transition::RetryArm => {
+                        out.push(od::encode_axis_state(w.node, od::AXIS_STATE_CLOSED_LOOP));
+                    }
                     Transition::Arm => {
-                        out.push(od::encode_clear_errors(w.node));
                         out.push(od::encode_controller_mode(
                             w.node,
                             od::CONTROL_MODE_VELOCITY,
@@ -243,8 +260,8 @@ impl CanProfile {
 }
 
 /// ODrive heartbeat → common state: any axis error is a fault; closed loop
-/// is running; idle is disarmed; everything else (start-up, calibration) is
-/// not ready.
+/// is running; idle is disarmed; everything else (start-up, calibration, a
+/// state code of a newer firmware) is not ready.
 fn odrive_state(m: &od::HeartbeatMsg) -> DriverState {
     if m.axis_error != 0 {
         DriverState::Fault

@@ -266,8 +266,13 @@ pub enum Command {
 pub enum Transition {
     /// Before the first `Velocity` setpoint after `start`.
     Arm,
+    /// The arm request again, when the drivers did not confirm it.
+    RetryArm,
     /// After `stop`, `estop` or a fault.
     Disarm,
+    /// Clear the drivers' latched errors (operator `start` refused for a
+    /// driver error); never arms.
+    ClearErrors,
 }
 
 /// Capacity of a [`FrameBatch`].

@@ -35,6 +35,8 @@ pub(crate) struct Plan {
     pub ir_frames: u8,
     pub ir_sensor_count: u8,
     pub wheels: [Wheel; 2],
+    /// `[can] status_rate_hz` as a period.
+    pub status_period: std::time::Duration,
 }
 
 impl Plan {
@@ -61,6 +63,8 @@ impl Plan {
             ir_frames: c.ir_frames(),
             ir_sensor_count: c.ir_sensor_count,
             wheels: [wheel(c.left.params()), wheel(c.right.params())],
+            // Validated positive and finite.
+            status_period: std::time::Duration::from_secs_f64(1.0 / c.status_rate_hz),
         })
     }
 
