@@ -526,12 +526,16 @@ fn estop_then_start(profile: Profile) {
     assert!(ok, "{r}");
     rig.wait(10.0, "the drives stop", || !moving(&rig.node()));
     assert_eq!(rig.status()["state"], "estop");
-    let after = cap.since(t + Duration::from_millis(500));
-    assert!(after.iter().all(is_zero), "motion after estop");
-    assert!(
-        cap.since(t).iter().any(|f| f.1 == Mode::Estop),
-        "the estop reached the bus"
-    );
+    // From the first estop frame on the bus (`ctl` itself takes a while to
+    // start in the emulated machine), nothing but zero.
+    let first = cap
+        .since(t)
+        .iter()
+        .find(|f| f.1 == Mode::Estop)
+        .map(|f| f.0)
+        .expect("the estop reached the bus");
+    let after = cap.since(first);
+    assert!(after.iter().all(is_zero), "motion after the estop frame");
     // The drives latch the estop; start (retried: on ODrive the first one
     // clears the latched axis errors) brings the robot back.
     rig.start_robot();
