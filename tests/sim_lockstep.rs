@@ -11,10 +11,10 @@
 
 use phonotaxis::config::Config;
 use phonotaxis::pilot::PilotConfig;
-use phonotaxis::sim::Scenario;
 use phonotaxis::sim::lockstep::{LoopParams, Outcome};
 use phonotaxis::sim::record::TraceSample;
 use phonotaxis::sim::runner::{run_scenario, run_table2};
+use phonotaxis::sim::{Scenario, Target};
 use std::process::Command;
 
 fn config(improved: bool) -> Config {
@@ -112,34 +112,54 @@ fn different_seeds_give_different_trajectories() {
 }
 
 #[test]
-fn table2_paper_pilot_succeeds_in_all_nine_no_obstacle_cases() {
+fn table2_paper_pilot_reaches_the_source_in_all_nine_no_obstacle_cases() {
+    // The paper's "reached" (first entry into r_s ± 0.15 m, facing within
+    // 15°), the issue-4 target. Settling is another matter: the paper's
+    // controller overshoots r_s and runs into the speaker (issue 11's
+    // finding), which these runs must report as collisions.
     let r = run_table2(&config(false), &LoopParams::default(), None, jobs()).unwrap();
     let none: Vec<_> = r.iter().take(9).collect();
     for c in &none {
         assert_eq!(c.case.obstacle.label(), "none");
-        assert_eq!(
-            c.summary.outcome,
-            Outcome::Success,
-            "{}: {:?}",
-            c.case.scenario.name,
-            c.summary
-        );
-        assert!(c.summary.time_s < 60.0);
+        let s = &c.summary;
+        let name = &c.case.scenario.name;
+        assert!(c.reached(), "{name}: {s:?}");
+        assert!(s.first_entry_s.is_some_and(|t| t < 60.0), "{name}");
+        // Never a clean result for a run that touched something.
+        if s.outcome == Outcome::Collision {
+            assert!(s.min_clearance_m < 0.0, "{name}: {s:?}");
+            assert!(s.collided_with.is_some(), "{name}");
+        }
     }
 }
 
 #[test]
-fn table2_improved_pilot_succeeds_in_all_27_cases_without_collision() {
+fn table2_improved_pilot_reaches_all_27_without_touching_an_obstacle() {
+    // Issue 4's target (27/27 without running into the box or a wall) on
+    // the first entry. Whether the robot then settles without touching the
+    // speaker is the pilot's arrive-and-stay (issue 11, robot side);
+    // until then a run may only end in a collision with the speaker,
+    // after reaching it, and is counted as such.
     let r = run_table2(&config(true), &LoopParams::default(), None, jobs()).unwrap();
     assert_eq!(r.len(), 27);
     let failed: Vec<String> = r
         .iter()
-        .filter(|c| c.summary.outcome != Outcome::Success)
-        .map(|c| format!("{}: {:?}", c.case.scenario.name, c.summary.outcome))
+        .filter(|c| {
+            !c.reached()
+                || (c.summary.outcome == Outcome::Collision
+                    && c.summary.collided_with != Some(Target::Speaker))
+        })
+        .map(|c| format!("{}: {:?}", c.case.scenario.name, c.summary))
         .collect();
     assert!(failed.is_empty(), "{failed:?}");
     for c in &r {
-        assert!(c.summary.min_clearance_m > 0.0, "{}", c.case.scenario.name);
+        let s = &c.summary;
+        assert_eq!(
+            s.outcome == Outcome::Success,
+            s.settled_s.is_some() && s.min_clearance_m >= 0.0,
+            "{}: a success is settled and untouched",
+            c.case.scenario.name
+        );
     }
 }
 

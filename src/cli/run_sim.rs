@@ -14,7 +14,7 @@ use crate::daemon::can::{CanIoError, CanRx, CanTx, MemoryBus};
 use crate::daemon::run::{Backend, RunOptions, run as run_daemon};
 use crate::daemon::socket::hub::Hub;
 use crate::protocol::can::DriverState;
-use crate::sim::{LoopParams, Outcome, scenario::Scenario};
+use crate::sim::{LoopParams, Outcome, WorldEnd, scenario::Scenario};
 use crate::simnode::audio_link;
 use crate::simnode::node::{HardwareNode, NodeStatus};
 use crate::simnode::realtime::{self, NodeControl, Ports};
@@ -45,8 +45,17 @@ fn progress(s: &NodeStatus, hub: Option<&Arc<Hub>>) -> String {
         [l, r] if l == r => format!("drivers {l:?}").to_lowercase(),
         [l, r] => format!("drivers {l:?}/{r:?}").to_lowercase(),
     };
+    let contact = match (s.contact.now, s.contact.first) {
+        (Some(t), _) => format!("  CONTACT: pushing against the {}", t.label()),
+        (None, Some((at, t))) => format!(
+            "  contacts {} (first: {} at t = {at:.1} s)",
+            s.contact.events,
+            t.label()
+        ),
+        (None, None) => String::new(),
+    };
     format!(
-        "t {:6.1} s  {daemon}  {wheels}  robot at ({:5.2}, {:5.2}) m  speaker {:4.2} m {:+6.1}°  clearance {:4.2} m",
+        "t {:6.1} s  {daemon}  {wheels}  robot at ({:5.2}, {:5.2}) m  speaker {:4.2} m {:+6.1}°  clearance {:4.2} m{contact}",
         s.t_s,
         s.pose[0],
         s.pose[1],
@@ -54,6 +63,31 @@ fn progress(s: &NodeStatus, hub: Option<&Arc<Hub>>) -> String {
         s.bearing_rad.to_degrees(),
         s.clearance_m,
     )
+}
+
+/// The line that announces the world's verdict.
+fn verdict_line(end: &WorldEnd) -> String {
+    let what = match (end.outcome, end.collided_with) {
+        (Outcome::Collision, Some(t)) => format!("collision with the {}", t.label()),
+        (Outcome::Success, _) => match end.settled_s {
+            Some(at) => format!("settled (at rest from t = {at:.1} s, no contact)"),
+            None => "settled".to_owned(),
+        },
+        (o, _) => o.as_str().to_owned(),
+    };
+    format!(
+        "simulated robot: {what} at t = {:.1} s ({:.2} m from the speaker, {:+.1}°, min clearance {:.3} m)",
+        end.time_s, end.final_distance_m, end.final_bearing_deg, end.min_clearance_m
+    )
+}
+
+/// The exit code of `run --sim`: with `--exit-on-arrival` 0 only for a
+/// settled run without contact; a collision (or no verdict) is 1.
+fn exit_code(exit_on_arrival: bool, outcome: Option<Outcome>) -> ExitCode {
+    match (exit_on_arrival, outcome) {
+        (true, Some(Outcome::Success)) | (false, _) => ExitCode::SUCCESS,
+        (true, _) => ExitCode::FAILURE,
+    }
 }
 
 /// Runs the daemon against the simulated robot.
@@ -143,13 +177,7 @@ pub fn run(
                         eprintln!("{}", progress(s, hub.get()));
                         if let (Some(end), false) = (s.end, reported) {
                             reported = true;
-                            eprintln!(
-                                "simulated robot: {} at t = {:.1} s ({:.2} m from the speaker, {:+.1}°)",
-                                end.outcome.as_str(),
-                                end.time_s,
-                                end.final_distance_m,
-                                end.final_bearing_deg
-                            );
+                            eprintln!("{}", verdict_line(&end));
                             if let Ok(mut v) = verdict.lock() {
                                 *v = Some(end.outcome);
                             }
@@ -177,8 +205,22 @@ pub fn run(
     let _ = node_thread.join();
     result?;
     let outcome = verdict.lock().ok().and_then(|v| *v);
-    Ok(match (exit_on_arrival, outcome) {
-        (true, Some(Outcome::Success)) | (false, _) => ExitCode::SUCCESS,
-        (true, _) => ExitCode::FAILURE,
-    })
+    Ok(exit_code(exit_on_arrival, outcome))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn issue_11_exit_on_arrival_is_0_only_when_settled() {
+        assert_eq!(exit_code(true, Some(Outcome::Success)), ExitCode::SUCCESS);
+        assert_eq!(exit_code(true, Some(Outcome::Collision)), ExitCode::FAILURE);
+        assert_eq!(exit_code(true, Some(Outcome::Timeout)), ExitCode::FAILURE);
+        assert_eq!(exit_code(true, None), ExitCode::FAILURE);
+        assert_eq!(
+            exit_code(false, Some(Outcome::Collision)),
+            ExitCode::SUCCESS
+        );
+    }
 }

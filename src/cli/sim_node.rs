@@ -75,6 +75,11 @@ fn status_json(s: &NodeStatus, c: &NodeControl) -> serde_json::Value {
         "slips": c.slips.get(),
         "outcome": s.end.map(|e| e.outcome.as_str()),
         "end_time_s": s.end.map(|e| e.time_s),
+        "collided_with": s.end.and_then(|e| e.collided_with).map(|t| t.label()),
+        "settled_s": s.end.and_then(|e| e.settled_s),
+        "contact": s.contact.now.map(|t| t.label()),
+        "contacts": s.contact.events,
+        "first_contact": s.contact.first.map(|(t, what)| serde_json::json!({"t_s": t, "with": what.label()})),
     })
 }
 

@@ -267,17 +267,23 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
 }
 
 fn target_name(t: Option<Target>) -> String {
-    match t {
-        None => String::new(),
-        Some(Target::Wall) => "wall".into(),
-        Some(Target::Obstacle(i)) => format!("obstacle {i}"),
-    }
+    t.map(Target::label).unwrap_or_default()
+}
+
+fn opt_round(x: Option<f64>, digits: i32) -> Option<f64> {
+    x.map(|x| round(x, digits))
 }
 
 fn summary_json(s: &RunSummary) -> serde_json::Value {
     json!({
         "outcome": s.outcome.as_str(),
+        "settled": s.outcome == Outcome::Success,
+        "collision": s.outcome == Outcome::Collision,
         "time_s": round(s.time_s, 3),
+        "settled_s": opt_round(s.settled_s, 3),
+        "first_entry_s": opt_round(s.first_entry_s, 3),
+        "overshoot_m": round(s.overshoot_m, 4),
+        "min_distance_m": round(s.min_distance_m, 4),
         "min_clearance_m": round(s.min_clearance_m, 4),
         "collided_with": (s.outcome == Outcome::Collision).then(|| target_name(s.collided_with)),
         "final_distance_m": round(s.final_distance_m, 4),
@@ -320,7 +326,7 @@ fn scenario_run(
             "{} ({} pilot): {} after {:.1} s",
             s.name,
             pilot_name(cfg),
-            summary.outcome.as_str(),
+            outcome_text(&summary),
             summary.time_s
         );
         let style = MapStyle {
@@ -358,12 +364,17 @@ fn scenario_run(
             s.name,
             pilot_name(cfg),
             s.seed,
-            summary.outcome.as_str(),
+            outcome_text(&summary),
             summary.time_s
         )?;
-        if summary.outcome == Outcome::Collision {
-            writeln!(out, "  hit: {}", target_name(summary.collided_with))?;
-        }
+        writeln!(
+            out,
+            "  settled {}, first entry {}, overshoot past r_s {:.3} m (closest {:.3} m)",
+            secs_or_dash(summary.settled_s),
+            secs_or_dash(summary.first_entry_s),
+            summary.overshoot_m,
+            summary.min_distance_m
+        )?;
         writeln!(
             out,
             "  final distance {:.3} m, bearing {:.1}°, path {:.2} m, min clearance {:.3} m",
@@ -389,71 +400,89 @@ fn mark(success: bool) -> &'static str {
     if success { "○" } else { "×" }
 }
 
+/// "collision (speaker)", "settled", "timeout".
+fn outcome_text(s: &RunSummary) -> String {
+    match s.outcome {
+        Outcome::Collision => format!("collision ({})", target_name(s.collided_with)),
+        Outcome::Success => "settled".to_owned(),
+        Outcome::Timeout => "timeout".to_owned(),
+    }
+}
+
+fn secs_or_dash(t: Option<f64>) -> String {
+    t.map_or_else(|| "--".to_owned(), |t| format!("{t:.1} s"))
+}
+
+fn opt_cell(t: Option<f64>) -> String {
+    t.map_or_else(|| "--".to_owned(), |t| format!("{t:.1}"))
+}
+
+/// The success criterion in one line, for the reports.
+const CRITERION: &str = "settled = within r_s ± 0.10 m, facing the source within ±10°, \
+slower than 0.02 m/s for 2 s, then no contact for 3 s more; \
+first entry = the paper's \"reached\" (r_s ± 0.15 m, ±15°)";
+
 fn table2_text(pilot: &str, results: &[Table2Result]) -> String {
     let mut s = String::new();
+    let _ = writeln!(s, "Table II, {pilot} pilot ({CRITERION})");
     let _ = writeln!(
         s,
-        "Table II, {pilot} pilot: paper / simulated (time s, min clearance m)"
+        "No. obstacle pos  σ    paper settled reached | outcome                end s  settle s  entry s  overshoot m  min clearance m"
     );
-    let _ = writeln!(
-        s,
-        "No. obstacle pos  | σ = 0°                | σ = 45°               | σ = 90°"
-    );
-    for row in results.chunks(3) {
-        let c = &row[0].case;
-        let _ = write!(
+    for r in results {
+        let c = &r.case;
+        let o = &r.summary;
+        let _ = writeln!(
             s,
-            "{:>3} {:<8} p{}   ",
+            "{:>3} {:<8} p{} {:>3.0}°   {}      {}       {}    | {:<22} {:>5.1} {:>9} {:>8} {:>12.3} {:>16.3}",
             c.row,
             c.obstacle.label(),
-            c.position
+            c.position,
+            c.sigma_deg,
+            mark(c.paper_success),
+            mark(o.outcome == Outcome::Success),
+            mark(r.reached()),
+            outcome_text(o),
+            o.time_s,
+            opt_cell(o.settled_s),
+            opt_cell(o.first_entry_s),
+            o.overshoot_m,
+            o.min_clearance_m
         );
-        for r in row {
-            let o = &r.summary;
-            let _ = write!(
-                s,
-                "| {} {} {:>9} {:4.1} {:5.2} ",
-                mark(r.case.paper_success),
-                mark(o.outcome == Outcome::Success),
-                o.outcome.as_str(),
-                o.time_s,
-                o.min_clearance_m
-            );
-        }
-        s.push('\n');
     }
     let t = table2_totals(results);
     let _ = writeln!(
         s,
-        "agreement with the paper: {}/27; simulated successes {}/27 (paper 20/27); \
-         no-obstacle successes {}/9; collisions {}, timeouts {}\n",
-        t.agreements, t.successes, t.no_obstacle_successes, t.collisions, t.timeouts
+        "settled {}/27 (paper's ○ 20/27), agreement {}/27; reached (first entry) {}/27, agreement {}/27; \
+         no-obstacle settled {}/9; collisions {} ({} with the speaker), timeouts {}; \
+         overshoot past r_s max {:.3} m; min clearance {:.3} m\n",
+        t.all.settled,
+        t.agreements,
+        t.all.first_entries,
+        t.agreements_reached,
+        t.no_obstacle.settled,
+        t.all.collisions,
+        t.all.speaker_collisions,
+        t.all.timeouts,
+        t.all.max_overshoot_m,
+        t.all.min_clearance_m
     );
     s
 }
 
 struct Table2Totals {
+    all: runner::RandomTotals,
+    no_obstacle: runner::RandomTotals,
     agreements: usize,
-    successes: usize,
-    no_obstacle_successes: usize,
-    collisions: usize,
-    timeouts: usize,
+    agreements_reached: usize,
 }
 
 fn table2_totals(results: &[Table2Result]) -> Table2Totals {
-    let ok = |r: &&Table2Result| r.summary.outcome == Outcome::Success;
     Table2Totals {
+        all: runner::totals(results.iter().map(|r| &r.summary)),
+        no_obstacle: runner::totals(results.iter().take(9).map(|r| &r.summary)),
         agreements: results.iter().filter(|r| r.agrees()).count(),
-        successes: results.iter().filter(ok).count(),
-        no_obstacle_successes: results.iter().take(9).filter(ok).count(),
-        collisions: results
-            .iter()
-            .filter(|r| r.summary.outcome == Outcome::Collision)
-            .count(),
-        timeouts: results
-            .iter()
-            .filter(|r| r.summary.outcome == Outcome::Timeout)
-            .count(),
+        agreements_reached: results.iter().filter(|r| r.agrees_reached()).count(),
     }
 }
 
@@ -475,23 +504,55 @@ fn table2_json(pilot: &str, results: &[Table2Result]) -> serde_json::Value {
                 "failure"
             });
             v["agrees"] = json!(r.agrees());
+            v["reached"] = json!(r.reached());
+            v["agrees_reached"] = json!(r.agrees_reached());
             v
         })
         .collect();
     let t = table2_totals(results);
     json!({
         "pilot": pilot,
+        "criterion": CRITERION,
         "cases": cases,
         "totals": {
             "cases": results.len(),
-            "successes": t.successes,
+            "settled": t.all.settled,
             "paper_successes": results.iter().filter(|r| r.case.paper_success).count(),
             "agreements": t.agreements,
-            "no_obstacle_successes": t.no_obstacle_successes,
-            "collisions": t.collisions,
-            "timeouts": t.timeouts,
+            "reached": t.all.first_entries,
+            "agreements_reached": t.agreements_reached,
+            "no_obstacle_settled": t.no_obstacle.settled,
+            "collisions": t.all.collisions,
+            "speaker_collisions": t.all.speaker_collisions,
+            "timeouts": t.all.timeouts,
+            "max_overshoot_m": round(t.all.max_overshoot_m, 4),
+            "min_clearance_m": round(t.all.min_clearance_m, 4),
         }
     })
+}
+
+fn totals_row(label: &str, t: &runner::RandomTotals) -> String {
+    format!(
+        "  {label:<6} {:>5} {:>8} ({:5.1} %) {:>10} {:>8} {:>8} {:>13.3} {:>10} {:>10} {:>12.3}",
+        t.runs,
+        t.settled,
+        100.0 * t.settled_rate,
+        t.collisions,
+        t.timeouts,
+        t.first_entries,
+        t.min_clearance_m,
+        if t.settled > 0 {
+            format!("{:.1}", t.mean_settle_time_s)
+        } else {
+            "--".to_owned()
+        },
+        if t.first_entries > 0 {
+            format!("{:.1}", t.mean_first_entry_s)
+        } else {
+            "--".to_owned()
+        },
+        t.max_overshoot_m
+    )
 }
 
 fn random_text(pilot: &str, seed: u64, results: &[RandomResult]) -> String {
@@ -499,22 +560,32 @@ fn random_text(pilot: &str, seed: u64, results: &[RandomResult]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "Random benchmark, {pilot} pilot, seed {seed}: {}/{} succeeded ({:.1} %), {} collisions, {} timeouts; mean time to success {:.1} s",
-        t.successes,
+        "Random benchmark, {pilot} pilot, seed {seed}: {}/{} settled ({:.1} %), {} collisions ({} with the speaker), {} timeouts; mean time to settle {:.1} s",
+        t.settled,
         t.runs,
-        100.0 * t.success_rate,
+        100.0 * t.settled_rate,
         t.collisions,
+        t.speaker_collisions,
         t.timeouts,
-        t.mean_success_time_s
+        t.mean_settle_time_s
     );
+    let _ = writeln!(
+        s,
+        "  class   runs  settled            collisions timeouts  entered min clearance  settle s   entry s  overshoot m"
+    );
+    for (c, ct) in runner::class_totals(results) {
+        let _ = writeln!(s, "{}", totals_row(c.label(), &ct));
+    }
+    let _ = writeln!(s, "{}", totals_row("all", &t));
     for r in results
         .iter()
         .filter(|r| r.summary.outcome != Outcome::Success)
     {
         let _ = writeln!(
             s,
-            "  {:<16} {:>9} at {:5.1} s  obstacles {} ({} high)  start {:.2} m  end {:.2} m {:6.1}°  {}",
+            "  {:<16} {:<5} {:>9} at {:5.1} s  obstacles {} ({} high)  start {:.2} m  end {:.2} m {:6.1}°  {}",
             r.name,
+            r.class.label(),
             r.summary.outcome.as_str(),
             r.summary.time_s,
             r.obstacles.0,
@@ -535,16 +606,23 @@ fn random_json(pilot: &str, seed: u64, results: &[RandomResult]) -> serde_json::
         .map(|r| {
             let mut v = summary_json(&r.summary);
             v["name"] = json!(r.name);
+            v["class"] = json!(r.class.label());
             v["obstacles"] = json!(r.obstacles.0);
             v["high_obstacles"] = json!(r.obstacles.1);
             v["start_distance_m"] = json!(round(r.start_distance_m, 3));
             v
         })
         .collect();
+    let classes: serde_json::Map<String, serde_json::Value> = runner::class_totals(results)
+        .into_iter()
+        .map(|(c, t)| (c.label().to_owned(), json!(t)))
+        .collect();
     json!({
         "pilot": pilot,
         "seed": seed,
+        "criterion": CRITERION,
         "runs": runs,
+        "classes": classes,
         "totals": runner::random_totals(results),
     })
 }

@@ -23,6 +23,26 @@
 //!    interleaved f32 blocks (full scale ±1); the body circle's clearance,
 //!    the success criteria and the timeout are checked.
 //!
+//! Contact is physical: when the stepped body would overlap a wall, an
+//! obstacle or the speaker's body (clearance < 0), the step's translation
+//! is undone ([`Plant::block_translation`]): the body stops where it was,
+//! less than one step's travel (≤ 0.7 mm at full speed) from what it
+//! touched, and can only turn or back away. That attempt is a *contact*:
+//! before the verdict it ends the run as a collision (with the attempted,
+//! negative clearance as the run's minimum, so a collision never shows a
+//! clean clearance); after the verdict (the real-time simulators go on
+//! stepping) it is still blocked and counted ([`Hardware::contact`]).
+//!
+//! Verdict ([`SuccessCriteria`]): *settled* once the body has stayed in the
+//! settled band, slower than the settle speed, for the hold time; a
+//! success once it has then gone `observe_s` without contact. A contact
+//! first is a collision; no settling by the timeout is a timeout. The
+//! first entry into the looser entry band, the smallest distance to the
+//! speaker (overshoot past r_s) and the clearance are tracked alongside.
+//! Steps without contact are exactly those of the plant alone, so a run
+//! that never touches anything is bit-identical to one without contact
+//! handling.
+//!
 //! Invariants: a step never allocates; the same configuration, scenario
 //! and seed give bit-identical readings and audio; the owner gets nothing
 //! but measurements, audio and — once the run has ended — the verdict.
@@ -56,7 +76,34 @@ pub struct WorldEnd {
     pub final_bearing_deg: f64,
     /// Distance driven, m.
     pub path_length_m: f64,
+    /// When the settled hold began (the body came to rest in the band), s;
+    /// `None` if it never settled.
+    pub settled_s: Option<f64>,
+    /// First entry into the entry band, s.
+    pub first_entry_s: Option<f64>,
+    /// How far inside r_s the centre got, m (0 if it never got closer than
+    /// r_s).
+    pub overshoot_m: f64,
+    /// Smallest distance from the centre to the speaker, m.
+    pub min_distance_m: f64,
 }
+
+/// Contacts of the body over the whole stepping (also after the verdict).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactLog {
+    /// What the body is pushing against: set by a blocked step, cleared
+    /// once the body is 2 mm clear again.
+    pub now: Option<Target>,
+    /// The first contact: time, s, and what.
+    pub first: Option<(f64, Target)>,
+    /// Contacts begun (a run of touching steps counts once).
+    pub events: u64,
+}
+
+/// A contact lasts until the body is this far from what it touched, m: a
+/// body pushing on pulses between touching and a step's travel away (at
+/// most 0.7 mm), which is one contact, not many.
+const RELEASE_GAP_M: f64 = 2e-3;
 
 fn ns(s: f64) -> u64 {
     (s * 1e9).round() as u64
@@ -91,7 +138,15 @@ pub struct Hardware {
     taps: [TapList; 2],
     block: Vec<f32>,
     min_clearance: (f64, Target),
+    min_distance_m: f64,
     path_length_m: f64,
+    first_entry_ns: Option<u64>,
+    hold_since_ns: Option<u64>,
+    /// `(hold start, hold complete)` once settled.
+    settled_ns: Option<(u64, u64)>,
+    hold_ns: u64,
+    observe_ns: u64,
+    contact: ContactLog,
     end: Option<WorldEnd>,
 }
 
@@ -155,6 +210,7 @@ impl Hardware {
         let step_ns = ns(plant.step_s());
         let start = scenario.start_pose();
         let (c0, t0) = world.clearance(start.position(), body_radius_m);
+        let criteria = scenario.success;
         Ok(Hardware {
             paths,
             plant,
@@ -164,9 +220,9 @@ impl Hardware {
             mics,
             mic_params,
             speaker_level_db: speaker.level_db,
-            criteria: scenario.success,
+            criteria,
             speaker: speaker.position,
-            r_s_m: cfg.controller.r_s_m,
+            r_s_m: criteria.r_s_m(cfg.controller.r_s_m),
             body_radius_m,
             mic_half_m: cfg.localizer.mic_spacing_m / 2.0,
             fs: u64::from(fs),
@@ -181,7 +237,14 @@ impl Hardware {
             taps: [TapList::new(), TapList::new()],
             block: vec![0.0; 2 * MAX_BLOCK_FRAMES],
             min_clearance: (c0, t0),
+            min_distance_m: start.position().dist(speaker.position),
             path_length_m: 0.0,
+            first_entry_ns: None,
+            hold_since_ns: None,
+            settled_ns: None,
+            hold_ns: ns(criteria.hold_s),
+            observe_ns: ns(criteria.observe_s),
+            contact: ContactLog::default(),
             world,
             end: None,
         })
@@ -285,9 +348,10 @@ impl Hardware {
     }
 
     /// Step 3: one plant step on the wheel setpoints `[left, right]`
-    /// (rad/s), the audio of `[t_k, t_{k+1})` into `sink(block, frames)`,
-    /// and the end check. `Some` once the run has ended (and from then on;
-    /// the world keeps stepping for an owner that goes on).
+    /// (rad/s), stopped at contact, the audio of `[t_k, t_{k+1})` into
+    /// `sink(block, frames)`, and the end check. `Some` once the run has
+    /// ended (and from then on; the world keeps stepping, still physical,
+    /// for an owner that goes on).
     pub fn advance(
         &mut self,
         wheels_radps: [f64; 2],
@@ -295,10 +359,28 @@ impl Hardware {
     ) -> Option<WorldEnd> {
         let t0_ns = self.steps * self.step_ns;
         let pose = self.plant.state().pose;
+        let before = self.plant.snapshot();
         self.plant.step(wheels_radps);
         self.steps += 1;
         let t1_ns = self.steps * self.step_ns;
-        let new_pose = self.plant.state().pose;
+        let mut new_pose = self.plant.state().pose;
+        let (clearance, target) = self
+            .world
+            .clearance(new_pose.position(), self.body_radius_m);
+        let touching = clearance < 0.0;
+        if touching {
+            self.plant.block_translation(&before);
+            new_pose = self.plant.state().pose;
+            if self.contact.now.is_none() {
+                self.contact.events += 1;
+            }
+            self.contact
+                .first
+                .get_or_insert((t1_ns as f64 * 1e-9, target));
+            self.contact.now = Some(target);
+        } else if clearance >= RELEASE_GAP_M {
+            self.contact.now = None;
+        }
         self.path_length_m += new_pose.position().dist(pose.position());
         let mics = [
             new_pose.to_world(Vec2::new(0.0, self.mic_half_m)),
@@ -315,12 +397,22 @@ impl Hardware {
             sink(&self.block[..2 * n], n);
             remaining -= n;
         }
-        self.check_end(t1_ns, &new_pose)
+        self.check_end(t1_ns, &new_pose, (clearance, target))
     }
 
     /// The verdict, once the run has ended.
     pub fn end(&self) -> Option<WorldEnd> {
         self.end
+    }
+
+    /// The body's contacts so far (before and after the verdict).
+    pub fn contact(&self) -> ContactLog {
+        self.contact
+    }
+
+    /// The settled hold's start, s, once the body has settled.
+    pub fn settled_s(&self) -> Option<f64> {
+        self.settled_ns.map(|(t, _)| t as f64 * 1e-9)
     }
 
     /// Clearance of the body now, m, and what is nearest.
@@ -343,32 +435,61 @@ impl Hardware {
         num.div_ceil(1_000_000_000) as u64
     }
 
-    fn check_end(&mut self, t_ns: u64, pose: &Pose) -> Option<WorldEnd> {
+    /// The verdict at `t_ns` for the body at `pose` after a step whose
+    /// attempted pose had `attempted` clearance (negative: contact).
+    fn check_end(&mut self, t_ns: u64, pose: &Pose, attempted: (f64, Target)) -> Option<WorldEnd> {
         if self.end.is_some() {
             return self.end;
         }
-        let (c, target) = self.world.clearance(pose.position(), self.body_radius_m);
+        let (c, target) = attempted;
         if c < self.min_clearance.0 {
-            self.min_clearance = (c, target);
+            self.min_clearance = attempted;
         }
-        let outcome = if c < 0.0 {
+        let to = self.speaker - pose.position();
+        let distance_m = to.norm();
+        self.min_distance_m = self.min_distance_m.min(distance_m);
+        let contact = c < 0.0;
+        if self.first_entry_ns.is_none() && self.criteria.entered(pose, self.speaker, self.r_s_m) {
+            self.first_entry_ns = Some(t_ns);
+        }
+        if self.settled_ns.is_none() {
+            let resting = !contact
+                && self.plant.max_wheel_ground_speed_mps() < self.criteria.settle_speed_mps
+                && self.criteria.in_band(pose, self.speaker, self.r_s_m);
+            if resting {
+                let since = *self.hold_since_ns.get_or_insert(t_ns);
+                if t_ns - since >= self.hold_ns {
+                    self.settled_ns = Some((since, t_ns));
+                }
+            } else {
+                self.hold_since_ns = None;
+            }
+        }
+        let outcome = if contact {
             Outcome::Collision
-        } else if self.criteria.reached(pose, self.speaker, self.r_s_m) {
+        } else if let Some((_, done)) = self.settled_ns {
+            if t_ns - done < self.observe_ns {
+                return None;
+            }
             Outcome::Success
         } else if t_ns >= self.timeout_ns {
             Outcome::Timeout
         } else {
             return None;
         };
-        let to = self.speaker - pose.position();
+        let secs = |t: u64| t as f64 * 1e-9;
         self.end = Some(WorldEnd {
             outcome,
-            time_s: t_ns as f64 * 1e-9,
+            time_s: secs(t_ns),
             min_clearance_m: self.min_clearance.0,
             collided_with: (outcome == Outcome::Collision).then_some(target),
-            final_distance_m: to.norm(),
+            final_distance_m: distance_m,
             final_bearing_deg: wrap_angle(to.angle() - pose.heading_rad).to_degrees(),
             path_length_m: self.path_length_m,
+            settled_s: self.settled_ns.map(|(t, _)| secs(t)),
+            first_entry_s: self.first_entry_ns.map(secs),
+            overshoot_m: (self.r_s_m - self.min_distance_m).max(0.0),
+            min_distance_m: self.min_distance_m,
         });
         self.end
     }

@@ -111,16 +111,18 @@ impl Default for LoopParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Outcome {
-    /// The success criteria were met.
+    /// Settled (see [`super::scenario::SuccessCriteria`]) and no contact
+    /// until the run ended.
     Success,
-    /// The body touched a wall or an obstacle.
+    /// The body touched a wall, an obstacle or the speaker before the run
+    /// ended (whatever else happened).
     Collision,
-    /// Neither within the time limit.
+    /// Not settled within the time limit, without contact.
     Timeout,
 }
 
 impl Outcome {
-    /// "success", "collision" or "timeout".
+    /// "success" (settled), "collision" or "timeout".
     pub fn as_str(self) -> &'static str {
         match self {
             Outcome::Success => "success",
@@ -147,6 +149,15 @@ pub struct RunSummary {
     pub final_bearing_deg: f64,
     /// Distance driven, m.
     pub path_length_m: f64,
+    /// When the body came to rest in the settled band (the start of the
+    /// hold), s; `None`: it never settled.
+    pub settled_s: Option<f64>,
+    /// First entry into the entry band (the paper's "reached"), s.
+    pub first_entry_s: Option<f64>,
+    /// How far inside r_s the centre got, m.
+    pub overshoot_m: f64,
+    /// Smallest distance from the centre to the speaker, m.
+    pub min_distance_m: f64,
     /// Estimates the localizer produced, and how many were valid.
     pub estimates: (u64, u64),
     /// Control steps whose output carried a fault.
@@ -378,6 +389,10 @@ impl Lockstep {
             final_distance_m: end.final_distance_m,
             final_bearing_deg: end.final_bearing_deg,
             path_length_m: end.path_length_m,
+            settled_s: end.settled_s,
+            first_entry_s: end.first_entry_s,
+            overshoot_m: end.overshoot_m,
+            min_distance_m: end.min_distance_m,
             estimates: self.onboard.estimate_counts(),
             faulted_steps: self.faulted_steps,
             clipped_samples: self.capture.clipped,

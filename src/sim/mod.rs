@@ -38,7 +38,7 @@ pub mod table2;
 pub mod world;
 
 pub use geometry::{Polygon, Segment, Vec2};
-pub use hardware::{Hardware, WorldEnd};
+pub use hardware::{ContactLog, Hardware, WorldEnd};
 pub use lockstep::{Lockstep, LoopError, LoopParams, Outcome, RunSummary};
 pub use mics::{BurstSpec, MicParams, MicSynth};
 pub use paths::{PathParams, SoundPaths, Tap, TapKind, TapList};

@@ -44,6 +44,17 @@
 //! driver current limit 2 A. No-load wheel speed ≈ 23.7 rad/s (0.71 m/s);
 //! stall force per wheel at the limit ≈ 50 N.
 //!
+//! Contact: the plant knows nothing of the world. Its owner
+//! ([`super::hardware`]) takes a [`PlantSnapshot`] before each step and,
+//! when the stepped body would overlap something, calls
+//! [`Plant::block_translation`]: the body stays where it was (it cannot
+//! slide sideways, and the wall takes its forward push), its forward speed
+//! becomes 0, and only the rotation of the step is kept (a circular body
+//! turning about its centre does not move into anything); the wheel angles
+//! follow the kept rotation, so the wheels do not slip. The drivers' PI
+//! state is left as the step made it: a stalled motor winds its
+//! integrator up to the current limit, as a real driver does.
+//!
 //! Invariants: `step` never allocates; the state stays finite for finite
 //! parameters whatever the command (non-finite commands become 0).
 
@@ -353,6 +364,12 @@ const TL: usize = 5;
 const TR: usize = 6;
 const NS: usize = 7;
 
+/// The plant's state vector before a step, for [`Plant::block_translation`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantSnapshot {
+    s: [f64; NS],
+}
+
 /// The simulated robot body, wheels and motor drivers.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -517,6 +534,31 @@ impl Plant {
         }
         self.steps += 1;
         self.time_s = self.steps as f64 * h;
+    }
+
+    /// The state vector now (cheap: a copy of seven numbers).
+    pub fn snapshot(&self) -> PlantSnapshot {
+        PlantSnapshot { s: self.s }
+    }
+
+    /// Undoes the translation of the step taken since `before` (see the
+    /// module documentation on contact): position back to `before`'s,
+    /// forward speed 0, the step's rotation and yaw rate kept, the wheel
+    /// angles consistent with that rotation alone.
+    pub fn block_translation(&mut self, before: &PlantSnapshot) {
+        let b = &before.s;
+        let turned = self.s[PHI] - b[PHI];
+        self.s[X] = b[X];
+        self.s[Y] = b[Y];
+        self.s[V] = 0.0;
+        self.s[TL] = b[TL] - self.half_track * turned / self.radius[0];
+        self.s[TR] = b[TR] + self.half_track * turned / self.radius[1];
+    }
+
+    /// The larger of the two wheels' ground speeds `|v ∓ L·φ̇|`, m/s: the
+    /// fastest any part of the wheelbase moves over the floor.
+    pub fn max_wheel_ground_speed_mps(&self) -> f64 {
+        self.s[V].abs() + self.half_track * self.s[W].abs()
     }
 
     /// Time derivative of the state with the held currents; also the

@@ -21,7 +21,7 @@ pub struct MapStyle {
     pub body_radius_m: f64,
     /// The keep distance r_s, m (a ring round the speaker).
     pub r_s_m: f64,
-    /// Tolerance of the success distance, m (two more rings).
+    /// Tolerance of the settled distance, m (two more rings).
     pub tolerance_m: f64,
 }
 
@@ -184,7 +184,7 @@ pub fn write_trajectory(
             color: 1,
         },
         Series {
-            label: "r_s ± tolerance (success)",
+            label: "r_s ± tolerance (settled band)",
             points: &ring,
             style: Style::Line(1),
             color: 6,

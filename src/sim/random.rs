@@ -17,6 +17,14 @@
 //!    heading uniform. If no start fits after the attempts, the last
 //!    obstacle is dropped and the start drawn again.
 //!
+//! Layout classes ([`LayoutClass`], [`classify`]): the generator draws one
+//! family of layouts, 0 to `max_obstacles` boxes each low or high; the
+//! benchmark reports it split by what is in the way — `empty` (no box),
+//! `low` (boxes that block motion and infrared, not sound) and `high` (at
+//! least one box that also shadows the sound) — since each stresses a
+//! different part of the robot. A benchmark of `n` layouts covers every
+//! class (each occurs in roughly a quarter or more of the draws).
+//!
 //! Invariants: the same `(seed, index, params)` gives the same scenario;
 //! every scenario returned validates and its start is clear for the given
 //! body radius.
@@ -71,6 +79,43 @@ impl Default for RandomParams {
             min_start_distance_m: 1.5,
             speaker_body_radius_m: 0.1,
         }
+    }
+}
+
+/// The class of a generated layout (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LayoutClass {
+    /// No obstacle.
+    Empty,
+    /// Only low obstacles (the sound passes them).
+    Low,
+    /// At least one high obstacle (it shadows the sound).
+    High,
+}
+
+impl LayoutClass {
+    /// Every class, in report order.
+    pub const ALL: [LayoutClass; 3] = [LayoutClass::Empty, LayoutClass::Low, LayoutClass::High];
+
+    /// "empty", "low" or "high".
+    pub fn label(self) -> &'static str {
+        match self {
+            LayoutClass::Empty => "empty",
+            LayoutClass::Low => "low",
+            LayoutClass::High => "high",
+        }
+    }
+}
+
+/// The class of `s`'s layout.
+pub fn classify(s: &Scenario) -> LayoutClass {
+    if s.obstacles.is_empty() {
+        LayoutClass::Empty
+    } else if s.obstacles.iter().any(|o| o.kind == ObstacleKind::High) {
+        LayoutClass::High
+    } else {
+        LayoutClass::Low
     }
 }
 
@@ -259,6 +304,11 @@ mod tests {
             "{obstacle_counts:?}"
         );
         assert!(high > 50);
+        // Every class occurs.
+        for c in LayoutClass::ALL {
+            let n = all.iter().filter(|s| classify(s) == c).count();
+            assert!(n > 20, "{}: {n}", c.label());
+        }
     }
 
     #[test]

@@ -10,10 +10,11 @@
 //! scenarios and their seeds.
 
 use super::lockstep::{Lockstep, LoopError, LoopParams, Outcome, RunSummary};
-use super::random::{RandomParams, random_scenarios};
+use super::random::{LayoutClass, RandomParams, classify, random_scenarios};
 use super::record::Trace;
 use super::scenario::Scenario;
 use super::table2::{Table2Case, table2_cases};
+use super::world::Target;
 use crate::config::Config;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -71,9 +72,21 @@ pub struct Table2Result {
 }
 
 impl Table2Result {
-    /// Whether our outcome agrees with the paper's ○/×.
+    /// Whether our outcome (settled) agrees with the paper's ○/×.
     pub fn agrees(&self) -> bool {
         (self.summary.outcome == Outcome::Success) == self.case.paper_success
+    }
+
+    /// Whether the robot *reached* the source by the paper's looser
+    /// reading: it entered the entry band before any contact (a run ends
+    /// at its first contact, so an entry recorded is before it).
+    pub fn reached(&self) -> bool {
+        self.summary.first_entry_s.is_some()
+    }
+
+    /// Whether [`Self::reached`] agrees with the paper's ○/×.
+    pub fn agrees_reached(&self) -> bool {
+        self.reached() == self.case.paper_success
     }
 }
 
@@ -108,6 +121,8 @@ pub fn run_table2(
 pub struct RandomResult {
     /// The scenario's name (`random-<seed>-<index>`).
     pub name: String,
+    /// Its layout class.
+    pub class: LayoutClass,
     /// Number of obstacles, and how many of them are high.
     pub obstacles: (usize, usize),
     /// Straight-line start distance to the speaker, m.
@@ -116,48 +131,101 @@ pub struct RandomResult {
     pub summary: RunSummary,
 }
 
-/// Totals of a randomized benchmark.
+/// Totals of a set of runs (a whole benchmark or one layout class).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RandomTotals {
     /// Runs.
     pub runs: usize,
-    /// Successes.
-    pub successes: usize,
-    /// Collisions.
+    /// Settled runs (successes).
+    pub settled: usize,
+    /// Collisions (runs with any contact, settled or not).
     pub collisions: usize,
+    /// Of the collisions, those with the speaker's body.
+    pub speaker_collisions: usize,
     /// Timeouts.
     pub timeouts: usize,
-    /// Successes / runs.
-    pub success_rate: f64,
-    /// Mean simulated time of the successful runs, s.
-    pub mean_success_time_s: f64,
+    /// Settled / runs.
+    pub settled_rate: f64,
+    /// Runs that entered the entry band at all (the paper's "reached").
+    pub first_entries: usize,
+    /// Mean time to settle (start of the hold) of the settled runs, s.
+    pub mean_settle_time_s: f64,
+    /// Mean first-entry time of the runs that entered, s.
+    pub mean_first_entry_s: f64,
+    /// Smallest clearance over all runs, m (negative: a collision).
+    pub min_clearance_m: f64,
+    /// Largest overshoot past r_s, m.
+    pub max_overshoot_m: f64,
+    /// Mean overshoot past r_s, m.
+    pub mean_overshoot_m: f64,
+}
+
+/// Totals of `summaries`.
+pub fn totals<'a>(summaries: impl IntoIterator<Item = &'a RunSummary>) -> RandomTotals {
+    let mut t = RandomTotals {
+        runs: 0,
+        settled: 0,
+        collisions: 0,
+        speaker_collisions: 0,
+        timeouts: 0,
+        settled_rate: 0.0,
+        first_entries: 0,
+        mean_settle_time_s: 0.0,
+        mean_first_entry_s: 0.0,
+        min_clearance_m: f64::INFINITY,
+        max_overshoot_m: 0.0,
+        mean_overshoot_m: 0.0,
+    };
+    let (mut settle_sum, mut entry_sum, mut over_sum) = (0.0, 0.0, 0.0);
+    for s in summaries {
+        t.runs += 1;
+        match s.outcome {
+            Outcome::Success => {
+                t.settled += 1;
+                settle_sum += s.settled_s.unwrap_or(s.time_s);
+            }
+            Outcome::Collision => {
+                t.collisions += 1;
+                if s.collided_with == Some(Target::Speaker) {
+                    t.speaker_collisions += 1;
+                }
+            }
+            Outcome::Timeout => t.timeouts += 1,
+        }
+        if let Some(e) = s.first_entry_s {
+            t.first_entries += 1;
+            entry_sum += e;
+        }
+        t.min_clearance_m = t.min_clearance_m.min(s.min_clearance_m);
+        t.max_overshoot_m = t.max_overshoot_m.max(s.overshoot_m);
+        over_sum += s.overshoot_m;
+    }
+    let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
+    t.settled_rate = mean(t.settled as f64, t.runs);
+    t.mean_settle_time_s = mean(settle_sum, t.settled);
+    t.mean_first_entry_s = mean(entry_sum, t.first_entries);
+    t.mean_overshoot_m = mean(over_sum, t.runs);
+    if t.runs == 0 {
+        t.min_clearance_m = 0.0;
+    }
+    t
 }
 
 /// Totals of `results`.
 pub fn random_totals(results: &[RandomResult]) -> RandomTotals {
-    let count = |o: Outcome| results.iter().filter(|r| r.summary.outcome == o).count();
-    let successes = count(Outcome::Success);
-    let t: f64 = results
+    totals(results.iter().map(|r| &r.summary))
+}
+
+/// Totals per layout class, every class of the generator in report order
+/// (a class without runs has `runs == 0`).
+pub fn class_totals(results: &[RandomResult]) -> Vec<(LayoutClass, RandomTotals)> {
+    LayoutClass::ALL
         .iter()
-        .filter(|r| r.summary.outcome == Outcome::Success)
-        .map(|r| r.summary.time_s)
-        .sum();
-    RandomTotals {
-        runs: results.len(),
-        successes,
-        collisions: count(Outcome::Collision),
-        timeouts: count(Outcome::Timeout),
-        success_rate: if results.is_empty() {
-            0.0
-        } else {
-            successes as f64 / results.len() as f64
-        },
-        mean_success_time_s: if successes > 0 {
-            t / successes as f64
-        } else {
-            0.0
-        },
-    }
+        .map(|&c| {
+            let t = totals(results.iter().filter(|r| r.class == c).map(|r| &r.summary));
+            (c, t)
+        })
+        .collect()
 }
 
 /// Runs `n` random scenarios of `seed` (the body radius from `cfg`).
@@ -192,6 +260,7 @@ pub fn run_random(
                 .filter(|o| o.kind == super::world::ObstacleKind::High)
                 .count();
             Ok(RandomResult {
+                class: classify(&s),
                 obstacles: (s.obstacles.len(), high),
                 start_distance_m: start.dist(speaker),
                 name: s.name,

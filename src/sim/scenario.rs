@@ -26,10 +26,11 @@
 //! [robot]
 //! position_m = [3,3]        # axle midpoint [[3, 3]]
 //! heading_deg = 225.0       # [225]
-//! [success]
+//! [success]                 # settled; see `SuccessCriteria`
 //! target_distance_m = 0.5   # r_s; omit to use the controller's
-//! distance_tolerance_m = 0.15
-//! heading_tolerance_deg = 15.0
+//! distance_tolerance_m = 0.10  heading_tolerance_deg = 10.0
+//! settle_speed_mps = 0.02  hold_s = 2.0  observe_s = 3.0
+//! entry_tolerance_m = 0.15  entry_heading_tolerance_deg = 15.0  # first entry
 //! [sensors]
 //! ir_noise = true  ir_noise_std_at_max_m = 0.02  ir_dropout_prob = 0.0
 //! ir_beam_half_angle_deg = 0.0  encoder_dropout_prob = 0.0
@@ -254,42 +255,91 @@ impl Default for RobotStart {
     }
 }
 
-/// `[success]`: the run succeeds when, before the timeout and without a
-/// collision, the robot's centre is within `target ± tolerance` of the
-/// speaker and its heading within `heading_tolerance_deg` of the bearing to
-/// the speaker.
+/// `[success]`: the run succeeds when the robot has *settled* — its centre
+/// within `target ± distance_tolerance_m` of the speaker, its heading within
+/// `heading_tolerance_deg` of the bearing to the speaker and its faster
+/// wheel's ground speed below `settle_speed_mps`, all held for `hold_s`
+/// without a break — before the timeout, and then nothing touches the body
+/// for `observe_s` more (the run goes on that long after it settles, so a
+/// robot that settles and then creeps into the speaker collides). Any
+/// contact before the run ends is a collision.
+///
+/// The *first entry* is the earlier, looser criterion, kept as its own
+/// column: the first instant within `target ± entry_tolerance_m` and
+/// `entry_heading_tolerance_deg` (the paper's "reached", which says nothing
+/// about stopping there).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SuccessCriteria {
     /// Target distance r_s, m; `None`: the controller's r_s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target_distance_m: Option<f64>,
-    /// Allowed distance error, m.
+    /// Allowed distance error when settled, m.
     pub distance_tolerance_m: f64,
-    /// Allowed heading error, degrees.
+    /// Allowed heading error when settled, degrees.
     pub heading_tolerance_deg: f64,
+    /// Settled means slower than this (either wheel over the floor), m/s.
+    pub settle_speed_mps: f64,
+    /// How long the settled conditions must hold, s.
+    pub hold_s: f64,
+    /// How long the run goes on after settling, s.
+    pub observe_s: f64,
+    /// Distance band of the first entry, m.
+    pub entry_tolerance_m: f64,
+    /// Heading band of the first entry, degrees.
+    pub entry_heading_tolerance_deg: f64,
 }
 
 impl Default for SuccessCriteria {
     fn default() -> Self {
         SuccessCriteria {
             target_distance_m: None,
-            distance_tolerance_m: 0.15,
-            heading_tolerance_deg: 15.0,
+            distance_tolerance_m: 0.10,
+            heading_tolerance_deg: 10.0,
+            settle_speed_mps: 0.02,
+            hold_s: 2.0,
+            observe_s: 3.0,
+            entry_tolerance_m: 0.15,
+            entry_heading_tolerance_deg: 15.0,
         }
     }
 }
 
 impl SuccessCriteria {
-    /// Whether `pose` meets the criteria for a speaker at `speaker`;
-    /// `default_r_s_m` stands in when the scenario gives no target.
-    pub fn reached(&self, pose: &Pose, speaker: Vec2, default_r_s_m: f64) -> bool {
-        let r_s = self.target_distance_m.unwrap_or(default_r_s_m);
-        let to = speaker - pose.position();
-        let dist_ok = (to.norm() - r_s).abs() <= self.distance_tolerance_m;
-        let bearing = wrap_angle(to.angle() - pose.heading_rad);
-        dist_ok && bearing.abs() <= self.heading_tolerance_deg.to_radians()
+    /// The target distance: the scenario's, else `default_r_s_m`.
+    pub fn r_s_m(&self, default_r_s_m: f64) -> f64 {
+        self.target_distance_m.unwrap_or(default_r_s_m)
     }
+
+    /// Whether `pose` is within the settled band (distance and heading; the
+    /// speed and the hold are the caller's) for a speaker at `speaker`.
+    pub fn in_band(&self, pose: &Pose, speaker: Vec2, default_r_s_m: f64) -> bool {
+        within(
+            pose,
+            speaker,
+            self.r_s_m(default_r_s_m),
+            self.distance_tolerance_m,
+            self.heading_tolerance_deg,
+        )
+    }
+
+    /// Whether `pose` is within the first-entry band.
+    pub fn entered(&self, pose: &Pose, speaker: Vec2, default_r_s_m: f64) -> bool {
+        within(
+            pose,
+            speaker,
+            self.r_s_m(default_r_s_m),
+            self.entry_tolerance_m,
+            self.entry_heading_tolerance_deg,
+        )
+    }
+}
+
+fn within(pose: &Pose, speaker: Vec2, r_s: f64, tol_m: f64, tol_deg: f64) -> bool {
+    let to = speaker - pose.position();
+    let dist_ok = (to.norm() - r_s).abs() <= tol_m;
+    let bearing = wrap_angle(to.angle() - pose.heading_rad);
+    dist_ok && bearing.abs() <= tol_deg.to_radians()
 }
 
 /// `[sensors]`.
@@ -629,6 +679,16 @@ impl Validate for Scenario {
         v.range(
             "success.heading_tolerance_deg",
             c.heading_tolerance_deg,
+            0.0,
+            180.0,
+        );
+        v.range("success.settle_speed_mps", c.settle_speed_mps, 0.0, 10.0);
+        v.range("success.hold_s", c.hold_s, 0.0, 1e4);
+        v.range("success.observe_s", c.observe_s, 0.0, 1e4);
+        v.range("success.entry_tolerance_m", c.entry_tolerance_m, 0.0, 100.0);
+        v.range(
+            "success.entry_heading_tolerance_deg",
+            c.entry_heading_tolerance_deg,
             0.0,
             180.0,
         );

@@ -88,9 +88,24 @@ impl Speaker {
 pub enum Target {
     /// A wall of the room.
     Wall,
-    /// Obstacle number `i` in [`World::obstacles`] (the speaker's body, when
-    /// it has one, is the last obstacle).
+    /// Obstacle number `i` of the scenario's obstacles
+    /// ([`World::user_obstacles`]).
     Obstacle(usize),
+    /// The speaker's solid body (stored as the last of
+    /// [`World::obstacles`]).
+    Speaker,
+}
+
+impl Target {
+    /// "wall", "speaker" or "obstacle N" (N counted from 0 in the
+    /// scenario's `[[obstacles]]`).
+    pub fn label(self) -> String {
+        match self {
+            Target::Wall => "wall".into(),
+            Target::Speaker => "speaker".into(),
+            Target::Obstacle(i) => format!("obstacle {i}"),
+        }
+    }
 }
 
 /// The nearest hit of a ray.
@@ -194,6 +209,15 @@ impl World {
         &self.speaker
     }
 
+    /// What obstacle index `i` of [`World::obstacles`] is.
+    fn target_of(&self, i: usize) -> Target {
+        if i < self.user_obstacles {
+            Target::Obstacle(i)
+        } else {
+            Target::Speaker
+        }
+    }
+
     /// Nearest hit along the ray `origin + t·dir_unit`, `t ∈ [0, max_m]`,
     /// against the walls and every obstacle that blocks `medium`.
     pub fn ray_cast(
@@ -223,7 +247,7 @@ impl World {
             if let Some(d) = o.polygon.ray_cast(origin, dir_unit, limit) {
                 best = Some(RayHit {
                     distance_m: d,
-                    target: Target::Obstacle(i),
+                    target: self.target_of(i),
                 });
             }
         }
@@ -244,7 +268,7 @@ impl World {
             }
             let gap = o.polygon.signed_distance(center) - radius_m;
             if gap < best.0 {
-                best = (gap, Target::Obstacle(i));
+                best = (gap, self.target_of(i));
             }
         }
         best
@@ -455,7 +479,10 @@ mod tests {
             .unwrap();
         // The 12-gon has a vertex on the +x/−x axis: hit at 1.5 − 0.2.
         assert!((h.distance_m - 1.3).abs() < 1e-9, "{}", h.distance_m);
+        assert_eq!(h.target, Target::Speaker);
         assert!(w.collides(Vec2::new(2.4, 1.5), 0.25));
+        assert_eq!(w.clearance(Vec2::new(2.4, 1.5), 0.25).1, Target::Speaker);
+        assert_eq!(Target::Speaker.label(), "speaker");
         assert!(w.line_of_sight(Vec2::new(0.5, 1.5), Vec2::new(2.0, 1.5), Medium::Sound));
         assert!((w.speaker().pressure_at_1m_pa() - 0.2).abs() < 1e-12);
     }

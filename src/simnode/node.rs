@@ -16,7 +16,10 @@
 //!    driver status at `status_rate_hz`, from the plant's wheels;
 //! 3. the world steps on the drivers' wheel commands and renders the
 //!    step's audio (silence while the audio is muted: the stream goes on,
-//!    as a microphone that hears nothing would).
+//!    as a microphone that hears nothing would). Contact is the world's
+//!    ([`Hardware`]): a body pushed against a wall, an obstacle or the
+//!    speaker stops there, before and after the verdict, whatever the
+//!    drivers command; it can still turn or back away.
 //!
 //! Invariants: the wheels turn only on what a driver in `running` commands;
 //! frames out are built by the project's device codec (so the DBC decodes
@@ -29,7 +32,7 @@ use crate::protocol::can::{
     DeviceCodec, DriverState, DriverStatus, Frame, IrReading, ProtocolError, Side,
 };
 use crate::sim::sensors::IrStatus;
-use crate::sim::{Hardware, LoopParams, Outcome, SimError, WorldEnd, scenario::Scenario};
+use crate::sim::{ContactLog, Hardware, LoopParams, SimError, WorldEnd, scenario::Scenario};
 use std::time::Duration;
 
 /// Why the node could not be set up.
@@ -77,6 +80,8 @@ pub struct NodeStatus {
     pub sent_frames: u64,
     /// The world's verdict, once there is one.
     pub end: Option<WorldEnd>,
+    /// The body's contacts (also those after the verdict).
+    pub contact: ContactLog,
 }
 
 /// The simulated robot. See the module documentation.
@@ -226,19 +231,10 @@ impl HardwareNode {
             }
         }
         self.sent += sent;
-        // After a collision the body is stuck against what it hit.
-        let stuck = self
-            .hw
-            .end()
-            .is_some_and(|e| e.outcome == Outcome::Collision);
-        let cmd = if stuck {
-            [0.0; 2]
-        } else {
-            [
-                self.drivers[0].command_radps(),
-                self.drivers[1].command_radps(),
-            ]
-        };
+        let cmd = [
+            self.drivers[0].command_radps(),
+            self.drivers[1].command_radps(),
+        ];
         let mute = self.injected.mute_audio;
         let silence = &self.silence;
         self.hw.advance(cmd, |block, frames| {
@@ -291,6 +287,7 @@ impl HardwareNode {
             rejected_frames: self.rejected,
             sent_frames: self.sent,
             end: self.hw.end(),
+            contact: self.hw.contact(),
         }
     }
 }
@@ -393,5 +390,45 @@ mod tests {
         n.on_frame(&garbage, ms(300));
         assert_eq!(n.status().rejected_frames, 1);
         assert_eq!(n.status().command_radps, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn issue_11_body_driven_at_the_speaker_stops_at_contact_in_the_node() {
+        let cfg = Config::default();
+        let mut sc = Scenario::builtin("empty-room").unwrap();
+        sc.speaker.position_m = [1.0, 2.0];
+        sc.speaker.body_radius_m = 0.1;
+        sc.robot.position_m = [2.2, 2.0];
+        sc.robot.heading_deg = 180.0;
+        let mut n = HardwareNode::new(&cfg, &sc, &LoopParams::default()).unwrap();
+        let mut prof = CanProfile::from_config(&cfg.can).unwrap();
+        let mut sp = |mode, w| prof.encode_setpoint(w, w, mode).unwrap().as_slice()[0];
+        n.on_frame(&sp(Mode::Disarmed, 0.0), ms(0));
+        // 10 rad/s = 0.3 m/s at the speaker for 5 s: 1.5 m, through the
+        // speaker's body, were contact not physical.
+        let mut worst = f64::INFINITY;
+        let mut first_report = None;
+        for k in 1..5000 {
+            if k % 10 == 0 {
+                n.on_frame(&sp(Mode::Velocity, 10.0), ms(k));
+            }
+            if n.step(ms(k), |_| {}, |_, _| {}).is_some() && first_report.is_none() {
+                first_report = Some(n.status());
+            }
+            worst = worst.min(n.status().clearance_m);
+        }
+        let at_verdict = first_report.expect("a verdict");
+        let end = at_verdict.end.unwrap();
+        assert_eq!(end.outcome, crate::sim::Outcome::Collision);
+        assert_eq!(end.collided_with, Some(crate::sim::Target::Speaker));
+        assert_eq!(at_verdict.contact.now, Some(crate::sim::Target::Speaker));
+        // The drivers still push (nothing zeroes them), yet the body never
+        // overlapped and is still at the speaker.
+        let st = n.status();
+        assert_eq!(st.command_radps, [10.0, 10.0]);
+        assert!(worst >= 0.0, "overlap {worst}");
+        assert!(st.clearance_m < 1e-3, "{}", st.clearance_m);
+        assert!(st.contact.now.is_some() && st.contact.events >= 1);
+        assert!((st.pose[0] - (1.0 + 0.1 + cfg.robot.body_radius_m)).abs() < 2e-3);
     }
 }

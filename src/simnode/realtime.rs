@@ -12,7 +12,8 @@
 //! behind catches up step by step (the world's time stays tied to the
 //! clock); one more than [`MAX_LAG`] behind skips ahead and counts a slip.
 //! `on_status` runs every `status_every`, and at once on the step where
-//! the world reaches its verdict.
+//! the world reaches its verdict and on each step where a new contact
+//! begins.
 //!
 //! Invariants: the world's time never runs ahead of the clock; a failing
 //! transmit never stops the loop (counted, like a real node that lost the
@@ -102,6 +103,7 @@ pub fn run(
     let rate = f64::from(node.hardware().mic_params().sample_rate_hz);
     let mut frames_out = 0u64;
     let mut verdict_reported = false;
+    let mut contacts_reported = 0u64;
     while !control.stop.load(Ordering::Relaxed) {
         let now = clock.now();
         if now < next {
@@ -139,9 +141,12 @@ pub fn run(
                 frames_out += frames as u64;
             })
             .is_some();
-        // The verdict is reported on the step it happens, not a period late.
-        if ended && !verdict_reported {
-            verdict_reported = true;
+        // The verdict and each new contact are reported on the step they
+        // happen, not a period late.
+        let contacts = node.hardware().contact().events;
+        if (ended && !verdict_reported) || contacts != contacts_reported {
+            verdict_reported |= ended;
+            contacts_reported = contacts;
             on_status(&node.status());
         } else if t >= next_status {
             next_status = next_status + status_every;

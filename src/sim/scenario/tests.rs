@@ -144,22 +144,30 @@ fn round_trips_through_toml() {
 fn success_criteria() {
     let c = SuccessCriteria::default();
     let spk = Vec2::new(0.0, 0.0);
-    // 0.5 m east of the speaker, facing west: reached for r_s = 0.5.
-    assert!(c.reached(&Pose::new(0.5, 0.0, std::f64::consts::PI), spk, 0.5));
-    // Within tolerance: 0.64 m, heading off by 14°.
-    let h = std::f64::consts::PI + 14f64.to_radians();
-    assert!(c.reached(&Pose::new(0.64, 0.0, h), spk, 0.5));
-    // Too far, or facing away by 16°.
-    assert!(!c.reached(&Pose::new(0.66, 0.0, std::f64::consts::PI), spk, 0.5));
-    let h = std::f64::consts::PI - 16f64.to_radians();
-    assert!(!c.reached(&Pose::new(0.5, 0.0, h), spk, 0.5));
+    let west = std::f64::consts::PI;
+    // 0.5 m east of the speaker, facing west: in both bands for r_s = 0.5.
+    assert!(c.in_band(&Pose::new(0.5, 0.0, west), spk, 0.5));
+    assert!(c.entered(&Pose::new(0.5, 0.0, west), spk, 0.5));
+    // 0.59 m, heading off by 9°: settled band.
+    let h = west + 9f64.to_radians();
+    assert!(c.in_band(&Pose::new(0.59, 0.0, h), spk, 0.5));
+    // 0.64 m, heading off by 14°: only the first-entry band.
+    let h = west + 14f64.to_radians();
+    assert!(!c.in_band(&Pose::new(0.64, 0.0, h), spk, 0.5));
+    assert!(c.entered(&Pose::new(0.64, 0.0, h), spk, 0.5));
+    // Too far, or facing away by 16°: neither.
+    assert!(!c.entered(&Pose::new(0.66, 0.0, west), spk, 0.5));
+    let h = west - 16f64.to_radians();
+    assert!(!c.entered(&Pose::new(0.5, 0.0, h), spk, 0.5));
+    // Inside r_s by more than the tolerance is not settled either.
+    assert!(!c.in_band(&Pose::new(0.39, 0.0, west), spk, 0.5));
     // The scenario's own target wins.
     let own = SuccessCriteria {
         target_distance_m: Some(1.0),
         ..c
     };
-    assert!(!own.reached(&Pose::new(0.5, 0.0, std::f64::consts::PI), spk, 0.5));
-    assert!(own.reached(&Pose::new(1.0, 0.0, std::f64::consts::PI), spk, 0.5));
+    assert!(!own.in_band(&Pose::new(0.5, 0.0, west), spk, 0.5));
+    assert!(own.in_band(&Pose::new(1.0, 0.0, west), spk, 0.5));
 }
 
 #[test]
