@@ -40,3 +40,27 @@ fn lockstep_steps_allocate_nothing() {
         }
     }
 }
+
+#[test]
+fn issue_11_contact_steps_allocate_nothing() {
+    // The world driven into the speaker and held against it: the contact
+    // path (blocked steps, the contact log, the verdict) allocates nothing.
+    let mut s = Scenario::builtin("empty-room").unwrap();
+    s.speaker.position_m = [1.0, 2.0];
+    s.speaker.body_radius_m = 0.1;
+    s.robot.position_m = [2.2, 2.0];
+    s.robot.heading_deg = 180.0;
+    let mut hw =
+        phonotaxis::sim::Hardware::new(&Config::default(), &s, &LoopParams::default()).unwrap();
+    let (contacts, n) = count_allocations(|| {
+        for _ in 0..6000 {
+            hw.sense_ir();
+            hw.read_encoders();
+            hw.advance([10.0, 10.0], |_, _| {});
+        }
+        hw.contact().events
+    });
+    assert!(contacts >= 1, "it reached the speaker");
+    assert!(hw.end().is_some());
+    assert_eq!(n, 0, "{n} allocations in 6000 steps with contact");
+}

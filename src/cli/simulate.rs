@@ -533,11 +533,12 @@ fn table2_json(pilot: &str, results: &[Table2Result]) -> serde_json::Value {
 
 fn totals_row(label: &str, t: &runner::RandomTotals) -> String {
     format!(
-        "  {label:<6} {:>5} {:>8} ({:5.1} %) {:>10} {:>8} {:>8} {:>13.3} {:>10} {:>10} {:>12.3}",
+        "  {label:<6} {:>5} {:>8} ({:5.1} %) {:>5} ({:>4}) {:>8} {:>8} {:>13.3} {:>10} {:>10} {:>12.3}",
         t.runs,
         t.settled,
         100.0 * t.settled_rate,
         t.collisions,
+        t.speaker_collisions,
         t.timeouts,
         t.first_entries,
         t.min_clearance_m,
@@ -571,7 +572,7 @@ fn random_text(pilot: &str, seed: u64, results: &[RandomResult]) -> String {
     );
     let _ = writeln!(
         s,
-        "  class   runs  settled            collisions timeouts  entered min clearance  settle s   entry s  overshoot m"
+        "  class   runs  settled            collisions (speaker) timeouts  entered min clearance  settle s   entry s  overshoot m"
     );
     for (c, ct) in runner::class_totals(results) {
         let _ = writeln!(s, "{}", totals_row(c.label(), &ct));
