@@ -18,7 +18,9 @@
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
+use phonotaxis::daemon::sensors::Stamped;
 use phonotaxis::pilot::PilotConfig;
+use phonotaxis::protocol::can::IrReading;
 use phonotaxis::sim::lockstep::{Lockstep, LoopParams, calibrated};
 use phonotaxis::sim::onboard::{Measurements, Onboard};
 use phonotaxis::sim::table2::table2_cases;
@@ -154,13 +156,16 @@ fn phases(c: &mut Criterion) {
         encoder_counts: [Some(0), Some(0)],
         ..Measurements::default()
     };
-    for r in m.ir_m.iter_mut() {
-        *r = Some(0.8);
+    for r in m.ir.iter_mut() {
+        *r = Some(Stamped {
+            value: IrReading::NoTarget,
+            t: Time::from_nanos(t_ns),
+        });
     }
-    let dt_s = 1.0 / cfg.control.rate_hz;
+    // The daemon's control tick (state machine, pilot, governor, frames).
     g.bench_function("control_tick_improved", |b| {
         b.iter(|| {
-            black_box(onboard.tick(Time::from_nanos(t_ns), black_box(&m), dt_s));
+            black_box(onboard.tick(Time::from_nanos(t_ns), black_box(&m)));
         });
     });
     // The body and motors, one 1 ms step.

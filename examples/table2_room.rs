@@ -2,7 +2,8 @@
 //! `cargo run --example table2_room -- docs/table2-room.png`.
 //!
 //! Walls, the box (low or high: same footprint), the speaker, the start
-//! positions p1–p3 with the 0.3 m body and the three start headings
+//! positions p1–p3 with the robot's body (`[robot] body_radius_m` of the
+//! built-in configuration, 0.32 m) and the three start headings
 //! (σ = 0, 45, 90°), the straight line to the speaker and, for the high box,
 //! the shortest way the sound bends round it.
 
@@ -11,6 +12,8 @@ use phonotaxis::sim::{SoundPaths, Vec2};
 use plotters::prelude::*;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    // The collision circle the simulator uses: the configured body radius.
+    let body_m = phonotaxis::config::Config::default().robot.body_radius_m;
     let out = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "docs/table2-room.png".to_owned());
@@ -78,7 +81,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         )))?;
         // Body circle and the three start headings.
         let circle: Vec<(f64, f64)> = (0..=48)
-            .map(|k| xy(p + Vec2::from_angle(f64::from(k) / 48.0 * std::f64::consts::TAU) * 0.3))
+            .map(|k| xy(p + Vec2::from_angle(f64::from(k) / 48.0 * std::f64::consts::TAU) * body_m))
             .collect();
         chart.draw_series(std::iter::once(PathElement::new(
             circle,

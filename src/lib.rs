@@ -22,6 +22,7 @@ pub mod pilot;
 pub mod plot;
 pub mod protocol;
 pub mod rt;
+pub mod safety;
 pub mod sim;
 pub mod simnode;
 pub mod wav;

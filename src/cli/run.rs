@@ -52,7 +52,7 @@ fn load(args: &Args) -> anyhow::Result<(Config, Option<PathBuf>)> {
     let path = paths::config_file(args.config.as_deref());
     let mut config = match &path {
         Some(p) => Config::from_file(p)?,
-        None => Config::default(),
+        None => Config::shipped(),
     };
     if let Some(s) = &args.socket {
         config.socket.path = s.display().to_string();

@@ -106,7 +106,7 @@ fn command(line: &str, c: &NodeControl) -> Result<bool, String> {
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mut config = match &args.config {
         Some(p) => Config::from_file(p)?,
-        None => Config::default(),
+        None => Config::shipped(),
     };
     if let Some(i) = &args.can {
         config.can.interface.clone_from(i);

@@ -21,11 +21,14 @@ use std::process::ExitCode;
 /// Which pilot to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum PilotArg {
-    /// `[pilot]` as configured (all off by default: the paper).
+    /// `[pilot]` and `[safety]` as configured (the shipped file: the
+    /// improved pilot with the safety governor).
     Config,
-    /// Every improvement off: the paper's controller.
+    /// Every improvement off and no governor: the paper's controller
+    /// exactly as published.
     Paper,
-    /// Every improvement on, other `[pilot]` values as configured.
+    /// Every improvement on, other `[pilot]` values and `[safety]` as
+    /// configured (the governor is on unless the file turns it off).
     Improved,
     /// Both `paper` and `improved`, side by side (Table II, random).
     Both,
@@ -100,7 +103,7 @@ pub struct Args {
 fn load_config(path: Option<&Path>) -> anyhow::Result<Config> {
     Ok(match path {
         Some(p) => Config::from_file(p)?,
-        None => Config::default(),
+        None => Config::shipped(),
     })
 }
 
@@ -114,6 +117,9 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
             c.pilot.search.enabled = false;
             c.pilot.steer.enabled = false;
             c.pilot.scan.enabled = false;
+            c.pilot.approach.enabled = false;
+            // The paper's controller exactly: no governor either.
+            c.safety.enabled = false;
         }
         PilotArg::Improved => {
             let on = PilotConfig::improved();
@@ -122,6 +128,7 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
             c.pilot.search.enabled = on.search.enabled;
             c.pilot.steer.enabled = on.steer.enabled;
             c.pilot.scan.enabled = on.scan.enabled;
+            c.pilot.approach.enabled = on.approach.enabled;
         }
     }
     c
@@ -135,13 +142,16 @@ fn pilot_name(c: &Config) -> &'static str {
         p.search.enabled,
         p.steer.enabled,
         p.scan.enabled,
+        p.approach.enabled,
     ];
-    if on.iter().all(|&b| !b) {
-        "paper"
-    } else if on.iter().all(|&b| b) {
-        "improved"
-    } else {
-        "custom"
+    let governor = c.safety.enabled;
+    match (on.iter().all(|&b| !b), on.iter().all(|&b| b), governor) {
+        (true, _, false) => "paper",
+        (true, _, true) => "paper+governor",
+        (_, true, true) => "improved+governor",
+        (_, true, false) => "improved (no governor)",
+        (_, _, true) => "custom+governor",
+        (_, _, false) => "custom (no governor)",
     }
 }
 

@@ -41,6 +41,8 @@ pub struct Config {
     /// The pilot's improvements over the paper's controller (all off by
     /// default).
     pub pilot: crate::pilot::PilotConfig,
+    /// The safety governor after the pilot (on by default).
+    pub safety: crate::safety::SafetyConfig,
     /// CAN interface, identifiers and timeouts.
     pub can: crate::protocol::can::CanConfig,
     /// ALSA capture.
@@ -59,6 +61,7 @@ impl Validate for Config {
         v.section("controller", |v| self.controller.validate(v));
         v.section("localizer", |v| self.localizer.validate(v));
         v.section("pilot", |v| self.pilot.validate(v));
+        v.section("safety", |v| self.safety.validate(v));
         v.section("can", |v| self.can.validate(v));
         v.section("audio", |v| self.audio.validate(v));
         v.section("control", |v| self.control.validate(v));
@@ -90,6 +93,27 @@ impl Config {
         load::read(path)
     }
 
+    /// The shipped configuration (config/phonotaxis.toml): the built-in
+    /// defaults with every `[pilot]` improvement on. The safety governor is
+    /// on in both. `run`, `simulate` and `sim-node` use it when no file is
+    /// given.
+    pub fn shipped() -> Config {
+        Config {
+            pilot: crate::pilot::PilotConfig::improved(),
+            ..Config::default()
+        }
+    }
+
+    /// The paper's controller exactly as published: every `[pilot]`
+    /// improvement off and no safety governor.
+    pub fn paper() -> Config {
+        Config {
+            pilot: crate::pilot::PilotConfig::paper(),
+            safety: crate::safety::SafetyConfig::off(),
+            ..Config::default()
+        }
+    }
+
     /// The validation errors of this value (empty when valid). Used to check
     /// a tuning change before it is applied.
     pub fn check(&self) -> Vec<FieldError> {
@@ -109,9 +133,38 @@ mod tests {
     #[test]
     fn shipped_default_file_parses_validates_and_matches_defaults() {
         let c = Config::from_toml(DEFAULT_CONFIG_TOML, "config/phonotaxis.toml").unwrap();
-        // The file documents the built-in defaults: they must not drift apart.
-        assert_eq!(c, Config::default());
+        // The file documents the built-in defaults (apart from [pilot]'s
+        // switches, on in the shipped file): they must not drift apart.
+        assert_eq!(c, Config::shipped());
+        let mut d = c.clone();
+        d.pilot = crate::pilot::PilotConfig::default();
+        assert_eq!(d, Config::default());
         assert!(Config::default().check().is_empty());
+        assert!(c.safety.enabled && c.pilot.any_enabled());
+    }
+
+    #[test]
+    fn issue_11_the_paper_file_is_the_paper_without_governor() {
+        let text = include_str!("../../config/paper.toml");
+        let c = Config::from_toml(text, "config/paper.toml").unwrap();
+        assert_eq!(c, Config::paper());
+        assert!(!c.safety.enabled && !c.pilot.any_enabled());
+    }
+
+    #[test]
+    fn issue_11_a_bad_safety_value_in_the_file_is_named_with_its_line() {
+        let e = Config::from_toml("[safety]\nmargin_m = 0.9\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("safety.margin_m") && e.contains("t.toml:2"),
+            "{e}"
+        );
+        assert!(e.contains("[0, 0.5]"), "{e}");
+        let e = Config::from_toml("[safety]\ndecel_mps2 = nan\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("safety.decel_mps2") && e.contains("NaN"), "{e}");
     }
 
     #[test]

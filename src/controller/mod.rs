@@ -280,6 +280,23 @@ impl Controller {
         }
     }
 
+    /// Replaces the last setpoint by `wheels_radps` (`[left, right]`) that a
+    /// governor after the controller lowered, and writes it back into the
+    /// model state (anti-windup, as the wheel limits do). Ignored unless
+    /// running or stopping, or when not finite.
+    pub fn override_wheels(&mut self, wheels_radps: [f64; 2]) {
+        let [l, r] = wheels_radps;
+        if !(l.is_finite() && r.is_finite() && matches!(self.mode, Mode::Running | Mode::Stopping))
+        {
+            return;
+        }
+        self.wheels = Wheels {
+            left_radps: l,
+            right_radps: r,
+        };
+        self.state = model::body_from_wheels(&self.params, l, r);
+    }
+
     /// Emergency stop: zero motion immediately, disarmed.
     pub fn estop(&mut self) {
         self.rest();

@@ -34,6 +34,7 @@ use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
     BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, ProfileKind, Transition,
 };
+use crate::safety::SafetyStatus;
 use std::time::Duration;
 
 /// Setpoint sends that may fail in a row before it is a fault.
@@ -111,8 +112,10 @@ pub struct ControlStatus {
     pub controller_fault: Option<controller::Fault>,
     /// Weights of the sound terms, `[bearing, range]`.
     pub sound_weights: [f64; 2],
-    /// Whether a wheel limit shaped the setpoint.
+    /// Whether a wheel limit or the safety governor shaped the setpoint.
     pub limited: bool,
+    /// The safety governor: on, limiting now, interventions so far.
+    pub safety: SafetyStatus,
     /// Mode field of the setpoint sent.
     pub mode_sent: Mode,
     /// Frames on our identifiers rejected as malformed (from the snapshot).
@@ -146,6 +149,7 @@ impl Default for ControlStatus {
             controller_fault: None,
             sound_weights: [0.0; 2],
             limited: false,
+            safety: SafetyStatus::default(),
             mode_sent: Mode::Disarmed,
             can_rejected: 0,
             can_ignored: 0,
@@ -243,6 +247,11 @@ impl ControlCore {
         &self.cfg
     }
 
+    /// The pilot (its improvements' and the governor's state).
+    pub fn pilot(&self) -> &Pilot {
+        &self.pilot
+    }
+
     /// The run state.
     pub fn state(&self) -> RunState {
         self.machine.state()
@@ -312,9 +321,16 @@ impl ControlCore {
             None => SoundInput::none(),
         };
         let n = self.cfg.params.real_ir.min(MAX_IR_SENSORS);
-        for (slot, r) in inputs.ir.iter_mut().zip(&s.ir).take(n) {
+        for ((slot, age_s), r) in inputs
+            .ir
+            .iter_mut()
+            .zip(inputs.ir_age_s.iter_mut())
+            .zip(&s.ir)
+            .take(n)
+        {
             *slot = match r {
                 Some(r) if now.saturating_since(r.t) <= self.cfg.ir_timeout => {
+                    *age_s = age(now, r.t);
                     to_controller_ir(r.value)
                 }
                 _ => controller::IrReading::missing(),
@@ -471,6 +487,7 @@ impl ControlCore {
             controller_fault: out.and_then(|o| o.fault),
             sound_weights: out.map_or([0.0; 2], |o| [o.bearing_weight, o.range_weight]),
             limited: out.is_some_and(|o| o.limited),
+            safety: self.pilot.status().safety,
             mode_sent: mode,
             can_rejected: s.frames_rejected,
             can_ignored: s.frames_ignored,

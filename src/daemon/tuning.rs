@@ -25,7 +25,7 @@ use std::path::Path;
 /// Sections whose keys may change while the robot runs; they are applied at
 /// a tick boundary. Everything else (devices, CAN ids, rates, socket) only
 /// takes effect at restart.
-pub const LIVE_SECTIONS: &[&str] = &["controller", "robot", "pilot", "localizer"];
+pub const LIVE_SECTIONS: &[&str] = &["controller", "robot", "pilot", "localizer", "safety"];
 
 /// Why a tuning request was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -416,6 +416,34 @@ mod tests {
             set(&c, "nope", json!(1)),
             Err(TuneError::UnknownKey(_))
         ));
+    }
+
+    #[test]
+    fn issue_11_safety_keys_are_live_and_validated() {
+        let c = Config::default();
+        let new = set(&c, "safety.margin_m", json!(0.08)).unwrap();
+        assert_eq!(new.safety.margin_m, 0.08);
+        let off = set(&c, "safety.enabled", json!(false)).unwrap();
+        assert!(!off.safety.enabled);
+        // Out of range: refused with the key and the reason; `c` unchanged.
+        match set(&c, "safety.decel_mps2", json!(50.0)) {
+            Err(TuneError::Invalid(e)) => {
+                assert_eq!(e.len(), 1, "{e:?}");
+                assert_eq!(e[0].key, "safety.decel_mps2");
+                assert!(e[0].message.contains("[0.05, 5]"), "{}", e[0].message);
+            }
+            other => panic!("accepted: {other:?}"),
+        }
+        match set(&c, "safety.margin_m", json!(-0.01)) {
+            Err(TuneError::Invalid(e)) => assert_eq!(e[0].key, "safety.margin_m"),
+            other => panic!("accepted: {other:?}"),
+        }
+        // JSON has no NaN: a string is a type error naming the key.
+        match set(&c, "safety.driver_latency_s", json!("NaN")) {
+            Err(TuneError::BadValue { key, .. }) => assert_eq!(key, "safety.driver_latency_s"),
+            other => panic!("accepted: {other:?}"),
+        }
+        assert_eq!(c, Config::default());
     }
 
     #[test]

@@ -27,6 +27,8 @@ pub struct PilotConfig {
     pub steer: SteerConfig,
     /// Active sensing of the blind spot: a weave while driving.
     pub scan: ScanConfig,
+    /// A damped final approach that comes to rest at r_s without overshoot.
+    pub approach: ApproachConfig,
 }
 
 impl PilotConfig {
@@ -43,6 +45,7 @@ impl PilotConfig {
         c.search.enabled = true;
         c.steer.enabled = true;
         c.scan.enabled = true;
+        c.approach.enabled = true;
         c
     }
 
@@ -53,6 +56,7 @@ impl PilotConfig {
             || self.search.enabled
             || self.steer.enabled
             || self.scan.enabled
+            || self.approach.enabled
     }
 }
 
@@ -63,6 +67,7 @@ impl Validate for PilotConfig {
         v.section("search", |v| self.search.validate(v));
         v.section("steer", |v| self.steer.validate(v));
         v.section("scan", |v| self.scan.validate(v));
+        v.section("approach", |v| self.approach.validate(v));
         if self.steer.enabled && !self.memory.enabled {
             v.error("steer.enabled", "gap steering needs pilot.memory.enabled");
         }
@@ -382,6 +387,34 @@ impl Validate for ScanConfig {
         v.range("off_err_m", self.off_err_m, 0.0, 100.0);
         v.range("look_s", self.look_s, 0.0, 60.0);
         v.range("look_deg", self.look_deg, 0.0, 180.0);
+    }
+}
+
+/// `[pilot.approach]`: velocity feedback on the range error, so the
+/// approach to r_s is damped to `damping_ratio` instead of the reference
+/// model's own ζ = C_v / (2 √(M k_v)) ≈ 0.36 (Table I), which overshoots.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ApproachConfig {
+    /// Switch.
+    pub enabled: bool,
+    /// Damping ratio of the range loop, in [0.5, 3]: the range error handed
+    /// on is `r_d − r_s − τ v` with `τ = (2ζ√(M k_v) − C_v)/k_v`.
+    pub damping_ratio: f64,
+}
+
+impl Default for ApproachConfig {
+    fn default() -> Self {
+        ApproachConfig {
+            enabled: false,
+            damping_ratio: 1.2,
+        }
+    }
+}
+
+impl Validate for ApproachConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.range("damping_ratio", self.damping_ratio, 0.5, 3.0);
     }
 }
 

@@ -47,7 +47,8 @@ pub mod search;
 pub mod steer;
 
 pub use config::{
-    FrontBackConfig, MemoryConfig, PilotConfig, ScanConfig, SearchConfig, SteerConfig,
+    ApproachConfig, FrontBackConfig, MemoryConfig, PilotConfig, ScanConfig, SearchConfig,
+    SteerConfig,
 };
 pub use front_back::Belief;
 pub use search::Phase;
@@ -57,6 +58,7 @@ use crate::controller::{
     self, Controller, ControllerConfig, ControllerError, Inputs, IrReading, MAX_IR_SENSORS, Mode,
     Output, Params, RobotConfig, SensorPose, SoundInput,
 };
+use crate::safety::{Governor, SafetyConfig, SafetyParams, SafetyStatus, Scene};
 use front_back::{FrontBack, FrontBackParams};
 use memory::{MemoryParams, ObstacleMemory};
 use odometry::{OdomPose, Odometry};
@@ -73,6 +75,9 @@ pub enum PilotError {
     /// `[pilot]` is invalid.
     #[error("invalid [pilot] configuration: {}", list(.0))]
     Config(Vec<FieldError>),
+    /// `[safety]` is invalid.
+    #[error(transparent)]
+    Safety(#[from] crate::safety::SafetyError),
 }
 
 fn list(e: &[FieldError]) -> String {
@@ -92,6 +97,9 @@ pub struct PilotInputs {
     /// Wheel angles `[θ_l, θ_r]` from the encoders, rad, if read this step
     /// (absolute: they keep counting while a read is lost).
     pub wheel_angles_rad: Option<[f64; 2]>,
+    /// Age of each infrared reading at this step, s (the safety governor
+    /// adds it to its stopping delay).
+    pub ir_age_s: [f64; MAX_IR_SENSORS],
 }
 
 impl Default for PilotInputs {
@@ -100,6 +108,7 @@ impl Default for PilotInputs {
             sound: SoundInput::none(),
             ir: [IrReading::clear(); MAX_IR_SENSORS],
             wheel_angles_rad: None,
+            ir_age_s: [0.0; MAX_IR_SENSORS],
         }
     }
 }
@@ -125,6 +134,15 @@ pub struct PilotParams {
     pub steer: Option<SteerParams>,
     /// The weave, when on.
     pub scan: Option<ScanParams>,
+    /// Lead of the damped approach, s (`[pilot.approach]`), when on.
+    pub approach_lead_s: Option<f64>,
+    /// The safety governor after the controller, when on (`[safety]`).
+    pub safety: Option<SafetyParams>,
+    /// The memory's parameters whenever something records into it: the
+    /// memory improvement, or the governor with `safety.use_memory`.
+    pub memory_record: Option<MemoryParams>,
+    /// `[pilot.memory]`'s values, whether or not it is enabled.
+    pub memory_configured: MemoryParams,
 }
 
 impl PilotParams {
@@ -168,6 +186,15 @@ impl PilotParams {
                 *slot = p;
             }
         }
+        let memory_params = MemoryParams {
+            duration_s: m.duration_s,
+            min_spacing_m: m.min_spacing_m,
+            forget_distance_m: m.forget_distance_m,
+            record_max_m: m.record_max_m,
+            cone_tan: m.cone_half_width_deg.to_radians().tan(),
+            min_range_m: robot.ir_min_range_m,
+            max_range_m: robot.ir_max_range_m,
+        };
         let max_age_s = ctl.sound_max_age_s;
         let fb = &pilot.front_back;
         let s = &pilot.search;
@@ -177,15 +204,14 @@ impl PilotParams {
             controller,
             real_ir,
             sensor_poses,
-            memory: m.enabled.then(|| MemoryParams {
-                duration_s: m.duration_s,
-                min_spacing_m: m.min_spacing_m,
-                forget_distance_m: m.forget_distance_m,
-                record_max_m: m.record_max_m,
-                cone_tan: m.cone_half_width_deg.to_radians().tan(),
-                min_range_m: robot.ir_min_range_m,
-                max_range_m: robot.ir_max_range_m,
+            memory: m.enabled.then_some(memory_params),
+            memory_record: m.enabled.then_some(memory_params),
+            memory_configured: memory_params,
+            approach_lead_s: pilot.approach.enabled.then(|| {
+                let critical = 2.0 * (robot.mass_kg * ctl.k_v).sqrt();
+                ((pilot.approach.damping_ratio * critical - ctl.c_v) / ctl.k_v).max(0.0)
             }),
+            safety: None,
             memory_to_real: m.apply_to_real,
             front_back: fb.enabled.then(|| FrontBackParams {
                 window_s: fb.window_s,
@@ -235,9 +261,24 @@ impl PilotParams {
         })
     }
 
-    /// From a whole configuration file.
+    /// From a whole configuration file, with the governor of `[safety]`.
     pub fn from_config(c: &crate::config::Config) -> Result<PilotParams, PilotError> {
-        PilotParams::new(&c.robot, &c.controller, &c.pilot)
+        PilotParams::new(&c.robot, &c.controller, &c.pilot)?.with_safety(&c.robot, &c.safety)
+    }
+
+    /// These parameters with the governor of `safety` (validated here).
+    pub fn with_safety(
+        mut self,
+        robot: &RobotConfig,
+        safety: &SafetyConfig,
+    ) -> Result<PilotParams, PilotError> {
+        self.safety = SafetyParams::new(robot, safety)?;
+        if self.safety.is_some_and(|s| s.use_memory) {
+            // The governor records even when the memory improvement is off
+            // (nothing is replayed then).
+            self.memory_record = Some(self.memory_configured);
+        }
+        Ok(self)
     }
 }
 
@@ -263,6 +304,8 @@ pub struct PilotStatus {
     pub steer_blocked: bool,
     /// The sound input the controller was given this step.
     pub sound_used: SoundInput,
+    /// The safety governor.
+    pub safety: SafetyStatus,
 }
 
 /// The pilot. See the module documentation.
@@ -276,6 +319,7 @@ pub struct Pilot {
     search: Search,
     steer: Steer,
     scan: Scan,
+    governor: Governor,
     last_real_bearing: f64,
     status: PilotStatus,
 }
@@ -298,6 +342,7 @@ impl Pilot {
             search: Search::default(),
             steer: Steer::default(),
             scan: Scan::default(),
+            governor: Governor::default(),
             last_real_bearing: 0.0,
             status: PilotStatus::default(),
         }
@@ -312,7 +357,7 @@ impl Pilot {
     /// allocate). The motion and the mode carry over; an improvement that is
     /// switched off forgets its state.
     pub fn set_params(&mut self, params: PilotParams) {
-        if params.memory.is_none() || params.real_ir != self.params.real_ir {
+        if params.memory_record.is_none() || params.real_ir != self.params.real_ir {
             self.memory.clear();
         }
         if params.front_back.is_none() {
@@ -362,6 +407,7 @@ impl Pilot {
     /// afresh (the robot may have been carried anywhere).
     pub fn arm(&mut self) {
         if matches!(self.controller.mode(), Mode::Disarmed | Mode::Faulted) {
+            self.governor.clear_faces();
             self.front_back.clear();
             self.search.clear();
             self.scan.clear();
@@ -418,6 +464,8 @@ impl Pilot {
         self.status.nearest_virtual_m = None;
         if let Some(mp) = &p.memory {
             self.remember(&mut ci, &pose, mp, dt_s);
+        } else if let Some(mp) = &p.memory_record {
+            self.record(&ci, &pose, mp, dt_s);
         }
         let r_s = p.controller.ctl.r_s_m;
         if let Some(fp) = &p.front_back {
@@ -470,6 +518,16 @@ impl Pilot {
                 weave = offset;
             }
         }
+        if let Some(lead_s) = p.approach_lead_s {
+            // Velocity feedback on the range error (before the steering's
+            // bound, so cruising is unchanged): a damped final approach.
+            let s = &mut ci.sound;
+            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            if fresh && !looking && self.search.phase() != Phase::Turning {
+                let v = self.controller.state().v_mps;
+                s.distance_m = s.distance_m.map(|d| (d - lead_s * v).max(0.0));
+            }
+        }
         if let Some(stp) = &p.steer {
             let s = &mut ci.sound;
             let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
@@ -493,7 +551,8 @@ impl Pilot {
                 self.steer.clear();
             }
         }
-        let out = self.controller.step(&ci, dt_s);
+        let mut out = self.controller.step(&ci, dt_s);
+        self.govern(&mut out, inputs, &pose, dt_s);
         self.status.odom = pose;
         self.status.memory_points = self.memory.len();
         self.status.belief = self.front_back.belief();
@@ -505,8 +564,43 @@ impl Pilot {
         out
     }
 
-    /// Step 3: record the real hits, replay the memory into the slots.
-    fn remember(&mut self, ci: &mut Inputs, pose: &OdomPose, mp: &MemoryParams, dt_s: f64) {
+    /// Step 9: the safety governor on the controller's setpoint; a lowered
+    /// setpoint is written back into the reference model.
+    fn govern(&mut self, out: &mut Output, inputs: &PilotInputs, pose: &OdomPose, dt_s: f64) {
+        let p = self.params;
+        let Some(sp) = &p.safety else {
+            self.governor.idle(false);
+            self.status.safety = self.governor.status();
+            return;
+        };
+        if out.fault.is_some() || !matches!(out.mode, Mode::Running | Mode::Stopping) {
+            self.governor.idle(true);
+        } else {
+            let n = p.real_ir;
+            let scene = Scene {
+                ir: &inputs.ir[..n],
+                ir_age_s: &inputs.ir_age_s[..n],
+                poses: &p.sensor_poses[..n],
+                pose: *pose,
+                memory: p.memory_record.is_some().then_some(&self.memory),
+            };
+            let asked = [out.wheel_left_radps, out.wheel_right_radps];
+            let w = self.governor.limit(sp, asked, dt_s, &scene);
+            if w != asked {
+                self.controller.override_wheels(w);
+                let s = self.controller.state();
+                out.wheel_left_radps = w[0];
+                out.wheel_right_radps = w[1];
+                out.v_mps = s.v_mps;
+                out.yaw_rate_radps = s.yaw_rate_radps;
+                out.limited = true;
+            }
+        }
+        self.status.safety = self.governor.status();
+    }
+
+    /// Step 3 when only the governor uses the memory: age and record.
+    fn record(&mut self, ci: &Inputs, pose: &OdomPose, mp: &MemoryParams, dt_s: f64) {
         let p = &self.params;
         self.memory.age(dt_s, pose, mp);
         for i in 0..p.real_ir {
@@ -516,6 +610,12 @@ impl Pilot {
                     .record(i, &p.sensor_poses[i], r.distance_m, pose, mp);
             }
         }
+    }
+
+    /// Step 3: record the real hits, replay the memory into the slots.
+    fn remember(&mut self, ci: &mut Inputs, pose: &OdomPose, mp: &MemoryParams, dt_s: f64) {
+        self.record(ci, pose, mp, dt_s);
+        let p = &self.params;
         let mut nearest: Option<f64> = None;
         for i in 0..p.controller.ir_count {
             let is_real = i < p.real_ir;

@@ -1,10 +1,11 @@
 use super::*;
 use crate::config::Config;
 
+/// `pilot` without the safety governor (the improvements alone).
 fn config(pilot: PilotConfig) -> Config {
     Config {
         pilot,
-        ..Config::default()
+        ..Config::paper()
     }
 }
 
@@ -28,7 +29,7 @@ impl Lcg {
 
 #[test]
 fn with_every_switch_off_the_pilot_is_the_bare_controller_bit_for_bit() {
-    let cfg = Config::default();
+    let cfg = Config::paper();
     let mut pilot = Pilot::new(&cfg).unwrap();
     let mut bare = Controller::new(&cfg.robot, &cfg.controller).unwrap();
     let mut rng = Lcg(7);
@@ -310,10 +311,103 @@ fn set_params_switches_improvements_at_a_step_boundary() {
         ..PilotInputs::default()
     };
     p.step(&inputs, 0.005);
-    let paper = PilotParams::from_config(&Config::default()).unwrap();
+    let paper = PilotParams::from_config(&Config::paper()).unwrap();
     p.set_params(paper);
     assert_eq!(p.params().controller.ir_count, 4);
     assert_eq!(p.mode(), Mode::Running);
     assert_eq!(p.step(&inputs, 0.005).fault, None);
     assert!(p.memory().is_empty());
+}
+
+/// A robot on a line driving at a wall `wall_m` ahead of its start, its
+/// front sensors' beams hitting the wall; returns the smallest gap between
+/// the body's edge and the wall.
+fn drive_at_wall(cfg: &Config, wall_m: f64) -> (f64, u64) {
+    let mut p = Pilot::new(cfg).unwrap();
+    p.arm();
+    let poses: Vec<_> = (0..4).map(|i| cfg.robot.sensor_pose(i).unwrap()).collect();
+    let (r, dt) = (cfg.robot.wheel_radius_m, 0.005);
+    let (mut x, mut angle) = (0.0f64, 0.0f64);
+    let mut gap = f64::INFINITY;
+    let mut wheels = 0.0;
+    for _ in 0..4000 {
+        let mut inputs = PilotInputs {
+            sound: SoundInput::fresh(0.0, Some(wall_m + 2.0 - x)),
+            wheel_angles_rad: Some([angle, angle]),
+            ..PilotInputs::default()
+        };
+        for (i, s) in poses.iter().enumerate() {
+            let along = (wall_m - x - s.x_m) / s.beam_rad.cos();
+            inputs.ir[i] = if along <= cfg.robot.ir_max_range_m {
+                IrReading::at(along.max(0.0))
+            } else {
+                IrReading::clear()
+            };
+        }
+        let o = p.step(&inputs, dt);
+        // Ideal drives that brake no harder than the governor assumes.
+        let target = (o.wheel_left_radps + o.wheel_right_radps) / 2.0;
+        let max_step = cfg.safety.decel_mps2 / r * dt;
+        wheels = if target < wheels {
+            (wheels - max_step).max(target)
+        } else {
+            target
+        };
+        angle += wheels * dt;
+        x += wheels * r * dt;
+        gap = gap.min(wall_m - x - cfg.robot.body_radius_m);
+    }
+    (gap, p.status().safety.interventions)
+}
+
+#[test]
+fn issue_11_the_governor_stops_the_paper_controller_before_a_wall() {
+    // Without the governor the paper's controller drives into the wall (its
+    // obstacle terms are too weak to stop it in time: docs/controller.md).
+    let paper = Config::paper();
+    let (gap, n) = drive_at_wall(&paper, 1.5);
+    assert!(gap < 0.0, "the paper's controller stopped by itself: {gap}");
+    assert_eq!(n, 0);
+    // With it, the body keeps the margin.
+    let governed = Config {
+        safety: crate::safety::SafetyConfig::default(),
+        ..Config::paper()
+    };
+    let (gap, n) = drive_at_wall(&governed, 1.5);
+    // The margin is kept to the points the beams hit; the wall's nearest
+    // point lies in the blind strip between them, so the clearance to the
+    // wall itself is somewhat smaller (docs/controller.md).
+    assert!(gap > 0.01, "gap {gap}");
+    assert!(
+        gap <= governed.safety.margin_m + 0.02,
+        "stopped early: {gap}"
+    );
+    assert!(n > 0, "the governor intervened");
+}
+
+#[test]
+fn issue_11_the_governed_setpoint_is_written_back_into_the_model() {
+    let cfg = Config {
+        safety: crate::safety::SafetyConfig::default(),
+        ..Config::paper()
+    };
+    let mut p = Pilot::new(&cfg).unwrap();
+    p.arm();
+    let mut inputs = PilotInputs {
+        sound: SoundInput::fresh(0.0, Some(3.0)),
+        wheel_angles_rad: Some([0.0, 0.0]),
+        ..PilotInputs::default()
+    };
+    let mut o = p.step(&inputs, 0.005);
+    for _ in 0..600 {
+        o = p.step(&inputs, 0.005);
+    }
+    assert!(o.v_mps > 0.2, "cruising: {}", o.v_mps);
+    // Something appears close in front of a front sensor.
+    inputs.ir[1] = IrReading::at(0.1);
+    let g = p.step(&inputs, 0.005);
+    assert!(p.status().safety.limited);
+    assert!(g.v_mps < 0.05, "cut: {}", g.v_mps);
+    let s = p.controller().state();
+    assert_eq!((s.v_mps, s.yaw_rate_radps), (g.v_mps, g.yaw_rate_radps));
 }

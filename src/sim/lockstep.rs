@@ -11,9 +11,11 @@
 //! 1. infrared, when due at `ir_rate_hz`: each sensor's beam is cast from
 //!    the true pose; the reports are held until the next read;
 //! 2. control, when due at `[control] rate_hz`: the encoders are read, and
-//!    the onboard computer ([`super::onboard`]) steps the pilot on the held
-//!    infrared reports, the encoder counts and the newest sound estimate
-//!    (aged on `t_k`); its wheel setpoints are held until the next tick;
+//!    the onboard computer ([`super::onboard`]) runs the daemon's control
+//!    tick (`daemon::control::ControlCore`: state machine, staleness checks,
+//!    pilot, safety governor) on the held infrared reports with their read
+//!    times, the encoder counts and the newest sound estimate; its wheel
+//!    setpoints are held until the next tick;
 //! 3. the plant (motor drivers' PI, motors, body) steps to `t_{k+1}`;
 //! 4. audio: the sound paths to both microphones (at ±d_m/2 on the robot's
 //!    y axis, channel 0 = LEFT at +y) are computed at the new pose and the
@@ -46,7 +48,7 @@
 use super::SimError;
 use super::hardware::Hardware;
 use super::mics::{BurstSpec, MicParams};
-use super::onboard::{Measurements, Onboard, OnboardError};
+use super::onboard::{Measurements, Onboard, OnboardError, node_report};
 use super::paths::SoundPaths;
 use super::plant::Plant;
 use super::record::{Trace, TraceSample};
@@ -54,7 +56,8 @@ use super::scenario::Scenario;
 use super::world::{Target, World};
 use crate::clock::Time;
 use crate::config::{Config, SampleFormat};
-use crate::controller::Output;
+use crate::daemon::sensors::Stamped;
+use crate::daemon::state::RunState;
 use crate::localize::LocalizerConfig;
 
 /// Why a run could not be set up.
@@ -223,10 +226,9 @@ pub struct Lockstep {
     r_s_m: f64,
     ctl_period_ns: u64,
     next_ctl_ns: u64,
-    last_ctl_ns: Option<u64>,
     measurements: Measurements,
     capture: Capture,
-    output: Output,
+    wheels_radps: [f64; 2],
     faulted_steps: u64,
     trace: Option<Trace>,
     done: Option<RunSummary>,
@@ -256,7 +258,6 @@ impl Lockstep {
             r_s_m: cfg.controller.r_s_m,
             ctl_period_ns: ns(1.0 / rate).max(1),
             next_ctl_ns: 0,
-            last_ctl_ns: None,
             measurements: Measurements::default(),
             capture: Capture {
                 format: cfg.audio.format,
@@ -268,19 +269,7 @@ impl Lockstep {
                 clipped: 0,
                 fs: u64::from(fs),
             },
-            output: Output {
-                wheel_left_radps: 0.0,
-                wheel_right_radps: 0.0,
-                v_mps: 0.0,
-                yaw_rate_radps: 0.0,
-                fault: None,
-                mode: crate::controller::Mode::Running,
-                drive: Default::default(),
-                bearing_weight: 0.0,
-                range_weight: 0.0,
-                limited: false,
-                ir_invalid_mask: 0,
-            },
+            wheels_radps: [0.0; 2],
             faulted_steps: 0,
             trace,
             done: None,
@@ -344,18 +333,19 @@ impl Lockstep {
         let now = self.hw.now();
         let t_ns = now.as_nanos();
         if self.hw.sense_ir() {
-            self.measurements.ir_m = *self.hw.ir_m();
+            for (slot, r) in self.measurements.ir.iter_mut().zip(self.hw.ir_readings()) {
+                *slot = Some(Stamped {
+                    value: node_report(r),
+                    t: now,
+                });
+            }
         }
         if t_ns >= self.next_ctl_ns {
             self.next_ctl_ns += self.ctl_period_ns;
-            let dt_s = match self.last_ctl_ns {
-                Some(last) => (t_ns - last) as f64 * 1e-9,
-                None => self.ctl_period_ns as f64 * 1e-9,
-            };
-            self.last_ctl_ns = Some(t_ns);
             self.measurements.encoder_counts = self.hw.read_encoders();
-            self.output = self.onboard.tick(now, &self.measurements, dt_s);
-            if self.output.fault.is_some() {
+            let st = self.onboard.tick(now, &self.measurements);
+            self.wheels_radps = st.desired_radps;
+            if !st.active.is_empty() || st.state == RunState::Fault {
                 self.faulted_steps += 1;
             }
             if self.trace.is_some() {
@@ -365,7 +355,7 @@ impl Lockstep {
                 }
             }
         }
-        let wheels = [self.output.wheel_left_radps, self.output.wheel_right_radps];
+        let wheels = self.wheels_radps;
         let (capture, onboard) = (&mut self.capture, &mut self.onboard);
         let end = self
             .hw
@@ -392,6 +382,7 @@ impl Lockstep {
         let (true_distance_m, true_bearing_rad) = self.hw.to_speaker();
         let est = self.onboard.estimate();
         let status = self.onboard.pilot().status();
+        let ctl = self.onboard.status();
         let nan = f64::NAN;
         let distance_m = est.and_then(|e| e.distance_m).unwrap_or(nan);
         TraceSample {
@@ -402,7 +393,7 @@ impl Lockstep {
             true_distance_m,
             true_bearing_rad,
             clearance_m: self.hw.clearance().0,
-            desired_radps: [self.output.wheel_left_radps, self.output.wheel_right_radps],
+            desired_radps: self.wheels_radps,
             actual_radps: st.wheel_speed_radps,
             voltage_v: st.motor_voltage_v,
             itd_s: est.map_or(nan, |e| e.itd_s),
@@ -416,8 +407,8 @@ impl Lockstep {
             } else {
                 nan
             },
-            v_mps: self.output.v_mps,
-            yaw_rate_radps: self.output.yaw_rate_radps,
+            v_mps: ctl.v_mps,
+            yaw_rate_radps: ctl.yaw_rate_radps,
             belief: status.belief,
             search: status.search,
             memory_points: status.memory_points,

@@ -1,41 +1,69 @@
-//! The robot's computer in the simulator: the REAL localizer and the pilot,
-//! fed only what the robot's sensors report.
+//! The robot's computer in the simulator: the REAL localizer and the
+//! daemon's REAL control core ([`ControlCore`]: state machine, staleness
+//! checks, limits, pilot and safety governor), fed only what the robot's
+//! sensors report, in the types the daemon's CAN and audio threads produce.
 //!
 //! Purpose: the one boundary between the simulated world and the code under
-//! test. Everything the pilot ever sees passes through [`Onboard::hear_i16`]
-//! (or `_i32`: the quantized microphone samples with their capture time) and
-//! [`Onboard::tick`] (a [`Measurements`]: the infrared sensors' reported
-//! distances and the encoders' counts). Neither type can carry a pose, a
-//! true distance or a true angle, and this module does not import the
-//! world, the plant or the sound paths, so no shortcut can hand the pilot
-//! ground truth.
+//! test, and the proof that the simulator measures what the daemon runs.
+//! Everything the robot ever sees passes through [`Onboard::hear_i16`] (or
+//! `_i32`: the quantized microphone samples with their capture time) and
+//! [`Onboard::tick`] (a [`Measurements`]: the infrared node's reports with
+//! the time they were read, and the encoders' counts). Neither type can
+//! carry a pose, a true distance or a true angle, and this module does not
+//! import the world, the plant or the sound paths, so no shortcut can hand
+//! the robot ground truth.
 //!
 //! Algorithm: audio goes to [`Localizer`] as the daemon's capture thread
-//! would push it; its newest estimate is kept with its timestamp. A tick
-//! turns the newest estimate into a [`SoundInput`] whose age is measured on
-//! the tick's time (as the daemon's control core does), maps the infrared
-//! reports as a CAN sensor node would (no reading → missing, a report at or
-//! beyond the maximum range → nothing seen, otherwise the reported
-//! distance — folded-back readings of an object too close are reported as
-//! the distance they fold to, since the sensor cannot know), converts the
-//! encoder counts to wheel angles and steps the [`Pilot`].
+//! would push it; its newest estimate is kept with its timestamp (the
+//! daemon's `latest::Writer<Estimate>`). A tick writes the measurements into
+//! a [`SensorSnapshot`] as the CAN receive thread's `SensorHub` would — the
+//! infrared reports as the node encodes them ([`node_report`]: a dropout is
+//! `Fault`, nothing within range `NoTarget`, otherwise the distance in whole
+//! millimetres, folded-back readings included since the sensor cannot know),
+//! stamped with the time they were read; the encoder counts as wheel angles
+//! and speeds stamped now (a lost read keeps the previous, ageing sample);
+//! the drivers' heartbeats as an ideal driver's — and runs one
+//! [`ControlCore::tick`], the daemon's control tick. The core is built with
+//! `autostart`, so it arms at the first tick whose feedback is complete
+//! (t = 0 in lockstep), exactly as `phonotaxis run --autostart` does.
 //!
-//! Invariants: no allocation after construction; the pilot's inputs are
+//! Invariants: no allocation after construction; the core's inputs are
 //! functions of the measurements and the audio only.
 
 use crate::clock::Time;
 use crate::config::Config;
-use crate::controller::{IrReading, MAX_IR_SENSORS, Output, SoundInput};
+use crate::controller::MAX_IR_SENSORS;
+use crate::daemon::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
+use crate::daemon::sensors::{SensorSnapshot, Stamped};
+use crate::daemon::state::Faults;
 use crate::localize::{Estimate, LocalizeError, Localizer, LocalizerConfig};
-use crate::pilot::{Pilot, PilotError, PilotInputs};
+use crate::pilot::{Pilot, PilotError};
+use crate::protocol::can::{
+    CanProfile, DriverState, DriverStatus, EncoderFeedback, IrReading, Mode, ProtocolError,
+};
+use crate::sim::sensors::{IrReading as SimIrReading, IrStatus};
 
 /// What the robot's sensors reported at one control tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Measurements {
-    /// Each infrared sensor's reported distance, m; `None`: no reading.
-    pub ir_m: [Option<f64>; MAX_IR_SENSORS],
+    /// Each infrared sensor's report as the node sends it, with the time it
+    /// was read; `None`: never read.
+    pub ir: [Option<Stamped<IrReading>>; MAX_IR_SENSORS],
     /// Encoder counts `[left, right]`; `None`: the read was lost.
     pub encoder_counts: [Option<i64>; 2],
+}
+
+/// The infrared node's report of one simulated reading: the one mapping
+/// shared by the lockstep loop and `sim-node`'s CAN frames.
+pub fn node_report(r: &SimIrReading) -> IrReading {
+    match (r.status, r.distance_m) {
+        (IrStatus::Dropout, _) | (_, None) => IrReading::Fault,
+        (IrStatus::OutOfRange, _) => IrReading::NoTarget,
+        // InRange, or TooClose folded back: what the sensor says.
+        (_, Some(d)) => IrReading::Distance {
+            mm: (d * 1000.0).round().clamp(0.0, 4000.0) as u16,
+        },
+    }
 }
 
 /// Why the onboard computer could not be built.
@@ -47,40 +75,51 @@ pub enum OnboardError {
     /// The localizer's configuration.
     #[error(transparent)]
     Localizer(#[from] LocalizeError),
+    /// The CAN profile (the core encodes real setpoint frames).
+    #[error(transparent)]
+    Can(#[from] ProtocolError),
 }
 
 /// The robot's computer. See the module documentation.
 #[derive(Debug)]
 pub struct Onboard {
     localizer: Localizer,
-    pilot: Pilot,
+    core: ControlCore,
+    snapshot: SensorSnapshot,
+    last_encoder: [Option<(f64, Time)>; 2],
+    status: ControlStatus,
     estimate: Option<Estimate>,
     estimates: u64,
     valid_estimates: u64,
     rad_per_count: f64,
-    ir_max_range_m: f64,
     n_ir: usize,
 }
 
 impl Onboard {
     /// The localizer (for `rate_hz` audio, with `localizer`'s settings) and
-    /// the armed pilot of `cfg`; encoders of `counts_per_wheel_rev`.
+    /// the control core of `cfg` (autostart); encoders of
+    /// `counts_per_wheel_rev`.
     pub fn new(
         cfg: &Config,
         localizer: &LocalizerConfig,
         rate_hz: u32,
         counts_per_wheel_rev: f64,
     ) -> Result<Onboard, OnboardError> {
-        let mut pilot = Pilot::new(cfg)?;
-        pilot.arm();
+        let core = ControlCore::new(
+            CoreConfig::from_config(cfg)?,
+            CanProfile::from_config(&cfg.can)?,
+            true,
+        );
         Ok(Onboard {
             localizer: Localizer::new(localizer, rate_hz)?,
-            pilot,
+            core,
+            snapshot: SensorSnapshot::default(),
+            last_encoder: [None; 2],
+            status: ControlStatus::default(),
             estimate: None,
             estimates: 0,
             valid_estimates: 0,
             rad_per_count: std::f64::consts::TAU / counts_per_wheel_rev,
-            ir_max_range_m: cfg.robot.ir_max_range_m,
             n_ir: cfg.robot.ir_sensors.len().min(MAX_IR_SENSORS),
         })
     }
@@ -114,45 +153,75 @@ impl Onboard {
         });
     }
 
-    /// The sound input the pilot gets at `now`.
-    pub fn sound_input(&self, now: Time) -> SoundInput {
-        match &self.estimate {
-            Some(e) => SoundInput {
-                bearing_rad: e.bearing_rad,
-                distance_m: e.distance_m,
-                valid: e.valid,
-                age_s: now.secs_since(e.t).max(0.0),
-            },
-            None => SoundInput::none(),
-        }
-    }
-
-    /// The pilot's inputs for the measurements `m` at `now`.
-    pub fn inputs(&self, now: Time, m: &Measurements) -> PilotInputs {
-        let mut inputs = PilotInputs {
-            sound: self.sound_input(now),
-            ..PilotInputs::default()
-        };
-        for (slot, r) in inputs.ir.iter_mut().zip(&m.ir_m).take(self.n_ir) {
-            *slot = match *r {
-                None => IrReading::missing(),
-                Some(d) if d >= self.ir_max_range_m => IrReading::clear(),
-                Some(d) => IrReading::at(d),
-            };
-        }
-        inputs.wheel_angles_rad = match m.encoder_counts {
-            [Some(l), Some(r)] => {
-                Some([l as f64 * self.rad_per_count, r as f64 * self.rad_per_count])
+    /// Writes the measurements `m` taken at `now` into the sensor snapshot
+    /// as the daemon's CAN receive thread would, and returns it.
+    pub fn sense(&mut self, now: Time, m: &Measurements) -> &SensorSnapshot {
+        let s = &mut self.snapshot;
+        for (slot, r) in s.ir.iter_mut().zip(&m.ir).take(self.n_ir) {
+            if r.is_some() {
+                *slot = *r;
             }
-            _ => None,
-        };
-        inputs
+        }
+        for side in 0..2 {
+            let Some(c) = m.encoder_counts[side] else {
+                continue;
+            };
+            let pos = c as f64 * self.rad_per_count;
+            let velocity_radps = match self.last_encoder[side] {
+                Some((p0, t0)) if now > t0 => (pos - p0) / now.secs_since(t0),
+                _ => 0.0,
+            };
+            self.last_encoder[side] = Some((pos, now));
+            s.encoders[side] = Some(Stamped {
+                value: EncoderFeedback {
+                    position_rad: pos,
+                    velocity_radps,
+                    counts: None,
+                    counter: None,
+                },
+                t: now,
+            });
+            // An ideal driver: ready, following what it was last sent.
+            let state = if self.status.mode_sent == Mode::Velocity {
+                DriverState::Running
+            } else {
+                DriverState::Disarmed
+            };
+            s.drivers[side] = Some(Stamped {
+                value: DriverStatus {
+                    state,
+                    errors: 0,
+                    supply_v: None,
+                    temperature_c: None,
+                    counter: None,
+                    last_setpoint_counter: None,
+                },
+                t: now,
+            });
+        }
+        &self.snapshot
     }
 
-    /// One control tick: the pilot's step on the measurements `m` at `now`.
-    pub fn tick(&mut self, now: Time, m: &Measurements, dt_s: f64) -> Output {
-        let inputs = self.inputs(now, m);
-        self.pilot.step(&inputs, dt_s)
+    /// One control tick at `now`: the daemon's control tick on the
+    /// measurements `m` and the newest estimate. Returns its status (the
+    /// setpoints sent are `desired_radps`).
+    pub fn tick(&mut self, now: Time, m: &Measurements) -> &ControlStatus {
+        self.sense(now, m);
+        let out = self.core.tick(TickIn {
+            now,
+            sensors: &self.snapshot,
+            estimate: self.estimate.as_ref(),
+            command: None,
+            tx_failed: false,
+            extra_faults: Faults::NONE,
+        });
+        self.status = out.status;
+        &self.status
+    }
+
+    /// The status of the last tick.
+    pub fn status(&self) -> &ControlStatus {
+        &self.status
     }
 
     /// The newest estimate.
@@ -165,67 +234,163 @@ impl Onboard {
         (self.estimates, self.valid_estimates)
     }
 
-    /// The pilot.
+    /// The control core.
+    pub fn core(&self) -> &ControlCore {
+        &self.core
+    }
+
+    /// The pilot inside the core.
     pub fn pilot(&self) -> &Pilot {
-        &self.pilot
+        self.core.pilot()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::daemon::state::RunState;
+    use crate::localize::Estimate;
+    use std::time::Duration;
 
-    fn onboard() -> Onboard {
-        Onboard::new(
-            &Config::default(),
-            &LocalizerConfig::default(),
-            48_000,
-            86_000.0,
-        )
-        .unwrap()
+    fn onboard(cfg: &Config) -> Onboard {
+        Onboard::new(cfg, &LocalizerConfig::default(), 48_000, 86_000.0).unwrap()
+    }
+
+    fn sim_ir(status: IrStatus, d: Option<f64>) -> SimIrReading {
+        SimIrReading {
+            distance_m: d,
+            true_distance_m: d,
+            status,
+        }
     }
 
     #[test]
-    fn infrared_reports_map_like_a_sensor_node() {
-        let o = onboard();
-        let mut m = Measurements::default();
-        m.ir_m[0] = None;
-        m.ir_m[1] = Some(0.8);
-        m.ir_m[2] = Some(0.31);
-        m.ir_m[3] = Some(0.05);
-        m.ir_m[4] = Some(0.2); // past the four configured sensors: ignored
-        let i = o.inputs(Time::ZERO, &m);
-        assert_eq!(i.ir[0], IrReading::missing());
-        assert_eq!(i.ir[1], IrReading::clear());
-        assert_eq!(i.ir[2], IrReading::at(0.31));
-        assert_eq!(i.ir[3], IrReading::at(0.05));
-        assert_eq!(i.ir[4], IrReading::clear());
+    fn infrared_reports_map_like_the_sensor_node() {
+        assert_eq!(
+            node_report(&sim_ir(IrStatus::Dropout, Some(0.3))),
+            IrReading::Fault
+        );
+        assert_eq!(
+            node_report(&sim_ir(IrStatus::OutOfRange, Some(0.8))),
+            IrReading::NoTarget
+        );
+        assert_eq!(
+            node_report(&sim_ir(IrStatus::InRange, Some(0.3114))),
+            IrReading::Distance { mm: 311 }
+        );
+        assert_eq!(
+            node_report(&sim_ir(IrStatus::TooClose, Some(0.12))),
+            IrReading::Distance { mm: 120 }
+        );
     }
 
     #[test]
-    fn encoder_counts_become_wheel_angles_and_a_lost_read_none() {
-        let o = onboard();
+    fn encoder_counts_become_wheel_angles_and_a_lost_read_keeps_the_old_sample() {
+        let mut o = onboard(&Config::default());
         let mut m = Measurements {
             encoder_counts: [Some(86_000), Some(-43_000)],
             ..Measurements::default()
         };
-        let a = o.inputs(Time::ZERO, &m).wheel_angles_rad.unwrap();
-        assert!((a[0] - std::f64::consts::TAU).abs() < 1e-12);
-        assert!((a[1] + std::f64::consts::PI).abs() < 1e-12);
+        let s = *o.sense(Time::ZERO, &m);
+        let l = s.encoders[0].unwrap();
+        assert!((l.value.position_rad - std::f64::consts::TAU).abs() < 1e-12);
+        assert!((s.encoders[1].unwrap().value.position_rad + std::f64::consts::PI).abs() < 1e-12);
         m.encoder_counts[1] = None;
-        assert_eq!(o.inputs(Time::ZERO, &m).wheel_angles_rad, None);
+        let later = Time::ZERO + Duration::from_millis(5);
+        let s = *o.sense(later, &m);
+        assert_eq!(s.encoders[0].unwrap().t, later);
+        assert_eq!(s.encoders[1].unwrap().t, Time::ZERO, "ages, as on the bus");
+    }
+
+    fn clear_ir(t: Time) -> [Option<Stamped<IrReading>>; MAX_IR_SENSORS] {
+        [Some(Stamped {
+            value: IrReading::NoTarget,
+            t,
+        }); MAX_IR_SENSORS]
     }
 
     #[test]
-    fn no_estimate_is_no_sound_and_estimates_age_on_the_tick_clock() {
-        let mut o = onboard();
-        assert_eq!(o.sound_input(Time::ZERO), SoundInput::none());
-        // Silence: estimates arrive (invalid: silent) after one frame.
-        o.hear_i16(&vec![0i16; 2 * 2048], Time::from_nanos(1_000_000_000));
-        let e = *o.estimate().unwrap();
-        assert!(!e.valid);
-        let s = o.sound_input(e.t + std::time::Duration::from_millis(30));
-        assert!(!s.valid && (s.age_s - 0.03).abs() < 1e-9);
-        assert_eq!(o.estimate_counts().1, 0);
+    fn issue_11_lockstep_arms_at_t0_like_autostart_and_faults_on_stale_infrared() {
+        let mut o = onboard(&Config::default());
+        let m = Measurements {
+            ir: clear_ir(Time::ZERO),
+            encoder_counts: [Some(0), Some(0)],
+        };
+        assert_eq!(o.tick(Time::ZERO, &m).state, RunState::Running);
+        // The infrared node falls silent: the daemon's staleness fault.
+        let mut t = Time::ZERO;
+        for _ in 0..60 {
+            t = t + Duration::from_millis(5);
+            o.tick(t, &m);
+        }
+        let st = o.status();
+        assert_eq!(st.state, RunState::Fault, "{:?}", st.active);
+        assert_eq!(st.desired_radps, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn issue_11_a_lockstep_tick_and_a_daemon_tick_give_the_same_setpoints() {
+        // The daemon's control thread ticks the core on the snapshot its CAN
+        // receive thread built; the lockstep onboard builds the snapshot from
+        // the simulated sensors. Same inputs, same core: same setpoints.
+        let mut cfg = Config::shipped();
+        cfg.pilot.scan.look_s = 0.0; // drive off at once
+        let mut sim = onboard(&cfg);
+        let mut daemon = ControlCore::new(
+            CoreConfig::from_config(&cfg).unwrap(),
+            CanProfile::from_config(&cfg.can).unwrap(),
+            true,
+        );
+        let mut t = Time::ZERO;
+        let mut moved = false;
+        let mut limited = false;
+        for k in 0..400u32 {
+            // An obstacle closing in on the front-left sensor.
+            let mut ir = clear_ir(t);
+            let d_mm = 700u32.saturating_sub(2 * k).max(60) as u16;
+            ir[1] = Some(Stamped {
+                value: IrReading::Distance { mm: d_mm },
+                t,
+            });
+            let counts = i64::from(k) * 40;
+            let m = Measurements {
+                ir,
+                encoder_counts: [Some(counts), Some(counts + i64::from(k))],
+            };
+            let e = Estimate {
+                t,
+                itd_s: 0.0,
+                bearing_rad: 0.2,
+                level_db: -40.0,
+                distance_m: Some(2.0),
+                confidence: 0.9,
+                coherence: 0.9,
+                valid: true,
+                invalid_reason: None,
+            };
+            sim.estimate = Some(e);
+            let snap = *sim.sense(t, &m);
+            let b = daemon
+                .tick(TickIn {
+                    now: t,
+                    sensors: &snap,
+                    estimate: Some(&e),
+                    command: None,
+                    tx_failed: false,
+                    extra_faults: Faults::NONE,
+                })
+                .status;
+            let a = *sim.tick(t, &m);
+            assert_eq!(a.desired_radps, b.desired_radps, "tick {k}");
+            assert_eq!(a.state, b.state);
+            assert_eq!(a.safety, b.safety);
+            moved |= a.desired_radps[0] != 0.0;
+            limited |= a.safety.limited;
+            t = t + Duration::from_millis(5);
+        }
+        assert!(
+            moved && limited,
+            "the run exercised motion and the governor"
+        );
     }
 }

@@ -28,7 +28,6 @@ use crate::config::Config;
 use crate::protocol::can::{
     DeviceCodec, DriverState, DriverStatus, Frame, IrReading, ProtocolError, Side,
 };
-use crate::sim::sensors::IrStatus;
 use crate::sim::{Hardware, LoopParams, Outcome, SimError, WorldEnd, scenario::Scenario};
 use std::time::Duration;
 
@@ -258,14 +257,7 @@ impl HardwareNode {
                 let Some(r) = readings.get(usize::from(k) * 4 + j) else {
                     break;
                 };
-                *slot = match (r.status, r.distance_m) {
-                    (IrStatus::Dropout, _) | (_, None) => IrReading::Fault,
-                    (IrStatus::OutOfRange, _) => IrReading::NoTarget,
-                    // InRange, or TooClose folded back: what the sensor says.
-                    (_, Some(d)) => IrReading::Distance {
-                        mm: (d * 1000.0).round().clamp(0.0, 4000.0) as u16,
-                    },
-                };
+                *slot = crate::sim::onboard::node_report(r);
             }
             if let Ok(f) = self.dev.encode_ir(k, &four, self.counter) {
                 out(&f);

@@ -54,6 +54,15 @@ fn state_fields(s: &ControlStatus, out: &mut Map<String, Json>) {
             "yaw_rate_radps": num(s.yaw_rate_radps),
         }),
     );
+    out.insert(
+        "safety".into(),
+        json!({
+            "enabled": s.safety.enabled,
+            "limiting": s.safety.limited,
+            "interventions": s.safety.interventions,
+            "v_max_mps": opt(s.safety.v_max_mps),
+        }),
+    );
 }
 
 /// The body of a `status` reply.

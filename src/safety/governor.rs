@@ -1,0 +1,349 @@
+//! The stopping-distance governor: limits a wheel-speed pair so that the
+//! body can always stop before it reaches any known obstacle point.
+//!
+//! Model. The body is a circle of `body_radius_m`; keeping `margin_m` means
+//! keeping a circle of `R = body_radius_m + margin_m` off every point. A
+//! setpoint `(v, φ̇)` drives the centre along an arc of curvature `κ = φ̇/v`
+//! (a straight line for κ ≈ 0). For every obstacle point `p` (robot frame)
+//! [`free_travel`] gives the arc length `s` the centre may travel before the
+//! R-circle touches `p` — the exact first contact of a circle sweeping an
+//! arc, so a body edge that swings sideways into a point beside the robot
+//! while it turns is covered as well as a point straight ahead.
+//!
+//! A point measured `t_age` ago, acted upon one control period later and
+//! followed by the drives after their latency, is reached after the robot
+//! has travelled `v·t` (`t = t_age + sensor_delay + period + latency`) at
+//! its present speed and then `v²/(2a)` braking at the configured
+//! deceleration `a`. The largest safe speed therefore solves
+//! `v·t + v²/(2a) = s`:  `v_max = a·(√(t² + 2s/a) − t)`.
+//!
+//! When `|v| > v_max` the forward speed is cut to `v_max` and the yaw rate
+//! is kept: a circle turning on the spot sweeps nothing, so the pilot can
+//! always turn away from what blocks it. Cutting `v` with `φ̇` kept tightens
+//! the arc; the check is repeated on the new arc (at most [`PASSES`]).
+//!
+//! Points already inside the R-circle stop only motion towards them
+//! (`p·ṫ > 0` at the start of the arc), so a robot that ends up nearer than
+//! the margin can still back or turn away.
+//!
+//! Cost: a point whose straight-line distance already allows the present
+//! speed (`|p| − R` is a lower bound of every arc length) is skipped
+//! without trigonometry; only the points near enough to matter pay for an
+//! `atan2` and an `acos`.
+//!
+//! Invariants: pure, no allocation; the output speed magnitude never
+//! exceeds the input's forward speed, and the yaw rate is the input's;
+//! finite inputs give finite outputs.
+
+/// Refinement passes after cutting the speed (the arc tightens).
+pub const PASSES: usize = 3;
+
+/// The governor's run-time parameters (validated `[safety]` plus the robot's
+/// geometry).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GovernorParams {
+    /// Body radius plus the margin, m.
+    pub keep_radius_m: f64,
+    /// Braking deceleration, m/s².
+    pub decel_mps2: f64,
+    /// Delay added to every point: sensor delay is added per reading by the
+    /// caller; this is the control period is added per call, plus the
+    /// driver latency, s.
+    pub driver_latency_s: f64,
+    /// The sensor's own conversion delay, s.
+    pub sensor_delay_s: f64,
+    /// Wheel radius, m.
+    pub wheel_radius_m: f64,
+    /// Half the track, m.
+    pub half_track_m: f64,
+}
+
+/// An obstacle point in the robot frame, with the age of its measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Point {
+    /// x forward, m.
+    pub x_m: f64,
+    /// y left, m.
+    pub y_m: f64,
+    /// Time since it was measured (0 for a point carried by odometry), s.
+    pub age_s: f64,
+}
+
+/// What the governor did to one setpoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verdict {
+    /// Wheel speeds `[left, right]` after the governor, rad/s.
+    pub wheels_radps: [f64; 2],
+    /// Whether the forward speed was cut.
+    pub limited: bool,
+    /// The largest safe forward speed on the final arc, m/s (∞: nothing in
+    /// reach).
+    pub v_max_mps: f64,
+}
+
+/// Arc length the centre may travel along curvature `kappa` (forward) before
+/// a circle of `r` touches `(x, y)`; `f64::INFINITY` when it never does.
+pub fn free_travel(x: f64, y: f64, kappa: f64, r: f64) -> f64 {
+    let d2 = x * x + y * y;
+    if d2 < r * r {
+        // Already within the circle: block only motion towards the point.
+        return if x > 0.0 { 0.0 } else { f64::INFINITY };
+    }
+    if kappa.abs() < 1e-6 {
+        if y.abs() >= r || x <= 0.0 {
+            return f64::INFINITY;
+        }
+        return (x - (r * r - y * y).sqrt()).max(0.0);
+    }
+    let rho = 1.0 / kappa;
+    let ra = rho.abs();
+    let (bx, by) = (x, y - rho);
+    let q = (bx * bx + by * by).sqrt();
+    if (q - ra).abs() >= r {
+        return f64::INFINITY;
+    }
+    // Travel angle round the arc's centre to the point's angular position.
+    let mut phi = x.atan2(ra - y * rho.signum());
+    if phi < 0.0 {
+        phi += std::f64::consts::TAU;
+    }
+    let c = ((ra * ra + q * q - r * r) / (2.0 * ra * q)).clamp(-1.0, 1.0);
+    ((phi - c.acos()).max(0.0)) * ra
+}
+
+/// Largest speed from which the robot stops within `s` after a delay `t`.
+pub fn safe_speed(s: f64, t: f64, decel: f64) -> f64 {
+    if s <= 0.0 {
+        return 0.0;
+    }
+    if s == f64::INFINITY {
+        return f64::INFINITY;
+    }
+    decel * ((t * t + 2.0 * s / decel).sqrt() - t)
+}
+
+/// Limits `wheels_radps` (`[left, right]`) so that the body stops before
+/// every point of `points`; `period_s` is the control period.
+pub fn govern(
+    p: &GovernorParams,
+    wheels_radps: [f64; 2],
+    period_s: f64,
+    points: &[Point],
+) -> Verdict {
+    let (rw, b) = (p.wheel_radius_m, p.half_track_m);
+    let [l, r] = wheels_radps;
+    let v = rw * (l + r) / 2.0;
+    let w = rw * (r - l) / (2.0 * b);
+    let unchanged = Verdict {
+        wheels_radps,
+        limited: false,
+        v_max_mps: f64::INFINITY,
+    };
+    if !(v.is_finite() && w.is_finite()) || v.abs() < 1e-6 || points.is_empty() {
+        return unchanged;
+    }
+    let base_t = p.sensor_delay_s + period_s.max(0.0) + p.driver_latency_s;
+    // Reverse: mirror x and the turn, and look forward.
+    let (sx, sw) = if v < 0.0 { (-1.0, -1.0) } else { (1.0, 1.0) };
+    let mut speed = v.abs();
+    let mut limited = false;
+    let mut v_max = f64::INFINITY;
+    for _ in 0..PASSES {
+        let kappa = sw * w / speed.max(1e-9);
+        v_max = f64::INFINITY;
+        for pt in points {
+            let t = base_t + pt.age_s.max(0.0);
+            let (x, y) = (sx * pt.x_m, pt.y_m);
+            // |p| − R bounds every arc length from below: skip the points
+            // that cannot limit the present speed.
+            let lower = (x * x + y * y).sqrt() - p.keep_radius_m;
+            if safe_speed(lower, t, p.decel_mps2) >= speed.min(v_max) {
+                continue;
+            }
+            let s = free_travel(x, y, kappa, p.keep_radius_m);
+            v_max = v_max.min(safe_speed(s, t, p.decel_mps2));
+        }
+        if speed <= v_max {
+            break;
+        }
+        speed = v_max;
+        limited = true;
+        if speed < 1e-6 {
+            speed = 0.0;
+            break;
+        }
+    }
+    if !limited {
+        return Verdict {
+            v_max_mps: v_max,
+            ..unchanged
+        };
+    }
+    let v_new = sx * speed;
+    Verdict {
+        wheels_radps: [(v_new - w * b) / rw, (v_new + w * b) / rw],
+        limited: true,
+        v_max_mps: v_max,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> GovernorParams {
+        GovernorParams {
+            keep_radius_m: 0.37,
+            decel_mps2: 0.3,
+            driver_latency_s: 0.02,
+            sensor_delay_s: 0.01,
+            wheel_radius_m: 0.03,
+            half_track_m: 0.25,
+        }
+    }
+
+    fn wheels(v: f64, w: f64) -> [f64; 2] {
+        let p = params();
+        [
+            (v - w * p.half_track_m) / p.wheel_radius_m,
+            (v + w * p.half_track_m) / p.wheel_radius_m,
+        ]
+    }
+
+    fn body(p: &GovernorParams, wh: [f64; 2]) -> (f64, f64) {
+        let v = p.wheel_radius_m * (wh[0] + wh[1]) / 2.0;
+        let w = p.wheel_radius_m * (wh[1] - wh[0]) / (2.0 * p.half_track_m);
+        (v, w)
+    }
+
+    #[test]
+    fn straight_free_travel_is_the_gap_to_the_circle() {
+        assert!((free_travel(1.0, 0.0, 0.0, 0.37) - 0.63).abs() < 1e-12);
+        let s = free_travel(1.0, 0.2, 0.0, 0.37);
+        assert!((s - (1.0 - (0.37f64.powi(2) - 0.04).sqrt())).abs() < 1e-12);
+        assert_eq!(free_travel(1.0, 0.5, 0.0, 0.37), f64::INFINITY);
+        assert_eq!(free_travel(-1.0, 0.0, 0.0, 0.37), f64::INFINITY);
+    }
+
+    #[test]
+    fn arc_free_travel_matches_a_marched_sweep() {
+        // March the centre along the arc and find first contact numerically.
+        for &(x, y, kappa) in &[
+            (0.6, 0.5, 1.5),
+            (0.2, 0.55, 2.0),
+            (0.9, -0.3, -0.8),
+            (0.1, -0.6, -3.0),
+            (0.7, 0.0, 0.5),
+        ] {
+            let r = 0.37;
+            let exact = free_travel(x, y, kappa, r);
+            let mut marched = f64::INFINITY;
+            let ds = 1e-5;
+            for k in 0..700_000 {
+                let s = f64::from(k) * ds;
+                let a = s * kappa;
+                let (cx, cy) = (a.sin() / kappa, (1.0 - a.cos()) / kappa);
+                if (cx - x).hypot(cy - y) <= r {
+                    marched = s;
+                    break;
+                }
+            }
+            assert!(
+                (exact - marched).abs() < 1e-3 || (exact.is_infinite() && marched.is_infinite()),
+                "({x},{y},κ={kappa}): exact {exact} marched {marched}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_point_beside_the_robot_blocks_a_turn_towards_it_only() {
+        // A point at the left, just outside the circle: a left arc swings the
+        // body into it, a right arc or straight line does not.
+        let (x, y) = (0.2, 0.40);
+        assert!(free_travel(x, y, 2.0, 0.37) < 0.2);
+        assert_eq!(free_travel(x, y, 0.0, 0.37), f64::INFINITY);
+        assert_eq!(free_travel(x, y, -2.0, 0.37), f64::INFINITY);
+    }
+
+    #[test]
+    fn stopping_distance_at_the_safe_speed_is_the_free_travel() {
+        let (s, t, a) = (0.4, 0.05, 0.3);
+        let v = safe_speed(s, t, a);
+        assert!((v * t + v * v / (2.0 * a) - s).abs() < 1e-12);
+        assert_eq!(safe_speed(0.0, t, a), 0.0);
+        assert_eq!(safe_speed(f64::INFINITY, t, a), f64::INFINITY);
+    }
+
+    #[test]
+    fn cuts_speed_before_a_wall_and_keeps_the_yaw_rate() {
+        let p = params();
+        let pts = [Point {
+            x_m: 0.6,
+            y_m: 0.0,
+            age_s: 0.02,
+        }];
+        let out = govern(&p, wheels(0.4, 0.2), 0.005, &pts);
+        assert!(out.limited);
+        let (v, w) = body(&p, out.wheels_radps);
+        assert!((0.0..0.4).contains(&v), "{v}");
+        assert!((w - 0.2).abs() < 1e-9, "{w}");
+        // Far away: untouched.
+        let far = [Point { x_m: 3.0, ..pts[0] }];
+        let out = govern(&p, wheels(0.4, 0.2), 0.005, &far);
+        assert!(!out.limited);
+        assert_eq!(out.wheels_radps, wheels(0.4, 0.2));
+    }
+
+    #[test]
+    fn a_closed_loop_approach_stops_short_of_the_point() {
+        // Drive straight at a point at the governor's speeds, braking no
+        // harder than the model assumes, with the modelled delays: it never
+        // comes inside the keep radius.
+        let p = params();
+        let pts = [Point {
+            x_m: 1.2,
+            y_m: 0.05,
+            age_s: 0.0,
+        }];
+        let dt = 0.005;
+        let delay = ((p.sensor_delay_s + dt + p.driver_latency_s) / dt).round() as usize;
+        let mut queue = vec![0.45; delay];
+        let (mut x, mut v) = (0.0, 0.45);
+        for _ in 0..4000 {
+            let rel = [Point {
+                x_m: pts[0].x_m - x,
+                ..pts[0]
+            }];
+            let out = govern(&p, wheels(0.45, 0.0), dt, &rel);
+            queue.push(body(&p, out.wheels_radps).0);
+            let target = queue.remove(0);
+            v = if target < v {
+                (v - p.decel_mps2 * dt).max(target)
+            } else {
+                target
+            };
+            x += v * dt;
+        }
+        let gap = (pts[0].x_m - x).hypot(pts[0].y_m);
+        // Within the discretisation of the 5 ms loop.
+        assert!(gap >= p.keep_radius_m - 3e-3, "gap {gap}");
+        assert!(gap < p.keep_radius_m + 0.05, "stopped early: {gap}");
+    }
+
+    #[test]
+    fn inside_the_margin_it_may_back_away_but_not_advance() {
+        let p = params();
+        let pts = [Point {
+            x_m: 0.35,
+            y_m: 0.0,
+            age_s: 0.0,
+        }];
+        let fwd = govern(&p, wheels(0.2, 0.0), 0.005, &pts);
+        assert!(body(&p, fwd.wheels_radps).0.abs() < 1e-12);
+        let back = govern(&p, wheels(-0.05, 0.0), 0.005, &pts);
+        assert!(!back.limited);
+        // Turning on the spot is never limited.
+        let spin = govern(&p, wheels(0.0, 1.0), 0.005, &pts);
+        assert!(!spin.limited);
+    }
+}

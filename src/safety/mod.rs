@@ -1,0 +1,272 @@
+//! The safety governor after the pilot (issue 11): whatever the pilot asks
+//! for, the wheels never get a setpoint from which the body could not stop
+//! before something the infrared sensors report or the obstacle memory
+//! holds.
+//!
+//! Purpose: the paper's controller (and any pilot) steers with soft
+//! obstacle terms that cannot guarantee a stop — they decay over ~10 cm,
+//! are capped by the sensors' 7 cm inset, and see nothing in the ±30° strip
+//! ahead. The governor is the hard bound behind them: a physical
+//! stopping-distance argument ([`governor`]), not a tuned heuristic.
+//!
+//! Algorithm, per control tick ([`Governor::limit`]):
+//! 1. collect the obstacle points in the robot frame: each valid infrared
+//!    reading `d` of sensor `i` is the point `p_i + d·b_i`, with the age of
+//!    its measurement; each remembered point of the obstacle memory (what
+//!    was seen and has left the beams, carried by odometry) with age 0;
+//! 2. faces: a sensor whose hit slides along a surface as the robot moves
+//!    has seen a face; the face is extended [`FACE_EXTENSION_M`] beyond the
+//!    newest hit, the way it runs, so a wall met head-on — whose nearest
+//!    part lies in the blind strip between the beams — is in the sweep long
+//!    before the beams' own hits are (a face seen running alongside the
+//!    robot extends alongside it and blocks nothing);
+//! 3. [`governor::govern`] cuts the forward speed to the largest one from
+//!    which the body stops within the free arc length ahead, keeping the yaw
+//!    rate;
+//! 4. count the ticks it intervened.
+//!
+//! The caller writes the governed setpoint back into the reference model
+//! (anti-windup, as the wheel limits do), so the model never runs ahead of
+//! what the wheels were told.
+//!
+//! Invariants: pure, no clock, no I/O; [`Governor::limit`] does not
+//! allocate (a fixed scratch array); the governor only ever lowers the
+//! forward speed.
+
+mod config;
+pub mod governor;
+
+pub use config::{DECEL_BOUNDS_MPS2, DELAY_BOUNDS_S, MARGIN_BOUNDS_M, SafetyConfig};
+pub use governor::{GovernorParams, Point, Verdict};
+
+use crate::config::{FieldError, Validate, Validator};
+use crate::controller::{IrReading, MAX_IR_SENSORS, RobotConfig, SensorPose};
+use crate::pilot::memory::{MAX_POINTS, ObstacleMemory};
+use crate::pilot::odometry::OdomPose;
+
+/// Why the governor could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SafetyError {
+    /// `[safety]` is invalid.
+    #[error("invalid [safety] configuration: {}", list(.0))]
+    Config(Vec<FieldError>),
+}
+
+fn list(e: &[FieldError]) -> String {
+    e.iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Validated `[safety]` in run-time form.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyParams {
+    /// The stopping model.
+    pub governor: GovernorParams,
+    /// Hold the obstacle memory's points too.
+    pub use_memory: bool,
+}
+
+impl SafetyParams {
+    /// `None` when the governor is off.
+    pub fn new(robot: &RobotConfig, c: &SafetyConfig) -> Result<Option<SafetyParams>, SafetyError> {
+        let mut v = Validator::default();
+        v.section("safety", |v| c.validate(v));
+        let e = v.into_errors();
+        if !e.is_empty() {
+            return Err(SafetyError::Config(e));
+        }
+        Ok(c.enabled.then_some(SafetyParams {
+            governor: GovernorParams {
+                keep_radius_m: robot.body_radius_m + c.margin_m,
+                decel_mps2: c.decel_mps2,
+                driver_latency_s: c.driver_latency_s,
+                sensor_delay_s: c.sensor_delay_s,
+                wheel_radius_m: robot.wheel_radius_m,
+                half_track_m: robot.half_track_m,
+            },
+            use_memory: c.use_memory,
+        }))
+    }
+}
+
+/// What the governor has done, for status and telemetry.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SafetyStatus {
+    /// Whether the governor is on.
+    pub enabled: bool,
+    /// Whether it cut the forward speed at the last tick.
+    pub limited: bool,
+    /// Ticks at which it cut the forward speed, since construction.
+    pub interventions: u64,
+    /// Largest safe forward speed at the last tick, m/s (`None`: nothing
+    /// in reach or off).
+    pub v_max_mps: Option<f64>,
+}
+
+/// What the governor sees at one tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Scene<'a> {
+    /// Real infrared readings (first `n` sensors).
+    pub ir: &'a [IrReading],
+    /// Age of each reading, s.
+    pub ir_age_s: &'a [f64],
+    /// Sensor poses, robot frame.
+    pub poses: &'a [SensorPose],
+    /// The robot's pose in the odometry frame.
+    pub pose: OdomPose,
+    /// The obstacle memory (odometry frame), when it is recorded.
+    pub memory: Option<&'a ObstacleMemory>,
+}
+
+/// Faces: a sensor's hit moving by at least this since its last sample
+/// gives a new sample of the face, m.
+pub const FACE_STEP_M: f64 = 0.02;
+/// A hit jumping farther than this is a different surface, m.
+pub const FACE_JUMP_M: f64 = 0.25;
+/// How far a seen face is extended beyond its newest hit, m: the half-width
+/// of the blind strip between the front beams where the robot could meet it
+/// (the ±30° beams from sensors 0.125 m off the centre line are 0.3 m off it
+/// 0.3 m ahead of the body).
+pub const FACE_EXTENSION_M: f64 = 0.3;
+/// Points placed along an extended face.
+pub const FACE_POINTS: usize = 6;
+
+/// Per sensor: its two newest distinct hits, odometry frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Face {
+    last: Option<(f64, f64)>,
+    prev: Option<(f64, f64)>,
+}
+
+const SCRATCH: usize = MAX_POINTS + MAX_IR_SENSORS * (1 + FACE_POINTS);
+
+/// The governor: scratch space, faces and counters. See the module
+/// documentation.
+#[derive(Debug, Clone)]
+pub struct Governor {
+    points: [Point; SCRATCH],
+    faces: [Face; MAX_IR_SENSORS],
+    status: SafetyStatus,
+}
+
+impl Default for Governor {
+    fn default() -> Self {
+        Governor {
+            points: [Point::default(); SCRATCH],
+            faces: [Face::default(); MAX_IR_SENSORS],
+            status: SafetyStatus::default(),
+        }
+    }
+}
+
+impl Governor {
+    /// The status after the last tick.
+    pub fn status(&self) -> SafetyStatus {
+        self.status
+    }
+
+    /// Marks the governor as idle (no intervention this tick); `enabled`:
+    /// whether it is on at all.
+    pub fn idle(&mut self, enabled: bool) {
+        self.status.enabled = enabled;
+        self.status.limited = false;
+        self.status.v_max_mps = None;
+    }
+
+    /// Forgets the faces (the robot may have been moved).
+    pub fn clear_faces(&mut self) {
+        self.faces = [Face::default(); MAX_IR_SENSORS];
+    }
+
+    /// Limits `wheels_radps` for the scene; `period_s` is the control
+    /// period. Returns the governed wheels.
+    pub fn limit(
+        &mut self,
+        p: &SafetyParams,
+        wheels_radps: [f64; 2],
+        period_s: f64,
+        scene: &Scene<'_>,
+    ) -> [f64; 2] {
+        let pose = scene.pose;
+        let (sn, cs) = pose.heading_rad.sin_cos();
+        // Odometry frame → robot frame (`OdomPose::to_robot`, rotation once).
+        let to_robot = |x: f64, y: f64| {
+            let (dx, dy) = (x - pose.x_m, y - pose.y_m);
+            (cs * dx + sn * dy, -sn * dx + cs * dy)
+        };
+        let mut n = 0;
+        let sensors = scene.ir.iter().zip(scene.ir_age_s).zip(scene.poses);
+        for (i, ((r, age), sp)) in sensors.enumerate() {
+            let face = &mut self.faces[i.min(MAX_IR_SENSORS - 1)];
+            if !(r.valid && r.distance_m.is_finite()) {
+                *face = Face::default();
+                continue;
+            }
+            let (s, c) = sp.beam_rad.sin_cos();
+            let (x, y) = (sp.x_m + r.distance_m * c, sp.y_m + r.distance_m * s);
+            self.points[n] = Point {
+                x_m: x,
+                y_m: y,
+                age_s: *age,
+            };
+            n += 1;
+            // The face the hit slides along, in the odometry frame.
+            let odom = pose.to_odom(x, y);
+            match face.last {
+                Some(l) => {
+                    let d = (odom.0 - l.0).hypot(odom.1 - l.1);
+                    if d > FACE_JUMP_M {
+                        *face = Face {
+                            last: Some(odom),
+                            prev: None,
+                        };
+                    } else if d >= FACE_STEP_M {
+                        face.prev = Some(l);
+                        face.last = Some(odom);
+                    }
+                }
+                None => face.last = Some(odom),
+            }
+            if let (Some(l), Some(q)) = (face.last, face.prev) {
+                // Extend the face beyond the newest hit, the way it runs.
+                let (dx, dy) = (l.0 - q.0, l.1 - q.1);
+                let len = dx.hypot(dy);
+                if len > 0.0 {
+                    let step = FACE_EXTENSION_M / FACE_POINTS as f64 / len;
+                    for k in 1..=FACE_POINTS {
+                        let f = step * k as f64;
+                        let (ex, ey) = to_robot(l.0 + dx * f, l.1 + dy * f);
+                        self.points[n] = Point {
+                            x_m: ex,
+                            y_m: ey,
+                            age_s: *age,
+                        };
+                        n += 1;
+                    }
+                }
+            }
+        }
+        if let (true, Some(mem)) = (p.use_memory, scene.memory) {
+            for (x, y) in mem.points() {
+                if n >= self.points.len() {
+                    break;
+                }
+                let (x_m, y_m) = to_robot(x, y);
+                self.points[n] = Point {
+                    x_m,
+                    y_m,
+                    age_s: 0.0,
+                };
+                n += 1;
+            }
+        }
+        let v = governor::govern(&p.governor, wheels_radps, period_s, &self.points[..n]);
+        self.status.enabled = true;
+        self.status.limited = v.limited;
+        self.status.interventions += u64::from(v.limited);
+        self.status.v_max_mps = v.v_max_mps.is_finite().then_some(v.v_max_mps);
+        v.wheels_radps
+    }
+}
