@@ -147,3 +147,30 @@ pub fn telemetry_json(s: &ControlStatus) -> Map<String, Json> {
     state_fields(s, &mut m);
     m
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::safety::SafetyStatus;
+
+    #[test]
+    fn issue_11_status_and_telemetry_show_the_governor() {
+        let s = ControlStatus {
+            safety: SafetyStatus {
+                enabled: true,
+                limited: true,
+                interventions: 42,
+                v_max_mps: Some(0.12),
+            },
+            ..ControlStatus::default()
+        };
+        let t = telemetry_json(&s);
+        assert_eq!(t["safety"]["interventions"], json!(42));
+        assert_eq!(t["safety"]["limiting"], json!(true));
+        assert_eq!(t["safety"]["enabled"], json!(true));
+        assert_eq!(t["safety"]["v_max_mps"], json!(0.12));
+        let off = telemetry_json(&ControlStatus::default());
+        assert_eq!(off["safety"]["v_max_mps"], Json::Null);
+        assert_eq!(off["safety"]["interventions"], json!(0));
+    }
+}
