@@ -30,9 +30,7 @@ use super::emulator::{self, DriveEmulator};
 use crate::clock::Time;
 use crate::config::Config;
 use crate::protocol::can::{DeviceCodec, DriverState, Frame, IrReading, ProtocolError, Side};
-use crate::sim::sensors::IrStatus;
 use crate::sim::{ContactLog, Hardware, LoopParams, SimError, WorldEnd, scenario::Scenario};
-use std::time::Duration;
 
 /// Why the node could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -233,14 +231,7 @@ impl HardwareNode {
                 let Some(r) = readings.get(usize::from(k) * 4 + j) else {
                     break;
                 };
-                *slot = match (r.status, r.distance_m) {
-                    (IrStatus::Dropout, _) | (_, None) => IrReading::Fault,
-                    (IrStatus::OutOfRange, _) => IrReading::NoTarget,
-                    // InRange, or TooClose folded back: what the sensor says.
-                    (_, Some(d)) => IrReading::Distance {
-                        mm: (d * 1000.0).round().clamp(0.0, 4000.0) as u16,
-                    },
-                };
+                *slot = crate::sim::onboard::node_report(r);
             }
             if let Ok(f) = self.dev.encode_ir(k, &four, self.counter) {
                 out(&f);

@@ -54,6 +54,15 @@ fn state_fields(s: &ControlStatus, out: &mut Map<String, Json>) {
             "yaw_rate_radps": num(s.yaw_rate_radps),
         }),
     );
+    out.insert(
+        "safety".into(),
+        json!({
+            "enabled": s.safety.enabled,
+            "limiting": s.safety.limited,
+            "interventions": s.safety.interventions,
+            "v_max_mps": opt(s.safety.v_max_mps),
+        }),
+    );
 }
 
 /// The body of a `status` reply.
@@ -138,4 +147,31 @@ pub fn telemetry_json(s: &ControlStatus) -> Map<String, Json> {
     m.insert("t_s".into(), num(s.t.as_secs_f64()));
     state_fields(s, &mut m);
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::safety::SafetyStatus;
+
+    #[test]
+    fn issue_11_status_and_telemetry_show_the_governor() {
+        let s = ControlStatus {
+            safety: SafetyStatus {
+                enabled: true,
+                limited: true,
+                interventions: 42,
+                v_max_mps: Some(0.12),
+            },
+            ..ControlStatus::default()
+        };
+        let t = telemetry_json(&s);
+        assert_eq!(t["safety"]["interventions"], json!(42));
+        assert_eq!(t["safety"]["limiting"], json!(true));
+        assert_eq!(t["safety"]["enabled"], json!(true));
+        assert_eq!(t["safety"]["v_max_mps"], json!(0.12));
+        let off = telemetry_json(&ControlStatus::default());
+        assert_eq!(off["safety"]["v_max_mps"], Json::Null);
+        assert_eq!(off["safety"]["interventions"], json!(0));
+    }
 }
