@@ -119,9 +119,14 @@ fn file_throughput(c: &mut Criterion) {
     for (suffix, cpu) in [("", false), ("_cpu", true)] {
         g.bench_function(format!("parse_localize_json{suffix}"), |b| {
             run(b, cpu, || {
-                let wav = phonotaxis::wav::parse(black_box(&bytes)).expect("valid WAV");
+                let mut wav = phonotaxis::wav::WavReader::new(
+                    std::io::Cursor::new(black_box(&bytes[..])),
+                    "<memory>",
+                    phonotaxis::wav::DEFAULT_BLOCK_FRAMES,
+                )
+                .expect("valid WAV");
                 let mut out = std::io::sink();
-                phonotaxis::cli::localize::process(&wav, &cfg, &mut out, false, |_| {})
+                phonotaxis::cli::localize::process(&mut wav, &cfg, &mut out, false, |_| {})
                     .expect("localize")
             })
         });

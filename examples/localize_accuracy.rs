@@ -19,6 +19,9 @@
 //!   --set KEY=VALUE   override a [localizer] key (TOML value), repeatable
 //!   --rt60 LIST       comma-separated nominal RT60s (default 0,0.2,0.4,0.6)
 //!   --snr LIST        comma-separated SNRs in dB (default 30,10,0)
+//!   --near-wall M     only sources at most M metres from a side wall (the
+//!                     reverberant grid of issue 19: `--rt60 0.6,0.7,0.8
+//!                     --snr 30 --near-wall 0.6`); default: no constraint
 //!   --dir DIR         where the WAV files go (default target/localize_accuracy)
 //!   --keep            keep the WAV files (and reuse them on the next run)
 //!
@@ -65,6 +68,7 @@ struct Options {
     dir: PathBuf,
     keep: bool,
     verbose: bool,
+    near_wall_m: Option<f64>,
 }
 
 fn parse_list(s: &str) -> Vec<f64> {
@@ -83,6 +87,7 @@ fn options() -> Options {
         dir: PathBuf::from("target/localize_accuracy"),
         keep: false,
         verbose: false,
+        near_wall_m: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -102,6 +107,7 @@ fn options() -> Options {
             "--snr" => o.snr = parse_list(&val()),
             "--dir" => o.dir = PathBuf::from(val()),
             "--keep" => o.keep = true,
+            "--near-wall" => o.near_wall_m = Some(val().parse().expect("--near-wall M")),
             "--verbose" => o.verbose = true,
             other => {
                 panic!("unknown option {other}; see the header of examples/localize_accuracy.rs")
@@ -122,7 +128,7 @@ struct Scene {
 }
 
 /// A random scene; rejection-samples the source until it fits the room.
-fn scene(rng: &mut ChaCha8Rng, rt60: f64) -> Scene {
+fn scene(rng: &mut ChaCha8Rng, rt60: f64, near_wall_m: Option<f64>) -> Scene {
     loop {
         let dims = [
             uniform(rng, 4.0, 8.0),
@@ -148,8 +154,14 @@ fn scene(rng: &mut ChaCha8Rng, rt60: f64) -> Scene {
         if !inside {
             continue;
         }
+        let wall_m = (0..2)
+            .map(|i| source[i].min(dims[i] - source[i]))
+            .fold(f64::INFINITY, f64::min);
+        if near_wall_m.is_some_and(|m| wall_m > m) {
+            continue;
+        }
         let room = ShoeboxRoom::with_rt60(dims, rt60, SPEED, AbsorptionModel::Sabine)
-            .expect("RT60 0–0.6 s fits these rooms");
+            .expect("RT60 0–0.8 s fits these rooms");
         return Scene {
             room,
             mics: MicPair::on_robot(center, yaw, SPACING_M),
@@ -195,7 +207,7 @@ fn make_file(
     o: &Options,
 ) -> (f64, Option<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let sc = scene(&mut rng, rt60);
+    let sc = scene(&mut rng, rt60, o.near_wall_m);
     let truth = sc.mics.lateral_angle_rad(sc.source).to_degrees();
     if o.verbose {
         println!(
@@ -275,10 +287,11 @@ impl FlattenNan for Option<f64> {
 }
 
 fn localize(path: &Path, cfg: &LocalizerConfig) -> (Option<f64>, f64) {
-    let wav = phonotaxis::wav::read_file(path).expect("read back");
+    let mut wav = phonotaxis::wav::WavReader::open(path, phonotaxis::wav::DEFAULT_BLOCK_FRAMES)
+        .expect("read back");
     let mut bearings = Vec::new();
     let mut sink = std::io::sink();
-    let s = phonotaxis::cli::localize::process(&wav, cfg, &mut sink, false, |e| {
+    let s = phonotaxis::cli::localize::process(&mut wav, cfg, &mut sink, false, |e| {
         if e.valid {
             bearings.push(e.bearing_rad.to_degrees());
         }
@@ -299,8 +312,8 @@ fn main() {
         .expect("valid --set values")
         .localizer;
     println!(
-        "# {} files/condition, {:.1} s each, seed {}, overrides: {:?}",
-        o.files, o.duration_s, o.seed, o.sets
+        "# {} files/condition, {:.1} s each, seed {}, overrides: {:?}, near wall: {:?}",
+        o.files, o.duration_s, o.seed, o.sets, o.near_wall_m
     );
     let sources = [Source::White, Source::Bursts];
     let mut totals: Vec<(usize, usize)> = vec![(0, 0); o.methods.len()];
@@ -334,8 +347,9 @@ fn main() {
                         | (((snr + 100.0) * 10.0).round() as u64) << 16
                         | (ki as u64) << 12;
                     let seed = o.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ cond ^ f as u64;
+                    let wall = o.near_wall_m.map_or(String::new(), |m| format!("_w{m}"));
                     let path = o.dir.join(format!(
-                        "s{}_d{}_rt{rt60}_snr{snr}_{src:?}_{f}.wav",
+                        "s{}_d{}_rt{rt60}_snr{snr}{wall}_{src:?}_{f}.wav",
                         o.seed, o.duration_s
                     ));
                     let (truth, t20) = make_file(&path, seed, rt60, snr, src, &o);

@@ -233,7 +233,16 @@ fn bad_input_gives_one_message_and_the_right_exit_code() {
     let full = encode(&stereo(Encoding::Pcm24, FS), &x).expect("encode");
     let p = d.join("cut.wav");
     std::fs::write(&p, &full[..full.len() / 2 + 1]).expect("write");
-    assert_fails(&localize(&[p.to_str().expect("utf-8")]), 65, "truncated");
+    // Cut inside the data: the complete hops first (issue 19), then the error.
+    let out = localize(&[p.to_str().expect("utf-8")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(65), "{err}");
+    assert_eq!(lines(&out).len(), 3);
+    assert!(
+        err.contains("truncated") && !err.contains("panicked"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     // Cut inside the fmt chunk, and inside the RIFF header.
     for (name, len) in [("cut_fmt.wav", 30), ("cut_riff.wav", 7)] {
         let p = d.join(name);

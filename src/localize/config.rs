@@ -62,6 +62,11 @@ pub struct LocalizerConfig {
     /// GCC-PHAT: removes the echo of a reflecting floor near the
     /// microphones.
     pub minimum_phase_equalization: bool,
+    /// Onset weighting of the GCC-PHAT cross spectrum (precedence; issue
+    /// 19): each bin's averaged cross spectrum takes the share of its power
+    /// that is new in each frame, so onsets count and reverberant tails do
+    /// not. Off by default (see docs/benchmarks/localize.md).
+    pub onset_weighting: bool,
     /// Hops whose level is below this are `Silent`, dB re full scale.
     pub noise_floor_db: f64,
     /// Hops whose energy is more than this below the recent average are
@@ -99,6 +104,7 @@ impl Default for LocalizerConfig {
             lag_margin_samples: 3,
             averaging_s: 0.1,
             minimum_phase_equalization: true,
+            onset_weighting: false,
             noise_floor_db: -70.0,
             max_fade_db: 3.0,
             min_coherence: 0.05,

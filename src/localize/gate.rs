@@ -128,6 +128,14 @@ impl Gate {
             .max(self.coherence_sigmas * chance_coherence(self.values_per_frame, frames))
     }
 
+    /// The coherence threshold for an average of `hop_frames` effective
+    /// hop-spaced frames (onset weighting counts them itself).
+    pub fn coherence_threshold_for_frames(&self, hop_frames: f64) -> f64 {
+        let frames = (hop_frames * self.independent_per_hop).max(1.0);
+        self.min_coherence
+            .max(self.coherence_sigmas * chance_coherence(self.values_per_frame, frames))
+    }
+
     /// The reason a hop is invalid, or `None` when it is valid. `fade_db` is
     /// the hop's energy over the average energy, in dB (≤ 0 when fading).
     pub fn judge(

@@ -88,6 +88,15 @@ pub(crate) struct GccPhat {
     tw_im: Vec<f32>,
     eq: Option<MinPhase>,
     energy_norm: f32,
+    /// Onset weighting (precedence), see [`Self::accumulate_onsets`]: the
+    /// cross spectrum's powers averaged with the same weights, bins
+    /// `0..=N/2` (empty when off).
+    onset_pow_l: Vec<f32>,
+    onset_pow_r: Vec<f32>,
+    /// `Σ c_i` and `Σ c_i²` of the band-mean weights of the frames in the
+    /// weighted average: its effective number of frames is `S1²/S2`.
+    onset_s1: f64,
+    onset_s2: f64,
 }
 
 impl std::fmt::Debug for GccPhat {
@@ -124,6 +133,7 @@ impl GccPhat {
         max_lag: usize,
         alpha: f32,
         equalize: bool,
+        onsets: bool,
     ) -> Self {
         let h = n / 2;
         let mut planner = FftPlanner::<f32>::new();
@@ -175,6 +185,10 @@ impl GccPhat {
             tw_im: tw(f64::sin),
             eq: equalize.then(|| MinPhase::new(n, k_lo, bins)),
             energy_norm: 0.0,
+            onset_pow_l: if onsets { vec![0.0; h + 1] } else { Vec::new() },
+            onset_pow_r: if onsets { vec![0.0; h + 1] } else { Vec::new() },
+            onset_s1: 0.0,
+            onset_s2: 0.0,
         }
     }
 
@@ -184,9 +198,20 @@ impl GccPhat {
         self.cross_im.fill(0.0);
         self.pow_l.fill(0.0);
         self.pow_r.fill(0.0);
+        self.onset_pow_l.fill(0.0);
+        self.onset_pow_r.fill(0.0);
+        self.onset_s1 = 0.0;
+        self.onset_s2 = 0.0;
         if let Some(eq) = &mut self.eq {
             eq.reset();
         }
+    }
+
+    /// With onset weighting: the effective number of frames in the weighted
+    /// cross-spectrum average (`None` when onset weighting is off).
+    pub(crate) fn onset_frames(&self) -> Option<f64> {
+        (!self.onset_pow_l.is_empty())
+            .then(|| self.onset_s1 * self.onset_s1 / self.onset_s2.max(1e-300))
     }
 
     /// Analyses one frame: writes the PHAT correlation `c(τ)` for
@@ -252,17 +277,27 @@ impl GccPhat {
         }
         self.fft
             .process_with_scratch(&mut self.buf, &mut self.scratch);
-        self.accumulate();
+        let onsets = !self.onset_pow_l.is_empty();
+        if onsets {
+            self.accumulate_onsets();
+        } else {
+            self.accumulate();
+        }
         if let Some(eq) = &mut self.eq {
             eq.step(&self.pow_l, &self.pow_r);
         }
         self.phat();
         self.inverse(corr);
         let band = self.k_lo..self.k_lo + self.bins;
+        let (pl, pr) = if onsets {
+            (&self.onset_pow_l, &self.onset_pow_r)
+        } else {
+            (&self.pow_l, &self.pow_r)
+        };
         // Eight accumulators: a plain `sum()` of f32 is one serial chain of
         // additions (it may not be reordered), a fifth of the hop's time.
-        let el = sum8(&self.pow_l[band.clone()]);
-        let er = sum8(&self.pow_r[band]);
+        let el = sum8(&pl[band.clone()]);
+        let er = sum8(&pr[band]);
         self.energy_norm = (el * er).sqrt() as f32;
     }
 
@@ -309,6 +344,57 @@ impl GccPhat {
                 &mut self.pow_r[k],
             );
         }
+    }
+
+    /// Step 2 with onset weighting (precedence, after Faller and Merimaa's
+    /// cue selection): the powers are averaged as without it, but each
+    /// bin's cross spectrum enters its average with the weight
+    /// `w = max(0, 1 − P̄/P)`, `P` the bin's power in this frame (both
+    /// channels) and `P̄` its average before this frame: the share of the
+    /// bin's power that is new. A sound's onset (`P̄ ≪ P`) counts fully; its
+    /// decaying reverberant tail (`P < P̄`) not at all; a steady sound about
+    /// as often as its power fluctuates upwards. The powers that normalise
+    /// the coherence are averaged with the same weights, so the coherence
+    /// stays a normalised correlation, and the band-mean weight tracks the
+    /// effective number of frames for the gate's chance level. No constant.
+    #[inline(always)]
+    fn accumulate_onsets(&mut self) {
+        let (n, h, alpha) = (self.n, self.n / 2, self.alpha);
+        let mut wsum = 0.0f32;
+        let (k_lo, k_hi) = (self.k_lo, self.k_lo + self.bins);
+        for k in 0..=h {
+            let a = self.buf[k];
+            let b = if k == 0 || k == h {
+                a.conj()
+            } else {
+                let z = self.buf[n - k];
+                C32::new(z.re, -z.im)
+            };
+            let (sr, si, dr, di) = (a.re + b.re, a.im + b.im, a.re - b.re, a.im - b.im);
+            let xr = sr * di - si * dr;
+            let xi = -(sr * dr + si * di);
+            let (el, er) = (sr * sr + si * si, dr * dr + di * di);
+            let before = self.pow_l[k] + self.pow_r[k];
+            let now = el + er;
+            let w = if now > 0.0 {
+                (1.0 - before / now).max(0.0)
+            } else {
+                0.0
+            };
+            if (k_lo..k_hi).contains(&k) {
+                wsum += w;
+            }
+            let aw = alpha * w;
+            self.cross_re[k] += aw * (xr - self.cross_re[k]);
+            self.cross_im[k] += aw * (xi - self.cross_im[k]);
+            self.onset_pow_l[k] += aw * (el - self.onset_pow_l[k]);
+            self.onset_pow_r[k] += aw * (er - self.onset_pow_r[k]);
+            self.pow_l[k] += alpha * (el - self.pow_l[k]);
+            self.pow_r[k] += alpha * (er - self.pow_r[k]);
+        }
+        let a = f64::from(alpha) * f64::from(wsum) / self.bins as f64;
+        self.onset_s1 = (1.0 - a) * self.onset_s1 + a;
+        self.onset_s2 = (1.0 - a) * (1.0 - a) * self.onset_s2 + a * a;
     }
 
     /// Steps 3–4: equalize the band bins and keep only their phase.

@@ -225,6 +225,7 @@ impl Localizer {
                     max_lag,
                     alpha as f32,
                     cfg.minimum_phase_equalization,
+                    cfg.onset_weighting,
                 )))
             }
             Method::Ncc => {
@@ -458,7 +459,14 @@ impl Localizer {
         let itd_s = lag / self.fs;
         let raw_bearing = (lag * self.sin_per_lag).clamp(-1.0, 1.0).asin(); // eq. 5
         let samples_ok = self.seen >= self.tainted_until;
-        let threshold = self.gate.coherence_threshold(self.hops);
+        let threshold = match &self.engine {
+            // Onset weighting averages fewer frames: its own count.
+            Engine::Gcc(g) => match g.onset_frames() {
+                Some(frames) => self.gate.coherence_threshold_for_frames(frames),
+                None => self.gate.coherence_threshold(self.hops),
+            },
+            Engine::Ncc(_) => self.gate.coherence_threshold(self.hops),
+        };
         let reason = self.gate.judge(
             samples_ok,
             raw_level,

@@ -1,8 +1,9 @@
 //! Stereo WAV files: a reader that never panics and a writer for tests,
 //! benchmarks and the simulator.
 //!
-//! Purpose: `phonotaxis localize` reads recordings of the two microphones;
-//! the tests, the accuracy benchmark and the simulator write them.
+//! Purpose: `phonotaxis localize` reads recordings of the two microphones
+//! (or raw PCM from a pipe) block by block with [`WavReader`], in bounded
+//! memory; the tests, the accuracy benchmark and the simulator write them.
 //!
 //! Algorithm: RIFF is a sequence of `id, little-endian u32 size, payload`
 //! chunks (payloads padded to an even length) inside a `RIFF … WAVE`
@@ -12,19 +13,25 @@
 //! as `WAVE_FORMAT_EXTENSIBLE`, at any sample rate, with exactly two
 //! channels (channel 0 = left microphone). A `data` size of `0xFFFFFFFF`
 //! (written by streaming recorders that never patch the header) means "to
-//! the end of the file".
+//! the end of the file". A truncated file still yields every complete frame
+//! before its [`WavError::Truncated`].
 //!
 //! Invariants:
 //! - [`parse`] is total: any byte string gives `Ok` or a typed [`WavError`],
 //!   never a panic (proptest and the `wav_parse` fuzz target check this),
 //!   and it allocates at most one sample buffer no larger than the input.
+//!   [`parse`] and [`read_file`] collect the blocks of [`WavReader`], so the
+//!   whole-file and the streaming readers decode the same samples.
+//! - [`WavReader`] holds one block whatever the input's length.
 //! - 24-bit samples are returned left-justified in `i32` (`x << 8`), so every
 //!   integer format has its full scale at its type's limit.
 
 mod read;
+mod stream;
 mod write;
 
 pub use read::{parse, read_file, read_from};
+pub use stream::{Block, DEFAULT_BLOCK_FRAMES, RawFormat, WavReader};
 pub use write::{WavSpec, encode, write};
 
 /// Why a WAV file could not be used.

@@ -1,207 +1,61 @@
-//! The WAV reader: chunk walking and sample decoding with checked offsets.
+//! The whole-file reader: [`parse`], [`read_from`] and [`read_file`] collect
+//! the blocks of the streaming [`WavReader`] (one decoding path).
 
+use super::stream::{Block, WavReader};
 use super::{Encoding, Samples, Wav, WavError};
 use std::io::Read;
 use std::path::Path;
 
-const TAG_PCM: u16 = 0x0001;
-const TAG_FLOAT: u16 = 0x0003;
-const TAG_EXTENSIBLE: u16 = 0xFFFE;
-/// The GUID tail shared by the KSDATAFORMAT subformats of PCM and float.
-const GUID_TAIL: [u8; 14] = [
-    0x00, 0x00, 0x00, 0x00, 0x10, 0x00, 0x80, 0x00, 0x00, 0xAA, 0x00, 0x38, 0x9B, 0x71,
-];
-
-fn u16_at(b: &[u8], at: usize) -> Option<u16> {
-    Some(u16::from_le_bytes(
-        b.get(at..at.checked_add(2)?)?.try_into().ok()?,
-    ))
-}
-
-fn u32_at(b: &[u8], at: usize) -> Option<u32> {
-    Some(u32::from_le_bytes(
-        b.get(at..at.checked_add(4)?)?.try_into().ok()?,
-    ))
-}
-
-/// The fields of a `fmt ` chunk that matter.
-struct Format {
-    tag: u16,
-    channels: u16,
-    rate: u32,
-    block_align: u16,
-    bits: u16,
-}
-
-fn parse_fmt(c: &[u8]) -> Result<Format, WavError> {
-    let field = |v: Option<u16>| v.ok_or(WavError::Truncated("fmt chunk shorter than 16 bytes"));
-    let mut f = Format {
-        tag: field(u16_at(c, 0))?,
-        channels: field(u16_at(c, 2))?,
-        rate: u32_at(c, 4).ok_or(WavError::Truncated("fmt chunk shorter than 16 bytes"))?,
-        block_align: field(u16_at(c, 12))?,
-        bits: field(u16_at(c, 14))?,
+/// Collects every block of `r` (an error anywhere is the result).
+fn collect<R: Read>(mut r: WavReader<R>, limit_bytes: Option<usize>) -> Result<Wav, WavError> {
+    let (sample_rate_hz, encoding) = (r.sample_rate_hz(), r.encoding());
+    // Reserve no more than the input can hold: the declared size may lie.
+    let hint = r
+        .remaining_bytes()
+        .map_or(0, |b| usize::try_from(b).unwrap_or(usize::MAX))
+        .min(limit_bytes.unwrap_or(0))
+        / encoding.bytes();
+    let mut samples = match encoding {
+        Encoding::Pcm16 => Samples::I16(Vec::with_capacity(hint)),
+        Encoding::Pcm24 | Encoding::Pcm32 => Samples::I32(Vec::with_capacity(hint)),
+        Encoding::Float32 => Samples::F32(Vec::with_capacity(hint)),
     };
-    if f.tag == TAG_EXTENSIBLE {
-        // cbSize(2) validBits(2) channelMask(4) subformat GUID(16).
-        let guid = c.get(24..40).ok_or(WavError::Truncated(
-            "WAVE_FORMAT_EXTENSIBLE fmt chunk shorter than 40 bytes",
-        ))?;
-        if guid[2..] != GUID_TAIL {
-            return Err(WavError::UnsupportedEncoding {
-                format_tag: TAG_EXTENSIBLE,
-                bits: f.bits,
-            });
+    loop {
+        let block = r.next_block()?;
+        if block.is_empty() {
+            break;
         }
-        f.tag = u16::from_le_bytes([guid[0], guid[1]]);
-    }
-    Ok(f)
-}
-
-fn encoding_of(f: &Format) -> Result<Encoding, WavError> {
-    match (f.tag, f.bits) {
-        (TAG_PCM, 16) => Ok(Encoding::Pcm16),
-        (TAG_PCM, 24) => Ok(Encoding::Pcm24),
-        (TAG_PCM, 32) => Ok(Encoding::Pcm32),
-        (TAG_FLOAT, 32) => Ok(Encoding::Float32),
-        (format_tag, bits) => Err(WavError::UnsupportedEncoding { format_tag, bits }),
-    }
-}
-
-/// Decodes a stereo WAV file held in memory.
-pub fn parse(bytes: &[u8]) -> Result<Wav, WavError> {
-    let head = &bytes[..bytes.len().min(4)];
-    if !b"RIFF".starts_with(head) {
-        return Err(WavError::NotRiffWave);
-    }
-    if bytes.len() < 12 {
-        return Err(if bytes.is_empty() {
-            WavError::Truncated("empty file")
-        } else {
-            WavError::Truncated("shorter than the 12-byte RIFF header")
-        });
-    }
-    if &bytes[..4] != b"RIFF" || &bytes[8..12] != b"WAVE" {
-        return Err(WavError::NotRiffWave);
-    }
-    let mut fmt: Option<Format> = None;
-    let mut data: Option<&[u8]> = None;
-    let mut at = 12usize;
-    while at < bytes.len() {
-        let id = bytes
-            .get(at..at + 4)
-            .ok_or(WavError::Truncated("inside a chunk header"))?;
-        let size = u32_at(bytes, at + 4).ok_or(WavError::Truncated("inside a chunk header"))?;
-        let body = at + 8;
-        let rest = &bytes[body.min(bytes.len())..];
-        if id == b"data" {
-            let d = if size == u32::MAX {
-                rest
-            } else {
-                rest.get(..size as usize)
-                    .ok_or(WavError::Truncated("data chunk ends early"))?
-            };
-            data = Some(d);
-            if fmt.is_some() {
-                break;
-            }
-            at = body.saturating_add(d.len()).saturating_add(d.len() & 1);
-            continue;
+        match (&mut samples, block) {
+            (Samples::I16(v), Block::I16(b)) => v.extend_from_slice(b),
+            (Samples::I32(v), Block::I32(b)) => v.extend_from_slice(b),
+            (Samples::F32(v), Block::F32(b)) => v.extend_from_slice(b),
+            _ => return Err(WavError::Malformed("sample type changed".into())),
         }
-        let chunk = rest.get(..size as usize);
-        if id == b"fmt " {
-            fmt = Some(parse_fmt(
-                chunk.ok_or(WavError::Truncated("fmt chunk ends early"))?,
-            )?);
-            if data.is_some() {
-                break;
-            }
-        } else if chunk.is_none() {
-            // An unknown trailing chunk cut short: ignore it if we have all
-            // we need, as players do.
-            if fmt.is_some() && data.is_some() {
-                break;
-            }
-            return Err(WavError::Truncated("a chunk ends early"));
-        }
-        let padded = (size as usize).saturating_add(size as usize & 1);
-        at = body.saturating_add(padded);
     }
-    let fmt = fmt.ok_or_else(|| WavError::Malformed("no fmt chunk".into()))?;
-    let data = data.ok_or_else(|| WavError::Malformed("no data chunk".into()))?;
-    if fmt.channels != 2 {
-        return Err(WavError::Channels {
-            channels: fmt.channels,
-        });
-    }
-    let encoding = encoding_of(&fmt)?;
-    if fmt.rate == 0 {
-        return Err(WavError::Malformed("sample rate 0".into()));
-    }
-    let frame = 2 * encoding.bytes();
-    if usize::from(fmt.block_align) != frame {
-        return Err(WavError::Malformed(format!(
-            "block align {} for 2 channels of {} bits (expected {frame})",
-            fmt.block_align, fmt.bits
-        )));
-    }
-    if data.is_empty() {
-        return Err(WavError::Empty);
-    }
-    if data.len() % frame != 0 {
-        return Err(WavError::Truncated("data chunk ends inside a frame"));
-    }
-    let samples = decode(data, encoding);
     Ok(Wav {
-        sample_rate_hz: fmt.rate,
+        sample_rate_hz,
         encoding,
         samples,
     })
 }
 
-fn decode(data: &[u8], encoding: Encoding) -> Samples {
-    match encoding {
-        Encoding::Pcm16 => Samples::I16(
-            data.chunks_exact(2)
-                .map(|b| i16::from_le_bytes([b[0], b[1]]))
-                .collect(),
-        ),
-        Encoding::Pcm24 => Samples::I32(
-            data.chunks_exact(3)
-                .map(|b| i32::from_le_bytes([0, b[0], b[1], b[2]]))
-                .collect(),
-        ),
-        Encoding::Pcm32 => Samples::I32(
-            data.chunks_exact(4)
-                .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect(),
-        ),
-        Encoding::Float32 => Samples::F32(
-            data.chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect(),
-        ),
-    }
+/// Decodes a stereo WAV file held in memory.
+pub fn parse(bytes: &[u8]) -> Result<Wav, WavError> {
+    let r = WavReader::new(std::io::Cursor::new(bytes), "<memory>", 4096)?;
+    collect(r, Some(bytes.len()))
 }
 
-/// Reads everything from `r` and decodes it. I/O errors are reported with
-/// `origin` as the path.
-pub fn read_from(mut r: impl Read, origin: &str) -> Result<Wav, WavError> {
-    let mut bytes = Vec::new();
-    r.read_to_end(&mut bytes).map_err(|source| WavError::Io {
-        path: origin.to_owned(),
-        source,
-    })?;
-    parse(&bytes)
+/// Reads everything from `r` (which need not seek) and decodes it. I/O
+/// errors are reported with `origin` as the path.
+pub fn read_from(r: impl Read, origin: &str) -> Result<Wav, WavError> {
+    collect(WavReader::from_pipe(r, origin, 4096)?, None)
 }
 
 /// Reads and decodes the file at `path`.
 pub fn read_file(path: &Path) -> Result<Wav, WavError> {
-    let bytes = std::fs::read(path).map_err(|source| WavError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    parse(&bytes)
+    let r = WavReader::open(path, 4096)?;
+    let len = std::fs::metadata(path).ok().map(|m| m.len() as usize);
+    collect(r, len)
 }
 
 #[cfg(test)]
