@@ -93,6 +93,8 @@ pub(crate) struct GccPhat {
     /// `0..=N/2` (empty when off).
     onset_pow_l: Vec<f32>,
     onset_pow_r: Vec<f32>,
+    /// Each bin's power (both channels) in the previous frame.
+    onset_prev: Vec<f32>,
     /// `Σ c_i` and `Σ c_i²` of the band-mean weights of the frames in the
     /// weighted average: its effective number of frames is `S1²/S2`.
     onset_s1: f64,
@@ -187,6 +189,7 @@ impl GccPhat {
             energy_norm: 0.0,
             onset_pow_l: if onsets { vec![0.0; h + 1] } else { Vec::new() },
             onset_pow_r: if onsets { vec![0.0; h + 1] } else { Vec::new() },
+            onset_prev: if onsets { vec![0.0; h + 1] } else { Vec::new() },
             onset_s1: 0.0,
             onset_s2: 0.0,
         }
@@ -200,6 +203,7 @@ impl GccPhat {
         self.pow_r.fill(0.0);
         self.onset_pow_l.fill(0.0);
         self.onset_pow_r.fill(0.0);
+        self.onset_prev.fill(0.0);
         self.onset_s1 = 0.0;
         self.onset_s2 = 0.0;
         if let Some(eq) = &mut self.eq {
@@ -349,14 +353,16 @@ impl GccPhat {
     /// Step 2 with onset weighting (precedence, after Faller and Merimaa's
     /// cue selection): the powers are averaged as without it, but each
     /// bin's cross spectrum enters its average with the weight
-    /// `w = max(0, 1 − P̄/P)`, `P` the bin's power in this frame (both
-    /// channels) and `P̄` its average before this frame: the share of the
-    /// bin's power that is new. A sound's onset (`P̄ ≪ P`) counts fully; its
-    /// decaying reverberant tail (`P < P̄`) not at all; a steady sound about
-    /// as often as its power fluctuates upwards. The powers that normalise
-    /// the coherence are averaged with the same weights, so the coherence
-    /// stays a normalised correlation, and the band-mean weight tracks the
-    /// effective number of frames for the gate's chance level. No constant.
+    /// `w = max(0, 1 − P_prev/P)`, `P` the bin's power in this frame (both
+    /// channels) and `P_prev` in the previous one — the share of the bin's
+    /// power that is new — and divided by `P`, so that a frame counts by
+    /// how new its sound is, not by how loud it is. A sound's onset counts
+    /// fully, the reverberation building up behind it much less, its
+    /// decaying tail not at all; a steady sound as often as its power
+    /// fluctuates upwards. The powers that normalise the coherence are
+    /// averaged with the same weights, so the coherence stays a normalised
+    /// correlation, and the band-mean weight tracks the effective number of
+    /// frames for the gate's chance level. No constant.
     #[inline(always)]
     fn accumulate_onsets(&mut self) {
         let (n, h, alpha) = (self.n, self.n / 2, self.alpha);
@@ -374,21 +380,22 @@ impl GccPhat {
             let xr = sr * di - si * dr;
             let xi = -(sr * dr + si * di);
             let (el, er) = (sr * sr + si * si, dr * dr + di * di);
-            let before = self.pow_l[k] + self.pow_r[k];
             let now = el + er;
-            let w = if now > 0.0 {
-                (1.0 - before / now).max(0.0)
+            let before = self.onset_prev[k];
+            self.onset_prev[k] = now;
+            let (w, g) = if now > 0.0 {
+                ((1.0 - before / now).max(0.0), 1.0 / now)
             } else {
-                0.0
+                (0.0, 0.0)
             };
             if (k_lo..k_hi).contains(&k) {
                 wsum += w;
             }
             let aw = alpha * w;
-            self.cross_re[k] += aw * (xr - self.cross_re[k]);
-            self.cross_im[k] += aw * (xi - self.cross_im[k]);
-            self.onset_pow_l[k] += aw * (el - self.onset_pow_l[k]);
-            self.onset_pow_r[k] += aw * (er - self.onset_pow_r[k]);
+            self.cross_re[k] += aw * (xr * g - self.cross_re[k]);
+            self.cross_im[k] += aw * (xi * g - self.cross_im[k]);
+            self.onset_pow_l[k] += aw * (el * g - self.onset_pow_l[k]);
+            self.onset_pow_r[k] += aw * (er * g - self.onset_pow_r[k]);
             self.pow_l[k] += alpha * (el - self.pow_l[k]);
             self.pow_r[k] += alpha * (er - self.pow_r[k]);
         }

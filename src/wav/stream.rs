@@ -716,8 +716,9 @@ mod tests {
             let full = wav_bytes(enc, 100);
             let frame = 2 * enc.bytes();
             let whole = bits(&parse(&full).unwrap().samples);
+            let head = full.len() - 100 * frame;
             // Cut after 37 frames and a half.
-            let cut = &full[..44 + 37 * frame + frame / 2];
+            let cut = &full[..head + 37 * frame + frame / 2];
             let r = WavReader::from_pipe(cut, "cut", 8).unwrap();
             let (got, end) = drain(r);
             assert_eq!(got, whole[..2 * 37], "{enc:?}");
@@ -726,7 +727,7 @@ mod tests {
                 "{enc:?} {end:?}"
             );
             // Cut on a frame boundary: the declared size is not reached.
-            let r = WavReader::from_pipe(&full[..44 + 40 * frame], "cut", 16).unwrap();
+            let r = WavReader::from_pipe(&full[..head + 40 * frame], "cut", 16).unwrap();
             let (got, end) = drain(r);
             assert_eq!(got.len(), 80);
             assert!(matches!(
@@ -762,7 +763,7 @@ mod tests {
         let (got, end) = drain(r);
         assert!(end.is_ok());
         assert_eq!(got.len(), 20);
-        assert_eq!(f64::from_bits(got[3]), 2000.0 - 1000.0 - 700.0);
+        assert_eq!(f64::from_bits(got[3]), -700.0);
         let f: Vec<u8> = [0.5f32, -0.25, 1.0, 0.0]
             .iter()
             .flat_map(|v| v.to_le_bytes())
@@ -829,6 +830,7 @@ mod tests {
         ) {
             let enc = ENCODINGS[enc];
             let mut b = wav_bytes(enc, frames);
+            let head = b.len() - frames * 2 * enc.bytes();
             if let Some(c) = cut {
                 b.truncate(c);
             }
@@ -845,7 +847,7 @@ mod tests {
                     // the complete frames, then the same error.
                     let (got, end) = drain(r);
                     let frame = 2 * enc.bytes();
-                    let body = b.len().saturating_sub(44);
+                    let body = b.len().saturating_sub(head);
                     prop_assert_eq!(got.len(), 2 * (body / frame));
                     let end = end.expect_err("parse failed");
                     prop_assert_eq!(a.to_string(), end.to_string());
