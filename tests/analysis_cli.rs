@@ -1,9 +1,9 @@
 //! `phonotaxis analyze`: the JSON report's fields and the plots.
 
-use std::process::Command;
+mod runner_support;
 
 fn phonotaxis(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_phonotaxis"))
+    runner_support::phonotaxis()
         .args(args)
         .output()
         .expect("the binary runs")

@@ -1,6 +1,7 @@
 //! `phonotaxis localize` as a user runs it: the built binary on WAV files.
 
 mod localize_support;
+mod runner_support;
 
 use localize_support::*;
 use phonotaxis::wav::{Encoding, WavSpec, encode};
@@ -9,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_phonotaxis"))
+    runner_support::phonotaxis()
 }
 
 fn write_wav(dir: &Path, name: &str, spec: &WavSpec, samples: &[f32]) -> PathBuf {

@@ -10,26 +10,12 @@
 
 mod packaging_support;
 
-use packaging_support::{BUILD_HINT, VERBATIM, deb, same_as_source};
+use packaging_support::{BUILD_HINT, VERBATIM, deb, dpkg_deb, same_as_source};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
 const IGNORED: &str = "needs target/debian/phonotaxis_*.deb: scripts/package builds it";
-
-fn dpkg_deb(args: &[&str]) -> String {
-    let out = Command::new("dpkg-deb")
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run dpkg-deb ({e}): apt-get install dpkg"));
-    assert!(
-        out.status.success(),
-        "dpkg-deb {args:?}: {}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn deb_str() -> String {
     deb().to_str().expect("a UTF-8 path").to_owned()

@@ -413,9 +413,18 @@ impl GccPhat {
     }
 }
 
-/// `Σ x` with eight accumulators (vectorizes), in f64 at the end.
+// `sum8`: on aarch64 the NEON kernel (the same sum bit for bit; the
+// portable loop does not vectorize there), elsewhere the portable one.
+#[cfg(target_arch = "aarch64")]
+pub(super) use super::neon::sum8;
+#[cfg(not(target_arch = "aarch64"))]
+pub(super) use sum8_portable as sum8;
+
+/// `Σ x` with eight accumulators (vectorizes on x86-64, not on aarch64:
+/// see src/localize/neon.rs), in f64 at the end.
 #[inline(always)]
-pub(super) fn sum8(x: &[f32]) -> f64 {
+#[cfg_attr(all(target_arch = "aarch64", not(test)), allow(dead_code))]
+pub(super) fn sum8_portable(x: &[f32]) -> f64 {
     let mut acc = [0.0f32; 8];
     let c = x.chunks_exact(8);
     let tail: f32 = c.remainder().iter().sum();

@@ -42,7 +42,11 @@ pub mod gate;
 mod gcc_phat;
 pub mod level;
 mod ncc;
+#[cfg(target_arch = "aarch64")]
+mod neon;
 pub mod peak;
+#[cfg(test)]
+mod simd_reference;
 pub mod smooth;
 
 pub use config::{LocalizerConfig, Method};

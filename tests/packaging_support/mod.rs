@@ -29,7 +29,11 @@ pub fn find_deb() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("PHONOTAXIS_DEB") {
         return Some(PathBuf::from(p));
     }
-    let dir = target_dir().join("debian");
+    newest_deb(&target_dir().join("debian"), ".deb")
+}
+
+/// The newest `phonotaxis_*` file in `dir` whose name ends with `suffix`.
+pub fn newest_deb(dir: &Path, suffix: &str) -> Option<PathBuf> {
     std::fs::read_dir(dir)
         .ok()?
         .filter_map(Result::ok)
@@ -37,10 +41,25 @@ pub fn find_deb() -> Option<PathBuf> {
         .filter(|p| {
             p.file_name().is_some_and(|n| {
                 let n = n.to_string_lossy();
-                n.starts_with("phonotaxis_") && n.ends_with(".deb")
+                n.starts_with("phonotaxis_") && n.ends_with(suffix)
             })
         })
         .max_by_key(|p| p.metadata().and_then(|m| m.modified()).ok())
+}
+
+/// `dpkg-deb ARGS`' standard output; fails the test if it fails.
+pub fn dpkg_deb(args: &[&str]) -> String {
+    let out = std::process::Command::new("dpkg-deb")
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run dpkg-deb ({e}): apt-get install dpkg"));
+    assert!(
+        out.status.success(),
+        "dpkg-deb {args:?}: {}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// The .deb, or a failure that says how to build it.
