@@ -50,7 +50,6 @@ fn both(args: &[&str]) -> (Output, Output) {
         .output()
         .expect("run the x86-64 build");
     let arm = Command::new("qemu-aarch64")
-        .args(["-L", "/usr/aarch64-linux-gnu"])
         .arg(arm64_bin())
         .args(args)
         .output()

@@ -152,7 +152,6 @@ fn issue_18_arm64_deb_ships_the_same_scripts_unit_and_an_aarch64_binary() {
     assert_eq!(u16::from_le_bytes([elf[18], elf[19]]), 183, "e_machine");
     let run = |args: &[&str]| {
         Command::new("qemu-aarch64")
-            .args(["-L", "/usr/aarch64-linux-gnu"])
             .arg(&bin)
             .args(args)
             .output()
