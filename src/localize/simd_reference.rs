@@ -171,7 +171,7 @@ fn compare(itd: f64, snr_db: f64, seed: u64, hops: usize) {
     let mut r = delay_signal(&s, 60.0 + itd / 2.0, 32);
     add_noise_at_snr(&mut [&mut l, &mut r], snr_db, None, seed ^ 0x5EED);
     let alpha = 1.0 - (-(HOP as f64) / (48_000.0 * 0.1)).exp();
-    let mut fast = GccPhat::new(N, K_LO, K_HI, MAX_LAG, alpha as f32, false);
+    let mut fast = GccPhat::new(N, K_LO, K_HI, MAX_LAG, alpha as f32, false, false);
     let mut reference = Reference::new(f64::from(alpha as f32));
     let mut corr = vec![0.0f32; 2 * MAX_LAG + 1];
     let bins = (K_HI + 1 - K_LO) as f64;
