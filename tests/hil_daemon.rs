@@ -70,14 +70,27 @@ impl Profile {
     }
 }
 
-/// The daemon's config for the rig.
+/// The `[pilot]` tables of the shipped pilot (`PilotConfig::improved()`,
+/// what config/phonotaxis.toml turns on), so the rig cannot drift from it.
+fn shipped_pilot_toml() -> String {
+    #[derive(serde::Serialize)]
+    struct Wrap {
+        pilot: phonotaxis::pilot::PilotConfig,
+    }
+    let pilot = phonotaxis::pilot::PilotConfig::improved();
+    format!(
+        "\n{}",
+        toml::to_string(&Wrap { pilot }).expect("the pilot serializes")
+    )
+}
+
+/// The daemon's config for the rig: `improved` runs the shipped pilot,
+/// else the paper's controller (with the safety governor, on by default).
 fn rig_config(dir: &Path, reference_level_db: f64, improved: bool, profile: Profile) -> String {
     let pilot = if improved {
-        "\n[pilot.memory]\nenabled = true\n[pilot.front_back]\nenabled = true\n\
-         [pilot.search]\nenabled = true\n[pilot.steer]\nenabled = true\n\
-         [pilot.scan]\nenabled = true\n"
+        shipped_pilot_toml()
     } else {
-        ""
+        String::new()
     };
     format!(
         "# HIL rig\n[can]\ninterface = \"{}\"\nsetpoint_timeout_s = 0.5\n{}\n\
@@ -402,7 +415,9 @@ fn moving(node: &Value) -> bool {
 }
 
 fn reaches_the_speaker(profile: Profile) {
-    let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
+    // The shipped pilot: the paper's controller overshoots into the speaker
+    // (docs/controller.md), which the settled criterion counts as a collision.
+    let mut rig = Rig::start_on("table2-none-p1-s45", true, profile);
     rig.start_robot();
     rig.wait(90.0, "the robot reaches the speaker", || {
         rig.node()["outcome"] == "success"

@@ -19,7 +19,7 @@ pub fn user_socket() -> PathBuf {
 }
 
 /// The configuration file to use: the one given, else the system file when
-/// it exists, else none (built-in defaults).
+/// it exists, else none (the caller then uses `Config::shipped()`).
 pub fn config_file(given: Option<&Path>) -> Option<PathBuf> {
     match given {
         Some(p) => Some(p.to_path_buf()),

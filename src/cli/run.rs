@@ -22,7 +22,8 @@ use std::time::Duration;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Configuration file (default: /etc/phonotaxis/phonotaxis.toml if it
-    /// exists, else the built-in defaults).
+    /// exists, else the shipped configuration: the improved pilot with the
+    /// safety governor, as in config/phonotaxis.toml).
     #[arg(long, short)]
     pub config: Option<PathBuf>,
     /// Run on the built-in simulator instead of CAN and ALSA: same threads,

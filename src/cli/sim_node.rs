@@ -34,7 +34,7 @@ use std::time::Duration;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The daemon's configuration file (robot, CAN ids and rates, audio
-    /// format); default: the built-in defaults.
+    /// format); default: the shipped configuration (config/phonotaxis.toml).
     #[arg(long, short)]
     pub config: Option<PathBuf>,
     /// Scenario (a built-in name or a TOML file).

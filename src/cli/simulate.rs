@@ -70,7 +70,8 @@ pub struct Args {
     /// Seed: the scenario's noise seed, or the random layouts' seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Configuration file (default: the built-in defaults).
+    /// Configuration file (default: the shipped configuration, as in
+    /// config/phonotaxis.toml: the improved pilot with the safety governor).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Which pilot.
