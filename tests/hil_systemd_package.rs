@@ -340,7 +340,12 @@ impl Capture {
             while !flag.load(Ordering::Relaxed) {
                 let Ok(f) = sock.read_frame() else { continue };
                 let frame = Frame::standard(setpoint_id, f.data()).expect("a classic frame");
-                let m = decode_setpoint(&frame).expect("the daemon's setpoints decode");
+                let m = decode_setpoint(&frame).unwrap_or_else(|e| {
+                    // Seen once in a full systemd-suite run (BadChecksum on
+                    // 0x100, not reproduced in two more runs): name the raw
+                    // frame so the next failure says who sent what.
+                    panic!("the daemon's setpoints decode: {e}; raw frame {f:?}")
+                });
                 out.lock().expect("not poisoned").push(Seen {
                     at: Instant::now(),
                     mode: m.mode,
