@@ -68,11 +68,7 @@ fn load(args: &Args) -> anyhow::Result<(Config, Option<PathBuf>)> {
     if !errors.is_empty() {
         anyhow::bail!(
             "invalid configuration after command-line overrides: {}",
-            errors
-                .iter()
-                .map(ToString::to_string)
-                .collect::<Vec<_>>()
-                .join("; ")
+            crate::config::join_field_errors(&errors)
         );
     }
     Ok((config, path))

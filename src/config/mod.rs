@@ -24,7 +24,7 @@ mod validate;
 pub use daemon::{AudioConfig, ControlConfig, DaemonConfig, SampleFormat, SocketConfig};
 pub use load::{ConfigError, read_regular_file};
 pub(crate) use load::{parse_as, read_as};
-pub use validate::{FieldError, Validate, Validator};
+pub use validate::{FieldError, Validate, Validator, join_field_errors};
 
 use serde::{Deserialize, Serialize};
 

@@ -11,6 +11,16 @@ pub struct FieldError {
     pub message: String,
 }
 
+/// The errors of one validation, `; `-separated, as every config error
+/// message shows them.
+pub fn join_field_errors(errors: &[FieldError]) -> String {
+    errors
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 impl fmt::Display for FieldError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}: {}", self.key, self.message)

@@ -359,16 +359,8 @@ pub struct Params {
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
     /// Values outside their documented ranges.
-    #[error("invalid controller configuration: {}", render(.0))]
+    #[error("invalid controller configuration: {}", crate::config::join_field_errors(.0))]
     Invalid(Vec<FieldError>),
-}
-
-fn render(errors: &[FieldError]) -> String {
-    errors
-        .iter()
-        .map(ToString::to_string)
-        .collect::<Vec<_>>()
-        .join("; ")
 }
 
 impl Params {

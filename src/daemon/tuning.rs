@@ -82,7 +82,7 @@ pub enum TuneError {
         message: String,
     },
     /// The value is out of its documented range.
-    #[error("invalid value: {}", .0.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))]
+    #[error("invalid value: {}", crate::config::join_field_errors(.0))]
     Invalid(Vec<FieldError>),
 }
 

@@ -79,7 +79,7 @@ const MAX_SAMPLE: f32 = 1e6;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LocalizeError {
     /// A configuration value is out of range.
-    #[error("invalid [localizer] configuration: {}", list(.0))]
+    #[error("invalid [localizer] configuration: {}", crate::config::join_field_errors(.0))]
     Config(Vec<FieldError>),
     /// The configuration does not fit the sample rate.
     #[error("[localizer] does not fit {sample_rate_hz} Hz audio: {reason}")]
@@ -89,13 +89,6 @@ pub enum LocalizeError {
         /// What does not fit.
         reason: String,
     },
-}
-
-fn list(e: &[FieldError]) -> String {
-    e.iter()
-        .map(ToString::to_string)
-        .collect::<Vec<_>>()
-        .join("; ")
 }
 
 /// One analysis hop's result. `Copy`, so a triple buffer can hand it from

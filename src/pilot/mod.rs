@@ -73,18 +73,11 @@ pub enum PilotError {
     #[error(transparent)]
     Controller(#[from] ControllerError),
     /// `[pilot]` is invalid.
-    #[error("invalid [pilot] configuration: {}", list(.0))]
+    #[error("invalid [pilot] configuration: {}", crate::config::join_field_errors(.0))]
     Config(Vec<FieldError>),
     /// `[safety]` is invalid.
     #[error(transparent)]
     Safety(#[from] crate::safety::SafetyError),
-}
-
-fn list(e: &[FieldError]) -> String {
-    e.iter()
-        .map(ToString::to_string)
-        .collect::<Vec<_>>()
-        .join("; ")
 }
 
 /// Everything the pilot reads in one step. `Copy` and heap-free.

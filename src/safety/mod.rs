@@ -48,15 +48,8 @@ use crate::pilot::odometry::OdomPose;
 #[derive(Debug, thiserror::Error)]
 pub enum SafetyError {
     /// `[safety]` is invalid.
-    #[error("invalid [safety] configuration: {}", list(.0))]
+    #[error("invalid [safety] configuration: {}", crate::config::join_field_errors(.0))]
     Config(Vec<FieldError>),
-}
-
-fn list(e: &[FieldError]) -> String {
-    e.iter()
-        .map(ToString::to_string)
-        .collect::<Vec<_>>()
-        .join("; ")
 }
 
 /// Validated `[safety]` in run-time form.
