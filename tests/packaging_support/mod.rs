@@ -23,13 +23,26 @@ pub fn target_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The newest `phonotaxis_*.deb` in `<target>/debian/` (or
-/// `$PHONOTAXIS_DEB`), if any.
+/// The Debian architecture of the host this test was built for: the
+/// package the host's tests check and the VM installs.
+pub const HOST_DEB_ARCH: &str = if cfg!(target_arch = "aarch64") {
+    "arm64"
+} else {
+    "amd64"
+};
+
+/// The newest `phonotaxis_*_<host arch>.deb` in `<target>/debian/` (or
+/// `$PHONOTAXIS_DEB`), if any. Only the host's architecture: cargo-deb also
+/// links a cross-built package (`--target`) into `<target>/debian/`, and
+/// the newest .deb there may be the arm64 one.
 pub fn find_deb() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("PHONOTAXIS_DEB") {
         return Some(PathBuf::from(p));
     }
-    newest_deb(&target_dir().join("debian"), ".deb")
+    newest_deb(
+        &target_dir().join("debian"),
+        &format!("_{HOST_DEB_ARCH}.deb"),
+    )
 }
 
 /// The newest `phonotaxis_*` file in `dir` whose name ends with `suffix`.
