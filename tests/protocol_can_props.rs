@@ -118,6 +118,8 @@ proptest! {
                     prop_assert!((radps - want).abs() <= 1e-6 * want.abs().max(1.0));
                 }
             }
+            // The CiA 402 codecs have their own tests (cia402::host, sim-node).
+            ProfileKind::Cia402 => return Err(TestCaseError::fail("cia402 is not drawn")),
         }
     }
 
@@ -150,6 +152,7 @@ proptest! {
                 prop_assert!((feedback.position_rad - pos).abs() <= 1e-6 * pos.abs().max(1.0));
                 prop_assert!((feedback.velocity_radps - vel).abs() <= 1e-6 * vel.abs().max(1.0));
             }
+            ProfileKind::Cia402 => return Err(TestCaseError::fail("cia402 is not drawn")),
         }
     }
 

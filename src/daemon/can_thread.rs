@@ -13,6 +13,11 @@
 //! single frame counts as a failed open, so the backoff applies and the
 //! thread does not spin reopening it.
 //!
+//! CiA 402 (`[can] profile = "cia402"`): after each open the drives are
+//! booted and configured ([`super::canopen_boot`]) before the control
+//! thread gets the transmit port; a failed boot is logged with node,
+//! object and reason, kept in the snapshot, and retried as a failed open.
+//!
 //! Invariants: in steady state nothing here allocates, locks or logs;
 //! rejected frames are counted in the snapshot for the reporter. The
 //! snapshot is republished after every frame and every poll timeout, so its
@@ -20,6 +25,7 @@
 
 use super::audio::sleep_checking;
 use super::can::{CanIoError, CanRx, CanTx};
+use super::canopen_boot::{BootError, boot_nodes};
 use super::control_loop::LoopStats;
 use super::sensors::{FrameOutcome, SensorHub, SensorSnapshot};
 use crate::clock::Clock;
@@ -45,6 +51,23 @@ pub struct CanStats {
 /// A pair of ports on one interface.
 pub type PortPair = (Box<dyn CanRx>, Box<dyn CanTx>);
 
+/// A failed open (or boot): the link is down; wait `backoff`, then double it.
+fn failed_open(
+    hub: &mut SensorHub,
+    out: &mut latest::Writer<SensorSnapshot>,
+    stats: &CanStats,
+    clock: &dyn Clock,
+    shutdown: &AtomicBool,
+    backoff: &mut Duration,
+    backoff_max: Duration,
+) {
+    stats.open_failures.inc();
+    hub.set_link_down(true);
+    out.publish(*hub.snapshot());
+    sleep_checking(clock, *backoff, shutdown);
+    *backoff = (*backoff * 2).min(backoff_max);
+}
+
 /// Runs until `shutdown`. `open` (re)opens the interface.
 #[allow(clippy::too_many_arguments)]
 pub fn run_can_rx(
@@ -60,18 +83,35 @@ pub fn run_can_rx(
 ) {
     let mut backoff = Duration::from_millis(100);
     while !shutdown.load(Ordering::Relaxed) {
-        let (mut rx, tx) = match open() {
+        let (mut rx, mut tx) = match open() {
             Ok(p) => p,
             Err(_) => {
-                stats.open_failures.inc();
-                hub.set_link_down(true);
-                out.publish(*hub.snapshot());
-                sleep_checking(clock, backoff, shutdown);
-                backoff = (backoff * 2).min(backoff_max);
+                failed_open(hub, out, stats, clock, shutdown, &mut backoff, backoff_max);
                 continue;
             }
         };
         stats.opens.inc();
+        if let Some(mut nodes) = hub.profile().boot_nodes() {
+            // CiA 402: boot and configure the drives before any setpoint.
+            let booted = boot_nodes(&mut nodes, &mut *rx, &mut *tx, clock, shutdown, |f, t| {
+                stats.frames.inc();
+                hub.on_frame(f, t);
+            });
+            match booted {
+                Ok(d) => {
+                    hub.set_boot_failure(None);
+                    tracing::info!(ms = d.as_millis() as u64, "CiA 402 drives operational");
+                }
+                Err(e) => {
+                    tracing::error!("{e}");
+                    if let BootError::Node(n) = e {
+                        hub.set_boot_failure(Some(n));
+                    }
+                    failed_open(hub, out, stats, clock, shutdown, &mut backoff, backoff_max);
+                    continue;
+                }
+            }
+        }
         tx_poster.post(tx);
         loop_stats.tx_down.store(false, Ordering::Relaxed);
         hub.set_link_down(false);

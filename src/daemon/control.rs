@@ -284,12 +284,18 @@ impl ControlCore {
             if Self::stale(now, hb.map(|d| d.t), self.cfg.heartbeat_timeout) {
                 f |= Faults::HEARTBEAT_LOST;
             }
+            if let Some(timeout) = self.profile.node_heartbeat_timeout()
+                && Self::stale(now, s.heartbeats[side], timeout)
+            {
+                // A CANopen node's own heartbeat (cia402) is consumed too.
+                f |= Faults::HEARTBEAT_LOST;
+            }
             if let Some(d) = hb {
                 // A rejected setpoint is reported, not a fault: the driver
                 // kept the previous one and its watchdog still runs.
                 let benign = match self.profile.kind() {
                     ProfileKind::Phonotaxis => u32::from(status_flags::SETPOINT_REJECTED),
-                    ProfileKind::Odrive => 0,
+                    ProfileKind::Odrive | ProfileKind::Cia402 => 0,
                 };
                 if matches!(d.value.state, DriverState::Fault | DriverState::Init)
                     || d.value.errors & !benign != 0
@@ -305,6 +311,9 @@ impl ControlCore {
         }
         if s.link_down {
             f |= Faults::CAN_DOWN;
+        }
+        if s.boot_failure.is_some() {
+            f |= Faults::DRIVER_ERROR;
         }
         if self.tx_fail_streak >= TX_FAILURES_BEFORE_FAULT {
             f |= Faults::CAN_TX;
@@ -402,6 +411,10 @@ impl ControlCore {
         let drive = self.machine.tick(active, at_rest);
         let mut frames = FrameBatch::default();
         let moving = matches!(drive, Drive::Run | Drive::Ramp);
+        self.profile.observe_drivers(
+            s.drivers.map(|d| d.map(|d| d.value.state)),
+            moving && self.mode_sent != Mode::Estop,
+        );
         if !moving {
             self.arming.release(&self.profile, &mut frames);
         }

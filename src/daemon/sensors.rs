@@ -69,6 +69,25 @@ pub struct SensorSnapshot {
     pub frames_repeated: u64,
     /// The last rejection, with its identifier.
     pub last_rejection: Option<(u32, DecodeError)>,
+    /// Arrival of each wheel node's last operational CANopen heartbeat
+    /// (`cia402`; `None` in the other profiles, whose status frame is the
+    /// heartbeat).
+    pub heartbeats: [Option<Time>; 2],
+    /// CANopen emergency messages per wheel (`cia402`).
+    pub emcy: [EmcySeen; 2],
+    /// Why the last CiA 402 boot failed (cleared by a successful boot).
+    pub boot_failure: Option<crate::protocol::can::cia402::CanopenError>,
+}
+
+/// The emergency messages of one wheel's drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EmcySeen {
+    /// Messages received.
+    pub count: u32,
+    /// The last one: error code, error register, manufacturer field.
+    pub last: Option<(u16, u8, [u8; 5])>,
+    /// Arrival of the last one.
+    pub t: Option<Time>,
 }
 
 impl Default for SensorSnapshot {
@@ -85,6 +104,9 @@ impl Default for SensorSnapshot {
             frames_rejected: 0,
             frames_repeated: 0,
             last_rejection: None,
+            heartbeats: [None; 2],
+            emcy: [EmcySeen::default(); 2],
+            boot_failure: None,
         }
     }
 }
@@ -157,6 +179,16 @@ impl SensorHub {
         &self.snap
     }
 
+    /// The profile the hub decodes with.
+    pub fn profile(&self) -> &CanProfile {
+        &self.profile
+    }
+
+    /// Records the outcome of a CiA 402 boot (`None`: succeeded).
+    pub fn set_boot_failure(&mut self, e: Option<crate::protocol::can::cia402::CanopenError>) {
+        self.snap.boot_failure = e;
+    }
+
     /// Marks the interface down or up again (a reopened link starts
     /// error-active).
     pub fn set_link_down(&mut self, down: bool) {
@@ -213,6 +245,22 @@ impl SensorHub {
                     Inbound::BusError(e) => {
                         s.bus = s.bus.after(&e);
                         return FrameOutcome::Bus;
+                    }
+                    Inbound::Heartbeat { side } => {
+                        s.heartbeats[index(side)] = Some(t);
+                        true
+                    }
+                    Inbound::Emcy {
+                        side,
+                        error_code,
+                        error_register,
+                        manufacturer,
+                    } => {
+                        let e = &mut s.emcy[index(side)];
+                        e.count = e.count.saturating_add(1);
+                        e.last = Some((error_code, error_register, manufacturer));
+                        e.t = Some(t);
+                        true
                     }
                 };
                 if !fresh {

@@ -10,8 +10,11 @@
 //! profile has one.
 //!
 //! Implementations: [`PhonotaxisDrives`] (two [`DriverModel`]s, the rules
-//! of docs/can-protocol.md) and [`super::odrive::OdriveDrives`] (two
-//! emulated ODrive CAN Simple axes).
+//! of docs/can-protocol.md), [`super::odrive::OdriveDrives`] (two
+//! emulated ODrive CAN Simple axes) and [`super::cia402::Cia402Drives`]
+//! (two CANopen CiA 402 drives, which take raw frames through
+//! [`DriveEmulator::on_frame`] and send their own through
+//! [`DriveEmulator::emit`]).
 //!
 //! Invariants: pure (caller-given time), no allocation per call; a wheel
 //! command is zero unless the emulated drive is in its driving state.
@@ -30,6 +33,13 @@ pub trait DriveEmulator: std::fmt::Debug + Send {
     /// A frame from the host at `now`, decoded by the device codec
     /// (`Ok(None)`: not for the drives; `Err`: malformed on their ids).
     fn on_command(&mut self, cmd: Result<Option<Command>, DecodeError>, now: Time);
+    /// Every frame from the host at `now`, raw, for drives that decode
+    /// their own protocol (CANopen: NMT, SDO, PDO, SYNC). Default: nothing.
+    fn on_frame(&mut self, _f: &Frame, _now: Time) {}
+    /// Frames the drives send on their own (SDO answers, boot-up,
+    /// heartbeats, synchronous PDOs, EMCY) since the last call. Default:
+    /// none.
+    fn emit(&mut self, _out: &mut dyn FnMut(&Frame)) {}
     /// Watchdogs, once per plant step.
     fn tick(&mut self, now: Time);
     /// The wheel velocities the drives' own loops track, `[left, right]`,
@@ -55,6 +65,7 @@ pub fn for_config(c: &CanConfig) -> Box<dyn DriveEmulator> {
     match c.profile {
         ProfileKind::Phonotaxis => Box::new(PhonotaxisDrives::new(timeout)),
         ProfileKind::Odrive => Box::new(OdriveDrives::new(timeout)),
+        ProfileKind::Cia402 => Box::new(super::cia402::Cia402Drives::new(c)),
     }
 }
 

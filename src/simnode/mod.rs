@@ -5,6 +5,8 @@
 
 pub mod alsa_play;
 pub mod audio_link;
+pub mod cia402;
+pub mod cia402_od;
 pub mod driver;
 pub mod emulator;
 pub mod node;

@@ -163,6 +163,7 @@ impl HardwareNode {
             self.rejected += 1;
         }
         self.drives.on_command(decoded, now);
+        self.drives.on_frame(frame, now);
     }
 
     /// One plant step at clock time `now`: frames out through `send`, the
@@ -181,6 +182,11 @@ impl HardwareNode {
             sent += 1;
             send(f);
         };
+        if self.injected.mute_drivers {
+            self.drives.emit(&mut |_| {});
+        } else {
+            self.drives.emit(&mut out);
+        }
         if self.hw.sense_ir() && !self.injected.mute_ir {
             self.counter = self.counter.wrapping_add(1);
             self.send_ir(&mut out);

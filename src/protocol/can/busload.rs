@@ -62,6 +62,12 @@ pub fn bus_load(c: &CanConfig, setpoint_rate_hz: f64) -> BusLoad {
     let (setpoint_frames, setpoint_name) = match c.profile {
         ProfileKind::Phonotaxis => (1.0, "setpoint (both wheels)"),
         ProfileKind::Odrive => (2.0, "Set_Input_Vel (per wheel)"),
+        ProfileKind::Cia402
+            if c.cia402.mode == super::cia402::config::MODE_CYCLIC_SYNC_VELOCITY =>
+        {
+            (3.0, "RPDO1 (per wheel) and SYNC")
+        }
+        ProfileKind::Cia402 => (2.0, "RPDO1 (per wheel)"),
     };
     let streams = [
         Stream {

@@ -7,6 +7,8 @@
 //! identifier arithmetic lives in [`IdPlan`], shared by validation, the
 //! codecs, the receive filters and the bus-load figures.
 
+use super::cia402::Cia402Config;
+use super::cia402::nmt;
 use crate::config::{Validate, Validator};
 use serde::{Deserialize, Serialize};
 
@@ -19,6 +21,8 @@ pub enum ProfileKind {
     Phonotaxis,
     /// ODrive "CAN Simple" for the wheels; infrared stays on our frame.
     Odrive,
+    /// CANopen CiA 402 drives (`[can.cia402]`); infrared stays on our frame.
+    Cia402,
 }
 
 /// Defines one wheel's section type. Two types rather than one, because
@@ -130,6 +134,8 @@ pub struct CanConfig {
     pub left: LeftWheelCanConfig,
     /// The right wheel.
     pub right: RightWheelCanConfig,
+    /// The CiA 402 profile's settings.
+    pub cia402: Cia402Config,
 }
 
 impl Default for CanConfig {
@@ -150,6 +156,7 @@ impl Default for CanConfig {
             ir_rate_hz: 50.0,
             left: LeftWheelCanConfig::default(),
             right: RightWheelCanConfig::default(),
+            cia402: Cia402Config::default(),
         }
     }
 }
@@ -178,14 +185,14 @@ pub const MAX_IR_SENSORS: u8 = 16;
 /// with wide arithmetic so that an out-of-range base cannot wrap.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct IdPlan {
-    entries: [(&'static str, u32); 12],
+    entries: [(&'static str, u32); 24],
     len: usize,
 }
 
 impl IdPlan {
     pub(crate) fn new(c: &CanConfig) -> IdPlan {
         let mut p = IdPlan {
-            entries: [("", 0); 12],
+            entries: [("", 0); 24],
             len: 0,
         };
         let l = u32::from(c.left.node_id);
@@ -215,6 +222,45 @@ impl IdPlan {
                 // the checks below treat the whole block as taken.
                 p.push("left.node_id (ODrive block)", l << 5);
                 p.push("right.node_id (ODrive block)", r << 5);
+            }
+            ProfileKind::Cia402 => {
+                p.push("NMT (0x000)", u32::from(nmt::NMT_ID));
+                p.push("SYNC (0x080)", u32::from(nmt::SYNC_ID));
+                for (side, n) in [("left", c.left.node_id), ("right", c.right.node_id)] {
+                    let names: [&'static str; 7] = if side == "left" {
+                        [
+                            "left.node_id (EMCY)",
+                            "left.node_id (TPDO1)",
+                            "left.node_id (TPDO2)",
+                            "left.node_id (RPDO1)",
+                            "left.node_id (SDO answer)",
+                            "left.node_id (SDO request)",
+                            "left.node_id (heartbeat)",
+                        ]
+                    } else {
+                        [
+                            "right.node_id (EMCY)",
+                            "right.node_id (TPDO1)",
+                            "right.node_id (TPDO2)",
+                            "right.node_id (RPDO1)",
+                            "right.node_id (SDO answer)",
+                            "right.node_id (SDO request)",
+                            "right.node_id (heartbeat)",
+                        ]
+                    };
+                    let ids = [
+                        nmt::emcy_id(n),
+                        nmt::tpdo_id(1, n),
+                        nmt::tpdo_id(2, n),
+                        nmt::rpdo_id(1, n),
+                        nmt::sdo_tx_id(n),
+                        nmt::sdo_rx_id(n),
+                        nmt::heartbeat_id(n),
+                    ];
+                    for (name, id) in names.into_iter().zip(ids) {
+                        p.push(name, u32::from(id));
+                    }
+                }
             }
         }
         const IR_NAMES: [&str; 4] = [
@@ -288,8 +334,14 @@ impl Validate for CanConfig {
             let w = self.wheel(side);
             v.section(side.name(), |v| {
                 v.range("gear_ratio", w.gear_ratio, 0.01, 1000.0);
-                if self.profile == ProfileKind::Odrive {
-                    v.int_range("node_id", w.node_id.into(), 0, ODRIVE_MAX_NODE_ID.into());
+                match self.profile {
+                    ProfileKind::Odrive => {
+                        v.int_range("node_id", w.node_id.into(), 0, ODRIVE_MAX_NODE_ID.into());
+                    }
+                    ProfileKind::Cia402 => {
+                        v.int_range("node_id", w.node_id.into(), 1, nmt::MAX_NODE_ID.into());
+                    }
+                    ProfileKind::Phonotaxis => {}
                 }
             });
         }
@@ -298,6 +350,15 @@ impl Validate for CanConfig {
             "right.node_id",
             "must differ from left.node_id",
         );
+        if self.profile == ProfileKind::Cia402 {
+            v.section("cia402", |v| self.cia402.validate(v));
+            if self.setpoint_timeout_s * 1000.0 > f64::from(u16::MAX) {
+                v.error(
+                    "setpoint_timeout_s",
+                    "must fit the drive's 16-bit ms deadline",
+                );
+            }
+        }
         let plan = IdPlan::new(self);
         let entries = plan.entries();
         for (i, &(name, id)) in entries.iter().enumerate() {
@@ -425,6 +486,39 @@ mod tests {
         assert_eq!((c.left.node_id, c.right.node_id), (1, 2));
         assert!(c.right.invert && !c.left.invert);
         assert!(errors(&c).is_empty());
+    }
+
+    #[test]
+    fn cia402_node_ids_and_settings_are_checked_with_their_keys() {
+        let ok = CanConfig {
+            profile: ProfileKind::Cia402,
+            ..CanConfig::default()
+        };
+        assert!(errors(&ok).is_empty(), "{:?}", errors(&ok));
+        let mut c = ok.clone();
+        c.left.node_id = 0;
+        c.right.node_id = 128;
+        c.cia402.mode = 4;
+        let e = errors(&c);
+        for k in ["left.node_id:", "right.node_id:", "cia402.mode:"] {
+            assert!(e.iter().any(|m| m.starts_with(k)), "{k} missing in {e:?}");
+        }
+        // An infrared frame on a TPDO identifier is a collision.
+        let mut c = ok.clone();
+        c.ir_base_id = 0x181;
+        let e = errors(&c);
+        assert!(
+            e.iter().any(|m| m.contains("left.node_id (TPDO1)")),
+            "{e:?}"
+        );
+        let c: CanConfig =
+            toml::from_str("profile = \"cia402\"\n[left]\nnode_id = 5\n[cia402]\nmode = 3\n")
+                .unwrap();
+        assert_eq!(
+            (c.profile, c.left.node_id, c.cia402.mode),
+            (ProfileKind::Cia402, 5, 3)
+        );
+        assert!(toml::from_str::<CanConfig>("[cia402]\nbogus = 1\n").is_err());
     }
 
     #[test]

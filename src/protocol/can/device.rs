@@ -94,6 +94,9 @@ impl DeviceCodec {
                     _ => return Ok(None),
                 }))
             }
+            // A CiA 402 drive takes raw frames (NMT, SDO, PDO): the
+            // emulated drive decodes them itself (`simnode::cia402`).
+            ProfileKind::Cia402 => Ok(None),
         }
     }
 
@@ -128,6 +131,9 @@ impl DeviceCodec {
                 };
                 od::encode_encoder_estimates(w.node, &m)
             }
+            ProfileKind::Cia402 => Err(EncodeError::NotInProfile {
+                what: "a codec-built encoder frame (the CiA 402 drive sends TPDO1)",
+            }),
         }
     }
 
@@ -167,6 +173,9 @@ impl DeviceCodec {
                 };
                 Ok(od::encode_heartbeat(w.node, &m))
             }
+            ProfileKind::Cia402 => Err(EncodeError::NotInProfile {
+                what: "a codec-built status frame (the CiA 402 drive sends TPDO2)",
+            }),
         }
     }
 
@@ -176,7 +185,7 @@ impl DeviceCodec {
     pub fn encode_heartbeat(&self, side: Side, m: &od::HeartbeatMsg) -> Result<Frame, EncodeError> {
         match self.plan.kind {
             ProfileKind::Odrive => Ok(od::encode_heartbeat(self.plan.wheel(side).node, m)),
-            ProfileKind::Phonotaxis => Err(EncodeError::NotInProfile {
+            ProfileKind::Phonotaxis | ProfileKind::Cia402 => Err(EncodeError::NotInProfile {
                 what: "an ODrive heartbeat",
             }),
         }
@@ -219,6 +228,15 @@ impl DeviceCodec {
                     ] {
                         l.push_exact(od::can_id(w.node, cmd));
                     }
+                }
+            }
+            ProfileKind::Cia402 => {
+                use super::cia402::nmt;
+                l.push_exact(nmt::NMT_ID);
+                l.push_exact(nmt::SYNC_ID);
+                for w in self.plan.wheels {
+                    l.push_exact(nmt::rpdo_id(1, w.node));
+                    l.push_exact(nmt::sdo_rx_id(w.node));
                 }
             }
         }

@@ -37,7 +37,7 @@ impl Filter {
 }
 
 /// Capacity of a [`FilterList`].
-pub const FILTER_CAPACITY: usize = 12;
+pub const FILTER_CAPACITY: usize = 16;
 
 /// A fixed-capacity filter list.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -26,6 +26,7 @@
 
 pub mod alive;
 pub mod busload;
+pub mod cia402;
 mod config;
 pub mod crc;
 mod device;

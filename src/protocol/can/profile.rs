@@ -17,6 +17,10 @@
 //!   (other identifiers, extended frames, ODrive remote requests) and an
 //!   error for a malformed frame on one of our identifiers; it never panics.
 
+use super::cia402::Cia402Config;
+use super::cia402::boot::BootNode;
+use super::cia402::host::{Cia402Host, HostInbound, HostWheel};
+use super::cia402::units::WheelScale;
 use super::config::{CanConfig, ProfileKind};
 use super::errframe;
 use super::error::{DecodeError, EncodeError, ProtocolError};
@@ -35,15 +39,73 @@ use super::wheels::Plan;
 pub struct CanProfile {
     plan: Plan,
     counter: u8,
+    cia: Option<Cia402Host>,
+    heartbeat_timeout: Option<std::time::Duration>,
+    boot: Option<(Cia402Config, [u8; 2], u16)>,
 }
 
 impl CanProfile {
     /// Builds the codec from a `[can]` section, validating it first.
     pub fn from_config(c: &CanConfig) -> Result<CanProfile, ProtocolError> {
+        let plan = Plan::new(c)?;
+        let cia = (c.profile == ProfileKind::Cia402).then(|| {
+            let k = &c.cia402;
+            let wheel = |w: super::config::WheelParams| HostWheel {
+                node: w.node_id,
+                scale: WheelScale::new(
+                    k.velocity_unit,
+                    k.velocity_per_unit,
+                    c.encoder_counts_per_rev,
+                    w.gear_ratio,
+                    w.invert,
+                ),
+            };
+            let sync = k.mode == super::cia402::config::MODE_CYCLIC_SYNC_VELOCITY;
+            Cia402Host::new([wheel(c.left.params()), wheel(c.right.params())], sync)
+        });
         Ok(CanProfile {
-            plan: Plan::new(c)?,
+            plan,
             counter: 0,
+            cia,
+            heartbeat_timeout: (c.profile == ProfileKind::Cia402)
+                .then(|| std::time::Duration::from_secs_f64(c.cia402.heartbeat_timeout_s)),
+            boot: (c.profile == ProfileKind::Cia402).then(|| {
+                // Validated: at most 65 535 ms.
+                let rpdo_ms = (c.setpoint_timeout_s * 1000.0).round() as u16;
+                (c.cia402.clone(), [c.left.node_id, c.right.node_id], rpdo_ms)
+            }),
         })
+    }
+
+    /// How old a wheel node's own heartbeat may be (`cia402`: `[can.cia402]
+    /// heartbeat_timeout_s`); `None` in the profiles whose status frame is
+    /// the heartbeat.
+    pub fn node_heartbeat_timeout(&self) -> Option<std::time::Duration> {
+        self.heartbeat_timeout
+    }
+
+    /// Fresh boot machines of the two nodes, `[left, right]` (`cia402`
+    /// only: its drives are booted and configured over the bus before the
+    /// first setpoint).
+    pub fn boot_nodes(&self) -> Option<[BootNode; 2]> {
+        self.boot
+            .as_ref()
+            .map(|(c, nodes, ms)| nodes.map(|n| BootNode::new(n, c, *ms)))
+    }
+
+    /// The CiA 402 host codec (`cia402` profile only).
+    pub fn cia402(&self) -> Option<&Cia402Host> {
+        self.cia.as_ref()
+    }
+
+    /// Once per control tick, before the setpoint: the drivers' last
+    /// reported states and whether the daemon wants them enabled (it arms
+    /// or drives). Only the `cia402` profile needs it (its controlword
+    /// walks the CiA 402 state machine); a no-op otherwise.
+    pub fn observe_drivers(&mut self, states: [Option<DriverState>; 2], enable: bool) {
+        if let Some(c) = &mut self.cia {
+            c.observe(states, enable);
+        }
     }
 
     /// The profile on the wire.
@@ -55,10 +117,12 @@ impl CanProfile {
     /// their heartbeat confirms (`odrive`), rather than the setpoint's mode
     /// field (`phonotaxis`).
     pub fn confirms_arming(&self) -> bool {
-        self.plan.kind == ProfileKind::Odrive
+        matches!(self.plan.kind, ProfileKind::Odrive | ProfileKind::Cia402)
     }
 
-    /// The drivers' status period (`[can] status_rate_hz`).
+    /// The drivers' status period (`[can] status_rate_hz`; `cia402`: the
+    /// heartbeat producer time, the pace at which a drive is expected to
+    /// change state).
     pub fn status_period(&self) -> std::time::Duration {
         self.plan.status_period
     }
@@ -119,6 +183,22 @@ impl CanProfile {
                     }
                 }
             },
+            ProfileKind::Cia402 => {
+                if let Some(c) = &mut self.cia {
+                    let moving = mode == Mode::Velocity;
+                    let r = c.encode_setpoint(
+                        [left_radps, right_radps],
+                        moving,
+                        mode == Mode::Estop,
+                        &mut out,
+                    );
+                    if r.is_err() {
+                        return Err(EncodeError::OutOfRange {
+                            field: "target velocity",
+                        });
+                    }
+                }
+            }
         }
         Ok(out)
     }
@@ -132,6 +212,9 @@ impl CanProfile {
     /// Clear_Errors per wheel (the axes stay idle).
     pub fn encode_transition(&self, t: Transition) -> FrameBatch {
         let mut out = FrameBatch::default();
+        if let (Some(c), Transition::ClearErrors) = (&self.cia, t) {
+            c.encode_fault_reset(&mut out);
+        }
         if self.plan.kind == ProfileKind::Odrive {
             for w in self.plan.wheels {
                 match t {
@@ -170,6 +253,34 @@ impl CanProfile {
         match self.plan.kind {
             ProfileKind::Phonotaxis => self.decode_phonotaxis(id, f),
             ProfileKind::Odrive => self.decode_odrive(id, f),
+            ProfileKind::Cia402 => self.decode_cia402(f),
+        }
+    }
+
+    fn decode_cia402(&self, f: &Frame) -> Result<Option<Inbound>, DecodeError> {
+        let Some(c) = &self.cia else {
+            return Ok(None);
+        };
+        match c.decode(f) {
+            Ok(None) => Ok(None),
+            Ok(Some(HostInbound::Encoder(side, feedback))) => {
+                Ok(Some(Inbound::Encoder { side, feedback }))
+            }
+            Ok(Some(HostInbound::Status(side, status))) => {
+                Ok(Some(Inbound::Status { side, status }))
+            }
+            Ok(Some(HostInbound::Emcy(side, e))) => Ok(Some(Inbound::Emcy {
+                side,
+                error_code: e.error_code,
+                error_register: e.error_register,
+                manufacturer: e.manufacturer,
+            })),
+            Ok(Some(HostInbound::Heartbeat(side))) => Ok(Some(Inbound::Heartbeat { side })),
+            Ok(Some(HostInbound::Ignored)) => Ok(None),
+            Err(e) => Err(DecodeError::Inconsistent {
+                id: f.std_id().unwrap_or(0),
+                what: e.static_reason(),
+            }),
         }
     }
 
@@ -250,6 +361,12 @@ impl CanProfile {
                     l.push_exact(od::can_id(w.node, od::CMD_HEARTBEAT));
                     l.push_exact(od::can_id(w.node, od::CMD_ENCODER_ESTIMATES));
                 }
+                ProfileKind::Cia402 => {}
+            }
+        }
+        if let Some(c) = &self.cia {
+            for id in c.receive_ids() {
+                l.push_exact(id);
             }
         }
         for k in 0..self.plan.ir_frames {

@@ -206,6 +206,23 @@ pub enum Inbound {
     Ir(IrFrame),
     /// A Linux error frame: controller, bus and transceiver events.
     BusError(BusErrors),
+    /// A CANopen heartbeat of a wheel's node in the operational state
+    /// (`cia402`); any other NMT state arrives as a `Status` in `Init`.
+    Heartbeat {
+        /// Which wheel.
+        side: Side,
+    },
+    /// A CANopen emergency message of a wheel's drive (`cia402`).
+    Emcy {
+        /// Which wheel.
+        side: Side,
+        /// Emergency error code (0 = error reset).
+        error_code: u16,
+        /// Error register 0x1001.
+        error_register: u8,
+        /// Manufacturer-specific error field.
+        manufacturer: [u8; 5],
+    },
 }
 
 /// A decoded frame addressed to the drivers (what `sim-node` receives).

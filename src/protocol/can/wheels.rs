@@ -64,7 +64,11 @@ impl Plan {
             ir_sensor_count: c.ir_sensor_count,
             wheels: [wheel(c.left.params()), wheel(c.right.params())],
             // Validated positive and finite.
-            status_period: std::time::Duration::from_secs_f64(1.0 / c.status_rate_hz),
+            status_period: if c.profile == ProfileKind::Cia402 {
+                std::time::Duration::from_millis(c.cia402.heartbeat_period_ms.into())
+            } else {
+                std::time::Duration::from_secs_f64(1.0 / c.status_rate_hz)
+            },
         })
     }
 

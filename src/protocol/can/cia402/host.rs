@@ -1,0 +1,228 @@
+//! The daemon's per-tick side of the CiA 402 profile, after the boot: wheel
+//! setpoints → RPDO1 (+ SYNC in cyclic synchronous mode), and TPDOs,
+//! heartbeats and EMCYs → the common sensor values.
+//!
+//! Algorithm:
+//! - setpoint: each wheel's controlword comes from its [`Sequencer`]
+//!   (target enabled while the daemon arms or drives, quick stop in estop,
+//!   disarmed otherwise) with the velocity from [`WheelScale`]; in mode 9 a
+//!   SYNC follows the two RPDOs, so both drives act on the same SYNC;
+//! - fault reset (`start` refused for a driver error): RPDO1 with the
+//!   fault-reset bit (+ SYNC), the rising edge the drive acts on;
+//! - TPDO1 → encoder feedback, TPDO2 → driver status (statusword decoded
+//!   to the common state); an operational heartbeat → [`HostInbound::Heartbeat`]
+//!   (its age is the heartbeat consumer's), any other NMT state (a node
+//!   that reset, stopped or went pre-operational) → status `Init`, a fault;
+//!   EMCY → [`HostInbound::Emcy`].
+//!
+//! Invariants: no allocation, no clock; a controlword other than
+//! quick stop, shutdown or disable voltage is only sent for a target the
+//! caller set to enabled; a statusword that matches no state is an error.
+
+use super::emcy::{Emcy, decode_emcy};
+use super::error::CanopenError;
+use super::nmt::{self, NmtState};
+use super::pdo::{self, Rpdo1};
+use super::power::{CW_FAULT_RESET, PowerState, Sequencer, Target};
+use super::units::WheelScale;
+use crate::protocol::can::{DriverState, DriverStatus, EncoderFeedback, Frame, FrameBatch, Side};
+
+/// One wheel's drive as the host sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HostWheel {
+    /// Node id.
+    pub node: u8,
+    /// Unit conversion.
+    pub scale: WheelScale,
+}
+
+/// What a received frame is, for the daemon.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HostInbound {
+    /// Encoder feedback of a wheel.
+    Encoder(Side, EncoderFeedback),
+    /// Driver status of a wheel.
+    Status(Side, DriverStatus),
+    /// An emergency message of a wheel's drive.
+    Emcy(Side, Emcy),
+    /// An operational heartbeat of a wheel's node.
+    Heartbeat(Side),
+    /// One of the node's frames with nothing for the snapshot (an SDO
+    /// answer after the boot).
+    Ignored,
+}
+
+/// The host codec of the two drives.
+#[derive(Debug, Clone)]
+pub struct Cia402Host {
+    wheels: [HostWheel; 2],
+    sync: bool,
+    seq: [Sequencer; 2],
+    states: [Option<DriverState>; 2],
+    target: Target,
+}
+
+fn status(state: DriverState) -> DriverStatus {
+    DriverStatus {
+        state,
+        errors: 0,
+        supply_v: None,
+        temperature_c: None,
+        counter: None,
+        last_setpoint_counter: None,
+    }
+}
+
+impl Cia402Host {
+    /// The host of `wheels` (`[left, right]`); `sync`: mode 9.
+    pub fn new(wheels: [HostWheel; 2], sync: bool) -> Self {
+        Cia402Host {
+            wheels,
+            sync,
+            seq: [Sequencer::default(); 2],
+            states: [None; 2],
+            target: Target::Disarmed,
+        }
+    }
+
+    /// The wheels, `[left, right]`.
+    pub fn wheels(&self) -> &[HostWheel; 2] {
+        &self.wheels
+    }
+
+    /// Whether a SYNC follows every setpoint.
+    pub fn sync(&self) -> bool {
+        self.sync
+    }
+
+    /// The drives' last reported states and whether the daemon wants them
+    /// enabled (arming or driving); called once per tick before the
+    /// setpoint.
+    pub fn observe(&mut self, states: [Option<DriverState>; 2], enable: bool) {
+        self.states = states;
+        self.target = if enable {
+            Target::Enabled
+        } else {
+            Target::Disarmed
+        };
+    }
+
+    /// The frames of one setpoint: `radps` is `[left, right]` (ignored
+    /// unless `moving`); `estop` sends quick stop and zero.
+    pub fn encode_setpoint(
+        &mut self,
+        radps: [f64; 2],
+        moving: bool,
+        estop: bool,
+        out: &mut FrameBatch,
+    ) -> Result<(), CanopenError> {
+        let target = if estop {
+            Target::QuickStop
+        } else {
+            self.target
+        };
+        let mut frames = [Frame::default(); 2];
+        for k in 0..2 {
+            let w = self.wheels[k];
+            let velocity = if moving && !estop {
+                w.scale.velocity_units(radps[k])?
+            } else {
+                0
+            };
+            let controlword = self.seq[k].next(self.states[k], target);
+            frames[k] = pdo::encode_rpdo1(
+                w.node,
+                &Rpdo1 {
+                    controlword,
+                    target_velocity: velocity,
+                },
+            );
+        }
+        for f in frames {
+            out.push(f);
+        }
+        if self.sync {
+            out.push(nmt::encode_sync());
+        }
+        Ok(())
+    }
+
+    /// The fault-reset frames (the operator's `start` after a driver
+    /// fault).
+    pub fn encode_fault_reset(&self, out: &mut FrameBatch) {
+        for w in self.wheels {
+            let m = Rpdo1 {
+                controlword: CW_FAULT_RESET,
+                target_velocity: 0,
+            };
+            out.push(pdo::encode_rpdo1(w.node, &m));
+        }
+        if self.sync {
+            out.push(nmt::encode_sync());
+        }
+    }
+
+    /// Decodes a frame on one of the nodes' identifiers; `Ok(None)`: not
+    /// theirs.
+    pub fn decode(&self, f: &Frame) -> Result<Option<HostInbound>, CanopenError> {
+        let Some(id) = f.std_id() else {
+            return Ok(None);
+        };
+        for (k, side) in Side::BOTH.into_iter().enumerate() {
+            let w = self.wheels[k];
+            let n = w.node;
+            if id == nmt::tpdo_id(1, n) {
+                let m = pdo::decode_tpdo1(n, f)?;
+                let fb = EncoderFeedback {
+                    position_rad: w.scale.wheel_rad(m.position),
+                    velocity_radps: w.scale.wheel_radps(m.velocity),
+                    counts: None,
+                    counter: None,
+                };
+                return Ok(Some(HostInbound::Encoder(side, fb)));
+            }
+            if id == nmt::tpdo_id(2, n) {
+                let sw = pdo::decode_tpdo2(n, f)?;
+                let p = PowerState::from_statusword(sw).ok_or(CanopenError::Malformed {
+                    id,
+                    what: "statusword matches no CiA 402 state",
+                })?;
+                return Ok(Some(HostInbound::Status(side, status(p.driver_state()))));
+            }
+            if id == nmt::heartbeat_id(n) {
+                return Ok(Some(match nmt::decode_heartbeat(f)? {
+                    NmtState::Operational => HostInbound::Heartbeat(side),
+                    _ => HostInbound::Status(side, status(DriverState::Init)),
+                }));
+            }
+            if id == nmt::emcy_id(n) {
+                return Ok(Some(HostInbound::Emcy(side, decode_emcy(n, f)?)));
+            }
+            if id == nmt::sdo_tx_id(n) {
+                return Ok(Some(HostInbound::Ignored));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The identifiers the host receives, per wheel: TPDO1, TPDO2,
+    /// heartbeat, EMCY, SDO answers.
+    pub fn receive_ids(&self) -> [u16; 10] {
+        let [l, r] = self.wheels.map(|w| w.node);
+        let ids = |n| {
+            [
+                nmt::tpdo_id(1, n),
+                nmt::tpdo_id(2, n),
+                nmt::heartbeat_id(n),
+                nmt::emcy_id(n),
+                nmt::sdo_tx_id(n),
+            ]
+        };
+        let (a, b) = (ids(l), ids(r));
+        [a[0], a[1], a[2], a[3], a[4], b[0], b[1], b[2], b[3], b[4]]
+    }
+}
+
+#[cfg(test)]
+#[path = "host_tests.rs"]
+mod tests;

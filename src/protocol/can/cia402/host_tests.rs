@@ -1,0 +1,135 @@
+//! Unit tests of the CiA 402 host codec.
+
+use super::*;
+use crate::protocol::can::cia402::emcy::encode_emcy;
+use crate::protocol::can::cia402::nmt::encode_heartbeat;
+use crate::protocol::can::cia402::pdo::{Tpdo1, decode_rpdo1, encode_tpdo1, encode_tpdo2};
+use crate::protocol::can::cia402::power::{CW_ENABLE_OPERATION, CW_QUICK_STOP, CW_SHUTDOWN};
+use crate::protocol::can::cia402::units::VelocityUnit;
+
+fn host(sync: bool) -> Cia402Host {
+    let w = |node, invert| HostWheel {
+        node,
+        scale: WheelScale::new(VelocityUnit::Rpm, 1.0, 4096, 10.0, invert),
+    };
+    Cia402Host::new([w(1, false), w(2, true)], sync)
+}
+
+fn rpdos(out: &FrameBatch) -> Vec<Rpdo1> {
+    out.as_slice()
+        .iter()
+        .filter_map(|f| decode_rpdo1(f.std_id().unwrap().wrapping_sub(0x200) as u8, f).ok())
+        .collect()
+}
+
+#[test]
+fn a_moving_setpoint_is_two_rpdos_and_a_sync_in_mode_9() {
+    let mut h = host(true);
+    h.observe([Some(DriverState::Running); 2], true);
+    let mut out = FrameBatch::default();
+    // 1 wheel rev/s = 600 motor rpm; the right wheel is inverted.
+    h.encode_setpoint([std::f64::consts::TAU; 2], true, false, &mut out)
+        .unwrap();
+    let f = out.as_slice();
+    assert_eq!(f.len(), 3);
+    assert_eq!(f[0].to_string(), "201#0F0058020000");
+    assert_eq!(f[1].to_string(), "202#0F00A8FDFFFF");
+    assert_eq!(f[2].to_string(), "080#");
+    let mut h = host(false);
+    h.observe([Some(DriverState::Running); 2], true);
+    let mut out = FrameBatch::default();
+    h.encode_setpoint([0.0; 2], true, false, &mut out).unwrap();
+    assert_eq!(out.len(), 2, "no SYNC in profile velocity mode");
+}
+
+#[test]
+fn disarmed_and_estop_send_zero_and_never_enable() {
+    let mut h = host(true);
+    h.observe([Some(DriverState::Running); 2], false);
+    let mut out = FrameBatch::default();
+    h.encode_setpoint([5.0; 2], false, false, &mut out).unwrap();
+    let r = rpdos(&out);
+    assert!(
+        r.iter()
+            .all(|m| m.controlword == CW_SHUTDOWN && m.target_velocity == 0)
+    );
+    h.observe([Some(DriverState::Running); 2], true);
+    let mut out = FrameBatch::default();
+    h.encode_setpoint([5.0; 2], true, true, &mut out).unwrap();
+    let r = rpdos(&out);
+    assert!(
+        r.iter()
+            .all(|m| m.controlword == CW_QUICK_STOP && m.target_velocity == 0)
+    );
+    let mut out = FrameBatch::default();
+    h.encode_setpoint([f64::NAN; 2], true, false, &mut out)
+        .unwrap_err();
+    h.encode_fault_reset(&mut out);
+    assert!(rpdos(&out).iter().all(|m| m.controlword == 0x80));
+}
+
+#[test]
+fn enabling_cycles_until_the_drive_reports_running() {
+    let mut h = host(false);
+    let mut seen = Vec::new();
+    for _ in 0..3 {
+        h.observe([Some(DriverState::Disarmed); 2], true);
+        let mut out = FrameBatch::default();
+        h.encode_setpoint([0.0; 2], false, false, &mut out).unwrap();
+        seen.push(rpdos(&out)[0].controlword);
+    }
+    assert_eq!(seen, [0x06, 0x07, 0x0F]);
+    h.observe([Some(DriverState::Running); 2], true);
+    let mut out = FrameBatch::default();
+    h.encode_setpoint([0.0; 2], true, false, &mut out).unwrap();
+    assert_eq!(rpdos(&out)[0].controlword, CW_ENABLE_OPERATION);
+}
+
+#[test]
+fn tpdos_heartbeats_and_emcy_decode_to_the_common_values() {
+    let h = host(true);
+    let f = encode_tpdo1(
+        2,
+        &Tpdo1 {
+            position: -40_960,
+            velocity: -600,
+        },
+    );
+    let Ok(Some(HostInbound::Encoder(Side::Right, fb))) = h.decode(&f) else {
+        panic!("{:?}", h.decode(&f));
+    };
+    assert!((fb.position_rad - std::f64::consts::TAU).abs() < 1e-9);
+    assert!((fb.velocity_radps - std::f64::consts::TAU).abs() < 1e-9);
+    let st = |sw| match h.decode(&encode_tpdo2(1, sw)) {
+        Ok(Some(HostInbound::Status(Side::Left, s))) => Ok(s.state),
+        other => Err(other),
+    };
+    assert_eq!(st(0x0237), Ok(DriverState::Running));
+    assert_eq!(st(0x0231), Ok(DriverState::Disarmed));
+    assert_eq!(st(0x0218), Ok(DriverState::Fault));
+    assert_eq!(st(0x0217), Ok(DriverState::Estop));
+    assert!(st(0x0001).is_err(), "contradictory statusword");
+    assert_eq!(
+        h.decode(&encode_heartbeat(1, NmtState::Operational)),
+        Ok(Some(HostInbound::Heartbeat(Side::Left)))
+    );
+    assert!(matches!(
+        h.decode(&encode_heartbeat(2, NmtState::BootUp)),
+        Ok(Some(HostInbound::Status(Side::Right, s))) if s.state == DriverState::Init
+    ));
+    let e = Emcy {
+        error_code: 0x8611,
+        error_register: 0x81,
+        manufacturer: [0; 5],
+    };
+    assert_eq!(
+        h.decode(&encode_emcy(2, &e)),
+        Ok(Some(HostInbound::Emcy(Side::Right, e)))
+    );
+    assert_eq!(
+        h.decode(&Frame::standard(0x183, &[0; 8]).unwrap()),
+        Ok(None)
+    );
+    assert!(h.decode(&Frame::standard(0x181, &[0; 3]).unwrap()).is_err());
+    assert_eq!(h.receive_ids()[..5], [0x181, 0x281, 0x701, 0x081, 0x581]);
+}

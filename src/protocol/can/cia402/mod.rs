@@ -1,0 +1,38 @@
+//! CANopen (CiA 301) and the CiA 402 drive profile, for `[can] profile =
+//! "cia402"` (issue 14): the daemon is the CANopen master of the two wheel
+//! nodes named in `[can.left]` / `[can.right]` and touches no other node.
+//!
+//! Purpose: everything the daemon, the emulated drive in `sim-node` and the
+//! tests need to speak to a CiA 402 drive, as pure, sans-IO cores:
+//! - [`nmt`]: identifiers, NMT commands, SYNC, boot-up/heartbeat and the
+//!   heartbeat consumer;
+//! - [`sdo`] (client) and [`sdo_server`] (server): expedited and segmented
+//!   transfers, timeouts, aborts; [`abort`]: abort codes with meanings;
+//! - [`pdo`]: the PDO mapping the daemon configures and its codecs;
+//! - [`emcy`]: emergency messages and the per-node record;
+//! - [`power`]: statusword decoding and controlword sequencing;
+//! - [`units`]: wheel rad/s and rad ↔ drive units;
+//! - [`plan`] and [`boot`]: the boot of one node (NMT reset communication,
+//!   boot-up, configuration with read-back, NMT start);
+//! - [`config`]: the `[can.cia402]` section.
+//!
+//! Invariants: no I/O, no clock (time is a parameter), no allocation on any
+//! per-frame or per-tick call; decoders never panic; every error is a
+//! [`CanopenError`] naming node, object and reason.
+
+pub mod abort;
+pub mod boot;
+pub mod config;
+pub mod emcy;
+mod error;
+pub mod host;
+pub mod nmt;
+pub mod pdo;
+pub mod plan;
+pub mod power;
+pub mod sdo;
+pub mod sdo_server;
+pub mod units;
+
+pub use config::Cia402Config;
+pub use error::CanopenError;
