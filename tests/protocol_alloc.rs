@@ -65,3 +65,50 @@ fn can_per_frame_paths_do_not_allocate() {
     };
     assert_eq!(exercise(&odrive), 0);
 }
+
+/// Issue 14: the CiA 402 per-tick paths (observe, RPDO1 + SYNC, fault
+/// reset) and every inbound decode (TPDO1, TPDO2, heartbeat, EMCY, garbage)
+/// allocate nothing.
+#[test]
+fn issue_14_cia402_per_tick_paths_do_not_allocate() {
+    use phonotaxis::protocol::can::cia402::{emcy, nmt, pdo};
+    let c = CanConfig {
+        profile: ProfileKind::Cia402,
+        ..CanConfig::default()
+    };
+    let mut host = CanProfile::from_config(&c).unwrap();
+    let inbound = [
+        pdo::encode_tpdo1(
+            1,
+            &pdo::Tpdo1 {
+                position: 1000,
+                velocity: -20,
+            },
+        ),
+        pdo::encode_tpdo2(2, 0x0237),
+        nmt::encode_heartbeat(1, nmt::NmtState::Operational),
+        emcy::encode_emcy(2, &emcy::Emcy::default()),
+        Frame::standard(0x181, &[1, 2, 3]).unwrap(),
+        Frame::standard(0x282, &[0x01, 0x00]).unwrap(),
+    ];
+    let ((), n) = count_allocations(|| {
+        let mut sum = 0usize;
+        for i in 0..1000u32 {
+            let v = f64::from(i) * 0.01;
+            let state = if i % 3 == 0 {
+                DriverState::Disarmed
+            } else {
+                DriverState::Running
+            };
+            host.observe_drivers([Some(state); 2], i % 7 != 0);
+            let mode = [Mode::Velocity, Mode::Disarmed, Mode::Estop][(i % 3) as usize];
+            sum += host.encode_setpoint(v, -v, mode).unwrap().len();
+            sum += host.encode_transition(Transition::ClearErrors).len();
+            for f in &inbound {
+                sum += usize::from(matches!(host.decode_inbound(f), Ok(Some(_))));
+            }
+        }
+        std::hint::black_box(sum);
+    });
+    assert_eq!(n, 0);
+}

@@ -283,3 +283,21 @@ fn issue_14_a_lost_heartbeat_alone_is_stale_even_while_pdos_flow() {
     assert!(!l.moving(), "{:?}", l.node.status());
     assert!(l.active.contains(Faults::HEARTBEAT_LOST), "{:?}", l.active);
 }
+
+#[test]
+fn issue_14_the_example_config_boots_and_drives_the_emulated_drives() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/cia402.toml"))
+        .unwrap();
+    let cfg = Config::from_toml(&text, "cia402.toml").unwrap();
+    assert_eq!(cfg.can.profile, ProfileKind::Cia402);
+    let mut l = Loop::new(&cfg, true);
+    l.boot().unwrap();
+    until(&mut l, DriverState::Running, 1000);
+    l.run(1500, None);
+    assert!(l.moving(), "{:?}", l.node.status());
+    let [left, right] = l.node.status().command_radps;
+    assert!(
+        left > 0.0 && right > 0.0,
+        "both wheels forward: {left} {right}"
+    );
+}

@@ -1,23 +1,30 @@
-//! Fuzzes the CAN decoders of both sides and both profiles.
+//! Fuzzes the CAN decoders of both sides and every profile.
 //!
 //! Input: byte 0 picks the configuration (profile, inversion, IR sensor
 //! count); the rest is cut into 13-byte frames (`can_id` u32 LE, `len`, 8
 //! data bytes). Every decoder must return without panicking, and every
 //! `phonotaxis` frame that decodes must re-encode to the identical frame.
+//! In the `cia402` profile every frame also goes to a booting node's
+//! boot machine (SDO client) and to an emulated drive (SDO server, NMT,
+//! PDOs), which must not panic either.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
+use phonotaxis::clock::Time;
+use phonotaxis::protocol::can::cia402::nmt;
 use phonotaxis::protocol::can::{
     CanConfig, CanProfile, DeviceCodec, Frame, LeftWheelCanConfig, ProfileKind,
     RightWheelCanConfig, errframe, odrive, phonotaxis as pt,
 };
+use phonotaxis::simnode::cia402::Cia402Drives;
+use phonotaxis::simnode::emulator::DriveEmulator;
 
 fn config(sel: u8) -> CanConfig {
     let mut c = CanConfig {
-        profile: if sel & 1 == 0 {
-            ProfileKind::Phonotaxis
-        } else {
-            ProfileKind::Odrive
+        profile: match (sel & 1, sel & 8) {
+            (_, 8) => ProfileKind::Cia402,
+            (0, _) => ProfileKind::Phonotaxis,
+            _ => ProfileKind::Odrive,
         },
         ir_sensor_count: 1 + (sel >> 4),
         ..CanConfig::default()
@@ -65,7 +72,17 @@ fuzz_target!(|data: &[u8]| {
     let (Ok(host), Ok(dev)) = (CanProfile::from_config(&c), DeviceCodec::from_config(&c)) else {
         return;
     };
-    for chunk in rest.chunks(13) {
+    let t = |k: usize| Time::from_nanos(k as u64 * 1_000_000);
+    let mut boot = host.boot_nodes();
+    if let Some(nodes) = &mut boot {
+        for n in nodes.iter_mut() {
+            n.start(t(0));
+            // Straight to the SDO phase: the boot-up message.
+            n.on_frame(&nmt::encode_heartbeat(n.node(), nmt::NmtState::BootUp), t(0));
+        }
+    }
+    let mut drives = (c.profile == ProfileKind::Cia402).then(|| Cia402Drives::new(&c));
+    for (k, chunk) in rest.chunks(13).enumerate() {
         let mut b = [0u8; 13];
         b[..chunk.len()].copy_from_slice(chunk);
         let mut d = [0u8; 8];
@@ -77,6 +94,17 @@ fuzz_target!(|data: &[u8]| {
         };
         let _ = host.decode_inbound(&f);
         let _ = dev.decode_command(&f);
+        if let Some(nodes) = &mut boot {
+            for n in nodes.iter_mut() {
+                let _ = n.on_frame(&f, t(k));
+                let _ = n.poll(t(k));
+            }
+        }
+        if let Some(d) = &mut drives {
+            d.on_frame(&f, t(k));
+            d.tick(t(k));
+            d.emit(&mut |_| {});
+        }
         let _ = errframe::classify(&f);
         // Re-encoding applies to well-formed standard data frames.
         if !f.is_remote() && f.len <= 8 && f.data[usize::from(f.len)..].iter().all(|&x| x == 0) {

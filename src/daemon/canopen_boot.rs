@@ -94,3 +94,7 @@ pub fn boot_nodes(
         }
     }
 }
+
+#[cfg(test)]
+#[path = "canopen_boot_tests.rs"]
+mod tests;
