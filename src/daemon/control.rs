@@ -128,6 +128,10 @@ pub struct ControlStatus {
     pub can_ignored: u64,
     /// The last rejected frame's identifier and why.
     pub last_rejection: Option<(u32, crate::protocol::can::DecodeError)>,
+    /// CANopen emergency messages per wheel (`cia402`; from the snapshot).
+    pub emcy: [super::sensors::EmcySeen; 2],
+    /// Why the last CiA 402 boot failed (from the snapshot).
+    pub boot_failure: Option<crate::protocol::can::cia402::CanopenError>,
 }
 
 impl Default for ControlStatus {
@@ -158,6 +162,8 @@ impl Default for ControlStatus {
             can_rejected: 0,
             can_ignored: 0,
             last_rejection: None,
+            emcy: [super::sensors::EmcySeen::default(); 2],
+            boot_failure: None,
         }
     }
 }
@@ -550,6 +556,8 @@ impl ControlCore {
             can_rejected: s.frames_rejected,
             can_ignored: s.frames_ignored,
             last_rejection: s.last_rejection,
+            emcy: s.emcy,
+            boot_failure: s.boot_failure,
         };
         TickOut {
             frames,

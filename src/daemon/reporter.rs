@@ -35,6 +35,7 @@ struct Seen {
     audio_overruns: u64,
     bad_requests: u64,
     slow_clients: u64,
+    emcy: [u32; 2],
 }
 
 /// Logs what the counters say.
@@ -46,7 +47,7 @@ pub struct Reporter {
     state: Option<RunState>,
     audio: AudioState,
     rt_reported: bool,
-    limits: [RateLimit; 6],
+    limits: [RateLimit; 7],
 }
 
 impl std::fmt::Debug for Reporter {
@@ -66,7 +67,7 @@ impl Reporter {
             state: None,
             audio: AudioState::Starting,
             rt_reported: false,
-            limits: [const { RateLimit::new(LINE_INTERVAL) }; 6],
+            limits: [const { RateLimit::new(LINE_INTERVAL) }; 7],
         }
     }
 
@@ -131,8 +132,21 @@ impl Reporter {
             audio_overruns: st.audio.overruns.get(),
             bad_requests: st.socket.bad_requests.get(),
             slow_clients: st.socket.slow_clients.get(),
+            emcy: s.emcy.map(|e| e.count),
         };
         let prev = self.seen;
+        if now_seen.emcy != prev.emcy && self.limited(6, now).is_some() {
+            for (side, e) in ["left", "right"].iter().zip(s.emcy) {
+                if let Some((code, register, manufacturer)) = e.last {
+                    tracing::warn!(
+                        wheel = side,
+                        count = e.count,
+                        "drive EMCY: error code {code:#06x}, error register {register:#04x}, manufacturer {manufacturer:02x?}"
+                    );
+                }
+            }
+            self.seen.emcy = now_seen.emcy;
+        }
         if now_seen.rejected > prev.rejected {
             if let Some(_suppressed) = self.limited(0, now) {
                 let last = s

@@ -116,6 +116,13 @@ pub fn status_json(
             "tx_dropped": stats.control.tx_dropped.get(),
             "tx_errors": stats.control.tx_errors.get(),
             "tx_not_open": stats.control.tx_not_open.get(),
+            "emcy": s.emcy.map(|e| json!({
+                "count": e.count,
+                "error_code": e.last.map(|l| l.0),
+                "error_register": e.last.map(|l| l.1),
+                "manufacturer": e.last.map(|l| l.2),
+            })),
+            "boot_failure": s.boot_failure.map(|e| e.to_string()),
         }),
     );
     m.insert(
