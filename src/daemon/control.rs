@@ -128,6 +128,10 @@ pub struct ControlStatus {
     pub can_ignored: u64,
     /// The last rejected frame's identifier and why.
     pub last_rejection: Option<(u32, crate::protocol::can::DecodeError)>,
+    /// CANopen emergency messages per wheel (`cia402`; from the snapshot).
+    pub emcy: [super::sensors::EmcySeen; 2],
+    /// Why the last CiA 402 boot failed (from the snapshot).
+    pub boot_failure: Option<crate::protocol::can::cia402::CanopenError>,
 }
 
 impl Default for ControlStatus {
@@ -158,6 +162,8 @@ impl Default for ControlStatus {
             can_rejected: 0,
             can_ignored: 0,
             last_rejection: None,
+            emcy: [super::sensors::EmcySeen::default(); 2],
+            boot_failure: None,
         }
     }
 }
@@ -284,12 +290,18 @@ impl ControlCore {
             if Self::stale(now, hb.map(|d| d.t), self.cfg.heartbeat_timeout) {
                 f |= Faults::HEARTBEAT_LOST;
             }
+            if let Some(timeout) = self.profile.node_heartbeat_timeout()
+                && Self::stale(now, s.heartbeats[side], timeout)
+            {
+                // A CANopen node's own heartbeat (cia402) is consumed too.
+                f |= Faults::HEARTBEAT_LOST;
+            }
             if let Some(d) = hb {
                 // A rejected setpoint is reported, not a fault: the driver
                 // kept the previous one and its watchdog still runs.
                 let benign = match self.profile.kind() {
                     ProfileKind::Phonotaxis => u32::from(status_flags::SETPOINT_REJECTED),
-                    ProfileKind::Odrive => 0,
+                    ProfileKind::Odrive | ProfileKind::Cia402 => 0,
                 };
                 if matches!(d.value.state, DriverState::Fault | DriverState::Init)
                     || d.value.errors & !benign != 0
@@ -305,6 +317,9 @@ impl ControlCore {
         }
         if s.link_down {
             f |= Faults::CAN_DOWN;
+        }
+        if s.boot_failure.is_some() {
+            f |= Faults::DRIVER_ERROR;
         }
         if self.tx_fail_streak >= TX_FAILURES_BEFORE_FAULT {
             f |= Faults::CAN_TX;
@@ -402,6 +417,10 @@ impl ControlCore {
         let drive = self.machine.tick(active, at_rest);
         let mut frames = FrameBatch::default();
         let moving = matches!(drive, Drive::Run | Drive::Ramp);
+        self.profile.observe_drivers(
+            s.drivers.map(|d| d.map(|d| d.value.state)),
+            moving && self.mode_sent != Mode::Estop,
+        );
         if !moving {
             self.arming.release(&self.profile, &mut frames);
         }
@@ -537,6 +556,8 @@ impl ControlCore {
             can_rejected: s.frames_rejected,
             can_ignored: s.frames_ignored,
             last_rejection: s.last_rejection,
+            emcy: s.emcy,
+            boot_failure: s.boot_failure,
         };
         TickOut {
             frames,
