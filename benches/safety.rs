@@ -76,6 +76,7 @@ fn bench(c: &mut Criterion) {
                     poses: &p.sensor_poses[..n],
                     pose: here(k),
                     memory: Some(mem),
+                    map: None,
                 };
                 black_box(g.limit(&sp, black_box(wheels), black_box(0.005), &scene))
             })

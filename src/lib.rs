@@ -18,6 +18,7 @@ pub mod config;
 pub mod controller;
 pub mod daemon;
 pub mod localize;
+pub mod map;
 pub mod pilot;
 pub mod plot;
 pub mod protocol;

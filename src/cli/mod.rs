@@ -19,6 +19,7 @@ mod run;
 mod run_sim;
 mod sim_node;
 mod simulate;
+mod simulate_class;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

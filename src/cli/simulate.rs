@@ -67,6 +67,10 @@ pub struct Args {
     /// N random start poses and obstacle layouts.
     #[arg(long, value_name = "N")]
     random: Option<u64>,
+    /// With --random: the layout class (mixed, concave, corridor, wall-gap,
+    /// clutter, model-error), reported with the path-length ratio.
+    #[arg(long, value_name = "CLASS", requires = "random")]
+    class: Option<String>,
     /// Seed: the scenario's noise seed, or the random layouts' seed.
     #[arg(long)]
     seed: Option<u64>,
@@ -121,6 +125,7 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
             c.pilot.approach.enabled = false;
             // The paper's controller exactly: no governor either.
             c.safety.enabled = false;
+            c.map.enabled = false;
         }
         PilotArg::Improved => {
             let on = PilotConfig::improved();
@@ -156,6 +161,21 @@ fn pilot_name(c: &Config) -> &'static str {
     }
 }
 
+/// `<class>-<seed>-<index>`: a layout of `--random N --class C`.
+fn class_by_name(spec: &str, cfg: &Config) -> Option<anyhow::Result<Scenario>> {
+    use crate::sim::random_classes::{RandomClass, class_scenario};
+    RandomClass::ALL.into_iter().find_map(|c| {
+        let rest = spec.strip_prefix(c.label())?.strip_prefix('-')?;
+        let (seed, index) = rest.split_once('-')?;
+        let params = crate::sim::random::RandomParams {
+            body_radius_m: cfg.robot.body_radius_m,
+            ..Default::default()
+        };
+        let (seed, index) = (seed.parse().ok()?, index.parse().ok()?);
+        Some(class_scenario(c, seed, index, &params, cfg.controller.r_s_m).map_err(Into::into))
+    })
+}
+
 /// `random-<seed>-<index>`: the randomized benchmark's scenario.
 fn random_by_name(spec: &str, cfg: &Config) -> Option<Scenario> {
     let rest = spec.strip_prefix("random-")?;
@@ -179,6 +199,8 @@ pub(super) fn load_scenario(spec: &str, cfg: &Config) -> anyhow::Result<Scenario
         Ok(Scenario::from_file(path)?)
     } else if let Some(s) = random_by_name(spec, cfg) {
         Ok(s)
+    } else if let Some(s) = class_by_name(spec, cfg) {
+        s
     } else {
         Ok(Scenario::builtin(spec)?)
     }
@@ -251,6 +273,19 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
                 out.push_str(&table2_text(n, r));
             }
         }
+    } else if let (Some(n), Some(class)) = (a.random, &a.class) {
+        let class = super::simulate_class::parse(class)?;
+        let named: Vec<(&'static str, Config)> =
+            pilots.iter().map(|c| (pilot_name(c), c.clone())).collect();
+        let seed = a.seed.unwrap_or(1);
+        let batch = super::simulate_class::Batch {
+            class,
+            n,
+            seed,
+            jobs: jobs(a),
+            json: a.json,
+        };
+        super::simulate_class::run(&named, &lp, &batch, &mut out)?;
     } else if let Some(n) = a.random {
         let seed = a.seed.unwrap_or(1);
         let mut all = Vec::new();

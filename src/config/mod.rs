@@ -43,6 +43,8 @@ pub struct Config {
     pub pilot: crate::pilot::PilotConfig,
     /// The safety governor after the pilot (on by default).
     pub safety: crate::safety::SafetyConfig,
+    /// The occupancy grid the governor reads (on by default).
+    pub map: crate::map::MapConfig,
     /// CAN interface, identifiers and timeouts.
     pub can: crate::protocol::can::CanConfig,
     /// ALSA capture.
@@ -62,6 +64,7 @@ impl Validate for Config {
         v.section("localizer", |v| self.localizer.validate(v));
         v.section("pilot", |v| self.pilot.validate(v));
         v.section("safety", |v| self.safety.validate(v));
+        v.section("map", |v| self.map.validate(v));
         v.section("can", |v| self.can.validate(v));
         v.section("audio", |v| self.audio.validate(v));
         v.section("control", |v| self.control.validate(v));
@@ -110,6 +113,7 @@ impl Config {
         Config {
             pilot: crate::pilot::PilotConfig::paper(),
             safety: crate::safety::SafetyConfig::off(),
+            map: crate::map::MapConfig::off(),
             ..Config::default()
         }
     }

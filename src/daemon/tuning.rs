@@ -30,7 +30,7 @@ use std::path::Path;
 /// Sections whose keys `set` may change while the robot runs; they are
 /// applied at a tick boundary. Everything else (devices, CAN ids, rates,
 /// timeouts, socket, start-up) only takes effect at restart.
-pub const LIVE_SECTIONS: &[&str] = &["controller", "robot", "pilot", "localizer", "safety"];
+pub const LIVE_SECTIONS: &[&str] = &["controller", "robot", "pilot", "localizer", "safety", "map"];
 
 /// Live sections that a `reload` still does not apply to a running daemon:
 /// a file edit of the robot's geometry (or an empty file, which would reset
@@ -610,6 +610,27 @@ mod tests {
         // JSON has no NaN: a string is a type error naming the key.
         match set(&c, "safety.driver_latency_s", json!("NaN")) {
             Err(TuneError::BadValue { key, .. }) => assert_eq!(key, "safety.driver_latency_s"),
+            other => panic!("accepted: {other:?}"),
+        }
+        assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    fn issue_12_map_keys_are_live_and_validated() {
+        let c = Config::default();
+        assert!(is_live("map.decay_time_s"));
+        let new = set(&c, "map.decay_time_s", json!(12.0)).unwrap();
+        assert_eq!(new.map.decay_time_s, 12.0);
+        match set(&c, "map.cell_m", json!(0.5)) {
+            Err(TuneError::Invalid(e)) => {
+                assert_eq!(e.len(), 1, "{e:?}");
+                assert_eq!(e[0].key, "map.cell_m");
+                assert!(e[0].message.contains("[0.03, 0.08]"), "{}", e[0].message);
+            }
+            other => panic!("accepted: {other:?}"),
+        }
+        match set(&c, "map.guard_near_m", json!("inf")) {
+            Err(TuneError::BadValue { key, .. }) => assert_eq!(key, "map.guard_near_m"),
             other => panic!("accepted: {other:?}"),
         }
         assert_eq!(c, Config::default());

@@ -58,6 +58,7 @@ use crate::controller::{
     self, Controller, ControllerConfig, ControllerError, Inputs, IrReading, MAX_IR_SENSORS, Mode,
     Output, Params, RobotConfig, SensorPose, SoundInput,
 };
+use crate::map::{MapConfig, MapParams, ObstacleMap};
 use crate::safety::{Governor, SafetyConfig, SafetyParams, SafetyStatus, Scene};
 use front_back::{FrontBack, FrontBackParams};
 use memory::{MemoryParams, ObstacleMemory};
@@ -78,6 +79,9 @@ pub enum PilotError {
     /// `[safety]` is invalid.
     #[error(transparent)]
     Safety(#[from] crate::safety::SafetyError),
+    /// `[map]` is invalid.
+    #[error("invalid [map] configuration: {}", crate::config::join_field_errors(.0))]
+    Map(Vec<FieldError>),
 }
 
 /// Everything the pilot reads in one step. `Copy` and heap-free.
@@ -136,6 +140,9 @@ pub struct PilotParams {
     pub memory_record: Option<MemoryParams>,
     /// `[pilot.memory]`'s values, whether or not it is enabled.
     pub memory_configured: MemoryParams,
+    /// The occupancy grid (`[map]`), when on: updated every step, read by
+    /// the governor instead of the memory.
+    pub map: Option<MapParams>,
 }
 
 impl PilotParams {
@@ -205,6 +212,7 @@ impl PilotParams {
                 ((pilot.approach.damping_ratio * critical - ctl.c_v) / ctl.k_v).max(0.0)
             }),
             safety: None,
+            map: None,
             memory_to_real: m.apply_to_real,
             front_back: fb.enabled.then(|| FrontBackParams {
                 window_s: fb.window_s,
@@ -256,7 +264,25 @@ impl PilotParams {
 
     /// From a whole configuration file, with the governor of `[safety]`.
     pub fn from_config(c: &crate::config::Config) -> Result<PilotParams, PilotError> {
-        PilotParams::new(&c.robot, &c.controller, &c.pilot)?.with_safety(&c.robot, &c.safety)
+        PilotParams::new(&c.robot, &c.controller, &c.pilot)?
+            .with_safety(&c.robot, &c.safety)?
+            .with_map(&c.robot, &c.map)
+    }
+
+    /// These parameters with the occupancy grid of `map` (validated here).
+    pub fn with_map(
+        mut self,
+        robot: &RobotConfig,
+        map: &MapConfig,
+    ) -> Result<PilotParams, PilotError> {
+        let mut v = Validator::default();
+        v.section("map", |v| map.validate(v));
+        let e = v.into_errors();
+        if !e.is_empty() {
+            return Err(PilotError::Map(e));
+        }
+        self.map = MapParams::new(robot, map);
+        Ok(self)
     }
 
     /// These parameters with the governor of `safety` (validated here).
@@ -308,6 +334,7 @@ pub struct Pilot {
     controller: Controller,
     odometry: Odometry,
     memory: ObstacleMemory,
+    map: ObstacleMap,
     front_back: FrontBack,
     search: Search,
     steer: Steer,
@@ -331,6 +358,7 @@ impl Pilot {
             controller: Controller::from_params(params.controller),
             odometry: Odometry::default(),
             memory: ObstacleMemory::default(),
+            map: ObstacleMap::new(params.map.map_or(MapConfig::default().cell_m, |m| m.cell_m)),
             front_back: FrontBack::default(),
             search: Search::default(),
             steer: Steer::default(),
@@ -352,6 +380,9 @@ impl Pilot {
     pub fn set_params(&mut self, params: PilotParams) {
         if params.memory_record.is_none() || params.real_ir != self.params.real_ir {
             self.memory.clear();
+        }
+        if params.map.is_none() || params.real_ir != self.params.real_ir {
+            self.map.clear(self.map.grid().cell_m());
         }
         if params.front_back.is_none() {
             self.front_back.clear();
@@ -418,7 +449,13 @@ impl Pilot {
         self.controller.estop();
     }
 
-    /// Back to the state after construction.
+    /// The occupancy grid (for plots and tests).
+    pub fn map(&self) -> &ObstacleMap {
+        &self.map
+    }
+
+    /// Back to the state after construction (allocates a new grid: not
+    /// for the real-time path).
     pub fn reset(&mut self) {
         *self = Pilot::from_params(self.params);
     }
@@ -459,6 +496,17 @@ impl Pilot {
             self.remember(&mut ci, &pose, mp, dt_s);
         } else if let Some(mp) = &p.memory_record {
             self.record(&ci, &pose, mp, dt_s);
+        }
+        if let Some(mp) = &p.map {
+            let n = p.real_ir;
+            self.map.update(
+                mp,
+                &pose,
+                &inputs.ir[..n],
+                &inputs.ir_age_s[..n],
+                &p.sensor_poses[..n],
+                dt_s,
+            );
         }
         let r_s = p.controller.ctl.r_s_m;
         if let Some(fp) = &p.front_back {
@@ -576,6 +624,7 @@ impl Pilot {
                 poses: &p.sensor_poses[..n],
                 pose: *pose,
                 memory: p.memory_record.is_some().then_some(&self.memory),
+                map: p.map.as_ref().map(|m| (&self.map, m)),
             };
             let asked = [out.wheel_left_radps, out.wheel_right_radps];
             let w = self.governor.limit(sp, asked, dt_s, &scene);

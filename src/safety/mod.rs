@@ -12,8 +12,10 @@
 //! Algorithm, per control tick ([`Governor::limit`]):
 //! 1. collect the obstacle points in the robot frame: each valid infrared
 //!    reading `d` of sensor `i` is the point `p_i + d·b_i`, with the age of
-//!    its measurement; each remembered point of the obstacle memory (what
-//!    was seen and has left the beams, carried by odometry) with age 0;
+//!    its measurement; then, with `[map]` on, the occupancy grid's occupied
+//!    cells and guarded unknown cells near the body ([`crate::map`], issue
+//!    12), else each remembered point of the obstacle memory (what was seen
+//!    and has left the beams, carried by odometry), with age 0;
 //! 2. faces: a sensor whose hit slides along a surface as the robot moves
 //!    has seen a face; the face is extended [`FACE_EXTENSION_M`] beyond the
 //!    newest hit, the way it runs, so a wall met head-on — whose nearest
@@ -41,6 +43,7 @@ pub use governor::{GovernorParams, Point, Verdict};
 
 use crate::config::{FieldError, Validate, Validator};
 use crate::controller::{IrReading, MAX_IR_SENSORS, RobotConfig, SensorPose};
+use crate::map::{MapParams, ObstacleMap};
 use crate::pilot::memory::{MAX_POINTS, ObstacleMemory};
 use crate::pilot::odometry::OdomPose;
 
@@ -111,6 +114,8 @@ pub struct Scene<'a> {
     pub pose: OdomPose,
     /// The obstacle memory (odometry frame), when it is recorded.
     pub memory: Option<&'a ObstacleMemory>,
+    /// The occupancy grid, when it is on: read INSTEAD of the memory.
+    pub map: Option<(&'a ObstacleMap, &'a MapParams)>,
 }
 
 /// Faces: a sensor's hit moving by at least this since its last sample
@@ -133,13 +138,17 @@ struct Face {
     prev: Option<(f64, f64)>,
 }
 
-const SCRATCH: usize = MAX_POINTS + MAX_IR_SENSORS * (1 + FACE_POINTS);
+/// Points the governor takes from the occupancy grid at most (nearest
+/// rings first).
+pub const MAX_MAP_POINTS: usize = 768;
+
+const SCRATCH: usize = MAX_MAP_POINTS + MAX_POINTS + MAX_IR_SENSORS * (1 + FACE_POINTS);
 
 /// The governor: scratch space, faces and counters. See the module
 /// documentation.
 #[derive(Debug, Clone)]
 pub struct Governor {
-    points: [Point; SCRATCH],
+    points: Box<[Point]>,
     faces: [Face; MAX_IR_SENSORS],
     status: SafetyStatus,
 }
@@ -147,7 +156,8 @@ pub struct Governor {
 impl Default for Governor {
     fn default() -> Self {
         Governor {
-            points: [Point::default(); SCRATCH],
+            // On the heap, once, at construction (SCRATCH points).
+            points: vec![Point::default(); SCRATCH].into_boxed_slice(),
             faces: [Face::default(); MAX_IR_SENSORS],
             status: SafetyStatus::default(),
         }
@@ -241,7 +251,19 @@ impl Governor {
                 }
             }
         }
-        if let (true, Some(mem)) = (p.use_memory, scene.memory) {
+        if let Some((map, mp)) = scene.map {
+            let end = (n + MAX_MAP_POINTS).min(self.points.len());
+            let points = &mut self.points;
+            map.obstacles(mp, &pose, p.governor.keep_radius_m, |x_m, y_m| {
+                points[n] = Point {
+                    x_m,
+                    y_m,
+                    age_s: 0.0,
+                };
+                n += 1;
+                n < end
+            });
+        } else if let (true, Some(mem)) = (p.use_memory, scene.memory) {
             for (x, y) in mem.points() {
                 if n >= self.points.len() {
                     break;

@@ -20,6 +20,7 @@
 //! Invariants: every type here is deterministic given its inputs and seed
 //! (same seed, bit-identical results); queries and steps do not allocate.
 
+pub mod class_bench;
 pub mod geometry;
 pub mod hardware;
 pub mod lockstep;
@@ -29,11 +30,13 @@ pub mod paths;
 pub mod plant;
 pub mod plots;
 pub mod random;
+pub mod random_classes;
 pub mod record;
 pub(crate) mod rng;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
+pub mod shortest;
 pub mod table2;
 pub mod world;
 

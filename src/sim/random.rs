@@ -39,6 +39,9 @@ use super::world::ObstacleKind;
 pub struct RandomParams {
     /// Room width and depth range, m.
     pub room_size_m: [f64; 2],
+    /// Fewest obstacles per room the draw asks for (the generator may drop
+    /// some that do not fit).
+    pub min_obstacles: usize,
     /// Most obstacles per room.
     pub max_obstacles: usize,
     /// Probability that an obstacle is high (blocks sound).
@@ -67,6 +70,7 @@ impl Default for RandomParams {
     fn default() -> Self {
         RandomParams {
             room_size_m: [3.0, 6.0],
+            min_obstacles: 0,
             max_obstacles: 3,
             high_prob: 0.5,
             obstacle_length_m: [0.3, 1.2],
@@ -136,7 +140,8 @@ pub fn random_scenario(seed: u64, index: u64, p: &RandomParams) -> Scenario {
     let m = p.wall_margin_m.min(w / 2.0 - 0.05).min(h / 2.0 - 0.05);
     let speaker = Vec2::new(u(m, w - m), u(m, h - m));
     let mut obstacles: Vec<(ObstacleSpec, Polygon)> = Vec::new();
-    let want = (u(0.0, p.max_obstacles as f64 + 1.0).floor() as usize).min(p.max_obstacles);
+    let lo = p.min_obstacles.min(p.max_obstacles) as f64;
+    let want = (u(lo, p.max_obstacles as f64 + 1.0).floor() as usize).min(p.max_obstacles);
     for k in 0..want {
         for _ in 0..ATTEMPTS {
             let rect = RectSpec {

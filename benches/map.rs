@@ -1,0 +1,88 @@
+//! The occupancy grid's cost per control tick (issue 12 target: map update
+//! plus the governor's query ≤ 50 µs per tick).
+//!
+//! `cargo bench --bench map`
+//!
+//! Scenes, each one control tick of the shipped configuration's map:
+//! - `map_update_open`: four new "nothing seen" readings (the longest
+//!   beams: 20 cells each freed) and one decayed row;
+//! - `map_update_and_query_wall`: the robot 0.5 m from a 3 m wall it has
+//!   seen (occupied cells along it, unknown space beside), four new
+//!   readings, then the governor's query with the unknown-space guard;
+//! - `map_governor_tick_wall`: the whole governor tick (beams, faces and
+//!   the grid's points through `Governor::limit`) in the same scene.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use phonotaxis::config::Config;
+use phonotaxis::controller::{IrReading, MAX_IR_SENSORS};
+use phonotaxis::map::ObstacleMap;
+use phonotaxis::pilot::PilotParams;
+use phonotaxis::pilot::odometry::OdomPose;
+use phonotaxis::safety::{Governor, Scene};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    let cfg = Config::shipped();
+    let p = PilotParams::from_config(&cfg).expect("shipped config is valid");
+    let mp = p.map.expect("the map is on in the shipped config");
+    let sp = p.safety.expect("the governor is on in the shipped config");
+    let n = p.real_ir;
+    let poses = &p.sensor_poses[..n];
+    let ages = [0.0; MAX_IR_SENSORS];
+    let clear = [IrReading::clear(); MAX_IR_SENSORS];
+    // A wall along y = 0.5 m seen while driving 3 m beside it.
+    let mut wall = ObstacleMap::new(mp.cell_m);
+    for k in 0..600 {
+        let pose = OdomPose {
+            x_m: 0.005 * f64::from(k),
+            y_m: 0.0,
+            heading_rad: 0.0,
+        };
+        let mut ir = clear;
+        ir[0] = IrReading::at(0.25 / 60f64.to_radians().sin());
+        ir[1] = IrReading::at(0.28);
+        wall.update(&mp, &pose, &ir[..n], &ages[..n], poses, 0.005);
+    }
+    let here = OdomPose {
+        x_m: 1.5,
+        y_m: 0.0,
+        heading_rad: 0.3,
+    };
+    let mut open = ObstacleMap::new(mp.cell_m);
+    c.bench_function("map_update_open", |b| {
+        b.iter(|| {
+            open.update(&mp, black_box(&here), &clear[..n], &ages[..n], poses, 0.005);
+        })
+    });
+    let mut w = wall.clone();
+    let mut ir = clear;
+    ir[0] = IrReading::at(0.3);
+    c.bench_function("map_update_and_query_wall", |b| {
+        b.iter(|| {
+            w.update(&mp, black_box(&here), &ir[..n], &ages[..n], poses, 0.005);
+            let mut k = 0usize;
+            w.obstacles(&mp, &here, sp.governor.keep_radius_m, |x, y| {
+                k += usize::from(black_box(x + y).is_finite());
+                k < 768
+            });
+            black_box(k)
+        })
+    });
+    let mut g = Governor::default();
+    c.bench_function("map_governor_tick_wall", |b| {
+        b.iter(|| {
+            let scene = Scene {
+                ir: &ir[..n],
+                ir_age_s: &ages[..n],
+                poses,
+                pose: here,
+                memory: None,
+                map: Some((&wall, &mp)),
+            };
+            black_box(g.limit(&sp, black_box([12.0, 13.0]), 0.005, &scene))
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

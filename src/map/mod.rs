@@ -1,0 +1,286 @@
+//! The robot's obstacle map (issue 12): a bounded, scrolled log-odds
+//! occupancy grid in the odometry frame, updated from every infrared ray,
+//! that the safety governor reads its obstacles from.
+//!
+//! Purpose: one record of what the robot has seen. The infrared sensors see
+//! only along a few fixed beams; the grid remembers every beam's hit AND
+//! the free space it crossed, so the governor can tell space seen free from
+//! space never seen. A box corner lying between two beams while the robot
+//! turns is never hit by a beam, but it is next to the face the beams did
+//! hit and it was never seen free: the unknown-space guard counts such
+//! cells near the body as obstacles (the issue 11 flank collisions).
+//!
+//! Algorithm, per control tick ([`ObstacleMap::update`]):
+//! 1. scroll the window with the robot ([`grid::OccupancyGrid::follow`]) and
+//!    decay one row towards unknown;
+//! 2. for each real sensor with a NEW reading (its sample time, now − age,
+//!    moved on), the inverse sensor model along the beam from the sensor:
+//!    - `d < min_range` (the fold-back region below 4 cm, where the sensor
+//!      reads nonsense): the cell at `min_range` gets a hit, nothing is
+//!      freed (the reading says only "something very close");
+//!    - `min_range ≤ d ≤ max_range`: the cells up to one cell short of `d`
+//!      are freed, the cell at `d` gets a hit;
+//!    - `d > max_range` (nothing seen): the cells up to one cell short of
+//!      `max_range` are freed;
+//!    - an invalid reading (dropout, fault) changes nothing.
+//!
+//!    CAN readings come in whole millimetres; the ±0.5 mm this rounds by is
+//!    far below a cell, so they go in as they are;
+//! 3. [`ObstacleMap::obstacles`] hands the governor, nearest first
+//!    (Chebyshev rings round the robot), every occupied cell within `reach`
+//!    and — with the guard on — every unknown cell in the band just beyond
+//!    the keep radius, off the strip ahead, that lies within `guard_near`
+//!    of an occupied cell. Each is the cell's centre moved half a cell
+//!    diagonal towards the robot, so no part of the cell is nearer than the
+//!    point.
+//!
+//! Invariants: the grid is allocated at construction (100 KiB,
+//! [`grid::GRID_CELLS`]²·4 bytes plus a row clock); nothing here allocates
+//! afterwards (tests/map_alloc.rs); pure, no clock, no I/O.
+
+mod config;
+pub mod grid;
+
+pub use config::{
+    CELL_BOUNDS_M, DECAY_BOUNDS_S, GUARD_BOUNDS_M, LOGODDS_BOUNDS, MapConfig, REACH_BOUNDS_M,
+};
+pub use grid::{Cell, GRID_CELLS, OccupancyGrid};
+
+use crate::controller::{IrReading, MAX_IR_SENSORS, RobotConfig, SensorPose};
+use crate::pilot::odometry::OdomPose;
+
+/// `[map]` in run-time form, with the sensors' range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MapParams {
+    /// Edge of a cell, m.
+    pub cell_m: f64,
+    /// Log-odds of a hit.
+    pub hit_logodds: f32,
+    /// Log-odds of a pass.
+    pub free_logodds: f32,
+    /// Decay time constant, s.
+    pub decay_time_s: f64,
+    /// Reach of the governor's query, m.
+    pub reach_m: f64,
+    /// The unknown-space guard, when on: (band beyond the keep radius, m;
+    /// distance to an occupied cell, m).
+    pub guard: Option<(f64, f64)>,
+    /// Cells within this bearing of the heading are left to the governor's
+    /// faces (the strip ahead between the front beams), rad: the smallest
+    /// beam bearing of the real sensors.
+    pub guard_min_bearing_rad: f64,
+    /// Sensor range, m.
+    pub min_range_m: f64,
+    /// Sensor range, m.
+    pub max_range_m: f64,
+}
+
+impl MapParams {
+    /// Run-time parameters from a validated `[map]` and the robot; `None`
+    /// when the map is off.
+    pub fn new(robot: &RobotConfig, c: &MapConfig) -> Option<MapParams> {
+        let min_bearing = (0..robot.ir_sensors.len())
+            .filter_map(|i| robot.sensor_pose(i))
+            .map(|p| p.beam_rad.abs())
+            .fold(std::f64::consts::PI, f64::min);
+        c.enabled.then_some(MapParams {
+            cell_m: c.cell_m,
+            hit_logodds: c.hit_logodds as f32,
+            free_logodds: c.free_logodds as f32,
+            decay_time_s: c.decay_time_s,
+            reach_m: c.reach_m,
+            guard: c.guard_unknown.then_some((c.guard_band_m, c.guard_near_m)),
+            guard_min_bearing_rad: min_bearing,
+            min_range_m: robot.ir_min_range_m,
+            max_range_m: robot.ir_max_range_m,
+        })
+    }
+}
+
+/// The map: the grid and each sensor's last sample time.
+#[derive(Debug, Clone)]
+pub struct ObstacleMap {
+    grid: OccupancyGrid,
+    last_sample_s: [f64; MAX_IR_SENSORS],
+}
+
+impl Default for ObstacleMap {
+    fn default() -> Self {
+        ObstacleMap::new(MapConfig::default().cell_m)
+    }
+}
+
+impl ObstacleMap {
+    /// An empty map of `cell_m` cells (allocates the grid).
+    pub fn new(cell_m: f64) -> ObstacleMap {
+        ObstacleMap {
+            grid: OccupancyGrid::new(cell_m),
+            last_sample_s: [f64::NEG_INFINITY; MAX_IR_SENSORS],
+        }
+    }
+
+    /// The grid (for plots and tests).
+    pub fn grid(&self) -> &OccupancyGrid {
+        &self.grid
+    }
+
+    /// Forgets everything (no allocation); `cell_m` may change.
+    pub fn clear(&mut self, cell_m: f64) {
+        self.grid.clear(cell_m);
+        self.last_sample_s = [f64::NEG_INFINITY; MAX_IR_SENSORS];
+    }
+
+    /// One tick: scroll, decay, and integrate the new readings of the real
+    /// sensors (`ir[i]`, `age_s[i]`, robot-frame `poses[i]`) at `pose`.
+    pub fn update(
+        &mut self,
+        p: &MapParams,
+        pose: &OdomPose,
+        ir: &[IrReading],
+        age_s: &[f64],
+        poses: &[SensorPose],
+        dt_s: f64,
+    ) {
+        if p.cell_m != self.grid.cell_m() {
+            self.clear(p.cell_m);
+        }
+        self.grid.follow(pose.x_m, pose.y_m);
+        self.grid.decay_step(dt_s, p.decay_time_s);
+        let now = self.grid.now_s();
+        for (i, ((r, age), sp)) in ir.iter().zip(age_s).zip(poses).enumerate() {
+            let Some(last) = self.last_sample_s.get_mut(i) else {
+                break;
+            };
+            let stamp = now - age.max(0.0);
+            if !(r.valid && r.distance_m.is_finite() && r.distance_m >= 0.0)
+                || stamp <= *last + 1e-9
+            {
+                continue;
+            }
+            *last = stamp;
+            self.integrate(p, pose, sp, r.distance_m);
+        }
+    }
+
+    /// The inverse sensor model for one reading `d` of the sensor at `sp`.
+    fn integrate(&mut self, p: &MapParams, pose: &OdomPose, sp: &SensorPose, d: f64) {
+        let origin = pose.to_odom(sp.x_m, sp.y_m);
+        let beam = pose.heading_rad + sp.beam_rad;
+        let dir = (beam.cos(), beam.sin());
+        let cell = self.grid.cell_m();
+        let (free_to, hit) = if d < p.min_range_m {
+            (0.0, Some(p.min_range_m))
+        } else if d <= p.max_range_m {
+            (d - cell, Some(d))
+        } else {
+            (p.max_range_m - cell, None)
+        };
+        let hit_cell = hit.map(|h| {
+            self.grid
+                .cell_of(origin.0 + h * dir.0, origin.1 + h * dir.1)
+        });
+        let free = p.free_logodds;
+        let grid = &mut self.grid;
+        // Half-cell steps along the beam, each cell once, the hit cell never
+        // freed.
+        let step = cell * 0.5;
+        let mut last = None;
+        let mut s = 0.0;
+        while s < free_to {
+            let c = grid.cell_of(origin.0 + s * dir.0, origin.1 + s * dir.1);
+            if last != Some(c) && Some(c) != hit_cell {
+                grid.add(c, -free);
+                last = Some(c);
+            }
+            s += step;
+        }
+        if let Some(c) = hit_cell {
+            grid.add(c, p.hit_logodds);
+        }
+    }
+
+    /// Calls `f(x, y)` with the robot-frame obstacle points for the
+    /// governor (see the module documentation), nearest rings first, until
+    /// `f` returns `false`. `keep_radius_m` is the governor's.
+    pub fn obstacles(
+        &self,
+        p: &MapParams,
+        pose: &OdomPose,
+        keep_radius_m: f64,
+        mut f: impl FnMut(f64, f64) -> bool,
+    ) {
+        let g = &self.grid;
+        let cell = g.cell_m();
+        let (rx, ry) = g.cell_of(pose.x_m, pose.y_m);
+        let rings = (p.reach_m / cell).ceil() as i64 + 1;
+        let reach2 = p.reach_m * p.reach_m;
+        let shift = cell * std::f64::consts::FRAC_1_SQRT_2;
+        let near = p.guard.map_or(0, |(_, n)| (n / cell).ceil() as i64);
+        let band = p
+            .guard
+            .map(|(b, _)| (keep_radius_m - cell, keep_radius_m + b));
+        let (sn, cs) = pose.heading_rad.sin_cos();
+        let mut visit = |c: (i64, i64)| -> bool {
+            let (cx, cy) = g.centre(c);
+            let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
+            let d2 = dx * dx + dy * dy;
+            if d2 > reach2 {
+                return true;
+            }
+            let counts = match g.state(c) {
+                Cell::Occupied => true,
+                Cell::Free => false,
+                Cell::Unknown => band.is_some_and(|(lo, hi)| {
+                    let d = d2.sqrt();
+                    let (x, y) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+                    d >= lo
+                        && d <= hi
+                        && y.atan2(x).abs() >= p.guard_min_bearing_rad
+                        && near_occupied(g, c, near)
+                }),
+            };
+            if !counts {
+                return true;
+            }
+            let d = d2.sqrt().max(1e-9);
+            let k = (d - shift).max(0.0) / d;
+            let (ox, oy) = (pose.x_m + dx * k, pose.y_m + dy * k);
+            let (x, y) = pose.to_robot(ox, oy);
+            f(x, y)
+        };
+        if !visit((rx, ry)) {
+            return;
+        }
+        for k in 1..=rings {
+            for i in -k..=k {
+                for c in [(rx + i, ry - k), (rx + i, ry + k)] {
+                    if !visit(c) {
+                        return;
+                    }
+                }
+            }
+            for j in (-k + 1)..k {
+                for c in [(rx - k, ry + j), (rx + k, ry + j)] {
+                    if !visit(c) {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Whether an occupied cell lies within `k` cells (Chebyshev) of `c`.
+fn near_occupied(g: &OccupancyGrid, c: (i64, i64), k: i64) -> bool {
+    for i in -k..=k {
+        for j in -k..=k {
+            if g.state((c.0 + i, c.1 + j)) == Cell::Occupied {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests;

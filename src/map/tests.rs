@@ -1,0 +1,184 @@
+use super::*;
+
+fn params() -> MapParams {
+    MapParams {
+        cell_m: 0.04,
+        hit_logodds: 0.85,
+        free_logodds: 0.4,
+        decay_time_s: 30.0,
+        reach_m: 1.0,
+        guard: Some((0.12, 0.2)),
+        guard_min_bearing_rad: 30f64.to_radians(),
+        min_range_m: 0.04,
+        max_range_m: 0.8,
+    }
+}
+
+/// A sensor at the centre looking along `deg`.
+fn sensor(deg: f64) -> SensorPose {
+    SensorPose {
+        x_m: 0.0,
+        y_m: 0.0,
+        beam_rad: deg.to_radians(),
+    }
+}
+
+fn at(m: &ObstacleMap, x: f64, y: f64) -> Cell {
+    let g = m.grid();
+    g.state(g.cell_of(x, y))
+}
+
+#[test]
+fn a_hit_marks_its_cell_and_frees_the_beam_before_it() {
+    let p = params();
+    let mut m = ObstacleMap::new(p.cell_m);
+    let o = OdomPose::default();
+    m.update(&p, &o, &[IrReading::at(0.5)], &[0.0], &[sensor(0.0)], 0.005);
+    assert_eq!(at(&m, 0.5, 0.001), Cell::Occupied);
+    for x in [0.05, 0.2, 0.4] {
+        assert_eq!(at(&m, x, 0.001), Cell::Free, "{x}");
+    }
+    assert_eq!(at(&m, 0.6, 0.001), Cell::Unknown, "beyond the hit");
+    assert_eq!(at(&m, 0.2, 0.3), Cell::Unknown, "off the beam");
+}
+
+#[test]
+fn nothing_seen_frees_to_the_range_and_fold_back_frees_nothing() {
+    let p = params();
+    let mut m = ObstacleMap::new(p.cell_m);
+    let o = OdomPose::default();
+    m.update(
+        &p,
+        &o,
+        &[IrReading::clear()],
+        &[0.0],
+        &[sensor(90.0)],
+        0.005,
+    );
+    assert_eq!(at(&m, 0.001, 0.7), Cell::Free);
+    assert_eq!(at(&m, 0.001, 0.9), Cell::Unknown);
+    // Below the 4 cm minimum the sensor folds back: "something very close",
+    // no free space claimed.
+    let mut f = ObstacleMap::new(p.cell_m);
+    f.update(
+        &p,
+        &o,
+        &[IrReading::at(0.01)],
+        &[0.0],
+        &[sensor(0.0)],
+        0.005,
+    );
+    assert_eq!(at(&f, 0.041, 0.001), Cell::Occupied);
+    assert_eq!(at(&f, 0.001, 0.001), Cell::Unknown);
+}
+
+#[test]
+fn a_reading_is_integrated_once_and_dropouts_change_nothing() {
+    let p = params();
+    let mut m = ObstacleMap::new(p.cell_m);
+    let o = OdomPose::default();
+    let s = [sensor(0.0)];
+    let c = m.grid().cell_of(0.5, 0.001);
+    m.update(&p, &o, &[IrReading::at(0.5)], &[0.0], &s, 0.005);
+    let once = m.grid().logodds(c);
+    // The same sample again (its age grew by dt): not a new measurement.
+    m.update(&p, &o, &[IrReading::at(0.5)], &[0.005], &s, 0.005);
+    assert!((m.grid().logodds(c) - once).abs() < 1e-3);
+    m.update(&p, &o, &[IrReading::missing()], &[0.0], &s, 0.005);
+    assert!((m.grid().logodds(c) - once).abs() < 1e-3);
+    // A new sample adds.
+    m.update(&p, &o, &[IrReading::at(0.5)], &[0.0], &s, 0.005);
+    assert!(m.grid().logodds(c) > once + 0.5);
+}
+
+#[test]
+fn the_map_follows_the_pose_into_the_odometry_frame() {
+    let p = params();
+    let mut m = ObstacleMap::new(p.cell_m);
+    let pose = OdomPose {
+        x_m: 1.0,
+        y_m: 2.0,
+        heading_rad: std::f64::consts::FRAC_PI_2,
+    };
+    m.update(
+        &p,
+        &pose,
+        &[IrReading::at(0.5)],
+        &[0.0],
+        &[sensor(0.0)],
+        0.005,
+    );
+    assert_eq!(at(&m, 1.001, 2.5), Cell::Occupied);
+}
+
+/// A box face 0.55 m to the left, seen by beams at 50°–57°.
+fn face_map(p: &MapParams) -> ObstacleMap {
+    let mut m = ObstacleMap::new(p.cell_m);
+    let o = OdomPose::default();
+    for k in 0..8 {
+        let deg = 50.0 + f64::from(k);
+        let d = 0.55 / deg.to_radians().sin();
+        m.update(p, &o, &[IrReading::at(d)], &[0.0], &[sensor(deg)], 0.005);
+    }
+    m
+}
+
+#[test]
+fn issue_12_unknown_cells_beside_a_seen_face_are_guarded() {
+    let p = params();
+    let m = face_map(&p);
+    let o = OdomPose::default();
+    let keep = 0.37;
+    // Points within the guard band (the face itself is farther).
+    let near = |p: &MapParams| {
+        let (mut all, mut band) = (0, 0);
+        m.obstacles(p, &o, keep, |x, y| {
+            all += 1;
+            band += usize::from(x.hypot(y) < keep + 0.125);
+            true
+        });
+        (all, band)
+    };
+    let off = MapParams { guard: None, ..p };
+    let (all_off, band_off) = near(&off);
+    assert!(all_off >= 4, "the face itself: {all_off}");
+    assert_eq!(band_off, 0);
+    let (_, band_on) = near(&p);
+    assert!(band_on > 0, "the unknown corner beside the face");
+    // Nothing seen: nothing guarded.
+    let empty = ObstacleMap::new(p.cell_m);
+    let mut n = 0;
+    empty.obstacles(&p, &o, keep, |_, _| {
+        n += 1;
+        true
+    });
+    assert_eq!(n, 0);
+}
+
+#[test]
+fn obstacles_come_nearest_first_and_stop_when_asked() {
+    let p = MapParams {
+        guard: None,
+        ..params()
+    };
+    let mut m = ObstacleMap::new(p.cell_m);
+    let o = OdomPose::default();
+    for (deg, d) in [(0.0, 0.7), (90.0, 0.3), (180.0, 0.5)] {
+        m.update(&p, &o, &[IrReading::at(d)], &[0.0], &[sensor(deg)], 0.005);
+    }
+    let mut seen = Vec::new();
+    m.obstacles(&p, &o, 0.37, |x, y| {
+        seen.push(x.hypot(y));
+        true
+    });
+    assert_eq!(seen.len(), 3, "{seen:?}");
+    assert!(seen.windows(2).all(|w| w[0] <= w[1] + 0.06), "{seen:?}");
+    // Every point is no farther than the true hit (moved towards the robot).
+    assert!(seen[0] <= 0.3 + 1e-9 && seen[0] > 0.3 - 0.07, "{seen:?}");
+    let mut first = 0;
+    m.obstacles(&p, &o, 0.37, |_, _| {
+        first += 1;
+        false
+    });
+    assert_eq!(first, 1);
+}

@@ -1,0 +1,60 @@
+use super::*;
+
+fn params() -> RandomParams {
+    RandomParams {
+        body_radius_m: 0.32,
+        ..RandomParams::default()
+    }
+}
+
+#[test]
+fn issue_12_every_class_gives_valid_solvable_layouts_of_its_kind() {
+    let p = params();
+    for class in RandomClass::ALL {
+        for index in 0..12 {
+            let s = class_scenario(class, 5, index, &p, 0.5).unwrap();
+            assert!(solvable(&s, &p, 0.5), "{}", s.name);
+            assert!(s.name.starts_with(class.label()));
+            let n = s.obstacles.len();
+            match class {
+                RandomClass::Concave => assert!((2..=3).contains(&n), "{}: {n}", s.name),
+                RandomClass::Corridor | RandomClass::WallGap => assert_eq!(n, 2, "{}", s.name),
+                RandomClass::Clutter => assert!((4..=7).contains(&n), "{}: {n}", s.name),
+                RandomClass::ModelError => {
+                    assert!((0.7..=1.3).contains(&s.plant.mass_scale));
+                    assert!(s.sensors.ir_dropout_prob <= 0.1);
+                }
+                RandomClass::Mixed => assert!(n <= 3),
+            }
+            // Round trip through TOML (what `--scenario FILE` reads).
+            let back = Scenario::from_toml(&s.to_toml(), &s.name).unwrap();
+            assert_eq!(&back, &s);
+        }
+    }
+}
+
+#[test]
+fn issue_12_class_layouts_are_deterministic_per_seed_and_index() {
+    let p = params();
+    for class in RandomClass::ALL {
+        let a = class_scenario(class, 3, 7, &p, 0.5).unwrap();
+        assert_eq!(a, class_scenario(class, 3, 7, &p, 0.5).unwrap());
+        assert_ne!(a, class_scenario(class, 3, 8, &p, 0.5).unwrap());
+    }
+}
+
+#[test]
+fn issue_12_an_unknown_class_and_impossible_constraints_are_named() {
+    let e = "spiral".parse::<RandomClass>().unwrap_err();
+    assert!(e.to_string().contains("spiral") && e.to_string().contains("wall-gap"));
+    assert_eq!("wall-gap".parse::<RandomClass>(), Ok(RandomClass::WallGap));
+    // A body too wide for every gap: wall-gap cannot be met.
+    let fat = RandomParams {
+        body_radius_m: 0.7,
+        ..params()
+    };
+    match class_scenario(RandomClass::WallGap, 1, 0, &fat, 0.5) {
+        Err(ClassError::Unsolvable { class, .. }) => assert_eq!(class, "wall-gap"),
+        other => panic!("{other:?}"),
+    }
+}
