@@ -1,7 +1,8 @@
 //! Issue 11/12: the three random layouts whose box corner, lying between the
 //! infrared beams (30°–70° off the heading) while the robot turned, met the
-//! body's flank. The occupancy grid's unknown-space guard keeps the body off
-//! it; with the guard off (the state before issue 12) they collide.
+//! body's flank when the governor read the obstacle memory (main at
+//! 0adcabf: 3 collisions). With the governor reading the occupancy grid
+//! (shipped `[map]`, unknown-space guard off or on) none of them collides.
 
 #![allow(clippy::unwrap_used)]
 

@@ -48,7 +48,9 @@ pub struct MapConfig {
     /// occupied cells, m.
     pub reach_m: f64,
     /// Treat unknown cells (never seen free) near the body as obstacles
-    /// when they lie near something seen: a corner between the beams.
+    /// when they lie near something seen: a corner between the beams. Off
+    /// by default: on, it cost Table II cells and random-benchmark
+    /// settles (BENCHMARKS.md, issue 12).
     pub guard_unknown: bool,
     /// How far beyond the governor's keep radius an unknown cell counts, m.
     pub guard_band_m: f64,
@@ -65,9 +67,9 @@ impl Default for MapConfig {
             free_logodds: 0.4,
             decay_time_s: 30.0,
             reach_m: 1.0,
-            guard_unknown: true,
+            guard_unknown: false,
             guard_band_m: 0.12,
-            guard_near_m: 0.2,
+            guard_near_m: 0.1,
         }
     }
 }
