@@ -21,6 +21,8 @@ pub mod localize;
 pub mod pilot;
 pub mod plot;
 pub mod protocol;
+pub mod record;
+pub mod replay;
 pub mod rt;
 pub mod safety;
 pub mod sim;

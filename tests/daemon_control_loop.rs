@@ -78,6 +78,7 @@ impl Rig {
             replies: rep_p,
             config: cfg_take,
             status: status_w,
+            record: phonotaxis::record::TickTap::off(),
         };
         let mut core = ControlCore::new(cfg, CanProfile::from_config(&can).unwrap(), false);
         let (c2, s2, d2) = (

@@ -29,7 +29,7 @@ pub fn classify(err: &anyhow::Error) -> Exit {
                     return Exit::Unavailable;
                 }
                 D::Pilot(_) | D::Localizer(_) | D::Protocol(_) => return Exit::Config,
-                D::Socket(_) | D::Start(_) => return Exit::Unavailable,
+                D::Socket(_) | D::Start(_) | D::Record(_) => return Exit::Unavailable,
             }
         }
         if let Some(e) = cause.downcast_ref::<crate::sim::ScenarioError>() {

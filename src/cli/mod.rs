@@ -15,6 +15,7 @@ pub mod exit;
 pub mod localize;
 mod logging;
 pub mod paths;
+mod replay;
 mod run;
 mod run_sim;
 mod sim_node;
@@ -49,6 +50,9 @@ enum Command {
     Run(run::Args),
     /// Talk to a running daemon over its control socket.
     Ctl(ctl::Args),
+    /// Feed a recording's CAN frames and audio through the control core
+    /// again and report where the setpoints differ from the recorded ones.
+    Replay(replay::Args),
     /// The robot's hardware, simulated in real time on a CAN interface and
     /// an ALSA playback device (the HIL rig's other end).
     SimNode(sim_node::Args),
@@ -70,6 +74,7 @@ pub fn main() -> ExitCode {
         Command::Localize(a) => localize::run(&a),
         Command::Run(a) => run::run(&a),
         Command::Ctl(a) => ctl::run(&a),
+        Command::Replay(a) => replay::run(&a),
         Command::SimNode(a) => sim_node::run(&a),
     };
     match result {

@@ -46,6 +46,10 @@ pub struct Args {
     /// Arm the wheels at launch (overrides `[daemon] autostart`).
     #[arg(long)]
     pub autostart: bool,
+    /// Record the run to this MCAP file (overrides `[telemetry] record`;
+    /// docs/recording.md).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// Loads the configuration and applies the command-line overrides.
@@ -63,6 +67,9 @@ fn load(args: &Args) -> anyhow::Result<(Config, Option<PathBuf>)> {
     }
     if args.autostart {
         config.daemon.autostart = true;
+    }
+    if let Some(r) = &args.record {
+        config.telemetry.record = r.display().to_string();
     }
     let errors = config.check();
     if !errors.is_empty() {

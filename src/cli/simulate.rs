@@ -87,8 +87,9 @@ pub struct Args {
     /// Image format of `--plot`.
     #[arg(long, value_enum, default_value = "png", requires = "plot")]
     plot_format: PlotFormat,
-    /// Write the time series of a scenario run as CSV.
-    #[arg(long, value_name = "FILE.csv")]
+    /// Write the time series of a scenario run as CSV, or (`.mcap`) the
+    /// run as a recording with the ground truth (docs/recording.md).
+    #[arg(long, value_name = "FILE.csv|FILE.mcap")]
     record: Option<PathBuf>,
     /// Threads for batches (default: all cores).
     #[arg(long)]
@@ -319,12 +320,19 @@ fn scenario_run(
     lp: &LoopParams,
     out: &mut String,
 ) -> anyhow::Result<()> {
+    let mcap = a
+        .record
+        .as_deref()
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"));
     let lp = LoopParams {
-        trace: a.plot.is_some() || a.record.is_some(),
+        trace: a.plot.is_some() || (a.record.is_some() && mcap.is_none()),
         ..*lp
     };
-    let (summary, trace) = runner::run_scenario(cfg, s, &lp)?;
-    if let (Some(path), Some(t)) = (&a.record, &trace) {
+    let (summary, trace) = match mcap {
+        Some(path) => run_recorded(cfg, s, &lp, path)?,
+        None => runner::run_scenario(cfg, s, &lp)?,
+    };
+    if let (Some(path), Some(t), None) = (&a.record, &trace, mcap) {
         let f = std::fs::File::create(path)
             .with_context(|| format!("cannot create {}", path.display()))?;
         t.write_csv(std::io::BufWriter::new(f))
@@ -637,4 +645,23 @@ fn random_json(pilot: &str, seed: u64, results: &[RandomResult]) -> serde_json::
         "classes": classes,
         "totals": runner::random_totals(results),
     })
+}
+
+/// Runs `scenario` in lockstep, recording it to `path` (`--record X.mcap`).
+fn run_recorded(
+    cfg: &Config,
+    scenario: &Scenario,
+    lp: &LoopParams,
+    path: &Path,
+) -> anyhow::Result<(RunSummary, Option<crate::sim::record::Trace>)> {
+    use crate::record::sim::{SimRecording, world_json};
+    let mut l = crate::sim::Lockstep::new(cfg, scenario, lp)?;
+    let (world, points) = world_json(l.world());
+    let rec = SimRecording::create(path, cfg, l.onboard_params(), &world, points)?;
+    l.record_to(rec);
+    let summary = l.run();
+    if let Some(r) = l.take_recording() {
+        r.finish()?;
+    }
+    Ok((summary, l.take_trace()))
 }

@@ -53,6 +53,8 @@ pub struct Config {
     pub socket: SocketConfig,
     /// Start-up behaviour.
     pub daemon: DaemonConfig,
+    /// Recording and the live view (issue 15).
+    pub telemetry: crate::record::TelemetryConfig,
 }
 
 impl Validate for Config {
@@ -67,6 +69,7 @@ impl Validate for Config {
         v.section("control", |v| self.control.validate(v));
         v.section("socket", |v| self.socket.validate(v));
         v.section("daemon", |v| self.daemon.validate(v));
+        v.section("telemetry", |v| self.telemetry.validate(v));
         // Across sections: the infrared node reports one reading per
         // configured sensor, in the order of the robot's sensor list.
         if usize::from(self.can.ir_sensor_count) != self.robot.ir_sensors.len() {

@@ -23,6 +23,7 @@ use super::can::{CanIoError, CanRx, CanTx};
 use super::control_loop::LoopStats;
 use super::sensors::{FrameOutcome, SensorHub, SensorSnapshot};
 use crate::clock::Clock;
+use crate::record::tap::{CanEvent, CanTap};
 use crate::rt::{Counter, latest, mailbox};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -50,6 +51,7 @@ pub type PortPair = (Box<dyn CanRx>, Box<dyn CanTx>);
 pub fn run_can_rx(
     mut open: impl FnMut() -> Result<PortPair, CanIoError>,
     hub: &mut SensorHub,
+    tap: &mut CanTap,
     tx_poster: &mut mailbox::Poster<Box<dyn CanTx>>,
     out: &mut latest::Writer<SensorSnapshot>,
     clock: &dyn Clock,
@@ -65,6 +67,7 @@ pub fn run_can_rx(
             Err(_) => {
                 stats.open_failures.inc();
                 hub.set_link_down(true);
+                tap.push(CanEvent::Link(true, clock.now()));
                 out.publish(*hub.snapshot());
                 sleep_checking(clock, backoff, shutdown);
                 backoff = (backoff * 2).min(backoff_max);
@@ -75,6 +78,7 @@ pub fn run_can_rx(
         tx_poster.post(tx);
         loop_stats.tx_down.store(false, Ordering::Relaxed);
         hub.set_link_down(false);
+        tap.push(CanEvent::Link(false, clock.now()));
         out.publish(*hub.snapshot());
         let mut delivered = false;
         while !shutdown.load(Ordering::Relaxed) {
@@ -85,6 +89,7 @@ pub fn run_can_rx(
                         backoff = Duration::from_millis(100);
                     }
                     stats.frames.inc();
+                    tap.push(CanEvent::Rx(frame, t));
                     if hub.on_frame(&frame, t) == FrameOutcome::Bus {
                         stats.error_frames.inc();
                     }
@@ -101,6 +106,7 @@ pub fn run_can_rx(
             }
         }
         hub.set_link_down(true);
+        tap.push(CanEvent::Link(true, clock.now()));
         out.publish(*hub.snapshot());
         if !delivered && !shutdown.load(Ordering::Relaxed) {
             // Down right after opening (ENETDOWN on a down interface):

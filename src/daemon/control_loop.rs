@@ -28,6 +28,7 @@ use super::state::{Command, Faults, Refused, RunState};
 use crate::clock::{Clock, Time};
 use crate::localize::Estimate;
 use crate::protocol::can::Mode;
+use crate::record::{TickRecord, TickTap};
 use crate::rt::{Counter, Histogram, latest, mailbox};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -101,6 +102,8 @@ pub struct ControlPorts {
     pub config: mailbox::Taker<CoreConfig>,
     /// Status after each tick.
     pub status: latest::Writer<ControlStatus>,
+    /// The recorder's queue (issue 15); [`TickTap::off`] records nothing.
+    pub record: TickTap,
 }
 
 /// A transmit port that is not connected (before the first open).
@@ -185,12 +188,14 @@ pub fn run_control(
         if late > period {
             stats.overruns.inc();
         }
-        if ports.config.take_into(&mut live_cfg) {
+        let config_changed = ports.config.take_into(&mut live_cfg);
+        if config_changed {
             core.set_config(live_cfg);
         }
         // A reopened port: the old one goes back through the mailbox to be
         // closed on the receive thread, so nothing is freed here.
-        if ports.tx_replace.take_into(&mut ports.tx) {
+        let port_replaced = ports.tx_replace.take_into(&mut ports.tx);
+        if port_replaced {
             tx_failed = false;
             core.port_replaced();
         }
@@ -220,7 +225,7 @@ pub fn run_control(
             }
         }
         let sound = ports.sound.read();
-        let out = core.tick(TickIn {
+        let tin = TickIn {
             now: woke,
             sensors: &sensors,
             estimate: sound.as_ref(),
@@ -231,7 +236,15 @@ pub fn run_control(
             } else {
                 Faults::NONE
             },
-        });
+        };
+        let out = core.tick(tin);
+        tap_tick(
+            &mut ports.record,
+            core,
+            &tin,
+            &out,
+            [port_replaced, config_changed],
+        );
         tx_failed = send_all(ports, out.frames.as_slice(), stats);
         ports.status.publish(out.status);
         if let (Some(id), Some(result)) = (command_id, out.reply) {
@@ -273,14 +286,42 @@ fn final_zero(core: &mut ControlCore, ports: &mut ControlPorts, now: Time, stats
     let sensors = ports.sensors.read();
     let moving = matches!(core.state(), RunState::Running | RunState::Stopping);
     let cmd = if moving { Some(Command::EStop) } else { None };
-    let out = core.tick(TickIn {
+    let tin = TickIn {
         now,
         sensors: &sensors,
         estimate: None,
         command: cmd,
         tx_failed: false,
         extra_faults: Faults::NONE,
-    });
+    };
+    let out = core.tick(tin);
+    tap_tick(&mut ports.record, core, &tin, &out, [false, false]);
     send_all(ports, out.frames.as_slice(), stats);
     ports.status.publish(out.status);
+}
+
+/// Hands a tick to the recorder (issue 15): a copy into a bounded queue,
+/// skipped at one atomic load when nothing records.
+fn tap_tick(
+    tap: &mut TickTap,
+    core: &ControlCore,
+    tin: &TickIn<'_>,
+    out: &super::control::TickOut,
+    [port_replaced, config_changed]: [bool; 2],
+) {
+    if tap.is_recording() {
+        tap.push(&TickRecord {
+            now: tin.now,
+            command: tin.command,
+            tx_failed: tin.tx_failed,
+            extra_faults: tin.extra_faults,
+            port_replaced,
+            config_changed,
+            sensors: *tin.sensors,
+            estimate_t: tin.estimate.map(|e| e.t),
+            status: out.status,
+            pilot: core.pilot().status(),
+            frames: out.frames,
+        });
+    }
 }

@@ -40,6 +40,8 @@ use crate::clock::{Clock, Time};
 use crate::config::Config;
 use crate::localize::{Estimate, LocalizeError, Localizer};
 use crate::protocol::can::{CanProfile, Mode, ProtocolError};
+use crate::record::tap::AudioFormat;
+use crate::record::{AudioTap, RecordError, RecorderOptions, recorder};
 use crate::rt::{latest, mailbox};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -102,6 +104,9 @@ pub enum DaemonError {
     /// A thread panicked.
     #[error("the {0} thread panicked; wheels were zeroed")]
     Panicked(&'static str),
+    /// The recorder thread could not start.
+    #[error(transparent)]
+    Record(#[from] RecordError),
 }
 
 impl std::fmt::Debug for dyn Clock {
@@ -115,6 +120,7 @@ struct LocalizerSink {
     localizer: Localizer,
     swap: mailbox::Taker<Localizer>,
     out: latest::Writer<Option<Estimate>>,
+    tap: AudioTap,
 }
 
 impl BlockSink for LocalizerSink {
@@ -122,6 +128,24 @@ impl BlockSink for LocalizerSink {
         // A retuned localizer takes over at a block boundary.
         if self.swap.take_into(&mut self.localizer) {
             self.localizer.reset();
+        }
+        let n = match block {
+            AudioBlock::I16(s) => s.len(),
+            AudioBlock::I32(s) => s.len(),
+            AudioBlock::F32(s) => s.len(),
+        };
+        match block {
+            AudioBlock::I16(s) => {
+                let w = s.iter().map(|&x| i32::from(x));
+                self.tap.block(t_first, AudioFormat::I16, n, w);
+            }
+            AudioBlock::I32(s) => self
+                .tap
+                .block(t_first, AudioFormat::I32, n, s.iter().copied()),
+            AudioBlock::F32(s) => {
+                let w = s.iter().map(|x| x.to_bits() as i32);
+                self.tap.block(t_first, AudioFormat::F32, n, w);
+            }
         }
         let out = &mut self.out;
         let mut publish = |e: &Estimate| out.publish(Some(*e));
@@ -133,6 +157,7 @@ impl BlockSink for LocalizerSink {
     }
 
     fn gap(&mut self) {
+        self.tap.gap();
         self.localizer.reset();
     }
 }
@@ -196,6 +221,23 @@ pub fn run(
 
     let stats = Arc::new(Stats::default());
     let locked = cfg.control.lock_memory && rtsched::lock_all_memory().is_ok();
+    // The recorder (issue 15) starts first, so `--record` sees the first
+    // frame and tick; a failure to open the file only ends the recording.
+    let rec = recorder::spawn_recorder(
+        RecorderOptions {
+            max_file_bytes: u64::from(cfg.telemetry.record_max_file_mb) * 1_000_000,
+            open: recorder::file_sink(),
+        },
+        Arc::clone(&stats.record),
+    )?;
+    if !cfg.telemetry.record.is_empty() {
+        rec.control.start(
+            PathBuf::from(&cfg.telemetry.record),
+            serde_json::to_string(&cfg).ok(),
+        )?;
+        recorder::wait_started(&stats.record, Duration::from_secs(2));
+    }
+    let (record_control, mut can_tap) = (rec.control, rec.can);
 
     // Queues between the threads.
     let (sensors_w, sensors_r) = latest::channel(SensorSnapshot::default());
@@ -220,6 +262,7 @@ pub fn run(
             localizer,
             swap: loc_take,
             out: sound_w,
+            tap: rec.audio,
         };
         spawn("audio", &stats, shutdown, move || {
             run_capture(&mut open, &mut sink, &*clock, &st.audio, &sd, backoff);
@@ -236,6 +279,7 @@ pub fn run(
             run_can_rx(
                 &mut open,
                 &mut hub,
+                &mut can_tap,
                 &mut tx_post,
                 &mut out,
                 &*clock,
@@ -262,6 +306,7 @@ pub fn run(
             replies: rep_p,
             config: core_take,
             status: status_w,
+            record: rec.tick,
         };
         spawn("control", &stats, shutdown, move || {
             let fifo = priority > 0 && rtsched::set_fifo_priority(priority).is_ok();
@@ -343,6 +388,9 @@ pub fn run(
     io_stop.store(true, Ordering::SeqCst);
     let audio_result = audio.join();
     let can_result = can_rx.join();
+    // Every thread has stopped: the recorder writes what is queued and
+    // finishes the file.
+    record_control.shutdown();
     if control_result.is_err() {
         if let Some(tx) = backend.emergency_tx.as_mut() {
             emergency_zero(&cfg, tx.as_mut());

@@ -59,6 +59,7 @@ use crate::config::{Config, SampleFormat};
 use crate::daemon::sensors::Stamped;
 use crate::daemon::state::RunState;
 use crate::localize::LocalizerConfig;
+use crate::record::sim::{OnboardParams, SimRecording, Truth};
 
 /// Why a run could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -187,7 +188,13 @@ struct Capture {
 impl Capture {
     /// Quantizes `frames` interleaved frames of `src` into periods and
     /// hands each full one to `onboard`.
-    fn take(&mut self, src: &[f32], frames: usize, onboard: &mut Onboard) {
+    fn take(
+        &mut self,
+        src: &[f32],
+        frames: usize,
+        onboard: &mut Onboard,
+        rec: &mut Option<SimRecording>,
+    ) {
         let mut i = 0;
         while i < frames {
             let take = (self.period - self.len).min(frames - i);
@@ -218,6 +225,11 @@ impl Capture {
             if self.len == self.period {
                 let ns = u128::from(self.first_frame) * 1_000_000_000 / u128::from(self.fs);
                 let t_first = Time::from_nanos(ns as u64);
+                match (self.format, rec.as_mut()) {
+                    (SampleFormat::S16LE, Some(r)) => r.audio_i16(&self.s16, t_first),
+                    (SampleFormat::S32LE, Some(r)) => r.audio_i32(&self.s32, t_first),
+                    (_, None) => {}
+                }
                 match self.format {
                     SampleFormat::S16LE => onboard.hear_i16(&self.s16, t_first),
                     SampleFormat::S32LE => onboard.hear_i32(&self.s32, t_first),
@@ -243,6 +255,8 @@ pub struct Lockstep {
     faulted_steps: u64,
     trace: Option<Trace>,
     done: Option<RunSummary>,
+    onboard_params: OnboardParams,
+    rec: Option<SimRecording>,
 }
 
 fn ns(s: f64) -> u64 {
@@ -258,6 +272,11 @@ impl Lockstep {
         let localizer = hw.calibrated(&cfg.localizer, lp);
         let counts = hw.encoder_params().counts_per_wheel_rev();
         let onboard = Onboard::new(cfg, &localizer, fs, counts)?;
+        let onboard_params = OnboardParams {
+            localizer,
+            rate_hz: fs,
+            counts_per_wheel_rev: counts,
+        };
         let rate = cfg.control.rate_hz;
         let period = cfg.audio.period_frames as usize;
         let trace = lp
@@ -284,7 +303,24 @@ impl Lockstep {
             faulted_steps: 0,
             trace,
             done: None,
+            onboard_params,
+            rec: None,
         })
+    }
+
+    /// What the onboard computer was built with (for recordings).
+    pub fn onboard_params(&self) -> &OnboardParams {
+        &self.onboard_params
+    }
+
+    /// Records the rest of the run into `rec` (issue 15).
+    pub fn record_to(&mut self, rec: SimRecording) {
+        self.rec = Some(rec);
+    }
+
+    /// The recording, to finish it.
+    pub fn take_recording(&mut self) -> Option<SimRecording> {
+        self.rec.take()
     }
 
     /// Simulated time now.
@@ -356,6 +392,18 @@ impl Lockstep {
             self.measurements.encoder_counts = self.hw.read_encoders();
             let st = self.onboard.tick(now, &self.measurements);
             self.wheels_radps = st.desired_radps;
+            if let Some(r) = self.rec.as_mut() {
+                let pose = self.hw.plant().state().pose;
+                let (distance_m, bearing_rad) = self.hw.to_speaker();
+                let truth = Truth {
+                    x_m: pose.x_m,
+                    y_m: pose.y_m,
+                    heading_rad: pose.heading_rad,
+                    bearing_rad,
+                    distance_m,
+                };
+                r.tick(now, &self.measurements, st, &truth);
+            }
             if !st.active.is_empty() || st.state == RunState::Fault {
                 self.faulted_steps += 1;
             }
@@ -367,10 +415,10 @@ impl Lockstep {
             }
         }
         let wheels = self.wheels_radps;
-        let (capture, onboard) = (&mut self.capture, &mut self.onboard);
-        let end = self
-            .hw
-            .advance(wheels, |block, frames| capture.take(block, frames, onboard))?;
+        let (capture, onboard, rec) = (&mut self.capture, &mut self.onboard, &mut self.rec);
+        let end = self.hw.advance(wheels, |block, frames| {
+            capture.take(block, frames, onboard, rec)
+        })?;
         self.done = Some(RunSummary {
             outcome: end.outcome,
             time_s: end.time_s,

@@ -128,6 +128,10 @@ pub fn status_json(
         }),
     );
     m.insert(
+        "record".into(),
+        crate::record::recorder::status_json(&stats.record),
+    );
+    m.insert(
         "socket".into(),
         json!({
             "connections": stats.socket.connections.get(),

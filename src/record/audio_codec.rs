@@ -1,0 +1,319 @@
+//! Lossless compression of one stereo audio period: FLAC's fixed linear
+//! predictors with a Rice-coded residual.
+//!
+//! Algorithm, per channel of a period: try the fixed polynomial predictors
+//! of order 0–3 (x̂ₙ = 0, xₙ₋₁, 2xₙ₋₁ − xₙ₋₂, 3xₙ₋₁ − 3xₙ₋₂ + xₙ₋₃), keep the
+//! one with the smallest sum of absolute residuals, choose the Rice
+//! parameter k from the mean absolute residual, and write: the order (2
+//! bits), k (6 bits), the `order` warm-up samples verbatim (32 bits each),
+//! then each zigzag-mapped residual as a unary quotient and k low bits. A
+//! quotient of [`ESCAPE_Q`] or more is written as `ESCAPE_Q` ones followed
+//! by the residual's 64 raw bits, so no input can blow up the output.
+//!
+//! Format of a message: `version: u8 = 1`, `format: u8` (0 = S16, 1 = S32,
+//! 2 = f32 bit patterns), `frames: u32 LE`, then the two channels' bit
+//! streams, each padded to a byte. Channel 0 is the LEFT microphone.
+//!
+//! Invariants: `decode(encode(x)) == x` for every input (property-tested);
+//! arithmetic is in i64, so order-3 residuals of i32 samples cannot
+//! overflow. Nothing here is tuned to a recording.
+
+use super::RecordError;
+
+/// Sample format of an encoded period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SampleFormat {
+    /// Signed 16 bit.
+    I16 = 0,
+    /// Signed 32 bit.
+    I32 = 1,
+    /// IEEE f32, stored as its bit pattern.
+    F32Bits = 2,
+}
+
+/// Quotients from here on are escaped to raw 64-bit residuals.
+const ESCAPE_Q: u64 = 32;
+
+struct BitWriter<'a> {
+    out: &'a mut Vec<u8>,
+    acc: u64,
+    n: u32,
+}
+
+impl<'a> BitWriter<'a> {
+    fn new(out: &'a mut Vec<u8>) -> Self {
+        BitWriter { out, acc: 0, n: 0 }
+    }
+    /// Writes the low `bits` bits of `v` (bits ≤ 32), most significant first.
+    fn put(&mut self, v: u64, bits: u32) {
+        debug_assert!(bits <= 32);
+        if bits == 0 {
+            return;
+        }
+        self.acc = (self.acc << bits) | (v & ((1u64 << bits) - 1));
+        self.n += bits;
+        while self.n >= 8 {
+            self.n -= 8;
+            self.out.push((self.acc >> self.n) as u8);
+        }
+    }
+    fn put64(&mut self, v: u64) {
+        self.put(v >> 32, 32);
+        self.put(v & 0xFFFF_FFFF, 32);
+    }
+    fn ones(&mut self, mut count: u64) {
+        while count >= 32 {
+            self.put(0xFFFF_FFFF, 32);
+            count -= 32;
+        }
+        self.put((1u64 << count) - 1, count as u32);
+    }
+    fn finish(mut self) {
+        if self.n > 0 {
+            let pad = 8 - self.n;
+            self.put(0, pad);
+        }
+    }
+}
+
+struct BitReader<'a> {
+    data: &'a [u8],
+    pos_bits: usize,
+}
+
+impl<'a> BitReader<'a> {
+    fn bit(&mut self) -> Result<u64, RecordError> {
+        let byte = self
+            .data
+            .get(self.pos_bits / 8)
+            .ok_or(RecordError::Audio("truncated bit stream"))?;
+        let b = (byte >> (7 - (self.pos_bits % 8))) & 1;
+        self.pos_bits += 1;
+        Ok(u64::from(b))
+    }
+    fn get(&mut self, bits: u32) -> Result<u64, RecordError> {
+        let mut v = 0u64;
+        for _ in 0..bits {
+            v = (v << 1) | self.bit()?;
+        }
+        Ok(v)
+    }
+    fn align(&mut self) {
+        self.pos_bits = self.pos_bits.div_ceil(8) * 8;
+    }
+}
+
+fn zigzag(r: i64) -> u64 {
+    ((r << 1) ^ (r >> 63)) as u64
+}
+
+fn unzigzag(u: u64) -> i64 {
+    ((u >> 1) as i64) ^ -((u & 1) as i64)
+}
+
+fn predict(x: &[i64], n: usize, order: usize) -> i64 {
+    match order {
+        0 => 0,
+        1 => x[n - 1],
+        2 => 2 * x[n - 1] - x[n - 2],
+        _ => 3 * x[n - 1] - 3 * x[n - 2] + x[n - 3],
+    }
+}
+
+fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
+    let mut best = (0usize, u128::MAX);
+    for order in 0..=3usize.min(x.len()) {
+        let cost: u128 = (order..x.len())
+            .map(|n| u128::from((x[n] - predict(x, n, order)).unsigned_abs()))
+            .sum();
+        if cost < best.1 {
+            best = (order, cost);
+        }
+    }
+    let order = best.0;
+    let count = (x.len() - order).max(1) as u128;
+    let mean = best.1 / count;
+    // k ≈ log2(mean): the Rice parameter that minimizes the expected length
+    // for a geometric residual of that mean.
+    let k = (128 - mean.leading_zeros()).saturating_sub(1).min(40);
+    let mut w = BitWriter::new(out);
+    w.put(order as u64, 2);
+    w.put(u64::from(k), 6);
+    for &s in &x[..order] {
+        w.put(s as u64 & 0xFFFF_FFFF, 32);
+    }
+    for n in order..x.len() {
+        let u = zigzag(x[n] - predict(x, n, order));
+        let q = u >> k;
+        if q >= ESCAPE_Q {
+            w.ones(ESCAPE_Q);
+            w.put64(u);
+        } else {
+            w.ones(q);
+            w.put(0, 1);
+            if k > 32 {
+                w.put(u >> 32 & ((1u64 << (k - 32)) - 1), k - 32);
+                w.put(u & 0xFFFF_FFFF, 32);
+            } else {
+                w.put(u, k);
+            }
+        }
+    }
+    w.finish();
+}
+
+fn decode_channel(r: &mut BitReader<'_>, x: &mut [i64]) -> Result<(), RecordError> {
+    let order = r.get(2)? as usize;
+    let k = r.get(6)? as u32;
+    if order > x.len() || k > 40 {
+        return Err(RecordError::Audio("bad channel header"));
+    }
+    for s in x.iter_mut().take(order) {
+        *s = i64::from(r.get(32)? as u32 as i32);
+    }
+    for n in order..x.len() {
+        let mut q = 0u64;
+        while q < ESCAPE_Q && r.bit()? == 1 {
+            q += 1;
+        }
+        let u = if q == ESCAPE_Q {
+            r.get(64)?
+        } else {
+            (q << k) | r.get(k)?
+        };
+        x[n] = unzigzag(u) + predict(x, n, order);
+    }
+    r.align();
+    Ok(())
+}
+
+/// Encodes interleaved stereo samples (already widened to i64) into `out`.
+fn encode_i64(interleaved: &[i64], format: SampleFormat, out: &mut Vec<u8>) {
+    let frames = interleaved.len() / 2;
+    out.push(1);
+    out.push(format as u8);
+    out.extend_from_slice(&(frames as u32).to_le_bytes());
+    let mut ch = Vec::with_capacity(frames);
+    for c in 0..2 {
+        ch.clear();
+        ch.extend(interleaved.chunks_exact(2).map(|f| f[c]));
+        encode_channel(&ch, out);
+    }
+}
+
+/// Encodes interleaved S16 stereo.
+pub fn encode_i16(interleaved: &[i16], out: &mut Vec<u8>) {
+    let w: Vec<i64> = interleaved.iter().map(|&s| i64::from(s)).collect();
+    encode_i64(&w, SampleFormat::I16, out);
+}
+
+/// Encodes interleaved S32 stereo.
+pub fn encode_i32(interleaved: &[i32], out: &mut Vec<u8>) {
+    let w: Vec<i64> = interleaved.iter().map(|&s| i64::from(s)).collect();
+    encode_i64(&w, SampleFormat::I32, out);
+}
+
+/// Encodes interleaved f32 stereo by bit pattern (lossless, compresses
+/// poorly: the simulator and ALSA deliver integers by default).
+pub fn encode_f32(interleaved: &[f32], out: &mut Vec<u8>) {
+    let w: Vec<i64> = interleaved
+        .iter()
+        .map(|&s| i64::from(s.to_bits() as i32))
+        .collect();
+    encode_i64(&w, SampleFormat::F32Bits, out);
+}
+
+/// A decoded period: interleaved samples in their format.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decoded {
+    /// S16 samples.
+    I16(Vec<i16>),
+    /// S32 samples.
+    I32(Vec<i32>),
+    /// f32 samples.
+    F32(Vec<f32>),
+}
+
+/// Decodes one message written by the `encode_*` functions.
+pub fn decode(msg: &[u8]) -> Result<Decoded, RecordError> {
+    let (&version, rest) = msg.split_first().ok_or(RecordError::Audio("empty"))?;
+    if version != 1 {
+        return Err(RecordError::Audio("unknown audio codec version"));
+    }
+    let (&format, rest) = rest.split_first().ok_or(RecordError::Audio("no format"))?;
+    let frames_b: [u8; 4] = rest
+        .get(..4)
+        .and_then(|b| b.try_into().ok())
+        .ok_or(RecordError::Audio("no frame count"))?;
+    let frames = u32::from_le_bytes(frames_b) as usize;
+    if frames > 1 << 20 {
+        return Err(RecordError::Audio("implausible frame count"));
+    }
+    let mut r = BitReader {
+        data: &rest[4..],
+        pos_bits: 0,
+    };
+    let mut ch = [vec![0i64; frames], vec![0i64; frames]];
+    for c in &mut ch {
+        decode_channel(&mut r, c)?;
+    }
+    let inter = (0..frames).flat_map(|i| [ch[0][i], ch[1][i]]);
+    Ok(match format {
+        0 => Decoded::I16(inter.map(|s| s as i16).collect()),
+        1 => Decoded::I32(inter.map(|s| s as i32).collect()),
+        2 => Decoded::F32(inter.map(|s| f32::from_bits(s as i32 as u32)).collect()),
+        _ => return Err(RecordError::Audio("unknown sample format")),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn i16_round_trips(x in proptest::collection::vec(any::<i16>(), 0..600)) {
+            let x = &x[..x.len() / 2 * 2];
+            let mut out = Vec::new();
+            encode_i16(x, &mut out);
+            prop_assert_eq!(decode(&out).unwrap(), Decoded::I16(x.to_vec()));
+        }
+
+        #[test]
+        fn i32_round_trips(x in proptest::collection::vec(any::<i32>(), 0..600)) {
+            let x = &x[..x.len() / 2 * 2];
+            let mut out = Vec::new();
+            encode_i32(x, &mut out);
+            prop_assert_eq!(decode(&out).unwrap(), Decoded::I32(x.to_vec()));
+        }
+
+        #[test]
+        fn garbage_never_panics(b in proptest::collection::vec(any::<u8>(), 0..200)) {
+            let _ = decode(&b);
+        }
+    }
+
+    #[test]
+    fn f32_round_trips_bit_exactly() {
+        let x = [0.0f32, -0.0, 1.0, f32::NAN, 1e-30, -3.5];
+        let mut out = Vec::new();
+        encode_f32(&x, &mut out);
+        let Ok(Decoded::F32(y)) = decode(&out) else {
+            panic!("not f32")
+        };
+        assert!(x.iter().zip(&y).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
+    #[test]
+    fn a_smooth_tone_compresses_well_below_raw() {
+        let x: Vec<i16> = (0..1024)
+            .map(|i| (f64::from(i / 2) * 0.05).sin() * 8000.0)
+            .map(|v| v as i16)
+            .collect();
+        let mut out = Vec::new();
+        encode_i16(&x, &mut out);
+        assert!(out.len() * 10 < x.len() * 2 * 4, "{} bytes", out.len());
+        assert_eq!(decode(&out).unwrap(), Decoded::I16(x));
+    }
+}

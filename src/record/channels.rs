@@ -1,0 +1,380 @@
+//! The channels of a recording: topics, schemas and the JSON of each
+//! message (written on the recorder thread, never on a real-time one).
+//!
+//! Foxglove's well-known schemas are used where one fits:
+//! `foxglove.FrameTransform` (`/tf`: odometry pose, frame `odom` →
+//! `base_link`) and `foxglove.SceneUpdate` (`/scene`: the robot's body, the
+//! sound ray and the remembered obstacle points). The rest are
+//! `phonotaxis.*` JSON schemas. Audio (`/audio`) is binary, in the
+//! `phonotaxis.audio.rice.v1` encoding of [`super::audio_codec`]. Times
+//! are the daemon's clock in ns. `/replay/tick` carries what `replay` needs
+//! to line each tick up with the CAN and audio streams.
+
+use super::mcap::{Channel, McapWriter, Schema};
+use super::tap::TickRecord;
+use crate::clock::Time;
+use crate::daemon::sensors::SensorSnapshot;
+use crate::daemon::state::Command;
+use crate::protocol::can::{BusState, Frame, IrReading};
+use serde_json::{Value, json};
+use std::io::Write;
+
+/// Topic names.
+pub mod topic {
+    /// The configuration in force (at start and after every change).
+    pub const CONFIG: &str = "/config";
+    /// CAN frames received.
+    pub const CAN_RX: &str = "/can/rx";
+    /// CAN frames sent.
+    pub const CAN_TX: &str = "/can/tx";
+    /// CAN link up/down events.
+    pub const CAN_LINK: &str = "/can/link";
+    /// Stereo audio periods (lossless).
+    pub const AUDIO: &str = "/audio";
+    /// Audio stream gaps.
+    pub const AUDIO_GAP: &str = "/audio/gap";
+    /// Localizer estimates.
+    pub const ESTIMATE: &str = "/localizer/estimate";
+    /// Infrared ranges.
+    pub const IR: &str = "/ir";
+    /// Odometry pose.
+    pub const TF: &str = "/tf";
+    /// 3D scene: robot, sound ray, remembered obstacles.
+    pub const SCENE: &str = "/scene";
+    /// Reference model, setpoints and measured speeds.
+    pub const CONTROL: &str = "/control";
+    /// Safety state, faults, governor.
+    pub const SAFETY: &str = "/safety";
+    /// Tick inputs for replay.
+    pub const TICK: &str = "/replay/tick";
+    /// Simulator ground truth.
+    pub const TRUTH: &str = "/sim/truth";
+}
+
+/// The audio message encoding.
+pub const AUDIO_ENCODING: &str = "phonotaxis.audio.rice.v1";
+
+const FRAME_TRANSFORM_SCHEMA: &str = r#"{"title":"foxglove.FrameTransform","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}"#;
+const SCENE_UPDATE_SCHEMA: &str = r#"{"title":"foxglove.SceneUpdate","type":"object","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"type":"object"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array"},"arrows":{"type":"array"},"cubes":{"type":"array"},"spheres":{"type":"array"},"cylinders":{"type":"array"},"lines":{"type":"array"},"triangles":{"type":"array"},"texts":{"type":"array"},"models":{"type":"array"}}}}}}"#;
+
+/// Every channel: topic, schema name, message encoding.
+pub const CHANNELS: &[(&str, &str, &str)] = &[
+    (topic::CONFIG, "phonotaxis.Config", "json"),
+    (topic::CAN_RX, "phonotaxis.CanFrame", "json"),
+    (topic::CAN_TX, "phonotaxis.CanFrame", "json"),
+    (topic::CAN_LINK, "phonotaxis.CanLink", "json"),
+    (topic::AUDIO, "", AUDIO_ENCODING),
+    (topic::AUDIO_GAP, "phonotaxis.AudioGap", "json"),
+    (topic::ESTIMATE, "phonotaxis.Estimate", "json"),
+    (topic::IR, "phonotaxis.IrRanges", "json"),
+    (topic::TF, "foxglove.FrameTransform", "json"),
+    (topic::SCENE, "foxglove.SceneUpdate", "json"),
+    (topic::CONTROL, "phonotaxis.Control", "json"),
+    (topic::SAFETY, "phonotaxis.Safety", "json"),
+    (topic::TICK, "phonotaxis.TickInput", "json"),
+    (topic::TRUTH, "phonotaxis.GroundTruth", "json"),
+];
+
+/// The JSON schema of `name`.
+pub fn schema_text(name: &str) -> String {
+    match name {
+        "foxglove.FrameTransform" => FRAME_TRANSFORM_SCHEMA.to_owned(),
+        "foxglove.SceneUpdate" => SCENE_UPDATE_SCHEMA.to_owned(),
+        n => format!(r#"{{"title":"{n}","type":"object"}}"#),
+    }
+}
+
+/// Writes every schema and channel; returns the channel ids in
+/// [`CHANNELS`] order.
+pub fn declare<W: Write>(w: &mut McapWriter<W>) -> std::io::Result<Vec<u16>> {
+    let mut schema_ids: Vec<(&str, u16)> = Vec::new();
+    let mut ids = Vec::with_capacity(CHANNELS.len());
+    for &(topic, schema, encoding) in CHANNELS {
+        let schema_id = if schema.is_empty() {
+            0
+        } else if let Some(&(_, id)) = schema_ids.iter().find(|(n, _)| *n == schema) {
+            id
+        } else {
+            let id = w.add_schema(Schema {
+                name: schema.to_owned(),
+                encoding: "jsonschema".to_owned(),
+                data: schema_text(schema).into_bytes(),
+            })?;
+            schema_ids.push((schema, id));
+            id
+        };
+        ids.push(w.add_channel(Channel {
+            topic: topic.to_owned(),
+            message_encoding: encoding.to_owned(),
+            schema_id,
+        })?);
+    }
+    Ok(ids)
+}
+
+/// Foxglove's `Time`.
+pub fn stamp(t: Time) -> Value {
+    let ns = t.as_nanos();
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+/// A CAN frame.
+pub fn can_frame(f: &Frame, t: Time) -> Value {
+    let len = usize::from(f.len.min(8));
+    json!({"timestamp": stamp(t), "id": f.id, "len": f.len, "data": &f.data[..len]})
+}
+
+/// The recorded name of a bus state.
+pub fn bus_name(b: BusState) -> &'static str {
+    match b {
+        BusState::ErrorActive => "error_active",
+        BusState::ErrorWarning => "error_warning",
+        BusState::ErrorPassive => "error_passive",
+        BusState::BusOff => "bus_off",
+    }
+}
+
+fn command_name(c: Option<Command>) -> Option<&'static str> {
+    c.map(|c| match c {
+        Command::Start => "start",
+        Command::Stop => "stop",
+        Command::EStop => "estop",
+    })
+}
+
+/// Parses what [`command_name`] wrote.
+pub fn parse_command(s: Option<&str>) -> Result<Option<Command>, String> {
+    match s {
+        None => Ok(None),
+        Some("start") => Ok(Some(Command::Start)),
+        Some("stop") => Ok(Some(Command::Stop)),
+        Some("estop") => Ok(Some(Command::EStop)),
+        Some(o) => Err(format!("unknown command {o:?}")),
+    }
+}
+
+/// The part of a snapshot that replay lines the CAN stream up with.
+pub fn sensor_key(s: &SensorSnapshot) -> Value {
+    json!({
+        "frames_used": s.frames_used,
+        "frames_ignored": s.frames_ignored,
+        "frames_rejected": s.frames_rejected,
+        "frames_repeated": s.frames_repeated,
+        "bus": bus_name(s.bus),
+        "link_down": s.link_down,
+    })
+}
+
+/// The `/replay/tick` message.
+pub fn tick_input(r: &TickRecord) -> Value {
+    let st = &r.status;
+    json!({
+        "timestamp": stamp(r.now),
+        "tick": st.tick,
+        "now_ns": r.now.as_nanos(),
+        "command": command_name(r.command),
+        "tx_failed": r.tx_failed,
+        "extra_faults": r.extra_faults.bits(),
+        "port_replaced": r.port_replaced,
+        "config_changed": r.config_changed,
+        "sensors": sensor_key(&r.sensors),
+        "estimate_t_ns": r.estimate_t.map(Time::as_nanos),
+        "desired_bits": [st.desired_radps[0].to_bits(), st.desired_radps[1].to_bits()],
+        "mode": format!("{:?}", st.mode_sent),
+    })
+}
+
+/// The `/control` message: the reference model, setpoints and speeds
+/// (the series of the paper's Figs. 8–10 that the daemon knows).
+pub fn control(r: &TickRecord) -> Value {
+    let st = &r.status;
+    json!({
+        "timestamp": stamp(st.t),
+        "state": st.state.name(),
+        "mode": format!("{:?}", st.mode_sent),
+        "v_mps": st.v_mps,
+        "yaw_rate_radps": st.yaw_rate_radps,
+        "desired_left_radps": st.desired_radps[0],
+        "desired_right_radps": st.desired_radps[1],
+        "measured_left_radps": st.measured_radps[0],
+        "measured_right_radps": st.measured_radps[1],
+        "sound_bearing_rad": st.sound.bearing_rad,
+        "sound_distance_m": st.sound.distance_m,
+        "sound_valid": st.sound.valid,
+        "sound_age_s": st.sound.age_s,
+        "sound_weights": st.sound_weights,
+        "limited": st.limited,
+    })
+}
+
+/// The `/safety` message.
+pub fn safety(r: &TickRecord) -> Value {
+    let st = &r.status;
+    json!({
+        "timestamp": stamp(st.t),
+        "state": st.state.name(),
+        "active": st.active.names().collect::<Vec<_>>(),
+        "latched": st.latched.names().collect::<Vec<_>>(),
+        "controller_fault": st.controller_fault.map(|f| format!("{f:?}")),
+        "governor_enabled": st.safety.enabled,
+        "governor_limiting": st.safety.limited,
+        "governor_interventions": st.safety.interventions,
+        "governor_v_max_mps": st.safety.v_max_mps,
+        "bus": bus_name(st.bus),
+    })
+}
+
+/// The `/ir` message: one range per sensor, m (null: no target or no
+/// reading), with the raw reading kind.
+pub fn ir(r: &TickRecord) -> Value {
+    let items: Vec<Value> = r
+        .sensors
+        .ir
+        .iter()
+        .map(|s| match s {
+            None => json!({"range_m": null, "kind": "none"}),
+            Some(s) => {
+                let kind = match s.value {
+                    IrReading::Distance { .. } => "distance",
+                    IrReading::TooClose => "too_close",
+                    IrReading::NoTarget => "no_target",
+                    IrReading::Fault => "fault",
+                };
+                json!({"range_m": s.value.distance_m(), "kind": kind, "t_ns": s.t.as_nanos()})
+            }
+        })
+        .collect();
+    json!({"timestamp": stamp(r.now), "sensors": items})
+}
+
+/// The `/localizer/estimate` message.
+pub fn estimate(e: &crate::localize::Estimate) -> Value {
+    json!({
+        "timestamp": stamp(e.t),
+        "itd_s": e.itd_s,
+        "bearing_rad": e.bearing_rad,
+        "level_db": e.level_db,
+        "distance_m": e.distance_m,
+        "confidence": e.confidence,
+        "coherence": e.coherence,
+        "valid": e.valid,
+        "invalid_reason": e.invalid_reason.map(|r| format!("{r:?}")),
+    })
+}
+
+fn quat_z(yaw: f64) -> Value {
+    json!({"x": 0.0, "y": 0.0, "z": (yaw / 2.0).sin(), "w": (yaw / 2.0).cos()})
+}
+
+/// The `/tf` message: odometry pose as `odom` → `base_link`.
+pub fn frame_transform(t: Time, x_m: f64, y_m: f64, yaw_rad: f64) -> Value {
+    json!({
+        "timestamp": stamp(t),
+        "parent_frame_id": "odom",
+        "child_frame_id": "base_link",
+        "translation": {"x": x_m, "y": y_m, "z": 0.0},
+        "rotation": quat_z(yaw_rad),
+    })
+}
+
+fn pose(x: f64, y: f64, z: f64, yaw: f64) -> Value {
+    json!({"position": {"x": x, "y": y, "z": z}, "orientation": quat_z(yaw)})
+}
+
+fn entity(t: Time, frame: &str, id: &str, cubes: &[Value], arrows: &[Value]) -> Value {
+    json!({
+        "timestamp": stamp(t), "frame_id": frame, "id": id,
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+        "arrows": arrows, "cubes": cubes, "spheres": [], "cylinders": [], "lines": [],
+        "triangles": [], "texts": [], "models": [],
+    })
+}
+
+/// The `/scene` message: the robot's body and the heard sound ray in
+/// `base_link`; `obstacles` (x, y in `odom`, m) as small cubes.
+pub fn scene(t: Time, bearing_rad: Option<f64>, obstacles: &[(f64, f64)]) -> Value {
+    let body = json!({"pose": pose(0.0, 0.0, 0.05, 0.0), "size": {"x": 0.3, "y": 0.25, "z": 0.1},
+        "color": {"r": 0.2, "g": 0.4, "b": 0.9, "a": 0.8}});
+    let rays: Vec<Value> = bearing_rad
+        .map(|b| json!({"pose": pose(0.0, 0.0, 0.12, b), "shaft_length": 1.0, "shaft_diameter": 0.02,
+            "head_length": 0.1, "head_diameter": 0.06, "color": {"r": 1.0, "g": 0.6, "b": 0.0, "a": 1.0}}))
+        .into_iter()
+        .collect();
+    let cubes: Vec<Value> = obstacles
+        .iter()
+        .map(|&(x, y)| {
+            json!({"pose": pose(x, y, 0.05, 0.0), "size": {"x": 0.05, "y": 0.05, "z": 0.1},
+            "color": {"r": 0.9, "g": 0.1, "b": 0.1, "a": 0.7}})
+        })
+        .collect();
+    let mut entities = vec![entity(t, "base_link", "robot", &[body], &rays)];
+    if !obstacles.is_empty() {
+        entities.push(entity(t, "odom", "map", &cubes, &[]));
+    }
+    json!({"deletions": [], "entities": entities})
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every topic the shipped Foxglove layout shows is one we record, and
+    /// every message field it plots is one we write.
+    #[test]
+    fn issue_15_the_foxglove_layout_names_recorded_topics_and_fields() {
+        let layout: Value =
+            serde_json::from_str(include_str!("../../config/foxglove/phonotaxis.json"))
+                .expect("layout is JSON");
+        let mut paths = Vec::new();
+        for panel in layout["configById"].as_object().expect("panels").values() {
+            if let Some(p) = panel["topicPath"].as_str() {
+                paths.push(p.to_owned());
+            }
+            for p in panel["paths"].as_array().into_iter().flatten() {
+                paths.push(p["value"].as_str().expect("path").to_owned());
+            }
+        }
+        assert!(paths.len() >= 10, "{paths:?}");
+        let est = crate::localize::Estimate {
+            t: Time::ZERO,
+            itd_s: 0.0,
+            bearing_rad: 0.0,
+            level_db: 0.0,
+            distance_m: None,
+            confidence: 0.0,
+            coherence: 0.0,
+            valid: false,
+            invalid_reason: None,
+        };
+        let rec = TickRecord {
+            now: Time::ZERO,
+            command: None,
+            tx_failed: false,
+            extra_faults: crate::daemon::state::Faults::NONE,
+            port_replaced: false,
+            config_changed: false,
+            sensors: SensorSnapshot::default(),
+            estimate_t: None,
+            status: crate::daemon::control::ControlStatus::default(),
+            pilot: crate::pilot::PilotStatus::default(),
+            frames: crate::protocol::can::FrameBatch::default(),
+        };
+        for p in &paths {
+            let (topic, field) = p.split_once('.').unwrap_or((p, ""));
+            assert!(
+                CHANNELS.iter().any(|c| c.0 == topic),
+                "{topic} not recorded"
+            );
+            if field.is_empty() {
+                continue;
+            }
+            let sample = match topic {
+                topic::ESTIMATE => estimate(&est),
+                topic::CONTROL => control(&rec),
+                topic::SAFETY => safety(&rec),
+                _ => continue,
+            };
+            assert!(sample.get(field).is_some(), "{topic} has no field {field}");
+        }
+    }
+}

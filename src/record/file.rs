@@ -1,0 +1,191 @@
+//! The recorder thread's writing side: one open MCAP file, the encoding of
+//! each queued event onto its channels, and the file names of a rotated
+//! recording.
+
+use super::audio_codec;
+use super::channels::{self, topic};
+use super::mcap::McapWriter;
+use super::recorder::RecorderOptions;
+use super::tap::{AudioEvent, AudioFormat, CanEvent, TickRecord};
+use crate::clock::Time;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The consumer ends of the taps' queues.
+pub(super) struct Queues {
+    pub(super) can: rtrb::Consumer<CanEvent>,
+    pub(super) audio: rtrb::Consumer<AudioEvent>,
+    pub(super) samples: rtrb::Consumer<i32>,
+    pub(super) tick: rtrb::Consumer<TickRecord>,
+}
+
+/// The `n`-th file of a recording: `run.mcap`, `run.1.mcap`, …
+pub fn rotated_path(base: &Path, n: u64) -> PathBuf {
+    if n == 0 {
+        return base.to_path_buf();
+    }
+    let stem = base.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let name = format!("{}.{n}.mcap", stem.unwrap_or_default());
+    base.with_file_name(name)
+}
+
+pub(super) struct Open {
+    pub(super) w: McapWriter<Box<dyn Write + Send>>,
+    ids: Vec<u16>,
+    pub(super) base: PathBuf,
+    pub(super) index: u64,
+    pub(super) config: Option<String>,
+    last_estimate_t: Option<Time>,
+    ticks: u64,
+    pub(super) last_t: Time,
+}
+
+pub(super) fn io_err(path: &Path, e: &std::io::Error) -> String {
+    format!("recording to {} stopped: {e}", path.display())
+}
+
+pub(super) fn open_file(
+    opts: &mut RecorderOptions,
+    base: PathBuf,
+    index: u64,
+    config: Option<String>,
+    at: Time,
+) -> Result<Open, String> {
+    let path = rotated_path(&base, index);
+    let sink = (opts.open)(&path).map_err(|e| io_err(&path, &e))?;
+    let mut w = McapWriter::new(sink, concat!("phonotaxis ", env!("CARGO_PKG_VERSION")))
+        .map_err(|e| io_err(&path, &e))?;
+    let ids = channels::declare(&mut w).map_err(|e| io_err(&path, &e))?;
+    let mut o = Open {
+        w,
+        ids,
+        base,
+        index,
+        config,
+        last_estimate_t: None,
+        ticks: 0,
+        last_t: at,
+    };
+    if let Some(c) = o.config.clone() {
+        o.put(topic::CONFIG, at, c.as_bytes())
+            .map_err(|e| io_err(&path, &e))?;
+    }
+    Ok(o)
+}
+
+impl Open {
+    pub(super) fn put(&mut self, topic: &str, t: Time, data: &[u8]) -> std::io::Result<()> {
+        let i = channels::CHANNELS
+            .iter()
+            .position(|c| c.0 == topic)
+            .ok_or_else(|| std::io::Error::other("unknown topic"))?;
+        self.last_t = self.last_t.max(t);
+        self.w.message(self.ids[i], t.as_nanos(), data)
+    }
+
+    fn json(&mut self, topic: &str, t: Time, v: &serde_json::Value) -> std::io::Result<()> {
+        let s = serde_json::to_vec(v).map_err(std::io::Error::other)?;
+        self.put(topic, t, &s)
+    }
+
+    fn tick(&mut self, r: &TickRecord) -> std::io::Result<()> {
+        self.json(topic::TICK, r.now, &channels::tick_input(r))?;
+        for f in r.frames.as_slice() {
+            self.json(topic::CAN_TX, r.now, &channels::can_frame(f, r.now))?;
+        }
+        self.json(topic::CONTROL, r.now, &channels::control(r))?;
+        self.json(topic::SAFETY, r.now, &channels::safety(r))?;
+        if let Some(e) = r
+            .status
+            .estimate
+            .filter(|e| Some(e.t) != self.last_estimate_t)
+        {
+            self.last_estimate_t = Some(e.t);
+            self.json(topic::ESTIMATE, e.t, &channels::estimate(&e))?;
+        }
+        // The slower views at a tenth of the tick rate.
+        if self.ticks % 10 == 0 {
+            self.json(topic::IR, r.now, &channels::ir(r))?;
+            let p = r.pilot.odom;
+            let tf = channels::frame_transform(r.now, p.x_m, p.y_m, p.heading_rad);
+            self.json(topic::TF, r.now, &tf)?;
+            let ray = r.status.sound.valid.then_some(r.status.sound.bearing_rad);
+            self.json(topic::SCENE, r.now, &channels::scene(r.now, ray, &[]))?;
+        }
+        self.ticks += 1;
+        Ok(())
+    }
+}
+
+fn audio_block(q: &mut Queues, t: Time, fmt: AudioFormat, n: u32, out: &mut Vec<u8>) -> bool {
+    let Ok(chunk) = q.samples.read_chunk(n as usize) else {
+        return false;
+    };
+    let (a, b) = chunk.as_slices();
+    let words = a.iter().chain(b).copied();
+    out.clear();
+    match fmt {
+        AudioFormat::I16 => {
+            let s: Vec<i16> = words.map(|w| w as i16).collect();
+            audio_codec::encode_i16(&s, out);
+        }
+        AudioFormat::I32 => {
+            let s: Vec<i32> = words.collect();
+            audio_codec::encode_i32(&s, out);
+        }
+        AudioFormat::F32 => {
+            let s: Vec<f32> = words.map(|w| f32::from_bits(w as u32)).collect();
+            audio_codec::encode_f32(&s, out);
+        }
+    }
+    chunk.commit_all();
+    let _ = t;
+    true
+}
+
+/// Drains every queue into `file` (or nowhere).
+pub(super) fn drain(
+    q: &mut Queues,
+    file: &mut Option<Open>,
+    buf: &mut Vec<u8>,
+) -> std::io::Result<()> {
+    while let Ok(e) = q.can.pop() {
+        if let Some(o) = file.as_mut() {
+            match e {
+                CanEvent::Rx(f, t) => o.json(topic::CAN_RX, t, &channels::can_frame(&f, t))?,
+                CanEvent::Link(down, t) => o.json(
+                    topic::CAN_LINK,
+                    t,
+                    &serde_json::json!({"timestamp": channels::stamp(t), "down": down}),
+                )?,
+            }
+        }
+    }
+    while let Ok(e) = q.audio.pop() {
+        match e {
+            AudioEvent::Block(t, fmt, n) => {
+                if audio_block(q, t, fmt, n, buf) {
+                    if let Some(o) = file.as_mut() {
+                        o.put(topic::AUDIO, t, buf)?;
+                    }
+                }
+            }
+            AudioEvent::Gap => {
+                if let Some(o) = file.as_mut() {
+                    let t = o.last_t;
+                    o.json(
+                        topic::AUDIO_GAP,
+                        t,
+                        &serde_json::json!({"timestamp": channels::stamp(t)}),
+                    )?;
+                }
+            }
+        }
+    }
+    while let Ok(r) = q.tick.pop() {
+        if let Some(o) = file.as_mut() {
+            o.tick(&r)?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,123 @@
+//! Issue 15: a run recorded by `run --sim --record` replays through the
+//! same control core bit for bit with its own configuration, and a changed
+//! gain shows as a difference (text, exit code and `--plot`).
+
+#![allow(clippy::unwrap_used)]
+
+mod record_support;
+
+use phonotaxis::config::Config;
+use phonotaxis::record::mcap_read::McapFile;
+use phonotaxis::replay::{recorded_config, replay, streams::Streams};
+use std::process::Command;
+
+#[test]
+fn issue_15_a_sim_run_replays_bit_identically_and_a_changed_gain_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, err) = record_support::record_sim_run(dir.path(), 4.0, &[]);
+    let file = McapFile::open(&path).unwrap();
+    assert!(!file.truncated, "the recorder finished the file: {err}");
+
+    let same = replay(&file, None).unwrap();
+    assert!(same.ticks > 400, "{} ticks", same.ticks);
+    assert!(
+        same.pairs.iter().any(|p| p.recorded[0].abs() > 0.5),
+        "the robot drove (otherwise bit-identity proves little)"
+    );
+    assert_eq!(same.diverged, 0, "first: {:?}", same.first_divergence);
+    assert!(same.warnings.is_empty(), "{:?}", same.warnings);
+
+    // A changed bearing gain: the setpoints differ once the robot steers.
+    let streams = Streams::parse(&file).unwrap();
+    let mut cfg: Config = recorded_config(&streams).unwrap();
+    cfg.controller.k_phi *= 1.5;
+    let changed = replay(&file, Some(cfg.clone())).unwrap();
+    assert!(changed.diverged > 0);
+    assert!(
+        changed.max_abs_diff_radps > 1e-3,
+        "{}",
+        changed.max_abs_diff_radps
+    );
+
+    // The command line: exit 0 and "bit-identical"; exit 1, the first
+    // difference and a plot with the changed gain.
+    let bin = env!("CARGO_BIN_EXE_phonotaxis");
+    let ok = Command::new(bin).arg("replay").arg(&path).output().unwrap();
+    let text = String::from_utf8_lossy(&ok.stdout);
+    assert!(ok.status.success(), "{text}");
+    assert!(text.contains("bit-identical"), "{text}");
+    let toml_path = dir.path().join("changed.toml");
+    std::fs::write(&toml_path, toml::to_string(&cfg).unwrap()).unwrap();
+    let plot = dir.path().join("diff.png");
+    let bad = Command::new(bin)
+        .arg("replay")
+        .arg(&path)
+        .arg("--config")
+        .arg(&toml_path)
+        .arg("--plot")
+        .arg(&plot)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&bad.stdout);
+    assert_eq!(bad.status.code(), Some(1), "{text}");
+    assert!(text.contains("setpoints differ on"), "{text}");
+    assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
+}
+
+#[test]
+fn issue_15_a_truncated_or_foreign_file_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("x.mcap");
+    std::fs::write(&p, b"not an mcap file at all").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_phonotaxis"))
+        .arg("replay")
+        .arg(&p)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("bad magic"), "{err}");
+}
+
+#[test]
+fn issue_15_a_simulator_recording_has_the_ground_truth_and_replays_bit_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sim.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_phonotaxis"))
+        .args([
+            "simulate",
+            "--scenario",
+            "table2-none-p1-s45",
+            "--timeout",
+            "6",
+        ])
+        .arg("--record")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let file = McapFile::open(&path).unwrap();
+    assert!(!file.truncated);
+    let truth: Vec<_> = file.on("/sim/truth").collect();
+    assert!(truth.len() > 1000, "{} truth messages", truth.len());
+    let last: serde_json::Value =
+        serde_json::from_slice(file.data(truth[truth.len() - 1])).unwrap();
+    assert!(last["true_bearing_rad"].as_f64().unwrap().is_finite());
+    let world: serde_json::Value =
+        serde_json::from_slice(file.data(file.on("/sim/world").next().unwrap())).unwrap();
+    assert!(world["room_m"].as_array().unwrap().len() >= 3);
+
+    let same = replay(&file, None).unwrap();
+    assert!(same.ticks > 1000);
+    assert!(same.pairs.iter().any(|p| p.recorded[0].abs() > 0.5));
+    assert_eq!(same.diverged, 0, "first: {:?}", same.first_divergence);
+
+    let streams = Streams::parse(&file).unwrap();
+    let mut cfg = recorded_config(&streams).unwrap();
+    cfg.controller.k_phi *= 1.5;
+    assert!(replay(&file, Some(cfg)).unwrap().diverged > 0);
+}
