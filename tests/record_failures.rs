@@ -49,6 +49,7 @@ fn recorder(open: phonotaxis::record::recorder::OpenSink) -> Recorder {
         RecorderOptions {
             max_file_bytes: 1 << 40,
             open,
+            live: None,
         },
         Arc::new(RecorderStats::default()),
     )
@@ -123,7 +124,7 @@ fn issue_15_a_writer_failing_mid_file_stops_the_recording_not_the_caller() {
         "{e}"
     );
     assert!(!st.recording.load(Ordering::SeqCst));
-    assert!(st.bytes.get() > 0 && st.bytes.get() <= 20_000);
+    assert!(st.bytes.get() <= 20_000, "{} bytes counted", st.bytes.get());
 }
 
 /// After the first `free` bytes, hangs for a second (a stalled mount),

@@ -223,10 +223,17 @@ pub fn run(
     let locked = cfg.control.lock_memory && rtsched::lock_all_memory().is_ok();
     // The recorder (issue 15) starts first, so `--record` sees the first
     // frame and tick; a failure to open the file only ends the recording.
+    // The Foxglove live view (off by default): a failure to bind is an
+    // error of the start, like the control socket's.
+    let live = match cfg.telemetry.foxglove_ws.parse() {
+        Ok(addr) => Some(crate::record::live::spawn_live(addr)?),
+        Err(_) => None,
+    };
     let rec = recorder::spawn_recorder(
         RecorderOptions {
             max_file_bytes: u64::from(cfg.telemetry.record_max_file_mb) * 1_000_000,
             open: recorder::file_sink(),
+            live: live.as_ref().map(|l| l.tx.clone()),
         },
         Arc::clone(&stats.record),
     )?;
@@ -391,6 +398,7 @@ pub fn run(
     // Every thread has stopped: the recorder writes what is queued and
     // finishes the file.
     record_control.shutdown();
+    drop(live);
     if control_result.is_err() {
         if let Some(tx) = backend.emergency_tx.as_mut() {
             emergency_zero(&cfg, tx.as_mut());

@@ -4,6 +4,7 @@
 
 use super::audio_codec;
 use super::channels::{self, topic};
+use super::live::{LiveMsg, LiveTx};
 use super::mcap::McapWriter;
 use super::recorder::RecorderOptions;
 use super::tap::{AudioEvent, AudioFormat, CanEvent, TickRecord};
@@ -38,6 +39,29 @@ pub(super) struct Open {
     last_estimate_t: Option<Time>,
     ticks: u64,
     pub(super) last_t: Time,
+    /// The Foxglove live view, if on: every message goes there too.
+    live: Option<LiveTx>,
+    /// A real file (false: the live view alone, written nowhere).
+    pub(super) is_file: bool,
+}
+
+/// The live view alone: messages encoded for it, no file.
+pub(super) fn live_only(live: LiveTx, at: Time) -> Option<Open> {
+    let sink: Box<dyn Write + Send> = Box::new(std::io::sink());
+    let mut w = McapWriter::new(sink, "live").ok()?;
+    let ids = channels::declare(&mut w).ok()?;
+    Some(Open {
+        w,
+        ids,
+        base: PathBuf::new(),
+        index: 0,
+        config: None,
+        last_estimate_t: None,
+        ticks: 0,
+        last_t: at,
+        live: Some(live),
+        is_file: false,
+    })
 }
 
 pub(super) fn io_err(path: &Path, e: &std::io::Error) -> String {
@@ -65,6 +89,8 @@ pub(super) fn open_file(
         last_estimate_t: None,
         ticks: 0,
         last_t: at,
+        live: opts.live.clone(),
+        is_file: true,
     };
     if let Some(c) = o.config.clone() {
         o.put(topic::CONFIG, at, c.as_bytes())
@@ -80,7 +106,15 @@ impl Open {
             .position(|c| c.0 == topic)
             .ok_or_else(|| std::io::Error::other("unknown topic"))?;
         self.last_t = self.last_t.max(t);
-        self.w.message(self.ids[i], t.as_nanos(), data)
+        if let Some(l) = self.live.as_ref().filter(|l| l.receiver_count() > 0) {
+            let _ = l.send(std::sync::Arc::new(LiveMsg {
+                channel: i,
+                t_ns: t.as_nanos(),
+                data: data.to_vec(),
+            }));
+        }
+        let id = self.ids.get(i).copied().unwrap_or_default();
+        self.w.message(id, t.as_nanos(), data)
     }
 
     fn json(&mut self, topic: &str, t: Time, v: &serde_json::Value) -> std::io::Result<()> {

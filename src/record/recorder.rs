@@ -15,7 +15,7 @@
 
 use super::RecordError;
 use super::channels::topic;
-use super::file::{Open, Queues, drain, io_err, open_file, rotated_path};
+use super::file::{Open, Queues, drain, io_err, live_only, open_file, rotated_path};
 use super::tap::{self, AudioTap, CanTap, TickTap};
 use crate::clock::Time;
 use crate::rt::Counter;
@@ -154,6 +154,8 @@ pub struct RecorderOptions {
     pub max_file_bytes: u64,
     /// Opens each file.
     pub open: OpenSink,
+    /// The Foxglove live view's sender (`record::live`), if on.
+    pub live: Option<super::live::LiveTx>,
 }
 
 impl std::fmt::Debug for RecorderOptions {
@@ -239,7 +241,7 @@ pub fn wait_started(st: &RecorderStats, timeout: Duration) {
 }
 
 fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &RecorderStats) {
-    let mut file: Option<Open> = None;
+    let mut file: Option<Open> = idle(&opts, Time::ZERO, st);
     let mut buf = Vec::new();
     loop {
         let cmd = match rx.recv_timeout(Duration::from_millis(5)) {
@@ -271,7 +273,7 @@ fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &
                 i.error = Some(e);
             });
             // The sink may be broken: drop it without finishing.
-            file = None;
+            file = idle(&opts, file.map_or(Time::ZERO, |o| o.last_t), st);
         }
     }
 }
@@ -288,8 +290,8 @@ fn command(
         Cmd::Start(path, config) => {
             st.recording.store(false, Ordering::SeqCst);
             step(q, file, buf, opts, st)?;
+            let at = file.as_ref().map_or(Time::ZERO, |o| o.last_t);
             close(file, st);
-            let at = Time::ZERO;
             let o = open_file(opts, path.clone(), 0, config, at)?;
             st.files.inc();
             *file = Some(o);
@@ -302,8 +304,10 @@ fn command(
         Cmd::Stop => {
             st.recording.store(false, Ordering::SeqCst);
             step(q, file, buf, opts, st)?;
+            let at = file.as_ref().map_or(Time::ZERO, |o| o.last_t);
             close(file, st);
             st.set_info(|i| i.path = None);
+            *file = idle(opts, at, st);
         }
         Cmd::Config(c) => {
             if let Some(o) = file.as_mut() {
@@ -331,14 +335,14 @@ fn step(
         let p = file.as_ref().map(|o| rotated_path(&o.base, o.index));
         io_err(&p.unwrap_or_default(), &e)
     })?;
-    if let Some(o) = file.as_ref() {
+    if let Some(o) = file.as_ref().filter(|o| o.is_file) {
         st.bytes.add(o.w.bytes_written().saturating_sub(before.0));
         st.messages
             .add(o.w.message_count().saturating_sub(before.1));
     }
     if file
         .as_ref()
-        .is_some_and(|o| o.w.bytes_written() >= opts.max_file_bytes)
+        .is_some_and(|o| o.is_file && o.w.bytes_written() >= opts.max_file_bytes)
     {
         if let Some(o) = file.take() {
             let (base, index, config, at) =
@@ -359,10 +363,18 @@ fn finish(o: Open, st: &RecorderStats) -> Result<(), String> {
 }
 
 fn close(file: &mut Option<Open>, st: &RecorderStats) {
-    if let Some(o) = file.take() {
+    if let Some(o) = file.take().filter(|o| o.is_file) {
         if let Err(e) = finish(o, st) {
             tracing::error!(error = %e, "recording stopped");
             st.set_info(|i| i.error = Some(e));
         }
     }
+}
+
+/// Between files: the live view alone (the taps stay on for it), or
+/// nothing (the taps off).
+fn idle(opts: &RecorderOptions, at: Time, st: &RecorderStats) -> Option<Open> {
+    let o = opts.live.clone().and_then(|l| live_only(l, at));
+    st.recording.store(o.is_some(), Ordering::SeqCst);
+    o
 }
