@@ -9,7 +9,7 @@ use std::process::ExitCode;
 /// Arguments of `replay`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The recording (`run --record`, `ctl record start`).
+    /// The recording (`run --record`, `simulate --scenario … --record X.mcap`).
     pub file: PathBuf,
     /// Replay with this configuration instead of the recorded one.
     #[arg(long, short)]

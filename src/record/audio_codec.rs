@@ -10,9 +10,14 @@
 //! quotient of [`ESCAPE_Q`] or more is written as `ESCAPE_Q` ones followed
 //! by the residual's 64 raw bits, so no input can blow up the output.
 //!
-//! Format of a message: `version: u8 = 1`, `format: u8` (0 = S16, 1 = S32,
-//! 2 = f32 bit patterns), `frames: u32 LE`, then the two channels' bit
-//! streams, each padded to a byte. Channel 0 is the LEFT microphone.
+//! Stereo: left/right, or FLAC's mid/side (mid = (L + R) >> 1, side =
+//! L − R; exact, the side's low bit restores the mid's), whichever codes
+//! smaller for the period.
+//!
+//! Format of a message: `version: u8 = 2`, `format: u8` (0 = S16, 1 = S32,
+//! 2 = f32 bit patterns), `frames: u32 LE`, `stereo: u8` (0 = L/R, 1 =
+//! M/S), then the two channels' bit streams, each padded to a byte.
+//! Channel 0 is the LEFT microphone.
 //!
 //! Invariants: `decode(encode(x)) == x` for every input (property-tested);
 //! arithmetic is in i64, so order-3 residuals of i32 samples cannot
@@ -132,9 +137,10 @@ fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
     }
     let order = best.0;
     let count = (x.len() - order).max(1) as u128;
-    let mean = best.1 / count;
-    // k ≈ log2(mean): the Rice parameter that minimizes the expected length
-    // for a geometric residual of that mean.
+    // The zigzag map doubles magnitudes: the mean coded value is about
+    // twice the mean absolute residual, and k ≈ log2 of that mean is the
+    // Rice parameter that minimizes the expected length.
+    let mean = 2 * best.1 / count;
     let k = (128 - mean.leading_zeros()).saturating_sub(1).min(40);
     let mut w = BitWriter::new(out);
     w.put(order as u64, 2);
@@ -187,18 +193,30 @@ fn decode_channel(r: &mut BitReader<'_>, x: &mut [i64]) -> Result<(), RecordErro
     Ok(())
 }
 
-/// Encodes interleaved stereo samples (already widened to i64) into `out`.
+/// Encodes interleaved stereo samples (already widened to i64) into `out`:
+/// left/right or FLAC's mid/side (mid = (L + R) >> 1, side = L − R),
+/// whichever is smaller for this period.
 fn encode_i64(interleaved: &[i64], format: SampleFormat, out: &mut Vec<u8>) {
     let frames = interleaved.len() / 2;
-    out.push(1);
+    let l: Vec<i64> = interleaved.chunks_exact(2).map(|f| f[0]).collect();
+    let r: Vec<i64> = interleaved.chunks_exact(2).map(|f| f[1]).collect();
+    let mid: Vec<i64> = l.iter().zip(&r).map(|(a, b)| (a + b) >> 1).collect();
+    let side: Vec<i64> = l.iter().zip(&r).map(|(a, b)| a - b).collect();
+    let (mut lr, mut ms) = (Vec::new(), Vec::new());
+    encode_channel(&l, &mut lr);
+    encode_channel(&r, &mut lr);
+    encode_channel(&mid, &mut ms);
+    encode_channel(&side, &mut ms);
+    let (mode, body) = if ms.len() < lr.len() {
+        (1u8, ms)
+    } else {
+        (0u8, lr)
+    };
+    out.push(2);
     out.push(format as u8);
     out.extend_from_slice(&(frames as u32).to_le_bytes());
-    let mut ch = Vec::with_capacity(frames);
-    for c in 0..2 {
-        ch.clear();
-        ch.extend(interleaved.chunks_exact(2).map(|f| f[c]));
-        encode_channel(&ch, out);
-    }
+    out.push(mode);
+    out.extend_from_slice(&body);
 }
 
 /// Encodes interleaved S16 stereo.
@@ -237,7 +255,7 @@ pub enum Decoded {
 /// Decodes one message written by the `encode_*` functions.
 pub fn decode(msg: &[u8]) -> Result<Decoded, RecordError> {
     let (&version, rest) = msg.split_first().ok_or(RecordError::Audio("empty"))?;
-    if version != 1 {
+    if version != 2 {
         return Err(RecordError::Audio("unknown audio codec version"));
     }
     let (&format, rest) = rest.split_first().ok_or(RecordError::Audio("no format"))?;
@@ -249,13 +267,29 @@ pub fn decode(msg: &[u8]) -> Result<Decoded, RecordError> {
     if frames > 1 << 20 {
         return Err(RecordError::Audio("implausible frame count"));
     }
+    let (&mode, body) = rest[4..]
+        .split_first()
+        .ok_or(RecordError::Audio("no stereo mode"))?;
     let mut r = BitReader {
-        data: &rest[4..],
+        data: body,
         pos_bits: 0,
     };
     let mut ch = [vec![0i64; frames], vec![0i64; frames]];
     for c in &mut ch {
         decode_channel(&mut r, c)?;
+    }
+    match mode {
+        0 => {}
+        1 => {
+            let [a, b] = &mut ch;
+            for (m, s) in a.iter_mut().zip(b.iter_mut()) {
+                let (mid, side) = (*m, *s);
+                let m2 = (mid << 1) | (side & 1);
+                *m = (m2 + side) >> 1;
+                *s = (m2 - side) >> 1;
+            }
+        }
+        _ => return Err(RecordError::Audio("unknown stereo mode")),
     }
     let inter = (0..frames).flat_map(|i| [ch[0][i], ch[1][i]]);
     Ok(match format {

@@ -6,7 +6,7 @@
 //! `base_link`) and `foxglove.SceneUpdate` (`/scene`: the robot's body, the
 //! sound ray and the remembered obstacle points). The rest are
 //! `phonotaxis.*` JSON schemas. Audio (`/audio`) is binary, in the
-//! `phonotaxis.audio.rice.v1` encoding of [`super::audio_codec`]. Times
+//! `phonotaxis.audio.rice.v2` encoding of [`super::audio_codec`]. Times
 //! are the daemon's clock in ns. `/replay/tick` carries what `replay` needs
 //! to line each tick up with the CAN and audio streams.
 
@@ -52,7 +52,7 @@ pub mod topic {
 }
 
 /// The audio message encoding.
-pub const AUDIO_ENCODING: &str = "phonotaxis.audio.rice.v1";
+pub const AUDIO_ENCODING: &str = "phonotaxis.audio.rice.v2";
 
 const FRAME_TRANSFORM_SCHEMA: &str = r#"{"title":"foxglove.FrameTransform","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}"#;
 const SCENE_UPDATE_SCHEMA: &str = r#"{"title":"foxglove.SceneUpdate","type":"object","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"type":"object"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array"},"arrows":{"type":"array"},"cubes":{"type":"array"},"spheres":{"type":"array"},"cylinders":{"type":"array"},"lines":{"type":"array"},"triangles":{"type":"array"},"texts":{"type":"array"},"models":{"type":"array"}}}}}}"#;

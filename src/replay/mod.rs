@@ -15,7 +15,7 @@
 //! Limits (reported, never hidden): a recording with dropped events, a
 //! retuned localizer or a configuration change during the run can diverge
 //! for that reason; replay says so. Replay starts at the first tick of the
-//! file, so a recording begun mid-run (`ctl record start`) or a rotated
+//! file, so a recording begun mid-run (`RecordControl::start`) or a rotated
 //! continuation file starts from a fresh core and is expected to differ.
 
 pub mod plot;
