@@ -22,6 +22,8 @@ pub mod map;
 pub mod pilot;
 pub mod plot;
 pub mod protocol;
+pub mod record;
+pub mod replay;
 pub mod rt;
 pub mod safety;
 pub mod sim;

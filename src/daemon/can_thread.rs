@@ -29,6 +29,7 @@ use super::canopen_boot::{BootError, boot_nodes};
 use super::control_loop::LoopStats;
 use super::sensors::{FrameOutcome, SensorHub, SensorSnapshot};
 use crate::clock::Clock;
+use crate::record::tap::{CanEvent, CanTap};
 use crate::rt::{Counter, latest, mailbox};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -73,6 +74,7 @@ fn failed_open(
 pub fn run_can_rx(
     mut open: impl FnMut() -> Result<PortPair, CanIoError>,
     hub: &mut SensorHub,
+    tap: &mut CanTap,
     tx_poster: &mut mailbox::Poster<Box<dyn CanTx>>,
     out: &mut latest::Writer<SensorSnapshot>,
     clock: &dyn Clock,
@@ -86,6 +88,7 @@ pub fn run_can_rx(
         let (mut rx, mut tx) = match open() {
             Ok(p) => p,
             Err(_) => {
+                tap.push(CanEvent::Link(true, clock.now()));
                 failed_open(hub, out, stats, clock, shutdown, &mut backoff, backoff_max);
                 continue;
             }
@@ -95,6 +98,7 @@ pub fn run_can_rx(
             // CiA 402: boot and configure the drives before any setpoint.
             let booted = boot_nodes(&mut nodes, &mut *rx, &mut *tx, clock, shutdown, |f, t| {
                 stats.frames.inc();
+                tap.push(CanEvent::Rx(*f, t));
                 hub.on_frame(f, t);
             });
             match booted {
@@ -107,6 +111,7 @@ pub fn run_can_rx(
                     if let BootError::Node(n) = e {
                         hub.set_boot_failure(Some(n));
                     }
+                    tap.push(CanEvent::Link(true, clock.now()));
                     failed_open(hub, out, stats, clock, shutdown, &mut backoff, backoff_max);
                     continue;
                 }
@@ -115,6 +120,7 @@ pub fn run_can_rx(
         tx_poster.post(tx);
         loop_stats.tx_down.store(false, Ordering::Relaxed);
         hub.set_link_down(false);
+        tap.push(CanEvent::Link(false, clock.now()));
         out.publish(*hub.snapshot());
         let mut delivered = false;
         while !shutdown.load(Ordering::Relaxed) {
@@ -125,6 +131,7 @@ pub fn run_can_rx(
                         backoff = Duration::from_millis(100);
                     }
                     stats.frames.inc();
+                    tap.push(CanEvent::Rx(frame, t));
                     if hub.on_frame(&frame, t) == FrameOutcome::Bus {
                         stats.error_frames.inc();
                     }
@@ -141,6 +148,7 @@ pub fn run_can_rx(
             }
         }
         hub.set_link_down(true);
+        tap.push(CanEvent::Link(true, clock.now()));
         out.publish(*hub.snapshot());
         if !delivered && !shutdown.load(Ordering::Relaxed) {
             // Down right after opening (ENETDOWN on a down interface):
