@@ -2,7 +2,8 @@
 //! infrared beams (30°–70° off the heading) while the robot turned, met the
 //! body's flank when the governor read the obstacle memory (main at
 //! 0adcabf: 3 collisions). With the governor reading the occupancy grid
-//! (shipped `[map]`, unknown-space guard off or on) none of them collides.
+//! (`[map] enabled = true`, unknown-space guard off or on) none of them
+//! collides.
 
 #![allow(clippy::unwrap_used)]
 
@@ -23,7 +24,10 @@ fn outcome(cfg: &Config, index: u64) -> (Outcome, f64) {
 
 #[test]
 fn issue_11_flank_corners_between_the_beams_are_not_hit() {
-    let cfg = Config::shipped();
+    // The map is off in the shipped config for now (docs/navigation.md,
+    // "Status"); this is the test of what turning it on buys.
+    let mut cfg = Config::shipped();
+    cfg.map.enabled = true;
     for index in [382, 439, 510] {
         let name = format!("random-1-{index}");
         let (o, clearance) = outcome(&cfg, index);

@@ -61,7 +61,10 @@ pub struct MapConfig {
 impl Default for MapConfig {
     fn default() -> Self {
         MapConfig {
-            enabled: true,
+            // Off until the grid-fed governor settles reliably in real time:
+            // in the VM rig the robot fidgeted inside the r_s band on
+            // table2-high-p1-s0 in 2 of 5 runs (docs/navigation.md).
+            enabled: false,
             cell_m: 0.04,
             hit_logodds: 0.85,
             free_logodds: 0.4,
@@ -112,9 +115,9 @@ mod tests {
     }
 
     #[test]
-    fn defaults_are_valid_and_on() {
+    fn defaults_are_valid_and_off() {
         assert!(errors(&MapConfig::default()).is_empty());
-        assert!(MapConfig::default().enabled);
+        assert!(!MapConfig::default().enabled);
         assert!(!MapConfig::off().enabled);
     }
 

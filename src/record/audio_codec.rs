@@ -145,8 +145,10 @@ fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
     let mut w = BitWriter::new(out);
     w.put(order as u64, 2);
     w.put(u64::from(k), 6);
+    // Warm-up samples in 64 bits: a side channel of i32 samples (L − R)
+    // needs 33.
     for &s in &x[..order] {
-        w.put(s as u64 & 0xFFFF_FFFF, 32);
+        w.put64(s as u64);
     }
     for n in order..x.len() {
         let u = zigzag(x[n] - predict(x, n, order));
@@ -175,7 +177,7 @@ fn decode_channel(r: &mut BitReader<'_>, x: &mut [i64]) -> Result<(), RecordErro
         return Err(RecordError::Audio("bad channel header"));
     }
     for s in x.iter_mut().take(order) {
-        *s = i64::from(r.get(32)? as u32 as i32);
+        *s = r.get(64)? as i64;
     }
     for n in order..x.len() {
         let mut q = 0u64;
@@ -304,6 +306,27 @@ pub fn decode(msg: &[u8]) -> Result<Decoded, RecordError> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn i32_extremes_round_trip_through_mid_side() {
+        // L − R of opposite full-scale samples needs 33 bits; the warm-up
+        // samples used to be stored in 32 (found by i32_round_trips).
+        let x = [
+            575_913_781,
+            -1_571_569_867,
+            0,
+            -331_488_488,
+            536_870_912,
+            0,
+            i32::MAX,
+            i32::MIN,
+            i32::MIN,
+            i32::MAX,
+        ];
+        let mut out = Vec::new();
+        encode_i32(&x, &mut out);
+        assert_eq!(decode(&out).unwrap(), Decoded::I32(x.to_vec()));
+    }
 
     proptest! {
         #[test]
