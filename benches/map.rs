@@ -22,9 +22,11 @@ use phonotaxis::safety::{Governor, Scene};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let cfg = Config::shipped();
+    // The map is opt-in for now (docs/navigation.md, "Status").
+    let mut cfg = Config::shipped();
+    cfg.map.enabled = true;
     let p = PilotParams::from_config(&cfg).expect("shipped config is valid");
-    let mp = p.map.expect("the map is on in the shipped config");
+    let mp = p.map.expect("the map is on");
     let sp = p.safety.expect("the governor is on in the shipped config");
     let n = p.real_ir;
     let poses = &p.sensor_poses[..n];

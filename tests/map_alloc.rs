@@ -15,7 +15,9 @@ static ALLOC: CountingAlloc = CountingAlloc;
 
 #[test]
 fn issue_12_map_update_scroll_and_query_allocate_nothing() {
-    let cfg = Config::shipped();
+    // The map is opt-in for now (docs/navigation.md, "Status").
+    let mut cfg = Config::shipped();
+    cfg.map.enabled = true;
     let p = MapParams::new(&cfg.robot, &cfg.map).unwrap();
     let poses: Vec<SensorPose> = (0..cfg.robot.ir_sensors.len())
         .map(|i| cfg.robot.sensor_pose(i).unwrap())
