@@ -226,14 +226,7 @@ mod tests {
     }
 
     fn heartbeat(s: &mut SensorSnapshot, t: Time, state: DriverState, errors: u32) {
-        let st = DriverStatus {
-            state,
-            errors,
-            supply_v: None,
-            temperature_c: None,
-            counter: None,
-            last_setpoint_counter: None,
-        };
+        let st = DriverStatus::state_only(state, errors);
         s.drivers = [Some(Stamped { value: st, t }); 2];
     }
 

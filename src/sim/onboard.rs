@@ -188,14 +188,7 @@ impl Onboard {
                 DriverState::Disarmed
             };
             s.drivers[side] = Some(Stamped {
-                value: DriverStatus {
-                    state,
-                    errors: 0,
-                    supply_v: None,
-                    temperature_c: None,
-                    counter: None,
-                    last_setpoint_counter: None,
-                },
+                value: DriverStatus::state_only(state, 0),
                 t: now,
             });
         }

@@ -331,14 +331,7 @@ impl CanProfile {
             }
             od::CMD_HEARTBEAT => {
                 let m = od::decode_heartbeat(f)?;
-                let status = DriverStatus {
-                    state: odrive_state(&m),
-                    errors: m.axis_error,
-                    supply_v: None,
-                    temperature_c: None,
-                    counter: None,
-                    last_setpoint_counter: None,
-                };
+                let status = DriverStatus::state_only(odrive_state(&m), m.axis_error);
                 Ok(Some(Inbound::Status { side, status }))
             }
             _ => Ok(None),

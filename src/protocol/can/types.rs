@@ -147,6 +147,22 @@ pub struct DriverStatus {
     pub last_setpoint_counter: Option<u8>,
 }
 
+impl DriverStatus {
+    /// A status that carries only a state and an error word, as the
+    /// profiles without telemetry or alive counters report it (an ODrive
+    /// heartbeat, a CiA 402 statusword) and as the simulator states it.
+    pub fn state_only(state: DriverState, errors: u32) -> Self {
+        DriverStatus {
+            state,
+            errors,
+            supply_v: None,
+            temperature_c: None,
+            counter: None,
+            last_setpoint_counter: None,
+        }
+    }
+}
+
 /// Encoder feedback of one wheel, in the wheel frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EncoderFeedback {

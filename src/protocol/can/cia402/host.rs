@@ -63,14 +63,7 @@ pub struct Cia402Host {
 }
 
 fn status(state: DriverState) -> DriverStatus {
-    DriverStatus {
-        state,
-        errors: 0,
-        supply_v: None,
-        temperature_c: None,
-        counter: None,
-        last_setpoint_counter: None,
-    }
+    DriverStatus::state_only(state, 0)
 }
 
 impl Cia402Host {
