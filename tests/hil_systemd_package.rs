@@ -39,7 +39,7 @@ use phonotaxis::protocol::can::{
     DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Mode, Side,
 };
 use serde_json::Value as Json;
-use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Socket, SocketOptions};
+use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
 use std::path::Path;
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -339,11 +339,16 @@ impl Capture {
         let thread = std::thread::spawn(move || {
             while !flag.load(Ordering::Relaxed) {
                 let Ok(f) = sock.read_frame() else { continue };
+                // Between `open` (which binds) and `set_filters` the socket
+                // receives every identifier: the sensor nodes' frames
+                // (0x111 in one CI run) can sit in the queue ahead of the
+                // filter. Skip them; the filter holds from then on.
+                if f.raw_id() != u32::from(setpoint_id) {
+                    continue;
+                }
                 let frame = Frame::standard(setpoint_id, f.data()).expect("a classic frame");
                 let m = decode_setpoint(&frame).unwrap_or_else(|e| {
-                    // Seen once in a full systemd-suite run (BadChecksum on
-                    // 0x100, not reproduced in two more runs): name the raw
-                    // frame so the next failure says who sent what.
+                    // Name the raw frame, so a failure says who sent what.
                     panic!("the daemon's setpoints decode: {e}; raw frame {f:?}")
                 });
                 out.lock().expect("not poisoned").push(Seen {

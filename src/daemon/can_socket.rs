@@ -69,6 +69,7 @@ pub fn open_rx(
     socket
         .set_filters(&filters)
         .map_err(|e| io_err(interface, "set filters", e))?;
+    drain_unfiltered(&socket).map_err(|e| io_err(interface, "drain", e))?;
     socket
         .set_error_filter(RX_ERR_MASK)
         .map_err(|e| io_err(interface, "set error mask", e))?;
@@ -82,6 +83,25 @@ pub fn open_rx(
         socket,
         interface: interface.to_owned(),
     })
+}
+
+/// Discards what the kernel queued between `bind` (inside
+/// `CanSocket::open`) and `set_filters`: in that window the socket receives
+/// every frame on the bus, whatever its identifier. Dropping those is
+/// safe at open time (nothing has been delivered yet) and keeps the
+/// receive counters and the recording tap free of frames the filter
+/// would have refused.
+fn drain_unfiltered(socket: &CanSocket) -> std::io::Result<()> {
+    socket.set_nonblocking(true)?;
+    loop {
+        match socket.read_frame() {
+            Ok(_) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+            // ENETDOWN and friends: the first real receive reports them.
+            Err(_) => break,
+        }
+    }
+    socket.set_nonblocking(false)
 }
 
 impl SocketCanRx {
