@@ -31,11 +31,14 @@ use std::hint::black_box;
 
 /// The configuration with the paper's pilot or the improved one.
 fn config(improved: bool) -> Config {
-    let mut c = Config::default();
-    if improved {
-        c.pilot = PilotConfig::improved();
+    Config {
+        pilot: if improved {
+            PilotConfig::improved()
+        } else {
+            PilotConfig::paper()
+        },
+        ..Config::default()
     }
-    c
 }
 
 fn case(name: &str) -> Scenario {

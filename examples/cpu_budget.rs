@@ -1,5 +1,5 @@
 //! The workload of the CPU budget (issue 18, docs/benchmarks/arm64.md):
-//! `N` localizer hops or `N` pilot (control) ticks of the daemon's default
+//! `N` localizer hops or `N` control ticks of the daemon's shipped
 //! configuration, nothing else, so that an instruction counter run twice,
 //! with two values of `N`, gives the instructions of one hop or one tick by
 //! difference (the set-up — FFT plans, the test signal — cancels out).
@@ -13,18 +13,23 @@
 //! 1024-sample frame, 512-sample hop, GCC-PHAT 200 Hz–20 kHz, the gate) fed
 //! 16-bit stereo blocks of `[audio] period_frames` (ALSA S16_LE, as the
 //! daemon's capture thread does) of white noise from 30° at 20 dB SNR,
-//! cycled from one precomputed second; the pilot of the defaults, armed, at
-//! `[control] rate_hz`, with a moving bearing, two sensors seeing an
-//! obstacle and advancing wheel angles, so that every branch of a normal
-//! drive runs (not the fault path).
+//! cycled from one precomputed second; the daemon's control core
+//! (`ControlCore::tick`, as the control thread runs it) at `[control]
+//! rate_hz`, armed by autostart, with a moving bearing, two sensors seeing
+//! an obstacle and advancing wheel angles, so that every branch of a normal
+//! drive runs, the governor's included (not the fault path).
 
 use phonotaxis::acoustics::fractional_delay::delay_signal;
 use phonotaxis::acoustics::signal::{add_noise_at_snr, white_noise};
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::controller::{IrReading, SoundInput};
-use phonotaxis::localize::Localizer;
-use phonotaxis::pilot::{Pilot, PilotInputs};
+use phonotaxis::daemon::control::{ControlCore, CoreConfig, TickIn};
+use phonotaxis::daemon::sensors::{SensorSnapshot, Stamped};
+use phonotaxis::daemon::state::Faults;
+use phonotaxis::localize::{Estimate, Localizer};
+use phonotaxis::protocol::can::{
+    CanProfile, DriverState, DriverStatus, EncoderFeedback, IrReading,
+};
 use std::hint::black_box;
 
 fn main() -> anyhow::Result<()> {
@@ -33,7 +38,12 @@ fn main() -> anyhow::Result<()> {
         [w, n] => (w.as_str(), n.parse::<usize>()?),
         _ => anyhow::bail!("usage: cpu_budget localize|control N"),
     };
-    let cfg = Config::from_toml("", "defaults")?;
+    // The shipped configuration (config/phonotaxis.toml): what `run`
+    // uses without a file, improved pilot and safety governor included.
+    let cfg = Config::from_toml(
+        phonotaxis::config::DEFAULT_CONFIG_TOML,
+        "config/phonotaxis.toml",
+    )?;
     match what {
         "localize" => localize(&cfg, n),
         "control" => control(&cfg, n),
@@ -79,27 +89,84 @@ fn localize(cfg: &Config, n: usize) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `n` pilot steps at the control rate.
+/// `n` control ticks at the control rate: the daemon's whole tick
+/// ([`ControlCore::tick`]: state machine, staleness checks, pilot, safety
+/// governor, limits, setpoint frames), of the shipped configuration.
 fn control(cfg: &Config, n: usize) -> anyhow::Result<()> {
-    let mut pilot = Pilot::new(cfg)?;
-    pilot.arm();
+    let mut core = ControlCore::new(
+        CoreConfig::from_config(cfg)?,
+        CanProfile::from_config(&cfg.can)?,
+        true,
+    );
     let dt = 1.0 / cfg.control.rate_hz;
+    let mut snap = SensorSnapshot::default();
     let mut wheels = [0.0f64; 2];
     let mut moving = 0usize;
     for k in 0..n {
         let t = k as f64 * dt;
-        let mut inputs = PilotInputs {
-            sound: SoundInput::fresh(0.4 * (0.7 * t).sin(), Some(1.5 + 0.5 * t.cos())),
-            wheel_angles_rad: Some(wheels),
-            ..PilotInputs::default()
+        let now = Time::from_secs_f64(t);
+        // What the CAN thread would hold: every sensor read this period,
+        // two of them seeing an obstacle, the others clear.
+        for (i, slot) in snap.ir.iter_mut().enumerate() {
+            let value = match i {
+                0 => IrReading::Distance {
+                    mm: (1000.0 * (0.3 + 0.1 * t.sin())) as u16,
+                },
+                2 => IrReading::Distance { mm: 200 },
+                _ => IrReading::NoTarget,
+            };
+            *slot = Some(Stamped { value, t: now });
+        }
+        for (side, &angle_rad) in wheels.iter().enumerate() {
+            snap.encoders[side] = Some(Stamped {
+                value: EncoderFeedback {
+                    position_rad: angle_rad,
+                    velocity_radps: 0.0,
+                    counts: None,
+                    counter: None,
+                },
+                t: now,
+            });
+            let state = if k == 0 {
+                DriverState::Disarmed
+            } else {
+                DriverState::Running
+            };
+            snap.drivers[side] = Some(Stamped {
+                value: DriverStatus::state_only(state, 0),
+                t: now,
+            });
+        }
+        snap.newest_t = Some(now);
+        // A fresh, valid estimate each hop of a moving source.
+        let estimate = Estimate {
+            t: now,
+            itd_s: 0.0,
+            bearing_rad: 0.4 * (0.7 * t).sin(),
+            level_db: -30.0,
+            distance_m: Some(1.5 + 0.5 * t.cos()),
+            confidence: 0.8,
+            coherence: 0.9,
+            valid: true,
+            invalid_reason: None,
         };
-        inputs.ir[0] = IrReading::at(0.3 + 0.1 * t.sin());
-        inputs.ir[2] = IrReading::at(0.2);
-        let out = pilot.step(black_box(&inputs), dt);
-        wheels[0] += out.wheel_left_radps * dt;
-        wheels[1] += out.wheel_right_radps * dt;
-        moving += usize::from(out.wheel_left_radps != 0.0 || out.wheel_right_radps != 0.0);
+        let out = core.tick(TickIn {
+            now,
+            sensors: black_box(&snap),
+            estimate: Some(&estimate),
+            command: None,
+            tx_failed: false,
+            extra_faults: Faults::NONE,
+        });
+        let (l, r) = (out.status.desired_radps[0], out.status.desired_radps[1]);
+        wheels[0] += l * dt;
+        wheels[1] += r * dt;
+        moving += usize::from(l != 0.0 || r != 0.0);
     }
     println!("control: {n} ticks, {moving} moving");
+    anyhow::ensure!(
+        moving + 10 > n,
+        "the core did not drive: only {moving} of {n} ticks moved"
+    );
     Ok(())
 }

@@ -49,9 +49,20 @@ struct Rig {
     sent: Vec<(Mode, f64, f64)>,
 }
 
+/// The paper's pilot with the governor: its wheels answer a fixed bearing
+/// at once, which these loop tests read. (The improved pilot's front/back
+/// check turns to probe, and a bearing that does not move as the robot
+/// turns is not physical; the simulator tests that pilot.)
+fn rig_config() -> Config {
+    Config {
+        pilot: phonotaxis::pilot::PilotConfig::paper(),
+        ..Config::default()
+    }
+}
+
 impl Rig {
     fn new() -> Rig {
-        let config = Config::default();
+        let config = rig_config();
         let can = CanConfig::default();
         let cfg = CoreConfig::from_config(&config).unwrap();
         let period = cfg.period;
@@ -329,7 +340,7 @@ fn the_control_thread_allocates_nothing_per_tick() {
     for k in 0..600 {
         if k == 200 {
             // Retuning at a tick boundary: the swap must not allocate either.
-            let mut c = Config::default();
+            let mut c = rig_config();
             c.controller.k_v = 4.0;
             rig.config_post.post(CoreConfig::from_config(&c).unwrap());
         }

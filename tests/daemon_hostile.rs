@@ -11,7 +11,7 @@
 
 mod daemon_support;
 
-use daemon_support::{CONFIG, Client, Daemon};
+use daemon_support::{CONFIG, Client, Daemon, STILL_WITHOUT_SOUND};
 use phonotaxis::protocol::can::Mode;
 use serde_json::{Value, json};
 use std::io::{Read, Write};
@@ -171,7 +171,7 @@ fn issue_13_a_client_dropped_as_slow_frees_its_slot() {
 
 #[test]
 fn issue_13_a_flood_of_connections_and_garbage_moves_nothing() {
-    let d = Daemon::start();
+    let d = Daemon::start_with(&format!("{CONFIG}{STILL_WITHOUT_SOUND}"), |_| {});
     let before = ticks(&d);
     let socket = d.socket.clone();
     let flood: Vec<_> = (0..8u32)
@@ -418,12 +418,12 @@ fn issue_13_reload_keeps_overrides_and_calibration_and_applies_pilot() {
     assert_eq!(get(&mut c, "localizer.reference_level_db"), -30.0);
     std::fs::write(
         &d.config_path,
-        format!("{CONFIG}\n[pilot.memory]\nenabled = true\n"),
+        format!("{CONFIG}\n[pilot.scan]\nenabled = false\n"),
     )
     .unwrap();
     let r = c.request(r#"{"cmd":"reload"}"#);
-    assert_eq!(r["applied"], json!(["pilot.memory.enabled"]), "{r}");
-    assert_eq!(get(&mut c, "pilot.memory.enabled"), true);
+    assert_eq!(r["applied"], json!(["pilot.scan.enabled"]), "{r}");
+    assert_eq!(get(&mut c, "pilot.scan.enabled"), false);
     assert_eq!(get(&mut c, "localizer.reference_level_db"), -30.0);
     d.stop().0.unwrap();
 }

@@ -6,7 +6,7 @@
 
 mod daemon_support;
 
-use daemon_support::{Client, Daemon};
+use daemon_support::{CONFIG, Client, Daemon, STILL_WITHOUT_SOUND};
 use phonotaxis::protocol::can::{Frame, Mode};
 use serde_json::Value;
 use std::io::Read;
@@ -187,7 +187,7 @@ fn too_many_clients_and_a_stuck_subscriber_do_not_disturb_the_loop() {
 
 #[test]
 fn garbage_frames_are_counted_and_never_move_the_robot() {
-    let d = Daemon::start();
+    let d = Daemon::start_with(&format!("{CONFIG}{STILL_WITHOUT_SOUND}"), |_| {});
     d.wait_status(5.0, |s| {
         s["active_faults"].as_array().is_some_and(|a| a.is_empty())
     });

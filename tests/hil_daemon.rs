@@ -70,14 +70,14 @@ impl Profile {
     }
 }
 
-/// The `[pilot]` tables of the shipped pilot (`PilotConfig::improved()`,
-/// what config/phonotaxis.toml turns on), so the rig cannot drift from it.
-fn shipped_pilot_toml() -> String {
+/// The `[pilot]` tables of `pilot`, spelled out whole, so the rig cannot
+/// drift from `PilotConfig::improved()` (the shipped pilot, also every
+/// switch's built-in default) or `PilotConfig::paper()`.
+fn pilot_toml(pilot: phonotaxis::pilot::PilotConfig) -> String {
     #[derive(serde::Serialize)]
     struct Wrap {
         pilot: phonotaxis::pilot::PilotConfig,
     }
-    let pilot = phonotaxis::pilot::PilotConfig::improved();
     format!(
         "\n{}",
         toml::to_string(&Wrap { pilot }).expect("the pilot serializes")
@@ -87,11 +87,11 @@ fn shipped_pilot_toml() -> String {
 /// The daemon's config for the rig: `improved` runs the shipped pilot,
 /// else the paper's controller (with the safety governor, on by default).
 fn rig_config(dir: &Path, reference_level_db: f64, improved: bool, profile: Profile) -> String {
-    let pilot = if improved {
-        shipped_pilot_toml()
+    let pilot = pilot_toml(if improved {
+        phonotaxis::pilot::PilotConfig::improved()
     } else {
-        String::new()
-    };
+        phonotaxis::pilot::PilotConfig::paper()
+    });
     format!(
         "# HIL rig\n[can]\ninterface = \"{}\"\nsetpoint_timeout_s = 0.5\n{}\n\
          [audio]\ndevice = \"{LOOPBACK_CAPTURE}\"\n\n\

@@ -181,7 +181,9 @@ fn issue_14_autostart_boots_enables_both_drives_within_1_s_and_approaches() {
             boot_ms + enable_ms
         );
         println!("mode {mode}: boot {boot_ms} ms + enable {enable_ms} ms (simulated)");
-        l.run(3000, None);
+        // 8 s: the shipped pilot first turns for ~4 s (front/back check on
+        // a source at 45°), then drives.
+        l.run(8000, None);
         assert_eq!(l.core.state(), RunState::Running, "mode {mode}");
         assert!(l.moving(), "mode {mode}: {:?}", l.node.status());
         let d = l.node.status().distance_m;
@@ -290,14 +292,16 @@ fn issue_14_the_example_config_boots_and_drives_the_emulated_drives() {
         .unwrap();
     let cfg = Config::from_toml(&text, "cia402.toml").unwrap();
     assert_eq!(cfg.can.profile, ProfileKind::Cia402);
+    // The file holds only the drive wiring: every other key, the pilot's
+    // included, is the shipped default.
+    assert_eq!(cfg.pilot, phonotaxis::pilot::PilotConfig::improved());
+    assert!(cfg.safety.enabled);
     let mut l = Loop::new(&cfg, true);
+    let d0 = l.node.status().distance_m;
     l.boot().unwrap();
     until(&mut l, DriverState::Running, 1000);
-    l.run(1500, None);
+    l.run(8000, None);
     assert!(l.moving(), "{:?}", l.node.status());
-    let [left, right] = l.node.status().command_radps;
-    assert!(
-        left > 0.0 && right > 0.0,
-        "both wheels forward: {left} {right}"
-    );
+    let d = l.node.status().distance_m;
+    assert!(d < d0 - 0.2, "approaches: {d0} -> {d}");
 }

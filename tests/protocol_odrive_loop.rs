@@ -111,7 +111,9 @@ impl Loop {
 fn issue_13_run_sim_odrive_autostart_arms_and_approaches_the_speaker() {
     let mut l = Loop::new(true);
     let d0 = l.node.status().distance_m;
-    l.run(3000, None);
+    // 8 s: the shipped pilot first turns for ~4 s (front/back check on a
+    // source at 45°), then drives.
+    l.run(8000, None);
     let st = l.node.status();
     assert_eq!(st.drivers, [DriverState::Running; 2], "{st:?}");
     assert_eq!(l.core.state(), RunState::Running);

@@ -18,11 +18,14 @@ use phonotaxis::sim::{Scenario, Target};
 use std::process::Command;
 
 fn config(improved: bool) -> Config {
-    let mut c = Config::default();
-    if improved {
-        c.pilot = PilotConfig::improved();
+    Config {
+        pilot: if improved {
+            PilotConfig::improved()
+        } else {
+            PilotConfig::paper()
+        },
+        ..Config::default()
     }
-    c
 }
 
 fn jobs() -> usize {

@@ -19,10 +19,14 @@ fn lockstep_steps_allocate_nothing() {
         (true, false, "table2-high-p1-s90"),
         (true, true, "table2-low-p3-s45"),
     ] {
-        let mut cfg = Config::default();
-        if improved {
-            cfg.pilot = PilotConfig::improved();
-        }
+        let cfg = Config {
+            pilot: if improved {
+                PilotConfig::improved()
+            } else {
+                PilotConfig::paper()
+            },
+            ..Config::default()
+        };
         let s = Scenario::builtin(name).unwrap();
         let lp = LoopParams {
             trace,

@@ -38,8 +38,8 @@ pub struct Config {
     pub controller: crate::controller::ControllerConfig,
     /// Microphones and the sound localization.
     pub localizer: crate::localize::LocalizerConfig,
-    /// The pilot's improvements over the paper's controller (all off by
-    /// default).
+    /// The pilot's improvements over the paper's controller (all on by
+    /// default; `config/paper.toml` switches them off).
     pub pilot: crate::pilot::PilotConfig,
     /// The safety governor after the pilot (on by default).
     pub safety: crate::safety::SafetyConfig,
@@ -99,15 +99,12 @@ impl Config {
         load::read(path)
     }
 
-    /// The shipped configuration (config/phonotaxis.toml): the built-in
-    /// defaults with every `[pilot]` improvement on. The safety governor is
-    /// on in both. `run`, `simulate` and `sim-node` use it when no file is
-    /// given.
+    /// The shipped configuration (config/phonotaxis.toml), which is the
+    /// built-in default: every `[pilot]` improvement and the safety
+    /// governor on. `run`, `simulate` and `sim-node` use it when no file is
+    /// given, and every key a file omits takes its value from it.
     pub fn shipped() -> Config {
-        Config {
-            pilot: crate::pilot::PilotConfig::improved(),
-            ..Config::default()
-        }
+        Config::default()
     }
 
     /// The paper's controller exactly as published: every `[pilot]`
@@ -140,14 +137,39 @@ mod tests {
     #[test]
     fn shipped_default_file_parses_validates_and_matches_defaults() {
         let c = Config::from_toml(DEFAULT_CONFIG_TOML, "config/phonotaxis.toml").unwrap();
-        // The file documents the built-in defaults (apart from [pilot]'s
-        // switches, on in the shipped file): they must not drift apart.
+        // The file documents the built-in defaults: they must not drift
+        // apart.
         assert_eq!(c, Config::shipped());
-        let mut d = c.clone();
-        d.pilot = crate::pilot::PilotConfig::default();
-        assert_eq!(d, Config::default());
+        assert_eq!(c, Config::default());
         assert!(Config::default().check().is_empty());
         assert!(c.safety.enabled && c.pilot.any_enabled());
+    }
+
+    #[test]
+    fn issue_11_a_partial_file_never_falls_back_to_the_paper_controller() {
+        // The trap this closes: a file holding only the robot's CAN wiring,
+        // or one pilot sub-table without its switch, used to get the
+        // paper's pilot (every improvement off), which drives into the
+        // speaker.
+        for text in [
+            "",
+            "[can]\ninterface = \"can1\"\n",
+            "[pilot.memory]\nduration_s = 5.0\n",
+            "[pilot]\n[pilot.steer]\n",
+        ] {
+            let c = Config::from_toml(text, "t.toml").unwrap();
+            let p = &c.pilot;
+            assert!(
+                p.memory.enabled
+                    && p.front_back.enabled
+                    && p.search.enabled
+                    && p.steer.enabled
+                    && p.scan.enabled
+                    && p.approach.enabled
+                    && c.safety.enabled,
+                "{text:?} fell back to something less than the shipped pilot: {p:?}"
+            );
+        }
     }
 
     #[test]

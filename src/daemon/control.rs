@@ -603,7 +603,14 @@ mod tests {
 
     impl Bench {
         fn new(autostart: bool) -> Bench {
-            let c = Config::default();
+            // The paper's pilot (governor on): its wheels answer one bearing
+            // at once, which these state-machine tests read. The improved
+            // pilot first turns to check front/back; pilot::tests and the
+            // simulator test it.
+            let c = Config {
+                pilot: crate::pilot::PilotConfig::paper(),
+                ..Config::default()
+            };
             let can = CanConfig::default();
             Bench {
                 core: ControlCore::new(

@@ -1,9 +1,12 @@
 //! `[pilot]`: the switches and parameters of the pilot's improvements over
 //! the paper's controller, and their compact run-time form.
 //!
-//! Every improvement is off by default: `[pilot]` with its defaults is the
-//! paper's controller exactly. [`PilotConfig::improved`] (the CLI's
-//! `--pilot improved`) switches all of them on with the documented values.
+//! Every improvement is ON by default, switch by switch: a file that omits
+//! `[pilot]`, or names one sub-table without its `enabled`, still gets the
+//! safe pilot (issue 11: the paper's controller collides, so it must never
+//! be what a partial file falls back to). [`PilotConfig::paper`] (the CLI's
+//! `--pilot paper`, `config/paper.toml`) switches all of them off, which is
+//! the paper's controller exactly.
 //!
 //! Invariants: after [`Validate`] passes every number is finite and in its
 //! documented range, and the real plus virtual infrared sensors fit in
@@ -32,21 +35,21 @@ pub struct PilotConfig {
 }
 
 impl PilotConfig {
-    /// The paper's controller: every improvement off (the default).
+    /// The paper's controller: every improvement off.
     pub fn paper() -> PilotConfig {
-        PilotConfig::default()
+        let mut c = PilotConfig::default();
+        c.memory.enabled = false;
+        c.front_back.enabled = false;
+        c.search.enabled = false;
+        c.steer.enabled = false;
+        c.scan.enabled = false;
+        c.approach.enabled = false;
+        c
     }
 
-    /// Every improvement on, with the default parameters.
+    /// Every improvement on, with the default parameters (the default).
     pub fn improved() -> PilotConfig {
-        let mut c = PilotConfig::default();
-        c.memory.enabled = true;
-        c.front_back.enabled = true;
-        c.search.enabled = true;
-        c.steer.enabled = true;
-        c.scan.enabled = true;
-        c.approach.enabled = true;
-        c
+        PilotConfig::default()
     }
 
     /// Whether any improvement is on.
@@ -122,7 +125,7 @@ fn virtual_sensor(
 impl Default for MemoryConfig {
     fn default() -> Self {
         MemoryConfig {
-            enabled: false,
+            enabled: true,
             duration_s: 8.0,
             min_spacing_m: 0.04,
             forget_distance_m: 2.0,
@@ -194,7 +197,7 @@ pub struct FrontBackConfig {
 impl Default for FrontBackConfig {
     fn default() -> Self {
         FrontBackConfig {
-            enabled: false,
+            enabled: true,
             window_s: 1.5,
             lag_s: 0.1,
             decide_slope: 0.4,
@@ -241,7 +244,7 @@ pub struct SearchConfig {
 impl Default for SearchConfig {
     fn default() -> Self {
         SearchConfig {
-            enabled: false,
+            enabled: true,
             lost_after_s: 1.5,
             turn_bearing_deg: 60.0,
             turn_deg: 400.0,
@@ -304,7 +307,7 @@ pub struct SteerConfig {
 impl Default for SteerConfig {
     fn default() -> Self {
         SteerConfig {
-            enabled: false,
+            enabled: true,
             margin_m: 0.06,
             lookahead_m: 1.0,
             open_min_m: 0.3,
@@ -368,7 +371,7 @@ pub struct ScanConfig {
 impl Default for ScanConfig {
     fn default() -> Self {
         ScanConfig {
-            enabled: false,
+            enabled: true,
             amplitude_deg: 25.0,
             period_s: 4.0,
             full_err_m: 0.6,
@@ -406,7 +409,7 @@ pub struct ApproachConfig {
 impl Default for ApproachConfig {
     fn default() -> Self {
         ApproachConfig {
-            enabled: false,
+            enabled: true,
             damping_ratio: 1.2,
         }
     }
@@ -423,16 +426,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn defaults_are_off_and_valid_improved_switches_everything_on() {
+    fn issue_11_defaults_are_on_and_valid_paper_switches_everything_off() {
         let d = PilotConfig::default();
-        assert!(!d.any_enabled());
+        assert!(d.memory.enabled && d.front_back.enabled && d.search.enabled);
+        assert!(d.steer.enabled && d.scan.enabled && d.approach.enabled);
         let mut v = Validator::default();
         d.validate(&mut v);
         assert!(v.into_errors().is_empty());
-        let i = PilotConfig::improved();
-        assert!(i.memory.enabled && i.front_back.enabled && i.search.enabled);
-        assert!(i.steer.enabled && i.scan.enabled);
-        assert_eq!(i.memory.virtual_sensors, d.memory.virtual_sensors);
+        assert_eq!(PilotConfig::improved(), d);
+        let p = PilotConfig::paper();
+        assert!(!p.any_enabled());
+        let mut v = Validator::default();
+        p.validate(&mut v);
+        assert!(v.into_errors().is_empty());
+        assert_eq!(p.memory.virtual_sensors, d.memory.virtual_sensors);
     }
 
     #[test]
@@ -458,7 +465,7 @@ mod tests {
 
     #[test]
     fn steering_needs_the_memory() {
-        let mut c = PilotConfig::default();
+        let mut c = PilotConfig::paper();
         c.steer.enabled = true;
         let mut v = Validator::default();
         c.validate(&mut v);
@@ -470,7 +477,7 @@ mod tests {
     #[test]
     fn unknown_keys_are_refused() {
         assert!(toml::from_str::<PilotConfig>("[memory]\nenabeld = true\n").is_err());
-        let c: PilotConfig = toml::from_str("[search]\nenabled = true\n").unwrap();
-        assert!(c.search.enabled && !c.memory.enabled);
+        let c: PilotConfig = toml::from_str("[search]\nenabled = false\n").unwrap();
+        assert!(!c.search.enabled && c.memory.enabled);
     }
 }

@@ -166,7 +166,7 @@ fn front_back_turns_towards_a_source_straight_behind_where_the_paper_drives_away
             enabled: true,
             ..FrontBackConfig::default()
         },
-        ..PilotConfig::default()
+        ..PilotConfig::paper()
     };
     let mut paper = armed(PilotConfig::paper());
     let mut k = behind(176.0);

@@ -124,6 +124,13 @@ fn device_thread(
 /// Fast enough for tests, slow enough to be real: `write_timeout_s` short.
 pub const CONFIG: &str = "# test config\n[control]\nrate_hz = 200.0\n# generous: the fake devices share two loaded cores with the build\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\nrt_priority = 0\nlock_memory = false\n\n[controller]\n# the gain\nk_v = 5.0\n\n[socket]\nmax_clients = 4\nwrite_timeout_s = 0.3\n";
 
+/// Appended to [`CONFIG`] by the tests whose oracle is "nothing moved":
+/// the fake audio is silent, and the shipped pilot moves without sound on
+/// purpose (it looks round on the spot after `start`, then searches), so
+/// those two switches are off there. Everything else stays shipped.
+pub const STILL_WITHOUT_SOUND: &str =
+    "\n[pilot.scan]\nlook_s = 0.0\n\n[pilot.search]\nenabled = false\n";
+
 /// What [`Daemon::stop_full`] returns.
 pub struct Stopped {
     /// The daemon's result.

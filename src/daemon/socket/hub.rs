@@ -499,16 +499,16 @@ mod tests {
         });
         let r = rig.reload().unwrap();
         assert!(r.applied.is_empty() && r.need_restart.is_empty(), "{r:?}");
-        rig.rewrite(&format!("{BOOT}[pilot.memory]\nenabled = true\n"));
+        rig.rewrite(&format!("{BOOT}[pilot.scan]\nenabled = false\n"));
         let r = rig.reload().unwrap();
-        assert_eq!(r.applied, ["pilot.memory.enabled"]);
+        assert_eq!(r.applied, ["pilot.scan.enabled"]);
         assert!(r.need_restart.is_empty(), "{r:?}");
-        assert_eq!(rig.hub.get("pilot.memory.enabled").unwrap(), true);
+        assert_eq!(rig.hub.get("pilot.scan.enabled").unwrap(), false);
         assert_eq!(rig.hub.get("localizer.reference_level_db").unwrap(), -31.0);
         assert_eq!(rig.hub.get("daemon.autostart").unwrap(), true);
         // An unrelated set keeps the reloaded pilot.
         rig.hub.set("controller.k_v", serde_json::json!(4)).unwrap();
-        assert_eq!(rig.hub.get("pilot.memory.enabled").unwrap(), true);
+        assert_eq!(rig.hub.get("pilot.scan.enabled").unwrap(), false);
     }
 
     #[test]
