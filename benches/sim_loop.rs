@@ -32,11 +32,7 @@ use std::hint::black_box;
 /// The configuration with the paper's pilot or the improved one.
 fn config(improved: bool) -> Config {
     Config {
-        pilot: if improved {
-            PilotConfig::improved()
-        } else {
-            PilotConfig::paper()
-        },
+        pilot: PilotConfig::improved_if(improved),
         ..Config::default()
     }
 }

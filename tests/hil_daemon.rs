@@ -87,11 +87,7 @@ fn pilot_toml(pilot: phonotaxis::pilot::PilotConfig) -> String {
 /// The daemon's config for the rig: `improved` runs the shipped pilot,
 /// else the paper's controller (with the safety governor, on by default).
 fn rig_config(dir: &Path, reference_level_db: f64, improved: bool, profile: Profile) -> String {
-    let pilot = pilot_toml(if improved {
-        phonotaxis::pilot::PilotConfig::improved()
-    } else {
-        phonotaxis::pilot::PilotConfig::paper()
-    });
+    let pilot = pilot_toml(phonotaxis::pilot::PilotConfig::improved_if(improved));
     format!(
         "# HIL rig\n[can]\ninterface = \"{}\"\nsetpoint_timeout_s = 0.5\n{}\n\
          [audio]\ndevice = \"{LOOPBACK_CAPTURE}\"\n\n\

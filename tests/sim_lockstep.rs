@@ -19,11 +19,7 @@ use std::process::Command;
 
 fn config(improved: bool) -> Config {
     Config {
-        pilot: if improved {
-            PilotConfig::improved()
-        } else {
-            PilotConfig::paper()
-        },
+        pilot: PilotConfig::improved_if(improved),
         ..Config::default()
     }
 }

@@ -20,11 +20,7 @@ fn lockstep_steps_allocate_nothing() {
         (true, true, "table2-low-p3-s45"),
     ] {
         let cfg = Config {
-            pilot: if improved {
-                PilotConfig::improved()
-            } else {
-                PilotConfig::paper()
-            },
+            pilot: PilotConfig::improved_if(improved),
             ..Config::default()
         };
         let s = Scenario::builtin(name).unwrap();

@@ -52,6 +52,15 @@ impl PilotConfig {
         PilotConfig::default()
     }
 
+    /// [`Self::improved`] when `improved`, else [`Self::paper`].
+    pub fn improved_if(improved: bool) -> PilotConfig {
+        if improved {
+            PilotConfig::improved()
+        } else {
+            PilotConfig::paper()
+        }
+    }
+
     /// Whether any improvement is on.
     pub fn any_enabled(&self) -> bool {
         self.memory.enabled
