@@ -9,13 +9,13 @@
 // Test code: a failed unwrap is a failed test (helpers are not #[test] fns).
 #![allow(clippy::unwrap_used)]
 
+mod loop_support;
+
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::daemon::control::{ControlCore, CoreConfig, TickIn};
+use phonotaxis::daemon::control::{ControlCore, CoreConfig};
 use phonotaxis::daemon::sensors::SensorHub;
 use phonotaxis::daemon::state::{Command as Op, Faults, RunState};
-use phonotaxis::localize::Estimate;
-use phonotaxis::protocol::can::cia402::boot::BootStatus;
 use phonotaxis::protocol::can::{CanProfile, DriverState, Frame, ProfileKind};
 use phonotaxis::sim::LoopParams;
 use phonotaxis::sim::scenario::Scenario;
@@ -84,14 +84,8 @@ impl Loop {
                 to_node.extend(n.poll(now));
             }
             self.ms += 1;
-            let st: Vec<BootStatus> = nodes.iter().map(|n| n.status()).collect();
-            if st.iter().all(|s| *s == BootStatus::Operational) {
-                return Ok(self.ms - t0);
-            }
-            if let Some(BootStatus::Failed(e)) =
-                st.iter().find(|s| matches!(s, BootStatus::Failed(_)))
-            {
-                return Err(e.to_string());
+            if let Some(v) = loop_support::boot_verdict(&nodes) {
+                return v.map(|()| self.ms - t0);
             }
         }
     }
@@ -111,30 +105,15 @@ impl Loop {
             }
             if self.ms % 5 == 0 {
                 let st = self.node.status();
-                let e = Estimate {
-                    t: now,
-                    itd_s: 0.0,
-                    bearing_rad: st.bearing_rad,
-                    level_db: -30.0,
-                    distance_m: Some(st.distance_m),
-                    confidence: 0.9,
-                    coherence: 0.9,
-                    valid: true,
-                    invalid_reason: None,
-                };
-                let snap = *self.hub.snapshot();
-                let out = self.core.tick(TickIn {
+                let out = loop_support::tick(
+                    &mut self.core,
+                    &self.hub,
                     now,
-                    sensors: &snap,
-                    estimate: Some(&e),
-                    command: cmd.take(),
-                    tx_failed: false,
-                    extra_faults: Faults::NONE,
-                });
+                    (st.bearing_rad, st.distance_m),
+                    cmd.take(),
+                    &mut reply,
+                );
                 self.active = out.status.active;
-                if let Some(r) = out.reply {
-                    reply = Some(r.map_err(|e| e.to_string()));
-                }
                 for f in out.frames.as_slice() {
                     self.node.on_frame(f, now + Duration::from_micros(100));
                 }

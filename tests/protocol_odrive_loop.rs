@@ -11,12 +11,13 @@
 // Test code: a failed unwrap is a failed test (helpers are not #[test] fns).
 #![allow(clippy::unwrap_used)]
 
+mod loop_support;
+
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::daemon::control::{ControlCore, CoreConfig, TickIn};
+use phonotaxis::daemon::control::{ControlCore, CoreConfig};
 use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{Command as Op, Faults, RunState};
-use phonotaxis::localize::Estimate;
+use phonotaxis::daemon::state::{Command as Op, RunState};
 use phonotaxis::protocol::can::{CanProfile, DriverState, Frame, ProfileKind};
 use phonotaxis::sim::LoopParams;
 use phonotaxis::sim::scenario::Scenario;
@@ -66,29 +67,14 @@ impl Loop {
             }
             if self.ms % 5 == 0 && self.host_alive {
                 let st = self.node.status();
-                let e = Estimate {
-                    t: now,
-                    itd_s: 0.0,
-                    bearing_rad: st.bearing_rad,
-                    level_db: -30.0,
-                    distance_m: Some(st.distance_m),
-                    confidence: 0.9,
-                    coherence: 0.9,
-                    valid: true,
-                    invalid_reason: None,
-                };
-                let snap = *self.hub.snapshot();
-                let out = self.core.tick(TickIn {
+                let out = loop_support::tick(
+                    &mut self.core,
+                    &self.hub,
                     now,
-                    sensors: &snap,
-                    estimate: Some(&e),
-                    command: cmd.take(),
-                    tx_failed: false,
-                    extra_faults: Faults::NONE,
-                });
-                if let Some(r) = out.reply {
-                    reply = Some(r.map_err(|e| e.to_string()));
-                }
+                    (st.bearing_rad, st.distance_m),
+                    cmd.take(),
+                    &mut reply,
+                );
                 for f in out.frames.as_slice() {
                     self.node.on_frame(f, now + Duration::from_micros(100));
                 }
