@@ -200,13 +200,23 @@ fn issue_13_a_flood_of_connections_and_garbage_moves_nothing() {
     for f in flood {
         f.join().unwrap();
     }
-    // Once the flood is over, estop answers at once, and the loop ran on.
-    let r = one_shot(&d.socket, r#"{"cmd":"estop"}"#, Duration::from_secs(3));
+    // Once the flood is over, estop is obeyed, and the loop ran on. (An
+    // estop is obeyed even beyond max_clients; only while all 64 overflow
+    // slots still hold flood connections is it refused, and those drain
+    // within the overflow deadline.)
+    let end = Instant::now() + Duration::from_secs(3);
+    let r = loop {
+        let r = one_shot(&d.socket, r#"{"cmd":"estop"}"#, Duration::from_secs(3));
+        if r["code"] != "too_many_clients" || Instant::now() > end {
+            break r;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
     assert_eq!(r["state"], "estop", "{r}");
     d.wait_status(5.0, |s| {
         s["loop"]["ticks"].as_u64().unwrap_or(0) > before + 50
     });
-    let mut c = d.client();
+    let mut c = Client::connect_admitted(&d.socket, Duration::from_secs(5));
     assert_eq!(get(&mut c, "controller.k_v"), 5.0);
     let (result, setpoints) = d.stop();
     result.unwrap();
@@ -472,11 +482,20 @@ fn issue_13_ctl_survives_a_closed_stdout_and_shows_the_daemons_refusal() {
         );
     }
     let _held: Vec<UnixStream> = (0..4).map(|_| Client::idle(&d.socket)).collect();
-    std::thread::sleep(Duration::from_millis(50));
-    let out = ctl(&d.socket, &["status"]).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("too many clients"), "{err}");
+    // The daemon accepts the four held connections asynchronously: on a
+    // loaded machine the fifth can still find a free slot for a moment.
+    let end = Instant::now() + Duration::from_secs(5);
+    loop {
+        std::thread::sleep(Duration::from_millis(50));
+        let out = ctl(&d.socket, &["status"]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        if out.status.code() == Some(1) {
+            assert!(err.contains("too many clients"), "{err}");
+            break;
+        }
+        assert_eq!(out.status.code(), Some(0), "{err}");
+        assert!(Instant::now() < end, "a fifth client was never refused");
+    }
     d.stop().0.unwrap();
 }
 
@@ -532,6 +551,16 @@ fn signal(child: &std::process::Child, sig: libc::c_int) {
     assert_eq!(unsafe { libc::kill(pid, sig) }, 0);
 }
 
+/// The `[pilot]` tables of the paper's pilot, spelled out whole.
+fn paper_pilot_toml() -> String {
+    #[derive(serde::Serialize)]
+    struct Wrap {
+        pilot: phonotaxis::pilot::PilotConfig,
+    }
+    let pilot = phonotaxis::pilot::PilotConfig::paper();
+    toml::to_string(&Wrap { pilot }).unwrap()
+}
+
 #[test]
 fn issue_13_estop_is_obeyed_in_the_shutdown_ramp_and_sighup_never_delays_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -540,8 +569,19 @@ fn issue_13_estop_is_obeyed_in_the_shutdown_ramp_and_sighup_never_delays_it() {
     std::fs::write(
         &config,
         format!(
-            "[control]\nrt_priority = 0\nlock_memory = false\n[socket]\npath = \"{}\"\n",
-            socket.display()
+            // The paper's pilot (with the governor): it drives straight at
+            // the source at once, so the stop ramp starts from cruising
+            // speed; the shipped pilot's look-round and weave can leave the
+            // wheels slow at SIGTERM and the ramp too short to be seen. A
+            // gentle ramp (1-2 s) on top, so the test sees "stopping"
+            // however loaded the machine is.
+            // The sensor timeouts of daemon_support's CONFIG: this daemon
+            // shares the cores with the in-process daemons of the other
+            // tests, and a stale-sensor fault would end the run without a
+            // ramp.
+            "[control]\nrt_priority = 0\nlock_memory = false\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\n[controller]\nstop_decel_radps2 = 2.0\n[socket]\npath = \"{}\"\n{}",
+            socket.display(),
+            paper_pilot_toml()
         ),
     )
     .unwrap();
@@ -574,8 +614,10 @@ fn issue_13_estop_is_obeyed_in_the_shutdown_ramp_and_sighup_never_delays_it() {
             break;
         }
     }
-    // A FIFO as the config file, SIGHUP (reload), then SIGTERM.
-    let mut c = Client::connect(&socket);
+    // A FIFO as the config file, SIGHUP (reload), then SIGTERM. (The wait
+    // above opened and closed a connection per poll: wait until the daemon
+    // has freed their slots.)
+    let mut c = Client::connect_admitted(&socket, Duration::from_secs(5));
     std::fs::remove_file(&config).unwrap();
     mkfifo(&config);
     signal(&child, libc::SIGHUP);

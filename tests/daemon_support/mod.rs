@@ -306,6 +306,26 @@ impl Client {
         Client { stream, reader }
     }
 
+    /// A connection the daemon admitted as a client, not an overflow
+    /// refusal: retried for up to `within` while the daemon still counts
+    /// connections that just closed against `max_clients` (it frees their
+    /// slots asynchronously, later on a loaded machine).
+    pub fn connect_admitted(path: &Path, within: Duration) -> Client {
+        let end = std::time::Instant::now() + within;
+        loop {
+            let mut c = Client::connect(path);
+            let r = c.request(r#"{"cmd":"status"}"#);
+            if r["code"] != "too_many_clients" {
+                return c;
+            }
+            assert!(
+                std::time::Instant::now() < end,
+                "still too many clients after {within:?}: {r}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     pub fn send_raw(&mut self, bytes: &[u8]) {
         self.stream.write_all(bytes).unwrap();
     }
