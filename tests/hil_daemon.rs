@@ -169,15 +169,13 @@ impl Rig {
                 }
             });
         }
-        let log = std::fs::File::create(
-            out_dir().join(format!(
+        let log = std::fs::File::create(out_dir().join(format!(
                 "daemon-{}-{}.log",
                 Path::new(scenario)
                     .file_stem()
                     .map_or(scenario.into(), |s| s.to_string_lossy()),
                 profile.name()
-            )),
-        )
+            )))
         .ok();
         let daemon = ChildGuard::new(
             Command::new(phonotaxis_bin())
