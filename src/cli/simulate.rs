@@ -5,7 +5,6 @@
 //! whenever the simulation ran, whatever its outcome.
 
 use crate::config::Config;
-use crate::pilot::PilotConfig;
 use crate::sim::lockstep::{LoopParams, Outcome, RunSummary};
 use crate::sim::mics::BurstSpec;
 use crate::sim::plots::{self, MapStyle};
@@ -118,24 +117,13 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
     match which {
         PilotArg::Config | PilotArg::Both => {}
         PilotArg::Paper => {
-            c.pilot.memory.enabled = false;
-            c.pilot.front_back.enabled = false;
-            c.pilot.search.enabled = false;
-            c.pilot.steer.enabled = false;
-            c.pilot.scan.enabled = false;
-            c.pilot.approach.enabled = false;
+            c.pilot.set_all(false);
             // The paper's controller exactly: no governor either.
             c.safety.enabled = false;
             c.map.enabled = false;
         }
         PilotArg::Improved => {
-            let on = PilotConfig::improved();
-            c.pilot.memory.enabled = on.memory.enabled;
-            c.pilot.front_back.enabled = on.front_back.enabled;
-            c.pilot.search.enabled = on.search.enabled;
-            c.pilot.steer.enabled = on.steer.enabled;
-            c.pilot.scan.enabled = on.scan.enabled;
-            c.pilot.approach.enabled = on.approach.enabled;
+            c.pilot.set_all(true);
         }
     }
     c

@@ -93,14 +93,9 @@ pub fn open_rx(
 /// would have refused.
 fn drain_unfiltered(socket: &CanSocket) -> std::io::Result<()> {
     socket.set_nonblocking(true)?;
-    loop {
-        match socket.read_frame() {
-            Ok(_) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
-            // ENETDOWN and friends: the first real receive reports them.
-            Err(_) => break,
-        }
-    }
+    // Until the queue is empty (WouldBlock); ENETDOWN and friends end it
+    // too, and the first real receive reports them.
+    while socket.read_frame().is_ok() {}
     socket.set_nonblocking(false)
 }
 

@@ -38,13 +38,18 @@ impl PilotConfig {
     /// The paper's controller: every improvement off.
     pub fn paper() -> PilotConfig {
         let mut c = PilotConfig::default();
-        c.memory.enabled = false;
-        c.front_back.enabled = false;
-        c.search.enabled = false;
-        c.steer.enabled = false;
-        c.scan.enabled = false;
-        c.approach.enabled = false;
+        c.set_all(false);
         c
+    }
+
+    /// Switches every improvement on or off, keeping their parameters.
+    pub fn set_all(&mut self, on: bool) {
+        self.memory.enabled = on;
+        self.front_back.enabled = on;
+        self.search.enabled = on;
+        self.steer.enabled = on;
+        self.scan.enabled = on;
+        self.approach.enabled = on;
     }
 
     /// Every improvement on, with the default parameters (the default).
