@@ -155,6 +155,7 @@ impl Rig {
                 // repeated one is stale).
                 counter: Some(self.seq),
                 last_setpoint_counter: None,
+                cia402_state: None,
             };
             self.hub
                 .on_frame(&self.dev.encode_status(side, &st).unwrap(), t);

@@ -4,415 +4,29 @@
 //! cases a–h; issue 13: the same cases on the `odrive` profile, estop then
 //! start, the drivers' watchdog, bus-off and an interface that goes down).
 //!
-//! Profiles: [`Profile::Phonotaxis`] (the default) and [`Profile::Odrive`]
+//! Profiles: [`Profile::Phonotaxis`] (the default), [`Profile::Odrive`]
 //! (`[can] profile = "odrive"`: sim-node emulates two ODrive CAN Simple
-//! axes). The cases that exercise the drive link run on both: reach the
-//! speaker, estop then start, the watchdog, SIGTERM.
+//! axes) and [`Profile::Cia402`] (issue 14: two emulated CANopen CiA 402
+//! drives, booted over NMT and SDO by the daemon). The cases that exercise
+//! the drive link run on all three: reach the speaker, estop then start,
+//! the watchdog, SIGTERM; on cia402 also heartbeat loss and garbage.
 //!
 //! Every test is ignored: a plain `cargo test` on a machine without vcan
 //! reports them as not run; `scripts/hil` runs them in the VM (or natively
 //! with `--native`), one at a time (they share vcan0 and the card).
 //!
-//! The rig's configuration (`rig_config`) differs from the shipped default
-//! only where the emulated machine needs it: feedback timeouts of 0.5–1 s
-//! instead of 0.1–0.35 s (a TCG guest stalls for tens of ms), and the
-//! socket in the test's directory. Waits are deadlines on conditions, never
-//! sleeps that assert speed.
+//! The rig itself (config, sim-node and the daemon, the bus capture):
+//! tests/hil_support/rig.rs.
 
 mod hil_support;
 
-use hil_support::{
-    ChildGuard, LOOPBACK_CAPTURE, LOOPBACK_PLAYBACK, can_iface, out_dir, phonotaxis_bin,
-};
-use phonotaxis::protocol::can::{
-    CAN_ERR_FLAG, CanConfig, Command as DevCommand, DeviceCodec, Frame, Mode, ProfileKind, Side,
-    errframe as ef, odrive as od,
-};
-use serde_json::Value;
-use socketcan::{CanFilter, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
-use std::io::{BufRead, BufReader, Write};
-use std::path::{Path, PathBuf};
-use std::process::{ChildStdin, Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use hil_support::rig::{Capture, Profile, Rig, is_zero, moving, run_ok};
+use hil_support::{ChildGuard, can_iface, out_dir};
+use phonotaxis::protocol::can::{CAN_ERR_FLAG, Mode, errframe as ef};
+use socketcan::{CanSocket, Socket};
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// The drive protocol of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Profile {
-    Phonotaxis,
-    Odrive,
-}
-
-impl Profile {
-    fn can_config(self) -> CanConfig {
-        CanConfig {
-            profile: match self {
-                Profile::Phonotaxis => ProfileKind::Phonotaxis,
-                Profile::Odrive => ProfileKind::Odrive,
-            },
-            ..CanConfig::default()
-        }
-    }
-
-    fn toml(self) -> &'static str {
-        match self {
-            Profile::Phonotaxis => "",
-            Profile::Odrive => "profile = \"odrive\"\n",
-        }
-    }
-
-    fn name(self) -> &'static str {
-        match self {
-            Profile::Phonotaxis => "phonotaxis",
-            Profile::Odrive => "odrive",
-        }
-    }
-}
-
-/// The `[pilot]` tables of `pilot`, spelled out whole, so the rig cannot
-/// drift from `PilotConfig::improved()` (the shipped pilot, also every
-/// switch's built-in default) or `PilotConfig::paper()`.
-fn pilot_toml(pilot: phonotaxis::pilot::PilotConfig) -> String {
-    #[derive(serde::Serialize)]
-    struct Wrap {
-        pilot: phonotaxis::pilot::PilotConfig,
-    }
-    format!(
-        "\n{}",
-        toml::to_string(&Wrap { pilot }).expect("the pilot serializes")
-    )
-}
-
-/// The daemon's config for the rig: `improved` runs the shipped pilot,
-/// else the paper's controller (with the safety governor, on by default).
-fn rig_config(dir: &Path, reference_level_db: f64, improved: bool, profile: Profile) -> String {
-    let pilot = pilot_toml(phonotaxis::pilot::PilotConfig::improved_if(improved));
-    format!(
-        "# HIL rig\n[can]\ninterface = \"{}\"\nsetpoint_timeout_s = 0.5\n{}\n\
-         [audio]\ndevice = \"{LOOPBACK_CAPTURE}\"\n\n\
-         [control]\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\n\n\
-         [localizer]\nreference_level_db = {reference_level_db}\n\n\
-         [socket]\npath = \"{}\"\n{pilot}",
-        can_iface(),
-        profile.toml(),
-        dir.join("control.sock").display()
-    )
-}
-
-/// Everything a test runs: sim-node, the daemon, their directory.
-struct Rig {
-    dir: tempfile::TempDir,
-    config: PathBuf,
-    node: ChildGuard,
-    node_in: ChildStdin,
-    node_status: Arc<Mutex<Option<Value>>>,
-    daemon: ChildGuard,
-}
-
-fn run_ok(cmd: &mut Command) -> String {
-    let out = cmd.output().expect("run a command");
-    assert!(
-        out.status.success(),
-        "{cmd:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-impl Rig {
-    fn start(scenario: &str, improved: bool) -> Rig {
-        Rig::start_on(scenario, improved, Profile::Phonotaxis)
-    }
-
-    fn start_on(scenario: &str, improved: bool, profile: Profile) -> Rig {
-        let dir = tempfile::tempdir().expect("a temp dir");
-        let cal = run_ok(Command::new(phonotaxis_bin()).args([
-            "sim-node",
-            "--scenario",
-            scenario,
-            "--print-calibration",
-        ]));
-        let cal: f64 = cal.trim().parse().expect("a calibration level");
-        let config = dir.path().join("phonotaxis.toml");
-        std::fs::write(&config, rig_config(dir.path(), cal, improved, profile))
-            .expect("write the config");
-        let mut node = ChildGuard::new(
-            Command::new(phonotaxis_bin())
-                .args(["sim-node", "--config"])
-                .arg(&config)
-                .args([
-                    "--scenario",
-                    scenario,
-                    "--audio",
-                    LOOPBACK_PLAYBACK,
-                    "--status-every-s",
-                    "0.2",
-                ])
-                .stdin(Stdio::piped())
-                .stdout(Stdio::piped())
-                .stderr(Stdio::inherit())
-                .spawn()
-                .expect("start sim-node"),
-        );
-        let node_in = node.child().stdin.take().expect("sim-node's stdin");
-        let out = node.child().stdout.take().expect("sim-node's stdout");
-        let node_status = Arc::new(Mutex::new(None));
-        {
-            let st = Arc::clone(&node_status);
-            std::thread::spawn(move || {
-                for line in BufReader::new(out).lines() {
-                    let Ok(line) = line else { return };
-                    if let Ok(v) = serde_json::from_str::<Value>(&line) {
-                        *st.lock().expect("not poisoned") = Some(v);
-                    }
-                }
-            });
-        }
-        let log = std::fs::File::create(out_dir().join(format!(
-                "daemon-{}-{}.log",
-                Path::new(scenario)
-                    .file_stem()
-                    .map_or(scenario.into(), |s| s.to_string_lossy()),
-                profile.name()
-            )))
-        .ok();
-        let daemon = ChildGuard::new(
-            Command::new(phonotaxis_bin())
-                .args(["run", "--config"])
-                .arg(&config)
-                .stderr(log.map_or_else(Stdio::inherit, Stdio::from))
-                .spawn()
-                .expect("start the daemon"),
-        );
-        let rig = Rig {
-            dir,
-            config,
-            node,
-            node_in,
-            node_status,
-            daemon,
-        };
-        rig.wait(30.0, "the daemon's socket", || rig.sock().exists());
-        rig
-    }
-
-    fn sock(&self) -> PathBuf {
-        self.dir.path().join("control.sock")
-    }
-
-    /// `phonotaxis ctl --json ARGS`: exit status and the parsed reply.
-    fn ctl(&self, args: &[&str]) -> (bool, Value) {
-        let out = Command::new(phonotaxis_bin())
-            .arg("ctl")
-            .arg("--socket")
-            .arg(self.sock())
-            .arg("--json")
-            .args(args)
-            .output()
-            .expect("run phonotaxis ctl");
-        let v = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
-        (out.status.success(), v)
-    }
-
-    fn status(&self) -> Value {
-        self.ctl(&["status"]).1
-    }
-
-    fn node(&self) -> Value {
-        self.node_status
-            .lock()
-            .expect("not poisoned")
-            .clone()
-            .unwrap_or(Value::Null)
-    }
-
-    fn node_cmd(&mut self, line: &str) {
-        writeln!(self.node_in, "{line}").expect("write to sim-node");
-    }
-
-    fn wait(&self, secs: f64, what: &str, mut cond: impl FnMut() -> bool) {
-        let end = Instant::now() + Duration::from_secs_f64(secs);
-        while !cond() {
-            assert!(
-                Instant::now() < end,
-                "{what}: not within {secs} s; daemon {}; node {}",
-                self.status(),
-                self.node()
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-
-    /// `ctl start`, retried until no fault refuses it (feedback arriving;
-    /// on the `odrive` profile a refused start clears latched axis errors,
-    /// so the next one arms).
-    fn start_robot(&self) {
-        let mut last = Value::Null;
-        self.wait(30.0, "start accepted", || {
-            let (ok, v) = self.ctl(&["start"]);
-            last = v;
-            ok
-        });
-        assert_eq!(last["state"], "running", "{last}");
-    }
-
-    fn signal(&mut self, sig: i32) {
-        let pid = self.daemon.child().id();
-        // SAFETY: kill(2) on our own child's pid with a valid signal number.
-        unsafe { libc::kill(pid as i32, sig) };
-    }
-
-    fn sigterm(&mut self) -> std::process::ExitStatus {
-        self.signal(libc::SIGTERM);
-        let end = Instant::now() + Duration::from_secs(30);
-        loop {
-            if let Some(s) = self.daemon.child().try_wait().expect("wait for the daemon") {
-                return s;
-            }
-            assert!(
-                Instant::now() < end,
-                "the daemon did not stop after SIGTERM"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-}
-
-impl Drop for Rig {
-    fn drop(&mut self) {
-        let _ = writeln!(self.node_in, "quit");
-        // Give sim-node a moment to quit on its own; the guard kills it.
-        let end = Instant::now() + Duration::from_secs(2);
-        while Instant::now() < end {
-            if matches!(self.node.child().try_wait(), Ok(Some(_))) {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let _ = &self.config;
-    }
-}
-
-/// One setpoint seen on the bus: arrival, mode, left and right rad/s.
-type Seen = (Instant, Mode, f64, f64);
-
-/// Records the setpoint frames on the bus, decoded, with their arrival.
-struct Capture {
-    stop: Arc<AtomicBool>,
-    frames: Arc<Mutex<Vec<Seen>>>,
-}
-
-/// Turns the drive commands of either profile into [`Seen`] setpoints:
-/// `odrive` velocities count as `Velocity` only while the axes were last
-/// told closed loop (an idle axis ignores them).
-#[derive(Default)]
-struct Decoder {
-    armed: bool,
-    wheels: [f64; 2],
-}
-
-impl Decoder {
-    fn seen(&mut self, cmd: DevCommand) -> Option<(Mode, f64, f64)> {
-        match cmd {
-            DevCommand::Setpoint {
-                mode,
-                left_radps,
-                right_radps,
-                ..
-            } => Some((mode, left_radps, right_radps)),
-            DevCommand::WheelVelocity { side, radps, .. } => {
-                self.wheels[usize::from(side == Side::Right)] = radps;
-                let mode = if self.armed {
-                    Mode::Velocity
-                } else {
-                    Mode::Disarmed
-                };
-                Some((mode, self.wheels[0], self.wheels[1]))
-            }
-            DevCommand::AxisState { requested, .. } => {
-                self.armed = requested == od::AXIS_STATE_CLOSED_LOOP;
-                None
-            }
-            DevCommand::Estop { .. } => {
-                self.armed = false;
-                Some((Mode::Estop, 0.0, 0.0))
-            }
-            DevCommand::ControllerMode { .. } | DevCommand::ClearErrors { .. } => None,
-        }
-    }
-}
-
-impl Capture {
-    fn start() -> Capture {
-        Capture::on(Profile::Phonotaxis)
-    }
-
-    fn on(profile: Profile) -> Capture {
-        let c = profile.can_config();
-        let dev = DeviceCodec::from_config(&c).expect("codec");
-        let s = CanSocket::open(&can_iface()).expect("open the CAN interface");
-        let filters: Vec<CanFilter> = dev
-            .receive_filters()
-            .as_slice()
-            .iter()
-            .map(|f| CanFilter::new(f.id, f.mask))
-            .collect();
-        s.set_filters(&filters).expect("filter");
-        s.set_read_timeout(Duration::from_millis(50))
-            .expect("timeout");
-        let stop = Arc::new(AtomicBool::new(false));
-        let frames = Arc::new(Mutex::new(Vec::new()));
-        {
-            let (stop, frames) = (Arc::clone(&stop), Arc::clone(&frames));
-            std::thread::spawn(move || {
-                let mut decoder = Decoder::default();
-                while !stop.load(Ordering::Relaxed) {
-                    let Ok(f) = s.read_frame() else { continue };
-                    let raw = f.raw_id() as u16;
-                    let Some(fr) = Frame::standard(raw, f.data()) else {
-                        continue;
-                    };
-                    if let Ok(Some(cmd)) = dev.decode_command(&fr)
-                        && let Some((mode, l, r)) = decoder.seen(cmd)
-                    {
-                        frames
-                            .lock()
-                            .expect("not poisoned")
-                            .push((Instant::now(), mode, l, r));
-                    }
-                }
-            });
-        }
-        Capture { stop, frames }
-    }
-
-    fn since(&self, t: Instant) -> Vec<Seen> {
-        self.frames
-            .lock()
-            .expect("not poisoned")
-            .iter()
-            .filter(|f| f.0 >= t)
-            .copied()
-            .collect()
-    }
-}
-
-impl Drop for Capture {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-    }
-}
-
-fn is_zero(f: &Seen) -> bool {
-    f.1 != Mode::Velocity || (f.2 == 0.0 && f.3 == 0.0)
-}
-
-fn moving(node: &Value) -> bool {
-    node["command_radps"]
-        .as_array()
-        .is_some_and(|a| a.iter().any(|w| w.as_f64().is_some_and(|x| x.abs() > 0.5)))
-}
 
 fn reaches_the_speaker(profile: Profile) {
     // The shipped pilot: the paper's controller overshoots into the speaker
@@ -435,6 +49,12 @@ fn a_without_obstacles_the_robot_reaches_the_speaker() {
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn a_odrive_without_obstacles_the_robot_reaches_the_speaker() {
     reaches_the_speaker(Profile::Odrive);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn a_cia402_without_obstacles_the_robot_reaches_the_speaker() {
+    reaches_the_speaker(Profile::Cia402);
 }
 
 #[test]
@@ -542,6 +162,12 @@ fn e_odrive_sigterm_leaves_the_axes_idle() {
     sigterm_leaves_zero(Profile::Odrive);
 }
 
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn e_cia402_sigterm_leaves_the_drives_disabled() {
+    sigterm_leaves_zero(Profile::Cia402);
+}
+
 fn estop_then_start(profile: Profile) {
     let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
     let cap = Capture::on(profile);
@@ -579,6 +205,12 @@ fn i_estop_stops_at_once_and_start_recovers() {
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn i_odrive_estop_stops_at_once_and_start_recovers() {
     estop_then_start(Profile::Odrive);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn i_cia402_estop_quick_stops_and_start_recovers() {
+    estop_then_start(Profile::Cia402);
 }
 
 fn watchdog_stops_a_frozen_daemon(profile: Profile) {
@@ -625,6 +257,48 @@ fn j_the_drivers_watchdog_stops_the_wheels_when_the_daemon_freezes() {
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn j_odrive_the_axes_watchdog_stops_the_wheels_when_the_daemon_freezes() {
     watchdog_stops_a_frozen_daemon(Profile::Odrive);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn j_cia402_the_rpdo_deadline_stops_the_wheels_when_the_daemon_freezes() {
+    watchdog_stops_a_frozen_daemon(Profile::Cia402);
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn n_cia402_heartbeat_loss_gives_zero_setpoints() {
+    // The drives go silent (no heartbeat, no TPDO): stale feedback, as on
+    // the other profiles, and nothing but zero on the bus after the
+    // heartbeat timeout (1 s in the rig) and an emulation allowance.
+    let mut rig = Rig::start_on("table2-none-p1-s45", false, Profile::Cia402);
+    let cap = Capture::on(Profile::Cia402);
+    rig.start_robot();
+    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
+    rig.node_cmd("mute-drivers");
+    let muted = Instant::now();
+    rig.wait(10.0, "fault: heartbeat", || {
+        rig.status()["fault"]
+            .as_str()
+            .is_some_and(|f| f.contains("heartbeat"))
+    });
+    std::thread::sleep(Duration::from_secs(1));
+    let after = cap.since(muted + Duration::from_millis(2000));
+    assert!(!after.is_empty(), "RPDOs keep coming");
+    assert!(
+        after.iter().all(is_zero),
+        "non-zero setpoint after the heartbeat timeout"
+    );
+    rig.node_cmd("unmute-drivers");
+    rig.start_robot();
+    rig.wait(30.0, "the wheels turn again", || moving(&rig.node()));
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn f_cia402_garbage_and_a_flood_leave_the_daemon_up() {
+    garbage_and_flood(Profile::Cia402);
 }
 
 /// Writes a Linux error frame (`CAN_ERR_FLAG | classes`, `data[1]` =
@@ -741,8 +415,12 @@ fn m_issue_13_the_receive_socket_subscribes_to_the_recommended_error_mask() {
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn f_garbage_and_a_flood_leave_the_daemon_up_and_count_rejections() {
-    let mut rig = Rig::start("table2-none-p1-s45", false);
-    let cap = Capture::start();
+    garbage_and_flood(Profile::Phonotaxis);
+}
+
+fn garbage_and_flood(profile: Profile) {
+    let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
+    let cap = Capture::on(profile);
     rig.wait(20.0, "feedback heard", || {
         rig.status()["active_faults"]
             .as_array()

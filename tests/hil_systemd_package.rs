@@ -284,6 +284,7 @@ impl Nodes {
                         temperature_c: Some(30.0),
                         counter: Some((n / 10) as u8),
                         last_setpoint_counter: None,
+                        cia402_state: None,
                     };
                     for side in [Side::Left, Side::Right] {
                         send(codec.encode_status(side, &s).expect("status frame"));

@@ -24,6 +24,7 @@ fn exercise(c: &CanConfig) -> u64 {
         temperature_c: Some(30.0),
         counter: Some(1),
         last_setpoint_counter: Some(2),
+        cia402_state: None,
     };
     let ((), n) = count_allocations(|| {
         let mut sum = 0usize;
@@ -100,7 +101,8 @@ fn issue_14_cia402_per_tick_paths_do_not_allocate() {
             } else {
                 DriverState::Running
             };
-            host.observe_drivers([Some(state); 2], i % 7 != 0);
+            let st = phonotaxis::protocol::can::DriverStatus::state_only(state, 0);
+            host.observe_drivers([Some(st); 2], i % 7 != 0);
             let mode = [Mode::Velocity, Mode::Disarmed, Mode::Estop][(i % 3) as usize];
             sum += host.encode_setpoint(v, -v, mode).unwrap().len();
             sum += host.encode_transition(Transition::ClearErrors).len();

@@ -638,6 +638,7 @@ fn status_round_trip_through_odrive_heartbeat() {
         temperature_c: None,
         counter: None,
         last_setpoint_counter: None,
+        cia402_state: None,
     };
     let f = d.encode_status(Side::Left, &s).unwrap();
     assert_eq!(f, frame(0x021, "00 00 00 00 08 00 00 00"));

@@ -86,6 +86,7 @@ impl Bench {
                 temperature_c: None,
                 counter: None,
                 last_setpoint_counter: None,
+                cia402_state: None,
             };
             let f = self.dev.encode_status(side, &st).unwrap();
             self.hub.on_frame(&f, t);
@@ -297,6 +298,7 @@ fn issue_13_repeated_alive_counters_age_like_silence() {
                 temperature_c: Some(30.0),
                 counter: Some(4),
                 last_setpoint_counter: Some(0),
+                cia402_state: None,
             },
         )
         .unwrap();

@@ -195,6 +195,7 @@ proptest! {
             temperature_c: temp_raw.map(|r| f32::from(r) - 40.0),
             counter: Some(counter),
             last_setpoint_counter: Some(last),
+            cia402_state: None,
         };
         let f = d.encode_status(side, &s).unwrap();
         prop_assert_eq!(h.decode_inbound(&f).unwrap(), Some(Inbound::Status { side, status: s }));

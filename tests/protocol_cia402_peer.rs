@@ -18,6 +18,7 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod canopen;
 mod loop_support;
 
 use phonotaxis::clock::Time;
@@ -279,23 +280,12 @@ fn issue_14_the_master_boots_configures_enables_drives_and_stops_python_canopen_
         for (node, want_cob) in [("1", 0x201), ("2", 0x202)] {
             let n = &v["nodes"][node];
             // What the master configured through the package's SDO server.
-            assert_eq!(n["nmt"], "OPERATIONAL", "mode {mode} node {node}: {n}");
-            assert_eq!(n["mode"], mode, "node {node}");
-            assert_eq!(n["heartbeat_ms"], cfg.can.cia402.heartbeat_period_ms);
-            assert_eq!(n["rpdo1_cob"], want_cob, "node {node}");
-            assert_eq!(
-                n["rpdo1_map"],
-                serde_json::json!([0x6040_0010, 0x60FF_0020])
-            );
-            assert_eq!(
-                n["tpdo1_map"],
-                serde_json::json!([0x6064_0020, 0x606C_0020])
-            );
-            assert_eq!(n["tpdo2_map"], serde_json::json!([0x6041_0010]));
-            let sync_type = if mode == 9 { 1 } else { 255 };
-            assert_eq!(
-                n["tx_types"],
-                serde_json::json!([sync_type, sync_type, sync_type])
+            canopen::assert_configured(
+                n,
+                node,
+                mode.into(),
+                cfg.can.cia402.heartbeat_period_ms,
+                want_cob,
             );
             // Enabled only after `start`, driven, stopped.
             let enabled = n["enabled_ms"].as_u64().unwrap();

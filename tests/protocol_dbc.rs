@@ -135,6 +135,7 @@ fn build(rng: &mut Lcg) -> (CanConfig, Vec<(Frame, Expect)>) {
             temperature_c: (i % 4 != 0).then(|| rng.range(-40.0, 214.0) as f32),
             counter: Some(rng.byte()),
             last_setpoint_counter: Some(rng.byte()),
+            cia402_state: None,
         };
         out.push((dev.encode_status(side, &s).unwrap(), Expect::Status { s }));
     }

@@ -8,8 +8,8 @@
 //! playback thread fed through the in-memory audio link (its blocking
 //! writes never stall the node), and this thread reading commands from
 //! stdin: `mute-ir`, `unmute-ir`, `mute-audio`, `unmute-audio`,
-//! `mute-drivers`, `unmute-drivers`, `garbage N`, `quit`. Status goes to
-//! stdout as one JSON object per line.
+//! `mute-drivers`, `unmute-drivers`, `garbage N`, `quit` (`--mute-drivers`
+//! starts muted). Status goes to stdout as one JSON object per line.
 
 use crate::clock::{Clock, MonotonicClock};
 use crate::config::Config;
@@ -52,6 +52,13 @@ pub struct Args {
     /// Seconds between status lines on stdout.
     #[arg(long, default_value_t = 0.5)]
     pub status_every_s: f64,
+    /// Start with the drivers muted (as after `mute-drivers`): other drives
+    /// answer on the bus under the same node ids (a real drive, or the
+    /// Python CANopen drives of tests/canopen/cia402_peer.py). The emulated
+    /// drives still hear every command and move the simulated world by it;
+    /// they send nothing. `unmute-drivers` lets them speak.
+    #[arg(long)]
+    pub mute_drivers: bool,
     /// Print the `[localizer] reference_level_db` the daemon needs for this
     /// scenario's speaker (eq. 8's free-field calibration) and exit.
     #[arg(long)]
@@ -155,6 +162,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 
     let clock: Arc<dyn Clock> = Arc::new(MonotonicClock);
     let control = Arc::new(NodeControl::default());
+    control
+        .mute_drivers
+        .store(args.mute_drivers, Ordering::Relaxed);
     let (mut to_node, from_daemon) = MemoryBus::link(4096, Duration::from_millis(20));
     let period = a.period_frames as usize;
     let (mut feed, mut source) = audio_link::link(a.rate_hz as usize / 2, period, a.rate_hz);

@@ -418,7 +418,7 @@ impl ControlCore {
         let mut frames = FrameBatch::default();
         let moving = matches!(drive, Drive::Run | Drive::Ramp);
         self.profile.observe_drivers(
-            s.drivers.map(|d| d.map(|d| d.value.state)),
+            s.drivers.map(|d| d.map(|d| d.value)),
             moving && self.mode_sent != Mode::Estop,
         );
         if !moving {
@@ -647,6 +647,7 @@ mod tests {
                     temperature_c: Some(30.0),
                     counter: Some(self.counter),
                     last_setpoint_counter: None,
+                    cia402_state: None,
                 };
                 let f = self.dev.encode_status(side, &st).unwrap();
                 self.hub.on_frame(&f, t);
@@ -779,6 +780,7 @@ mod tests {
                     temperature_c: None,
                     counter: Some(k),
                     last_setpoint_counter: None,
+                    cia402_state: None,
                 };
                 b.hub.on_frame(&b.dev.encode_status(side, &st).unwrap(), t);
             }

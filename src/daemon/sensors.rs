@@ -324,6 +324,7 @@ mod tests {
             temperature_c: Some(30.0),
             counter: Some(1),
             last_setpoint_counter: Some(0),
+            cia402_state: None,
         };
         let good = dev.encode_status(Side::Left, &status).unwrap();
         // Same identifier, wrong length.
@@ -368,6 +369,7 @@ mod tests {
             temperature_c: None,
             counter: Some(9),
             last_setpoint_counter: Some(0),
+            cia402_state: None,
         };
         let f = dev.encode_status(Side::Right, &st).unwrap();
         assert_eq!(hub.on_frame(&f, ms(20)), FrameOutcome::Used);

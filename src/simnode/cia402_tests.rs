@@ -55,7 +55,16 @@ fn boot(d: &mut Cia402Drives, c: &CanConfig) -> u64 {
 /// One control tick of the host at `t`: setpoint frames to the drives,
 /// their answers decoded; returns what came back.
 fn tick(d: &mut Cia402Drives, p: &mut CanProfile, t: u64, mode: Mode, v: f64) -> Vec<Frame> {
-    let states = d.states().map(Some);
+    // What the host's snapshot holds: the common state and, from the
+    // statusword, the drive's power state.
+    let states = d.states();
+    let states = [Side::Left, Side::Right].map(|side| {
+        let k = usize::from(side == Side::Right);
+        Some(crate::protocol::can::DriverStatus {
+            cia402_state: Some(d.drive(side).power()),
+            ..crate::protocol::can::DriverStatus::state_only(states[k], 0)
+        })
+    });
     p.observe_drivers(states, mode != Mode::Estop);
     let frames = p.encode_setpoint(v, v, mode).unwrap();
     for f in frames.as_slice() {

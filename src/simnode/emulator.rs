@@ -146,6 +146,7 @@ impl DriveEmulator for PhonotaxisDrives {
             temperature_c: Some(35.0),
             counter: Some(*c),
             last_setpoint_counter: Some(d.last_counter()),
+            cia402_state: None,
         };
         dev.encode_status(side, &st)
     }

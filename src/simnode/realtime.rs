@@ -50,13 +50,21 @@ pub struct NodeControl {
 }
 
 /// The `k`-th garbage frame: each violates the profile in its own way
-/// (wrong length on our ids, a zero-length frame, foreign ids).
+/// (wrong length on our ids, a zero-length frame, foreign ids). On
+/// `cia402` the drive feedback ids are TPDO1 of the left node (3 bytes, 8
+/// mapped) and TPDO2 of the right one (empty, 2 mapped).
 pub fn garbage_frame(cfg: &crate::protocol::can::CanConfig, k: u32) -> Frame {
+    use crate::protocol::can::ProfileKind;
+    use crate::protocol::can::cia402::nmt::tpdo_id;
     let b = (k & 0xff) as u8;
+    let (encoder_id, status_id) = match cfg.profile {
+        ProfileKind::Cia402 => (tpdo_id(1, cfg.left.node_id), tpdo_id(2, cfg.right.node_id)),
+        _ => (cfg.encoder_base_id, cfg.status_base_id + 1),
+    };
     let (id, data): (u16, &[u8]) = match k % 5 {
         0 => (cfg.ir_base_id, &[b, 1, 2]),
-        1 => (cfg.encoder_base_id, &[b; 3]),
-        2 => (cfg.status_base_id + 1, &[]),
+        1 => (encoder_id, &[b; 3]),
+        2 => (status_id, &[]),
         3 => (0x7ff, &[b; 8]),
         _ => (0x000, &[b, b, b, b]),
     };

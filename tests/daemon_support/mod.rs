@@ -109,6 +109,7 @@ fn device_thread(
                 temperature_c: Some(30.0),
                 counter: Some(counter),
                 last_setpoint_counter: None,
+                cia402_state: None,
             };
             let _ = tx.send(&dev.encode_status(side, &st).unwrap());
         }

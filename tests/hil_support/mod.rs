@@ -12,6 +12,8 @@
 //! `#[ignore = ...]`d so a plain `cargo test` reports it as not run.
 #![allow(dead_code)] // each test binary uses its own subset
 
+pub mod rig;
+
 use std::path::PathBuf;
 use std::process::Child;
 

@@ -102,7 +102,7 @@ impl CanProfile {
     /// reported states and whether the daemon wants them enabled (it arms
     /// or drives). Only the `cia402` profile needs it (its controlword
     /// walks the CiA 402 state machine); a no-op otherwise.
-    pub fn observe_drivers(&mut self, states: [Option<DriverState>; 2], enable: bool) {
+    pub fn observe_drivers(&mut self, states: [Option<DriverStatus>; 2], enable: bool) {
         if let Some(c) = &mut self.cia {
             c.observe(states, enable);
         }
@@ -307,6 +307,7 @@ impl CanProfile {
                     temperature_c: m.temperature_c,
                     counter: Some(m.counter),
                     last_setpoint_counter: Some(m.last_setpoint_counter),
+                    cia402_state: None,
                 };
                 return Ok(Some(Inbound::Status { side, status }));
             }

@@ -145,6 +145,12 @@ pub struct DriverStatus {
     /// Alive counter of the last setpoint the driver accepted (our profile
     /// only): lets the daemon see its setpoints arrive.
     pub last_setpoint_counter: Option<u8>,
+    /// The CiA 402 power state its statusword reported (`cia402` only):
+    /// which of the three disarmed states the drive is in, so the host
+    /// sends the controlword for that state ([`cia402::power::controlword`]).
+    ///
+    /// [`cia402::power::controlword`]: super::cia402::power::controlword
+    pub cia402_state: Option<super::cia402::power::PowerState>,
 }
 
 impl DriverStatus {
@@ -159,6 +165,7 @@ impl DriverStatus {
             temperature_c: None,
             counter: None,
             last_setpoint_counter: None,
+            cia402_state: None,
         }
     }
 }

@@ -3,9 +3,9 @@
 //! heartbeats and EMCYs → the common sensor values.
 //!
 //! Algorithm:
-//! - setpoint: each wheel's controlword comes from its [`Sequencer`]
-//!   (target enabled while the daemon arms or drives, quick stop in estop,
-//!   disarmed otherwise) with the velocity from [`WheelScale`]; in mode 9 a
+//! - setpoint: each wheel's controlword is [`power::controlword`] of the
+//!   state its statusword last reported (target enabled while the daemon
+//!   arms or drives, quick stop in estop, disarmed otherwise) with the velocity from [`WheelScale`]; in mode 9 a
 //!   SYNC follows the two RPDOs, so both drives act on the same SYNC;
 //! - fault reset (`start` refused for a driver error): RPDO1 with the
 //!   fault-reset bit (+ SYNC), the rising edge the drive acts on;
@@ -23,7 +23,7 @@ use super::emcy::{Emcy, decode_emcy};
 use super::error::CanopenError;
 use super::nmt::{self, NmtState};
 use super::pdo::{self, Rpdo1};
-use super::power::{CW_FAULT_RESET, PowerState, Sequencer, Target};
+use super::power::{self, CW_FAULT_RESET, PowerState, Target};
 use super::units::WheelScale;
 use crate::protocol::can::{DriverState, DriverStatus, EncoderFeedback, Frame, FrameBatch, Side};
 
@@ -57,8 +57,7 @@ pub enum HostInbound {
 pub struct Cia402Host {
     wheels: [HostWheel; 2],
     sync: bool,
-    seq: [Sequencer; 2],
-    states: [Option<DriverState>; 2],
+    states: [Option<DriverStatus>; 2],
     target: Target,
 }
 
@@ -72,7 +71,6 @@ impl Cia402Host {
         Cia402Host {
             wheels,
             sync,
-            seq: [Sequencer::default(); 2],
             states: [None; 2],
             target: Target::Disarmed,
         }
@@ -91,7 +89,7 @@ impl Cia402Host {
     /// The drives' last reported states and whether the daemon wants them
     /// enabled (arming or driving); called once per tick before the
     /// setpoint.
-    pub fn observe(&mut self, states: [Option<DriverState>; 2], enable: bool) {
+    pub fn observe(&mut self, states: [Option<DriverStatus>; 2], enable: bool) {
         self.states = states;
         self.target = if enable {
             Target::Enabled
@@ -122,7 +120,9 @@ impl Cia402Host {
             } else {
                 0
             };
-            let controlword = self.seq[k].next(self.states[k], target);
+            let st = self.states[k];
+            let controlword =
+                power::controlword(st.map(|d| d.state), st.and_then(|d| d.cia402_state), target);
             frames[k] = pdo::encode_rpdo1(
                 w.node,
                 &Rpdo1 {
@@ -180,7 +180,11 @@ impl Cia402Host {
                     id,
                     what: "statusword matches no CiA 402 state",
                 })?;
-                return Ok(Some(HostInbound::Status(side, status(p.driver_state()))));
+                let st = DriverStatus {
+                    cia402_state: Some(p),
+                    ..status(p.driver_state())
+                };
+                return Ok(Some(HostInbound::Status(side, st)));
             }
             if id == nmt::heartbeat_id(n) {
                 return Ok(Some(match nmt::decode_heartbeat(f)? {

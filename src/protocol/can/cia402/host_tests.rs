@@ -15,6 +15,14 @@ fn host(sync: bool) -> Cia402Host {
     Cia402Host::new([w(1, false), w(2, true)], sync)
 }
 
+/// What the snapshot holds after a statusword of `p`.
+fn reported(p: PowerState) -> [Option<DriverStatus>; 2] {
+    [Some(DriverStatus {
+        cia402_state: Some(p),
+        ..DriverStatus::state_only(p.driver_state(), 0)
+    }); 2]
+}
+
 fn rpdos(out: &FrameBatch) -> Vec<Rpdo1> {
     out.as_slice()
         .iter()
@@ -25,7 +33,7 @@ fn rpdos(out: &FrameBatch) -> Vec<Rpdo1> {
 #[test]
 fn a_moving_setpoint_is_two_rpdos_and_a_sync_in_mode_9() {
     let mut h = host(true);
-    h.observe([Some(DriverState::Running); 2], true);
+    h.observe(reported(PowerState::OperationEnabled), true);
     let mut out = FrameBatch::default();
     // 1 wheel rev/s = 600 motor rpm; the right wheel is inverted.
     h.encode_setpoint([std::f64::consts::TAU; 2], true, false, &mut out)
@@ -36,7 +44,7 @@ fn a_moving_setpoint_is_two_rpdos_and_a_sync_in_mode_9() {
     assert_eq!(f[1].to_string(), "202#0F00A8FDFFFF");
     assert_eq!(f[2].to_string(), "080#");
     let mut h = host(false);
-    h.observe([Some(DriverState::Running); 2], true);
+    h.observe(reported(PowerState::OperationEnabled), true);
     let mut out = FrameBatch::default();
     h.encode_setpoint([0.0; 2], true, false, &mut out).unwrap();
     assert_eq!(out.len(), 2, "no SYNC in profile velocity mode");
@@ -45,7 +53,7 @@ fn a_moving_setpoint_is_two_rpdos_and_a_sync_in_mode_9() {
 #[test]
 fn disarmed_and_estop_send_zero_and_never_enable() {
     let mut h = host(true);
-    h.observe([Some(DriverState::Running); 2], false);
+    h.observe(reported(PowerState::OperationEnabled), false);
     let mut out = FrameBatch::default();
     h.encode_setpoint([5.0; 2], false, false, &mut out).unwrap();
     let r = rpdos(&out);
@@ -53,7 +61,7 @@ fn disarmed_and_estop_send_zero_and_never_enable() {
         r.iter()
             .all(|m| m.controlword == CW_SHUTDOWN && m.target_velocity == 0)
     );
-    h.observe([Some(DriverState::Running); 2], true);
+    h.observe(reported(PowerState::OperationEnabled), true);
     let mut out = FrameBatch::default();
     h.encode_setpoint([5.0; 2], true, true, &mut out).unwrap();
     let r = rpdos(&out);
@@ -69,20 +77,25 @@ fn disarmed_and_estop_send_zero_and_never_enable() {
 }
 
 #[test]
-fn enabling_cycles_until_the_drive_reports_running() {
+fn enabling_sends_the_controlword_of_the_reported_state_until_it_changes() {
     let mut h = host(false);
-    let mut seen = Vec::new();
-    for _ in 0..3 {
-        h.observe([Some(DriverState::Disarmed); 2], true);
+    let mut cw = |p| {
+        h.observe(reported(p), true);
         let mut out = FrameBatch::default();
         h.encode_setpoint([0.0; 2], false, false, &mut out).unwrap();
-        seen.push(rpdos(&out)[0].controlword);
+        rpdos(&out)[0].controlword
+    };
+    // A drive that is slow to report: the same controlword, not a cycle.
+    for _ in 0..3 {
+        assert_eq!(cw(PowerState::SwitchOnDisabled), 0x06);
     }
-    assert_eq!(seen, [0x06, 0x07, 0x0F]);
-    h.observe([Some(DriverState::Running); 2], true);
-    let mut out = FrameBatch::default();
-    h.encode_setpoint([0.0; 2], true, false, &mut out).unwrap();
-    assert_eq!(rpdos(&out)[0].controlword, CW_ENABLE_OPERATION);
+    assert_eq!(cw(PowerState::ReadyToSwitchOn), 0x07);
+    assert_eq!(cw(PowerState::ReadyToSwitchOn), 0x07);
+    assert_eq!(cw(PowerState::SwitchedOn), 0x0F);
+    assert_eq!(cw(PowerState::SwitchedOn), 0x0F);
+    assert_eq!(cw(PowerState::OperationEnabled), CW_ENABLE_OPERATION);
+    // A fault is left alone (disable voltage), never reset here.
+    assert_eq!(cw(PowerState::Fault), 0x00);
 }
 
 #[test]
@@ -105,6 +118,11 @@ fn tpdos_heartbeats_and_emcy_decode_to_the_common_values() {
         other => Err(other),
     };
     assert_eq!(st(0x0237), Ok(DriverState::Running));
+    // The fine state travels with it: the host's controlword needs it.
+    let Ok(Some(HostInbound::Status(_, s))) = h.decode(&encode_tpdo2(1, 0x0231)) else {
+        panic!("a statusword decodes");
+    };
+    assert_eq!(s.cia402_state, Some(PowerState::ReadyToSwitchOn));
     assert_eq!(st(0x0231), Ok(DriverState::Disarmed));
     assert_eq!(st(0x0218), Ok(DriverState::Fault));
     assert_eq!(st(0x0217), Ok(DriverState::Estop));

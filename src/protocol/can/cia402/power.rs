@@ -203,39 +203,26 @@ impl PowerState {
     }
 }
 
-/// The order in which the host walks a disarmed drive to operation
-/// enabled: shutdown, switch on, enable operation. From any of the three
-/// disarmed states one full pass reaches operation enabled.
-const ENABLE_CYCLE: [u16; 3] = [CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE_OPERATION];
-
-/// The host's controlword sequencer of one drive, driven by the coarse
-/// state the daemon's snapshot keeps (the receive side decodes the
-/// statusword; "disarmed" does not say which of the three disarmed states
-/// the drive is in, so the sequencer cycles through [`ENABLE_CYCLE`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Sequencer {
-    step: usize,
-}
-
-impl Sequencer {
-    /// The controlword for this tick. `state` is the drive's last reported
-    /// state (`None`: never reported). Never a fault reset (that is
-    /// [`CW_FAULT_RESET`], sent only on the operator's request).
-    pub fn next(&mut self, state: Option<Coarse>, target: Target) -> u16 {
-        let cw = match (target, state) {
-            (Target::QuickStop, _) => CW_QUICK_STOP,
-            // Leave quick stop active and fault without resetting anything.
-            (_, Some(Coarse::Estop | Coarse::Fault | Coarse::Init) | None) => CW_DISABLE_VOLTAGE,
-            (Target::Disarmed, Some(_)) => CW_SHUTDOWN,
-            (Target::Enabled, Some(Coarse::Running)) => CW_ENABLE_OPERATION,
-            (Target::Enabled, Some(Coarse::Disarmed)) => {
-                let cw = ENABLE_CYCLE[self.step % ENABLE_CYCLE.len()];
-                self.step = (self.step + 1) % ENABLE_CYCLE.len();
-                return cw;
-            }
-        };
-        self.step = 0;
-        cw
+/// The host's controlword for one drive this tick. `state` is the drive's
+/// last reported common state (`None`: never reported), `power` the CiA
+/// 402 state its statusword said. The controlword is a function of the
+/// state the drive *reports*, so it is the same until the drive reports the
+/// next one: a drive that takes several ticks for a transition, or whose
+/// statusword arrives late, is never sent a step back (an enable sequence
+/// that stepped on every tick would send "shutdown" again while an enabled
+/// drive still reported "switched on"). Never a fault reset (that is
+/// [`CW_FAULT_RESET`], sent only on the operator's request).
+pub const fn controlword(state: Option<Coarse>, power: Option<PowerState>, target: Target) -> u16 {
+    match (target, state, power) {
+        (Target::QuickStop, _, _) => CW_QUICK_STOP,
+        // Leave quick stop active and fault without resetting anything.
+        (_, Some(Coarse::Estop | Coarse::Fault | Coarse::Init) | None, _) => CW_DISABLE_VOLTAGE,
+        (Target::Disarmed, Some(_), _) => CW_SHUTDOWN,
+        (Target::Enabled, Some(_), Some(p)) => controlword_for(p, Target::Enabled, false),
+        // A common state without its statusword (not from this profile's
+        // receive path): enable only what reports running.
+        (Target::Enabled, Some(Coarse::Running), None) => CW_ENABLE_OPERATION,
+        (Target::Enabled, Some(_), None) => CW_SHUTDOWN,
     }
 }
 
@@ -331,39 +318,75 @@ mod tests {
         );
     }
 
-    /// Runs the host sequencer against the drive, reporting only the
-    /// coarse state as the daemon's snapshot does.
-    fn settle_coarse(mut s: PowerState, target: Target) -> (PowerState, Vec<u16>) {
-        let mut seq = Sequencer::default();
+    /// Runs the host's controlword against the drive, which reports its
+    /// state `lag` ticks late (as a TPDO after the next SYNC, or a drive
+    /// whose transition takes time).
+    fn settle_reported(mut s: PowerState, target: Target, lag: usize) -> (PowerState, Vec<u16>) {
         let mut sent = Vec::new();
+        let mut seen = vec![s; lag + 1];
         let mut prev = 0;
-        for _ in 0..12 {
-            let cw = seq.next(Some(s.driver_state()), target);
+        for _ in 0..12 * (lag + 1) {
+            let r = seen[0];
+            let cw = controlword(Some(r.driver_state()), Some(r), target);
             sent.push(cw);
             s = drive_transition(s, cw, prev);
             prev = cw;
+            seen.remove(0);
+            seen.push(s);
         }
         (s, sent)
     }
 
     #[test]
-    fn the_coarse_sequencer_enables_from_every_non_fault_state_and_never_resets() {
-        for s0 in ALL {
-            let (s, sent) = settle_coarse(s0, Target::Enabled);
-            assert!(sent.iter().all(|&c| c & CW_FAULT_RESET == 0), "{s0:?}");
-            if s0.is_fault() || s0 == S::NotReadyToSwitchOn {
-                assert_eq!(s, s0, "a fault stays until reset");
-            } else {
-                assert_eq!(s, S::OperationEnabled, "{s0:?}");
+    fn the_host_enables_from_every_non_fault_state_and_never_resets_whatever_the_lag() {
+        for lag in [0, 1, 3] {
+            for s0 in ALL {
+                let (s, sent) = settle_reported(s0, Target::Enabled, lag);
+                assert!(sent.iter().all(|&c| c & CW_FAULT_RESET == 0), "{s0:?}");
+                if s0.is_fault() || s0 == S::NotReadyToSwitchOn {
+                    assert_eq!(s, s0, "a fault stays until reset");
+                } else {
+                    assert_eq!(s, S::OperationEnabled, "{s0:?} lag {lag}");
+                }
+                // Once enabled, never a step back while the report lags.
+                let first = sent.iter().position(|&c| c == CW_ENABLE_OPERATION);
+                if let Some(k) = first {
+                    assert!(
+                        sent[k..].iter().all(|&c| c == CW_ENABLE_OPERATION),
+                        "{s0:?} lag {lag}: {sent:?}"
+                    );
+                }
+                let (s, sent) = settle_reported(s0, Target::Disarmed, lag);
+                assert!(!sent.contains(&CW_ENABLE_OPERATION), "{s0:?}");
+                assert_ne!(s, S::OperationEnabled, "{s0:?}");
+                let (s, _) = settle_reported(s0, Target::QuickStop, lag);
+                assert_ne!(s, S::OperationEnabled, "{s0:?}");
             }
-            let (s, sent) = settle_coarse(s0, Target::Disarmed);
-            assert!(!sent.contains(&CW_ENABLE_OPERATION), "{s0:?}");
-            assert_ne!(s, S::OperationEnabled, "{s0:?}");
-            let (s, _) = settle_coarse(s0, Target::QuickStop);
-            assert_ne!(s, S::OperationEnabled, "{s0:?}");
         }
-        let mut seq = Sequencer::default();
-        assert_eq!(seq.next(None, Target::Enabled), CW_DISABLE_VOLTAGE);
+        assert_eq!(controlword(None, None, Target::Enabled), CW_DISABLE_VOLTAGE);
+        // Without a statusword, only a running report is enabled.
+        let running = Some(Coarse::Running);
+        assert_eq!(
+            controlword(running, None, Target::Enabled),
+            CW_ENABLE_OPERATION
+        );
+        let disarmed = Some(Coarse::Disarmed);
+        assert_eq!(controlword(disarmed, None, Target::Enabled), CW_SHUTDOWN);
+    }
+
+    #[test]
+    fn a_blind_three_step_cycle_would_kick_a_slow_drive_back_and_this_does_not() {
+        // The drive reports two ticks late. Each controlword comes from the
+        // report, so the drive walks 6 → 7 → 15 once and stays enabled.
+        let (s, sent) = settle_reported(S::SwitchOnDisabled, Target::Enabled, 2);
+        assert_eq!(s, S::OperationEnabled);
+        let mut steps = sent.clone();
+        steps.dedup();
+        assert_eq!(
+            steps,
+            [CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE_OPERATION],
+            "{sent:?}"
+        );
     }
 
     #[test]
