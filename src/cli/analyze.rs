@@ -5,7 +5,6 @@ use crate::analysis::{self, ClearanceSpec, SweepModel, SweepReport, SweepSpec};
 use crate::config::Config;
 use crate::plot::{self, Legend, Panel, Series, Style};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -78,14 +77,6 @@ pub struct ClearanceArgs {
     beta_scales: Vec<f64>,
 }
 
-/// Writes `text` to stdout; a closed pipe (`| head`) is not an error.
-fn emit(text: &str) -> anyhow::Result<()> {
-    match std::io::stdout().lock().write_all(text.as_bytes()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
-        _ => Ok(()),
-    }
-}
-
 fn load(path: Option<&Path>) -> anyhow::Result<Config> {
     Ok(match path {
         Some(p) => Config::from_file(p)?,
@@ -112,9 +103,9 @@ fn poles(a: &PolesArgs) -> anyhow::Result<ExitCode> {
         plot_poles(path, &report)?;
     }
     if a.json {
-        emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
+        super::emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
     } else {
-        emit(&summary(&report))?;
+        super::emit(&summary(&report))?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -229,7 +220,7 @@ fn clearance(a: &ClearanceArgs) -> anyhow::Result<ExitCode> {
     };
     let r = analysis::clearance(&cfg.robot, &cfg.controller, &spec)?;
     if a.json {
-        emit(&(serde_json::to_string_pretty(&r)? + "\n"))?;
+        super::emit(&(serde_json::to_string_pretty(&r)? + "\n"))?;
         return Ok(ExitCode::SUCCESS);
     }
     let mut o = String::new();
@@ -292,6 +283,6 @@ fn clearance(a: &ClearanceArgs) -> anyhow::Result<ExitCode> {
         "phi_s < C at Table I (eq. 31): {}",
         c.phi_s_below_c_at_table_one
     );
-    emit(&o)?;
+    super::emit(&o)?;
     Ok(ExitCode::SUCCESS)
 }

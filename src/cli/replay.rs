@@ -29,27 +29,32 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let r = crate::replay::replay(&file, cfg)?;
     let wall = started.elapsed().as_secs_f64();
+    use std::fmt::Write as _;
+    let mut out = String::new();
     for w in &r.warnings {
-        println!("warning: {w}");
+        writeln!(out, "warning: {w}")?;
     }
-    println!(
+    writeln!(
+        out,
         "replayed {} ticks ({:.1} s recorded) in {:.3} s ({:.0}x real time)",
         r.ticks,
         r.duration_s,
         wall,
         r.duration_s / wall.max(1e-9)
-    );
+    )?;
     let (stored, raw) = audio_sizes(&file);
     if raw > 0 {
-        println!(
+        writeln!(
+            out,
             "audio: {stored} bytes stored for {raw} bytes of raw PCM ({:.1} %)",
             100.0 * stored as f64 / raw as f64
-        );
+        )?;
     }
     match r.first_divergence {
-        None => println!("setpoints: bit-identical on every tick"),
+        None => writeln!(out, "setpoints: bit-identical on every tick")?,
         Some((tick, p)) => {
-            println!(
+            writeln!(
+                out,
                 "setpoints differ on {} of {} ticks; first at tick {tick} (t = {:.3} s): \
                  recorded [{:.6}, {:.6}] rad/s, replayed [{:.6}, {:.6}] rad/s; largest difference {:.6} rad/s",
                 r.diverged,
@@ -60,13 +65,14 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 p.replayed[0],
                 p.replayed[1],
                 r.max_abs_diff_radps
-            );
+            )?;
         }
     }
     if let Some(p) = &args.plot {
         crate::replay::plot::draw(&r, p)?;
-        println!("plot: {}", p.display());
+        writeln!(out, "plot: {}", p.display())?;
     }
+    super::emit(&out)?;
     Ok(if r.diverged == 0 {
         ExitCode::SUCCESS
     } else {

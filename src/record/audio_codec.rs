@@ -81,27 +81,61 @@ impl<'a> BitWriter<'a> {
     }
 }
 
+/// Reads MSB-first bit fields through a 64-bit window: one unaligned
+/// big-endian load per field, the unary quotient by `leading_ones`.
 struct BitReader<'a> {
     data: &'a [u8],
     pos_bits: usize,
 }
 
 impl<'a> BitReader<'a> {
-    fn bit(&mut self) -> Result<u64, RecordError> {
-        let byte = self
-            .data
-            .get(self.pos_bits / 8)
-            .ok_or(RecordError::Audio("truncated bit stream"))?;
-        let b = (byte >> (7 - (self.pos_bits % 8))) & 1;
-        self.pos_bits += 1;
-        Ok(u64::from(b))
+    /// Bits left in the stream.
+    fn remaining(&self) -> usize {
+        (self.data.len() * 8).saturating_sub(self.pos_bits)
     }
-    fn get(&mut self, bits: u32) -> Result<u64, RecordError> {
-        let mut v = 0u64;
-        for _ in 0..bits {
-            v = (v << 1) | self.bit()?;
+    /// The next 64 bits, MSB first, zero past the end (callers check
+    /// [`Self::remaining`] before consuming).
+    fn peek64(&self) -> u64 {
+        let (byte, shift) = (self.pos_bits / 8, self.pos_bits % 8);
+        if let Some(&[a, b, c, d, e, f, g, h, i]) = self.data.get(byte..byte + 9) {
+            let hi = u64::from_be_bytes([a, b, c, d, e, f, g, h]);
+            return (hi << shift) | (u64::from(i) >> (8 - shift));
         }
+        let mut buf = [0u8; 9];
+        let tail = self.data.get(byte..).unwrap_or_default();
+        let n = tail.len().min(9);
+        buf[..n].copy_from_slice(&tail[..n]);
+        let hi = u64::from_be_bytes([
+            buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7],
+        ]);
+        (hi << shift) | (u64::from(buf[8]) >> (8 - shift))
+    }
+    fn take(&mut self, bits: usize) -> Result<(), RecordError> {
+        if bits > self.remaining() {
+            return Err(RecordError::Audio("truncated bit stream"));
+        }
+        self.pos_bits += bits;
+        Ok(())
+    }
+    /// The next `bits` bits (≤ 64) as a number.
+    fn get(&mut self, bits: u32) -> Result<u64, RecordError> {
+        if bits == 0 {
+            return Ok(0);
+        }
+        let v = self.peek64() >> (64 - bits);
+        self.take(bits as usize)?;
         Ok(v)
+    }
+    /// A unary quotient: ones ended by a zero, or [`ESCAPE_Q`] ones and no
+    /// zero (the escape).
+    fn unary(&mut self) -> Result<u64, RecordError> {
+        let ones = u64::from(self.peek64().leading_ones());
+        if ones >= ESCAPE_Q {
+            self.take(ESCAPE_Q as usize)?;
+            return Ok(ESCAPE_Q);
+        }
+        self.take(ones as usize + 1)?;
+        Ok(ones)
     }
     fn align(&mut self) {
         self.pos_bits = self.pos_bits.div_ceil(8) * 8;
@@ -180,10 +214,7 @@ fn decode_channel(r: &mut BitReader<'_>, x: &mut [i64]) -> Result<(), RecordErro
         *s = r.get(64)? as i64;
     }
     for n in order..x.len() {
-        let mut q = 0u64;
-        while q < ESCAPE_Q && r.bit()? == 1 {
-            q += 1;
-        }
+        let q = r.unary()?;
         let u = if q == ESCAPE_Q {
             r.get(64)?
         } else {
@@ -349,6 +380,38 @@ mod tests {
         fn garbage_never_panics(b in proptest::collection::vec(any::<u8>(), 0..200)) {
             let _ = decode(&b);
         }
+    }
+
+    #[test]
+    fn every_truncation_is_an_error_never_a_different_signal() {
+        // White-ish noise and a tone: long quotients, escapes, short codes.
+        let mut x: Vec<i32> = (0..400i32)
+            .map(|i| (i * 7919 % 65_521 - 32_000) * 60_000)
+            .collect();
+        x.extend((0..400).map(|i| ((f64::from(i) * 0.05).sin() * 1e6) as i32));
+        let mut msg = Vec::new();
+        encode_i32(&x, &mut msg);
+        assert_eq!(decode(&msg).unwrap(), Decoded::I32(x));
+        for cut in 0..msg.len() {
+            assert!(decode(&msg[..cut]).is_err(), "a {cut}-byte prefix decoded");
+        }
+    }
+
+    #[test]
+    fn the_bit_reader_reads_fields_across_byte_boundaries() {
+        let data = [0b1011_0011, 0b1111_0000, 0xAB, 0xCD];
+        let mut r = BitReader {
+            data: &data,
+            pos_bits: 0,
+        };
+        assert_eq!(r.get(3).unwrap(), 0b101);
+        assert_eq!(r.unary().unwrap(), 1); // 1, then its 0
+        assert_eq!(r.get(2).unwrap(), 0b01);
+        assert_eq!(r.unary().unwrap(), 5); // 1 | 1111 across the byte, then 0
+        assert_eq!(r.get(3).unwrap(), 0);
+        assert_eq!(r.get(16).unwrap(), 0xABCD);
+        assert!(r.get(1).is_err());
+        assert_eq!(r.get(0).unwrap(), 0);
     }
 
     #[test]
