@@ -97,18 +97,20 @@ impl<'a> BitReader<'a> {
     /// [`Self::remaining`] before consuming).
     fn peek64(&self) -> u64 {
         let (byte, shift) = (self.pos_bits / 8, self.pos_bits % 8);
-        if let Some(&[a, b, c, d, e, f, g, h, i]) = self.data.get(byte..byte + 9) {
-            let hi = u64::from_be_bytes([a, b, c, d, e, f, g, h]);
-            return (hi << shift) | (u64::from(i) >> (8 - shift));
-        }
-        let mut buf = [0u8; 9];
-        let tail = self.data.get(byte..).unwrap_or_default();
-        let n = tail.len().min(9);
-        buf[..n].copy_from_slice(&tail[..n]);
-        let hi = u64::from_be_bytes([
-            buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7],
-        ]);
-        (hi << shift) | (u64::from(buf[8]) >> (8 - shift))
+        // Nine bytes hold any 64 bits from a bit offset; near the end of
+        // the stream the missing ones are zero.
+        let w = match self.data.get(byte..byte + 9) {
+            Some(&[a, b, c, d, e, f, g, h, i]) => [a, b, c, d, e, f, g, h, i],
+            _ => {
+                let mut w = [0u8; 9];
+                let tail = self.data.get(byte..).unwrap_or_default();
+                let n = tail.len().min(9);
+                w[..n].copy_from_slice(&tail[..n]);
+                w
+            }
+        };
+        let hi = u64::from_be_bytes([w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]]);
+        (hi << shift) | (u64::from(w[8]) >> (8 - shift))
     }
     fn take(&mut self, bits: usize) -> Result<(), RecordError> {
         if bits > self.remaining() {

@@ -58,11 +58,10 @@ fn tick(d: &mut Cia402Drives, p: &mut CanProfile, t: u64, mode: Mode, v: f64) ->
     // What the host's snapshot holds: the common state and, from the
     // statusword, the drive's power state.
     let states = d.states();
-    let states = [Side::Left, Side::Right].map(|side| {
-        let k = usize::from(side == Side::Right);
+    let states = Side::BOTH.map(|side| {
         Some(crate::protocol::can::DriverStatus {
             cia402_state: Some(d.drive(side).power()),
-            ..crate::protocol::can::DriverStatus::state_only(states[k], 0)
+            ..crate::protocol::can::DriverStatus::state_only(states[index(side)], 0)
         })
     });
     p.observe_drivers(states, mode != Mode::Estop);

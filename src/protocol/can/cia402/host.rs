@@ -5,8 +5,9 @@
 //! Algorithm:
 //! - setpoint: each wheel's controlword is [`power::controlword`] of the
 //!   state its statusword last reported (target enabled while the daemon
-//!   arms or drives, quick stop in estop, disarmed otherwise) with the velocity from [`WheelScale`]; in mode 9 a
-//!   SYNC follows the two RPDOs, so both drives act on the same SYNC;
+//!   arms or drives, quick stop in estop, disarmed otherwise) with the
+//!   velocity from [`WheelScale`]; in mode 9 a SYNC follows the two
+//!   RPDOs, so both drives act on the same SYNC;
 //! - fault reset (`start` refused for a driver error): RPDO1 with the
 //!   fault-reset bit (+ SYNC), the rising edge the drive acts on;
 //! - TPDO1 → encoder feedback, TPDO2 → driver status (statusword decoded
