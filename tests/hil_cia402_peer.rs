@@ -31,9 +31,10 @@
 
 mod canopen;
 mod hil_support;
+mod venv;
 
 use hil_support::rig::{Profile, Rig, run_ok};
-use hil_support::{ChildGuard, can_iface, out_dir};
+use hil_support::{Candump, ChildGuard, can_iface};
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -51,35 +52,7 @@ fn root() -> &'static Path {
 }
 
 fn python() -> PathBuf {
-    let py = root().join(".cache/venv/bin/python");
-    assert!(
-        py.exists(),
-        "{} is missing: the CANopen interop test needs Python canopen; run scripts/setup",
-        py.display()
-    );
-    py
-}
-
-/// `candump -L` of the whole bus into `name` under the artifacts dir.
-fn candump(name: &str) -> (ChildGuard, PathBuf) {
-    let log = out_dir().join(name);
-    let file = std::fs::File::create(&log).expect("create the candump log");
-    let dump = ChildGuard::new(
-        Command::new("candump")
-            .args(["-L", can_iface().as_str()])
-            .stdout(file)
-            .spawn()
-            .expect("start candump"),
-    );
-    // candump needs a moment to bind in the emulated machine.
-    std::thread::sleep(Duration::from_millis(500));
-    (dump, log)
-}
-
-fn stop(mut dump: ChildGuard) {
-    std::thread::sleep(Duration::from_millis(300));
-    let _ = dump.child().kill();
-    let _ = dump.child().wait();
+    venv::python("the CANopen interop test needs Python canopen")
 }
 
 /// The log decoded by the package: `"<ms> ms <who> <what>"` lines.
@@ -209,7 +182,7 @@ fn assert_sequence(lines: &[String]) {
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn python_canopen_drives_are_booted_enabled_driven_and_stopped_over_vcan() {
-    let (dump, log) = candump("hil-cia402-python.candump");
+    let dump = Candump::start("hil-cia402-python.candump");
     let mut peer = None;
     let mut rig = Rig::launch(
         "table2-none-p1-s45",
@@ -282,7 +255,7 @@ fn python_canopen_drives_are_booted_enabled_driven_and_stopped_over_vcan() {
     assert!(child.child().wait().expect("the peer exits").success());
     let v: Value = serde_json::from_str(summary.trim()).expect("the summary's JSON");
     assert_eq!(rig.sigterm().code(), Some(0));
-    stop(dump);
+    let log = dump.stop();
 
     let reset = v["reset_ms"].as_u64().expect("the peer heard an NMT reset");
     eprintln!(
@@ -335,7 +308,7 @@ fn python_canopen_drives_are_booted_enabled_driven_and_stopped_over_vcan() {
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn emulated_drives_go_from_nmt_reset_to_operation_enabled_within_1_s_over_vcan() {
-    let (dump, log) = candump("hil-cia402-emulated.candump");
+    let dump = Candump::start("hil-cia402-emulated.candump");
     let mut rig = Rig::launch(
         "table2-none-p1-s45",
         true,
@@ -348,7 +321,7 @@ fn emulated_drives_go_from_nmt_reset_to_operation_enabled_within_1_s_over_vcan()
     });
     std::thread::sleep(Duration::from_secs(1));
     assert_eq!(rig.sigterm().code(), Some(0));
-    stop(dump);
+    let log = dump.stop();
     let lines = decode(&log);
     assert_sequence(&lines);
     for node in NODES {

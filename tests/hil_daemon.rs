@@ -19,9 +19,10 @@
 //! tests/hil_support/rig.rs.
 
 mod hil_support;
+mod venv;
 
 use hil_support::rig::{Capture, Profile, Rig, is_zero, moving, run_ok};
-use hil_support::{ChildGuard, can_iface, out_dir};
+use hil_support::{Candump, can_iface, out_dir};
 use phonotaxis::protocol::can::{CAN_ERR_FLAG, Mode, errframe as ef};
 use socketcan::{CanSocket, Socket};
 use std::path::Path;
@@ -109,30 +110,34 @@ fn c_ctl_start_stop_status_and_set_work_on_the_running_daemon() {
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn d_infrared_silence_gives_zero_setpoints_within_the_timeout() {
-    let mut rig = Rig::start("table2-none-p1-s45", false);
-    let cap = Capture::start();
+    // The IR timeout is 0.5 s in the rig: 1.5 s is it, one tick and a
+    // generous emulation allowance.
+    let mut rig = silence_gives_zero(Profile::Phonotaxis, "ir", "infrared", 1500);
+    assert_eq!(rig.sigterm().code(), Some(0));
+}
+
+/// While the robot drives, sim-node's `mute-WHAT`: the daemon faults
+/// naming `fault`, and from `allowance_ms` after the mute on, every
+/// setpoint in the raw capture is zero (and they keep coming). Then
+/// `unmute-WHAT` and a `start` that is accepted again.
+fn silence_gives_zero(profile: Profile, what: &str, fault: &str, allowance_ms: u64) -> Rig {
+    let mut rig = Rig::start_on("table2-none-p1-s45", false, profile);
+    let cap = Capture::on(profile);
     rig.start_robot();
     rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
-    rig.node_cmd("mute-ir");
+    rig.node_cmd(&format!("mute-{what}"));
     let muted = Instant::now();
-    rig.wait(10.0, "fault: infrared", || {
-        rig.status()["fault"]
-            .as_str()
-            .is_some_and(|f| f.contains("infrared"))
-    });
-    // From the raw capture: after the timeout (0.5 s) plus one tick and a
-    // generous emulation allowance, every setpoint is zero.
+    rig.wait_fault(10.0, fault);
     std::thread::sleep(Duration::from_secs(1));
-    let after = cap.since(muted + Duration::from_millis(1500));
+    let after = cap.since(muted + Duration::from_millis(allowance_ms));
     assert!(!after.is_empty(), "setpoints keep coming");
     assert!(
         after.iter().all(is_zero),
-        "non-zero setpoint after the IR timeout"
+        "non-zero setpoint after the {fault} timeout"
     );
-    // Recovery: IR back, start again.
-    rig.node_cmd("unmute-ir");
+    rig.node_cmd(&format!("unmute-{what}"));
     rig.start_robot();
-    assert_eq!(rig.sigterm().code(), Some(0));
+    rig
 }
 
 fn sigterm_leaves_zero(profile: Profile) {
@@ -271,26 +276,7 @@ fn n_cia402_heartbeat_loss_gives_zero_setpoints() {
     // The drives go silent (no heartbeat, no TPDO): stale feedback, as on
     // the other profiles, and nothing but zero on the bus after the
     // heartbeat timeout (1 s in the rig) and an emulation allowance.
-    let mut rig = Rig::start_on("table2-none-p1-s45", false, Profile::Cia402);
-    let cap = Capture::on(Profile::Cia402);
-    rig.start_robot();
-    rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
-    rig.node_cmd("mute-drivers");
-    let muted = Instant::now();
-    rig.wait(10.0, "fault: heartbeat", || {
-        rig.status()["fault"]
-            .as_str()
-            .is_some_and(|f| f.contains("heartbeat"))
-    });
-    std::thread::sleep(Duration::from_secs(1));
-    let after = cap.since(muted + Duration::from_millis(2000));
-    assert!(!after.is_empty(), "RPDOs keep coming");
-    assert!(
-        after.iter().all(is_zero),
-        "non-zero setpoint after the heartbeat timeout"
-    );
-    rig.node_cmd("unmute-drivers");
-    rig.start_robot();
+    let mut rig = silence_gives_zero(Profile::Cia402, "drivers", "heartbeat", 2000);
     rig.wait(30.0, "the wheels turn again", || moving(&rig.node()));
     assert_eq!(rig.sigterm().code(), Some(0));
 }
@@ -335,11 +321,7 @@ fn k_issue_13_bus_off_faults_a_warning_does_not_hide_it_and_a_restart_recovers()
     rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
     inject_error_frame(ef::CAN_ERR_BUSOFF, 0);
     rig.wait(10.0, "bus-off seen", || bus(&rig) == "BusOff");
-    rig.wait(10.0, "fault: bus-off", || {
-        rig.status()["fault"]
-            .as_str()
-            .is_some_and(|f| f.contains("bus-off"))
-    });
+    rig.wait_fault(10.0, "bus-off");
     rig.wait(10.0, "the drives stop", || !moving(&rig.node()));
     // A warning-level report after bus-off must not make it look better.
     inject_error_frame(ef::CAN_ERR_CRTL, ef::CAN_ERR_CRTL_TX_WARNING);
@@ -377,11 +359,7 @@ fn l_issue_13_interface_down_faults_and_up_reopens() {
     let opens = rig.status()["can"]["opens"].as_u64().unwrap_or(0);
     ip_link("down");
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        rig.wait(10.0, "fault: interface down", || {
-            rig.status()["fault"]
-                .as_str()
-                .is_some_and(|f| f.contains("interface down"))
-        });
+        rig.wait_fault(10.0, "interface down");
     }));
     ip_link("up");
     if let Err(e) = result {
@@ -476,24 +454,14 @@ fn g_when_the_audio_stops_the_robot_stops_approaching() {
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn h_a_candump_log_of_a_run_decodes_with_the_dbc() {
-    let log = out_dir().join("hil-run.candump");
-    let file = std::fs::File::create(&log).expect("create the log");
-    let mut dump = ChildGuard::new(
-        Command::new("candump")
-            .args(["-L", can_iface().as_str()])
-            .stdout(file)
-            .spawn()
-            .expect("start candump"),
-    );
+    let dump = Candump::start("hil-run.candump");
     let mut rig = Rig::start("table2-none-p1-s45", false);
     rig.start_robot();
     rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
     assert_eq!(rig.sigterm().code(), Some(0));
-    let _ = dump.child().kill();
-    let _ = dump.child().wait();
+    let log = dump.stop();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let py = root.join(".cache/venv/bin/python");
-    assert!(py.exists(), "{} missing: run scripts/setup", py.display());
+    let py = venv::python("the candump check needs cantools");
     let script = r#"
 import sys, cantools
 db = cantools.database.load_file(sys.argv[1])

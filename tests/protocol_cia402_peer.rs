@@ -20,6 +20,7 @@
 
 mod canopen;
 mod loop_support;
+mod venv;
 
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
@@ -45,12 +46,7 @@ struct Peer {
 impl Peer {
     fn start(nodes: [u8; 2], eds: &Path) -> Peer {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let py = root.join(".cache/venv/bin/python");
-        assert!(
-            py.exists(),
-            "{} is missing: the CANopen interop test needs Python canopen; run scripts/setup",
-            py.display()
-        );
+        let py = venv::python("the CANopen interop test needs Python canopen");
         let mut child = Command::new(py)
             .arg(root.join("tests/canopen/cia402_peer.py"))
             .arg(eds)

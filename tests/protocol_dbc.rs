@@ -10,6 +10,8 @@
 // Test code: a failed unwrap is a failed test (helpers are not #[test] fns).
 #![allow(clippy::unwrap_used)]
 
+mod venv;
+
 use phonotaxis::config::ControlConfig;
 use phonotaxis::protocol::can::{
     CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Mode,
@@ -62,17 +64,6 @@ impl Lcg {
     fn byte(&mut self) -> u8 {
         (self.next() & 0xFF) as u8
     }
-}
-
-fn python() -> PathBuf {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let py = root.join(".cache/venv/bin/python");
-    assert!(
-        py.exists(),
-        "{} is missing: the DBC cross-check needs cantools; run scripts/setup",
-        py.display()
-    );
-    py
 }
 
 fn build(rng: &mut Lcg) -> (CanConfig, Vec<(Frame, Expect)>) {
@@ -190,7 +181,7 @@ fn cantools(dbc: &str, frames: &[Frame]) -> Value {
             "data": f.payload().iter().map(|b| format!("{b:02x}")).collect::<String>(),
         })).collect::<Vec<_>>(),
     });
-    let mut child = Command::new(python())
+    let mut child = Command::new(venv::python("the DBC cross-check needs cantools"))
         .arg(root.join("tests/protocol_dbc.py"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())

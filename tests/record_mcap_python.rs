@@ -9,6 +9,7 @@
 #![allow(clippy::unwrap_used)]
 
 mod record_support;
+mod venv;
 
 use phonotaxis::record::channels::CHANNELS;
 use phonotaxis::record::mcap_read::McapFile;
@@ -20,12 +21,7 @@ use std::process::Command;
 #[test]
 fn issue_15_python_mcap_reads_the_recording() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let py = root.join(".cache/venv/bin/python");
-    assert!(
-        py.exists(),
-        "{} is missing: the MCAP cross-check needs Python mcap; run scripts/setup",
-        py.display()
-    );
+    let py = venv::python("the MCAP cross-check needs Python mcap");
     let dir = tempfile::tempdir().unwrap();
     let (path, err) = record_support::record_sim_run(dir.path(), 2.5, &[]);
     let out = Command::new(&py)

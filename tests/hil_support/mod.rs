@@ -43,6 +43,40 @@ pub fn phonotaxis_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_phonotaxis"))
 }
 
+/// `candump -L` of the whole bus, into `name` under [`out_dir`].
+#[derive(Debug)]
+pub struct Candump {
+    guard: ChildGuard,
+    /// The log file.
+    pub log: PathBuf,
+}
+
+impl Candump {
+    /// Starts candump, and gives it a moment to bind in the emulated
+    /// machine.
+    pub fn start(name: &str) -> Candump {
+        let log = out_dir().join(name);
+        let file = std::fs::File::create(&log).expect("create the candump log");
+        let guard = ChildGuard::new(
+            std::process::Command::new("candump")
+                .args(["-L", can_iface().as_str()])
+                .stdout(file)
+                .spawn()
+                .expect("start candump"),
+        );
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        Candump { guard, log }
+    }
+
+    /// Stops it after a moment for the last frames; the log stays.
+    pub fn stop(mut self) -> PathBuf {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let _ = self.guard.child().kill();
+        let _ = self.guard.child().wait();
+        self.log
+    }
+}
+
 /// Kills and reaps a child process when dropped, so a failing assertion
 /// never leaves a daemon or a candump running into the next test.
 #[derive(Debug)]

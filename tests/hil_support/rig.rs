@@ -262,6 +262,15 @@ impl Rig {
         }
     }
 
+    /// Waits until the daemon's `fault` names `what`.
+    pub fn wait_fault(&self, secs: f64, what: &str) {
+        self.wait(secs, &format!("fault: {what}"), || {
+            self.status()["fault"]
+                .as_str()
+                .is_some_and(|f| f.contains(what))
+        });
+    }
+
     /// `ctl start`, retried until no fault refuses it (feedback arriving;
     /// on the `odrive` profile a refused start clears latched axis errors,
     /// so the next one arms).
@@ -401,10 +410,6 @@ impl Decoder {
 }
 
 impl Capture {
-    pub fn start() -> Capture {
-        Capture::on(Profile::Phonotaxis)
-    }
-
     pub fn on(profile: Profile) -> Capture {
         let c = profile.can_config();
         let dev = DeviceCodec::from_config(&c).expect("codec");
