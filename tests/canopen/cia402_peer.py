@@ -287,6 +287,14 @@ def describe(drives, can_id, data):
     return "other"
 
 
+def make_drives():
+    """The drives on a network whose frames collect in a PipeBus."""
+    pipe = PipeBus()
+    network = canopen.Network(pipe)
+    network.is_connected = True
+    return pipe, network, [Drive(network, n) for n in NODE_IDS]
+
+
 def from_master(can_id, data):
     """Is this frame the master's (what a drive hears)?"""
     return can_id in (0, 0x80) or any(can_id in (0x200 + n, 0x600 + n) for n in NODE_IDS)
@@ -348,10 +356,7 @@ def run_bus(channel):
     for n in NODE_IDS:
         filters += [{"can_id": 0x200 + n, "can_mask": 0x7FF}, {"can_id": 0x600 + n, "can_mask": 0x7FF}]
     bus = can.Bus(interface="socketcan", channel=channel, can_filters=filters)
-    pipe = PipeBus()
-    network = canopen.Network(pipe)
-    network.is_connected = True
-    drives = [Drive(network, n) for n in NODE_IDS]
+    pipe, network, drives = make_drives()
     frames = []  # (ms, who, id, data)
     t0 = time.monotonic()
     stepped = t0
@@ -421,10 +426,7 @@ def run_bus(channel):
 
 def decode_log(path):
     """A `candump -L` log, decoded by replaying it through fresh drives."""
-    pipe = PipeBus()
-    network = canopen.Network(pipe)
-    network.is_connected = True
-    drives = [Drive(network, n) for n in NODE_IDS]
+    pipe, network, drives = make_drives()
     decoded, t_first = [], None
     for line in open(path):
         parts = line.split()
@@ -450,10 +452,7 @@ def decode_log(path):
 
 
 def main():
-    bus = PipeBus()
-    network = canopen.Network(bus)
-    network.is_connected = True
-    drives = [Drive(network, n) for n in NODE_IDS]
+    bus, network, drives = make_drives()
     candump, decoded, ms = [], [], 0
 
     def record(direction, can_id, data):
