@@ -61,10 +61,9 @@ pub struct MapConfig {
 impl Default for MapConfig {
     fn default() -> Self {
         MapConfig {
-            // Off until the grid-fed governor settles reliably in real time:
-            // in the VM rig the robot fidgeted inside the r_s band on
-            // table2-high-p1-s0 in 2 of 5 runs (docs/navigation.md).
-            enabled: false,
+            // On: the governor reads the grid, and the steering plans
+            // round what the governor limits by (docs/navigation.md).
+            enabled: true,
             cell_m: 0.04,
             hit_logodds: 0.85,
             free_logodds: 0.4,
@@ -115,9 +114,9 @@ mod tests {
     }
 
     #[test]
-    fn defaults_are_valid_and_off() {
+    fn defaults_are_valid_and_on() {
         assert!(errors(&MapConfig::default()).is_empty());
-        assert!(!MapConfig::default().enabled);
+        assert!(MapConfig::default().enabled);
         assert!(!MapConfig::off().enabled);
     }
 

@@ -26,7 +26,8 @@
 //!    then wanders;
 //! 6. weave ([`scan`], `[pilot.scan]`): a small sinusoidal bearing offset
 //!    that swings the front beams over the blind strip ahead;
-//! 7. gap steering ([`steer`], `[pilot.steer]`): when the memory says the
+//! 7. gap steering ([`steer`], `[pilot.steer]`): when the memory (and,
+//!    while the governor is cutting the speed, what it cuts by) says the
 //!    sound's direction is blocked, hand on the nearest free direction
 //!    instead, and bound the approach error by the free distance;
 //! 8. [`Controller::step`].
@@ -340,8 +341,54 @@ pub struct Pilot {
     steer: Steer,
     scan: Scan,
     governor: Governor,
+    /// The steering's obstacle points (robot frame), filled per plan;
+    /// allocated once, at construction.
+    steer_points: Box<[(f64, f64)]>,
     last_real_bearing: f64,
     status: PilotStatus,
+}
+
+/// Most of the governor's points the steering plans around besides the
+/// memory's (beams and faces first, then the grid's cells nearest first).
+pub const STEER_SENSED_POINTS: usize = 256;
+
+/// Fills `buf` with the obstacle points the steering plans around, in the
+/// robot frame at `pose`: the memory's points and, if the governor cut the
+/// speed at the last tick, the points it limited by that the memory does
+/// not hold (its beams, faces and, with the map on, the grid's cells),
+/// carried to `pose` by odometry — so the steering does not keep choosing
+/// a way the governor keeps blocking. (Always adding them was measured
+/// worse: the faces' extensions, hypotheses, then block gaps the robot
+/// can pass; BENCHMARKS.md, issue 11.)
+fn steer_points<'a>(
+    buf: &'a mut [(f64, f64)],
+    memory: &ObstacleMemory,
+    governor: &Governor,
+    pose: &OdomPose,
+) -> &'a [(f64, f64)] {
+    let mut n = 0;
+    for (x, y) in memory.points() {
+        if n == buf.len() {
+            break;
+        }
+        buf[n] = pose.to_robot(x, y);
+        n += 1;
+    }
+    let (at, sensed) = governor.sensed_points();
+    let binding = if governor.status().limited {
+        sensed
+    } else {
+        &[]
+    };
+    for q in binding.iter().take(STEER_SENSED_POINTS) {
+        if n == buf.len() {
+            break;
+        }
+        let (x, y) = at.to_odom(q.x_m, q.y_m);
+        buf[n] = pose.to_robot(x, y);
+        n += 1;
+    }
+    &buf[..n]
 }
 
 impl Pilot {
@@ -364,6 +411,8 @@ impl Pilot {
             steer: Steer::default(),
             scan: Scan::default(),
             governor: Governor::default(),
+            steer_points: vec![(0.0, 0.0); memory::MAX_POINTS + STEER_SENSED_POINTS]
+                .into_boxed_slice(),
             last_real_bearing: 0.0,
             status: PilotStatus::default(),
         }
@@ -576,8 +625,10 @@ impl Pilot {
                 let err = s
                     .distance_m
                     .map(|d| d.min(p.controller.ctl.sound_range_max_m) - r_s);
+                let (memory, governor) = (&self.memory, &self.governor);
+                let buf = &mut self.steer_points;
                 let (b, e) = self.steer.update(
-                    &self.memory,
+                    || steer_points(buf, memory, governor, &pose),
                     &pose,
                     s.bearing_rad,
                     weave,

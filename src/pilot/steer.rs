@@ -10,6 +10,15 @@
 //! free distance can absorb — the vector-field-histogram idea (Borenstein
 //! and Koren, the paper's ref. 13) on the remembered infrared hits.
 //!
+//! The points: the obstacle memory's and, when the governor cut the speed
+//! at the last tick, every point it limited by that the memory does not
+//! hold (the beams' hits, the extended faces, the occupancy grid's cells),
+//! all in the robot frame; the caller fills them only when a plan is due.
+//! Planning round what binds the governor is what keeps the two from
+//! deadlocking: the steering would otherwise keep choosing a way that the
+//! governor keeps blocking (a grid cell or a face the memory lacks, a few
+//! centimetres inside the keep radius), and the robot would stand there.
+//!
 //! Algorithm (robot frame, every `period_s`):
 //! 1. free distance per direction: for candidate directions every
 //!    `sector_deg` (plus the goal's own), the distance the body circle,
@@ -49,7 +58,6 @@
 //!
 //! Invariants: no allocation (fixed sector array); outputs finite.
 
-use super::memory::ObstacleMemory;
 use super::odometry::OdomPose;
 use std::f64::consts::{PI, TAU};
 
@@ -173,16 +181,9 @@ impl Steer {
     }
 
     /// Free distance and side gap along robot-frame direction `phi`.
-    fn along(
-        points: &ObstacleMemory,
-        pose: &OdomPose,
-        phi: f64,
-        horizon_m: f64,
-        p: &SteerParams,
-    ) -> (f64, f64) {
+    fn along(points: &[(f64, f64)], phi: f64, horizon_m: f64, p: &SteerParams) -> (f64, f64) {
         let (mut f, mut g) = (p.lookahead_m, p.gap_pref_m);
-        for (x, y) in points.points() {
-            let (rx, ry) = pose.to_robot(x, y);
+        for &(rx, ry) in points {
             let (pf, pg) = effect(rx.hypot(ry), wrap(phi - ry.atan2(rx)), horizon_m, p);
             f = f.min(pf);
             g = g.min(pg);
@@ -191,21 +192,14 @@ impl Steer {
     }
 
     /// Fills the sector arrays with free distances and side gaps.
-    fn histogram(
-        &mut self,
-        points: &ObstacleMemory,
-        pose: &OdomPose,
-        horizon_m: f64,
-        p: &SteerParams,
-    ) {
+    fn histogram(&mut self, points: &[(f64, f64)], horizon_m: f64, p: &SteerParams) {
         let n = p.sectors.clamp(8, MAX_SECTORS);
         let w = TAU / n as f64;
         self.free[..n].fill(p.lookahead_m);
         self.gap[..n].fill(p.gap_pref_m);
         let wide = p.body_radius_m + p.gap_pref_m;
         let reach = p.lookahead_m + p.radius_m.max(wide);
-        for (x, y) in points.points() {
-            let (rx, ry) = pose.to_robot(x, y);
+        for &(rx, ry) in points {
             let rho = rx.hypot(ry);
             if rho >= reach {
                 continue;
@@ -233,11 +227,12 @@ impl Steer {
     /// on for a goal at robot-frame bearing `goal_rad` whose approach error
     /// is `err_m = r_d − r_s` (`None`: no distance known). `weave_rad` is
     /// the part of `goal_rad` that is the weave's offset: it does not slow
-    /// the approach.
+    /// the approach. `points` gives the obstacle points in the robot frame
+    /// at `pose`; it is called only when a plan is due.
     #[allow(clippy::too_many_arguments)]
-    pub fn update(
+    pub fn update<'a>(
         &mut self,
-        points: &ObstacleMemory,
+        points: impl FnOnce() -> &'a [(f64, f64)],
         pose: &OdomPose,
         goal_rad: f64,
         weave_rad: f64,
@@ -254,7 +249,7 @@ impl Steer {
         self.since_s += dt_s;
         if self.since_s >= p.period_s || self.chosen_odom.is_none() {
             self.since_s = 0.0;
-            self.plan(points, pose, goal_rad, err_m, p);
+            self.plan(points(), pose, goal_rad, err_m, p);
         }
         let chosen = match self.chosen_odom {
             Some(a) => wrap(a - pose.heading_rad),
@@ -286,7 +281,7 @@ impl Steer {
 
     fn plan(
         &mut self,
-        points: &ObstacleMemory,
+        points: &[(f64, f64)],
         pose: &OdomPose,
         goal: f64,
         err_m: Option<f64>,
@@ -299,8 +294,8 @@ impl Steer {
         // Only what lies before the keep distance is in the way (the
         // speaker's own body lies beyond it).
         let horizon = err_m.map_or(p.lookahead_m, |e| e.clamp(0.0, p.lookahead_m));
-        let (gf, gg) = Self::along(points, pose, goal, horizon, p);
-        self.ahead_m = Self::along(points, pose, 0.0, horizon, p).0;
+        let (gf, gg) = Self::along(points, goal, horizon, p);
+        self.ahead_m = Self::along(points, 0.0, horizon, p).0;
         if gf >= need && gg >= p.gap_pref_m {
             // The way to the goal is clear with room to spare.
             self.goal_blocked = false;
@@ -314,7 +309,7 @@ impl Steer {
         if !self.goal_blocked || !was_blocked {
             self.side = 0.0;
         }
-        self.histogram(points, pose, horizon, p);
+        self.histogram(points, horizon, p);
         let n = p.sectors.clamp(8, MAX_SECTORS);
         let w = TAU / n as f64;
         let mut best: Option<(f64, f64, f64)> = None; // (cost, phi, free)
@@ -353,7 +348,15 @@ impl Steer {
 mod tests {
     use super::*;
     use crate::controller::SensorPose;
-    use crate::pilot::memory::MemoryParams;
+    use crate::pilot::memory::{MemoryParams, ObstacleMemory};
+
+    /// One update of a robot at the origin (no weave, r_s = 0.5 m) among
+    /// the memory's points, for a goal at `goal` with approach error `err`.
+    fn step(s: &mut Steer, m: &ObstacleMemory, goal: f64, err: f64) -> (f64, Option<f64>) {
+        let o = OdomPose::default();
+        let pts: Vec<_> = m.points().map(|(x, y)| o.to_robot(x, y)).collect();
+        s.update(|| &pts, &o, goal, 0.0, Some(err), 0.5, 0.01, &params())
+    }
 
     fn params() -> SteerParams {
         SteerParams {
@@ -411,10 +414,9 @@ mod tests {
 
     #[test]
     fn a_free_way_to_the_goal_is_taken_as_it_is() {
-        let p = params();
         let mut s = Steer::default();
         let m = ObstacleMemory::default();
-        let (b, e) = s.update(&m, &OdomPose::default(), 0.4, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b, e) = step(&mut s, &m, 0.4, 2.0);
         assert!((b - 0.4).abs() < 1e-12);
         // Nothing in the way: the error is the goal's, scaled by cos φ.
         assert!((e.unwrap() - 0.9 * 0.4f64.cos()).abs() < 1e-9, "{e:?}");
@@ -424,11 +426,10 @@ mod tests {
     #[test]
     fn a_wall_across_the_way_is_passed_at_its_nearer_end_and_the_approach_slows() {
         let p = params();
-        let o = OdomPose::default();
         // Wall 0.7 m ahead from y = −1.0 to y = +0.4: the left end is nearer.
         let m = wall((0.7, -1.0), (0.7, 0.4));
         let mut s = Steer::default();
-        let (b, e) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b, e) = step(&mut s, &m, 0.0, 2.0);
         assert!(s.goal_blocked());
         assert!(b > 0.3 && b < 1.3, "passes left: {b}");
         // The chosen way clears the wall's end by the inflated radius.
@@ -443,26 +444,23 @@ mod tests {
         // Mirror image: passes right.
         let m = wall((0.7, 1.0), (0.7, -0.4));
         let mut s = Steer::default();
-        let (b, _) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b, _) = step(&mut s, &m, 0.0, 2.0);
         assert!(b < -0.3, "passes right: {b}");
     }
 
     #[test]
     fn the_side_is_kept_while_the_goal_stays_blocked() {
-        let p = params();
-        let o = OdomPose::default();
         // A symmetric wall: either side would do; once one is chosen, a
         // slightly cheaper other side must not win.
         let m = wall((0.7, -0.6), (0.7, 0.6));
         let mut s = Steer::default();
-        let (b1, _) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
-        let (b2, _) = s.update(&m, &o, -0.05 * b1.signum(), 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b1, _) = step(&mut s, &m, 0.0, 2.0);
+        let (b2, _) = step(&mut s, &m, -0.05 * b1.signum(), 2.0);
         assert_eq!(b1.signum(), b2.signum(), "{b1} {b2}");
     }
 
     #[test]
     fn boxed_in_it_turns_to_the_freest_direction_and_brakes() {
-        let p = params();
         let o = OdomPose::default();
         let mut m = wall((0.5, -0.5), (0.5, 0.5));
         let mp = mem_params();
@@ -478,17 +476,16 @@ mod tests {
             }
         }
         let mut s = Steer::default();
-        let (b, e) = s.update(&m, &o, 0.0, 0.0, Some(2.0), 0.5, 0.01, &p);
+        let (b, e) = step(&mut s, &m, 0.0, 2.0);
         assert!(b.abs() > 2.5, "turns to the open back: {b}");
         assert!(e.unwrap() <= 0.0, "no approach: {e:?}");
     }
 
     #[test]
     fn near_the_goal_the_steering_stands_aside() {
-        let p = params();
         let m = wall((0.5, -0.3), (0.5, 0.3));
         let mut s = Steer::default();
-        let (b, e) = s.update(&m, &OdomPose::default(), 0.1, 0.0, Some(0.1), 0.5, 0.01, &p);
+        let (b, e) = step(&mut s, &m, 0.1, 0.1);
         assert_eq!((b, e), (0.1, Some(0.1)));
     }
 }

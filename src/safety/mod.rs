@@ -149,6 +149,11 @@ const SCRATCH: usize = MAX_MAP_POINTS + MAX_POINTS + MAX_IR_SENSORS * (1 + FACE_
 #[derive(Debug, Clone)]
 pub struct Governor {
     points: Box<[Point]>,
+    /// How many of `points` came from the beams, the faces and the grid at
+    /// the last tick (the memory's copies follow them).
+    sensed: usize,
+    /// The pose `points` are relative to.
+    at: OdomPose,
     faces: [Face; MAX_IR_SENSORS],
     status: SafetyStatus,
 }
@@ -158,6 +163,8 @@ impl Default for Governor {
         Governor {
             // On the heap, once, at construction (SCRATCH points).
             points: vec![Point::default(); SCRATCH].into_boxed_slice(),
+            sensed: 0,
+            at: OdomPose::default(),
             faces: [Face::default(); MAX_IR_SENSORS],
             status: SafetyStatus::default(),
         }
@@ -173,9 +180,17 @@ impl Governor {
     /// Marks the governor as idle (no intervention this tick); `enabled`:
     /// whether it is on at all.
     pub fn idle(&mut self, enabled: bool) {
+        self.sensed = 0;
         self.status.enabled = enabled;
         self.status.limited = false;
         self.status.v_max_mps = None;
+    }
+
+    /// The points the last tick limited by that the obstacle memory does
+    /// not hold — the beams' hits, the extended faces and, with the map on,
+    /// the grid's cells — in the robot frame at the returned pose.
+    pub fn sensed_points(&self) -> (OdomPose, &[Point]) {
+        (self.at, &self.points[..self.sensed])
     }
 
     /// Forgets the faces (the robot may have been moved).
@@ -263,7 +278,9 @@ impl Governor {
                 n += 1;
                 n < end
             });
+            self.sensed = n;
         } else if let (true, Some(mem)) = (p.use_memory, scene.memory) {
+            self.sensed = n;
             for (x, y) in mem.points() {
                 if n >= self.points.len() {
                     break;
@@ -277,6 +294,10 @@ impl Governor {
                 n += 1;
             }
         }
+        if scene.map.is_none() && !(p.use_memory && scene.memory.is_some()) {
+            self.sensed = n;
+        }
+        self.at = pose;
         let v = governor::govern(&p.governor, wheels_radps, period_s, &self.points[..n]);
         self.status.enabled = true;
         self.status.limited = v.limited;
