@@ -366,26 +366,15 @@ fn steer_points<'a>(
     governor: &Governor,
     pose: &OdomPose,
 ) -> &'a [(f64, f64)] {
-    let mut n = 0;
-    for (x, y) in memory.points() {
-        if n == buf.len() {
-            break;
-        }
-        buf[n] = pose.to_robot(x, y);
-        n += 1;
-    }
-    let (at, sensed) = governor.sensed_points();
-    let binding = if governor.status().limited {
-        sensed
-    } else {
-        &[]
-    };
-    for q in binding.iter().take(STEER_SENSED_POINTS) {
-        if n == buf.len() {
-            break;
-        }
+    let (at, binding) = governor.binding_points();
+    let remembered = memory.points().map(|(x, y)| pose.to_robot(x, y));
+    let sensed = binding.iter().take(STEER_SENSED_POINTS).map(|q| {
         let (x, y) = at.to_odom(q.x_m, q.y_m);
-        buf[n] = pose.to_robot(x, y);
+        pose.to_robot(x, y)
+    });
+    let mut n = 0;
+    for (slot, q) in buf.iter_mut().zip(remembered.chain(sensed)) {
+        *slot = q;
         n += 1;
     }
     &buf[..n]

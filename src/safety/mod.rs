@@ -180,17 +180,18 @@ impl Governor {
     /// Marks the governor as idle (no intervention this tick); `enabled`:
     /// whether it is on at all.
     pub fn idle(&mut self, enabled: bool) {
-        self.sensed = 0;
         self.status.enabled = enabled;
         self.status.limited = false;
         self.status.v_max_mps = None;
     }
 
-    /// The points the last tick limited by that the obstacle memory does
-    /// not hold — the beams' hits, the extended faces and, with the map on,
-    /// the grid's cells — in the robot frame at the returned pose.
-    pub fn sensed_points(&self) -> (OdomPose, &[Point]) {
-        (self.at, &self.points[..self.sensed])
+    /// If the last tick cut the speed, the points it limited by that the
+    /// obstacle memory does not hold — the beams' hits, the extended faces
+    /// and, with the map on, the grid's cells — in the robot frame at the
+    /// returned pose; otherwise none.
+    pub fn binding_points(&self) -> (OdomPose, &[Point]) {
+        let n = if self.status.limited { self.sensed } else { 0 };
+        (self.at, &self.points[..n])
     }
 
     /// Forgets the faces (the robot may have been moved).
@@ -278,9 +279,10 @@ impl Governor {
                 n += 1;
                 n < end
             });
-            self.sensed = n;
-        } else if let (true, Some(mem)) = (p.use_memory, scene.memory) {
-            self.sensed = n;
+        }
+        // The memory's copies follow what the beams, faces and grid gave.
+        self.sensed = n;
+        if let (None, true, Some(mem)) = (scene.map, p.use_memory, scene.memory) {
             for (x, y) in mem.points() {
                 if n >= self.points.len() {
                     break;
@@ -293,9 +295,6 @@ impl Governor {
                 };
                 n += 1;
             }
-        }
-        if scene.map.is_none() && !(p.use_memory && scene.memory.is_some()) {
-            self.sensed = n;
         }
         self.at = pose;
         let v = governor::govern(&p.governor, wheels_radps, period_s, &self.points[..n]);
