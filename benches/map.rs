@@ -8,9 +8,12 @@
 //!   beams: 20 cells each freed) and one decayed row;
 //! - `map_update_and_query_wall`: the robot 0.5 m from a 3 m wall it has
 //!   seen (occupied cells along it, unknown space beside), four new
-//!   readings, then the governor's query with the unknown-space guard;
+//!   readings, then the governor's query (the unknown-space guard off, as
+//!   shipped);
 //! - `map_governor_tick_wall`: the whole governor tick (beams, faces and
-//!   the grid's points through `Governor::limit`) in the same scene.
+//!   the grid's points through `Governor::limit`) in the same scene;
+//! - `map_governor_tick_open`: the same on open floor the robot has driven
+//!   over (free cells only, clear readings): the common tick.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phonotaxis::config::Config;
@@ -71,19 +74,41 @@ fn bench(c: &mut Criterion) {
         })
     });
     let mut g = Governor::default();
-    c.bench_function("map_governor_tick_wall", |b| {
-        b.iter(|| {
-            let scene = Scene {
+    // Open floor: 3 m driven with nothing seen.
+    let mut floor = ObstacleMap::new(mp.cell_m);
+    for k in 0..600 {
+        let pose = OdomPose {
+            x_m: 0.005 * f64::from(k),
+            ..here
+        };
+        floor.update(&mp, &pose, &clear[..n], &ages[..n], poses, 0.005);
+    }
+
+    // One governor tick at `here` in each scene.
+    let open_scene = Scene {
+        ir: &clear[..n],
+        ir_age_s: &ages[..n],
+        poses,
+        pose: here,
+        memory: None,
+        map: Some((&floor, &mp)),
+    };
+    let scenes = [
+        ("map_governor_tick_open", open_scene),
+        (
+            "map_governor_tick_wall",
+            Scene {
                 ir: &ir[..n],
-                ir_age_s: &ages[..n],
-                poses,
-                pose: here,
-                memory: None,
                 map: Some((&wall, &mp)),
-            };
-            black_box(g.limit(&sp, black_box([12.0, 13.0]), 0.005, &scene))
-        })
-    });
+                ..open_scene
+            },
+        ),
+    ];
+    for (name, s) in scenes {
+        c.bench_function(name, |b| {
+            b.iter(|| black_box(g.limit(&sp, black_box([12.0, 13.0]), 0.005, &s)))
+        });
+    }
 }
 
 criterion_group!(benches, bench);

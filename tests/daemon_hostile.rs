@@ -28,12 +28,6 @@ fn config_idle() -> String {
     )
 }
 
-fn ticks(d: &Daemon) -> u64 {
-    d.client().request(r#"{"cmd":"status"}"#)["loop"]["ticks"]
-        .as_u64()
-        .unwrap()
-}
-
 fn get(c: &mut Client, key: &str) -> Value {
     let r = c.request(&json!({"cmd": "get", "key": key}).to_string());
     assert_eq!(r["ok"], true, "get {key}: {r}");
@@ -172,7 +166,7 @@ fn issue_13_a_client_dropped_as_slow_frees_its_slot() {
 #[test]
 fn issue_13_a_flood_of_connections_and_garbage_moves_nothing() {
     let d = Daemon::start_with(&format!("{CONFIG}{STILL_WITHOUT_SOUND}"), |_| {});
-    let before = ticks(&d);
+    let before = d.ticks();
     let socket = d.socket.clone();
     let flood: Vec<_> = (0..8u32)
         .map(|k| {

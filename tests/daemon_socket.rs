@@ -12,12 +12,6 @@ use serde_json::Value;
 use std::io::Read;
 use std::time::Duration;
 
-fn ticks(d: &Daemon) -> u64 {
-    d.client().request(r#"{"cmd":"status"}"#)["loop"]["ticks"]
-        .as_u64()
-        .unwrap()
-}
-
 #[test]
 fn start_stop_status_and_shutdown_leaves_zero_on_the_bus() {
     let d = Daemon::start();
@@ -35,7 +29,7 @@ fn start_stop_status_and_shutdown_leaves_zero_on_the_bus() {
     d.wait_status(2.0, |s| s["state"] == "disarmed");
     let r = c.request(r#"{"cmd":"estop"}"#);
     assert_eq!(r["state"], "estop");
-    let sent = ticks(&d);
+    let sent = d.ticks();
     let (result, setpoints) = d.stop();
     result.unwrap();
     assert!(
@@ -51,7 +45,7 @@ fn start_stop_status_and_shutdown_leaves_zero_on_the_bus() {
 #[test]
 fn bad_requests_get_clear_errors_and_the_connection_survives() {
     let d = Daemon::start();
-    let before = ticks(&d);
+    let before = d.ticks();
     let mut c = d.client();
     let cases: &[(&str, &str)] = &[
         ("{not json", "json"),
@@ -173,7 +167,7 @@ fn too_many_clients_and_a_stuck_subscriber_do_not_disturb_the_loop() {
     // A subscriber at 100 Hz that never reads: dropped by the write deadline.
     let mut stuck = d.client();
     stuck.send_raw(b"{\"cmd\":\"subscribe\",\"rate_hz\":100}\n");
-    let before = ticks(&d);
+    let before = d.ticks();
     let s = d.wait_status(20.0, |s| {
         s["socket"]["slow_clients"].as_u64() >= Some(1)
             || s["socket"]["connections"]
@@ -181,7 +175,7 @@ fn too_many_clients_and_a_stuck_subscriber_do_not_disturb_the_loop() {
                 .is_some_and(|n| n > 1000)
     });
     assert!(s["socket"]["slow_clients"].as_u64().unwrap() >= 1, "{s}");
-    assert!(ticks(&d) > before + 20, "the loop kept its rate");
+    assert!(d.ticks() > before + 20, "the loop kept its rate");
     d.stop().0.unwrap();
 }
 

@@ -357,6 +357,10 @@ fn request() -> impl Strategy<Value = Request> {
         key().prop_map(|key| Request::Get { key }),
         (key(), value()).prop_map(|(key, value)| Request::Set { key, value }),
         (0.1f64..=100.0).prop_map(|rate_hz| Request::Subscribe { rate_hz }),
+        Just(Request::RecordStop),
+        "[a-zA-Z0-9_ -][a-zA-Z0-9._ -]{0,30}".prop_map(|n| Request::RecordStart {
+            name: format!("{n}.mcap")
+        }),
     ]
 }
 

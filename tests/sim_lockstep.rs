@@ -372,3 +372,40 @@ fn simulate_plot_format_svg_writes_svg_files() {
     }
     assert!(!dir.path().join("trajectory.png").exists());
 }
+
+/// `simulate --plot` draws the robot's map (issue 12): the occupied cells at
+/// the end of a run, placed in the world through the start pose, lie on the
+/// surfaces the robot passed — the walls and the obstacle's face — within
+/// two cells (a hit's cell holds the surface; odometry drifts a little).
+#[test]
+fn the_plotted_map_lies_on_the_real_surfaces() {
+    let cfg = Config::shipped();
+    let s = Scenario::builtin("table2-high-p1-s45").unwrap();
+    let lp = LoopParams {
+        trace: true,
+        ..LoopParams::default()
+    };
+    let (_, trace) = run_scenario(&cfg, &s, &lp).unwrap();
+    let cells = trace.unwrap().map_cells().to_vec();
+    assert!(cells.len() >= 40, "{} cells", cells.len());
+    let world = s.world().unwrap();
+    let two_cells = 2.0 * cfg.map.cell_m;
+    let mut on_obstacle = 0;
+    for &(x, y) in &cells {
+        let (gap, target) = world.clearance(phonotaxis::sim::Vec2::new(x, y), 0.0);
+        assert!(
+            gap.abs() <= two_cells,
+            "({x:.3}, {y:.3}) is {gap:.3} m from {target:?}"
+        );
+        on_obstacle += usize::from(target != Target::Wall);
+    }
+    assert!(
+        on_obstacle >= 10,
+        "the obstacle's face: {on_obstacle} cells"
+    );
+    // With the map off nothing is drawn.
+    let mut off = cfg.clone();
+    off.map.enabled = false;
+    let (_, trace) = run_scenario(&off, &s, &lp).unwrap();
+    assert!(trace.unwrap().map_cells().is_empty());
+}

@@ -68,6 +68,22 @@ pub enum CtlCommand {
         #[arg(long)]
         count: Option<u64>,
     },
+    /// Record the running daemon to MCAP (docs/recording.md).
+    #[command(subcommand)]
+    Record(RecordCommand),
+}
+
+/// `ctl record …`.
+#[derive(Debug, clap::Subcommand)]
+pub enum RecordCommand {
+    /// Start recording to NAME (a file name ending in .mcap) in the
+    /// daemon's `telemetry.record_dir`; an existing file is refused.
+    Start {
+        /// File name, e.g. `kitchen-1.mcap`.
+        name: String,
+    },
+    /// Stop recording and finish the file.
+    Stop,
 }
 
 fn socket_path(args: &Args) -> anyhow::Result<PathBuf> {
@@ -105,6 +121,10 @@ fn request(cmd: &CtlCommand) -> Request {
         CtlCommand::Reload => Request::Reload,
         CtlCommand::Save => Request::Save,
         CtlCommand::Subscribe { rate, .. } => Request::Subscribe { rate_hz: *rate },
+        CtlCommand::Record(RecordCommand::Start { name }) => {
+            Request::RecordStart { name: name.clone() }
+        }
+        CtlCommand::Record(RecordCommand::Stop) => Request::RecordStop,
     }
 }
 

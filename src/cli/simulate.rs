@@ -381,6 +381,7 @@ fn scenario_run(
             &title,
             &world,
             t.samples(),
+            t.map_cells(),
             &style,
         )?;
         plots::write_time_series(

@@ -43,7 +43,7 @@ use crate::protocol::can::{CanProfile, Mode, ProtocolError};
 use crate::record::tap::AudioFormat;
 use crate::record::{AudioTap, RecordError, RecorderOptions, recorder};
 use crate::rt::{latest, mailbox};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -330,16 +330,22 @@ pub fn run(
         })?
     };
 
-    let hub = Arc::new(Hub::new(
-        cfg.clone(),
-        file_config,
-        opts.config_path.clone(),
-        cmd_p,
-        core_post,
-        loc_post,
-        status_r,
-        Arc::clone(&clock),
-    ));
+    let hub = Arc::new(
+        Hub::new(
+            cfg.clone(),
+            file_config,
+            opts.config_path.clone(),
+            cmd_p,
+            core_post,
+            loc_post,
+            status_r,
+            Arc::clone(&clock),
+        )
+        .with_recording(socket::recording::Recording::new(
+            record_control.handle(),
+            Path::new(&cfg.telemetry.record_dir),
+        )),
+    );
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let notifier = Arc::clone(&opts.notifier);
     runtime.block_on(async {

@@ -1,7 +1,8 @@
 //! The scrolled log-odds occupancy grid.
 //!
 //! Storage: [`GRID_CELLS`]² `f32` log-odds in one boxed slice allocated at
-//! construction (100 KiB), addressed toroidally: world cell `(ix, iy)` lives
+//! construction (100 KiB; with the row clock and the occupied bits
+//! 116 480 B), addressed toroidally: world cell `(ix, iy)` lives
 //! at `(ix mod N, iy mod N)`. The window `[ox, ox + N) × [oy, oy + N)` keeps
 //! the robot's cell in its central half; when the robot leaves that half the
 //! window is re-centred and only the rows and columns that enter it are
@@ -15,8 +16,16 @@
 //! time since that row was last decayed, so every cell decays exactly and a
 //! tick costs one row.
 //!
+//! Occupied bits: the grid keeps a bit per cell, set while the cell is
+//! occupied, in both axis orders ([`super::bits`]), so a query can read a
+//! row or column of up to 64 cells as one word ([`OccupancyGrid::row_bits`],
+//! [`OccupancyGrid::column_bits`]) and skip the empty ones.
+//!
 //! Invariants: no allocation after [`OccupancyGrid::new`]; every stored
-//! value is finite and within ±[`LOGODDS_LIMIT`].
+//! value is finite and within ±[`LOGODDS_LIMIT`]; a cell's occupied bit is
+//! set exactly when its log-odds is at least [`OCCUPIED_LOGODDS`].
+
+use super::bits::{LineBits, ones};
 
 /// Cells per side of the grid.
 pub const GRID_CELLS: usize = 160;
@@ -47,8 +56,15 @@ pub enum Cell {
 pub struct OccupancyGrid {
     cells: Box<[f32]>,
     row_time_s: Box<[f64]>,
+    /// Occupied bits: line = storage x, position = storage y.
+    by_x: LineBits,
+    /// The same bits transposed.
+    by_y: LineBits,
     cell_m: f64,
     origin: (i64, i64),
+    /// Storage slot of `origin` on each axis (`origin mod N`), kept with
+    /// it so that indexing needs no division.
+    origin_slot: (usize, usize),
     now_s: f64,
     next_row: usize,
 }
@@ -59,8 +75,11 @@ impl OccupancyGrid {
         OccupancyGrid {
             cells: vec![0.0; GRID_CELLS * GRID_CELLS].into_boxed_slice(),
             row_time_s: vec![0.0; GRID_CELLS].into_boxed_slice(),
+            by_x: LineBits::new(),
+            by_y: LineBits::new(),
             cell_m,
             origin: (-N / 2, -N / 2),
+            origin_slot: slots((-N / 2, -N / 2)),
             now_s: 0.0,
             next_row: 0,
         }
@@ -68,7 +87,9 @@ impl OccupancyGrid {
 
     /// Bytes the grid holds on the heap.
     pub fn heap_bytes(&self) -> usize {
-        std::mem::size_of_val(&*self.cells) + std::mem::size_of_val(&*self.row_time_s)
+        std::mem::size_of_val(&*self.cells)
+            + std::mem::size_of_val(&*self.row_time_s)
+            + 2 * LineBits::HEAP_BYTES
     }
 
     /// Edge of a cell, m.
@@ -79,9 +100,12 @@ impl OccupancyGrid {
     /// Forgets everything and takes `cell_m` (no allocation).
     pub fn clear(&mut self, cell_m: f64) {
         self.cells.fill(0.0);
+        self.by_x.clear();
+        self.by_y.clear();
         self.row_time_s.fill(self.now_s);
         self.cell_m = cell_m;
         self.origin = (-N / 2, -N / 2);
+        self.origin_slot = slots(self.origin);
     }
 
     /// The world cell holding `(x, y)` (odometry frame).
@@ -105,7 +129,8 @@ impl OccupancyGrid {
         if !(0..N).contains(&dx) || !(0..N).contains(&dy) {
             return None;
         }
-        Some((c.0.rem_euclid(N) * N + c.1.rem_euclid(N)) as usize)
+        let (sx, sy) = self.origin_slot;
+        Some(wrap(dx as usize + sx) * GRID_CELLS + wrap(dy as usize + sy))
     }
 
     /// Log-odds of world cell `c` (0, unknown, outside the window).
@@ -128,8 +153,43 @@ impl OccupancyGrid {
     /// Adds `delta` to world cell `c` (ignored outside the window).
     pub fn add(&mut self, c: (i64, i64), delta: f32) {
         if let Some(i) = self.index(c) {
+            let was = self.cells[i] >= OCCUPIED_LOGODDS;
             self.cells[i] = (self.cells[i] + delta).clamp(-LOGODDS_LIMIT, LOGODDS_LIMIT);
+            let now = self.cells[i] >= OCCUPIED_LOGODDS;
+            if was != now {
+                self.by_x.set(i / GRID_CELLS, i % GRID_CELLS, now);
+                self.by_y.set(i % GRID_CELLS, i / GRID_CELLS, now);
+            }
         }
+    }
+
+    /// Occupied bits of the cells `(from + t, y)`, `t < len ≤ 64`, as bit
+    /// `t`; cells outside the window read 0.
+    #[inline]
+    pub fn row_bits(&self, y: i64, from: i64, len: usize) -> u64 {
+        let (o, s) = (self.origin, self.origin_slot);
+        span(&self.by_y, (y - o.1, s.1), from - o.0, s.0, len)
+    }
+
+    /// Occupied bits of the cells `(x, from + t)`, `t < len ≤ 64`, as bit
+    /// `t`; cells outside the window read 0.
+    #[inline]
+    pub fn column_bits(&self, x: i64, from: i64, len: usize) -> u64 {
+        let (o, s) = (self.origin, self.origin_slot);
+        span(&self.by_x, (x - o.0, s.0), from - o.1, s.1, len)
+    }
+
+    /// Every occupied world cell of the window (for plots), by storage
+    /// column.
+    pub fn occupied_cells(&self) -> impl Iterator<Item = (i64, i64)> + '_ {
+        let ((ox, oy), (sx, sy)) = (self.origin, self.origin_slot);
+        (0..GRID_CELLS).flat_map(move |dx| {
+            let line = self.by_x.line(wrap(dx + sx));
+            ones(line).map(move |slot| {
+                let dy = wrap(slot + GRID_CELLS - sy);
+                (ox + dx as i64, oy + dy as i64)
+            })
+        })
     }
 
     /// Keeps `(x, y)` in the window's central half, clearing what enters.
@@ -144,8 +204,11 @@ impl OccupancyGrid {
         // Columns (x) entering the window: every cell of them.
         for ix in new.0..new.0 + N {
             if !(old.0..old.0 + N).contains(&ix) {
-                let r = ix.rem_euclid(N) as usize * GRID_CELLS;
+                let line = ix.rem_euclid(N) as usize;
+                let r = line * GRID_CELLS;
                 self.cells[r..r + GRID_CELLS].fill(0.0);
+                self.by_x.clear_line(line);
+                self.by_y.clear_pos(line);
             }
         }
         // Rows (y) entering it.
@@ -155,9 +218,12 @@ impl OccupancyGrid {
                 for ix in 0..GRID_CELLS {
                     self.cells[ix * GRID_CELLS + col] = 0.0;
                 }
+                self.by_y.clear_line(col);
+                self.by_x.clear_pos(col);
             }
         }
         self.origin = new;
+        self.origin_slot = slots(new);
     }
 
     /// Advances the clock by `dt_s` and decays the next row towards unknown
@@ -169,6 +235,13 @@ impl OccupancyGrid {
         for l in &mut self.cells[r * GRID_CELLS..(r + 1) * GRID_CELLS] {
             *l *= f;
         }
+        // Decay only lowers |l|: an occupied cell may stop being one.
+        for y in ones(self.by_x.line(r)) {
+            if self.cells[r * GRID_CELLS + y] < OCCUPIED_LOGODDS {
+                self.by_x.set(r, y, false);
+                self.by_y.set(y, r, false);
+            }
+        }
         self.row_time_s[r] = self.now_s;
         self.next_row = (r + 1) % GRID_CELLS;
     }
@@ -179,9 +252,118 @@ impl OccupancyGrid {
     }
 }
 
+/// `origin mod N` on both axes.
+fn slots(origin: (i64, i64)) -> (usize, usize) {
+    (
+        origin.0.rem_euclid(N) as usize,
+        origin.1.rem_euclid(N) as usize,
+    )
+}
+
+/// A slot sum `< 2·GRID_CELLS` back into `0..GRID_CELLS`.
+fn wrap(v: usize) -> usize {
+    if v >= GRID_CELLS { v - GRID_CELLS } else { v }
+}
+
+/// Bits of window positions `from .. from + len` (`len ≤ 64`) of window
+/// line `line.0`, as offsets from the window's corner, whose storage slots
+/// are `line.1` and `pos_slot`; 0 for what lies outside the window.
+#[inline]
+fn span(bits: &LineBits, line: (i64, usize), from: i64, pos_slot: usize, len: usize) -> u64 {
+    let (line, line_slot) = line;
+    if !(0..N).contains(&line) {
+        return 0;
+    }
+    let lo = from.max(0);
+    let hi = (from + len as i64).min(N);
+    if lo >= hi {
+        return 0;
+    }
+    let w = bits.window(
+        wrap(line as usize + line_slot),
+        wrap(lo as usize + pos_slot),
+        (hi - lo) as usize,
+    );
+    w << (lo - from)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// One mutation of the grid, for the bits' property test.
+    #[derive(Debug, Clone)]
+    enum Op {
+        Add((i64, i64), f32),
+        Decay(f64),
+        Follow(f64, f64),
+    }
+
+    fn op() -> impl Strategy<Value = Op> {
+        let c = (-90i64..90, -90i64..90);
+        prop_oneof![
+            6 => (c, -1.5f32..1.5).prop_map(|(c, d)| Op::Add(c, d)),
+            2 => (0.0f64..2.0).prop_map(Op::Decay),
+            1 => (-4.0f64..4.0, -4.0f64..4.0).prop_map(|(x, y)| Op::Follow(x, y)),
+        ]
+    }
+
+    /// Every cell of the window and a ring beyond it: the row and column
+    /// bits read exactly what [`OccupancyGrid::state`] says.
+    fn bits_match_cells(g: &OccupancyGrid) -> Result<(), TestCaseError> {
+        let (ox, oy) = g.origin;
+        for y in oy - 2..oy + N + 2 {
+            for from in (ox - 2..ox + N + 2).step_by(61) {
+                let w = g.row_bits(y, from, 61);
+                for t in 0..61 {
+                    let c = (from + t, y);
+                    let occupied = g.state(c) == Cell::Occupied;
+                    prop_assert_eq!((w >> t) & 1 == 1, occupied, "row at {:?}", c);
+                }
+            }
+        }
+        for x in ox - 2..ox + N + 2 {
+            for from in (oy - 2..oy + N + 2).step_by(64) {
+                let w = g.column_bits(x, from, 64);
+                for t in 0..64 {
+                    let c = (x, from + i64::from(t));
+                    let occupied = g.state(c) == Cell::Occupied;
+                    prop_assert_eq!((w >> t) & 1 == 1, occupied, "column at {:?}", c);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        #[test]
+        fn occupied_bits_follow_every_mutation(ops in proptest::collection::vec(op(), 1..120)) {
+            let mut g = OccupancyGrid::new(0.04);
+            for o in ops {
+                match o {
+                    Op::Add(c, d) => g.add(c, d),
+                    // Many rows at once, so decay crosses the threshold.
+                    Op::Decay(dt) => (0..40).for_each(|_| g.decay_step(dt, 1.0)),
+                    Op::Follow(x, y) => g.follow(x, y),
+                }
+            }
+            bits_match_cells(&g)?;
+            let mut listed: Vec<_> = g.occupied_cells().collect();
+            listed.sort_unstable();
+            let (ox, oy) = g.origin;
+            let mut scanned = Vec::new();
+            for x in ox..ox + N {
+                for y in oy..oy + N {
+                    if g.state((x, y)) == Cell::Occupied {
+                        scanned.push((x, y));
+                    }
+                }
+            }
+            prop_assert_eq!(listed, scanned);
+        }
+    }
 
     #[test]
     fn cells_are_unknown_until_seen_and_clamped() {
@@ -195,7 +377,10 @@ mod tests {
             g.add((0, 0), 0.85);
         }
         assert_eq!(g.logodds((0, 0)), LOGODDS_LIMIT);
-        assert_eq!(g.heap_bytes(), GRID_CELLS * GRID_CELLS * 4 + GRID_CELLS * 8);
+        assert_eq!(
+            g.heap_bytes(),
+            GRID_CELLS * GRID_CELLS * 4 + GRID_CELLS * 8 + 2 * GRID_CELLS * 5 * 8
+        );
     }
 
     #[test]

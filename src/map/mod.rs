@@ -34,12 +34,19 @@
 //!    diagonal towards the robot, so no part of the cell is nearer than the
 //!    point.
 //!
-//! Invariants: the grid is allocated at construction (100 KiB,
-//! [`grid::GRID_CELLS`]²·4 bytes plus a row clock); nothing here allocates
-//! afterwards (tests/map_alloc.rs); pure, no clock, no I/O.
+//! The query reads the occupied bits the grid keeps ([`bits`], in
+//! [`rings`]), not every cell: its cost grows with the occupied cells in
+//! reach, not with the area.
+//!
+//! Invariants: the grid is allocated at construction (116 480 B:
+//! [`grid::GRID_CELLS`]²·4 bytes of log-odds, a row clock and the occupied
+//! bits in both axis orders); nothing here allocates afterwards
+//! (tests/map_alloc.rs); pure, no clock, no I/O.
 
+mod bits;
 mod config;
 pub mod grid;
+mod rings;
 
 pub use config::{
     CELL_BOUNDS_M, DECAY_BOUNDS_S, GUARD_BOUNDS_M, LOGODDS_BOUNDS, MapConfig, REACH_BOUNDS_M,
@@ -207,6 +214,20 @@ impl ObstacleMap {
         p: &MapParams,
         pose: &OdomPose,
         keep_radius_m: f64,
+        f: impl FnMut(f64, f64) -> bool,
+    ) {
+        self.scan(p, pose, keep_radius_m, p.guard.is_none(), f);
+    }
+
+    /// [`Self::obstacles`], reading the rings from the occupied bits when
+    /// `bits` (only sound when unknown cells never count: no guard) and
+    /// cell by cell otherwise. Both orders are the same.
+    fn scan(
+        &self,
+        p: &MapParams,
+        pose: &OdomPose,
+        keep_radius_m: f64,
+        bits: bool,
         mut f: impl FnMut(f64, f64) -> bool,
     ) {
         let g = &self.grid;
@@ -245,10 +266,17 @@ impl ObstacleMap {
             let d = d2.sqrt().max(1e-9);
             let k = (d - shift).max(0.0) / d;
             let (ox, oy) = (pose.x_m + dx * k, pose.y_m + dy * k);
-            let (x, y) = pose.to_robot(ox, oy);
-            f(x, y)
+            // `OdomPose::to_robot` with the rotation computed once.
+            let (dx, dy) = (ox - pose.x_m, oy - pose.y_m);
+            f(cs * dx + sn * dy, -sn * dx + cs * dy)
         };
         if !visit((rx, ry)) {
+            return;
+        }
+        if bits {
+            // Only occupied cells count: read them from the bits, in the
+            // order the full scan below visits them.
+            rings::occupied_rings(g, (rx, ry), rings, &mut visit);
             return;
         }
         for k in 1..=rings {

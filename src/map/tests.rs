@@ -1,4 +1,5 @@
 use super::*;
+use proptest::prelude::*;
 
 fn params() -> MapParams {
     MapParams {
@@ -181,4 +182,43 @@ fn obstacles_come_nearest_first_and_stop_when_asked() {
         false
     });
     assert_eq!(first, 1);
+}
+
+/// The points of both scans, up to `limit` of them.
+fn scans(m: &ObstacleMap, p: &MapParams, o: &OdomPose, limit: usize) -> [Vec<(f64, f64)>; 2] {
+    [true, false].map(|bits| {
+        let mut v = Vec::new();
+        m.scan(p, o, 0.37, bits, |x, y| {
+            v.push((x, y));
+            v.len() < limit
+        });
+        v
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    /// The bit-driven ring scan yields the full scan's points, bit for
+    /// bit and in the same order, also when stopped early.
+    #[test]
+    fn the_bit_scan_is_the_full_scan(
+        cells in proptest::collection::vec((-70i64..70, -70i64..70), 0..400),
+        pose in (-1.5f64..1.5, -1.5f64..1.5, -3.2f64..3.2),
+        shift in (-3.0f64..3.0, -3.0f64..3.0),
+        limit in 1usize..400,
+        // 2.6 m: a square wider than rings::MAX_SIDE (the ring-by-ring reads).
+        reach_m in prop_oneof![Just(1.0), Just(1.2), Just(2.6)],
+    ) {
+        let p = MapParams { guard: None, reach_m, ..params() };
+        let mut m = ObstacleMap::new(p.cell_m);
+        // Scroll first, so the window's storage wraps round.
+        m.grid.follow(shift.0, shift.1);
+        let c0 = m.grid.cell_of(shift.0, shift.1);
+        for (x, y) in cells {
+            m.grid.add((c0.0 + x, c0.1 + y), 1.0);
+        }
+        let o = OdomPose { x_m: shift.0 + pose.0, y_m: shift.1 + pose.1, heading_rad: pose.2 };
+        let [fast, full] = scans(&m, &p, &o, limit);
+        prop_assert_eq!(fast, full);
+    }
 }

@@ -12,6 +12,9 @@ pub struct TelemetryConfig {
     pub record: String,
     /// Start the next file (`NAME.1.mcap`, …) past this size, MB.
     pub record_max_file_mb: u32,
+    /// Where `ctl record start NAME` writes (an absolute directory; the
+    /// systemd unit's StateDirectory). A client names only the file in it.
+    pub record_dir: String,
     /// Foxglove WebSocket live view, `host:port` (empty: off). Loopback
     /// unless the administrator sets otherwise.
     pub foxglove_ws: String,
@@ -22,6 +25,7 @@ impl Default for TelemetryConfig {
         TelemetryConfig {
             record: String::new(),
             record_max_file_mb: 1024,
+            record_dir: "/var/lib/phonotaxis".into(),
             foxglove_ws: String::new(),
         }
     }
@@ -34,6 +38,11 @@ impl Validate for TelemetryConfig {
             self.record_max_file_mb.into(),
             1,
             1_000_000,
+        );
+        v.check(
+            self.record_dir.starts_with('/'),
+            "record_dir",
+            "must be an absolute directory, like /var/lib/phonotaxis",
         );
         v.check(
             self.foxglove_ws.is_empty() || self.foxglove_ws.parse::<std::net::SocketAddr>().is_ok(),

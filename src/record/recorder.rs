@@ -42,6 +42,9 @@ pub struct RecorderStats {
     pub bytes: Counter,
     /// Files finished or open.
     pub files: Counter,
+    /// Start commands handled (opened or failed), so a client can wait
+    /// for the outcome of its own.
+    pub starts: Counter,
     /// The file being written, and the error that ended the last recording.
     pub info: Mutex<RecordInfo>,
 }
@@ -73,9 +76,11 @@ impl RecorderStats {
 }
 
 enum Cmd {
-    Start(PathBuf, Option<String>),
+    /// Path, configuration, and whether an existing file is refused.
+    Start(PathBuf, Option<String>, bool),
     Stop,
     Config(String),
+    Shutdown,
 }
 
 /// The handle of the recorder thread: start, stop, configuration changes.
@@ -92,11 +97,27 @@ impl std::fmt::Debug for Cmd {
     }
 }
 
-impl RecordControl {
-    /// Starts recording to `path` with `config` (JSON) as the first message.
-    pub fn start(&self, path: PathBuf, config_json: Option<String>) -> Result<(), RecordError> {
+/// A clonable handle for other threads (the control socket): start,
+/// stop, configuration changes. It cannot end the recorder thread; only
+/// [`RecordControl`] does.
+#[derive(Debug, Clone)]
+pub struct RecordHandle {
+    tx: mpsc::Sender<Cmd>,
+    stats: Arc<RecorderStats>,
+}
+
+impl RecordHandle {
+    /// Starts recording to `path` with `config` (JSON) as the first
+    /// message, ending any recording in progress. With `fresh`, a file
+    /// already at `path` is refused (the recording fails), never replaced.
+    pub fn start(
+        &self,
+        path: PathBuf,
+        config_json: Option<String>,
+        fresh: bool,
+    ) -> Result<(), RecordError> {
         self.tx
-            .send(Cmd::Start(path, config_json))
+            .send(Cmd::Start(path, config_json, fresh))
             .map_err(|_| RecordError::NotRunning)
     }
 
@@ -114,6 +135,36 @@ impl RecordControl {
     pub fn stats(&self) -> &Arc<RecorderStats> {
         &self.stats
     }
+}
+
+impl RecordControl {
+    /// A handle for another thread.
+    pub fn handle(&self) -> RecordHandle {
+        RecordHandle {
+            tx: self.tx.clone(),
+            stats: Arc::clone(&self.stats),
+        }
+    }
+
+    /// Starts recording to `path`, replacing a file there (`run --record`).
+    pub fn start(&self, path: PathBuf, config_json: Option<String>) -> Result<(), RecordError> {
+        self.handle().start(path, config_json, false)
+    }
+
+    /// Stops recording and finishes the file.
+    pub fn stop(&self) -> Result<(), RecordError> {
+        self.handle().stop()
+    }
+
+    /// Records a new configuration in force (JSON).
+    pub fn config_changed(&self, config_json: String) {
+        self.handle().config_changed(config_json);
+    }
+
+    /// The shared counters.
+    pub fn stats(&self) -> &Arc<RecorderStats> {
+        &self.stats
+    }
 
     /// Stops the thread, finishing any open file, and waits for it.
     pub fn shutdown(mut self) {
@@ -121,6 +172,9 @@ impl RecordControl {
     }
 
     fn finish(&mut self) {
+        // Explicit: a [`RecordHandle`] still held elsewhere keeps the
+        // channel open, so disconnection alone cannot end the thread.
+        let _ = self.tx.send(Cmd::Shutdown);
         let (dead_tx, _) = mpsc::channel();
         drop(std::mem::replace(&mut self.tx, dead_tx));
         if let Some(j) = self.join.take() {
@@ -245,15 +299,16 @@ fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &
     let mut buf = Vec::new();
     loop {
         let cmd = match rx.recv_timeout(Duration::from_millis(5)) {
-            Ok(c) => Some(c),
             Err(mpsc::RecvTimeoutError::Timeout) => None,
-            Err(mpsc::RecvTimeoutError::Disconnected) => {
+            Ok(Cmd::Shutdown) | Err(mpsc::RecvTimeoutError::Disconnected) => {
                 st.recording.store(false, Ordering::SeqCst);
                 let _ = step(&mut q, &mut file, &mut buf, &mut opts, st);
                 close(&mut file, st);
                 return;
             }
+            Ok(c) => Some(c),
         };
+        let was_start = matches!(cmd, Some(Cmd::Start(..)));
         let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             if let Some(c) = cmd {
                 command(c, &mut q, &mut file, &mut buf, &mut opts, st)?;
@@ -275,6 +330,9 @@ fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &
             // The sink may be broken: drop it without finishing.
             file = idle(&opts, file.map_or(Time::ZERO, |o| o.last_t), st);
         }
+        if was_start {
+            st.starts.inc();
+        }
     }
 }
 
@@ -287,7 +345,19 @@ fn command(
     st: &RecorderStats,
 ) -> Result<(), String> {
     match c {
-        Cmd::Start(path, config) => {
+        Cmd::Start(path, config, fresh) => {
+            let first = rotated_path(&path, 0);
+            if fresh && std::fs::symlink_metadata(&first).is_ok() {
+                // Refused before anything changes: a recording in
+                // progress goes on.
+                st.set_info(|i| {
+                    i.error = Some(format!(
+                        "{}: exists; refusing to overwrite a recording",
+                        first.display()
+                    ));
+                });
+                return Ok(());
+            }
             st.recording.store(false, Ordering::SeqCst);
             step(q, file, buf, opts, st)?;
             let at = file.as_ref().map_or(Time::ZERO, |o| o.last_t);
@@ -309,6 +379,7 @@ fn command(
             st.set_info(|i| i.path = None);
             *file = idle(opts, at, st);
         }
+        Cmd::Shutdown => {}
         Cmd::Config(c) => {
             if let Some(o) = file.as_mut() {
                 o.config = Some(c.clone());

@@ -27,9 +27,10 @@
 //! the margin can still back or turn away.
 //!
 //! Cost: a point whose straight-line distance already allows the present
-//! speed (`|p| − R` is a lower bound of every arc length) is skipped
-//! without trigonometry; only the points near enough to matter pay for an
-//! `atan2` and an `acos`.
+//! speed (`|p| − R` is a lower bound of every arc length, and
+//! `safe_speed(s) ≥ u ⟺ s ≥ u·t + u²/(2a)`) is skipped with one squared
+//! comparison, no root and no trigonometry; only the points near enough to
+//! matter pay for an `atan2` and an `acos`.
 //!
 //! Invariants: pure, no allocation; the output speed magnitude never
 //! exceeds the input's forward speed, and the yaw rate is the input's;
@@ -154,10 +155,12 @@ pub fn govern(
         for pt in points {
             let t = base_t + pt.age_s.max(0.0);
             let (x, y) = (sx * pt.x_m, pt.y_m);
-            // |p| − R bounds every arc length from below: skip the points
-            // that cannot limit the present speed.
-            let lower = (x * x + y * y).sqrt() - p.keep_radius_m;
-            if safe_speed(lower, t, p.decel_mps2) >= speed.min(v_max) {
+            // |p| − R bounds every arc length from below, so a point with
+            // safe_speed(|p| − R) ≥ u cannot limit u; that is
+            // |p| ≥ R + u·t + u²/(2a), compared squared (no root).
+            let u = speed.min(v_max);
+            let need = p.keep_radius_m + u * t + u * u / (2.0 * p.decel_mps2);
+            if x * x + y * y >= need * need {
                 continue;
             }
             let s = free_travel(x, y, kappa, p.keep_radius_m);

@@ -50,7 +50,7 @@ use super::hardware::Hardware;
 use super::mics::{BurstSpec, MicParams};
 use super::onboard::{Measurements, Onboard, OnboardError, node_report};
 use super::paths::SoundPaths;
-use super::plant::Plant;
+use super::plant::{Plant, Pose};
 use super::record::{Trace, TraceSample};
 use super::scenario::Scenario;
 use super::world::{Target, World};
@@ -257,6 +257,8 @@ pub struct Lockstep {
     done: Option<RunSummary>,
     onboard_params: OnboardParams,
     rec: Option<SimRecording>,
+    /// Where the run starts (the odometry frame's origin), world frame.
+    start: Pose,
 }
 
 fn ns(s: f64) -> u64 {
@@ -283,6 +285,7 @@ impl Lockstep {
             .trace
             .then(|| Trace::with_capacity((scenario.timeout_s * rate).ceil() as usize + 16));
         Ok(Lockstep {
+            start: scenario.start_pose(),
             hw,
             onboard,
             r_s_m: cfg.controller.r_s_m,
@@ -354,8 +357,22 @@ impl Lockstep {
     }
 
     /// Takes the trace out.
+    /// With the trace, the robot's occupied map cells at this moment, in
+    /// the world frame: the odometry frame starts at the start pose.
     pub fn take_trace(&mut self) -> Option<Trace> {
-        self.trace.take()
+        let mut t = self.trace.take()?;
+        let pilot = self.onboard.pilot();
+        if pilot.params().map.is_some() {
+            let start = self.start;
+            let (sn, cs) = start.heading_rad.sin_cos();
+            let g = pilot.map().grid();
+            let cells = g.occupied_cells().map(|c| {
+                let (x, y) = g.centre(c);
+                (start.x_m + cs * x - sn * y, start.y_m + sn * x + cs * y)
+            });
+            t.set_map_cells(cells.collect());
+        }
+        Some(t)
     }
 
     /// The result, once the run has ended.

@@ -97,13 +97,15 @@ fn heading_tick(s: &TraceSample, len: f64) -> Vec<(f64, f64)> {
     ]
 }
 
-/// Draws the room, the obstacles, the speaker with its target rings and the
-/// robot's path into `path` (`.png` or `.svg`).
+/// Draws the room, the obstacles, the speaker with its target rings, the
+/// robot's path and — with `[map]` on — the occupied cells of its map at
+/// the end (`map_cells`, world frame) into `path` (`.png` or `.svg`).
 pub fn write_trajectory(
     path: &Path,
     title: &str,
     world: &World,
     trace: &[TraceSample],
+    map_cells: &[(f64, f64)],
     style: &MapStyle,
 ) -> Result<(), PlotError> {
     let walls = closed(world.room().vertices());
@@ -146,6 +148,14 @@ pub fn write_trajectory(
         style: Style::Line(3),
         color: 7,
     }];
+    if !map_cells.is_empty() {
+        series.push(Series {
+            label: "robot's map at the end: occupied cells",
+            points: map_cells,
+            style: Style::Dots(2),
+            color: 7,
+        });
+    }
     for (i, o) in low.iter().enumerate() {
         series.push(Series {
             label: if i == 0 {

@@ -67,6 +67,10 @@ pub struct TraceSample {
 pub struct Trace {
     samples: Vec<TraceSample>,
     dropped: u64,
+    /// The robot's occupancy grid at the end, occupied cell centres in the
+    /// world frame (placed through the start pose: what the robot believes,
+    /// odometry drift included).
+    map_cells: Vec<(f64, f64)>,
 }
 
 /// The CSV columns, in order.
@@ -81,7 +85,19 @@ impl Trace {
         Trace {
             samples: Vec::with_capacity(n),
             dropped: 0,
+            map_cells: Vec::new(),
         }
+    }
+
+    /// Sets the end-of-run map ([`Trace::map_cells`]).
+    pub fn set_map_cells(&mut self, cells: Vec<(f64, f64)>) {
+        self.map_cells = cells;
+    }
+
+    /// The robot's occupied cells at the end of the run, world frame (empty
+    /// with `[map]` off).
+    pub fn map_cells(&self) -> &[(f64, f64)] {
+        &self.map_cells
     }
 
     /// Appends a sample if there is room (never allocates).

@@ -231,6 +231,21 @@ impl Daemon {
         Client::connect(&self.socket)
     }
 
+    /// Control ticks run so far (`status` → `loop.ticks`).
+    pub fn ticks(&self) -> u64 {
+        self.client().request(r#"{"cmd":"status"}"#)["loop"]["ticks"]
+            .as_u64()
+            .expect("status has loop.ticks")
+    }
+
+    /// Waits until at least `n` more control ticks have run.
+    pub fn wait_ticks(&self, n: u64) {
+        let t0 = self.ticks();
+        while self.ticks() < t0 + n {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
     /// Waits until `cond` holds on a status reply, up to `secs`.
     pub fn wait_status(
         &self,

@@ -28,6 +28,7 @@
 //! runtime and never held across an `.await` or any file I/O, so it can
 //! neither deadlock nor delay the control loop, which never takes it.
 
+use super::recording::{Recording, RecordingError};
 use crate::clock::{Clock, Time};
 use crate::config::Config;
 use crate::daemon::control::{ControlStatus, CoreConfig};
@@ -96,6 +97,12 @@ pub enum HubError {
     /// The new configuration cannot drive the localizer.
     #[error("{0}")]
     Localizer(#[from] LocalizeError),
+    /// `record start` or `record stop` failed.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    /// The daemon has no recorder.
+    #[error("this daemon has no recorder")]
+    NoRecorder,
 }
 
 struct Inner {
@@ -127,6 +134,8 @@ pub struct Hub {
     /// Room in the command queue for commands other than `estop`.
     ordinary: tokio::sync::Semaphore,
     shutting_down: AtomicBool,
+    /// `record start/stop` and the configuration changes it records.
+    recording: Option<Recording>,
 }
 
 impl std::fmt::Debug for Hub {
@@ -180,6 +189,34 @@ impl Hub {
             file_ops: tokio::sync::Mutex::new(()),
             ordinary: tokio::sync::Semaphore::new(ORDINARY_COMMANDS_IN_FLIGHT),
             shutting_down: AtomicBool::new(false),
+            recording: None,
+        }
+    }
+
+    /// The hub with `record start/stop`; every applied `set` and `reload`
+    /// is recorded as a configuration change.
+    pub fn with_recording(mut self, r: Recording) -> Hub {
+        self.recording = Some(r);
+        self
+    }
+
+    /// `record start {name}`: the file's path.
+    pub async fn record_start(&self, name: &str) -> Result<PathBuf, HubError> {
+        let r = self.recording.as_ref().ok_or(HubError::NoRecorder)?;
+        let config = serde_json::to_string(&self.config()).unwrap_or_default();
+        Ok(r.start(name, config).await?)
+    }
+
+    /// `record stop`: the finished file's path.
+    pub async fn record_stop(&self) -> Result<String, HubError> {
+        let r = self.recording.as_ref().ok_or(HubError::NoRecorder)?;
+        Ok(r.stop().await?)
+    }
+
+    /// Hands the running configuration to the recorder.
+    fn record_config(&self, running: &Config) {
+        if let Some(r) = &self.recording {
+            r.config_changed(|| serde_json::to_string(running).ok());
         }
     }
 
@@ -271,6 +308,7 @@ impl Hub {
         post_live(&mut g, &new)?;
         g.config = new;
         g.tuned.insert(canonical);
+        self.record_config(&g.config);
         Ok(tuning::get(&g.config, key)?)
     }
 
@@ -302,6 +340,9 @@ impl Hub {
         // The file now decides these keys.
         for c in &now {
             g.tuned.remove(&c.key);
+        }
+        if live != g.config {
+            self.record_config(&live);
         }
         g.config = live;
         g.file_config = fresh;

@@ -3,7 +3,7 @@
 //! fast path.
 //!
 //! Purpose: `status`, `start`/`stop`/`estop`, `get`/`set` tuning, `reload`,
-//! `save` and a `subscribe` telemetry stream for `phonotaxis ctl` and any
+//! `save`, `record` start/stop ([`recording`]) and a `subscribe` telemetry stream for `phonotaxis ctl` and any
 //! other client (`socat`, scripts).
 //!
 //! Algorithm: the listener accepts up to `socket.max_clients` connections.
@@ -32,6 +32,7 @@
 //! No file I/O runs on this runtime (see [`hub`]).
 
 pub mod hub;
+pub mod recording;
 pub mod status;
 
 use crate::config::SocketConfig;
@@ -409,6 +410,18 @@ impl Connection {
                 let mut m = Map::new();
                 m.insert("keys_written".into(), json!(n));
                 m.insert("path".into(), json!(path_str(&path)));
+                m
+            }),
+            Request::RecordStart { name } => hub.record_start(&name).await.map(|p| {
+                let mut m = Map::new();
+                m.insert("recording".into(), json!(true));
+                m.insert("path".into(), json!(path_str(&p)));
+                m
+            }),
+            Request::RecordStop => hub.record_stop().await.map(|p| {
+                let mut m = Map::new();
+                m.insert("recording".into(), json!(false));
+                m.insert("path".into(), json!(p));
                 m
             }),
             // Handled by the connection itself.

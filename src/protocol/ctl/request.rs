@@ -33,7 +33,7 @@ pub const SUBSCRIBE_MAX_RATE_HZ: f64 = 100.0;
 pub const SUBSCRIBE_DEFAULT_RATE_HZ: f64 = 10.0;
 
 /// The commands, in the order the help text lists them.
-pub const COMMANDS: [&str; 10] = [
+pub const COMMANDS: [&str; 11] = [
     "status",
     "start",
     "stop",
@@ -44,7 +44,31 @@ pub const COMMANDS: [&str; 10] = [
     "save",
     "subscribe",
     "unsubscribe",
+    "record",
 ];
+
+/// Longest recording file name, bytes (a file name on Linux).
+pub const MAX_RECORDING_NAME_BYTES: usize = 255;
+
+/// Whether `name` may name a recording that a client asks for: a plain
+/// file name ending in `.mcap`, written in the daemon's recording
+/// directory, so that no client can point the daemon's writes anywhere
+/// else. `Err` is the reason.
+pub fn check_recording_name(name: &str) -> Result<(), &'static str> {
+    if name.len() > MAX_RECORDING_NAME_BYTES {
+        return Err("longer than 255 bytes");
+    }
+    if name.contains('/') || name.contains('\0') {
+        return Err("must be a plain file name (no '/'), written in telemetry.record_dir");
+    }
+    if name.starts_with('.') {
+        return Err("must not start with '.'");
+    }
+    if name.len() <= ".mcap".len() || !name.ends_with(".mcap") {
+        return Err("must end in .mcap");
+    }
+    Ok(())
+}
 
 /// A value for `set`.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,6 +142,13 @@ pub enum Request {
     },
     /// Stop the telemetry stream of this connection.
     Unsubscribe,
+    /// Start recording to `name` in the recording directory (issue 15).
+    RecordStart {
+        /// A plain file name ending in `.mcap` ([`check_recording_name`]).
+        name: String,
+    },
+    /// Stop recording and finish the file.
+    RecordStop,
 }
 
 impl Request {
@@ -134,6 +165,7 @@ impl Request {
             Request::Save => "save",
             Request::Subscribe { .. } => "subscribe",
             Request::Unsubscribe => "unsubscribe",
+            Request::RecordStart { .. } | Request::RecordStop => "record",
         }
     }
 
@@ -154,6 +186,13 @@ impl Request {
                     "rate_hz".into(),
                     serde_json::Number::from_f64(*rate_hz).map_or(Json::Null, Json::Number),
                 );
+            }
+            Request::RecordStart { name } => {
+                m.insert("action".into(), Json::String("start".into()));
+                m.insert("name".into(), Json::String(name.clone()));
+            }
+            Request::RecordStop => {
+                m.insert("action".into(), Json::String("stop".into()));
             }
             _ => {}
         }
@@ -538,6 +577,31 @@ pub fn parse_request(line: &[u8]) -> Result<Request, RequestError> {
             };
             Request::Subscribe { rate_hz }
         }
+        "record" => match a.required("action")? {
+            Json::String(s) if s == "start" => {
+                let name = match a.required("name")? {
+                    Json::String(n) => n,
+                    other => {
+                        return Err(
+                            a.bad("name", format!("must be a string, got {}", kind_of(&other)))
+                        );
+                    }
+                };
+                check_recording_name(&name).map_err(|why| a.bad("name", why))?;
+                Request::RecordStart { name }
+            }
+            Json::String(s) if s == "stop" => Request::RecordStop,
+            other => {
+                let got = match &other {
+                    Json::String(s) => format!("\"{}\"", echo(s)),
+                    o => kind_of(o).to_owned(),
+                };
+                return Err(a.bad(
+                    "action",
+                    format!("must be \"start\" or \"stop\", got {got}"),
+                ));
+            }
+        },
         // COMMANDS and this match list the same names; a unit test checks it.
         _ => return Err(RequestError::UnknownCommand { cmd: echo(&cmd) }),
     };
@@ -555,6 +619,7 @@ mod tests {
             let line = match c {
                 "get" => r#"{"cmd":"get","key":"a.b"}"#.to_owned(),
                 "set" => r#"{"cmd":"set","key":"a.b","value":1}"#.to_owned(),
+                "record" => r#"{"cmd":"record","action":"stop"}"#.to_owned(),
                 _ => format!(r#"{{"cmd":"{c}"}}"#),
             };
             let r = parse_request(line.as_bytes()).unwrap();
@@ -591,6 +656,57 @@ mod tests {
             "a.[0]",
         ] {
             assert!(!valid_key(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn record_names_stay_in_the_directory_and_actions_are_checked() {
+        let start = |n: &str| {
+            let line = serde_json::json!({"cmd": "record", "action": "start", "name": n});
+            parse_request(line.to_string().as_bytes())
+        };
+        assert_eq!(
+            start("kitchen 1.mcap").unwrap(),
+            Request::RecordStart {
+                name: "kitchen 1.mcap".into()
+            }
+        );
+        let long = format!("{}.mcap", "a".repeat(251));
+        for (bad, why) in [
+            ("../x.mcap", "plain file name"),
+            ("a/b.mcap", "plain file name"),
+            ("x\0.mcap", "plain file name"),
+            (".x.mcap", "start with '.'"),
+            ("x.mcap.tmp", "end in .mcap"),
+            (".mcap", "start with '.'"),
+            (&long, "255 bytes"),
+        ] {
+            let e = start(bad).unwrap_err().to_string();
+            assert!(
+                e.contains("record: bad argument \"name\"") && e.contains(why),
+                "{bad}: {e}"
+            );
+        }
+        assert!(start(&format!("{}.mcap", "a".repeat(250))).is_ok());
+        for (line, why) in [
+            (r#"{"cmd":"record"}"#, "missing argument \"action\""),
+            (r#"{"cmd":"record","action":"pause"}"#, "\"pause\""),
+            (r#"{"cmd":"record","action":1}"#, "a number"),
+            (
+                r#"{"cmd":"record","action":"start"}"#,
+                "missing argument \"name\"",
+            ),
+            (
+                r#"{"cmd":"record","action":"start","name":7}"#,
+                "must be a string",
+            ),
+            (
+                r#"{"cmd":"record","action":"stop","name":"a.mcap"}"#,
+                "name",
+            ),
+        ] {
+            let e = parse_request(line.as_bytes()).unwrap_err().to_string();
+            assert!(e.contains(why), "{line}: {e}");
         }
     }
 
