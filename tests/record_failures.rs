@@ -78,7 +78,7 @@ fn issue_15_an_unwritable_path_is_a_clear_error_and_nothing_is_queued() {
     assert!(!st.recording.load(Ordering::SeqCst));
     // The taps keep working, record nothing, drop nothing.
     for i in 0..1000 {
-        rec.tick.push(&tick(i));
+        rec.tick.push(&tick(i), None);
     }
     assert_eq!(st.dropped.get(), 0);
 }
@@ -111,7 +111,7 @@ fn issue_15_a_writer_failing_mid_file_stops_the_recording_not_the_caller() {
     wait_for("the start", || st.recording.load(Ordering::SeqCst));
     let mut i = 0;
     while st.info().error.is_none() {
-        rec.tick.push(&tick(i));
+        rec.tick.push(&tick(i), None);
         i += 1;
         if i % 64 == 0 {
             std::thread::sleep(Duration::from_millis(1));
@@ -161,7 +161,7 @@ fn issue_15_a_stuck_writer_drops_and_counts_and_the_taps_never_allocate() {
         for i in 0..10_000u64 {
             let t = Time::from_nanos(i);
             rec.can.push(CanEvent::Rx(frame, t));
-            rec.tick.push(&tick(i));
+            rec.tick.push(&tick(i), None);
             if i % 20 == 0 {
                 let w = samples.iter().map(|&s| i32::from(s));
                 rec.audio.block(t, AudioFormat::I16, samples.len(), w);

@@ -184,7 +184,7 @@ fn issue_15_foxglove_ws_handshake_advertise_subscribe_and_a_message_per_channel(
             let r = tick(i);
             rec.can
                 .push(CanEvent::Rx(Frame::standard(0x101, &[9]).unwrap(), r.now));
-            rec.tick.push(&r);
+            rec.tick.push(&r, None);
             i += 1;
         }
         s.set_read_timeout(Some(Duration::from_millis(300)))

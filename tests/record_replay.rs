@@ -82,25 +82,7 @@ fn issue_15_a_truncated_or_foreign_file_is_a_clear_error() {
 #[test]
 fn issue_15_a_simulator_recording_has_the_ground_truth_and_replays_bit_identically() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("sim.mcap");
-    let out = Command::new(env!("CARGO_BIN_EXE_phonotaxis"))
-        .args([
-            "simulate",
-            "--scenario",
-            "table2-none-p1-s45",
-            "--timeout",
-            "6",
-        ])
-        .arg("--record")
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let file = McapFile::open(&path).unwrap();
+    let file = record_simulation(dir.path(), "table2-none-p1-s45", "6");
     assert!(!file.truncated);
     let truth: Vec<_> = file.on("/sim/truth").collect();
     assert!(truth.len() > 1000, "{} truth messages", truth.len());
@@ -120,4 +102,92 @@ fn issue_15_a_simulator_recording_has_the_ground_truth_and_replays_bit_identical
     let mut cfg = recorded_config(&streams).unwrap();
     cfg.controller.k_phi *= 1.5;
     assert!(replay(&file, Some(cfg)).unwrap().diverged > 0);
+}
+
+/// `simulate --scenario NAME --timeout S --record DIR/sim.mcap`, opened.
+fn record_simulation(dir: &std::path::Path, name: &str, timeout_s: &str) -> McapFile {
+    let path = dir.join("sim.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_phonotaxis"))
+        .args(["simulate", "--scenario", name, "--timeout", timeout_s])
+        .arg("--record")
+        .arg(&path)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    McapFile::open(&path).unwrap()
+}
+
+/// The `robot_map` updates of a recording's `/scene`.
+fn map_updates(file: &McapFile) -> Vec<serde_json::Value> {
+    file.on("/scene")
+        .map(|m| serde_json::from_slice::<serde_json::Value>(file.data(m)).unwrap())
+        .filter(|v| v["entities"][0]["id"] == "robot_map")
+        .collect()
+}
+
+/// Every cube of the last map update, taken from `odom` to the room by
+/// `odom_in_room` (x, y, heading), lies on one of `scenario`'s surfaces
+/// within two cells; returns how many cubes there are.
+fn map_on_surfaces(maps: &[serde_json::Value], scenario: &str, odom_in_room: [f64; 3]) -> usize {
+    let last = &maps[maps.len() - 1]["entities"][0];
+    assert_eq!(last["frame_id"], "odom");
+    let cubes = last["cubes"].as_array().unwrap();
+    let world = phonotaxis::sim::Scenario::builtin(scenario)
+        .unwrap()
+        .world()
+        .unwrap();
+    let [ox, oy, h] = odom_in_room;
+    let (sn, cs) = h.sin_cos();
+    for c in cubes {
+        let p = &c["pose"]["position"];
+        let (x, y) = (p["x"].as_f64().unwrap(), p["y"].as_f64().unwrap());
+        let (x, y) = (ox + cs * x - sn * y, oy + sn * x + cs * y);
+        let (gap, _) = world.clearance(phonotaxis::sim::Vec2::new(x, y), 0.0);
+        assert!(
+            gap.abs() <= 0.08,
+            "({x:.3}, {y:.3}) is {gap:.3} m off a surface"
+        );
+    }
+    cubes.len()
+}
+
+/// The simulator's recording draws the robot's map in `/scene` (issue 15):
+/// a `robot_map` entity every 0.5 s whose cubes — the occupied cells, in
+/// the room frame — lie on the room's real surfaces within two cells.
+#[test]
+fn issue_15_a_simulator_recording_shows_the_robots_map_on_the_real_surfaces() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = "table2-high-p1-s45";
+    let maps = map_updates(&record_simulation(dir.path(), name, "20"));
+    // 20 s at one update per 0.5 s.
+    assert!(
+        (38..=42).contains(&maps.len()),
+        "{} map updates",
+        maps.len()
+    );
+    // The simulator's `odom` is the room.
+    let n = map_on_surfaces(&maps, name, [0.0, 0.0, 0.0]);
+    assert!(n >= 40, "{n} cubes");
+}
+
+/// The daemon's recording (`run --sim`) carries the map too: the control
+/// thread's snapshots, in the odometry frame, which starts at the start
+/// pose.
+#[test]
+fn issue_15_a_daemon_recording_shows_the_robots_map_on_the_real_surfaces() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = "table2-high-p1-s45";
+    let (path, err) = record_support::record_sim_run(dir.path(), 4.0, &["--scenario", name]);
+    let file = McapFile::open(&path).unwrap();
+    let maps = map_updates(&file);
+    assert!(maps.len() >= 5, "{} map updates: {err}", maps.len());
+    let start = phonotaxis::sim::Scenario::builtin(name)
+        .unwrap()
+        .start_pose();
+    let n = map_on_surfaces(&maps, name, [start.x_m, start.y_m, start.heading_rad]);
+    assert!(n >= 5, "{n} cubes");
+    // The snapshots leave replay bit-identical.
+    let same = replay(&file, None).unwrap();
+    assert_eq!(same.diverged, 0, "first: {:?}", same.first_divergence);
 }

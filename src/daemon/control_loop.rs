@@ -310,18 +310,21 @@ fn tap_tick(
     [port_replaced, config_changed]: [bool; 2],
 ) {
     if tap.is_recording() {
-        tap.push(&TickRecord {
-            now: tin.now,
-            command: tin.command,
-            tx_failed: tin.tx_failed,
-            extra_faults: tin.extra_faults,
-            port_replaced,
-            config_changed,
-            sensors: *tin.sensors,
-            estimate_t: tin.estimate.map(|e| e.t),
-            status: out.status,
-            pilot: core.pilot().status(),
-            frames: out.frames,
-        });
+        tap.push(
+            &TickRecord {
+                now: tin.now,
+                command: tin.command,
+                tx_failed: tin.tx_failed,
+                extra_faults: tin.extra_faults,
+                port_replaced,
+                config_changed,
+                sensors: *tin.sensors,
+                estimate_t: tin.estimate.map(|e| e.t),
+                status: out.status,
+                pilot: core.pilot().status(),
+                frames: out.frames,
+            },
+            core.pilot().params().map.map(|_| core.pilot().map().grid()),
+        );
     }
 }

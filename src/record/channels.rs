@@ -314,6 +314,20 @@ pub fn scene(t: Time, bearing_rad: Option<f64>, obstacles: &[(f64, f64)]) -> Val
     json!({"deletions": [], "entities": entities})
 }
 
+/// A `/scene` update holding only the robot's map: the occupied cells of
+/// its grid (x, y in `odom`, m) as grey cubes of `cell_m`, one entity
+/// (`robot_map`) that each update replaces.
+pub fn map_scene(t: Time, cells: &[(f64, f64)], cell_m: f64) -> Value {
+    let cubes: Vec<Value> = cells
+        .iter()
+        .map(|&(x, y)| {
+            json!({"pose": pose(x, y, 0.02, 0.0), "size": {"x": cell_m, "y": cell_m, "z": 0.04},
+            "color": {"r": 0.35, "g": 0.35, "b": 0.35, "a": 0.8}})
+        })
+        .collect();
+    json!({"deletions": [], "entities": [entity(t, "odom", "robot_map", &cubes, &[])]})
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

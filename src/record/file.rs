@@ -7,7 +7,7 @@ use super::channels::{self, topic};
 use super::live::{LiveMsg, LiveTx};
 use super::mcap::McapWriter;
 use super::recorder::RecorderOptions;
-use super::tap::{AudioEvent, AudioFormat, CanEvent, TickRecord};
+use super::tap::{AudioEvent, AudioFormat, CanEvent, MapSnapshot, TickRecord};
 use crate::clock::Time;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -18,6 +18,7 @@ pub(super) struct Queues {
     pub(super) audio: rtrb::Consumer<AudioEvent>,
     pub(super) samples: rtrb::Consumer<i32>,
     pub(super) tick: rtrb::Consumer<TickRecord>,
+    pub(super) map: rtrb::Consumer<MapSnapshot>,
 }
 
 /// The `n`-th file of a recording: `run.mcap`, `run.1.mcap`, …
@@ -219,6 +220,20 @@ pub(super) fn drain(
     while let Ok(r) = q.tick.pop() {
         if let Some(o) = file.as_mut() {
             o.tick(&r)?;
+        }
+    }
+    while let Ok(m) = q.map.pop() {
+        if let Some(o) = file.as_mut() {
+            let cells = m.cells[..usize::from(m.n)].iter().map(|&(x, y)| {
+                let c = m.cell_m;
+                ((f64::from(x) + 0.5) * c, (f64::from(y) + 0.5) * c)
+            });
+            let cells: Vec<(f64, f64)> = cells.collect();
+            o.json(
+                topic::SCENE,
+                m.now,
+                &channels::map_scene(m.now, &cells, m.cell_m),
+            )?;
         }
     }
     Ok(())

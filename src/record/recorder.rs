@@ -238,6 +238,7 @@ pub fn spawn_recorder(
     let (audio_p, audio) = rtrb::RingBuffer::new(tap::AUDIO_EVENTS);
     let (samples_p, samples) = rtrb::RingBuffer::new(tap::AUDIO_SAMPLES);
     let (tick_p, tick) = rtrb::RingBuffer::new(tap::TICK_EVENTS);
+    let (map_p, map) = rtrb::RingBuffer::new(tap::MAP_EVENTS);
     let (tx, rx) = mpsc::channel();
     let st = Arc::clone(&stats);
     let queues = Queues {
@@ -245,6 +246,7 @@ pub fn spawn_recorder(
         audio,
         samples,
         tick,
+        map,
     };
     let join = std::thread::Builder::new()
         .name("recorder".into())
@@ -257,7 +259,7 @@ pub fn spawn_recorder(
     Ok(Recorder {
         can: CanTap::new(can_p, Arc::clone(&stats)),
         audio: AudioTap::new(audio_p, samples_p, Arc::clone(&stats)),
-        tick: TickTap::new(tick_p, Arc::clone(&stats)),
+        tick: TickTap::new(tick_p, map_p, Arc::clone(&stats)),
         control: RecordControl {
             tx,
             stats,

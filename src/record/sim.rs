@@ -80,7 +80,12 @@ pub struct SimRecording {
     ticks: u64,
     last_estimate_t: Option<Time>,
     obstacles: Vec<(f64, f64)>,
+    /// Edge of the robot's map cells, m (`[map] cell_m`; 0: map off).
+    map_cell_m: f64,
 }
+
+/// Ticks between two `/scene` updates of the robot's map (0.5 s at 200 Hz).
+pub const MAP_SCENE_TICKS: u64 = 100;
 
 fn io(path: &Path, e: &std::io::Error) -> RecordError {
     RecordError::Io {
@@ -170,6 +175,7 @@ impl SimRecording {
             ticks: 0,
             last_estimate_t: None,
             obstacles: obstacle_points,
+            map_cell_m: if cfg.map.enabled { cfg.map.cell_m } else { 0.0 },
         };
         let c = serde_json::to_vec(cfg).map_err(|e| RecordError::Message {
             topic: topic::CONFIG,
@@ -222,7 +228,16 @@ impl SimRecording {
     }
 
     /// One control tick: its measurements, its outputs, the truth.
-    pub fn tick(&mut self, now: Time, m: &Measurements, st: &ControlStatus, truth: &Truth) {
+    /// `map_cells` gives the robot's occupied map cells in the room frame
+    /// (empty with the map off); it is called every [`MAP_SCENE_TICKS`].
+    pub fn tick(
+        &mut self,
+        now: Time,
+        m: &Measurements,
+        st: &ControlStatus,
+        truth: &Truth,
+        map_cells: impl FnOnce() -> Vec<(f64, f64)>,
+    ) {
         let ir: Vec<Value> = m.ir.iter().map(ir_json).collect();
         let meas = json!({
             "timestamp": channels::stamp(now),
@@ -265,6 +280,11 @@ impl SimRecording {
             let obstacles = std::mem::take(&mut self.obstacles);
             self.json(topic::SCENE, now, &channels::scene(now, ray, &obstacles));
             self.obstacles = obstacles;
+        }
+        if self.map_cell_m > 0.0 && self.ticks % MAP_SCENE_TICKS == 0 {
+            let cells = map_cells();
+            let v = channels::map_scene(now, &cells, self.map_cell_m);
+            self.json(topic::SCENE, now, &v);
         }
         self.ticks += 1;
     }

@@ -30,6 +30,29 @@ pub const TICK_EVENTS: usize = 256;
 pub const AUDIO_EVENTS: usize = 128;
 /// Capacity of the audio sample ring (1 s of 48 kHz stereo).
 pub const AUDIO_SAMPLES: usize = 96_000;
+/// Capacity of the map snapshot ring (2 s of snapshots).
+pub const MAP_EVENTS: usize = 4;
+/// Occupied cells a map snapshot holds at most (the nearest are not
+/// preferred: past this the snapshot is marked truncated).
+pub const MAP_CELLS: usize = 1024;
+/// Ticks between two map snapshots (0.5 s at 200 Hz).
+pub const MAP_EVERY_TICKS: u64 = 100;
+
+/// The robot's occupancy grid at one tick, for `/scene` (issue 15): its
+/// occupied world cells (odometry frame, in cells of `cell_m`).
+#[derive(Debug, Clone, Copy)]
+pub struct MapSnapshot {
+    /// The tick's time.
+    pub now: Time,
+    /// Edge of a cell, m.
+    pub cell_m: f64,
+    /// How many of `cells` hold cells.
+    pub n: u16,
+    /// More cells were occupied than fit.
+    pub truncated: bool,
+    /// The occupied cells.
+    pub cells: [(i32, i32); MAP_CELLS],
+}
 
 /// What the CAN receive thread saw, in order.
 #[derive(Debug, Clone, Copy)]
@@ -186,6 +209,9 @@ impl AudioTap {
 #[derive(Debug, Default)]
 pub struct TickTap {
     q: Option<rtrb::Producer<TickRecord>>,
+    map: Option<rtrb::Producer<MapSnapshot>>,
+    /// Ticks recorded, for the map's cadence.
+    ticks: u64,
     stats: Option<Arc<RecorderStats>>,
 }
 
@@ -195,9 +221,15 @@ impl TickTap {
         TickTap::default()
     }
 
-    pub(super) fn new(q: rtrb::Producer<TickRecord>, stats: Arc<RecorderStats>) -> Self {
+    pub(super) fn new(
+        q: rtrb::Producer<TickRecord>,
+        map: rtrb::Producer<MapSnapshot>,
+        stats: Arc<RecorderStats>,
+    ) -> Self {
         TickTap {
             q: Some(q),
+            map: Some(map),
+            ticks: 0,
             stats: Some(stats),
         }
     }
@@ -207,10 +239,38 @@ impl TickTap {
         active(&self.stats).is_some()
     }
 
-    /// Records a tick; never waits.
-    pub fn push(&mut self, r: &TickRecord) {
-        if let (Some(st), Some(q)) = (active(&self.stats), self.q.as_mut()) {
+    /// Records a tick; never waits. Every [`MAP_EVERY_TICKS`] recorded
+    /// ticks, `map` (the pilot's grid, when on) is snapshotted too.
+    pub fn push(&mut self, r: &TickRecord, map: Option<&crate::map::OccupancyGrid>) {
+        let Some(st) = active(&self.stats) else {
+            return;
+        };
+        if let Some(q) = self.q.as_mut() {
             if q.push(*r).is_err() {
+                st.drop_one();
+            }
+        }
+        let due = self.ticks % MAP_EVERY_TICKS == 0;
+        self.ticks += 1;
+        if let (true, Some(g), Some(q)) = (due, map, self.map.as_mut()) {
+            let mut s = MapSnapshot {
+                now: r.now,
+                cell_m: g.cell_m(),
+                n: 0,
+                truncated: false,
+                cells: [(0, 0); MAP_CELLS],
+            };
+            for (x, y) in g.occupied_cells() {
+                if usize::from(s.n) == MAP_CELLS {
+                    s.truncated = true;
+                    break;
+                }
+                // World cells stay within ±2^31 for any odometry a robot
+                // can drive (cells of ≥ 3 cm: ±64 000 km).
+                s.cells[usize::from(s.n)] = (x as i32, y as i32);
+                s.n += 1;
+            }
+            if q.push(s).is_err() {
                 st.drop_one();
             }
         }

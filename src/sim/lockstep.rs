@@ -261,6 +261,23 @@ pub struct Lockstep {
     start: Pose,
 }
 
+/// The robot's occupied map cells in the world frame (the odometry frame
+/// starts at `start`); empty with the map off.
+fn map_cells(onboard: &Onboard, start: Pose) -> Vec<(f64, f64)> {
+    let pilot = onboard.pilot();
+    if pilot.params().map.is_none() {
+        return Vec::new();
+    }
+    let (sn, cs) = start.heading_rad.sin_cos();
+    let g = pilot.map().grid();
+    g.occupied_cells()
+        .map(|c| {
+            let (x, y) = g.centre(c);
+            (start.x_m + cs * x - sn * y, start.y_m + sn * x + cs * y)
+        })
+        .collect()
+}
+
 fn ns(s: f64) -> u64 {
     (s * 1e9).round() as u64
 }
@@ -361,17 +378,7 @@ impl Lockstep {
     /// the world frame: the odometry frame starts at the start pose.
     pub fn take_trace(&mut self) -> Option<Trace> {
         let mut t = self.trace.take()?;
-        let pilot = self.onboard.pilot();
-        if pilot.params().map.is_some() {
-            let start = self.start;
-            let (sn, cs) = start.heading_rad.sin_cos();
-            let g = pilot.map().grid();
-            let cells = g.occupied_cells().map(|c| {
-                let (x, y) = g.centre(c);
-                (start.x_m + cs * x - sn * y, start.y_m + sn * x + cs * y)
-            });
-            t.set_map_cells(cells.collect());
-        }
+        t.set_map_cells(map_cells(&self.onboard, self.start));
         Some(t)
     }
 
@@ -407,7 +414,8 @@ impl Lockstep {
         if t_ns >= self.next_ctl_ns {
             self.next_ctl_ns += self.ctl_period_ns;
             self.measurements.encoder_counts = self.hw.read_encoders();
-            let st = self.onboard.tick(now, &self.measurements);
+            // A copy: the recorder below also reads the onboard pilot.
+            let st = *self.onboard.tick(now, &self.measurements);
             self.wheels_radps = st.desired_radps;
             if let Some(r) = self.rec.as_mut() {
                 let pose = self.hw.plant().state().pose;
@@ -419,7 +427,10 @@ impl Lockstep {
                     bearing_rad,
                     distance_m,
                 };
-                r.tick(now, &self.measurements, st, &truth);
+                let (onboard, start) = (&self.onboard, self.start);
+                r.tick(now, &self.measurements, &st, &truth, || {
+                    map_cells(onboard, start)
+                });
             }
             if !st.active.is_empty() || st.state == RunState::Fault {
                 self.faulted_steps += 1;
