@@ -13,12 +13,16 @@
 //! - `map_governor_tick_wall`: the whole governor tick (beams, faces and
 //!   the grid's points through `Governor::limit`) in the same scene;
 //! - `map_governor_tick_open`: the same on open floor the robot has driven
-//!   over (free cells only, clear readings): the common tick.
+//!   over (free cells only, clear readings): the common tick;
+//! - `map_navigate_replan_wall`, `map_navigate_tick_wall`: the opt-in
+//!   navigation layer in the wall scene, the source 2 m away beyond the
+//!   wall: one replan, and one tick between replans.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phonotaxis::config::Config;
 use phonotaxis::controller::{IrReading, MAX_IR_SENSORS};
 use phonotaxis::map::ObstacleMap;
+use phonotaxis::map::navigate::{NavParams, Navigator};
 use phonotaxis::pilot::PilotParams;
 use phonotaxis::pilot::odometry::OdomPose;
 use phonotaxis::safety::{Governor, Scene};
@@ -109,6 +113,28 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(g.limit(&sp, black_box([12.0, 13.0]), 0.005, &s)))
         });
     }
+    // The navigation layer (opt-in) beside the wall, the source beyond it:
+    // a replan (inflate every occupied cell, one wavefront over the window)
+    // and a tick between replans (the waypoint's descent only).
+    let mut cfg_nav = cfg.clone();
+    cfg_nav.map.navigate = true;
+    let np = PilotParams::from_config(&cfg_nav)
+        .expect("valid")
+        .map
+        .and_then(|m| m.navigate)
+        .expect("navigation on");
+    let mut nav = Navigator::default();
+    let replan = NavParams {
+        replan_s: 0.0,
+        ..np
+    };
+    c.bench_function("map_navigate_replan_wall", |b| {
+        b.iter(|| black_box(nav.bearing(wall.grid(), &here, (1.2, 2.0), 0.005, &replan)))
+    });
+    nav.clear();
+    c.bench_function("map_navigate_tick_wall", |b| {
+        b.iter(|| black_box(nav.bearing(wall.grid(), &here, (1.2, 2.0), 0.005, &np)))
+    });
 }
 
 criterion_group!(benches, bench);

@@ -14,15 +14,18 @@ static ALLOC: CountingAlloc = CountingAlloc;
 
 #[test]
 fn lockstep_steps_allocate_nothing() {
-    for (improved, trace, name) in [
-        (false, false, "table2-none-p1-s0"),
-        (true, false, "table2-high-p1-s90"),
-        (true, true, "table2-low-p3-s45"),
+    for (improved, trace, navigate, name) in [
+        (false, false, false, "table2-none-p1-s0"),
+        (true, false, false, "table2-high-p1-s90"),
+        (true, true, false, "table2-low-p3-s45"),
+        // The navigation layer's plans (issue 12, opt-in) too.
+        (true, false, true, "table2-high-p1-s90"),
     ] {
-        let cfg = Config {
+        let mut cfg = Config {
             pilot: PilotConfig::improved_if(improved),
             ..Config::default()
         };
+        cfg.map.navigate = navigate;
         let s = Scenario::builtin(name).unwrap();
         let lp = LoopParams {
             trace,

@@ -56,7 +56,29 @@ pub struct MapConfig {
     pub guard_band_m: f64,
     /// An unknown cell counts only within this of an occupied cell, m.
     pub guard_near_m: f64,
+    /// The navigation layer ([`super::navigate`]): steer along a path over
+    /// the map when the straight line to the source is blocked. Off by
+    /// default (BENCHMARKS.md, issue 12).
+    pub navigate: bool,
+    /// Clearance the path keeps beyond the body radius, m.
+    pub nav_clearance_m: f64,
+    /// Distance along the path to the waypoint steered at, m.
+    pub nav_lookahead_m: f64,
+    /// Time between two plans, s.
+    pub nav_replan_s: f64,
+    /// The path's bearing replaces the heard one only beyond this
+    /// difference, deg.
+    pub nav_min_deviation_deg: f64,
 }
+
+/// Bounds of `nav_clearance_m`, m.
+pub const NAV_CLEARANCE_BOUNDS_M: (f64, f64) = (0.0, 0.5);
+/// Bounds of `nav_lookahead_m`, m.
+pub const NAV_LOOKAHEAD_BOUNDS_M: (f64, f64) = (0.1, 2.0);
+/// Bounds of `nav_replan_s`, s.
+pub const NAV_REPLAN_BOUNDS_S: (f64, f64) = (0.02, 5.0);
+/// Bounds of `nav_min_deviation_deg`, deg.
+pub const NAV_DEVIATION_BOUNDS_DEG: (f64, f64) = (0.0, 90.0);
 
 impl Default for MapConfig {
     fn default() -> Self {
@@ -72,6 +94,11 @@ impl Default for MapConfig {
             guard_unknown: false,
             guard_band_m: 0.12,
             guard_near_m: 0.1,
+            navigate: false,
+            nav_clearance_m: 0.1,
+            nav_lookahead_m: 0.6,
+            nav_replan_s: 0.2,
+            nav_min_deviation_deg: 20.0,
         }
     }
 }
@@ -100,6 +127,14 @@ impl Validate for MapConfig {
         let (lo, hi) = GUARD_BOUNDS_M;
         v.range("guard_band_m", self.guard_band_m, lo, hi);
         v.range("guard_near_m", self.guard_near_m, lo, hi);
+        let (lo, hi) = NAV_CLEARANCE_BOUNDS_M;
+        v.range("nav_clearance_m", self.nav_clearance_m, lo, hi);
+        let (lo, hi) = NAV_LOOKAHEAD_BOUNDS_M;
+        v.range("nav_lookahead_m", self.nav_lookahead_m, lo, hi);
+        let (lo, hi) = NAV_REPLAN_BOUNDS_S;
+        v.range("nav_replan_s", self.nav_replan_s, lo, hi);
+        let (lo, hi) = NAV_DEVIATION_BOUNDS_DEG;
+        v.range("nav_min_deviation_deg", self.nav_min_deviation_deg, lo, hi);
     }
 }
 

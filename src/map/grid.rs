@@ -92,6 +92,11 @@ impl OccupancyGrid {
             + 2 * LineBits::HEAP_BYTES
     }
 
+    /// The window's corner: world cell of storage offset (0, 0).
+    pub fn origin(&self) -> (i64, i64) {
+        self.origin
+    }
+
     /// Edge of a cell, m.
     pub fn cell_m(&self) -> f64 {
         self.cell_m

@@ -46,6 +46,7 @@
 mod bits;
 mod config;
 pub mod grid;
+pub mod navigate;
 mod rings;
 
 pub use config::{
@@ -80,6 +81,8 @@ pub struct MapParams {
     pub min_range_m: f64,
     /// Sensor range, m.
     pub max_range_m: f64,
+    /// The navigation layer, when on.
+    pub navigate: Option<navigate::NavParams>,
 }
 
 impl MapParams {
@@ -100,6 +103,17 @@ impl MapParams {
             guard_min_bearing_rad: min_bearing,
             min_range_m: robot.ir_min_range_m,
             max_range_m: robot.ir_max_range_m,
+            navigate: c.navigate.then(|| {
+                let inflate_m = robot.body_radius_m + c.nav_clearance_m;
+                navigate::NavParams {
+                    inflate_m,
+                    // The source's own body (up to 0.1 m) may be mapped.
+                    goal_free_m: inflate_m + 0.1,
+                    lookahead_m: c.nav_lookahead_m,
+                    replan_s: c.nav_replan_s,
+                    min_deviation_rad: c.nav_min_deviation_deg.to_radians(),
+                }
+            }),
         })
     }
 }

@@ -12,6 +12,7 @@ fn params() -> MapParams {
         guard_min_bearing_rad: 30f64.to_radians(),
         min_range_m: 0.04,
         max_range_m: 0.8,
+        navigate: None,
     }
 }
 

@@ -59,6 +59,7 @@ use crate::controller::{
     self, Controller, ControllerConfig, ControllerError, Inputs, IrReading, MAX_IR_SENSORS, Mode,
     Output, Params, RobotConfig, SensorPose, SoundInput,
 };
+use crate::map::navigate::Navigator;
 use crate::map::{MapConfig, MapParams, ObstacleMap};
 use crate::safety::{Governor, SafetyConfig, SafetyParams, SafetyStatus, Scene};
 use front_back::{FrontBack, FrontBackParams};
@@ -336,6 +337,9 @@ pub struct Pilot {
     odometry: Odometry,
     memory: ObstacleMemory,
     map: ObstacleMap,
+    /// The navigation layer over the map (allocated always, so tuning can
+    /// switch it on without allocating).
+    navigator: Navigator,
     front_back: FrontBack,
     search: Search,
     steer: Steer,
@@ -395,6 +399,7 @@ impl Pilot {
             odometry: Odometry::default(),
             memory: ObstacleMemory::default(),
             map: ObstacleMap::new(params.map.map_or(MapConfig::default().cell_m, |m| m.cell_m)),
+            navigator: Navigator::default(),
             front_back: FrontBack::default(),
             search: Search::default(),
             steer: Steer::default(),
@@ -421,6 +426,9 @@ impl Pilot {
         }
         if params.map.is_none() || params.real_ir != self.params.real_ir {
             self.map.clear(self.map.grid().cell_m());
+        }
+        if params.map.and_then(|m| m.navigate).is_none() {
+            self.navigator.clear();
         }
         if params.front_back.is_none() {
             self.front_back.clear();
@@ -605,6 +613,25 @@ impl Pilot {
             if fresh && !looking && self.search.phase() != Phase::Turning {
                 let v = self.controller.state().v_mps;
                 s.distance_m = s.distance_m.map(|d| (d - lead_s * v).max(0.0));
+            }
+        }
+        if let Some(np) = p.map.and_then(|m| m.navigate) {
+            // Round what the map holds when the straight line is blocked.
+            let s = &mut ci.sound;
+            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            if fresh && !looking && self.search.phase() != Phase::Turning {
+                let d = s
+                    .distance_m
+                    .map(|d| d.min(p.controller.ctl.sound_range_max_m));
+                if let Some(d) = d {
+                    let g = self.map.grid();
+                    let nav = self
+                        .navigator
+                        .bearing(g, &pose, (s.bearing_rad, d), dt_s, &np);
+                    if let Some(b) = nav {
+                        s.bearing_rad = b;
+                    }
+                }
             }
         }
         if let Some(stp) = &p.steer {

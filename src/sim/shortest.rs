@@ -91,16 +91,7 @@ pub fn shortest_path(
             break;
         }
         let (ix, iy) = ((i % nx) as i64, (i / nx) as i64);
-        for (dx, dy) in [
-            (1, 0),
-            (-1, 0),
-            (0, 1),
-            (0, -1),
-            (1, 1),
-            (1, -1),
-            (-1, 1),
-            (-1, -1),
-        ] {
+        for (dx, dy) in crate::map::navigate::NEIGHBOURS {
             let (jx, jy) = (ix + dx, iy + dy);
             if jx < 0 || jy < 0 || jx >= nx as i64 || jy >= ny as i64 {
                 continue;
