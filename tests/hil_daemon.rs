@@ -128,8 +128,13 @@ fn silence_gives_zero(profile: Profile, what: &str, fault: &str, allowance_ms: u
     rig.node_cmd(&format!("mute-{what}"));
     let muted = Instant::now();
     rig.wait_fault(10.0, fault);
-    std::thread::sleep(Duration::from_secs(1));
-    let after = cap.since(muted + Duration::from_millis(allowance_ms));
+    // A whole second of frames past the allowance, however soon the fault
+    // came (a fixed sleep after it left a window as short as the
+    // detection latency, and an empty one failed "setpoints keep coming").
+    let from = muted + Duration::from_millis(allowance_ms);
+    let until = from + Duration::from_secs(1);
+    std::thread::sleep(until.saturating_duration_since(Instant::now()));
+    let after = cap.since(from);
     assert!(!after.is_empty(), "setpoints keep coming");
     assert!(
         after.iter().all(is_zero),
