@@ -23,6 +23,7 @@
 //! over the window (its figure: BENCHMARKS.md, issue 12).
 
 use super::grid::{GRID_CELLS, OccupancyGrid};
+use crate::controller::fade::wrap_angle;
 use crate::pilot::odometry::OdomPose;
 
 const N: usize = GRID_CELLS;
@@ -72,10 +73,6 @@ impl Default for Navigator {
     }
 }
 
-fn wrap_pi(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-}
-
 impl Navigator {
     /// Bytes on the heap.
     pub const HEAP_BYTES: usize = N * N * (2 + 1 + 2);
@@ -112,8 +109,8 @@ impl Navigator {
         }
         let (wx, wy) = self.waypoint(g, pose, p)?;
         let (dx, dy) = (wx - pose.x_m, wy - pose.y_m);
-        let path = wrap_pi(dy.atan2(dx) - pose.heading_rad);
-        (wrap_pi(path - bearing_rad).abs() > p.min_deviation_rad).then_some(path)
+        let path = wrap_angle(dy.atan2(dx) - pose.heading_rad);
+        (wrap_angle(path - bearing_rad).abs() > p.min_deviation_rad).then_some(path)
     }
 
     fn window(&self, c: (i64, i64)) -> Option<usize> {
