@@ -81,7 +81,33 @@ fn whole_loop(c: &mut Criterion) {
             );
         });
     }
+    // Issue 17: the same room reverberant, RT60 0.6 s, its height set for
+    // 60 m³ (image sources to order 1 and the diffuse tail).
+    let cfg = config(true);
+    let s = reverberant(case("table2-high-p1-s0"));
+    let (steps, outcome) = run_length(&cfg, &s);
+    eprintln!(
+        "{} reverberant (improved pilot): {outcome} after {:.3} s simulated",
+        s.name,
+        steps as f64 / 1e3
+    );
+    g.throughput(Throughput::Elements(steps));
+    g.bench_function("table2-high-p1-s0_rt60_0.6_60m3_improved", |b| {
+        b.iter_batched(
+            || Lockstep::new(&cfg, &s, &LoopParams::default()).expect("valid case"),
+            |mut l| black_box(l.run()),
+            BatchSize::PerIteration,
+        );
+    });
     g.finish();
+}
+
+/// `s` in a 60 m³ room with RT60 0.6 s.
+fn reverberant(mut s: Scenario) -> Scenario {
+    let area = s.world().expect("valid").room().area();
+    s.acoustics.rt60_s = Some(0.6);
+    s.acoustics.room_height_m = 60.0 / area;
+    s
 }
 
 fn phases(c: &mut Criterion) {
@@ -126,6 +152,32 @@ fn phases(c: &mut Criterion) {
     g.bench_function(format!("mic_render_{block}_frames"), |b| {
         b.iter(|| synth.render(&taps, block, &mut out).expect("sized"));
     });
+    // The same with the reverberant room's images and diffuse tail.
+    {
+        let rs = reverberant(s.clone());
+        let r = rs.room_acoustics().expect("valid").expect("reverberant");
+        let rpaths =
+            SoundPaths::with_walls(&world, rs.path_params(), Some(&r.wall_betas)).expect("valid");
+        let mut rtaps = [TapList::new(), TapList::new()];
+        rpaths.compute_pair(mics, &mut rtaps);
+        let (energy, pre_delay_s) = r.tail(rs.acoustics.speed_of_sound_mps);
+        let rmp = MicParams {
+            tail: Some(phonotaxis::acoustics::diffuse::TailParams {
+                sample_rate_hz: f64::from(fs),
+                rt60_s: r.rt60_s,
+                mic_spacing_m: cfg.localizer.mic_spacing_m,
+                speed_of_sound_mps: rs.acoustics.speed_of_sound_mps,
+                pre_delay_s,
+                energy,
+                seed: 1,
+            }),
+            ..mp
+        };
+        let mut rsynth = MicSynth::new(rmp, world.speaker().level_db, 1).expect("valid");
+        g.bench_function(format!("mic_render_{block}_frames_rt60_0.6"), |b| {
+            b.iter(|| rsynth.render(&rtaps, block, &mut out).expect("sized"));
+        });
+    }
     // The localizer on one capture period of that audio.
     synth.render(&taps, period, &mut out).expect("sized");
     let pcm: Vec<i16> = out[..2 * period]

@@ -27,11 +27,27 @@ fn lockstep_steps_allocate_nothing() {
         };
         cfg.map.navigate = navigate;
         let s = Scenario::builtin(name).unwrap();
+        alloc_free(&cfg, &s, trace, name);
+    }
+    // Issue 17: a reverberant room (image sources and the diffuse tail).
+    let mut s = Scenario::builtin("table2-high-p1-s90").unwrap();
+    s.acoustics.rt60_s = Some(0.6);
+    s.acoustics.room_height_m = 3.0;
+    alloc_free(
+        &Config::default(),
+        &s,
+        false,
+        "reverberant table2-high-p1-s90",
+    );
+}
+
+fn alloc_free(cfg: &Config, s: &Scenario, trace: bool, name: &str) {
+    {
         let lp = LoopParams {
             trace,
             ..LoopParams::default()
         };
-        let mut l = Lockstep::new(&cfg, &s, &lp).unwrap();
+        let mut l = Lockstep::new(cfg, s, &lp).unwrap();
         assert!(l.step().is_none());
         // 3 s: every rate's events (audio periods, estimates, control
         // ticks, infrared reads) many times over.

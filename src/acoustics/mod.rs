@@ -13,6 +13,9 @@
 //! - [`room`]: shoebox rooms, RT60 → wall absorption (Eyring or Sabine),
 //!   image-source impulse responses, the Schroeder RT60 estimate.
 //! - [`convolve`]: FFT convolution.
+//! - [`diffuse`]: the late reverberant tail (a feedback delay network heard
+//!   as plane waves from all directions: a room's decay, energy and the
+//!   diffuse-field interaural coherence).
 //! - [`render`]: a moving source heard by a moving microphone pair in the
 //!   free field, sample by sample (exact time-varying delays, 1/r gain).
 //! - [`signal`]: white noise, bursts and sensor noise at a given SNR
@@ -36,6 +39,7 @@
 //! ```
 
 pub mod convolve;
+pub mod diffuse;
 pub mod fractional_delay;
 pub mod geometry;
 pub mod render;

@@ -67,7 +67,7 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     random: Option<u64>,
     /// With --random: the layout class (mixed, concave, corridor, wall-gap,
-    /// clutter, model-error), reported with the path-length ratio.
+    /// clutter, model-error, reverberant), reported with the path-length ratio.
     #[arg(long, value_name = "CLASS", requires = "random")]
     class: Option<String>,
     /// Seed: the scenario's noise seed, or the random layouts' seed.

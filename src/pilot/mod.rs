@@ -45,6 +45,7 @@ pub mod memory;
 pub mod odometry;
 pub mod scan;
 pub mod search;
+pub mod source_track;
 pub mod steer;
 
 pub use config::{

@@ -55,6 +55,7 @@ use super::scenario::{Scenario, SuccessCriteria};
 use super::sensors::{EncoderParams, Encoders, IrArray, IrReading, IrSensorPose};
 use super::world::{Target, World};
 use super::{LoopParams, Outcome, SimError};
+use crate::acoustics::diffuse::TailParams;
 use crate::clock::Time;
 use crate::config::Config;
 use crate::controller::MAX_IR_SENSORS;
@@ -181,7 +182,13 @@ impl Hardware {
         let ir = IrArray::new(&poses, scenario.ir_params(), seed)?;
         let enc_params: EncoderParams = scenario.encoder_params(plant_params.motor.gear_ratio);
         let encoders = Encoders::new(enc_params, seed)?;
-        let paths = SoundPaths::new(&world, scenario.path_params())?;
+        let reverb = scenario.room_acoustics()?;
+        let path_params = scenario.path_params();
+        let paths = SoundPaths::with_walls(
+            &world,
+            path_params,
+            reverb.as_ref().map(|r| r.wall_betas.as_slice()),
+        )?;
         let fs = cfg.audio.rate_hz;
         let perimeter: f64 = world.room().edges().map(|e| e.length()).sum();
         let mic_params = MicParams {
@@ -196,8 +203,22 @@ impl Hardware {
             source_high_hz: lp.source_band_hz[1],
             bursts: lp.bursts,
             // A shortest path inside a simple polygon is at most half its
-            // perimeter, a first-order reflection at most the perimeter.
-            max_path_m: perimeter + 1.0,
+            // perimeter; a path of k reflections has k + 1 legs, each at
+            // most half the perimeter.
+            max_path_m: perimeter * (path_params.max_order + 1) as f64 / 2.0 + 1.0,
+            tail: reverb.as_ref().map(|r| {
+                let c = scenario.acoustics.speed_of_sound_mps;
+                let (energy, pre_delay_s) = r.tail(c);
+                TailParams {
+                    sample_rate_hz: f64::from(fs),
+                    rt60_s: r.rt60_s,
+                    mic_spacing_m: cfg.localizer.mic_spacing_m,
+                    speed_of_sound_mps: c,
+                    pre_delay_s,
+                    energy,
+                    seed,
+                }
+            }),
         };
         let speaker = world.speaker();
         let mics = MicSynth::new(mic_params, speaker.level_db, seed)?;

@@ -29,6 +29,9 @@
 //!   80 dB at 1 m is then −40 dBFS, at 0.5 m −34 dBFS.
 //! - Self-noise: independent white noise per microphone at the equivalent
 //!   level `self_noise_db_spl` (30 dB SPL: −90 dBFS).
+//! - Reverberation (optional, [`MicParams::tail`]): the diffuse tail of
+//!   [`crate::acoustics::diffuse`], fed with the speaker's signal as it is
+//!   emitted and scaled like a tap of gain 1, added to both microphones.
 //!
 //! Algorithm: the delays `ℓ/c·f_s` are fractional; each tap is read from the
 //! source history with the acoustics module's Kaiser-windowed sinc kernel
@@ -49,6 +52,7 @@
 use super::paths::TapList;
 use super::rng::{Stream, stream};
 use super::{SimError, check_range};
+use crate::acoustics::diffuse::{DiffuseTail, TailParams};
 use crate::acoustics::fractional_delay::SincTable;
 use crate::acoustics::signal::{Bursts, WhiteNoise};
 
@@ -97,6 +101,9 @@ pub struct MicParams {
     pub bursts: Option<BurstSpec>,
     /// Longest path a tap may have; longer ones are clamped, m.
     pub max_path_m: f64,
+    /// The room's diffuse tail, if reverberant (its sample rate is
+    /// `sample_rate_hz`).
+    pub tail: Option<TailParams>,
 }
 
 impl Default for MicParams {
@@ -113,6 +120,7 @@ impl Default for MicParams {
             source_high_hz: 16_000.0,
             bursts: None,
             max_path_m: 40.0,
+            tail: None,
         }
     }
 }
@@ -202,6 +210,10 @@ pub struct MicSynth {
     tmp: Vec<f32>,
     ramp: Vec<f32>,
     clamped: u64,
+    /// The diffuse tail and its per-block input and outputs.
+    tail: Option<Box<DiffuseTail>>,
+    tail_in: Vec<f32>,
+    tail_out: [Vec<f32>; 2],
 }
 
 impl MicSynth {
@@ -227,6 +239,20 @@ impl MicSynth {
         let bursts = params
             .bursts
             .map(|b| Bursts::new(b.on_s, b.off_s, b.ramp_s, fs, 0.0));
+        let tail = match params.tail {
+            Some(t) => Some(Box::new(
+                DiffuseTail::new(TailParams {
+                    sample_rate_hz: fs,
+                    ..t
+                })
+                .map_err(|e| SimError::Parameter {
+                    name: "acoustics.rt60_s",
+                    message: e.to_string(),
+                })?,
+            )),
+            None => None,
+        };
+        let tail_len = if tail.is_some() { MAX_BLOCK_FRAMES } else { 0 };
         Ok(MicSynth {
             kernel,
             half,
@@ -253,6 +279,9 @@ impl MicSynth {
             tmp: vec![0.0; MAX_BLOCK_FRAMES],
             ramp: vec![0.0; MAX_BLOCK_FRAMES],
             clamped: 0,
+            tail,
+            tail_in: vec![0.0; tail_len],
+            tail_out: [vec![0.0; tail_len], vec![0.0; tail_len]],
         })
     }
 
@@ -301,8 +330,24 @@ impl MicSynth {
         for (i, r) in self.ramp[..frames].iter_mut().enumerate() {
             *r = (i + 1) as f32 / frames as f32;
         }
+        if let Some(tail) = &mut self.tail {
+            // The source as emitted for these frames (zero delay), at the
+            // level of a tap of gain 1.
+            let amp = self.amp_per_gain as f32;
+            let first = (self.frame + self.offset) as usize;
+            for (i, x) in self.tail_in[..frames].iter_mut().enumerate() {
+                *x = amp * self.hist[(first + i) & self.mask];
+            }
+            let [l, r] = &mut self.tail_out;
+            l[..frames].fill(0.0);
+            r[..frames].fill(0.0);
+            tail.process(&self.tail_in[..frames], &mut l[..frames], &mut r[..frames]);
+        }
         for ch in 0..2 {
             self.acc[..frames].fill(0.0);
+            if self.tail.is_some() {
+                self.acc[..frames].copy_from_slice(&self.tail_out[ch][..frames]);
+            }
             let prev = self.prev[ch];
             if prev == taps[ch] {
                 for t in taps[ch].as_slice() {

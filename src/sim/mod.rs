@@ -32,6 +32,7 @@ pub mod plots;
 pub mod random;
 pub mod random_classes;
 pub mod record;
+pub mod reverb;
 pub(crate) mod rng;
 pub mod runner;
 pub mod scenario;

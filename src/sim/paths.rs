@@ -31,11 +31,20 @@
 //!   negative `N` (the excess via the nearest diffracting corner, counted
 //!   negative) attenuates the direct path by 0…4.8 dB for `−0.1 < N < 0`, so
 //!   the level is continuous where the microphone crosses into the shadow.
-//! - **First-order wall reflections** (optional): the image of the speaker in
-//!   each wall; the reflection point must lie on the wall segment and both
-//!   legs must be clear of sound blockers. Gain `β / (image distance)` with
-//!   `β` the walls' pressure reflection coefficient. Reflected paths are not
-//!   diffracted.
+//! - **Wall reflections** (optional) up to image order
+//!   [`PathParams::max_order`] (1 by default): the images of the speaker
+//!   in the walls, an order-`k` image being the mirror of an order-`k − 1`
+//!   image in a wall other than its last. For a microphone the path is
+//!   traced back from it through the images: each reflection point must lie
+//!   on its wall segment and every leg must be clear of sound blockers.
+//!   Gain `Π β_w / (image distance)` with `β_w` the pressure reflection
+//!   coefficient of each wall met (one for all walls, or one per wall).
+//!   Reflected paths are not diffracted. The number of images is bounded
+//!   by the taps a block may render ([`MAX_IMAGES`], the simulator's time
+//!   budget): `W·(W − 1)^(k−1)` of order `k` in a room of `W` walls, so a
+//!   rectangle allows order 2 and a hexagon order 1. The reverberation
+//!   beyond `max_order` is the diffuse tail of [`crate::acoustics::diffuse`],
+//!   added by the microphone synthesis.
 //!
 //! Invariants: at most [`MAX_TAPS`] taps; every tap's length is at least the
 //! direct distance; no tap's path runs through a high obstacle or a wall;
@@ -45,9 +54,16 @@ use super::geometry::{Polygon, Vec2};
 use super::world::{Medium, ObstacleKind, World};
 use super::{SimError, check_range};
 
-/// Most taps one microphone gets: two diffracted paths plus one reflection
-/// per wall (so at most `MAX_TAPS − 2` walls when reflections are on).
-pub const MAX_TAPS: usize = 16;
+/// Most taps one microphone gets: two diffracted paths plus one per image
+/// source.
+pub const MAX_TAPS: usize = 24;
+
+/// Most image sources (all orders): the taps a block may render beside the
+/// direct or two diffracted paths.
+pub const MAX_IMAGES: usize = MAX_TAPS - 2;
+
+/// Highest image order.
+pub const MAX_ORDER: usize = 4;
 
 /// How a tap's sound travelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,10 +72,13 @@ pub enum TapKind {
     Direct,
     /// Around the corners of high obstacles (or room corners).
     Diffracted,
-    /// Reflected once by wall `wall` (edge index of the room polygon).
+    /// Reflected by the walls, last by wall `wall` (edge index of the room
+    /// polygon), `order` times in all.
     Reflected {
-        /// The room polygon's edge number.
+        /// The room polygon's edge number of the last reflection.
         wall: usize,
+        /// Reflections on the way.
+        order: usize,
     },
 }
 
@@ -157,8 +176,10 @@ pub struct PathParams {
     /// Emit the diffracted path around each side (true) or only the
     /// shortest (false).
     pub both_sides: bool,
-    /// Add first-order wall reflections.
+    /// Add wall reflections.
     pub reflections: bool,
+    /// Highest image order of the reflections (1: first order).
+    pub max_order: usize,
     /// Pressure reflection coefficient of the walls, `√(1 − α)`: 0.7 for
     /// an absorption α ≈ 0.5.
     pub wall_reflection_coefficient: f64,
@@ -175,6 +196,7 @@ impl Default for PathParams {
             max_diffraction_loss_db: 25.0,
             both_sides: true,
             reflections: false,
+            max_order: 1,
             wall_reflection_coefficient: 0.7,
             min_distance_m: 0.1,
         }
@@ -214,13 +236,41 @@ pub struct SoundPaths {
     node_direct: Vec<bool>,
     /// The node before each on its shortest path from the speaker.
     node_prev: Vec<Option<usize>>,
-    /// Image sources: (image position, room edge index).
-    images: Vec<(Vec2, usize)>,
+    /// Image sources of every order up to `max_order`.
+    images: Vec<Image>,
+}
+
+/// One image source: the walls met, in order from the speaker, and the
+/// images after each of them (the last is the image itself).
+#[derive(Debug, Clone, Copy)]
+struct Image {
+    walls: [usize; MAX_ORDER],
+    chain: [Vec2; MAX_ORDER],
+    order: usize,
+    /// `Π β` of the walls met.
+    beta: f64,
+}
+
+impl Image {
+    fn position(&self) -> Vec2 {
+        self.chain[self.order - 1]
+    }
 }
 
 impl SoundPaths {
-    /// Precomputes the visibility graph and the image sources. Allocates.
+    /// Precomputes the visibility graph and the image sources, every wall
+    /// reflecting with `params.wall_reflection_coefficient`. Allocates.
     pub fn new(world: &World, params: PathParams) -> Result<SoundPaths, SimError> {
+        SoundPaths::with_walls(world, params, None)
+    }
+
+    /// As [`SoundPaths::new`], with one pressure reflection coefficient per
+    /// room edge when `wall_betas` is given.
+    pub fn with_walls(
+        world: &World,
+        params: PathParams,
+        wall_betas: Option<&[f64]>,
+    ) -> Result<SoundPaths, SimError> {
         check_range(
             "speed_of_sound_mps",
             params.speed_of_sound_mps,
@@ -247,15 +297,33 @@ impl SoundPaths {
         )?;
         check_range("min_distance_m", params.min_distance_m, 1e-6, 10.0)?;
         let room = world.room();
-        if params.reflections && room.len() > MAX_TAPS - 2 {
-            return Err(SimError::Parameter {
-                name: "reflections",
-                message: format!(
-                    "at most {} walls with reflections, the room has {}",
-                    MAX_TAPS - 2,
-                    room.len()
-                ),
-            });
+        let walls = room.len();
+        if params.reflections {
+            check_range("max_order", params.max_order as f64, 1.0, MAX_ORDER as f64)?;
+            let count = image_count(walls, params.max_order);
+            if count > MAX_IMAGES {
+                return Err(SimError::Parameter {
+                    name: "max_order",
+                    message: format!(
+                        "order {} in a room of {walls} walls gives {count} image sources; \
+                         the simulator renders at most {MAX_IMAGES} (its time budget)",
+                        params.max_order
+                    ),
+                });
+            }
+        }
+        let mut betas = vec![params.wall_reflection_coefficient; walls];
+        if let Some(b) = wall_betas {
+            if b.len() != walls {
+                return Err(SimError::Parameter {
+                    name: "wall_betas",
+                    message: format!("{} coefficients for {walls} walls", b.len()),
+                });
+            }
+            for &x in b {
+                check_range("wall_betas", x, 0.0, 1.0)?;
+            }
+            betas.copy_from_slice(b);
         }
         let source = world.speaker().position;
         let mut nodes = Vec::new();
@@ -275,9 +343,11 @@ impl SoundPaths {
             }
         }
         let (node_dist, node_direct, node_prev) = geodesic_from(world, source, &nodes);
-        let images = (0..room.len())
-            .map(|i| (mirror(source, room, i), i))
-            .collect();
+        let images = if params.reflections {
+            images_of(source, room, &betas, params.max_order)
+        } else {
+            Vec::new()
+        };
         Ok(SoundPaths {
             world: world.clone(),
             params,
@@ -423,31 +493,42 @@ impl SoundPaths {
         let w = &self.world;
         let room = w.room();
         let s = self.source;
-        for &(image, wall) in &self.images {
-            let e = room.edge(wall);
-            let along = e.b - e.a;
-            // Both ends on the room's side of the wall (interior is to the
-            // left of a counter-clockwise edge).
-            if along.cross(mic - e.a) <= 0.0 || along.cross(s - e.a) <= 0.0 {
+        'images: for img in &self.images {
+            // Trace back from the microphone: the leg towards image `j`
+            // must cross wall `j` from the room's side (interior is to the
+            // left of a counter-clockwise edge) and be clear.
+            let mut q = mic;
+            for j in (0..img.order).rev() {
+                let e = room.edge(img.walls[j]);
+                let along = e.b - e.a;
+                if along.cross(q - e.a) <= 0.0 || (j == 0 && along.cross(s - e.a) <= 0.0) {
+                    continue 'images;
+                }
+                let image = img.chain[j];
+                let dir = q - image;
+                let Some(t) = e.ray_hit(image, dir) else {
+                    continue 'images;
+                };
+                if t > 1.0 {
+                    continue 'images;
+                }
+                let p = image + dir * t;
+                if !w.line_of_sight(p, q, Medium::Sound) {
+                    continue 'images;
+                }
+                q = p;
+            }
+            if !w.line_of_sight(s, q, Medium::Sound) {
                 continue;
             }
-            let dir = mic - image;
-            let Some(t) = e.ray_hit(image, dir) else {
-                continue;
-            };
-            if t > 1.0 {
-                continue;
-            }
-            let p = image + dir * t;
-            if !(w.line_of_sight(s, p, Medium::Sound) && w.line_of_sight(p, mic, Medium::Sound)) {
-                continue;
-            }
-            let length_m = image.dist(mic);
+            let length_m = img.position().dist(mic);
             out.push(Tap {
                 length_m,
-                gain: self.params.wall_reflection_coefficient
-                    / length_m.max(self.params.min_distance_m),
-                kind: TapKind::Reflected { wall },
+                gain: img.beta / length_m.max(self.params.min_distance_m),
+                kind: TapKind::Reflected {
+                    wall: img.walls[img.order - 1],
+                    order: img.order,
+                },
                 excess_m: 0.0,
             });
         }
@@ -456,6 +537,56 @@ impl SoundPaths {
 
 fn db_to_amplitude(db: f64) -> f64 {
     10f64.powf(db / 20.0)
+}
+
+/// Image sources of orders `1..=max_order` in the order they are listed:
+/// by order, then by the walls met.
+fn images_of(source: Vec2, room: &Polygon, betas: &[f64], max_order: usize) -> Vec<Image> {
+    let mut out: Vec<Image> = (0..room.len())
+        .map(|i| {
+            let mut img = Image {
+                walls: [0; MAX_ORDER],
+                chain: [Vec2::new(0.0, 0.0); MAX_ORDER],
+                order: 1,
+                beta: betas[i],
+            };
+            img.walls[0] = i;
+            img.chain[0] = mirror(source, room, i);
+            img
+        })
+        .collect();
+    let mut prev = out.clone();
+    for order in 2..=max_order.min(MAX_ORDER) {
+        let mut next = Vec::with_capacity(prev.len() * room.len());
+        for parent in &prev {
+            for (w, &beta) in betas.iter().enumerate() {
+                if w == parent.walls[order - 2] {
+                    continue;
+                }
+                let mut img = *parent;
+                img.order = order;
+                img.walls[order - 1] = w;
+                img.chain[order - 1] = mirror(parent.position(), room, w);
+                img.beta *= beta;
+                next.push(img);
+            }
+        }
+        out.extend_from_slice(&next);
+        prev = next;
+    }
+    out
+}
+
+/// How many image sources orders `1..=max_order` give in a room of `walls`
+/// walls: `Σ W·(W − 1)^(k−1)`.
+pub fn image_count(walls: usize, max_order: usize) -> usize {
+    let mut n = 0usize;
+    let mut per = walls;
+    for _ in 0..max_order {
+        n = n.saturating_add(per);
+        per = per.saturating_mul(walls.saturating_sub(1));
+    }
+    n
 }
 
 /// The mirror image of `p` in the line of the room's edge `i`.

@@ -21,6 +21,9 @@
 //!   nominal one: mass and inertia × 0.7–1.3, each wheel radius × 0.97–1.03,
 //!   a constant force of up to 2 N and torque of up to 0.3 N·m, infrared
 //!   dropout up to 10 %.
+//! - `reverberant` (issue 17): the mixed generator's layout in a
+//!   reverberant room: RT60 0.2–0.8 s, height 2.4–3.0 m, first-order
+//!   image sources and the diffuse tail beyond them ([`super::reverb`]).
 //!
 //! Solvability: every layout is checked by [`super::shortest`] on the true
 //! map: a path must exist for a circle of body radius + 0.05 m from the
@@ -60,6 +63,8 @@ pub enum RandomClass {
     Clutter,
     /// The mixed layouts with plant errors and infrared dropout.
     ModelError,
+    /// The mixed layouts in reverberant rooms.
+    Reverberant,
 }
 
 /// Why a class could not give a scenario.
@@ -67,7 +72,7 @@ pub enum RandomClass {
 pub enum ClassError {
     /// Not a class name.
     #[error(
-        "unknown --class `{0}`: expected one of mixed, concave, corridor, wall-gap, clutter, model-error"
+        "unknown --class `{0}`: expected one of mixed, concave, corridor, wall-gap, clutter, model-error, reverberant"
     )]
     Unknown(String),
     /// No solvable layout within the attempts.
@@ -86,13 +91,14 @@ pub enum ClassError {
 
 impl RandomClass {
     /// Every class, in report order.
-    pub const ALL: [RandomClass; 6] = [
+    pub const ALL: [RandomClass; 7] = [
         RandomClass::Mixed,
         RandomClass::Concave,
         RandomClass::Corridor,
         RandomClass::WallGap,
         RandomClass::Clutter,
         RandomClass::ModelError,
+        RandomClass::Reverberant,
     ];
 
     /// The class's name on the command line.
@@ -104,6 +110,7 @@ impl RandomClass {
             RandomClass::WallGap => "wall-gap",
             RandomClass::Clutter => "clutter",
             RandomClass::ModelError => "model-error",
+            RandomClass::Reverberant => "reverberant",
         }
     }
 }
@@ -144,6 +151,7 @@ pub fn class_scenario(
             RandomClass::Corridor => corridor(&mut u, p),
             RandomClass::WallGap => wall_gap(&mut u, p),
             RandomClass::Clutter => clutter(seed, index, attempt, p),
+            RandomClass::Reverberant => Some(reverberant(random_scenario(seed, index, p), &mut u)),
         };
         let Some(mut s) = s else { continue };
         s.name = format!("{}-{seed}-{index}", class.label());
@@ -152,7 +160,10 @@ pub fn class_scenario(
         if solvable(&s, p, r_s_m) {
             return Ok(s);
         }
-        if matches!(class, RandomClass::Mixed | RandomClass::ModelError) {
+        if matches!(
+            class,
+            RandomClass::Mixed | RandomClass::ModelError | RandomClass::Reverberant
+        ) {
             // The mixed generator is fixed per (seed, index).
             break;
         }
@@ -384,6 +395,12 @@ fn model_error(mut s: Scenario, u: &mut impl FnMut(f64, f64) -> f64) -> Scenario
     s.plant.disturbance_force_n = [r3(f * a.cos()), r3(f * a.sin())];
     s.plant.disturbance_torque_nm = r3(u(-0.3, 0.3));
     s.sensors.ir_dropout_prob = r3(u(0.0, 0.1));
+    s
+}
+
+fn reverberant(mut s: Scenario, u: &mut impl FnMut(f64, f64) -> f64) -> Scenario {
+    s.acoustics.rt60_s = Some(r3(u(0.2, 0.8)));
+    s.acoustics.room_height_m = r3(u(2.4, 3.0));
     s
 }
 

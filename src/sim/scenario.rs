@@ -38,6 +38,12 @@
 //! reflections = false  wall_reflection_coefficient = 0.7
 //! diffraction_freq_hz = 1000.0  speed_of_sound_mps = 343.0
 //! mic_self_noise = true  mic_self_noise_db = 30.0
+//! rt60_s = 0.6              # reverberation: images + diffuse tail [off]
+//! wall_absorption = [0.2, 0.2, 0.3, 0.2]  # α per wall of walls_m [off]
+//! max_order = 1  room_height_m = 2.5    # image order; height for V and S
+//! # With rt60_s or wall_absorption set, reflections are on and their
+//! # coefficients come from the absorption (src/sim/reverb.rs), replacing
+//! # `reflections` and `wall_reflection_coefficient`.
 //! [plant]                   # model error and disturbance
 //! mass_scale = 1.0  inertia_scale = 1.0  wheel_radius_scale = [1.0, 1.0]
 //! half_track_scale = 1.0  rolling_resistance = 0.015
@@ -56,6 +62,7 @@ use super::SimError;
 use super::geometry::{Polygon, Vec2, wrap_angle};
 use super::paths::PathParams;
 use super::plant::{Disturbance, ModelError, PlantParams, Pose};
+use super::reverb::RoomAcoustics;
 use super::sensors::{EncoderParams, IrParams};
 use super::world::{Obstacle, ObstacleKind, Speaker, World};
 use crate::config::{ConfigError, Validate, Validator};
@@ -371,7 +378,7 @@ impl Default for SensorSwitches {
 }
 
 /// `[acoustics]`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AcousticsSpec {
     /// First-order wall reflections on.
@@ -386,6 +393,17 @@ pub struct AcousticsSpec {
     pub mic_self_noise: bool,
     /// Its equivalent level, dB SPL.
     pub mic_self_noise_db: f64,
+    /// Reverberation time, s: turns on the image sources up to
+    /// `max_order` and the diffuse tail (src/sim/reverb.rs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rt60_s: Option<f64>,
+    /// Energy absorption per wall of `room.walls_m`, in its order.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_absorption: Option<Vec<f64>>,
+    /// Highest image order rendered as taps.
+    pub max_order: usize,
+    /// Room height for its volume and surface, m.
+    pub room_height_m: f64,
 }
 
 impl Default for AcousticsSpec {
@@ -398,6 +416,10 @@ impl Default for AcousticsSpec {
             speed_of_sound_mps: p.speed_of_sound_mps,
             mic_self_noise: true,
             mic_self_noise_db: 30.0,
+            rt60_s: None,
+            wall_absorption: None,
+            max_order: p.max_order,
+            room_height_m: 2.5,
         }
     }
 }
@@ -496,15 +518,20 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise: {e}\n"))
     }
 
-    /// The world it describes.
-    pub fn world(&self) -> Result<World, SimError> {
-        let room = Polygon::new(
+    /// The room's walls as a polygon.
+    pub fn room_polygon(&self) -> Result<Polygon, SimError> {
+        Polygon::new(
             self.room
                 .walls_m
                 .iter()
                 .map(|&v| Vec2::from_array(v))
                 .collect(),
-        )?;
+        )
+    }
+
+    /// The world it describes.
+    pub fn world(&self) -> Result<World, SimError> {
+        let room = self.room_polygon()?;
         let obstacles = self
             .obstacles
             .iter()
@@ -550,15 +577,27 @@ impl Scenario {
         }
     }
 
-    /// Propagation parameters from `[acoustics]`.
+    /// Propagation parameters from `[acoustics]` (with reverberation,
+    /// reflections are on up to its order; the walls' coefficients are in
+    /// [`Scenario::room_acoustics`]).
     pub fn path_params(&self) -> PathParams {
+        let reverb = self.room_acoustics().ok().flatten();
         PathParams {
             speed_of_sound_mps: self.acoustics.speed_of_sound_mps,
             diffraction_freq_hz: self.acoustics.diffraction_freq_hz,
-            reflections: self.acoustics.reflections,
+            reflections: self.acoustics.reflections || reverb.is_some(),
+            max_order: reverb.as_ref().map_or(1, |r| r.max_order),
             wall_reflection_coefficient: self.acoustics.wall_reflection_coefficient,
             ..PathParams::default()
         }
+    }
+
+    /// The room's reverberation, `None` without `rt60_s` and
+    /// `wall_absorption`; an error names the key.
+    pub fn room_acoustics(&self) -> Result<Option<RoomAcoustics>, SimError> {
+        let room = self.room_polygon()?;
+        RoomAcoustics::from_spec(&self.acoustics, &self.room.walls_m, &room)
+            .map_err(|(name, message)| SimError::Parameter { name, message })
     }
 
     /// Infrared noise parameters from `[sensors]`.
@@ -605,13 +644,7 @@ impl Scenario {
 impl Validate for Scenario {
     fn validate(&self, v: &mut Validator) {
         v.range("timeout_s", self.timeout_s, 0.001, 1e6);
-        let room = Polygon::new(
-            self.room
-                .walls_m
-                .iter()
-                .map(|&p| Vec2::from_array(p))
-                .collect(),
-        );
+        let room = self.room_polygon();
         if let Err(e) = &room {
             v.error("room.walls_m", e.to_string());
         }
@@ -739,12 +772,17 @@ impl Validate for Scenario {
         );
         if a.reflections {
             if let Ok(room) = &room {
-                let max = super::paths::MAX_TAPS - 2;
+                let max = super::paths::MAX_IMAGES;
                 v.check(
                     room.len() <= max,
                     "acoustics.reflections",
                     &format!("reflections need a room of at most {max} walls"),
                 );
+            }
+        }
+        if let Ok(room) = &room {
+            if let Err((key, message)) = RoomAcoustics::from_spec(a, &self.room.walls_m, room) {
+                v.error(key, message);
             }
         }
         let p = &self.plant;

@@ -241,7 +241,7 @@ mod tests {
         let gain_of = |wall| {
             taps.as_slice()
                 .iter()
-                .find(|t| t.kind == TapKind::Reflected { wall })
+                .find(|t| t.kind == TapKind::Reflected { wall, order: 1 })
                 .map_or(0.0, |t| t.gain)
         };
         let bent = taps

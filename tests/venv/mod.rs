@@ -1,6 +1,6 @@
 //! The Python of `scripts/setup`'s venv (`.cache/venv`, gitignored), which
 //! holds the pinned independent peers the tests check against: cantools,
-//! mcap, canopen and python-can. Include it with `mod venv;`.
+//! mcap, canopen, python-can and pyroomacoustics. Include it with `mod venv;`.
 //!
 //! Invariant: a missing venv FAILS the test that needs it, naming what it
 //! needs; it never skips.

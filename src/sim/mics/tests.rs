@@ -203,7 +203,7 @@ fn reflection_and_diffraction_taps_add_their_energy() {
     let far = Tap {
         length_m: 20.0,
         gain: 0.5,
-        kind: TapKind::Reflected { wall: 0 },
+        kind: TapKind::Reflected { wall: 0, order: 1 },
         excess_m: 0.0,
     };
     let x = run(&mut s, &pair(&[direct(2.0), far], &[direct(2.0)]), 400, 48);

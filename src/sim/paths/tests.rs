@@ -259,11 +259,120 @@ fn first_order_reflections_in_an_empty_room() {
     for (wall, &len) in want.iter().enumerate() {
         let tap = t
             .iter()
-            .find(|t| t.kind == TapKind::Reflected { wall })
+            .find(|t| t.kind == TapKind::Reflected { wall, order: 1 })
             .unwrap();
         assert!(close(tap.length_m, len, 1e-12), "wall {wall}");
         assert!(close(tap.gain, 0.7 / len, 1e-12));
     }
+}
+
+#[test]
+fn second_order_images_of_a_rectangle_are_its_lattice_images() {
+    // In an empty rectangle every image of order ≤ 2 is seen from inside:
+    // 4 first-order and 8 distinct second-order images (each corner image
+    // is reached by one of its two wall orders), at the lattice positions
+    // (±x + 2mW, ±y + 2nH), with β per reflection.
+    let (wx, hy) = (4.0, 3.0);
+    let w = World::new(
+        Polygon::rect(0.0, 0.0, wx, hy).unwrap(),
+        vec![],
+        spk(1.0, 1.0),
+    )
+    .unwrap();
+    let params = PathParams {
+        reflections: true,
+        max_order: 2,
+        ..PathParams::default()
+    };
+    let mic = Vec2::new(3.0, 1.8);
+    let t = taps(&w, params, mic);
+    let refl: Vec<&Tap> = t
+        .as_slice()
+        .iter()
+        .filter(|t| matches!(t.kind, TapKind::Reflected { .. }))
+        .collect();
+    // The lattice images of order 1 and 2 (reflections = |i| + |j| counted
+    // per axis), from the image formula of a rectangle.
+    let mut want = Vec::new();
+    for (ix, jy) in [
+        (-1i32, 0i32),
+        (1, 0),
+        (0, -1),
+        (0, 1),
+        (-2, 0),
+        (2, 0),
+        (0, -2),
+        (0, 2),
+        (-1, -1),
+        (-1, 1),
+        (1, -1),
+        (1, 1),
+    ] {
+        let axis = |k: i32, s: f64, l: f64| -> f64 {
+            // k reflections towards +k's wall side: images s·(−1)^k + ...
+            match k {
+                0 => s,
+                1 => 2.0 * l - s,
+                -1 => -s,
+                2 => 2.0 * l + s,
+                -2 => s - 2.0 * l,
+                _ => unreachable!(),
+            }
+        };
+        let p = Vec2::new(axis(ix, 1.0, wx), axis(jy, 1.0, hy));
+        let order = ix.unsigned_abs() + jy.unsigned_abs();
+        want.push((
+            p.dist(mic),
+            0.7f64.powi(order as i32) / p.dist(mic),
+            order as usize,
+        ));
+    }
+    assert_eq!(refl.len(), want.len(), "{refl:?}");
+    for (len, gain, order) in want {
+        let tap = refl
+            .iter()
+            .find(|t| close(t.length_m, len, 1e-9))
+            .unwrap_or_else(|| panic!("no tap of length {len}"));
+        assert!(
+            close(tap.gain, gain, 1e-12),
+            "{len}: {} vs {gain}",
+            tap.gain
+        );
+        assert!(matches!(tap.kind, TapKind::Reflected { order: o, .. } if o == order));
+    }
+    // Order 1 of the same room gives exactly the first-order taps.
+    let first = taps(
+        &w,
+        PathParams {
+            max_order: 1,
+            ..params
+        },
+        mic,
+    );
+    assert_eq!(first.len(), 1 + 4);
+}
+
+#[test]
+fn image_counts_bound_the_order() {
+    assert_eq!(image_count(4, 1), 4);
+    assert_eq!(image_count(4, 2), 16);
+    assert_eq!(image_count(6, 2), 36);
+    let w = World::new(
+        Polygon::rect(0.0, 0.0, 4.0, 3.0).unwrap(),
+        vec![],
+        spk(1.0, 1.0),
+    )
+    .unwrap();
+    let p = PathParams {
+        reflections: true,
+        max_order: 3,
+        ..PathParams::default()
+    };
+    let e = SoundPaths::new(&w, p).unwrap_err().to_string();
+    assert!(
+        e.contains("max_order") && e.contains("52 image sources"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -288,7 +397,7 @@ fn reflection_blocked_by_a_high_obstacle_is_dropped() {
         let has_floor = t
             .as_slice()
             .iter()
-            .any(|t| t.kind == TapKind::Reflected { wall: 0 });
+            .any(|t| t.kind == TapKind::Reflected { wall: 0, order: 1 });
         assert_eq!(has_floor, want, "{kind:?}");
     }
 }

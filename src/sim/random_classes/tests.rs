@@ -25,6 +25,13 @@ fn issue_12_every_class_gives_valid_solvable_layouts_of_its_kind() {
                     assert!(s.sensors.ir_dropout_prob <= 0.1);
                 }
                 RandomClass::Mixed => assert!(n <= 3),
+                RandomClass::Reverberant => {
+                    assert!(n <= 3);
+                    let rt = s.acoustics.rt60_s.unwrap();
+                    assert!((0.2..=0.8).contains(&rt), "{}: {rt}", s.name);
+                    let r = s.room_acoustics().unwrap().unwrap();
+                    assert!((r.rt60_s - rt).abs() < 1e-12 && r.max_order == 1);
+                }
             }
             // Round trip through TOML (what `--scenario FILE` reads).
             let back = Scenario::from_toml(&s.to_toml(), &s.name).unwrap();

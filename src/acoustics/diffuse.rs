@@ -1,0 +1,416 @@
+//! The late reverberant tail of a room as two microphones hear it: a
+//! feedback delay network whose outputs arrive as plane waves from all
+//! directions, so the tail has a room's decay, energy and the interaural
+//! coherence of a diffuse field.
+//!
+//! Purpose: the closed-loop simulator renders the direct sound, diffraction
+//! and the early image sources tap by tap; beyond the image order it renders,
+//! a room's sound is a diffuse field. This module adds that field, cheaply
+//! enough to keep the simulator far faster than real time.
+//!
+//! Algorithm:
+//! - **Energy (statistical room acoustics).** For a room of volume `V`,
+//!   surface `S` and mean energy absorption `ᾱ`, the reverberant energy of
+//!   a source relative to its direct sound at 1 m is `16π·(1 − ᾱ)/(S·ᾱ)`
+//!   (the `4/R` term of the room equation, `R = S·ᾱ/(1 − ᾱ)`, over the
+//!   direct term `1/(4π·r²)`). After `K` reflections a ray keeps
+//!   `(1 − ᾱ)^K` of its energy, so the part beyond image order `K` is
+//!   `16π·(1 − ᾱ)^(K+1)/(S·ᾱ)` ([`late_energy`]). It starts after `K + 1`
+//!   mean free paths, `(K + 1)·4V/(S·c)`.
+//! - **Decay.** `N = 16` delay lines of mutually prime lengths, spread
+//!   geometrically over 11–37 ms (±3 % by the seed), feed back through the normalised 16-point
+//!   Hadamard matrix (lossless and dense, so the echo density builds up
+//!   fast). Line `i` is attenuated by `g_i = 10^(−3·m_i/(f_s·T60))`: every
+//!   path through the network loses 60 dB per `T60`, whatever its lines.
+//!   The source enters every line, with a seeded sign and a distinct input
+//!   delay per line (0–4.7 ms), so the lines start decorrelated.
+//! - **Coherence.** Each line is heard as 4 plane waves, 31 ms apart, 64
+//!   in all, wave `k` from a direction whose cosine with the microphone
+//!   axis is `u_k = −1 + (2k + 1)/64` (the waves are dealt to the lines in
+//!   a seeded order): the left microphone hears it `s_k` samples earlier
+//!   than the centre, the right one `s_k` later,
+//!   `s_k = round(u_k·d·f_s/(2c))`. In a 3-D diffuse field `u` is uniform
+//!   on [−1, 1] and the coherence of two points `d` apart is
+//!   `E[cos(k·d·u)] = sinc(k·d)`; the waves are uncorrelated with equal
+//!   energy, so the pair's coherence is the midpoint-rule sum of that
+//!   integral, in expectation over seeds (measured over 8 seeds, third
+//!   octaves from 315 Hz to 8 kHz: within 0.06 on average). One
+//!   realization fluctuates about it, as one source and one microphone
+//!   pair in a real room do: by about `1/√(B·T60/2.2)` in a band of `B` Hz
+//!   holding that many modes (0.15 in a third octave at 500 Hz for
+//!   `T60` = 0.6 s), and by up to 0.2 at high frequencies, where 64
+//!   directions at whole-sample delays are a quadrature of the integral.
+//!   Below the room's Schroeder frequency
+//!   (`2000·√(T60/V)` Hz, about 160 Hz in a 90 m³ room at 0.6 s) neither
+//!   a room nor this network is diffuse.
+//! - **Level.** [`DiffuseTail::new`] measures the network's impulse response
+//!   energy once and scales the outputs so that a unit-RMS white input gives
+//!   `energy` (pressure², relative to the direct sound of gain 1) at each
+//!   microphone.
+//! - **Blocks.** Every line is at least 11 ms long, so a block of up to that
+//!   many samples reads only line outputs written before it: the network runs
+//!   block by block, each Hadamard stage a vector operation over the block.
+//!
+//! Not modelled: frequency-dependent absorption (the tail decays equally at
+//! every frequency), the robot's rotation (a diffuse field is isotropic) and
+//! the room's modes. The line lengths and input delays are fixed design
+//! constants of the network, not fitted to any room or benchmark.
+//!
+//! Invariants: deterministic; nothing allocates after [`DiffuseTail::new`];
+//! every output sample is finite for finite input.
+
+use super::AcousticsError;
+
+/// Delay lines of the network.
+const LINES: usize = 16;
+/// Shortest and longest line, s.
+const LINE_MIN_S: f64 = 0.011;
+const LINE_MAX_S: f64 = 0.037;
+/// Spacing of the lines' input delays, s (line `i`: `i·INPUT_STEP_S`).
+const INPUT_STEP_S: f64 = 0.000_31;
+/// Plane waves each line is heard as, at different extra delays.
+const WAVES_PER_LINE: usize = 4;
+/// Plane waves in all.
+const WAVES: usize = LINES * WAVES_PER_LINE;
+/// Extra delay between the waves of one line, s (wave `j`: `j·WAVE_STEP_S`).
+const WAVE_STEP_S: f64 = 0.031;
+/// Longest block the network processes at once, samples.
+const SUB_BLOCK: usize = 256;
+
+/// The tail's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TailParams {
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Reverberation time (60 dB decay), s.
+    pub rt60_s: f64,
+    /// Distance between the two microphones, m.
+    pub mic_spacing_m: f64,
+    /// Speed of sound, m/s.
+    pub speed_of_sound_mps: f64,
+    /// Delay from the source's emission to the tail's start, s.
+    pub pre_delay_s: f64,
+    /// Tail energy per microphone for a unit-RMS white input (pressure²
+    /// relative to a path of gain 1).
+    pub energy: f64,
+    /// Which line carries which direction, and the input signs: one room
+    /// realization per seed.
+    pub seed: u64,
+}
+
+/// The late tail's energy and start beyond image order `order`, for a room
+/// of `volume_m3` and `surface_m2` with mean absorption `alpha`:
+/// `(16π·(1 − ᾱ)^(order+1)/(S·ᾱ), (order + 1)·4V/(S·c))`.
+pub fn late_energy(
+    volume_m3: f64,
+    surface_m2: f64,
+    alpha: f64,
+    order: usize,
+    speed_of_sound_mps: f64,
+) -> (f64, f64) {
+    let keep = (1.0 - alpha).powi(order as i32 + 1);
+    let energy = 16.0 * std::f64::consts::PI * keep / (surface_m2 * alpha);
+    let start_s = (order + 1) as f64 * 4.0 * volume_m3 / (surface_m2 * speed_of_sound_mps);
+    (energy, start_s)
+}
+
+/// Sabine's mean absorption for a reverberation time:
+/// `ᾱ = 24·ln10·V / (c·S·T60)`.
+pub fn sabine_alpha(volume_m3: f64, surface_m2: f64, rt60_s: f64, speed_of_sound_mps: f64) -> f64 {
+    24.0 * std::f64::consts::LN_10 * volume_m3 / (speed_of_sound_mps * surface_m2 * rt60_s)
+}
+
+/// The network. See the module documentation.
+#[derive(Debug, Clone)]
+pub struct DiffuseTail {
+    /// Line lengths, samples.
+    len: [usize; LINES],
+    /// Per-line attenuation.
+    gain: [f32; LINES],
+    /// Per-line input sign.
+    sign: [f32; LINES],
+    /// Per-line input delay, samples (beyond the pre-delay).
+    input_delay: [usize; LINES],
+    /// Per plane wave: its line and its delays to the left and the right
+    /// microphone, samples.
+    waves: [(usize, usize, usize); WAVES],
+    /// Output scale.
+    scale: f32,
+    /// Lines' input histories, mirrored rings of `cap` (sample `k` at
+    /// `k & mask` and `+ cap`).
+    ring: Vec<f32>,
+    cap: usize,
+    mask: usize,
+    /// Input history, mirrored ring of `in_cap`.
+    input: Vec<f32>,
+    in_cap: usize,
+    in_mask: usize,
+    /// Samples processed.
+    n: u64,
+    /// Pre-delay, samples.
+    pre: usize,
+    /// Scratch: one sub-block per line.
+    work: Vec<f32>,
+    /// Sample rate, Hz.
+    fs: f64,
+}
+
+impl DiffuseTail {
+    /// A tail for `p`. Allocates every buffer and measures the network's
+    /// energy (one impulse response, `1.5·T60` long).
+    pub fn new(p: TailParams) -> Result<DiffuseTail, AcousticsError> {
+        let bad = |m: String| Err(AcousticsError::InvalidParams(m));
+        if !(p.sample_rate_hz.is_finite() && (8_000.0..=384_000.0).contains(&p.sample_rate_hz)) {
+            return bad(format!("tail sample rate {} Hz", p.sample_rate_hz));
+        }
+        if !(p.rt60_s.is_finite() && p.rt60_s > 0.0 && p.rt60_s <= 20.0) {
+            return bad(format!("rt60_s must be in (0, 20] s, got {}", p.rt60_s));
+        }
+        if !(p.mic_spacing_m.is_finite() && (0.0..=10.0).contains(&p.mic_spacing_m)) {
+            return bad(format!("mic spacing {} m", p.mic_spacing_m));
+        }
+        if !(p.speed_of_sound_mps.is_finite() && (100.0..=2000.0).contains(&p.speed_of_sound_mps)) {
+            return bad(format!("speed of sound {} m/s", p.speed_of_sound_mps));
+        }
+        if !(p.pre_delay_s.is_finite() && (0.0..=1.0).contains(&p.pre_delay_s)) {
+            return bad(format!("tail pre-delay {} s", p.pre_delay_s));
+        }
+        if !(p.energy.is_finite() && p.energy >= 0.0 && p.energy <= 1e6) {
+            return bad(format!("tail energy {}", p.energy));
+        }
+        let fs = p.sample_rate_hz;
+        let mut len = [0usize; LINES];
+        let mut rng = p.seed ^ 0x9E37_79B9_7F4A_7C15;
+        for i in 0..LINES {
+            // Geometric spacing, each length jittered by up to ±3 % with the
+            // seed (a room realization), the shortest kept at LINE_MIN_S.
+            let jitter = 1.0 + 0.03 * (2.0 * unit(&mut rng) - 1.0);
+            let x = (i as f64 / (LINES - 1) as f64 * jitter).clamp(0.0, 1.0);
+            let t = LINE_MIN_S * (LINE_MAX_S / LINE_MIN_S).powf(x);
+            let mut m = (t * fs).round() as usize;
+            while !is_prime(m) || len[..i].contains(&m) {
+                m += 1;
+            }
+            len[i] = m;
+        }
+        let mut gain = [0f32; LINES];
+        for (g, &m) in gain.iter_mut().zip(&len) {
+            *g = 10f64.powf(-3.0 * m as f64 / (fs * p.rt60_s)) as f32;
+        }
+        let half = p.mic_spacing_m * fs / (2.0 * p.speed_of_sound_mps);
+        let max_offset = half.round() as usize;
+        let step = (WAVE_STEP_S * fs).round() as usize;
+        // Directions: cosines stratified over [−1, 1], in a seeded order.
+        let mut dirs: [usize; WAVES] = std::array::from_fn(|k| k);
+        for k in (1..WAVES).rev() {
+            let j = (splitmix(&mut rng) % (k as u64 + 1)) as usize;
+            dirs.swap(k, j);
+        }
+        let mut sign = [1.0f32; LINES];
+        for s in sign.iter_mut() {
+            if splitmix(&mut rng) & 1 == 1 {
+                *s = -1.0;
+            }
+        }
+        let mut waves = [(0, 0, 0); WAVES];
+        for (k, w) in waves.iter_mut().enumerate() {
+            let u = -1.0 + (2 * dirs[k] + 1) as f64 / WAVES as f64;
+            let o = (u * half).round() as isize;
+            let base = (max_offset + (k / LINES) * step) as isize;
+            *w = (k % LINES, (base - o) as usize, (base + o) as usize);
+        }
+        let max_wave_delay = waves.iter().map(|w| w.1.max(w.2)).max().unwrap_or(0);
+        let mut input_delay = [0usize; LINES];
+        for (i, d) in input_delay.iter_mut().enumerate() {
+            *d = (i as f64 * INPUT_STEP_S * fs).round() as usize;
+        }
+        let pre = ((p.pre_delay_s * fs).round() as usize).saturating_sub(max_offset);
+        let longest = len.iter().copied().max().unwrap_or(1);
+        let cap = (longest.max(max_wave_delay) + SUB_BLOCK + 1).next_power_of_two();
+        let in_span = pre + input_delay[LINES - 1] + SUB_BLOCK + 1;
+        let in_cap = in_span.next_power_of_two();
+        let mut tail = DiffuseTail {
+            len,
+            gain,
+            input_delay,
+            waves,
+            sign,
+            scale: 1.0,
+            ring: vec![0.0; LINES * 2 * cap],
+            cap,
+            mask: cap - 1,
+            input: vec![0.0; 2 * in_cap],
+            in_cap,
+            in_mask: in_cap - 1,
+            n: 0,
+            pre,
+            work: vec![0.0; LINES * SUB_BLOCK],
+            fs,
+        };
+        let e = tail.impulse_energy(p.rt60_s);
+        tail.scale = if e > 0.0 {
+            (p.energy / e).sqrt() as f32
+        } else {
+            0.0
+        };
+        Ok(tail)
+    }
+
+    /// Mean energy of the two outputs' impulse responses at scale 1, over
+    /// `1.5·T60` (90 dB of decay). Leaves the state cleared.
+    fn impulse_energy(&mut self, rt60_s: f64) -> f64 {
+        let total = (1.5 * rt60_s * self.fs).ceil() as usize + self.pre + SUB_BLOCK;
+        let mut x = vec![0.0f32; SUB_BLOCK];
+        let (mut l, mut r) = (vec![0.0f32; SUB_BLOCK], vec![0.0f32; SUB_BLOCK]);
+        let mut energy = 0.0f64;
+        let mut done = 0;
+        x[0] = 1.0;
+        while done < total {
+            l.fill(0.0);
+            r.fill(0.0);
+            self.process(&x, &mut l, &mut r);
+            x[0] = 0.0;
+            energy += l
+                .iter()
+                .chain(&r)
+                .map(|&v| f64::from(v) * f64::from(v))
+                .sum::<f64>();
+            done += SUB_BLOCK;
+        }
+        self.ring.fill(0.0);
+        self.input.fill(0.0);
+        self.n = 0;
+        energy / 2.0
+    }
+
+    /// Adds the tail of the next `input.len()` source samples to `left` and
+    /// `right` (each at least as long). No allocation.
+    pub fn process(&mut self, input: &[f32], left: &mut [f32], right: &mut [f32]) {
+        let mut start = 0;
+        // No block longer than the shortest line: its outputs must all have
+        // been written before the block.
+        let block = SUB_BLOCK.min(self.len[0]);
+        while start < input.len() {
+            let end = (start + block).min(input.len());
+            self.sub_block(
+                &input[start..end],
+                &mut left[start..end],
+                &mut right[start..end],
+            );
+            start = end;
+        }
+    }
+
+    /// Line `i`'s ring.
+    fn line(&self, i: usize) -> &[f32] {
+        &self.ring[i * 2 * self.cap..(i + 1) * 2 * self.cap]
+    }
+
+    fn sub_block(&mut self, input: &[f32], left: &mut [f32], right: &mut [f32]) {
+        let b = input.len();
+        let n0 = self.n as usize;
+        for (k, &x) in input.iter().enumerate() {
+            let p = (n0 + k) & self.in_mask;
+            let x = if x.is_finite() { x } else { 0.0 };
+            self.input[p] = x;
+            self.input[p + self.in_cap] = x;
+        }
+        // Line outputs (written at least one line length ago), attenuated.
+        for i in 0..LINES {
+            let from = (n0.wrapping_sub(self.len[i])) & self.mask;
+            let g = self.gain[i];
+            let (ring, work) = (&self.ring, &mut self.work);
+            let src = &ring[i * 2 * self.cap + from..i * 2 * self.cap + from + b];
+            for (y, &v) in work[i * SUB_BLOCK..i * SUB_BLOCK + b].iter_mut().zip(src) {
+                *y = g * v;
+            }
+        }
+        // Hadamard over the lines, in place (normalised below).
+        let mut h = 1;
+        while h < LINES {
+            for i in (0..LINES).step_by(2 * h) {
+                for j in i..i + h {
+                    let (lo, hi) = self.work.split_at_mut((j + h) * SUB_BLOCK);
+                    let a = &mut lo[j * SUB_BLOCK..j * SUB_BLOCK + b];
+                    for (x, y) in a.iter_mut().zip(hi[..b].iter_mut()) {
+                        let (s, d) = (*x + *y, *x - *y);
+                        *x = s;
+                        *y = d;
+                    }
+                }
+            }
+            h *= 2;
+        }
+        let norm = 1.0 / (LINES as f32).sqrt();
+        // Add the delayed input; write the lines' new samples (contiguous
+        // runs of the mirrored ring: at most two per copy).
+        let p0 = n0 & self.mask;
+        let first = b.min(self.cap - p0);
+        for i in 0..LINES {
+            let sign = self.sign[i];
+            let lag = self.pre + self.input_delay[i];
+            let from = n0.wrapping_sub(lag) & self.in_mask;
+            let src = &self.input[from..from + b];
+            let w = &mut self.work[i * SUB_BLOCK..i * SUB_BLOCK + b];
+            for (y, &x) in w.iter_mut().zip(src) {
+                *y = norm * *y + sign * x;
+            }
+            let base = i * 2 * self.cap;
+            let ring = &mut self.ring[base..base + 2 * self.cap];
+            ring[p0..p0 + first].copy_from_slice(&w[..first]);
+            ring[p0 + self.cap..p0 + self.cap + first].copy_from_slice(&w[..first]);
+            if first < b {
+                let rest = b - first;
+                ring[..rest].copy_from_slice(&w[first..]);
+                ring[self.cap..self.cap + rest].copy_from_slice(&w[first..]);
+            }
+        }
+        // Plane waves: each microphone hears a line at its own delay.
+        let s = self.scale;
+        for k in 0..WAVES {
+            let (i, dl, dr) = self.waves[k];
+            let lf = n0.wrapping_sub(dl) & self.mask;
+            let rf = n0.wrapping_sub(dr) & self.mask;
+            let line = self.line(i);
+            for (y, &v) in left.iter_mut().zip(&line[lf..lf + b]) {
+                *y += s * v;
+            }
+            let line = self.line(i);
+            for (y, &v) in right.iter_mut().zip(&line[rf..rf + b]) {
+                *y += s * v;
+            }
+        }
+        self.n += b as u64;
+    }
+}
+
+/// SplitMix64: the next value of `state`.
+fn splitmix(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A uniform draw in [0, 1).
+fn unit(state: &mut u64) -> f64 {
+    (splitmix(state) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn is_prime(n: usize) -> bool {
+    if n < 2 {
+        return false;
+    }
+    let mut d = 2;
+    while d * d <= n {
+        if n % d == 0 {
+            return false;
+        }
+        d += 1;
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests;

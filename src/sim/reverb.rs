@@ -1,0 +1,199 @@
+//! A scenario's room acoustics beyond the direct sound: wall reflection
+//! coefficients per wall, the image order, and the diffuse tail's RT60 and
+//! energy, derived from `[acoustics]`.
+//!
+//! Purpose: one place that turns `rt60_s`, `wall_absorption`, `max_order`
+//! and `room_height_m` into what [`super::paths`] and [`super::mics`] need,
+//! and says which combinations are refused.
+//!
+//! Model (statistical room acoustics, Sabine): the 2-D room polygon of area
+//! `A` and perimeter `P` stands `h` high, so `V = A·h` and
+//! `S = P·h + 2·A`. With `rt60_s` the mean energy absorption is Sabine's,
+//! `ᾱ = 24·ln10·V/(c·S·T60)`, for every wall; with `wall_absorption` (one
+//! `α` per wall, in the order `room.walls_m` lists them, floor and ceiling
+//! taking the length-weighted mean of the walls) the RT60 is Sabine's of
+//! that mean; with both, the walls' images use their own `α` and the tail
+//! decays at `rt60_s`. Each wall reflects with `β = √(1 − α)` up to image
+//! order `max_order`; the tail carries the energy beyond it
+//! ([`crate::acoustics::diffuse::late_energy`]). Floor and ceiling images
+//! are not rendered: their energy is in the tail only.
+//!
+//! Refused, naming the key: `rt60_s` ≤ 0, or so short that `ᾱ` would exceed
+//! 1, or so long that `ᾱ` would be below [`MIN_MEAN_ABSORPTION`] (no room
+//! of ordinary materials is that live); an `α` outside [0, 1] or a list
+//! whose length is not the number of walls; a `max_order` whose image count
+//! exceeds what the simulator renders per block
+//! ([`super::paths::MAX_IMAGES`]); a height outside 1–20 m.
+//!
+//! Invariants: [`RoomAcoustics::from_spec`] succeeds exactly when
+//! [`check`] reports nothing.
+
+use super::geometry::{Polygon, Vec2};
+use super::paths::{MAX_IMAGES, MAX_ORDER, image_count};
+use super::scenario::AcousticsSpec;
+use crate::acoustics::diffuse::{late_energy, sabine_alpha};
+
+/// The least mean absorption a plausible room has (bare concrete and
+/// glass are about 0.02).
+pub const MIN_MEAN_ABSORPTION: f64 = 0.01;
+
+/// What the paths and the microphones need of a reverberant room.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoomAcoustics {
+    /// Volume, m³.
+    pub volume_m3: f64,
+    /// Surface including floor and ceiling, m².
+    pub surface_m2: f64,
+    /// Reverberation time of the tail, s.
+    pub rt60_s: f64,
+    /// Mean energy absorption behind the tail.
+    pub alpha_mean: f64,
+    /// Pressure reflection coefficient per edge of the room polygon (in the
+    /// polygon's counter-clockwise order).
+    pub wall_betas: Vec<f64>,
+    /// Highest image order rendered as taps.
+    pub max_order: usize,
+}
+
+impl RoomAcoustics {
+    /// The acoustics of `spec` in the room of `walls_m` (as written) /
+    /// `room` (its polygon); `None` when neither `rt60_s` nor
+    /// `wall_absorption` is set (the direct sound and first-order
+    /// reflections only, as without reverberation). Errors name the key.
+    pub fn from_spec(
+        spec: &AcousticsSpec,
+        walls_m: &[[f64; 2]],
+        room: &Polygon,
+    ) -> Result<Option<RoomAcoustics>, (&'static str, String)> {
+        if spec.rt60_s.is_none() && spec.wall_absorption.is_none() {
+            return Ok(None);
+        }
+        let h = spec.room_height_m;
+        if !(h.is_finite() && (1.0..=20.0).contains(&h)) {
+            return Err((
+                "acoustics.room_height_m",
+                format!("must be in [1, 20] m, got {h}"),
+            ));
+        }
+        let c = spec.speed_of_sound_mps;
+        let area = room.area();
+        let perimeter: f64 = room.edges().map(|e| e.length()).sum();
+        let volume_m3 = area * h;
+        let surface_m2 = perimeter * h + 2.0 * area;
+        let n = room.len();
+        let order = spec.max_order;
+        if order == 0 || order > MAX_ORDER || image_count(n, order) > MAX_IMAGES {
+            return Err((
+                "acoustics.max_order",
+                format!(
+                    "{order} gives {} image sources in a room of {n} walls; the simulator \
+                     renders 1 to {MAX_IMAGES} per block (its time budget), orders 1 to {MAX_ORDER}",
+                    image_count(n, order)
+                ),
+            ));
+        }
+        let mut betas = vec![0.0; n];
+        let mut walls_alpha = None;
+        if let Some(a) = &spec.wall_absorption {
+            if a.len() != walls_m.len() {
+                return Err((
+                    "acoustics.wall_absorption",
+                    format!("{} values for {} walls", a.len(), walls_m.len()),
+                ));
+            }
+            if let Some(bad) = a
+                .iter()
+                .find(|x| !(x.is_finite() && (0.0..=1.0).contains(*x)))
+            {
+                return Err((
+                    "acoustics.wall_absorption",
+                    format!("{bad} is outside [0, 1]"),
+                ));
+            }
+            let mut weighted = 0.0;
+            for (j, e) in room.edges().enumerate() {
+                let i = written_wall(walls_m, e.a, e.b).ok_or((
+                    "acoustics.wall_absorption",
+                    "a wall of the polygon matches no pair of room.walls_m".to_string(),
+                ))?;
+                betas[j] = (1.0 - a[i]).sqrt();
+                weighted += a[i] * e.length();
+            }
+            walls_alpha = Some(weighted / perimeter);
+        }
+        let (rt60_s, alpha_mean) = match (spec.rt60_s, walls_alpha) {
+            (Some(t), _) => {
+                let least = sabine_t(volume_m3, surface_m2, 1.0, c);
+                let most = sabine_t(volume_m3, surface_m2, MIN_MEAN_ABSORPTION, c);
+                if !(t.is_finite() && t >= least && t <= most) {
+                    return Err((
+                        "acoustics.rt60_s",
+                        format!(
+                            "{t} s is not plausible for a room of {volume_m3:.0} m³ and \
+                             {surface_m2:.0} m²: Sabine allows {least:.3} s (every surface \
+                             absorbing) to {most:.1} s (mean absorption {MIN_MEAN_ABSORPTION})"
+                        ),
+                    ));
+                }
+                (t, sabine_alpha(volume_m3, surface_m2, t, c))
+            }
+            (None, Some(a)) => {
+                if a < MIN_MEAN_ABSORPTION {
+                    return Err((
+                        "acoustics.wall_absorption",
+                        format!(
+                            "the mean absorption {a:.4} is below {MIN_MEAN_ABSORPTION}: \
+                             no room of ordinary materials is that live"
+                        ),
+                    ));
+                }
+                (sabine_t(volume_m3, surface_m2, a, c), a)
+            }
+            (None, None) => unreachable!("checked above"),
+        };
+        if walls_alpha.is_none() {
+            betas.fill((1.0 - alpha_mean).sqrt());
+        }
+        Ok(Some(RoomAcoustics {
+            volume_m3,
+            surface_m2,
+            rt60_s,
+            alpha_mean,
+            wall_betas: betas,
+            max_order: order,
+        }))
+    }
+
+    /// Energy of the tail beyond `max_order` relative to the direct sound
+    /// at 1 m, and its start after the emission, s.
+    pub fn tail(&self, speed_of_sound_mps: f64) -> (f64, f64) {
+        late_energy(
+            self.volume_m3,
+            self.surface_m2,
+            self.alpha_mean,
+            self.max_order,
+            speed_of_sound_mps,
+        )
+    }
+}
+
+/// Sabine's RT60 for a mean absorption.
+fn sabine_t(volume_m3: f64, surface_m2: f64, alpha: f64, c: f64) -> f64 {
+    24.0 * std::f64::consts::LN_10 * volume_m3 / (c * surface_m2 * alpha)
+}
+
+/// The index `i` of the written wall `walls_m[i] → walls_m[i + 1]` that is
+/// the polygon edge `a → b` in either direction.
+fn written_wall(walls_m: &[[f64; 2]], a: Vec2, b: Vec2) -> Option<usize> {
+    let n = walls_m.len();
+    (0..n).find(|&i| {
+        let (p, q) = (
+            Vec2::from_array(walls_m[i]),
+            Vec2::from_array(walls_m[(i + 1) % n]),
+        );
+        (p.dist(a) < 1e-9 && q.dist(b) < 1e-9) || (p.dist(b) < 1e-9 && q.dist(a) < 1e-9)
+    })
+}
+
+#[cfg(test)]
+mod tests;
