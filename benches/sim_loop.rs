@@ -23,6 +23,7 @@ use phonotaxis::pilot::PilotConfig;
 use phonotaxis::protocol::can::IrReading;
 use phonotaxis::sim::lockstep::{Lockstep, LoopParams, calibrated};
 use phonotaxis::sim::onboard::{Measurements, Onboard};
+use phonotaxis::sim::paths::max_path_m;
 use phonotaxis::sim::table2::table2_cases;
 use phonotaxis::sim::{
     MicParams, MicSynth, Plant, PlantParams, Scenario, SoundPaths, TapList, Vec2,
@@ -138,13 +139,12 @@ fn phases(c: &mut Criterion) {
         b.iter(|| paths.compute_pair(black_box(mics), &mut taps));
     });
     // Synthesis of one plant step's frames.
-    let perimeter: f64 = world.room().edges().map(|e| e.length()).sum();
     let mp = MicParams {
         sample_rate_hz: fs,
         self_noise: s.acoustics.mic_self_noise,
         self_noise_db_spl: s.acoustics.mic_self_noise_db,
         speed_of_sound_mps: s.acoustics.speed_of_sound_mps,
-        max_path_m: perimeter + 1.0,
+        max_path_m: max_path_m(world.room(), 1),
         ..MicParams::default()
     };
     let mut synth = MicSynth::new(mp, world.speaker().level_db, 1).expect("valid");
@@ -156,21 +156,16 @@ fn phases(c: &mut Criterion) {
     {
         let rs = reverberant(s.clone());
         let r = rs.room_acoustics().expect("valid").expect("reverberant");
-        let rpaths =
-            SoundPaths::with_walls(&world, rs.path_params(), Some(&r.wall_betas)).expect("valid");
+        let rpaths = rs.sound_paths(&world, Some(&r)).expect("valid");
         let mut rtaps = [TapList::new(), TapList::new()];
         rpaths.compute_pair(mics, &mut rtaps);
-        let (energy, pre_delay_s) = r.tail(rs.acoustics.speed_of_sound_mps);
         let rmp = MicParams {
-            tail: Some(phonotaxis::acoustics::diffuse::TailParams {
-                sample_rate_hz: f64::from(fs),
-                rt60_s: r.rt60_s,
-                mic_spacing_m: cfg.localizer.mic_spacing_m,
-                speed_of_sound_mps: rs.acoustics.speed_of_sound_mps,
-                pre_delay_s,
-                energy,
-                seed: 1,
-            }),
+            tail: Some(r.tail_params(
+                fs,
+                cfg.localizer.mic_spacing_m,
+                rs.acoustics.speed_of_sound_mps,
+                1,
+            )),
             ..mp
         };
         let mut rsynth = MicSynth::new(rmp, world.speaker().level_db, 1).expect("valid");

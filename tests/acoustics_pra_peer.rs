@@ -15,8 +15,8 @@
 
 mod venv;
 
-use phonotaxis::acoustics::diffuse::TailParams;
-use phonotaxis::sim::{BurstSpec, MicParams, MicSynth, Scenario, SoundPaths, TapList, Vec2};
+use phonotaxis::sim::paths::max_path_m;
+use phonotaxis::sim::{BurstSpec, MicParams, MicSynth, Scenario, TapList, Vec2};
 use serde_json::{Value, json};
 use std::path::Path;
 use std::process::Command;
@@ -42,27 +42,17 @@ fn render(
 ) -> (Vec<f32>, f64) {
     let world = s.world().unwrap();
     let r = s.room_acoustics().unwrap().unwrap();
-    let paths = SoundPaths::with_walls(&world, s.path_params(), Some(&r.wall_betas)).unwrap();
+    let paths = s.sound_paths(&world, Some(&r)).unwrap();
     let mut taps = [TapList::new(), TapList::new()];
     paths.compute_pair(mics, &mut taps);
     let c = s.acoustics.speed_of_sound_mps;
-    let (energy, pre_delay_s) = r.tail(c);
-    let perimeter: f64 = world.room().edges().map(|e| e.length()).sum();
     let params = MicParams {
         sample_rate_hz: FS,
         speed_of_sound_mps: c,
         self_noise: false,
         bursts,
-        max_path_m: perimeter + 1.0,
-        tail: Some(TailParams {
-            sample_rate_hz: f64::from(FS),
-            rt60_s: r.rt60_s,
-            mic_spacing_m: SPACING_M,
-            speed_of_sound_mps: c,
-            pre_delay_s,
-            energy,
-            seed: 1,
-        }),
+        max_path_m: max_path_m(world.room(), r.max_order),
+        tail: Some(r.tail_params(FS, SPACING_M, c, 1)),
         ..MicParams::default()
     };
     let mut synth = MicSynth::new(params, world.speaker().level_db, 3).unwrap();

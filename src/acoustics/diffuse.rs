@@ -114,12 +114,6 @@ pub fn late_energy(
     (energy, start_s)
 }
 
-/// Sabine's mean absorption for a reverberation time:
-/// `ᾱ = 24·ln10·V / (c·S·T60)`.
-pub fn sabine_alpha(volume_m3: f64, surface_m2: f64, rt60_s: f64, speed_of_sound_mps: f64) -> f64 {
-    24.0 * std::f64::consts::LN_10 * volume_m3 / (speed_of_sound_mps * surface_m2 * rt60_s)
-}
-
 /// The network. See the module documentation.
 #[derive(Debug, Clone)]
 pub struct DiffuseTail {
@@ -136,6 +130,8 @@ pub struct DiffuseTail {
     waves: [(usize, usize, usize); WAVES],
     /// Output scale.
     scale: f32,
+    /// Gain applied to every input sample (1 unless set).
+    input_gain: f32,
     /// Lines' input histories, mirrored rings of `cap` (sample `k` at
     /// `k & mask` and `+ cap`).
     ring: Vec<f32>,
@@ -236,6 +232,7 @@ impl DiffuseTail {
             waves,
             sign,
             scale: 1.0,
+            input_gain: 1.0,
             ring: vec![0.0; LINES * 2 * cap],
             cap,
             mask: cap - 1,
@@ -283,6 +280,14 @@ impl DiffuseTail {
         energy / 2.0
     }
 
+    /// The tail with every input sample multiplied by `gain` (its energy
+    /// scales by `gain²`): a caller whose source is at another level passes
+    /// it unscaled.
+    pub fn with_input_gain(mut self, gain: f32) -> DiffuseTail {
+        self.input_gain = gain;
+        self
+    }
+
     /// Adds the tail of the next `input.len()` source samples to `left` and
     /// `right` (each at least as long). No allocation.
     pub fn process(&mut self, input: &[f32], left: &mut [f32], right: &mut [f32]) {
@@ -311,6 +316,7 @@ impl DiffuseTail {
         let n0 = self.n as usize;
         for (k, &x) in input.iter().enumerate() {
             let p = (n0 + k) & self.in_mask;
+            let x = self.input_gain * x;
             let x = if x.is_finite() { x } else { 0.0 };
             self.input[p] = x;
             self.input[p + self.in_cap] = x;

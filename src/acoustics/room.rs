@@ -49,6 +49,14 @@ pub enum AbsorptionModel {
 /// `24·ln(10)`: the factor of the reverberation formulas.
 const K_RT: f64 = 24.0 * std::f64::consts::LN_10;
 
+/// Sabine's relation `T60·ᾱ = 24·ln10·V / (c·S)`, solved for whichever of
+/// the two is given: the mean absorption `ᾱ` of a room with reverberation
+/// time `given` (seconds), or the reverberation time, seconds, of a room
+/// with mean absorption `given`. The one place the formula is written.
+pub fn sabine(volume_m3: f64, surface_m2: f64, given: f64, speed_of_sound_mps: f64) -> f64 {
+    K_RT * volume_m3 / (speed_of_sound_mps * surface_m2 * given)
+}
+
 /// A rectangular room with one corner at the origin and walls of equal
 /// absorption.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -150,7 +158,7 @@ impl ShoeboxRoom {
         let alpha = 1.0 - self.beta * self.beta;
         match model {
             AbsorptionModel::Eyring => K_RT * v / (-speed_mps * s * (1.0 - alpha).ln()),
-            AbsorptionModel::Sabine => K_RT * v / (speed_mps * s * alpha),
+            AbsorptionModel::Sabine => sabine(v, s, alpha, speed_mps),
         }
         .max(0.0)
     }
@@ -308,7 +316,7 @@ pub fn absorption_for_rt60(
         )));
     }
     let (v, s) = volume_surface(dims_m);
-    let x = K_RT * v / (speed_mps * s * rt60_s);
+    let x = sabine(v, s, rt60_s, speed_mps);
     let alpha = match model {
         AbsorptionModel::Eyring => 1.0 - (-x).exp(),
         AbsorptionModel::Sabine => x,

@@ -49,13 +49,12 @@
 
 use super::geometry::{Vec2, wrap_angle};
 use super::mics::{MAX_BLOCK_FRAMES, MicParams, MicSynth};
-use super::paths::{SoundPaths, TapList};
+use super::paths::{SoundPaths, TapList, max_path_m};
 use super::plant::{Plant, PlantParams, Pose};
 use super::scenario::{Scenario, SuccessCriteria};
 use super::sensors::{EncoderParams, Encoders, IrArray, IrReading, IrSensorPose};
 use super::world::{Target, World};
 use super::{LoopParams, Outcome, SimError};
-use crate::acoustics::diffuse::TailParams;
 use crate::clock::Time;
 use crate::config::Config;
 use crate::controller::MAX_IR_SENSORS;
@@ -183,17 +182,12 @@ impl Hardware {
         let enc_params: EncoderParams = scenario.encoder_params(plant_params.motor.gear_ratio);
         let encoders = Encoders::new(enc_params, seed)?;
         let reverb = scenario.room_acoustics()?;
-        let path_params = scenario.path_params();
-        let paths = SoundPaths::with_walls(
-            &world,
-            path_params,
-            reverb.as_ref().map(|r| r.wall_betas.as_slice()),
-        )?;
+        let paths = scenario.sound_paths(&world, reverb.as_ref())?;
         let fs = cfg.audio.rate_hz;
-        let perimeter: f64 = world.room().edges().map(|e| e.length()).sum();
+        let c = scenario.acoustics.speed_of_sound_mps;
         let mic_params = MicParams {
             sample_rate_hz: fs,
-            speed_of_sound_mps: scenario.acoustics.speed_of_sound_mps,
+            speed_of_sound_mps: c,
             sensitivity_dbfs: lp.sensitivity_dbfs,
             self_noise: scenario.acoustics.mic_self_noise,
             self_noise_db_spl: scenario.acoustics.mic_self_noise_db,
@@ -202,23 +196,10 @@ impl Hardware {
             source_low_hz: lp.source_band_hz[0],
             source_high_hz: lp.source_band_hz[1],
             bursts: lp.bursts,
-            // A shortest path inside a simple polygon is at most half its
-            // perimeter; a path of k reflections has k + 1 legs, each at
-            // most half the perimeter.
-            max_path_m: perimeter * (path_params.max_order + 1) as f64 / 2.0 + 1.0,
-            tail: reverb.as_ref().map(|r| {
-                let c = scenario.acoustics.speed_of_sound_mps;
-                let (energy, pre_delay_s) = r.tail(c);
-                TailParams {
-                    sample_rate_hz: f64::from(fs),
-                    rt60_s: r.rt60_s,
-                    mic_spacing_m: cfg.localizer.mic_spacing_m,
-                    speed_of_sound_mps: c,
-                    pre_delay_s,
-                    energy,
-                    seed,
-                }
-            }),
+            max_path_m: max_path_m(world.room(), paths.params().max_order),
+            tail: reverb
+                .as_ref()
+                .map(|r| r.tail_params(fs, cfg.localizer.mic_spacing_m, c, seed)),
         };
         let speaker = world.speaker();
         let mics = MicSynth::new(mic_params, speaker.level_db, seed)?;

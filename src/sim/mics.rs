@@ -210,9 +210,9 @@ pub struct MicSynth {
     tmp: Vec<f32>,
     ramp: Vec<f32>,
     clamped: u64,
-    /// The diffuse tail and its per-block input and outputs.
+    /// The diffuse tail (fed at the level of a tap of gain 1) and its
+    /// per-block outputs.
     tail: Option<Box<DiffuseTail>>,
-    tail_in: Vec<f32>,
     tail_out: [Vec<f32>; 2],
 }
 
@@ -239,6 +239,7 @@ impl MicSynth {
         let bursts = params
             .bursts
             .map(|b| Bursts::new(b.on_s, b.off_s, b.ramp_s, fs, 0.0));
+        let amp_per_gain = P_REF_PA * 10f64.powf(level_db / 20.0) * fs_per_pa;
         let tail = match params.tail {
             Some(t) => Some(Box::new(
                 DiffuseTail::new(TailParams {
@@ -248,7 +249,9 @@ impl MicSynth {
                 .map_err(|e| SimError::Parameter {
                     name: "acoustics.rt60_s",
                     message: e.to_string(),
-                })?,
+                })?
+                // The source at the level of a tap of gain 1.
+                .with_input_gain(amp_per_gain as f32),
             )),
             None => None,
         };
@@ -258,7 +261,7 @@ impl MicSynth {
             half,
             samples_per_m,
             max_delay,
-            amp_per_gain: P_REF_PA * 10f64.powf(level_db / 20.0) * fs_per_pa,
+            amp_per_gain,
             noise_amp: (P_REF_PA * 10f64.powf(params.self_noise_db_spl / 20.0) * fs_per_pa) as f32,
             self_noise: params.self_noise,
             source,
@@ -280,7 +283,6 @@ impl MicSynth {
             ramp: vec![0.0; MAX_BLOCK_FRAMES],
             clamped: 0,
             tail,
-            tail_in: vec![0.0; tail_len],
             tail_out: [vec![0.0; tail_len], vec![0.0; tail_len]],
         })
     }
@@ -331,17 +333,17 @@ impl MicSynth {
             *r = (i + 1) as f32 / frames as f32;
         }
         if let Some(tail) = &mut self.tail {
-            // The source as emitted for these frames (zero delay), at the
-            // level of a tap of gain 1.
-            let amp = self.amp_per_gain as f32;
-            let first = (self.frame + self.offset) as usize;
-            for (i, x) in self.tail_in[..frames].iter_mut().enumerate() {
-                *x = amp * self.hist[(first + i) & self.mask];
-            }
+            // The source as emitted for these frames (zero delay): a
+            // contiguous run of the mirrored ring.
+            let first = (self.frame + self.offset) as usize & self.mask;
             let [l, r] = &mut self.tail_out;
             l[..frames].fill(0.0);
             r[..frames].fill(0.0);
-            tail.process(&self.tail_in[..frames], &mut l[..frames], &mut r[..frames]);
+            tail.process(
+                &self.hist[first..first + frames],
+                &mut l[..frames],
+                &mut r[..frames],
+            );
         }
         for ch in 0..2 {
             self.acc[..frames].fill(0.0);

@@ -299,18 +299,10 @@ impl SoundPaths {
         let room = world.room();
         let walls = room.len();
         if params.reflections {
-            check_range("max_order", params.max_order as f64, 1.0, MAX_ORDER as f64)?;
-            let count = image_count(walls, params.max_order);
-            if count > MAX_IMAGES {
-                return Err(SimError::Parameter {
-                    name: "max_order",
-                    message: format!(
-                        "order {} in a room of {walls} walls gives {count} image sources; \
-                         the simulator renders at most {MAX_IMAGES} (its time budget)",
-                        params.max_order
-                    ),
-                });
-            }
+            image_budget(walls, params.max_order).map_err(|message| SimError::Parameter {
+                name: "max_order",
+                message,
+            })?;
         }
         let mut betas = vec![params.wall_reflection_coefficient; walls];
         if let Some(b) = wall_betas {
@@ -575,6 +567,35 @@ fn images_of(source: Vec2, room: &Polygon, betas: &[f64], max_order: usize) -> V
         prev = next;
     }
     out
+}
+
+/// The longest path a tap of image order `max_order` can have in `room`, m:
+/// a shortest path inside a simple polygon is at most half its perimeter,
+/// and a path of `k` reflections has `k + 1` legs (plus 1 m of margin).
+pub fn max_path_m(room: &Polygon, max_order: usize) -> f64 {
+    let perimeter: f64 = room.edges().map(|e| e.length()).sum();
+    perimeter * (max_order + 1) as f64 / 2.0 + 1.0
+}
+
+/// Whether the simulator renders image orders `1..=max_order` in a room of
+/// `walls` walls: the order is 1 to [`MAX_ORDER`] and its
+/// [`image_count`] at most [`MAX_IMAGES`] (the taps a block renders in its
+/// time budget). The message says which limit is exceeded. The one place
+/// the budget is checked.
+pub fn image_budget(walls: usize, max_order: usize) -> Result<(), String> {
+    if max_order == 0 || max_order > MAX_ORDER {
+        return Err(format!(
+            "order {max_order}: the simulator renders orders 1 to {MAX_ORDER}"
+        ));
+    }
+    let count = image_count(walls, max_order);
+    if count > MAX_IMAGES {
+        return Err(format!(
+            "order {max_order} in a room of {walls} walls gives {count} image sources; \
+             the simulator renders at most {MAX_IMAGES} per block (its time budget)"
+        ));
+    }
+    Ok(())
 }
 
 /// How many image sources orders `1..=max_order` give in a room of `walls`

@@ -29,9 +29,10 @@
 //! [`check`] reports nothing.
 
 use super::geometry::{Polygon, Vec2};
-use super::paths::{MAX_IMAGES, MAX_ORDER, image_count};
+use super::paths::image_budget;
 use super::scenario::AcousticsSpec;
-use crate::acoustics::diffuse::{late_energy, sabine_alpha};
+use crate::acoustics::diffuse::{TailParams, late_energy};
+use crate::acoustics::room::sabine;
 
 /// The least mean absorption a plausible room has (bare concrete and
 /// glass are about 0.02).
@@ -82,16 +83,7 @@ impl RoomAcoustics {
         let surface_m2 = perimeter * h + 2.0 * area;
         let n = room.len();
         let order = spec.max_order;
-        if order == 0 || order > MAX_ORDER || image_count(n, order) > MAX_IMAGES {
-            return Err((
-                "acoustics.max_order",
-                format!(
-                    "{order} gives {} image sources in a room of {n} walls; the simulator \
-                     renders 1 to {MAX_IMAGES} per block (its time budget), orders 1 to {MAX_ORDER}",
-                    image_count(n, order)
-                ),
-            ));
-        }
+        image_budget(n, order).map_err(|m| ("acoustics.max_order", m))?;
         let mut betas = vec![0.0; n];
         let mut walls_alpha = None;
         if let Some(a) = &spec.wall_absorption {
@@ -123,8 +115,8 @@ impl RoomAcoustics {
         }
         let (rt60_s, alpha_mean) = match (spec.rt60_s, walls_alpha) {
             (Some(t), _) => {
-                let least = sabine_t(volume_m3, surface_m2, 1.0, c);
-                let most = sabine_t(volume_m3, surface_m2, MIN_MEAN_ABSORPTION, c);
+                let least = sabine(volume_m3, surface_m2, 1.0, c);
+                let most = sabine(volume_m3, surface_m2, MIN_MEAN_ABSORPTION, c);
                 if !(t.is_finite() && t >= least && t <= most) {
                     return Err((
                         "acoustics.rt60_s",
@@ -135,7 +127,7 @@ impl RoomAcoustics {
                         ),
                     ));
                 }
-                (t, sabine_alpha(volume_m3, surface_m2, t, c))
+                (t, sabine(volume_m3, surface_m2, t, c))
             }
             (None, Some(a)) => {
                 if a < MIN_MEAN_ABSORPTION {
@@ -147,7 +139,7 @@ impl RoomAcoustics {
                         ),
                     ));
                 }
-                (sabine_t(volume_m3, surface_m2, a, c), a)
+                (sabine(volume_m3, surface_m2, a, c), a)
             }
             (None, None) => unreachable!("checked above"),
         };
@@ -175,11 +167,28 @@ impl RoomAcoustics {
             speed_of_sound_mps,
         )
     }
-}
 
-/// Sabine's RT60 for a mean absorption.
-fn sabine_t(volume_m3: f64, surface_m2: f64, alpha: f64, c: f64) -> f64 {
-    24.0 * std::f64::consts::LN_10 * volume_m3 / (c * surface_m2 * alpha)
+    /// The diffuse tail of this room as heard by microphones `mic_spacing_m`
+    /// apart, sampled at `sample_rate_hz`, with its directions drawn from
+    /// `seed`.
+    pub fn tail_params(
+        &self,
+        sample_rate_hz: u32,
+        mic_spacing_m: f64,
+        speed_of_sound_mps: f64,
+        seed: u64,
+    ) -> TailParams {
+        let (energy, pre_delay_s) = self.tail(speed_of_sound_mps);
+        TailParams {
+            sample_rate_hz: f64::from(sample_rate_hz),
+            rt60_s: self.rt60_s,
+            mic_spacing_m,
+            speed_of_sound_mps,
+            pre_delay_s,
+            energy,
+            seed,
+        }
+    }
 }
 
 /// The index `i` of the written wall `walls_m[i] → walls_m[i + 1]` that is

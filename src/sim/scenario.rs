@@ -60,7 +60,7 @@
 
 use super::SimError;
 use super::geometry::{Polygon, Vec2, wrap_angle};
-use super::paths::PathParams;
+use super::paths::{PathParams, SoundPaths};
 use super::plant::{Disturbance, ModelError, PlantParams, Pose};
 use super::reverb::RoomAcoustics;
 use super::sensors::{EncoderParams, IrParams};
@@ -581,15 +581,34 @@ impl Scenario {
     /// reflections are on up to its order; the walls' coefficients are in
     /// [`Scenario::room_acoustics`]).
     pub fn path_params(&self) -> PathParams {
-        let reverb = self.room_acoustics().ok().flatten();
+        self.path_params_for(self.room_acoustics().ok().flatten().as_ref())
+    }
+
+    /// [`Scenario::path_params`] for this scenario's already derived
+    /// `reverb` (its [`Scenario::room_acoustics`]).
+    pub fn path_params_for(&self, reverb: Option<&RoomAcoustics>) -> PathParams {
         PathParams {
             speed_of_sound_mps: self.acoustics.speed_of_sound_mps,
             diffraction_freq_hz: self.acoustics.diffraction_freq_hz,
             reflections: self.acoustics.reflections || reverb.is_some(),
-            max_order: reverb.as_ref().map_or(1, |r| r.max_order),
+            max_order: reverb.map_or(1, |r| r.max_order),
             wall_reflection_coefficient: self.acoustics.wall_reflection_coefficient,
             ..PathParams::default()
         }
+    }
+
+    /// The sound paths of `world` (this scenario's) with its already derived
+    /// `reverb`: each wall's own reflection coefficient when reverberant.
+    pub fn sound_paths(
+        &self,
+        world: &World,
+        reverb: Option<&RoomAcoustics>,
+    ) -> Result<SoundPaths, SimError> {
+        SoundPaths::with_walls(
+            world,
+            self.path_params_for(reverb),
+            reverb.map(|r| r.wall_betas.as_slice()),
+        )
     }
 
     /// The room's reverberation, `None` without `rt60_s` and
@@ -772,12 +791,9 @@ impl Validate for Scenario {
         );
         if a.reflections {
             if let Ok(room) = &room {
-                let max = super::paths::MAX_IMAGES;
-                v.check(
-                    room.len() <= max,
-                    "acoustics.reflections",
-                    &format!("reflections need a room of at most {max} walls"),
-                );
+                if let Err(m) = super::paths::image_budget(room.len(), 1) {
+                    v.error("acoustics.reflections", m);
+                }
             }
         }
         if let Ok(room) = &room {

@@ -206,7 +206,7 @@ fn bad_parameters_are_refused_and_bad_input_stays_finite() {
 #[test]
 fn late_energy_follows_the_room_equation() {
     // 6 × 5 × 3 m: V = 90 m³, S = 126 m²; RT60 0.6 s.
-    let a = sabine_alpha(90.0, 126.0, 0.6, 343.0);
+    let a = crate::acoustics::room::sabine(90.0, 126.0, 0.6, 343.0);
     assert!((a - 0.1925).abs() < 0.001, "{a}");
     let (e0, t0) = late_energy(90.0, 126.0, a, 0, 343.0);
     // Critical distance √(1/e0): the textbook 0.057·√(V/T60), which
