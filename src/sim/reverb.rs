@@ -23,7 +23,9 @@
 //! of ordinary materials is that live); an `α` outside [0, 1] or a list
 //! whose length is not the number of walls; a `max_order` whose image count
 //! exceeds what the simulator renders per block
-//! ([`super::paths::MAX_IMAGES`]); a height outside 1–20 m.
+//! ([`super::paths::MAX_IMAGES`]); a height outside 1–20 m; a
+//! `wall_reflection_coefficient` other than its default beside them (it
+//! would be silently unused).
 //!
 //! Invariants: [`RoomAcoustics::from_spec`] succeeds exactly when
 //! [`check`] reports nothing.
@@ -68,6 +70,15 @@ impl RoomAcoustics {
     ) -> Result<Option<RoomAcoustics>, (&'static str, String)> {
         if spec.rt60_s.is_none() && spec.wall_absorption.is_none() {
             return Ok(None);
+        }
+        let default_beta = AcousticsSpec::default().wall_reflection_coefficient;
+        if spec.wall_reflection_coefficient != default_beta {
+            return Err((
+                "acoustics.wall_reflection_coefficient",
+                "is not used with rt60_s or wall_absorption (the walls reflect with \
+                 √(1 − α)): remove it, or give the absorption per wall"
+                    .to_string(),
+            ));
         }
         let h = spec.room_height_m;
         if !(h.is_finite() && (1.0..=20.0).contains(&h)) {

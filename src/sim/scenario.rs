@@ -43,7 +43,7 @@
 //! max_order = 1  room_height_m = 2.5    # image order; height for V and S
 //! # With rt60_s or wall_absorption set, reflections are on and their
 //! # coefficients come from the absorption (src/sim/reverb.rs), replacing
-//! # `reflections` and `wall_reflection_coefficient`.
+//! # `reflections`; `wall_reflection_coefficient` is then refused.
 //! [plant]                   # model error and disturbance
 //! mass_scale = 1.0  inertia_scale = 1.0  wheel_radius_scale = [1.0, 1.0]
 //! half_track_scale = 1.0  rolling_resistance = 0.015

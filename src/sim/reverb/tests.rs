@@ -130,6 +130,14 @@ fn implausible_values_name_their_key() {
         (
             AcousticsSpec {
                 rt60_s: Some(0.5),
+                wall_reflection_coefficient: 0.5,
+                ..spec()
+            },
+            "acoustics.wall_reflection_coefficient",
+        ),
+        (
+            AcousticsSpec {
+                rt60_s: Some(0.5),
                 max_order: 0,
                 ..spec()
             },
