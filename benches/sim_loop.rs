@@ -24,6 +24,7 @@ use phonotaxis::protocol::can::IrReading;
 use phonotaxis::sim::lockstep::{Lockstep, LoopParams, calibrated};
 use phonotaxis::sim::onboard::{Measurements, Onboard};
 use phonotaxis::sim::paths::max_path_m;
+use phonotaxis::sim::scenario::AcousticsSpec;
 use phonotaxis::sim::table2::table2_cases;
 use phonotaxis::sim::{
     MicParams, MicSynth, Plant, PlantParams, Scenario, SoundPaths, TapList, Vec2,
@@ -108,6 +109,8 @@ fn reverberant(mut s: Scenario) -> Scenario {
     let area = s.world().expect("valid").room().area();
     s.acoustics.rt60_s = Some(0.6);
     s.acoustics.room_height_m = 60.0 / area;
+    // The walls reflect with √(1 − α): Table II's coefficient is refused.
+    s.acoustics.wall_reflection_coefficient = AcousticsSpec::default().wall_reflection_coefficient;
     s
 }
 

@@ -8,6 +8,7 @@ use phonotaxis::pilot::PilotConfig;
 use phonotaxis::rt::alloc_count::{CountingAlloc, count_allocations};
 use phonotaxis::sim::Scenario;
 use phonotaxis::sim::lockstep::{Lockstep, LoopParams};
+use phonotaxis::sim::scenario::AcousticsSpec;
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
@@ -33,6 +34,9 @@ fn lockstep_steps_allocate_nothing() {
     let mut s = Scenario::builtin("table2-high-p1-s90").unwrap();
     s.acoustics.rt60_s = Some(0.6);
     s.acoustics.room_height_m = 3.0;
+    // Table II's walls reflect at 0.5; with reverberation they reflect with
+    // √(1 − α), and the coefficient is refused unless left at its default.
+    s.acoustics.wall_reflection_coefficient = AcousticsSpec::default().wall_reflection_coefficient;
     alloc_free(
         &Config::default(),
         &s,
