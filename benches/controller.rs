@@ -1,4 +1,4 @@
-//! One reference-model controller step (issue 3 target: ≤ 1 µs).
+//! One reference-model controller step (target: ≤ 1 µs).
 //!
 //! `cargo bench --bench controller`
 

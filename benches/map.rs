@@ -1,4 +1,4 @@
-//! The occupancy grid's cost per control tick (issue 12 target: map update
+//! The occupancy grid's cost per control tick (target: map update
 //! plus the governor's query ≤ 50 µs per tick).
 //!
 //! `cargo bench --bench map`

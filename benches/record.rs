@@ -1,4 +1,4 @@
-//! Issue 15: the recorder's per-event costs. `cargo bench --bench record`
+//! The recorder's per-event costs. `cargo bench --bench record`
 //!
 //! - `audio_encode_period`: one 512-frame S16 stereo period through the
 //!   lossless codec (what the recorder thread does ~94 times a second);

@@ -1,4 +1,4 @@
-//! The safety governor's cost per control tick (issue 11 target: ≤ 0.5 µs).
+//! The safety governor's cost per control tick (target: ≤ 0.5 µs).
 //!
 //! `cargo bench --bench safety`
 //!

@@ -83,7 +83,7 @@ fn whole_loop(c: &mut Criterion) {
             );
         });
     }
-    // Issue 17: the same room reverberant, RT60 0.6 s, its height set for
+    // The same room reverberant, RT60 0.6 s, its height set for
     // 60 m³ (image sources to order 1 and the diffuse tail).
     let cfg = config(true);
     let s = reverberant(case("table2-high-p1-s0"));

@@ -1,5 +1,5 @@
-//! The bearing-only source estimator's cost per localizer hop (issue 17
-//! part 2 target: ≤ 20 µs per `update` for the particle filter).
+//! The bearing-only source estimator's cost per localizer hop (target:
+//! ≤ 20 µs per `update` for the particle filter).
 //!
 //! `cargo bench --bench source_track -- --warm-up-time 1 --measurement-time 3`
 //!

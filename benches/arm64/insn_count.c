@@ -1,6 +1,6 @@
 /*
  * A QEMU TCG plugin that counts the guest instructions a user-mode program
- * executes and prints the total at exit (issue 18's CPU budget:
+ * executes and prints the total at exit (the CPU budget:
  * scripts/cpu-budget builds it with the host's gcc and loads it with
  * `qemu-aarch64 -plugin`).
  *

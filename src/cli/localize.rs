@@ -317,7 +317,8 @@ mod tests {
     use crate::localize::InvalidReason;
     use proptest::prelude::*;
 
-    /// The object as serde_json wrote it before issue 19.
+    /// The object as serde_json wrote it before `localize` took real
+    /// recordings (the older field set).
     #[derive(serde::Serialize)]
     struct Line {
         t_s: f64,

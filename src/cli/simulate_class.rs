@@ -1,5 +1,5 @@
 //! `simulate --random N --class C`: the per-class benchmark's run and its
-//! text and JSON reports (issue 12).
+//! text and JSON reports.
 
 use crate::config::Config;
 use crate::sim::class_bench::{self, ClassResult};

@@ -55,7 +55,7 @@ pub struct Config {
     pub socket: SocketConfig,
     /// Start-up behaviour.
     pub daemon: DaemonConfig,
-    /// Recording and the live view (issue 15).
+    /// Recording and the live view.
     pub telemetry: crate::record::TelemetryConfig,
 }
 

@@ -1,4 +1,4 @@
-//! Reference-model controller (issue 3; the paper's section 3.2, Fig. 3).
+//! Reference-model controller (the paper's section 3.2, Fig. 3).
 //!
 //! Purpose: turn the sound estimate (bearing ψ, distance r_d) and the
 //! infrared distances into desired wheel angular velocities θ̇_ld, θ̇_rd

@@ -572,9 +572,7 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::daemon::sensors::SensorHub;
-    use crate::protocol::can::{
-        CanConfig, Command as DevCommand, DeviceCodec, DriverStatus, Side, phonotaxis,
-    };
+    use crate::protocol::can::{CanConfig, Command as DevCommand, DeviceCodec, DriverStatus, Side};
 
     const MS: u64 = 1_000_000;
 
@@ -917,6 +915,5 @@ mod tests {
             state = out.status.state;
         }
         assert_eq!(state, RunState::Fault);
-        let _ = phonotaxis::MAX_VELOCITY_RADPS;
     }
 }

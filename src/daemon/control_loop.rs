@@ -102,7 +102,7 @@ pub struct ControlPorts {
     pub config: mailbox::Taker<CoreConfig>,
     /// Status after each tick.
     pub status: latest::Writer<ControlStatus>,
-    /// The recorder's queue (issue 15); [`TickTap::off`] records nothing.
+    /// The recorder's queue; [`TickTap::off`] records nothing.
     pub record: TickTap,
 }
 
@@ -300,7 +300,7 @@ fn final_zero(core: &mut ControlCore, ports: &mut ControlPorts, now: Time, stats
     ports.status.publish(out.status);
 }
 
-/// Hands a tick to the recorder (issue 15): a copy into a bounded queue,
+/// Hands a tick to the recorder: a copy into a bounded queue,
 /// skipped at one atomic load when nothing records.
 fn tap_tick(
     tap: &mut TickTap,

@@ -162,15 +162,15 @@ impl BlockSink for LocalizerSink {
     }
 }
 
-/// Starts a named thread whose panic flags the daemon (the control thread
-/// zeroes the wheels at its next tick) and starts the shutdown, then
-/// propagates to `join`.
 /// Stack of each daemon thread. With `mlockall` every page of a stack is
 /// resident, so the default 2 MiB per thread would be most of the RSS; the
 /// threads keep their buffers on the heap (allocated at start-up) and need
 /// far less.
 pub const THREAD_STACK_BYTES: usize = 512 * 1024;
 
+/// Starts a named thread whose panic flags the daemon (the control thread
+/// zeroes the wheels at its next tick) and starts the shutdown, then
+/// propagates to `join`.
 fn spawn<F: FnOnce() + Send + 'static>(
     name: &'static str,
     stats: &Arc<Stats>,
@@ -221,7 +221,7 @@ pub fn run(
 
     let stats = Arc::new(Stats::default());
     let locked = cfg.control.lock_memory && rtsched::lock_all_memory().is_ok();
-    // The recorder (issue 15) starts first, so `--record` sees the first
+    // The recorder starts first, so `--record` sees the first
     // frame and tick; a failure to open the file only ends the recording.
     // The Foxglove live view (off by default): a failure to bind is an
     // error of the start, like the control socket's.

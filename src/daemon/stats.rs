@@ -62,6 +62,6 @@ pub struct Stats {
     pub rt: RtSetup,
     /// A thread panicked (set by the panic hook).
     pub panicked: AtomicBool,
-    /// The recorder (issue 15): drops, bytes, file, last error.
+    /// The recorder: drops, bytes, file, last error.
     pub record: std::sync::Arc<crate::record::RecorderStats>,
 }

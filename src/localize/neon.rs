@@ -1,4 +1,4 @@
-//! NEON kernels of the localizer for aarch64 (issue 18).
+//! NEON kernels of the localizer for aarch64.
 //!
 //! Purpose: on aarch64 the compiler turns the per-bin loops of
 //! [`super::gcc_phat`] into NEON by itself (`scripts/asm-arm64` counts the

@@ -1,5 +1,5 @@
 //! Tests: the GCC-PHAT hop as compiled for this CPU against a plain scalar
-//! `f64` reference (issue 18).
+//! `f64` reference.
 //!
 //! [`super::gcc_phat`] runs its per-bin loops vectorized: on x86-64 with
 //! AVX2 and FMA through its runtime dispatch, on aarch64 as the portable

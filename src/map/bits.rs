@@ -1,5 +1,5 @@
 //! Which cells of the grid are occupied, as bits, so the governor's query
-//! finds them without reading every cell (issue 11's per-tick cost).
+//! finds them without reading every cell (its per-tick cost).
 //!
 //! Layout: one [`LineBits`] per axis. `by_x` has a line per storage column
 //! (`ix mod N`) holding a bit per storage row (`iy mod N`); `by_y` is its

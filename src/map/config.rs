@@ -26,7 +26,7 @@ pub const GUARD_BOUNDS_M: (f64, f64) = (0.0, 0.5);
 /// robot stays within the central half of the window).
 pub const REACH_BOUNDS_M: (f64, f64) = (0.3, 1.2);
 
-/// `[map]`: the bounded local occupancy grid (issue 12).
+/// `[map]`: the bounded local occupancy grid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MapConfig {
@@ -50,7 +50,8 @@ pub struct MapConfig {
     /// Treat unknown cells (never seen free) near the body as obstacles
     /// when they lie near something seen: a corner between the beams. Off
     /// by default: on, it cost Table II cells and random-benchmark
-    /// settles (BENCHMARKS.md, issue 12).
+    /// settles (BENCHMARKS.md, "obstacle map and class
+    /// benchmark").
     pub guard_unknown: bool,
     /// How far beyond the governor's keep radius an unknown cell counts, m.
     pub guard_band_m: f64,
@@ -58,7 +59,8 @@ pub struct MapConfig {
     pub guard_near_m: f64,
     /// The navigation layer ([`super::navigate`]): steer along a path over
     /// the map when the straight line to the source is blocked. Off by
-    /// default (BENCHMARKS.md, issue 12).
+    /// default (BENCHMARKS.md, "obstacle map and class
+    /// benchmark").
     pub navigate: bool,
     /// Clearance the path keeps beyond the body radius, m.
     pub nav_clearance_m: f64,

@@ -1,4 +1,4 @@
-//! The robot's obstacle map (issue 12): a bounded, scrolled log-odds
+//! The robot's obstacle map: a bounded, scrolled log-odds
 //! occupancy grid in the odometry frame, updated from every infrared ray,
 //! that the safety governor reads its obstacles from.
 //!
@@ -8,7 +8,8 @@
 //! space never seen. A box corner lying between two beams while the robot
 //! turns is never hit by a beam, but it is next to the face the beams did
 //! hit and it was never seen free: the unknown-space guard counts such
-//! cells near the body as obstacles (the issue 11 flank collisions).
+//! cells near the body as obstacles (the flank collisions of the first
+//! safe pilot).
 //!
 //! Algorithm, per control tick ([`ObstacleMap::update`]):
 //! 1. scroll the window with the robot ([`grid::OccupancyGrid::follow`]) and

@@ -1,4 +1,4 @@
-//! Navigation over the obstacle map (issue 12, opt-in: `[map] navigate`):
+//! Navigation over the obstacle map (opt-in: `[map] navigate`):
 //! which way to drive so the robot goes round what it has mapped instead of
 //! pressing into it — a concave trap's base, a long wall.
 //!
@@ -20,7 +20,8 @@
 //!
 //! Invariants: pure, no clock, no I/O; allocated at construction
 //! ([`Navigator::HEAP_BYTES`]), nothing per call; a replan costs one pass
-//! over the window (its figure: BENCHMARKS.md, issue 12).
+//! over the window (its figure: BENCHMARKS.md, "obstacle map and class
+//! benchmark").
 
 use super::grid::{GRID_CELLS, OccupancyGrid};
 use crate::controller::fade::wrap_angle;

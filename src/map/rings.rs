@@ -1,4 +1,4 @@
-//! The governor's query over the occupied bits (issue 11's per-tick
+//! The governor's query over the occupied bits (its per-tick
 //! cost): the occupied cells of the Chebyshev rings round the robot, in
 //! exactly the order of the cell-by-cell scan in
 //! [`super::ObstacleMap::obstacles`], without reading the empty cells.

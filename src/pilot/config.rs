@@ -3,7 +3,7 @@
 //!
 //! Every improvement is ON by default, switch by switch: a file that omits
 //! `[pilot]`, or names one sub-table without its `enabled`, still gets the
-//! safe pilot (issue 11: the paper's controller collides, so it must never
+//! safe pilot (the paper's controller collides, so it must never
 //! be what a partial file falls back to). [`PilotConfig::paper`] (the CLI's
 //! `--pilot paper`, `config/paper.toml`) switches all of them off, which is
 //! the paper's controller exactly.

@@ -1,6 +1,6 @@
 //! The pilot: the robot's "brain" that the simulator and the daemon both
 //! call — the paper's reference-model [`Controller`] plus the improvements
-//! of issue 4 §8, each behind a `[pilot]` switch.
+//! on it, each behind a `[pilot]` switch.
 //!
 //! Purpose: the paper's failures (Table II) have two causes it names itself:
 //! an obstacle corner in the infrared blind spot (p3, low obstacle) and a
@@ -364,7 +364,8 @@ pub const STEER_SENSED_POINTS: usize = 256;
 /// carried to `pose` by odometry — so the steering does not keep choosing
 /// a way the governor keeps blocking. (Always adding them was measured
 /// worse: the faces' extensions, hypotheses, then block gaps the robot
-/// can pass; BENCHMARKS.md, issue 11.)
+/// can pass; BENCHMARKS.md, "never touch what the sensors
+/// can see".)
 fn steer_points<'a>(
     buf: &'a mut [(f64, f64)],
     memory: &ObstacleMemory,

@@ -1,6 +1,6 @@
-//! Bearing-only source position estimation in the odometry frame (issue 17,
-//! part 2): where the (static) sound source is, from the bearings the robot
-//! hears while it moves.
+//! Bearing-only source position estimation in the odometry frame: where
+//! the (static) sound source is, from the bearings the robot hears while
+//! it moves.
 //!
 //! Purpose: the level-based distance (eq. 8, `Estimate::distance_m`) is
 //! badly biased in reverberant rooms (at RT60 0.6 s a source at 3 m reads

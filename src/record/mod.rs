@@ -1,4 +1,4 @@
-//! Recording a run to MCAP (issue 15): what the robot heard, sensed and
+//! Recording a run to MCAP: what the robot heard, sensed and
 //! did, for Foxglove and for `phonotaxis replay`.
 //!
 //! Purpose: the real-time threads hand copies of what passes through them

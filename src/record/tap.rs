@@ -38,7 +38,7 @@ pub const MAP_CELLS: usize = 1024;
 /// Ticks between two map snapshots (0.5 s at 200 Hz).
 pub const MAP_EVERY_TICKS: u64 = 100;
 
-/// The robot's occupancy grid at one tick, for `/scene` (issue 15): its
+/// The robot's occupancy grid at one tick, for `/scene`: its
 /// occupied world cells (odometry frame, in cells of `cell_m`).
 #[derive(Debug, Clone, Copy)]
 pub struct MapSnapshot {

@@ -1,4 +1,4 @@
-//! The safety governor after the pilot (issue 11): whatever the pilot asks
+//! The safety governor after the pilot: whatever the pilot asks
 //! for, the wheels never get a setpoint from which the body could not stop
 //! before something the infrared sensors report or the obstacle memory
 //! holds.

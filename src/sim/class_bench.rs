@@ -1,4 +1,4 @@
-//! The per-class random benchmark (issue 12): runs `n` layouts of one
+//! The per-class random benchmark: runs `n` layouts of one
 //! [`RandomClass`] and measures each settled run's path against the
 //! shortest collision-free path for the body on the true map.
 //!

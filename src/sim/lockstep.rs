@@ -333,7 +333,7 @@ impl Lockstep {
         &self.onboard_params
     }
 
-    /// Records the rest of the run into `rec` (issue 15).
+    /// Records the rest of the run into `rec`.
     pub fn record_to(&mut self, rec: SimRecording) {
         self.rec = Some(rec);
     }

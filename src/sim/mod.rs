@@ -1,5 +1,5 @@
 //! Simulator of the robot's world: room, obstacles, speaker, robot plant and
-//! sensors (issue 4, first half). Pure cores: no I/O, no clock, no
+//! sensors. Pure cores: no I/O, no clock, no
 //! allocation on the per-step path.
 //!
 //! Purpose: give the lockstep closed loop (assembled by the integrator with

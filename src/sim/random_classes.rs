@@ -1,4 +1,4 @@
-//! Layout classes of the richer random benchmark (issue 12):
+//! Layout classes of the richer random benchmark:
 //! `simulate --random N --class C`.
 //!
 //! Purpose: rooms of the kinds real rooms have, beside the project's own
@@ -21,7 +21,7 @@
 //!   nominal one: mass and inertia × 0.7–1.3, each wheel radius × 0.97–1.03,
 //!   a constant force of up to 2 N and torque of up to 0.3 N·m, infrared
 //!   dropout up to 10 %.
-//! - `reverberant` (issue 17): the mixed generator's layout in a
+//! - `reverberant`: the mixed generator's layout in a
 //!   reverberant room: RT60 0.2–0.8 s, height 2.4–3.0 m, first-order
 //!   image sources and the diffuse tail beyond them ([`super::reverb`]).
 //!

@@ -1,4 +1,4 @@
-//! The shortest collision-free path for the body on the TRUE map (issue 12),
+//! The shortest collision-free path for the body on the TRUE map,
 //! for the report only: the robot never sees it.
 //!
 //! Purpose: the random benchmark's solvability check (a path exists for the

@@ -1,7 +1,7 @@
 //! The wheel drivers of the simulated robot, one implementation per CAN
 //! profile behind one trait, so the node ([`super::node::HardwareNode`])
 //! steps whichever drives `[can] profile` names and a new profile (CANopen
-//! CiA 402, issue 14) adds an implementation, not a branch in the node.
+//! CiA 402) adds an implementation, not a branch in the node.
 //!
 //! Purpose: [`DriveEmulator`] is everything the node needs from a pair of
 //! drives: take the host's decoded commands, run their watchdogs, say what

@@ -1,4 +1,4 @@
-//! `ctl record start NAME` / `ctl record stop` (issue 15): the control
+//! `ctl record start NAME` / `ctl record stop`: the control
 //! socket's side of the recorder thread.
 //!
 //! Purpose: start and stop an MCAP recording of a running daemon without a

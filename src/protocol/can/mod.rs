@@ -1,4 +1,4 @@
-//! CAN codecs of the daemon (issue 5): pure, allocation-free encoders and
+//! CAN codecs of the daemon: pure, allocation-free encoders and
 //! decoders for both sides of the bus.
 //!
 //! Purpose: the daemon's SocketCAN adapter, the hardware simulator

@@ -399,7 +399,7 @@ mod tests {
 
     #[test]
     fn velocity_scaling_covers_the_required_range() {
-        // ±40 rad/s at ≤ 0.002 rad/s resolution (issue 5): checked at
+        // ±40 rad/s at ≤ 0.002 rad/s resolution: checked at
         // compile time next to the constants.
         assert_eq!(velocity_raw(40.0, "x"), Ok(20000));
         assert_eq!(velocity_raw(-65.534, "x"), Ok(-32767));

@@ -1,4 +1,4 @@
-//! The control socket's wire protocol (issue 5), pure part: requests,
+//! The control socket's wire protocol, pure part: requests,
 //! replies and line framing. The daemon's tokio server and `phonotaxis ctl`
 //! both build on it.
 //!

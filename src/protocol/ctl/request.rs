@@ -142,7 +142,7 @@ pub enum Request {
     },
     /// Stop the telemetry stream of this connection.
     Unsubscribe,
-    /// Start recording to `name` in the recording directory (issue 15).
+    /// Start recording to `name` in the recording directory.
     RecordStart {
         /// A plain file name ending in `.mcap` ([`check_recording_name`]).
         name: String,

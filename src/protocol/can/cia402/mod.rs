@@ -1,5 +1,5 @@
 //! CANopen (CiA 301) and the CiA 402 drive profile, for `[can] profile =
-//! "cia402"` (issue 14): the daemon is the CANopen master of the two wheel
+//! "cia402"`: the daemon is the CANopen master of the two wheel
 //! nodes named in `[can.left]` / `[can.right]` and touches no other node.
 //!
 //! Purpose: everything the daemon, the emulated drive in `sim-node` and the
