@@ -180,7 +180,7 @@ fn phases(c: &mut Criterion) {
     synth.render(&taps, period, &mut out).expect("sized");
     let pcm: Vec<i16> = out[..2 * period]
         .iter()
-        .map(|&x| (f64::from(x) * 32_768.0).round().clamp(-32_768.0, 32_767.0) as i16)
+        .map(|&x| phonotaxis::wav::pcm::to_s16(x))
         .collect();
     let loc = calibrated(
         &cfg.localizer,

@@ -51,6 +51,12 @@ impl SoundInput {
         }
     }
 
+    /// Whether the estimate is valid and no older than `max_age_s`: the
+    /// one freshness test of the controller and the pilot.
+    pub fn is_fresh(&self, max_age_s: f64) -> bool {
+        self.valid && self.age_s <= max_age_s
+    }
+
     /// No sound.
     pub fn none() -> SoundInput {
         SoundInput::default()
@@ -101,7 +107,7 @@ impl SoundFade {
     /// Advances the fade by `dt_s` and returns the sound part of the drive
     /// for this step. `s` must not be [`SoundInput::is_malformed`].
     pub fn update(&mut self, p: &Params, s: &SoundInput, dt_s: f64) -> Drive {
-        let fresh = s.valid && s.age_s <= p.ctl.sound_max_age_s;
+        let fresh = s.is_fresh(p.ctl.sound_max_age_s);
         if fresh {
             self.bearing_rad = wrap_angle(s.bearing_rad);
         }
@@ -130,7 +136,7 @@ impl SoundFade {
 /// The sound part of the drive with full weights: what eqs. 9–10 say for
 /// an estimate taken at face value (used by the analysis).
 pub fn instantaneous(p: &Params, s: &SoundInput) -> Drive {
-    let fresh = s.valid && s.age_s <= p.ctl.sound_max_age_s;
+    let fresh = s.is_fresh(p.ctl.sound_max_age_s);
     if !fresh {
         return Drive::default();
     }

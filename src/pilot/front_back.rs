@@ -136,7 +136,7 @@ impl FrontBack {
         dt_s: f64,
         p: &FrontBackParams,
     ) {
-        let fresh = sound.valid && sound.age_s <= p.max_age_s;
+        let fresh = sound.is_fresh(p.max_age_s);
         let usable = fresh
             && sound.bearing_rad.is_finite()
             && v_mps.is_finite()
@@ -188,7 +188,7 @@ impl FrontBack {
 
     /// The sound input with the belief applied (see the module docs).
     pub fn apply(&self, sound: SoundInput, r_s_m: f64, p: &FrontBackParams) -> SoundInput {
-        let fresh = sound.valid && sound.age_s <= p.max_age_s;
+        let fresh = sound.is_fresh(p.max_age_s);
         if !fresh || !sound.bearing_rad.is_finite() {
             return sound;
         }

@@ -567,7 +567,7 @@ impl Pilot {
             );
             ci.sound = self.front_back.apply(ci.sound, r_s, fp);
         }
-        let fresh = ci.sound.valid && ci.sound.age_s <= p.controller.ctl.sound_max_age_s;
+        let fresh = ci.sound.is_fresh(p.controller.ctl.sound_max_age_s);
         if fresh {
             self.last_real_bearing = ci.sound.bearing_rad;
         }
@@ -599,7 +599,7 @@ impl Pilot {
                     looking = true;
                 }
             }
-            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
             let err = s.distance_m.map(|d| d - r_s);
             let offset = self.scan.offset(err, dt_s, scp);
             if !looking && fresh && self.search.phase() != Phase::Turning {
@@ -611,7 +611,7 @@ impl Pilot {
             // Velocity feedback on the range error (before the steering's
             // bound, so cruising is unchanged): a damped final approach.
             let s = &mut ci.sound;
-            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
             if fresh && !looking && self.search.phase() != Phase::Turning {
                 let v = self.controller.state().v_mps;
                 s.distance_m = s.distance_m.map(|d| (d - lead_s * v).max(0.0));
@@ -620,7 +620,7 @@ impl Pilot {
         if let Some(np) = p.map.and_then(|m| m.navigate) {
             // Round what the map holds when the straight line is blocked.
             let s = &mut ci.sound;
-            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
             if fresh && !looking && self.search.phase() != Phase::Turning {
                 let d = s
                     .distance_m
@@ -638,7 +638,7 @@ impl Pilot {
         }
         if let Some(stp) = &p.steer {
             let s = &mut ci.sound;
-            let fresh = s.valid && s.age_s <= p.controller.ctl.sound_max_age_s;
+            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
             if fresh && !looking && self.search.phase() != Phase::Turning {
                 let err = s
                     .distance_m

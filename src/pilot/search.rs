@@ -90,7 +90,7 @@ impl Search {
         dt_s: f64,
         p: &SearchParams,
     ) {
-        let fresh = sound.valid && sound.age_s <= p.max_age_s;
+        let fresh = sound.is_fresh(p.max_age_s);
         if fresh {
             self.since_fresh_s = 0.0;
             self.phase = Phase::Idle;

@@ -60,6 +60,7 @@ use crate::daemon::sensors::Stamped;
 use crate::daemon::state::RunState;
 use crate::localize::LocalizerConfig;
 use crate::record::sim::{OnboardParams, SimRecording, Truth};
+use crate::wav::pcm;
 
 /// Why a run could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -203,20 +204,16 @@ impl Capture {
             match self.format {
                 SampleFormat::S16LE => {
                     for (d, &x) in self.s16[at].iter_mut().zip(part) {
-                        let v = (f64::from(x) * 32_768.0).round();
-                        if v.abs() > 32_767.0 {
-                            self.clipped += 1;
-                        }
-                        *d = v.clamp(-32_768.0, 32_767.0) as i16;
+                        let (v, clipped) = pcm::quantize(x, 16);
+                        self.clipped += u64::from(clipped);
+                        *d = v as i16;
                     }
                 }
                 SampleFormat::S32LE => {
                     for (d, &x) in self.s32[at].iter_mut().zip(part) {
-                        let v = (f64::from(x) * 2_147_483_648.0).round();
-                        if v.abs() > 2_147_483_647.0 {
-                            self.clipped += 1;
-                        }
-                        *d = v.clamp(-2_147_483_648.0, 2_147_483_647.0) as i32;
+                        let (v, clipped) = pcm::quantize(x, 32);
+                        self.clipped += u64::from(clipped);
+                        *d = v;
                     }
                 }
             }

@@ -8,6 +8,7 @@
 
 use crate::config::SampleFormat;
 use crate::daemon::audio::AudioError;
+use crate::wav::pcm::{to_s16, to_s32};
 use alsa::pcm::{Access, Format, HwParams, PCM};
 use alsa::{Direction, ValueOr};
 
@@ -84,18 +85,12 @@ impl AlsaPlayback {
             let r = match self.format {
                 SampleFormat::S16LE => {
                     self.s16.clear();
-                    self.s16.extend(chunk.iter().map(|&x| {
-                        (f64::from(x) * 32_768.0).round().clamp(-32_768.0, 32_767.0) as i16
-                    }));
+                    self.s16.extend(chunk.iter().map(|&x| to_s16(x)));
                     self.pcm.io_i16().and_then(|io| io.writei(&self.s16))
                 }
                 SampleFormat::S32LE => {
                     self.s32.clear();
-                    self.s32.extend(chunk.iter().map(|&x| {
-                        (f64::from(x) * 2_147_483_648.0)
-                            .round()
-                            .clamp(-2_147_483_648.0, 2_147_483_647.0) as i32
-                    }));
+                    self.s32.extend(chunk.iter().map(|&x| to_s32(x)));
                     self.pcm.io_i32().and_then(|io| io.writei(&self.s32))
                 }
             };

@@ -26,6 +26,7 @@
 //! - 24-bit samples are returned left-justified in `i32` (`x << 8`), so every
 //!   integer format has its full scale at its type's limit.
 
+pub mod pcm;
 mod read;
 mod stream;
 mod write;

@@ -1,6 +1,6 @@
 //! The WAV writer: canonical headers, plain or `WAVE_FORMAT_EXTENSIBLE`.
 
-use super::Encoding;
+use super::{Encoding, pcm};
 use std::io::Write;
 
 /// What to write.
@@ -70,20 +70,13 @@ pub fn encode(spec: &WavSpec, samples: &[f32]) -> std::io::Result<Vec<u8>> {
         let x = if x.is_nan() { 0.0 } else { x };
         match spec.encoding {
             Encoding::Pcm16 => {
-                let v = (f64::from(x) * 32_768.0).round().clamp(-32_768.0, 32_767.0) as i16;
-                b.extend_from_slice(&v.to_le_bytes());
+                b.extend_from_slice(&pcm::to_s16(x).to_le_bytes());
             }
             Encoding::Pcm24 => {
-                let v = (f64::from(x) * 8_388_608.0)
-                    .round()
-                    .clamp(-8_388_608.0, 8_388_607.0) as i32;
-                b.extend_from_slice(&v.to_le_bytes()[..3]);
+                b.extend_from_slice(&pcm::quantize(x, 24).0.to_le_bytes()[..3]);
             }
             Encoding::Pcm32 => {
-                let v = (f64::from(x) * 2_147_483_648.0)
-                    .round()
-                    .clamp(-2_147_483_648.0, 2_147_483_647.0) as i32;
-                b.extend_from_slice(&v.to_le_bytes());
+                b.extend_from_slice(&pcm::to_s32(x).to_le_bytes());
             }
             Encoding::Float32 => b.extend_from_slice(&x.to_le_bytes()),
         }

@@ -110,11 +110,6 @@ pub enum EncodeError {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ProtocolError {
     /// Values outside their ranges, or identifiers that collide.
-    #[error("invalid [can] configuration: {}", render(.0))]
+    #[error("invalid [can] configuration: {}", crate::config::join_field_errors(.0))]
     InvalidConfig(Vec<FieldError>),
-}
-
-fn render(errors: &[FieldError]) -> String {
-    let parts: Vec<String> = errors.iter().map(ToString::to_string).collect();
-    parts.join("; ")
 }
