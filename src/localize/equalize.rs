@@ -33,7 +33,7 @@
 //! first refresh).
 
 use super::fastmath::{fast_ln, fast_sin_cos};
-use super::gcc_phat::sum8;
+use super::kernels::sum8;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;

@@ -44,6 +44,7 @@
 
 use super::equalize::MinPhase;
 use super::fastmath::fast_sin_cos;
+use super::kernels::{dot8, sum8};
 use super::peak::Peak;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
@@ -504,49 +505,6 @@ impl GccPhat {
             [sum8(qr), dot8(om, qi), dot8(om2, qr)],
         )
     }
-}
-
-// `sum8`: on aarch64 the NEON kernel (the same sum bit for bit; the
-// portable loop does not vectorize there), elsewhere the portable one.
-#[cfg(target_arch = "aarch64")]
-pub(super) use super::neon::sum8;
-#[cfg(not(target_arch = "aarch64"))]
-pub(super) use sum8_portable as sum8;
-
-/// `Σ x` with eight accumulators (vectorizes on x86-64, not on aarch64:
-/// see src/localize/neon.rs), in f64 at the end.
-#[inline(always)]
-#[cfg_attr(all(target_arch = "aarch64", not(test)), allow(dead_code))]
-pub(super) fn sum8_portable(x: &[f32]) -> f64 {
-    let mut acc = [0.0f32; 8];
-    let c = x.chunks_exact(8);
-    let tail: f32 = c.remainder().iter().sum();
-    for v in c {
-        for j in 0..8 {
-            acc[j] += v[j];
-        }
-    }
-    f64::from(acc.iter().sum::<f32>() + tail)
-}
-
-/// `Σ a·b` with eight accumulators (vectorizes), in f64 at the end.
-#[inline(always)]
-fn dot8(a: &[f32], b: &[f32]) -> f64 {
-    let mut acc = [0.0f32; 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
-    let tail: f32 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for j in 0..8 {
-            acc[j] += x[j] * y[j];
-        }
-    }
-    f64::from(acc.iter().sum::<f32>() + tail)
 }
 
 /// What one hop's correlation says.

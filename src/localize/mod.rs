@@ -40,6 +40,7 @@ mod equalize;
 mod fastmath;
 pub mod gate;
 mod gcc_phat;
+mod kernels;
 pub mod level;
 mod ncc;
 #[cfg(target_arch = "aarch64")]
@@ -56,21 +57,9 @@ use crate::clock::Time;
 use crate::config::{FieldError, Validate, Validator};
 use gate::Gate;
 use gcc_phat::GccPhat;
+use kernels::energy;
 use ncc::Ncc;
 use smooth::Ema;
-
-/// `Σ x²`, with eight independent accumulators (vectorizes).
-fn energy(x: &[f32]) -> f64 {
-    let mut acc = [0.0f32; 8];
-    let chunks = x.chunks_exact(8);
-    let tail: f32 = chunks.remainder().iter().map(|v| v * v).sum();
-    for c in chunks {
-        for i in 0..8 {
-            acc[i] += c[i] * c[i];
-        }
-    }
-    f64::from(acc.iter().sum::<f32>() + tail)
-}
 
 /// Samples beyond this magnitude are treated as corrupt (like NaN).
 const MAX_SAMPLE: f32 = 1e6;

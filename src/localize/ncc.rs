@@ -19,6 +19,8 @@
 //! Invariants: buffers are allocated in [`Ncc::new`]; [`Ncc::analyse`]
 //! does not allocate.
 
+use super::kernels::dot;
+
 /// Per-hop NCC state.
 #[derive(Debug)]
 pub(crate) struct Ncc {
@@ -31,25 +33,6 @@ pub(crate) struct Ncc {
     num: Vec<f64>,
     e_r: Vec<f64>,
     e_l: f64,
-}
-
-/// Dot product with 16 independent accumulators (vectorizes).
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 16];
-    let ca = a.chunks_exact(16);
-    let cb = b.chunks_exact(16);
-    let tail: f32 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for i in 0..16 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    acc.iter().sum::<f32>() + tail
 }
 
 impl Ncc {
@@ -95,7 +78,7 @@ impl Ncc {
             self.prefix[i + 1] = acc;
         }
         let core = &self.lc[m..n - m];
-        let e_l_now = f64::from(dot(core, core));
+        let e_l_now = f64::from(dot::<16>(core, core));
         let a = self.alpha;
         self.e_l += a * (e_l_now - self.e_l);
         let e_l = self.e_l;
@@ -107,7 +90,7 @@ impl Ncc {
         {
             // τ = j − m; the shifted right core starts at m + τ = j.
             let seg = &self.rc[j..j + n - 2 * m];
-            let num_now = f64::from(dot(core, seg));
+            let num_now = f64::from(dot::<16>(core, seg));
             let e_r_now = self.prefix[j + n - 2 * m] - self.prefix[j];
             *num += a * (num_now - *num);
             *e_r += a * (e_r_now - *e_r);

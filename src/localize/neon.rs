@@ -3,7 +3,7 @@
 //! Purpose: on aarch64 the compiler turns the per-bin loops of
 //! [`super::gcc_phat`] into NEON by itself (`scripts/asm-arm64` counts the
 //! vector instructions per loop), except the eight-accumulator sum
-//! [`super::gcc_phat::sum8`]: it stays eight scalar additions per eight
+//! [`super::kernels::sum8`]: it stays eight scalar additions per eight
 //! values. [`sum8`] here is that sum on two 4-lane vectors.
 //!
 //! Algorithm: lanes 0–3 and 4–7 of the portable version's eight
@@ -16,7 +16,7 @@
 //! unit does), so the result is bit for bit the portable one (tested).
 //! NEON is part of the aarch64 baseline (`aarch64-unknown-linux-gnu`
 //! enables it), so no run-time check is needed; the dispatch is the
-//! `cfg(target_arch = "aarch64")` in `gcc_phat::sum8`.
+//! `cfg(target_arch = "aarch64")` in `kernels::sum8`.
 
 use std::arch::aarch64::{vaddq_f32, vdupq_n_f32, vld1q_f32, vst1q_f32};
 
@@ -54,7 +54,7 @@ mod tests {
                 *v = *v * *v * (1.0 + (i % 13) as f32 * 1e3);
             }
             let neon = super::sum8(&x);
-            let portable = crate::localize::gcc_phat::sum8_portable(&x);
+            let portable = crate::localize::kernels::sum8_portable(&x);
             assert_eq!(neon.to_bits(), portable.to_bits(), "n = {n}");
         }
     }
