@@ -52,8 +52,8 @@ fn run_length(cfg: &Config, s: &Scenario) -> (u64, String) {
     let mut l = Lockstep::new(cfg, s, &LoopParams::default()).expect("valid case");
     let sum = l.run();
     (
-        (sum.time_s * 1e3).round() as u64,
-        sum.outcome.as_str().to_owned(),
+        (sum.world.time_s * 1e3).round() as u64,
+        sum.world.outcome.as_str().to_owned(),
     )
 }
 

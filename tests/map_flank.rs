@@ -26,7 +26,7 @@ fn outcome(cfg: &Config, index: u64) -> (Outcome, f64) {
     };
     let s = random_scenario(1, index, &p);
     let (summary, _) = run_scenario(cfg, &s, &LoopParams::default()).unwrap();
-    (summary.outcome, summary.min_clearance_m)
+    (summary.world.outcome, summary.world.min_clearance_m)
 }
 
 #[test]

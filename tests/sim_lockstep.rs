@@ -123,11 +123,11 @@ fn table2_paper_pilot_reaches_the_source_in_all_nine_no_obstacle_cases() {
         let s = &c.summary;
         let name = &c.case.scenario.name;
         assert!(c.reached(), "{name}: {s:?}");
-        assert!(s.first_entry_s.is_some_and(|t| t < 60.0), "{name}");
+        assert!(s.world.first_entry_s.is_some_and(|t| t < 60.0), "{name}");
         // Never a clean result for a run that touched something.
-        if s.outcome == Outcome::Collision {
-            assert!(s.min_clearance_m < 0.0, "{name}: {s:?}");
-            assert!(s.collided_with.is_some(), "{name}");
+        if s.world.outcome == Outcome::Collision {
+            assert!(s.world.min_clearance_m < 0.0, "{name}: {s:?}");
+            assert!(s.world.collided_with.is_some(), "{name}");
         }
     }
 }
@@ -145,8 +145,8 @@ fn table2_improved_pilot_reaches_all_27_without_touching_an_obstacle() {
         .iter()
         .filter(|c| {
             !c.reached()
-                || (c.summary.outcome == Outcome::Collision
-                    && c.summary.collided_with != Some(Target::Speaker))
+                || (c.summary.world.outcome == Outcome::Collision
+                    && c.summary.world.collided_with != Some(Target::Speaker))
         })
         .map(|c| format!("{}: {:?}", c.case.scenario.name, c.summary))
         .collect();
@@ -154,8 +154,8 @@ fn table2_improved_pilot_reaches_all_27_without_touching_an_obstacle() {
     for c in &r {
         let s = &c.summary;
         assert_eq!(
-            s.outcome == Outcome::Success,
-            s.settled_s.is_some() && s.min_clearance_m >= 0.0,
+            s.world.outcome == Outcome::Success,
+            s.world.settled_s.is_some() && s.world.min_clearance_m >= 0.0,
             "{}: a success is settled and untouched",
             c.case.scenario.name
         );

@@ -311,19 +311,19 @@ fn opt_round(x: Option<f64>, digits: i32) -> Option<f64> {
 
 fn summary_json(s: &RunSummary) -> serde_json::Value {
     json!({
-        "outcome": s.outcome.as_str(),
-        "settled": s.outcome == Outcome::Success,
-        "collision": s.outcome == Outcome::Collision,
-        "time_s": round(s.time_s, 3),
-        "settled_s": opt_round(s.settled_s, 3),
-        "first_entry_s": opt_round(s.first_entry_s, 3),
-        "overshoot_m": round(s.overshoot_m, 4),
-        "min_distance_m": round(s.min_distance_m, 4),
-        "min_clearance_m": round(s.min_clearance_m, 4),
-        "collided_with": (s.outcome == Outcome::Collision).then(|| target_name(s.collided_with)),
-        "final_distance_m": round(s.final_distance_m, 4),
-        "final_bearing_deg": round(s.final_bearing_deg, 2),
-        "path_length_m": round(s.path_length_m, 3),
+        "outcome": s.world.outcome.as_str(),
+        "settled": s.world.outcome == Outcome::Success,
+        "collision": s.world.outcome == Outcome::Collision,
+        "time_s": round(s.world.time_s, 3),
+        "settled_s": opt_round(s.world.settled_s, 3),
+        "first_entry_s": opt_round(s.world.first_entry_s, 3),
+        "overshoot_m": round(s.world.overshoot_m, 4),
+        "min_distance_m": round(s.world.min_distance_m, 4),
+        "min_clearance_m": round(s.world.min_clearance_m, 4),
+        "collided_with": (s.world.outcome == Outcome::Collision).then(|| target_name(s.world.collided_with)),
+        "final_distance_m": round(s.world.final_distance_m, 4),
+        "final_bearing_deg": round(s.world.final_bearing_deg, 2),
+        "path_length_m": round(s.world.path_length_m, 3),
         "estimates": s.estimates.0,
         "valid_estimates": s.estimates.1,
         "faulted_steps": s.faulted_steps,
@@ -369,7 +369,7 @@ fn scenario_run(
             s.name,
             pilot_name(cfg),
             outcome_text(&summary),
-            summary.time_s
+            summary.world.time_s
         );
         let style = MapStyle {
             body_radius_m: cfg.robot.body_radius_m,
@@ -408,23 +408,23 @@ fn scenario_run(
             pilot_name(cfg),
             s.seed,
             outcome_text(&summary),
-            summary.time_s
+            summary.world.time_s
         )?;
         writeln!(
             out,
             "  settled {}, first entry {}, overshoot past r_s {:.3} m (closest {:.3} m)",
-            secs_or_dash(summary.settled_s),
-            secs_or_dash(summary.first_entry_s),
-            summary.overshoot_m,
-            summary.min_distance_m
+            secs_or_dash(summary.world.settled_s),
+            secs_or_dash(summary.world.first_entry_s),
+            summary.world.overshoot_m,
+            summary.world.min_distance_m
         )?;
         writeln!(
             out,
             "  final distance {:.3} m, bearing {:.1}°, path {:.2} m, min clearance {:.3} m",
-            summary.final_distance_m,
-            summary.final_bearing_deg,
-            summary.path_length_m,
-            summary.min_clearance_m
+            summary.world.final_distance_m,
+            summary.world.final_bearing_deg,
+            summary.world.path_length_m,
+            summary.world.min_clearance_m
         )?;
         writeln!(
             out,
@@ -445,8 +445,8 @@ fn mark(success: bool) -> &'static str {
 
 /// "collision (speaker)", "settled", "timeout".
 fn outcome_text(s: &RunSummary) -> String {
-    match s.outcome {
-        Outcome::Collision => format!("collision ({})", target_name(s.collided_with)),
+    match s.world.outcome {
+        Outcome::Collision => format!("collision ({})", target_name(s.world.collided_with)),
         Outcome::Success => "settled".to_owned(),
         Outcome::Timeout => "timeout".to_owned(),
     }
@@ -483,14 +483,14 @@ fn table2_text(pilot: &str, results: &[Table2Result]) -> String {
             c.position,
             c.sigma_deg,
             mark(c.paper_success),
-            mark(o.outcome == Outcome::Success),
+            mark(o.world.outcome == Outcome::Success),
             mark(r.reached()),
             outcome_text(o),
-            o.time_s,
-            opt_cell(o.settled_s),
-            opt_cell(o.first_entry_s),
-            o.overshoot_m,
-            o.min_clearance_m
+            o.world.time_s,
+            opt_cell(o.world.settled_s),
+            opt_cell(o.world.first_entry_s),
+            o.world.overshoot_m,
+            o.world.min_clearance_m
         );
     }
     let t = table2_totals(results);
@@ -623,21 +623,21 @@ fn random_text(pilot: &str, seed: u64, results: &[RandomResult]) -> String {
     let _ = writeln!(s, "{}", totals_row("all", &t));
     for r in results
         .iter()
-        .filter(|r| r.summary.outcome != Outcome::Success)
+        .filter(|r| r.summary.world.outcome != Outcome::Success)
     {
         let _ = writeln!(
             s,
             "  {:<16} {:<5} {:>9} at {:5.1} s  obstacles {} ({} high)  start {:.2} m  end {:.2} m {:6.1}°  {}",
             r.name,
             r.class.label(),
-            r.summary.outcome.as_str(),
-            r.summary.time_s,
+            r.summary.world.outcome.as_str(),
+            r.summary.world.time_s,
             r.obstacles.0,
             r.obstacles.1,
             r.start_distance_m,
-            r.summary.final_distance_m,
-            r.summary.final_bearing_deg,
-            target_name(r.summary.collided_with)
+            r.summary.world.final_distance_m,
+            r.summary.world.final_bearing_deg,
+            target_name(r.summary.world.collided_with)
         );
     }
     s.push('\n');

@@ -78,17 +78,20 @@ fn report_text(pilot: &str, class: RandomClass, seed: u64, r: &[ClassResult]) ->
         "  path / shortest collision-free path (settled runs): mean {:.2}, max {:.2}, {}/{} within 1.5",
         q.mean, q.max, q.within_1_5, q.runs
     );
-    for x in r.iter().filter(|x| x.summary.outcome != Outcome::Success) {
+    for x in r
+        .iter()
+        .filter(|x| x.summary.world.outcome != Outcome::Success)
+    {
         let _ = writeln!(
             s,
             "  {:<22} {:>9} at {:5.1} s  start {:.2} m  shortest {}  end {:.2} m {:6.1}°",
             x.name,
-            x.summary.outcome.as_str(),
-            x.summary.time_s,
+            x.summary.world.outcome.as_str(),
+            x.summary.world.time_s,
             x.start_distance_m,
             x.shortest_m.map_or("-".into(), |v| format!("{v:.2} m")),
-            x.summary.final_distance_m,
-            x.summary.final_bearing_deg,
+            x.summary.world.final_distance_m,
+            x.summary.world.final_bearing_deg,
         );
     }
     s
@@ -104,10 +107,10 @@ fn report_json(pilot: &str, class: RandomClass, seed: u64, r: &[ClassResult]) ->
         "path_ratio": class_bench::ratio_stats(r),
         "runs": r.iter().map(|x| json!({
             "name": x.name,
-            "outcome": x.summary.outcome.as_str(),
-            "time_s": x.summary.time_s,
-            "min_clearance_m": x.summary.min_clearance_m,
-            "path_length_m": x.summary.path_length_m,
+            "outcome": x.summary.world.outcome.as_str(),
+            "time_s": x.summary.world.time_s,
+            "min_clearance_m": x.summary.world.min_clearance_m,
+            "path_length_m": x.summary.world.path_length_m,
             "shortest_m": x.shortest_m,
             "path_ratio": x.path_ratio(),
         })).collect::<Vec<_>>(),

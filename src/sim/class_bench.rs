@@ -49,8 +49,8 @@ pub struct ClassResult {
 impl ClassResult {
     /// Path length over the shortest path, for a settled run.
     pub fn path_ratio(&self) -> Option<f64> {
-        match (self.summary.outcome, self.shortest_m) {
-            (Outcome::Success, Some(s)) if s > 0.05 => Some(self.summary.path_length_m / s),
+        match (self.summary.world.outcome, self.shortest_m) {
+            (Outcome::Success, Some(s)) if s > 0.05 => Some(self.summary.world.path_length_m / s),
             _ => None,
         }
     }

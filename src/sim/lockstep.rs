@@ -46,14 +46,14 @@
 //! bit-identical run; the pilot sees nothing but [`Measurements`] and audio.
 
 use super::SimError;
-use super::hardware::Hardware;
+use super::hardware::{Hardware, WorldEnd};
 use super::mics::{BurstSpec, MicParams};
 use super::onboard::{Measurements, Onboard, OnboardError, node_report};
 use super::paths::SoundPaths;
 use super::plant::{Plant, Pose};
 use super::record::{Trace, TraceSample};
 use super::scenario::Scenario;
-use super::world::{Target, World};
+use super::world::World;
 use crate::clock::Time;
 use crate::config::{Config, SampleFormat};
 use crate::daemon::sensors::Stamped;
@@ -137,32 +137,12 @@ impl Outcome {
     }
 }
 
-/// The result of a run.
+/// The result of a run: how the world saw it end, and what the robot side
+/// counted.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunSummary {
-    /// How it ended.
-    pub outcome: Outcome,
-    /// Simulated time at the end, s.
-    pub time_s: f64,
-    /// Smallest clearance of the body over the run, m (negative: overlap).
-    pub min_clearance_m: f64,
-    /// What the body hit, for a collision.
-    pub collided_with: Option<Target>,
-    /// Distance from the robot's centre to the speaker at the end, m.
-    pub final_distance_m: f64,
-    /// Bearing of the speaker from the heading at the end, deg.
-    pub final_bearing_deg: f64,
-    /// Distance driven, m.
-    pub path_length_m: f64,
-    /// When the body came to rest in the settled band (the start of the
-    /// hold), s; `None`: it never settled.
-    pub settled_s: Option<f64>,
-    /// First entry into the entry band (the paper's "reached"), s.
-    pub first_entry_s: Option<f64>,
-    /// How far inside r_s the centre got, m.
-    pub overshoot_m: f64,
-    /// Smallest distance from the centre to the speaker, m.
-    pub min_distance_m: f64,
+    /// The world's verdict and measures at the end.
+    pub world: WorldEnd,
     /// Estimates the localizer produced, and how many were valid.
     pub estimates: (u64, u64),
     /// Control steps whose output carried a fault.
@@ -445,17 +425,7 @@ impl Lockstep {
             capture.take(block, frames, onboard, rec)
         })?;
         self.done = Some(RunSummary {
-            outcome: end.outcome,
-            time_s: end.time_s,
-            min_clearance_m: end.min_clearance_m,
-            collided_with: end.collided_with,
-            final_distance_m: end.final_distance_m,
-            final_bearing_deg: end.final_bearing_deg,
-            path_length_m: end.path_length_m,
-            settled_s: end.settled_s,
-            first_entry_s: end.first_entry_s,
-            overshoot_m: end.overshoot_m,
-            min_distance_m: end.min_distance_m,
+            world: end,
             estimates: self.onboard.estimate_counts(),
             faulted_steps: self.faulted_steps,
             clipped_samples: self.capture.clipped,

@@ -74,14 +74,14 @@ pub struct Table2Result {
 impl Table2Result {
     /// Whether our outcome (settled) agrees with the paper's ○/×.
     pub fn agrees(&self) -> bool {
-        (self.summary.outcome == Outcome::Success) == self.case.paper_success
+        (self.summary.world.outcome == Outcome::Success) == self.case.paper_success
     }
 
     /// Whether the robot *reached* the source by the paper's looser
     /// reading: it entered the entry band before any contact (a run ends
     /// at its first contact, so an entry recorded is before it).
     pub fn reached(&self) -> bool {
-        self.summary.first_entry_s.is_some()
+        self.summary.world.first_entry_s.is_some()
     }
 
     /// Whether [`Self::reached`] agrees with the paper's ○/×.
@@ -179,26 +179,26 @@ pub fn totals<'a>(summaries: impl IntoIterator<Item = &'a RunSummary>) -> Random
     let (mut settle_sum, mut entry_sum, mut over_sum) = (0.0, 0.0, 0.0);
     for s in summaries {
         t.runs += 1;
-        match s.outcome {
+        match s.world.outcome {
             Outcome::Success => {
                 t.settled += 1;
-                settle_sum += s.settled_s.unwrap_or(s.time_s);
+                settle_sum += s.world.settled_s.unwrap_or(s.world.time_s);
             }
             Outcome::Collision => {
                 t.collisions += 1;
-                if s.collided_with == Some(Target::Speaker) {
+                if s.world.collided_with == Some(Target::Speaker) {
                     t.speaker_collisions += 1;
                 }
             }
             Outcome::Timeout => t.timeouts += 1,
         }
-        if let Some(e) = s.first_entry_s {
+        if let Some(e) = s.world.first_entry_s {
             t.first_entries += 1;
             entry_sum += e;
         }
-        t.min_clearance_m = t.min_clearance_m.min(s.min_clearance_m);
-        t.max_overshoot_m = t.max_overshoot_m.max(s.overshoot_m);
-        over_sum += s.overshoot_m;
+        t.min_clearance_m = t.min_clearance_m.min(s.world.min_clearance_m);
+        t.max_overshoot_m = t.max_overshoot_m.max(s.world.overshoot_m);
+        over_sum += s.world.overshoot_m;
     }
     let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
     t.settled_rate = mean(t.settled as f64, t.runs);
