@@ -76,8 +76,10 @@ impl SoundInput {
     }
 }
 
-/// Wraps a finite angle to (−π, π] (exactly, even for huge angles:
-/// `rem_euclid` is an exact remainder).
+/// Wraps a finite angle to (−π, π]: the one angle wrap of the crate (the
+/// controller, the pilot, the map and the simulator's world). Within an ulp
+/// of π of the exact answer, even for huge angles: `rem_euclid` is an exact
+/// remainder, and only the shift by π rounds.
 pub fn wrap_angle(a: f64) -> f64 {
     let w = (a + PI).rem_euclid(TAU) - PI;
     // w is in [−π, π); map −π to π.

@@ -568,16 +568,6 @@ fn signed_area(v: &[Vec2]) -> f64 {
     (0..n).map(|i| v[i].cross(v[(i + 1) % n])).sum::<f64>() / 2.0
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let mut r = a.rem_euclid(tau);
-    if r > std::f64::consts::PI {
-        r -= tau;
-    }
-    r
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -773,13 +763,5 @@ mod tests {
                 "{:?} -> {:?} inside={}", a, b, inside
             );
         }
-    }
-
-    #[test]
-    fn wrap_angle_range() {
-        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(0.5) - 0.5).abs() < 1e-15);
-        assert!((wrap_angle(-0.5 - 4.0 * PI) + 0.5).abs() < 1e-12);
     }
 }

@@ -47,7 +47,7 @@
 //! and seed give bit-identical readings and audio; the owner gets nothing
 //! but measurements, audio and — once the run has ended — the verdict.
 
-use super::geometry::{Vec2, wrap_angle};
+use super::geometry::Vec2;
 use super::mics::{MAX_BLOCK_FRAMES, MicParams, MicSynth};
 use super::paths::{SoundPaths, TapList, max_path_m};
 use super::plant::{Plant, PlantParams, Pose};
@@ -58,6 +58,7 @@ use super::{LoopParams, Outcome, SimError};
 use crate::clock::Time;
 use crate::config::Config;
 use crate::controller::MAX_IR_SENSORS;
+use crate::controller::fade::wrap_angle;
 
 /// How the world saw the end of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]

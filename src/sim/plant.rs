@@ -58,8 +58,9 @@
 //! Invariants: `step` never allocates; the state stays finite for finite
 //! parameters whatever the command (non-finite commands become 0).
 
-use super::geometry::{Vec2, wrap_angle};
+use super::geometry::Vec2;
 use super::{SimError, check_range};
+use crate::controller::fade::wrap_angle;
 
 /// A planar pose, world frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -59,13 +59,14 @@
 //! so [`Scenario::world`] succeeds on it.
 
 use super::SimError;
-use super::geometry::{Polygon, Vec2, wrap_angle};
+use super::geometry::{Polygon, Vec2};
 use super::paths::{PathParams, SoundPaths};
 use super::plant::{Disturbance, ModelError, PlantParams, Pose};
 use super::reverb::RoomAcoustics;
 use super::sensors::{EncoderParams, IrParams};
 use super::world::{Obstacle, ObstacleKind, Speaker, World};
 use crate::config::{ConfigError, Validate, Validator};
+use crate::controller::fade::wrap_angle;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

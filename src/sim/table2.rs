@@ -102,7 +102,7 @@ pub fn table2_base() -> Scenario {
 
 /// Heading for a start orientation σ: `180° − σ`, radians in (−π, π].
 pub fn heading_for_sigma_rad(sigma_deg: f64) -> f64 {
-    super::geometry::wrap_angle((180.0 - sigma_deg).to_radians())
+    crate::controller::fade::wrap_angle((180.0 - sigma_deg).to_radians())
 }
 
 /// The name of a case: `table2-<none|low|high>-p<1..3>-s<σ>`.
