@@ -1,6 +1,6 @@
 """Issue 17: the simulator's reverberant rendering against pyroomacoustics.
 
-Reads a job (JSON, argv[1]) written by tests/acoustics_pra_peer.rs: the
+Reads a job (JSON, argv[1]) written by tests/it/acoustics_pra_peer.rs: the
 room, the speaker, microphone pairs and, per pair, our rendering (raw
 little-endian float32, interleaved left/right) of continuous noise and of
 interrupted noise. Builds the same shoebox room in pyroomacoustics

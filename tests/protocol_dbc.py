@@ -1,5 +1,5 @@
 """Decodes CAN frames with a DBC (config/phonotaxis.dbc, config/odrive.dbc)
-through cantools, for the cross-checks in tests/protocol_dbc.rs.
+through cantools, for the cross-checks in tests/it/protocol_dbc.rs.
 
 stdin:  {"dbc": PATH, "frames": [{"id": INT, "data": HEX}, ...]}
 stdout: {"messages": [{"id", "name", "length", "cycle_time_ms"}, ...],

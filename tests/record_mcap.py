@@ -1,6 +1,6 @@
 """Independent reader of a phonotaxis recording (issue 15), with Python's
 `mcap` package: prints one JSON object with what it found, for
-tests/record_mcap_python.rs to compare against the Rust side.
+tests/it/record_mcap_python.rs to compare against the Rust side.
 
 Checks done here: the summary's statistics agree with a full scan, every
 JSON message parses and its `timestamp` (where present) equals its log

@@ -1,5 +1,5 @@
 """Two CiA 402 wheel drives built on the Python `canopen` package (pinned in
-scripts/setup's venv), for tests/protocol_cia402_peer.rs.
+scripts/setup's venv), for tests/it/protocol_cia402_peer.rs.
 
 Nobody here wrote the parts that matter: canopen's LocalNode holds the
 object dictionary read from tests/canopen/cia402_drive.eds, its SdoServer

@@ -1,5 +1,5 @@
 //! Shared by the tests against the Python `canopen` drives
-//! (tests/protocol_cia402_peer.rs on a pipe, tests/hil_cia402_peer.rs on
+//! (tests/it/protocol_cia402_peer.rs on a pipe, tests/hil_cia402_peer.rs on
 //! vcan0): what a drive's dictionary must hold once the daemon configured
 //! it, as tests/canopen/cia402_peer.py reports it per node.
 
