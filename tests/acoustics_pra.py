@@ -1,4 +1,4 @@
-"""Issue 17: the simulator's reverberant rendering against pyroomacoustics.
+"""The simulator's reverberant rendering against pyroomacoustics.
 
 Reads a job (JSON, argv[1]) written by tests/it/acoustics_pra_peer.rs: the
 room, the speaker, microphone pairs and, per pair, our rendering (raw

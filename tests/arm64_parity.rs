@@ -1,4 +1,4 @@
-//! The arm64 build against the x86-64 build (issue 18): the same commands
+//! The arm64 build against the x86-64 build: the same commands
 //! on the same inputs give the same answers, within stated tolerances.
 //!
 //! Runs on the x86-64 host: this test's own `phonotaxis` binary against the
@@ -98,7 +98,7 @@ fn same_json(a: &Value, b: &Value, path: &str, tol: &dyn Fn(&str) -> f64) {
 
 #[test]
 #[ignore = "needs the aarch64 build and qemu-aarch64: scripts/test-arm64 runs it"]
-fn issue_18_analyze_poles_json_is_the_same_on_arm64() {
+fn analyze_poles_json_is_the_same_on_arm64() {
     let _ = IGNORED;
     let (x86, arm) = both(&["analyze", "poles", "--json"]);
     let a: Value = serde_json::from_str(&success(&x86, "x86-64")).expect("JSON");
@@ -108,7 +108,7 @@ fn issue_18_analyze_poles_json_is_the_same_on_arm64() {
 
 #[test]
 #[ignore = "needs the aarch64 build and qemu-aarch64: scripts/test-arm64 runs it"]
-fn issue_18_localize_grid_is_the_same_on_arm64() {
+fn localize_grid_is_the_same_on_arm64() {
     let dir = tempfile::tempdir().expect("tempdir");
     let spec = WavSpec {
         sample_rate_hz: FS,
@@ -151,7 +151,7 @@ fn issue_18_localize_grid_is_the_same_on_arm64() {
 
 #[test]
 #[ignore = "needs the aarch64 build and qemu-aarch64: scripts/test-arm64 runs it"]
-fn issue_18_check_config_answers_the_same_on_arm64() {
+fn check_config_answers_the_same_on_arm64() {
     let dir = tempfile::tempdir().expect("tempdir");
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "[localizer]\nhop_samples = 0\n").expect("write");

@@ -1,4 +1,4 @@
-//! Issue 14 on vcan0 in the VM rig: the real `phonotaxis run` as CANopen
+//! The CANopen CiA 402 profile on vcan0 in the VM rig: the real `phonotaxis run` as CANopen
 //! master of CiA 402 drives, timed and checked from a `candump -L` of the
 //! bus that the Python `canopen` package decodes
 //! (tests/canopen/cia402_peer.py `--decode`: the log replayed through the

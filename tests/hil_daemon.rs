@@ -1,12 +1,12 @@
 //! The HIL suite proper: the real `phonotaxis run` on vcan0 and the
 //! Loopback capture device, against `phonotaxis sim-node` playing the
-//! robot's hardware on vcan0 and the Loopback playback device (issue 6,
-//! cases a–h; issue 13: the same cases on the `odrive` profile, estop then
-//! start, the drivers' watchdog, bus-off and an interface that goes down).
+//! robot's hardware on vcan0 and the Loopback playback device (cases
+//! a–h, and the same cases on the `odrive` profile, estop then start, the
+//! drivers' watchdog, bus-off and an interface that goes down).
 //!
 //! Profiles: [`Profile::Phonotaxis`] (the default), [`Profile::Odrive`]
 //! (`[can] profile = "odrive"`: sim-node emulates two ODrive CAN Simple
-//! axes) and [`Profile::Cia402`] (issue 14: two emulated CANopen CiA 402
+//! axes) and [`Profile::Cia402`] (two emulated CANopen CiA 402
 //! drives, booted over NMT and SDO by the daemon). The cases that exercise
 //! the drive link run on all three: reach the speaker, estop then start,
 //! the watchdog, SIGTERM; on cia402 also heartbeat loss and garbage.
@@ -320,7 +320,7 @@ fn bus(rig: &Rig) -> String {
 
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
-fn k_issue_13_bus_off_faults_a_warning_does_not_hide_it_and_a_restart_recovers() {
+fn k_bus_off_faults_a_warning_does_not_hide_it_and_a_restart_recovers() {
     let mut rig = Rig::start("table2-none-p1-s45", false);
     rig.start_robot();
     rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
@@ -357,7 +357,7 @@ fn ip_link(state: &str) {
 
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
-fn l_issue_13_interface_down_faults_and_up_reopens() {
+fn l_interface_down_faults_and_up_reopens() {
     let mut rig = Rig::start("table2-none-p1-s45", false);
     rig.start_robot();
     rig.wait(20.0, "the wheels turn", || moving(&rig.node()));
@@ -385,7 +385,7 @@ fn l_issue_13_interface_down_faults_and_up_reopens() {
 
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
-fn m_issue_13_the_receive_socket_subscribes_to_the_recommended_error_mask() {
+fn m_the_receive_socket_subscribes_to_the_recommended_error_mask() {
     let rx = phonotaxis::daemon::can_socket::open_rx(&can_iface(), &[], Duration::from_millis(50))
         .expect("open the receive socket");
     assert_eq!(

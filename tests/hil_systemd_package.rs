@@ -1,4 +1,4 @@
-//! The Debian package on a systemd machine (issue 7), in the VM rig booted
+//! The Debian package on a systemd machine, in the VM rig booted
 //! with systemd as init (`scripts/hil --systemd`): `dpkg -i` of the .deb that
 //! `scripts/package` built, then the hardened `phonotaxis.service` against
 //! vcan0 and the snd-aloop Loopback card.

@@ -1,4 +1,4 @@
-//! The Debian package's contents (issue 7), checked with dpkg-deb on the
+//! The Debian package's contents, checked with dpkg-deb on the
 //! .deb that `scripts/package` built: file list, owners and modes,
 //! conffiles, maintainer scripts, dependencies, and that the packaged files
 //! are the source tree's.

@@ -1,4 +1,4 @@
-//! The arm64 Debian package (issue 18) against the amd64 one: the same
+//! The arm64 Debian package against the amd64 one: the same
 //! files with the same owners and modes, the same conffiles, maintainer
 //! scripts and unit, the library dependencies of the arm64 binary, and an
 //! aarch64 binary that runs (in qemu-aarch64) on the packaged config.
@@ -65,7 +65,7 @@ fn names(depends: &str) -> Vec<String> {
 
 #[test]
 #[ignore = "needs both .debs: scripts/package and scripts/package --arch arm64"]
-fn issue_18_arm64_deb_has_the_amd64_files_modes_and_owners() {
+fn arm64_deb_has_the_amd64_files_modes_and_owners() {
     let _ = IGNORED;
     let (amd, arm) = (deb(), arm64_deb());
     assert!(
@@ -88,7 +88,7 @@ fn issue_18_arm64_deb_has_the_amd64_files_modes_and_owners() {
 
 #[test]
 #[ignore = "needs both .debs: scripts/package and scripts/package --arch arm64"]
-fn issue_18_arm64_deb_control_fields_and_library_dependencies() {
+fn arm64_deb_control_fields_and_library_dependencies() {
     let (amd, arm) = (deb(), arm64_deb());
     assert_eq!(field(&arm, "Architecture"), "arm64");
     assert_eq!(field(&amd, "Architecture"), "amd64");
@@ -118,7 +118,7 @@ fn issue_18_arm64_deb_control_fields_and_library_dependencies() {
 
 #[test]
 #[ignore = "needs both .debs: scripts/package and scripts/package --arch arm64"]
-fn issue_18_arm64_deb_ships_the_same_scripts_unit_and_an_aarch64_binary() {
+fn arm64_deb_ships_the_same_scripts_unit_and_an_aarch64_binary() {
     let (amd, arm) = (deb(), arm64_deb());
     let (ca, cb) = (
         tempfile::tempdir().expect("tmp"),

@@ -1,4 +1,4 @@
-"""Independent reader of a phonotaxis recording (issue 15), with Python's
+"""Independent reader of a phonotaxis recording, with Python's
 `mcap` package: prints one JSON object with what it found, for
 tests/it/record_mcap_python.rs to compare against the Rust side.
 

@@ -381,7 +381,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_negative_values_parse_as_written() {
+    fn negative_values_parse_as_written() {
         let c =
             Cli::try_parse_from(["ctl", "set", "localizer.reference_level_db", "-23.5"]).unwrap();
         let CtlCommand::Set { key, value } = c.cmd else {
@@ -394,7 +394,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_a_closed_stdout_is_no_error_for_the_printer() {
+    fn a_closed_stdout_is_no_error_for_the_printer() {
         struct Closed;
         impl Write for Closed {
             fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {

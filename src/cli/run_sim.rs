@@ -213,7 +213,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn issue_11_exit_on_arrival_is_0_only_when_settled() {
+    fn exit_on_arrival_is_0_only_when_settled() {
         assert_eq!(exit_code(true, Some(Outcome::Success)), ExitCode::SUCCESS);
         assert_eq!(exit_code(true, Some(Outcome::Collision)), ExitCode::FAILURE);
         assert_eq!(exit_code(true, Some(Outcome::Timeout)), ExitCode::FAILURE);

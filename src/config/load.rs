@@ -196,7 +196,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn issue_13_a_fifo_or_directory_is_refused_at_once() {
+    fn a_fifo_or_directory_is_refused_at_once() {
         let dir = tempfile::tempdir().unwrap();
         let fifo = dir.path().join("fifo.toml");
         let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();

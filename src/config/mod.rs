@@ -146,7 +146,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_a_partial_file_never_falls_back_to_the_paper_controller() {
+    fn a_partial_file_never_falls_back_to_the_paper_controller() {
         // The trap this closes: a file holding only the robot's CAN wiring,
         // or one pilot sub-table without its switch, used to get the
         // paper's pilot (every improvement off), which drives into the
@@ -173,7 +173,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_the_paper_file_is_the_paper_without_governor() {
+    fn the_paper_file_is_the_paper_without_governor() {
         let text = include_str!("../../config/paper.toml");
         let c = Config::from_toml(text, "config/paper.toml").unwrap();
         assert_eq!(c, Config::paper());
@@ -181,7 +181,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_a_bad_safety_value_in_the_file_is_named_with_its_line() {
+    fn a_bad_safety_value_in_the_file_is_named_with_its_line() {
         let e = Config::from_toml("[safety]\nmargin_m = 0.9\n", "t.toml")
             .unwrap_err()
             .to_string();

@@ -68,7 +68,7 @@ fn run(silent: bool) -> (Result<Duration, BootError>, usize) {
 }
 
 #[test]
-fn issue_14_the_can_thread_boots_both_emulated_drives() {
+fn the_can_thread_boots_both_emulated_drives() {
     let (r, seen) = run(false);
     let d = r.unwrap();
     assert!(d < Duration::from_secs(1), "{d:?}");
@@ -76,7 +76,7 @@ fn issue_14_the_can_thread_boots_both_emulated_drives() {
 }
 
 #[test]
-fn issue_14_a_silent_bus_fails_the_boot_naming_the_node() {
+fn a_silent_bus_fails_the_boot_naming_the_node() {
     let (r, _) = run(true);
     let e = r.unwrap_err().to_string();
     assert_eq!(

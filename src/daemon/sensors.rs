@@ -350,7 +350,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_a_repeated_alive_counter_does_not_refresh_the_data() {
+    fn a_repeated_alive_counter_does_not_refresh_the_data() {
         let (mut hub, dev) = hub();
         let ms = |n: u64| Time::from_nanos(n * 1_000_000);
         let enc = dev.encode_encoder(Side::Left, 1.0, 2.0, 7).unwrap();
@@ -386,7 +386,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_odrive_frames_without_counters_always_refresh() {
+    fn odrive_frames_without_counters_always_refresh() {
         let c = CanConfig {
             profile: crate::protocol::can::ProfileKind::Odrive,
             ..CanConfig::default()
@@ -400,7 +400,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_a_warning_frame_after_bus_off_keeps_bus_off() {
+    fn a_warning_frame_after_bus_off_keeps_bus_off() {
         use crate::protocol::can::errframe as ef;
         let (mut hub, _) = hub();
         let err = |classes: u32, d1: u8| Frame {

@@ -588,7 +588,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_safety_keys_are_live_and_validated() {
+    fn safety_keys_are_live_and_validated() {
         let c = Config::default();
         let new = set(&c, "safety.margin_m", json!(0.08)).unwrap();
         assert_eq!(new.safety.margin_m, 0.08);
@@ -616,7 +616,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_12_map_keys_are_live_and_validated() {
+    fn map_keys_are_live_and_validated() {
         let c = Config::default();
         assert!(is_live("map.decay_time_s"));
         let new = set(&c, "map.decay_time_s", json!(12.0)).unwrap();
@@ -666,7 +666,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_save_writes_only_tuned_keys() {
+    fn save_writes_only_tuned_keys() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.toml");
         // The file was edited (can.interface) but not reloaded.
@@ -684,7 +684,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_save_ignores_a_planted_temp_file_and_cleans_stale_ones() {
+    fn save_ignores_a_planted_temp_file_and_cleans_stale_ones() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.toml");
         std::fs::write(&path, "[controller]\nk_v = 5.0\n").unwrap();
@@ -715,7 +715,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_save_writes_through_a_symlinked_config() {
+    fn save_writes_through_a_symlinked_config() {
         let dir = tempfile::tempdir().unwrap();
         let real_dir = dir.path().join("real");
         std::fs::create_dir(&real_dir).unwrap();

@@ -37,7 +37,7 @@
 //! reverberant room, where Faller and Merimaa's absolute thresholds near 1
 //! would reject everything. At the default 5 sigmas (the coherence is the
 //! maximum over about 90 lags) independent noise passes in fewer than one
-//! hop in ten thousand (`tests/localize_gate.rs`).
+//! hop in ten thousand (`tests/it/localize_gate.rs`).
 //!
 //! Invariants: the first failing rule, in that order, is the reason given;
 //! NaN levels or coherences fail their rule.

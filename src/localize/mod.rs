@@ -29,7 +29,7 @@
 //!
 //! Invariants: no I/O, no clock, no locks; every buffer is allocated in
 //! [`Localizer::new`] and the push path allocates nothing (proved by
-//! `tests/localize_alloc.rs`); every number in an [`Estimate`] is finite.
+//! `tests/it/localize_alloc.rs`); every number in an [`Estimate`] is finite.
 //! Latency: an estimate describes the frame centred at [`Estimate::t`],
 //! `frame_samples/2` samples before the newest sample it used; the averaged
 //! spectra remember the last `averaging_s` (0.1 s) on top of that, and

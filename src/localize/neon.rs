@@ -45,7 +45,7 @@ mod tests {
     use crate::acoustics::signal::white_noise;
 
     #[test]
-    fn issue_18_neon_sum8_is_the_portable_sum_bit_for_bit() {
+    fn neon_sum8_is_the_portable_sum_bit_for_bit() {
         for n in [0, 1, 7, 8, 9, 15, 16, 422, 423, 1000] {
             let mut x = white_noise(n as u64 + 1, n, 1.0);
             // Powers: non-negative and of very different sizes, as the

@@ -13,7 +13,7 @@
 //! peak just as sharp, so [`super::gcc_phat`] starts from the parabola's
 //! vertex and adds one Newton step on the derivative of the band-limited
 //! correlation, summed over the band bins, which removes that bias
-//! (`tests/localize_grid.rs` checks a fractional-delay grid to 0.02 sample).
+//! (`tests/it/localize_grid.rs` checks a fractional-delay grid to 0.02 sample).
 //!
 //! Invariants: total on any input, NaN included (a NaN never wins the
 //! comparison); a peak on the first or last searched lag is reported as not

@@ -211,14 +211,14 @@ fn compare(itd: f64, snr_db: f64, seed: u64, hops: usize) {
 }
 
 #[test]
-fn issue_18_simd_hop_matches_scalar_reference_at_high_snr() {
+fn simd_hop_matches_scalar_reference_at_high_snr() {
     for (i, itd) in [-31.7, -8.25, 0.0, 3.4, 17.9, 40.5].into_iter().enumerate() {
         compare(itd, 30.0, 11 + i as u64, 4);
     }
 }
 
 #[test]
-fn issue_18_simd_hop_matches_scalar_reference_in_noise() {
+fn simd_hop_matches_scalar_reference_in_noise() {
     for (i, itd) in [-12.3, 6.6].into_iter().enumerate() {
         compare(itd, 0.0, 31 + i as u64, 6);
     }

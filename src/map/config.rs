@@ -158,7 +158,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_12_out_of_range_and_non_finite_map_values_are_named() {
+    fn out_of_range_and_non_finite_map_values_are_named() {
         let c = MapConfig {
             cell_m: 0.5,
             free_logodds: f64::NAN,

@@ -42,7 +42,7 @@
 //! Invariants: the grid is allocated at construction (116 480 B:
 //! [`grid::GRID_CELLS`]²·4 bytes of log-odds, a row clock and the occupied
 //! bits in both axis orders); nothing here allocates afterwards
-//! (tests/map_alloc.rs); pure, no clock, no I/O.
+//! (tests/it/map_alloc.rs); pure, no clock, no I/O.
 
 mod bits;
 mod config;

@@ -126,7 +126,7 @@ fn face_map(p: &MapParams) -> ObstacleMap {
 }
 
 #[test]
-fn issue_12_unknown_cells_beside_a_seen_face_are_guarded() {
+fn unknown_cells_beside_a_seen_face_are_guarded() {
     let p = params();
     let m = face_map(&p);
     let o = OdomPose::default();

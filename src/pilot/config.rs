@@ -440,7 +440,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn issue_11_defaults_are_on_and_valid_paper_switches_everything_off() {
+    fn defaults_are_on_and_valid_paper_switches_everything_off() {
         let d = PilotConfig::default();
         assert!(d.memory.enabled && d.front_back.enabled && d.search.enabled);
         assert!(d.steer.enabled && d.scan.enabled && d.approach.enabled);

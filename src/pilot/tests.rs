@@ -361,7 +361,7 @@ fn drive_at_wall(cfg: &Config, wall_m: f64) -> (f64, u64) {
 }
 
 #[test]
-fn issue_11_the_governor_stops_the_paper_controller_before_a_wall() {
+fn the_governor_stops_the_paper_controller_before_a_wall() {
     // Without the governor the paper's controller drives into the wall (its
     // obstacle terms are too weak to stop it in time: docs/controller.md).
     let paper = Config::paper();
@@ -386,7 +386,7 @@ fn issue_11_the_governor_stops_the_paper_controller_before_a_wall() {
 }
 
 #[test]
-fn issue_11_the_governed_setpoint_is_written_back_into_the_model() {
+fn the_governed_setpoint_is_written_back_into_the_model() {
     let cfg = Config {
         safety: crate::safety::SafetyConfig::default(),
         ..Config::paper()

@@ -335,7 +335,7 @@ mod tests {
     /// Every topic the shipped Foxglove layout shows is one we record, and
     /// every message field it plots is one we write.
     #[test]
-    fn issue_15_the_foxglove_layout_names_recorded_topics_and_fields() {
+    fn the_foxglove_layout_names_recorded_topics_and_fields() {
         let layout: Value =
             serde_json::from_str(include_str!("../../config/foxglove/phonotaxis.json"))
                 .expect("layout is JSON");

@@ -11,7 +11,7 @@
 //! mirror and brings `binrw`, `lz4`/`zstd` (C code) for chunk compression
 //! the recorder does not need (audio is compressed by
 //! `record::audio_codec`); an unchunked writer is ~150 lines. Python's
-//! `mcap` reads the files in tests/record_mcap_python.rs.
+//! `mcap` reads the files in tests/it/record_mcap_python.rs.
 //!
 //! Invariants: every message refers to a channel written before it; the
 //! writer reports every I/O error to its caller and writes nothing after

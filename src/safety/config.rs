@@ -103,7 +103,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_out_of_range_and_non_finite_values_are_named() {
+    fn out_of_range_and_non_finite_values_are_named() {
         let c = SafetyConfig {
             decel_mps2: f64::NAN,
             margin_m: -0.1,

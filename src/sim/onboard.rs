@@ -303,7 +303,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_lockstep_arms_at_t0_like_autostart_and_faults_on_stale_infrared() {
+    fn lockstep_arms_at_t0_like_autostart_and_faults_on_stale_infrared() {
         let mut o = onboard(&Config::default());
         let m = Measurements {
             ir: clear_ir(Time::ZERO),
@@ -322,7 +322,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_a_lockstep_tick_and_a_daemon_tick_give_the_same_setpoints() {
+    fn a_lockstep_tick_and_a_daemon_tick_give_the_same_setpoints() {
         // The daemon's control thread ticks the core on the snapshot its CAN
         // receive thread built; the lockstep onboard builds the snapshot from
         // the simulated sensors. Same inputs, same core: same setpoints.

@@ -195,7 +195,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_sim_node_plays_odrive_axes_arm_drive_watchdog() {
+    fn sim_node_plays_odrive_axes_arm_drive_watchdog() {
         let (mut n, mut host) = odrive_node();
         let heard = drive(&mut n, 0, 200, |_| Vec::new());
         // Heartbeats (idle) and encoder estimates from both axes.

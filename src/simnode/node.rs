@@ -366,7 +366,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_11_body_driven_at_the_speaker_stops_at_contact_in_the_node() {
+    fn body_driven_at_the_speaker_stops_at_contact_in_the_node() {
         let cfg = Config::default();
         let mut sc = Scenario::builtin("empty-room").unwrap();
         sc.speaker.position_m = [1.0, 2.0];

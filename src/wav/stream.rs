@@ -711,7 +711,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_19_truncated_data_gives_every_complete_frame_then_the_error() {
+    fn truncated_data_gives_every_complete_frame_then_the_error() {
         for enc in ENCODINGS {
             let full = wav_bytes(enc, 100);
             let frame = 2 * enc.bytes();

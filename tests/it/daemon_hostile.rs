@@ -567,13 +567,14 @@ fn estop_is_obeyed_in_the_shutdown_ramp_and_sighup_never_delays_it() {
             // the source at once, so the stop ramp starts from cruising
             // speed; the shipped pilot's look-round and weave can leave the
             // wheels slow at SIGTERM and the ramp too short to be seen. A
-            // gentle ramp (1-2 s) on top, so the test sees "stopping"
+            // gentle ramp (2-4 s) on top, so the test sees "stopping"
             // however loaded the machine is.
-            // The sensor timeouts of daemon_support's CONFIG: this daemon
-            // shares the cores with the in-process daemons of the other
-            // tests, and a stale-sensor fault would end the run without a
-            // ramp.
-            "[control]\nrt_priority = 0\nlock_memory = false\nir_timeout_s = 0.5\nencoder_timeout_s = 0.5\nheartbeat_timeout_s = 1.0\n[controller]\nstop_decel_radps2 = 2.0\n[socket]\npath = \"{}\"\n{}",
+            // Sensor timeouts four times daemon_support's CONFIG: this
+            // daemon shares the two cores with every other integration test
+            // (one crate, so the simulations too), and a stale-sensor fault
+            // would end the run without a ramp (seen once in five runs of
+            // the whole crate at 0.5 s).
+            "[control]\nrt_priority = 0\nlock_memory = false\nir_timeout_s = 2.0\nencoder_timeout_s = 2.0\nheartbeat_timeout_s = 4.0\n[controller]\nstop_decel_radps2 = 1.0\n[socket]\npath = \"{}\"\n{}",
             socket.display(),
             paper_pilot_toml()
         ),

@@ -1,5 +1,5 @@
 //! How the CLI tests start the built `phonotaxis` binary: directly, or
-//! through `$PHONOTAXIS_RUNNER` when it is set (issue 18).
+//! through `$PHONOTAXIS_RUNNER` when it is set.
 //!
 //! Cross-built tests (`cargo test --target aarch64-unknown-linux-gnu`) run
 //! in qemu-aarch64 (cargo's runner, .cargo/config.toml), and so would every

@@ -501,7 +501,7 @@ mod tests {
     const BOOT: &str = "[controller]\nk_v = 5.0\n";
 
     #[test]
-    fn issue_13_reload_keeps_restart_only_keys() {
+    fn reload_keeps_restart_only_keys() {
         let mut rig = Rig::new(BOOT, Config::clone);
         let before = CoreConfig::from_config(&rig.hub.config()).unwrap();
         rig.rewrite(
@@ -528,7 +528,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_reload_copies_pilot_and_keeps_overrides_and_calibration() {
+    fn reload_copies_pilot_and_keeps_overrides_and_calibration() {
         // As `run --sim --socket … --autostart` does: overrides and a
         // calibrated reference level that the file does not have.
         let rig = Rig::new(BOOT, |f| {
@@ -553,7 +553,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_reload_refuses_an_empty_file_and_defers_geometry() {
+    fn reload_refuses_an_empty_file_and_defers_geometry() {
         let rig = Rig::new(
             "[robot]\nmass_kg = 9.0\n[controller]\nk_v = 4.0\n",
             Config::clone,
@@ -573,7 +573,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_save_after_reload_keeps_file_edits() {
+    fn save_after_reload_keeps_file_edits() {
         let rig = Rig::new(BOOT, |f| {
             let mut c = f.clone();
             c.daemon.autostart = true;

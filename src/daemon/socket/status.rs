@@ -166,7 +166,7 @@ mod tests {
     use crate::safety::SafetyStatus;
 
     #[test]
-    fn issue_11_status_and_telemetry_show_the_governor() {
+    fn status_and_telemetry_show_the_governor() {
         let s = ControlStatus {
             safety: SafetyStatus {
                 enabled: true,

@@ -199,7 +199,7 @@ fn assert_finite(t: &SourceTrack) {
 }
 
 #[test]
-fn issue_17_pass_by_range_within_15_percent_without_level() {
+fn pass_by_range_within_15_percent_without_level() {
     for seed in SEEDS {
         let (t, room, end) = pass_by_run(Level::Absent, seed);
         let e = t.estimate().unwrap();
@@ -219,7 +219,7 @@ fn issue_17_pass_by_range_within_15_percent_without_level() {
 }
 
 #[test]
-fn issue_17_reverberant_level_does_not_drag_the_range_at_low_coherence() {
+fn reverberant_level_does_not_drag_the_range_at_low_coherence() {
     for seed in SEEDS {
         let (t, room, end) = pass_by_run(Level::Reverberant { coherence: 0.3 }, seed);
         let err = range_error(&t, &room, &end);
@@ -236,7 +236,7 @@ fn issue_17_reverberant_level_does_not_drag_the_range_at_low_coherence() {
 }
 
 #[test]
-fn issue_17_trusted_biased_level_sets_the_prior_but_bearings_overrule_it() {
+fn trusted_biased_level_sets_the_prior_but_bearings_overrule_it() {
     // The contrast to the test above: the same 0.3x level, but claimed at
     // coherence 1, sets the range at initialisation (at coherence 0.3 it
     // hardly does); over the pass the bearings still win, because the
@@ -263,7 +263,7 @@ fn issue_17_trusted_biased_level_sets_the_prior_but_bearings_overrule_it() {
 }
 
 #[test]
-fn issue_17_arc_range_within_15_percent() {
+fn arc_range_within_15_percent() {
     for seed in SEEDS {
         let room = Room::at(3.0, 1.5, Level::Reverberant { coherence: 0.3 });
         let mut t = tracker(seed);
@@ -278,7 +278,7 @@ fn issue_17_arc_range_within_15_percent() {
 }
 
 #[test]
-fn issue_17_straight_at_the_source_needs_the_level() {
+fn straight_at_the_source_needs_the_level() {
     // 1.5 m straight at a source 3 m ahead.
     let cfg = SourceTrackConfig::default();
     let coherence = 0.97;
@@ -328,7 +328,7 @@ fn issue_17_straight_at_the_source_needs_the_level() {
 }
 
 #[test]
-fn issue_17_turn_resolves_front_back() {
+fn turn_resolves_front_back() {
     // A source behind-left (true bearing 162°, heard as 18°) and, as the
     // control, its mirror image in front (heard the same). 20 hops standing,
     // then a 90° left turn on the spot.
@@ -358,7 +358,7 @@ fn issue_17_turn_resolves_front_back() {
 }
 
 #[test]
-fn issue_17_estimate_survives_blocked_sound_in_odometry_frame() {
+fn estimate_survives_blocked_sound_in_odometry_frame() {
     let (mut t, room, end) = pass_by_run(Level::Absent, 7);
     let e0 = t.estimate().unwrap();
     let snapshot = t.particles.clone();
@@ -439,7 +439,7 @@ fn bad_observations(good: Observation) -> Vec<Observation> {
 }
 
 #[test]
-fn issue_17_nan_inputs_are_counted_and_ignored() {
+fn nan_inputs_are_counted_and_ignored() {
     let room = Room::at(3.0, 1.0, Level::Unbiased { coherence: 0.9 });
     let mut noise = Noise::new(3);
     // Before the first good hop: nothing initialises.
@@ -470,7 +470,7 @@ fn issue_17_nan_inputs_are_counted_and_ignored() {
 }
 
 #[test]
-fn issue_17_extreme_finite_inputs_keep_the_state_finite() {
+fn extreme_finite_inputs_keep_the_state_finite() {
     let room = Room::at(3.0, 1.0, Level::Unbiased { coherence: 0.9 });
     let mut noise = Noise::new(4);
     let mut t = tracker(4);
@@ -494,7 +494,7 @@ fn issue_17_extreme_finite_inputs_keep_the_state_finite() {
 }
 
 #[test]
-fn issue_17_first_hop_reflection_does_not_seed_the_cloud() {
+fn first_hop_reflection_does_not_seed_the_cloud() {
     for seed in SEEDS {
         let (room, mut poses) = pass_by(Level::Absent);
         let mut t = tracker(seed);
@@ -523,7 +523,7 @@ fn issue_17_first_hop_reflection_does_not_seed_the_cloud() {
 }
 
 #[test]
-fn issue_17_burst_of_reflections_is_recovered() {
+fn burst_of_reflections_is_recovered() {
     for seed in SEEDS {
         let (room, mut poses) = pass_by(Level::Absent);
         let mut t = tracker(seed);
@@ -544,7 +544,7 @@ fn issue_17_burst_of_reflections_is_recovered() {
 }
 
 #[test]
-fn issue_17_deterministic_for_a_seed() {
+fn deterministic_for_a_seed() {
     let run = |seed: u64| {
         let (room, poses) = pass_by(Level::Reverberant { coherence: 0.5 });
         let mut t = tracker(seed);

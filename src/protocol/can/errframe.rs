@@ -317,7 +317,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_only_a_recovery_leaves_bus_off() {
+    fn only_a_recovery_leaves_bus_off() {
         let warn = classify(&err(
             CAN_ERR_CRTL,
             [0, CAN_ERR_CRTL_TX_WARNING, 0, 0, 0, 0, 0, 0],

@@ -326,7 +326,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_eight_byte_commands_from_odrive_tools_decode() {
+    fn eight_byte_commands_from_odrive_tools_decode() {
         // ODrive's DBC declares Set_Axis_State (and every command) with 8
         // bytes; cantools and python-can users send exactly that.
         let mut f = encode_axis_state(1, AXIS_STATE_CLOSED_LOOP);
@@ -340,7 +340,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_heartbeat_with_an_unknown_axis_state_decodes() {
+    fn heartbeat_with_an_unknown_axis_state_decodes() {
         let m = HeartbeatMsg {
             axis_error: 0,
             axis_state: AXIS_STATE_MAX + 5,

@@ -638,7 +638,7 @@ mod tests {
     }
 
     #[test]
-    fn issue_13_indexed_keys_are_valid() {
+    fn indexed_keys_are_valid() {
         for ok in ["robot.ir_sensors[0].alpha", "a[12][3].b", "x.y[7]"] {
             assert!(valid_key(ok), "{ok}");
             let line = format!(r#"{{"cmd":"set","key":"{ok}","value":1}}"#);

@@ -8,7 +8,7 @@ fn params() -> RandomParams {
 }
 
 #[test]
-fn issue_12_every_class_gives_valid_solvable_layouts_of_its_kind() {
+fn every_class_gives_valid_solvable_layouts_of_its_kind() {
     let p = params();
     for class in RandomClass::ALL {
         for index in 0..12 {
@@ -41,7 +41,7 @@ fn issue_12_every_class_gives_valid_solvable_layouts_of_its_kind() {
 }
 
 #[test]
-fn issue_12_class_layouts_are_deterministic_per_seed_and_index() {
+fn class_layouts_are_deterministic_per_seed_and_index() {
     let p = params();
     for class in RandomClass::ALL {
         let a = class_scenario(class, 3, 7, &p, 0.5).unwrap();
@@ -51,7 +51,7 @@ fn issue_12_class_layouts_are_deterministic_per_seed_and_index() {
 }
 
 #[test]
-fn issue_12_an_unknown_class_and_impossible_constraints_are_named() {
+fn an_unknown_class_and_impossible_constraints_are_named() {
     let e = "spiral".parse::<RandomClass>().unwrap_err();
     assert!(e.to_string().contains("spiral") && e.to_string().contains("wall-gap"));
     assert_eq!("wall-gap".parse::<RandomClass>(), Ok(RandomClass::WallGap));
