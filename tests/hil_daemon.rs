@@ -23,7 +23,7 @@ mod venv;
 
 use hil_support::rig::{Capture, Profile, Rig, is_zero, moving, run_ok};
 use hil_support::{Candump, can_iface, out_dir};
-use phonotaxis::protocol::can::{CAN_ERR_FLAG, Mode, errframe as ef};
+use phonotaxis::protocol::can::{CAN_ERR_FLAG, WireMode, errframe as ef};
 use socketcan::{CanSocket, Socket};
 use std::path::Path;
 use std::process::Command;
@@ -156,7 +156,7 @@ fn sigterm_leaves_zero(profile: Profile) {
     let frames = cap.since(t);
     let last = frames.last().expect("frames after SIGTERM");
     assert!(is_zero(last), "the last setpoint is zero: {:?}", last.1);
-    assert_ne!(last.1, Mode::Velocity, "the drivers are left disarmed");
+    assert_ne!(last.1, WireMode::Velocity, "the drivers are left disarmed");
     rig.wait(10.0, "the drives stop", || !moving(&rig.node()));
 }
 
@@ -193,7 +193,7 @@ fn estop_then_start(profile: Profile) {
     let first = cap
         .since(t)
         .iter()
-        .find(|f| f.1 == Mode::Estop)
+        .find(|f| f.1 == WireMode::Estop)
         .map(|f| f.0)
         .expect("the estop reached the bus");
     let after = cap.since(first);

@@ -36,7 +36,7 @@ mod packaging_support;
 
 use phonotaxis::protocol::can::phonotaxis::decode_setpoint;
 use phonotaxis::protocol::can::{
-    DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Mode, Side,
+    DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Side, WireMode,
 };
 use serde_json::Value as Json;
 use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
@@ -314,7 +314,7 @@ impl Drop for Nodes {
 #[derive(Debug, Clone, Copy)]
 struct Seen {
     at: Instant,
-    mode: Mode,
+    mode: WireMode,
     left_radps: f64,
     right_radps: f64,
 }
@@ -528,9 +528,9 @@ fn systemctl_stop_leaves_zero_setpoints_on_the_bus() {
     assert!(
         before
             .iter()
-            .all(|f| f.mode == Mode::Disarmed && f.left_radps == 0.0 && f.right_radps == 0.0),
+            .all(|f| f.mode == WireMode::Disarmed && f.left_radps == 0.0 && f.right_radps == 0.0),
         "the daemon moved the wheels before `start`: {:?}",
-        before.iter().find(|f| f.mode != Mode::Disarmed)
+        before.iter().find(|f| f.mode != WireMode::Disarmed)
     );
     ctl_ok(&["start"]);
     // Armed, with the obstacle on the left: the wheels turn.
@@ -538,7 +538,7 @@ fn systemctl_stop_leaves_zero_setpoints_on_the_bus() {
         capture
             .seen()
             .iter()
-            .any(|f| f.mode == Mode::Velocity && (f.left_radps != 0.0 || f.right_radps != 0.0))
+            .any(|f| f.mode == WireMode::Velocity && (f.left_radps != 0.0 || f.right_radps != 0.0))
             .then_some(())
     });
     let stop_at = Instant::now();
@@ -559,7 +559,7 @@ fn systemctl_stop_leaves_zero_setpoints_on_the_bus() {
     );
     assert_ne!(
         last.mode,
-        Mode::Velocity,
+        WireMode::Velocity,
         "the last setpoint still arms the drivers"
     );
     // It stopped on its own (SIGTERM handled, exit 0), not by SIGKILL.

@@ -24,7 +24,7 @@
 //! Invariants: weights stay in [0, 1]; no allocation.
 
 use super::config::Params;
-use super::model::Drive;
+use super::model::ModelDrive;
 use std::f64::consts::{PI, TAU};
 
 /// The sound estimate handed to the controller.
@@ -108,7 +108,7 @@ fn toward(w: f64, target: f64, step: f64) -> f64 {
 impl SoundFade {
     /// Advances the fade by `dt_s` and returns the sound part of the drive
     /// for this step. `s` must not be [`SoundInput::is_malformed`].
-    pub fn update(&mut self, p: &Params, s: &SoundInput, dt_s: f64) -> Drive {
+    pub fn update(&mut self, p: &Params, s: &SoundInput, dt_s: f64) -> ModelDrive {
         let fresh = s.is_fresh(p.ctl.sound_max_age_s);
         if fresh {
             self.bearing_rad = wrap_angle(s.bearing_rad);
@@ -123,7 +123,7 @@ impl SoundFade {
         self.range_weight = toward(r0, if range_fresh { 1.0 } else { 0.0 }, step);
         let wb = 0.5 * (b0 + self.bearing_weight);
         let wr = 0.5 * (r0 + self.range_weight);
-        Drive {
+        ModelDrive {
             yaw_torque_nm: wb * p.ctl.k_phi * self.bearing_rad, // eq. 9: k_φ ψ
             force_n: wr * p.ctl.k_v * self.range_error_m,       // eq. 10: k_v (r_d − r_s)
         }
@@ -137,12 +137,12 @@ impl SoundFade {
 
 /// The sound part of the drive with full weights: what eqs. 9–10 say for
 /// an estimate taken at face value (used by the analysis).
-pub fn instantaneous(p: &Params, s: &SoundInput) -> Drive {
+pub fn instantaneous(p: &Params, s: &SoundInput) -> ModelDrive {
     let fresh = s.is_fresh(p.ctl.sound_max_age_s);
     if !fresh {
-        return Drive::default();
+        return ModelDrive::default();
     }
-    Drive {
+    ModelDrive {
         yaw_torque_nm: p.ctl.k_phi * wrap_angle(s.bearing_rad),
         force_n: s.distance_m.map_or(0.0, |d| {
             p.ctl.k_v * (d.min(p.ctl.sound_range_max_m) - p.ctl.r_s_m)
@@ -236,6 +236,9 @@ mod tests {
         let p = params();
         let d = instantaneous(&p, &SoundInput::fresh(0.1, Some(0.5)));
         assert!((d.yaw_torque_nm - 0.3).abs() < 1e-12 && d.force_n.abs() < 1e-12);
-        assert_eq!(instantaneous(&p, &SoundInput::none()), Drive::default());
+        assert_eq!(
+            instantaneous(&p, &SoundInput::none()),
+            ModelDrive::default()
+        );
     }
 }

@@ -8,7 +8,7 @@
 //!
 //! Algorithm, once per control step of caller-given `dt_s`:
 //! 1. reject malformed input (NaN, ±∞, negative distances, a bad dt): zero
-//!    output, a [`Fault`], and the controller latches in [`Mode::Faulted`]
+//!    output, a [`Fault`], and the controller latches in [`ControllerMode::Faulted`]
 //!    until [`Controller::arm`] or [`Controller::reset`];
 //! 2. the sound terms `k_φ ψ` and `k_v (r_d − r_s)`, faded by the validity
 //!    and age of the estimate ([`fade`]);
@@ -19,7 +19,7 @@
 //!    back into the model state (anti-windup), so the model never runs ahead
 //!    of what the wheels were told.
 //!
-//! Modes: the controller starts [`Mode::Disarmed`] (zero output).
+//! Modes: the controller starts [`ControllerMode::Disarmed`] (zero output).
 //! [`Controller::arm`] → `Running`; [`Controller::command_stop`] →
 //! `Stopping` (both wheels ramp to zero at `stop_decel_radps2`, keeping the
 //! arc), then `Disarmed`; [`Controller::estop`] → `Disarmed` at once, zero
@@ -42,7 +42,7 @@ pub use config::{
     RobotConfig, SensorPose, Side,
 };
 pub use fade::SoundInput;
-pub use model::{Drive, ModelState};
+pub use model::{ModelDrive, ModelState};
 pub use sensors::IrReading;
 
 use fade::SoundFade;
@@ -103,7 +103,7 @@ pub enum Fault {
 
 /// What the controller is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
+pub enum ControllerMode {
     /// Zero output; waits for [`Controller::arm`].
     Disarmed,
     /// Following the sound and avoiding obstacles.
@@ -126,12 +126,12 @@ pub struct Output {
     /// φ̇ of the (limited) reference model, rad/s.
     pub yaw_rate_radps: f64,
     /// Set when this output is zero because of a fault (latched while the
-    /// mode is [`Mode::Faulted`]).
+    /// mode is [`ControllerMode::Faulted`]).
     pub fault: Option<Fault>,
     /// The mode after this step.
-    pub mode: Mode,
+    pub mode: ControllerMode,
     /// Right-hand sides of eqs. 9–10 used in this step.
-    pub drive: Drive,
+    pub drive: ModelDrive,
     /// Weight of the turning term `k_φ ψ`, in [0, 1].
     pub bearing_weight: f64,
     /// Weight of the approach term `k_v (r_d − r_s)`, in [0, 1].
@@ -143,7 +143,7 @@ pub struct Output {
 }
 
 impl Output {
-    fn zero(mode: Mode, fault: Option<Fault>) -> Output {
+    fn zero(mode: ControllerMode, fault: Option<Fault>) -> Output {
         Output {
             wheel_left_radps: 0.0,
             wheel_right_radps: 0.0,
@@ -151,7 +151,7 @@ impl Output {
             yaw_rate_radps: 0.0,
             fault,
             mode,
-            drive: Drive::default(),
+            drive: ModelDrive::default(),
             bearing_weight: 0.0,
             range_weight: 0.0,
             limited: false,
@@ -200,7 +200,7 @@ pub struct Controller {
     wheels: Wheels,
     fade: SoundFade,
     hold: IrHold,
-    mode: Mode,
+    mode: ControllerMode,
     fault: Option<Fault>,
 }
 
@@ -218,7 +218,7 @@ impl Controller {
             wheels: Wheels::default(),
             fade: SoundFade::default(),
             hold: IrHold::default(),
-            mode: Mode::Disarmed,
+            mode: ControllerMode::Disarmed,
             fault: None,
         }
     }
@@ -250,7 +250,7 @@ impl Controller {
     }
 
     /// The current mode.
-    pub fn mode(&self) -> Mode {
+    pub fn mode(&self) -> ControllerMode {
         self.mode
     }
 
@@ -264,19 +264,19 @@ impl Controller {
     /// `Stopping` it resumes from the current motion.
     pub fn arm(&mut self) {
         match self.mode {
-            Mode::Running => {}
-            Mode::Stopping => self.mode = Mode::Running,
-            Mode::Disarmed | Mode::Faulted => {
+            ControllerMode::Running => {}
+            ControllerMode::Stopping => self.mode = ControllerMode::Running,
+            ControllerMode::Disarmed | ControllerMode::Faulted => {
                 self.rest();
-                self.mode = Mode::Running;
+                self.mode = ControllerMode::Running;
             }
         }
     }
 
     /// Decelerates to zero within the acceleration limit, then disarms.
     pub fn command_stop(&mut self) {
-        if self.mode == Mode::Running {
-            self.mode = Mode::Stopping;
+        if self.mode == ControllerMode::Running {
+            self.mode = ControllerMode::Stopping;
         }
     }
 
@@ -286,7 +286,12 @@ impl Controller {
     /// running or stopping, or when not finite.
     pub fn override_wheels(&mut self, wheels_radps: [f64; 2]) {
         let [l, r] = wheels_radps;
-        if !(l.is_finite() && r.is_finite() && matches!(self.mode, Mode::Running | Mode::Stopping))
+        if !(l.is_finite()
+            && r.is_finite()
+            && matches!(
+                self.mode,
+                ControllerMode::Running | ControllerMode::Stopping
+            ))
         {
             return;
         }
@@ -300,7 +305,7 @@ impl Controller {
     /// Emergency stop: zero motion immediately, disarmed.
     pub fn estop(&mut self) {
         self.rest();
-        self.mode = Mode::Disarmed;
+        self.mode = ControllerMode::Disarmed;
     }
 
     /// Back to the state after construction (disarmed, no fault, no holds).
@@ -317,7 +322,7 @@ impl Controller {
 
     fn trip(&mut self, f: Fault) -> Output {
         self.rest();
-        self.mode = Mode::Faulted;
+        self.mode = ControllerMode::Faulted;
         self.fault = Some(f);
         Output::zero(self.mode, self.fault)
     }
@@ -334,16 +339,18 @@ impl Controller {
         }
         let (dist, invalid) = self.hold.update(&p, &inputs.ir, dt_s);
         let mut out = match self.mode {
-            Mode::Disarmed | Mode::Faulted => return Output::zero(self.mode, self.fault),
-            Mode::Stopping => {
+            ControllerMode::Disarmed | ControllerMode::Faulted => {
+                return Output::zero(self.mode, self.fault);
+            }
+            ControllerMode::Stopping => {
                 self.wheels = limits::ramp_down(self.wheels, p.ctl.stop_decel_radps2, dt_s);
                 if self.wheels == Wheels::default() {
                     self.rest();
-                    self.mode = Mode::Disarmed;
+                    self.mode = ControllerMode::Disarmed;
                 }
                 Output::zero(self.mode, None)
             }
-            Mode::Running => {
+            ControllerMode::Running => {
                 let drive = self
                     .fade
                     .update(&p, &inputs.sound, dt_s)
@@ -398,7 +405,7 @@ mod tests {
             ..Inputs::clear()
         };
         let o = c.step(&i, 0.01);
-        assert_eq!(o.mode, Mode::Disarmed);
+        assert_eq!(o.mode, ControllerMode::Disarmed);
         assert_eq!((o.wheel_left_radps, o.wheel_right_radps), (0.0, 0.0));
         c.arm();
         let mut o = c.step(&i, 0.01);
@@ -419,13 +426,16 @@ mod tests {
             c.step(&good, 0.01);
         }
         let o = c.step(&good, f64::NAN);
-        assert_eq!((o.fault, o.mode), (Some(Fault::BadDt), Mode::Faulted));
+        assert_eq!(
+            (o.fault, o.mode),
+            (Some(Fault::BadDt), ControllerMode::Faulted)
+        );
         let o = c.step(&good, 0.01);
         assert_eq!(o.fault, Some(Fault::BadDt));
         assert_eq!(o.wheel_left_radps, 0.0);
         c.arm();
         let o = c.step(&good, 0.01);
-        assert_eq!((o.fault, o.mode), (None, Mode::Running));
+        assert_eq!((o.fault, o.mode), (None, ControllerMode::Running));
         // Restarts from rest: the first setpoint is small.
         assert!(o.wheel_left_radps.abs() <= 15.0 * 0.01 + 1e-12);
     }
@@ -468,7 +478,7 @@ mod tests {
         c.reconfigure(&RobotConfig::default(), &cfg).unwrap();
         assert_eq!(c.state(), before);
         assert_eq!(c.params().ctl.k_v, 10.0);
-        assert_eq!(c.mode(), Mode::Running);
+        assert_eq!(c.mode(), ControllerMode::Running);
         cfg.k_v = f64::NAN;
         assert!(c.reconfigure(&RobotConfig::default(), &cfg).is_err());
         assert_eq!(

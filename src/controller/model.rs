@@ -34,17 +34,17 @@ pub struct ModelState {
 
 /// The right-hand sides of eqs. 9 and 10.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Drive {
+pub struct ModelDrive {
     /// τ: the right-hand side of eq. 9, N·m (positive turns left).
     pub yaw_torque_nm: f64,
     /// F: the right-hand side of eq. 10, N (positive drives forwards).
     pub force_n: f64,
 }
 
-impl Drive {
+impl ModelDrive {
     /// Component-wise sum.
-    pub fn plus(self, o: Drive) -> Drive {
-        Drive {
+    pub fn plus(self, o: ModelDrive) -> ModelDrive {
+        ModelDrive {
             yaw_torque_nm: self.yaw_torque_nm + o.yaw_torque_nm,
             force_n: self.force_n + o.force_n,
         }
@@ -52,7 +52,7 @@ impl Drive {
 }
 
 /// Time derivative of the state: (v̇, φ̈) from eqs. 10 and 9.
-pub fn derivative(p: &Params, s: ModelState, d: Drive) -> ModelState {
+pub fn derivative(p: &Params, s: ModelState, d: ModelDrive) -> ModelState {
     ModelState {
         v_mps: (d.force_n - p.ctl.c_v * s.v_mps) / p.mass_kg,
         yaw_rate_radps: (d.yaw_torque_nm - p.ctl.c_phi * s.yaw_rate_radps) / p.inertia_kgm2,
@@ -66,7 +66,7 @@ fn relax(x: f64, u: f64, c: f64, j: f64, dt: f64) -> f64 {
 }
 
 /// The state after `dt_s` seconds of constant drive `d` (exact).
-pub fn integrate(p: &Params, s: ModelState, d: Drive, dt_s: f64) -> ModelState {
+pub fn integrate(p: &Params, s: ModelState, d: ModelDrive, dt_s: f64) -> ModelState {
     ModelState {
         v_mps: relax(s.v_mps, d.force_n, p.ctl.c_v, p.mass_kg, dt_s),
         yaw_rate_radps: relax(
@@ -109,7 +109,7 @@ mod tests {
     #[test]
     fn exact_step_matches_the_closed_form_solution_for_any_dt() {
         let p = params();
-        let d = Drive {
+        let d = ModelDrive {
             yaw_torque_nm: 0.7,
             force_n: 2.0,
         };
@@ -136,7 +136,7 @@ mod tests {
     #[test]
     fn small_step_agrees_with_the_derivative() {
         let p = params();
-        let d = Drive {
+        let d = ModelDrive {
             yaw_torque_nm: -0.4,
             force_n: 1.0,
         };

@@ -37,7 +37,7 @@
 //! Invariants: no allocation; results are finite for finite inputs.
 
 use super::config::{MAX_IR_SENSORS, Params};
-use super::model::Drive;
+use super::model::ModelDrive;
 
 /// One infrared measurement, indexed like `robot.ir_sensors`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -91,8 +91,8 @@ pub fn first_malformed(p: &Params, ir: &[IrReading; MAX_IR_SENSORS]) -> Option<u
 
 /// Obstacle torque and braking force for per-sensor effective distances
 /// (`None` = nothing seen).
-pub fn obstacle_drive(p: &Params, distances: &[Option<f64>; MAX_IR_SENSORS]) -> Drive {
-    let mut d = Drive::default();
+pub fn obstacle_drive(p: &Params, distances: &[Option<f64>; MAX_IR_SENSORS]) -> ModelDrive {
+    let mut d = ModelDrive::default();
     for (s, dist) in p.ir[..p.ir_count].iter().zip(distances) {
         if let Some(dist) = *dist {
             let e = (-p.ctl.n * dist).exp();
@@ -174,7 +174,7 @@ mod tests {
         assert_eq!(l.yaw_torque_nm, -r.yaw_torque_nm);
         assert_eq!(
             obstacle_drive(&p, &[None; MAX_IR_SENSORS]),
-            Drive::default()
+            ModelDrive::default()
         );
     }
 

@@ -29,14 +29,14 @@
 
 use super::arming::ArmGate;
 use super::sensors::SensorSnapshot;
-use super::state::{Command, Drive, Faults, Machine, Refused, RunState};
+use super::state::{Command, Faults, Machine, Refused, RunState, WheelAction};
 use crate::clock::Time;
 use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
 use crate::localize::Estimate;
 use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
-    BusState, CanProfile, DriverState, FrameBatch, IrReading, Mode, ProfileKind, Transition,
+    BusState, CanProfile, DriverState, FrameBatch, IrReading, ProfileKind, Transition, WireMode,
 };
 use crate::safety::SafetyStatus;
 use std::time::Duration;
@@ -121,7 +121,7 @@ pub struct ControlStatus {
     /// The safety governor: on, limiting now, interventions so far.
     pub safety: SafetyStatus,
     /// Mode field of the setpoint sent.
-    pub mode_sent: Mode,
+    pub mode_sent: WireMode,
     /// Frames on our identifiers rejected as malformed (from the snapshot).
     pub can_rejected: u64,
     /// Frames not addressed to us.
@@ -158,7 +158,7 @@ impl Default for ControlStatus {
             sound_weights: [0.0; 2],
             limited: false,
             safety: SafetyStatus::default(),
-            mode_sent: Mode::Disarmed,
+            mode_sent: WireMode::Disarmed,
             can_rejected: 0,
             can_ignored: 0,
             last_rejection: None,
@@ -205,7 +205,7 @@ pub struct ControlCore {
     profile: CanProfile,
     arming: ArmGate,
     last_tick: Option<Time>,
-    mode_sent: Mode,
+    mode_sent: WireMode,
     tx_fail_streak: u32,
     ticks: u64,
 }
@@ -234,7 +234,7 @@ impl ControlCore {
             arming: ArmGate::new(&profile),
             profile,
             last_tick: None,
-            mode_sent: Mode::Disarmed,
+            mode_sent: WireMode::Disarmed,
             tx_fail_streak: 0,
             ticks: 0,
         }
@@ -251,7 +251,7 @@ impl ControlCore {
     /// velocity edge, so the next motion starts with one disarmed frame,
     /// exactly as after an estop.
     pub fn port_replaced(&mut self) {
-        self.mode_sent = Mode::Estop;
+        self.mode_sent = WireMode::Estop;
     }
 
     /// The configuration in use.
@@ -413,34 +413,34 @@ impl ControlCore {
         self.last_tick = Some(now);
         let inputs = self.inputs(now, s, input.estimate);
 
-        let at_rest = self.pilot.mode() == controller::Mode::Disarmed;
+        let at_rest = self.pilot.mode() == controller::ControllerMode::Disarmed;
         let drive = self.machine.tick(active, at_rest);
         let mut frames = FrameBatch::default();
-        let moving = matches!(drive, Drive::Run | Drive::Ramp);
+        let moving = matches!(drive, WheelAction::Run | WheelAction::Ramp);
         self.profile.observe_drivers(
             s.drivers.map(|d| d.map(|d| d.value)),
-            moving && self.mode_sent != Mode::Estop,
+            moving && self.mode_sent != WireMode::Estop,
         );
         if !moving {
             self.arming.release(&self.profile, &mut frames);
         }
-        if drive != Drive::EStop {
+        if drive != WheelAction::EStop {
             self.arming.estop_over();
         }
         self.arming
-            .take_clear(&self.profile, drive == Drive::EStop, &mut frames);
+            .take_clear(&self.profile, drive == WheelAction::EStop, &mut frames);
         let mut out = None;
         let (mode, left, right) = match drive {
-            Drive::Run | Drive::Ramp if self.mode_sent == Mode::Estop => {
+            WheelAction::Run | WheelAction::Ramp if self.mode_sent == WireMode::Estop => {
                 // Leave the drivers' estop latch first: one disarmed frame.
-                (Mode::Disarmed, 0.0, 0.0)
+                (WireMode::Disarmed, 0.0, 0.0)
             }
-            Drive::Run | Drive::Ramp
+            WheelAction::Run | WheelAction::Ramp
                 if !self.arming.may_move(now, s, &self.profile, &mut frames) =>
             {
                 // Not confirmed armed: zero, and the pilot waits. A stop
                 // before the confirmation has nothing to ramp down.
-                if drive == Drive::Ramp {
+                if drive == WheelAction::Ramp {
                     self.pilot.estop();
                     self.machine.ramp_done();
                 }
@@ -449,10 +449,12 @@ impl ControlCore {
                     active |= refused;
                     self.machine.report(refused);
                 }
-                (Mode::Disarmed, 0.0, 0.0)
+                (WireMode::Disarmed, 0.0, 0.0)
             }
-            Drive::Run | Drive::Ramp => {
-                if self.pilot.mode() == controller::Mode::Disarmed && drive == Drive::Run {
+            WheelAction::Run | WheelAction::Ramp => {
+                if self.pilot.mode() == controller::ControllerMode::Disarmed
+                    && drive == WheelAction::Run
+                {
                     // Autostart (or a start that raced a fault) arms here.
                     self.pilot.arm();
                 }
@@ -462,35 +464,35 @@ impl ControlCore {
                     active |= Faults::NON_FINITE;
                     self.machine.report(Faults::NON_FINITE);
                     self.pilot.estop();
-                    (Mode::Disarmed, 0.0, 0.0)
-                } else if self.pilot.mode() == controller::Mode::Disarmed {
+                    (WireMode::Disarmed, 0.0, 0.0)
+                } else if self.pilot.mode() == controller::ControllerMode::Disarmed {
                     // The stop ramp reached zero in this step.
                     self.machine.ramp_done();
-                    (Mode::Disarmed, 0.0, 0.0)
+                    (WireMode::Disarmed, 0.0, 0.0)
                 } else {
-                    (Mode::Velocity, o.wheel_left_radps, o.wheel_right_radps)
+                    (WireMode::Velocity, o.wheel_left_radps, o.wheel_right_radps)
                 }
             }
-            Drive::Zero => {
-                if self.pilot.mode() != controller::Mode::Disarmed {
+            WheelAction::Zero => {
+                if self.pilot.mode() != controller::ControllerMode::Disarmed {
                     self.pilot.estop();
                 }
-                (Mode::Disarmed, 0.0, 0.0)
+                (WireMode::Disarmed, 0.0, 0.0)
             }
-            Drive::EStop if self.arming.estop_cleared() => {
+            WheelAction::EStop if self.arming.estop_cleared() => {
                 // The operator cleared the drivers' estop latch: do not set
                 // it again; they stay idle until a start arms them.
                 self.pilot.estop();
-                (Mode::Disarmed, 0.0, 0.0)
+                (WireMode::Disarmed, 0.0, 0.0)
             }
-            Drive::EStop => {
+            WheelAction::EStop => {
                 self.pilot.estop();
-                (Mode::Estop, 0.0, 0.0)
+                (WireMode::Estop, 0.0, 0.0)
             }
         };
 
-        if mode == Mode::Velocity
-            && self.mode_sent != Mode::Velocity
+        if mode == WireMode::Velocity
+            && self.mode_sent != WireMode::Velocity
             && !self.profile.confirms_arming()
         {
             for f in self.profile.encode_transition(Transition::Arm).as_slice() {
@@ -511,15 +513,15 @@ impl ControlCore {
                 self.pilot.estop();
                 let zero = self
                     .profile
-                    .encode_setpoint(0.0, 0.0, Mode::Disarmed)
+                    .encode_setpoint(0.0, 0.0, WireMode::Disarmed)
                     .unwrap_or_default();
                 for f in zero.as_slice() {
                     frames.push(*f);
                 }
-                (Mode::Disarmed, 0.0, 0.0)
+                (WireMode::Disarmed, 0.0, 0.0)
             }
         };
-        if self.mode_sent == Mode::Velocity && mode != Mode::Velocity {
+        if self.mode_sent == WireMode::Velocity && mode != WireMode::Velocity {
             for f in self
                 .profile
                 .encode_transition(Transition::Disarm)
@@ -668,7 +670,7 @@ mod tests {
             out
         }
 
-        fn setpoint(&self, out: &TickOut) -> (Mode, f64, f64) {
+        fn setpoint(&self, out: &TickOut) -> (WireMode, f64, f64) {
             let frames = out.frames.as_slice();
             assert_eq!(frames.len(), 1, "one setpoint frame per tick");
             match self.dev.decode_command(&frames[0]).unwrap().unwrap() {
@@ -687,14 +689,14 @@ mod tests {
     fn starts_disarmed_sending_zero_and_refuses_start_without_feedback() {
         let mut b = Bench::new(false);
         let out = b.tick(None, None);
-        assert_eq!(b.setpoint(&out), (Mode::Disarmed, 0.0, 0.0));
+        assert_eq!(b.setpoint(&out), (WireMode::Disarmed, 0.0, 0.0));
         // Nothing heard from the devices for longer than the timeouts.
         b.now = Time::from_nanos(500 * MS);
         let out = b.tick(Some(Command::Start), None);
         let err = out.reply.unwrap().unwrap_err();
         assert!(err.to_string().contains("heartbeat"), "{err}");
         assert_eq!(out.status.state, RunState::Disarmed);
-        assert_eq!(b.setpoint(&out).0, Mode::Disarmed);
+        assert_eq!(b.setpoint(&out).0, WireMode::Disarmed);
     }
 
     #[test]
@@ -720,14 +722,14 @@ mod tests {
         b.feed(IrReading::NoTarget, DriverState::Disarmed);
         let e = est(b.now, 0.3, 2.0);
         let out = b.tick(None, Some(&e));
-        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        assert_eq!(b.setpoint(&out).0, WireMode::Velocity);
         b.core.port_replaced();
         b.feed(IrReading::NoTarget, DriverState::Running);
         let out = b.tick(None, Some(&e));
-        assert_eq!(b.setpoint(&out), (Mode::Disarmed, 0.0, 0.0));
+        assert_eq!(b.setpoint(&out), (WireMode::Disarmed, 0.0, 0.0));
         b.feed(IrReading::NoTarget, DriverState::Disarmed);
         let out = b.tick(None, Some(&e));
-        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        assert_eq!(b.setpoint(&out).0, WireMode::Velocity);
         assert_eq!(out.status.state, RunState::Running);
     }
 
@@ -737,7 +739,7 @@ mod tests {
         b.feed(IrReading::NoTarget, DriverState::Disarmed);
         let out = b.tick(Some(Command::Start), None);
         assert_eq!(out.reply, Some(Ok(RunState::Running)));
-        let mut last = (Mode::Disarmed, 0.0, 0.0);
+        let mut last = (WireMode::Disarmed, 0.0, 0.0);
         for _ in 0..100 {
             b.feed(IrReading::NoTarget, DriverState::Running);
             let e = est(b.now, 0.5, 2.0);
@@ -746,7 +748,7 @@ mod tests {
             last = b.setpoint(&out);
         }
         let (mode, l, r) = last;
-        assert_eq!(mode, Mode::Velocity);
+        assert_eq!(mode, WireMode::Velocity);
         assert!(r > l, "right wheel faster turns left: l={l} r={r}");
         assert!(l + r > 0.0, "approaches a source 2 m away");
     }
@@ -786,7 +788,7 @@ mod tests {
             let out = b.tick(None, Some(&e));
             let (mode, l, r) = b.setpoint(&out);
             if out.status.state == RunState::Fault {
-                assert_eq!((mode, l, r), (Mode::Disarmed, 0.0, 0.0));
+                assert_eq!((mode, l, r), (WireMode::Disarmed, 0.0, 0.0));
                 assert!(out.status.latched.contains(Faults::IR_STALE));
                 faulted_at.get_or_insert(t);
             } else {
@@ -812,7 +814,7 @@ mod tests {
         let out = b.tick(None, Some(&e));
         assert_eq!(out.status.state, RunState::Fault);
         assert!(out.status.latched.contains(Faults::NON_FINITE));
-        assert_eq!(b.setpoint(&out), (Mode::Disarmed, 0.0, 0.0));
+        assert_eq!(b.setpoint(&out), (WireMode::Disarmed, 0.0, 0.0));
     }
 
     #[test]
@@ -827,19 +829,19 @@ mod tests {
         }
         b.feed(IrReading::NoTarget, DriverState::Running);
         let out = b.tick(Some(Command::EStop), None);
-        assert_eq!(b.setpoint(&out), (Mode::Estop, 0.0, 0.0));
+        assert_eq!(b.setpoint(&out), (WireMode::Estop, 0.0, 0.0));
         b.feed(IrReading::NoTarget, DriverState::Estop);
         let out = b.tick(Some(Command::Start), None);
         assert_eq!(out.reply, Some(Ok(RunState::Running)));
         assert_eq!(
             b.setpoint(&out).0,
-            Mode::Disarmed,
+            WireMode::Disarmed,
             "edge for the drivers' latch"
         );
         b.feed(IrReading::NoTarget, DriverState::Disarmed);
         let e = est(b.now, 0.0, 2.0);
         let out = b.tick(None, Some(&e));
-        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        assert_eq!(b.setpoint(&out).0, WireMode::Velocity);
     }
 
     #[test]
@@ -872,7 +874,7 @@ mod tests {
             prev = l;
             ticks += 1;
             if out.status.state == RunState::Disarmed {
-                assert_eq!((mode, l), (Mode::Disarmed, 0.0));
+                assert_eq!((mode, l), (WireMode::Disarmed, 0.0));
                 break;
             }
             assert!(ticks < 10_000, "never stopped");
@@ -892,7 +894,7 @@ mod tests {
         let e = est(b.now, 0.0, 2.0);
         let out = b.tick(None, Some(&e));
         assert_eq!(out.status.state, RunState::Running);
-        assert_eq!(b.setpoint(&out).0, Mode::Velocity);
+        assert_eq!(b.setpoint(&out).0, WireMode::Velocity);
     }
 
     #[test]

@@ -27,7 +27,7 @@ use super::sensors::SensorSnapshot;
 use super::state::{Command, Faults, Refused, RunState};
 use crate::clock::{Clock, Time};
 use crate::localize::Estimate;
-use crate::protocol::can::Mode;
+use crate::protocol::can::WireMode;
 use crate::record::{TickRecord, TickTap};
 use crate::rt::{Counter, Histogram, latest, mailbox};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -262,7 +262,7 @@ pub fn run_control(
         }
         if let Some(since) = stopping_since {
             let at_rest = !matches!(core.state(), RunState::Running | RunState::Stopping);
-            if (at_rest && out.status.mode_sent != Mode::Velocity)
+            if (at_rest && out.status.mode_sent != WireMode::Velocity)
                 || woke.saturating_since(since) > SHUTDOWN_RAMP_MAX
             {
                 final_zero(core, ports, woke, stats);

@@ -39,7 +39,7 @@ use super::{rtsched, state::RunState};
 use crate::clock::{Clock, Time};
 use crate::config::Config;
 use crate::localize::{Estimate, LocalizeError, Localizer};
-use crate::protocol::can::{CanProfile, Mode, ProtocolError};
+use crate::protocol::can::{CanProfile, ProtocolError, WireMode};
 use crate::record::tap::AudioFormat;
 use crate::record::{AudioTap, RecordError, RecorderOptions, recorder};
 use crate::rt::{latest, mailbox};
@@ -432,7 +432,7 @@ pub fn run(
 /// Sends a zero "disarmed" setpoint on the emergency port.
 fn emergency_zero(cfg: &Config, tx: &mut dyn CanTx) {
     if let Ok(mut p) = CanProfile::from_config(&cfg.can) {
-        if let Ok(frames) = p.encode_setpoint(0.0, 0.0, Mode::Disarmed) {
+        if let Ok(frames) = p.encode_setpoint(0.0, 0.0, WireMode::Disarmed) {
             for f in frames.as_slice() {
                 let _ = tx.send(f);
             }

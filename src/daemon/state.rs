@@ -181,7 +181,7 @@ pub enum Command {
 
 /// What a tick must do with the wheels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Drive {
+pub enum WheelAction {
     /// Step the controller normally.
     Run,
     /// Step the controller in its stop ramp.
@@ -285,7 +285,7 @@ impl Machine {
 
     /// Called once per tick with the active causes and whether the stop ramp
     /// has reached zero; returns what the tick must do.
-    pub fn tick(&mut self, active: Faults, at_rest: bool) -> Drive {
+    pub fn tick(&mut self, active: Faults, at_rest: bool) -> WheelAction {
         if self.autostart_pending && self.state == RunState::Disarmed && active.is_empty() {
             self.state = RunState::Running;
             self.autostart_pending = false;
@@ -301,10 +301,10 @@ impl Machine {
             self.state = RunState::Disarmed;
         }
         match self.state {
-            RunState::Running => Drive::Run,
-            RunState::Stopping => Drive::Ramp,
-            RunState::Disarmed | RunState::Fault => Drive::Zero,
-            RunState::EStop => Drive::EStop,
+            RunState::Running => WheelAction::Run,
+            RunState::Stopping => WheelAction::Ramp,
+            RunState::Disarmed | RunState::Fault => WheelAction::Zero,
+            RunState::EStop => WheelAction::EStop,
         }
     }
 }
@@ -322,19 +322,19 @@ mod tests {
     #[test]
     fn autostart_waits_for_the_causes_to_clear_and_yields_to_commands() {
         let mut m = Machine::new(true);
-        assert_eq!(m.tick(Faults::IR_STALE, false), Drive::Zero);
+        assert_eq!(m.tick(Faults::IR_STALE, false), WheelAction::Zero);
         assert_eq!(
             m.state(),
             RunState::Disarmed,
             "a pending autostart is not a fault"
         );
-        assert_eq!(m.tick(Faults::NONE, false), Drive::Run);
+        assert_eq!(m.tick(Faults::NONE, false), WheelAction::Run);
         assert!(!m.autostart_pending());
         let mut m = Machine::new(true);
         m.command(Command::Stop, Faults::NONE).unwrap();
         assert_eq!(
             m.tick(Faults::NONE, false),
-            Drive::Zero,
+            WheelAction::Zero,
             "stop cancels autostart"
         );
     }
@@ -343,7 +343,7 @@ mod tests {
     fn starts_disarmed_and_only_start_runs() {
         let mut m = Machine::new(false);
         assert_eq!(m.state(), RunState::Disarmed);
-        assert_eq!(m.tick(Faults::NONE, true), Drive::Zero);
+        assert_eq!(m.tick(Faults::NONE, true), WheelAction::Zero);
         assert_eq!(
             m.command(Command::Stop, Faults::NONE),
             Ok(RunState::Disarmed)
@@ -352,16 +352,16 @@ mod tests {
             m.command(Command::Start, Faults::NONE),
             Ok(RunState::Running)
         );
-        assert_eq!(m.tick(Faults::NONE, false), Drive::Run);
+        assert_eq!(m.tick(Faults::NONE, false), WheelAction::Run);
     }
 
     #[test]
     fn a_fault_zeroes_in_the_same_tick_and_latches_until_start() {
         let mut m = running();
-        assert_eq!(m.tick(Faults::IR_STALE, false), Drive::Zero);
+        assert_eq!(m.tick(Faults::IR_STALE, false), WheelAction::Zero);
         assert_eq!(m.state(), RunState::Fault);
         // The cause goes away: still latched, still zero.
-        assert_eq!(m.tick(Faults::NONE, false), Drive::Zero);
+        assert_eq!(m.tick(Faults::NONE, false), WheelAction::Zero);
         assert_eq!(m.latched(), Faults::IR_STALE);
         // Start is refused while a cause is active, with the reason.
         let err = m.command(Command::Start, Faults::CAN_BUS_OFF).unwrap_err();
@@ -378,8 +378,8 @@ mod tests {
     fn stop_ramps_then_disarms() {
         let mut m = running();
         m.command(Command::Stop, Faults::NONE).unwrap();
-        assert_eq!(m.tick(Faults::NONE, false), Drive::Ramp);
-        assert_eq!(m.tick(Faults::NONE, true), Drive::Zero);
+        assert_eq!(m.tick(Faults::NONE, false), WheelAction::Ramp);
+        assert_eq!(m.tick(Faults::NONE, true), WheelAction::Zero);
         assert_eq!(m.state(), RunState::Disarmed);
     }
 
@@ -387,7 +387,7 @@ mod tests {
     fn fault_during_stop_ramp_zeroes_at_once() {
         let mut m = running();
         m.command(Command::Stop, Faults::NONE).unwrap();
-        assert_eq!(m.tick(Faults::NON_FINITE, false), Drive::Zero);
+        assert_eq!(m.tick(Faults::NON_FINITE, false), WheelAction::Zero);
         assert_eq!(m.state(), RunState::Fault);
     }
 
@@ -399,11 +399,11 @@ mod tests {
                 m.command(c, Faults::NONE).unwrap();
             }
             m.command(Command::EStop, Faults::NONE).unwrap();
-            assert_eq!(m.tick(Faults::NONE, true), Drive::EStop);
+            assert_eq!(m.tick(Faults::NONE, true), WheelAction::EStop);
             m.command(Command::Stop, Faults::NONE).unwrap();
             assert_eq!(
                 m.tick(Faults::NONE, true),
-                Drive::EStop,
+                WheelAction::EStop,
                 "stop does not clear estop"
             );
         }
@@ -411,7 +411,7 @@ mod tests {
         m.command(Command::EStop, Faults::NONE).unwrap();
         // Estop while faulted too; start needs the cause gone.
         assert!(m.command(Command::Start, Faults::HEARTBEAT_LOST).is_err());
-        assert_eq!(m.tick(Faults::HEARTBEAT_LOST, true), Drive::EStop);
+        assert_eq!(m.tick(Faults::HEARTBEAT_LOST, true), WheelAction::EStop);
         assert_eq!(
             m.command(Command::Start, Faults::NONE),
             Ok(RunState::Running)
@@ -487,7 +487,7 @@ mod tests {
                     let drive = m.tick(active, false);
                     if !active.is_empty() {
                         assert!(
-                            matches!(drive, Drive::Zero | Drive::EStop),
+                            matches!(drive, WheelAction::Zero | WheelAction::EStop),
                             "{first:?} {second:?} {active}: {drive:?}"
                         );
                     }

@@ -57,8 +57,8 @@ pub use search::Phase;
 
 use crate::config::{FieldError, Validate, Validator};
 use crate::controller::{
-    self, Controller, ControllerConfig, ControllerError, Inputs, IrReading, MAX_IR_SENSORS, Mode,
-    Output, Params, RobotConfig, SensorPose, SoundInput,
+    self, Controller, ControllerConfig, ControllerError, ControllerMode, Inputs, IrReading,
+    MAX_IR_SENSORS, Output, Params, RobotConfig, SensorPose, SoundInput,
 };
 use crate::map::navigate::Navigator;
 use crate::map::{MapConfig, MapParams, ObstacleMap};
@@ -455,7 +455,7 @@ impl Pilot {
     }
 
     /// The controller's mode.
-    pub fn mode(&self) -> Mode {
+    pub fn mode(&self) -> ControllerMode {
         self.controller.mode()
     }
 
@@ -478,7 +478,10 @@ impl Pilot {
     /// From `Disarmed`/`Faulted` the front/back belief and the search start
     /// afresh (the robot may have been carried anywhere).
     pub fn arm(&mut self) {
-        if matches!(self.controller.mode(), Mode::Disarmed | Mode::Faulted) {
+        if matches!(
+            self.controller.mode(),
+            ControllerMode::Disarmed | ControllerMode::Faulted
+        ) {
             self.governor.clear_faces();
             self.front_back.clear();
             self.search.clear();
@@ -592,7 +595,7 @@ impl Pilot {
         let mut looking = false;
         if let Some(scp) = &p.scan {
             let s = &mut ci.sound;
-            if self.controller.mode() == Mode::Running {
+            if self.controller.mode() == ControllerMode::Running {
                 if let Some(offset) = self.scan.look(dt_s, scp) {
                     // Look round on the spot before driving off.
                     *s = SoundInput::fresh(offset, Some(r_s));
@@ -683,7 +686,9 @@ impl Pilot {
             self.status.safety = self.governor.status();
             return;
         };
-        if out.fault.is_some() || !matches!(out.mode, Mode::Running | Mode::Stopping) {
+        if out.fault.is_some()
+            || !matches!(out.mode, ControllerMode::Running | ControllerMode::Stopping)
+        {
             self.governor.idle(true);
         } else {
             let n = p.real_ir;

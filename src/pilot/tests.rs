@@ -260,7 +260,7 @@ fn memory_replays_an_obstacle_that_left_the_beams_and_steers_away() {
         .expect("a virtual sensor sees it");
     assert!((seen - 0.25).abs() < 0.03, "{seen}");
     assert!(a.drive.force_n < b.drive.force_n, "brakes for it");
-    assert_eq!(b.drive, crate::controller::Drive::default());
+    assert_eq!(b.drive, crate::controller::ModelDrive::default());
 }
 
 #[test]
@@ -314,7 +314,7 @@ fn set_params_switches_improvements_at_a_step_boundary() {
     let paper = PilotParams::from_config(&Config::paper()).unwrap();
     p.set_params(paper);
     assert_eq!(p.params().controller.ir_count, 4);
-    assert_eq!(p.mode(), Mode::Running);
+    assert_eq!(p.mode(), ControllerMode::Running);
     assert_eq!(p.step(&inputs, 0.005).fault, None);
     assert!(p.memory().is_empty());
 }

@@ -39,7 +39,7 @@ use crate::daemon::state::Faults;
 use crate::localize::{Estimate, LocalizeError, Localizer, LocalizerConfig};
 use crate::pilot::{Pilot, PilotError};
 use crate::protocol::can::{
-    CanProfile, DriverState, DriverStatus, EncoderFeedback, IrReading, Mode, ProtocolError,
+    CanProfile, DriverState, DriverStatus, EncoderFeedback, IrReading, ProtocolError, WireMode,
 };
 use crate::sim::sensors::{IrReading as SimIrReading, IrStatus};
 
@@ -182,7 +182,7 @@ impl Onboard {
                 t: now,
             });
             // An ideal driver: ready, following what it was last sent.
-            let state = if self.status.mode_sent == Mode::Velocity {
+            let state = if self.status.mode_sent == WireMode::Velocity {
                 DriverState::Running
             } else {
                 DriverState::Disarmed

@@ -5,7 +5,7 @@ use super::*;
 use crate::protocol::can::cia402::boot::{BootNode, BootStatus};
 use crate::protocol::can::cia402::host::HostInbound;
 use crate::protocol::can::cia402::pdo::{Rpdo1, encode_rpdo1};
-use crate::protocol::can::{CanProfile, FrameBatch, Mode, ProfileKind};
+use crate::protocol::can::{CanProfile, FrameBatch, ProfileKind, WireMode};
 
 fn ms(n: u64) -> Time {
     Time::from_nanos(n * 1_000_000)
@@ -54,7 +54,7 @@ fn boot(d: &mut Cia402Drives, c: &CanConfig) -> u64 {
 
 /// One control tick of the host at `t`: setpoint frames to the drives,
 /// their answers decoded; returns what came back.
-fn tick(d: &mut Cia402Drives, p: &mut CanProfile, t: u64, mode: Mode, v: f64) -> Vec<Frame> {
+fn tick(d: &mut Cia402Drives, p: &mut CanProfile, t: u64, mode: WireMode, v: f64) -> Vec<Frame> {
     // What the host's snapshot holds: the common state and, from the
     // statusword, the drive's power state.
     let states = d.states();
@@ -64,7 +64,7 @@ fn tick(d: &mut Cia402Drives, p: &mut CanProfile, t: u64, mode: Mode, v: f64) ->
             ..crate::protocol::can::DriverStatus::state_only(states[index(side)], 0)
         })
     });
-    p.observe_drivers(states, mode != Mode::Estop);
+    p.observe_drivers(states, mode != WireMode::Estop);
     let frames = p.encode_setpoint(v, v, mode).unwrap();
     for f in frames.as_slice() {
         d.on_frame(f, ms(t));
@@ -102,11 +102,11 @@ fn enables_drives_quick_stops_and_faults_on_a_missing_rpdo() {
     // Arm: zero velocity with the enable target until both report running.
     while d.states() != [DriverState::Running; 2] {
         t += 5;
-        tick(&mut d, &mut p, t, Mode::Disarmed, 0.0);
+        tick(&mut d, &mut p, t, WireMode::Disarmed, 0.0);
         assert!(t - t0 < 100, "not enabled");
     }
     t += 5;
-    let heard = tick(&mut d, &mut p, t, Mode::Velocity, 2.0);
+    let heard = tick(&mut d, &mut p, t, WireMode::Velocity, 2.0);
     // 1 rpm units: the command is quantized to 2π/60 rad/s.
     assert!(
         (d.command_radps()[0] - 2.0).abs() < 0.06,
@@ -123,13 +123,13 @@ fn enables_drives_quick_stops_and_faults_on_a_missing_rpdo() {
     assert_eq!(statuses, [DriverState::Running; 2], "TPDO2 after the SYNC");
     // Estop: quick stop, zero at once.
     t += 5;
-    tick(&mut d, &mut p, t, Mode::Estop, 2.0);
+    tick(&mut d, &mut p, t, WireMode::Estop, 2.0);
     assert_eq!(d.states(), [DriverState::Estop; 2]);
     assert_eq!(d.command_radps(), [0.0; 2]);
     // Re-arm, then the host goes silent: the RPDO deadline faults the drive.
     while d.states() != [DriverState::Running; 2] {
         t += 5;
-        tick(&mut d, &mut p, t, Mode::Disarmed, 0.0);
+        tick(&mut d, &mut p, t, WireMode::Disarmed, 0.0);
     }
     let mut emcy = Vec::new();
     for k in 1..=150 {

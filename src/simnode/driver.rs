@@ -19,7 +19,7 @@
 use crate::clock::Time;
 use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
-    AliveMonitor, AliveStatus, Command, DecodeError, DriverState, Mode, Side,
+    AliveMonitor, AliveStatus, Command, DecodeError, DriverState, Side, WireMode,
 };
 use std::time::Duration;
 
@@ -30,7 +30,7 @@ pub struct DriverModel {
     timeout: Duration,
     state: DriverState,
     alive: AliveMonitor,
-    prev_mode: Option<Mode>,
+    prev_mode: Option<WireMode>,
     last_valid: Option<Time>,
     command_radps: f64,
     flags: u16,
@@ -105,29 +105,29 @@ impl DriverModel {
             Side::Right => right,
         };
         match (self.state, mode) {
-            (_, Mode::Estop) => {
+            (_, WireMode::Estop) => {
                 self.state = DriverState::Estop;
                 self.stop();
             }
-            (DriverState::Estop | DriverState::Fault | DriverState::Init, Mode::Disarmed) => {
+            (DriverState::Estop | DriverState::Fault | DriverState::Init, WireMode::Disarmed) => {
                 self.state = DriverState::Disarmed;
                 self.flags &= !status_flags::SETPOINT_TIMEOUT;
                 self.stop();
             }
-            (DriverState::Estop | DriverState::Fault | DriverState::Init, Mode::Velocity) => {
+            (DriverState::Estop | DriverState::Fault | DriverState::Init, WireMode::Velocity) => {
                 self.stop()
             }
-            (DriverState::Disarmed, Mode::Velocity) => {
-                if self.prev_mode == Some(Mode::Disarmed) {
+            (DriverState::Disarmed, WireMode::Velocity) => {
+                if self.prev_mode == Some(WireMode::Disarmed) {
                     self.state = DriverState::Running;
                     self.command_radps = mine;
                 }
             }
-            (DriverState::Disarmed | DriverState::Running, Mode::Disarmed) => {
+            (DriverState::Disarmed | DriverState::Running, WireMode::Disarmed) => {
                 self.state = DriverState::Disarmed;
                 self.stop();
             }
-            (DriverState::Running, Mode::Velocity) => self.command_radps = mine,
+            (DriverState::Running, WireMode::Velocity) => self.command_radps = mine,
         }
         self.prev_mode = Some(mode);
     }
@@ -151,7 +151,7 @@ impl DriverModel {
 mod tests {
     use super::*;
 
-    fn sp(mode: Mode, l: f64, r: f64, counter: u8) -> Result<Option<Command>, DecodeError> {
+    fn sp(mode: WireMode, l: f64, r: f64, counter: u8) -> Result<Option<Command>, DecodeError> {
         Ok(Some(Command::Setpoint {
             mode,
             left_radps: l,
@@ -167,38 +167,38 @@ mod tests {
     #[test]
     fn arms_only_on_a_disarmed_to_velocity_edge() {
         let mut d = DriverModel::new(Side::Right, Duration::from_millis(100));
-        d.on_frame(sp(Mode::Velocity, 1.0, 2.0, 0), ms(0));
+        d.on_frame(sp(WireMode::Velocity, 1.0, 2.0, 0), ms(0));
         assert_eq!((d.state(), d.command_radps()), (DriverState::Disarmed, 0.0));
-        d.on_frame(sp(Mode::Disarmed, 0.0, 0.0, 1), ms(5));
-        d.on_frame(sp(Mode::Velocity, 1.0, 2.0, 2), ms(10));
+        d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 1), ms(5));
+        d.on_frame(sp(WireMode::Velocity, 1.0, 2.0, 2), ms(10));
         assert_eq!((d.state(), d.command_radps()), (DriverState::Running, 2.0));
     }
 
     #[test]
     fn the_watchdog_stops_and_faults_and_disarmed_frames_recover() {
         let mut d = DriverModel::new(Side::Left, Duration::from_millis(100));
-        d.on_frame(sp(Mode::Disarmed, 0.0, 0.0, 0), ms(0));
-        d.on_frame(sp(Mode::Velocity, 1.5, 2.0, 1), ms(5));
+        d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 0), ms(0));
+        d.on_frame(sp(WireMode::Velocity, 1.5, 2.0, 1), ms(5));
         d.tick(ms(100));
         assert_eq!(d.state(), DriverState::Running);
         d.tick(ms(106));
         assert_eq!((d.state(), d.command_radps()), (DriverState::Fault, 0.0));
         assert_ne!(d.take_flags() & status_flags::SETPOINT_TIMEOUT, 0);
         // Velocity frames alone do not restart it.
-        d.on_frame(sp(Mode::Velocity, 1.5, 2.0, 2), ms(110));
+        d.on_frame(sp(WireMode::Velocity, 1.5, 2.0, 2), ms(110));
         assert_eq!(d.command_radps(), 0.0);
-        d.on_frame(sp(Mode::Disarmed, 0.0, 0.0, 3), ms(115));
+        d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 3), ms(115));
         assert_eq!(d.state(), DriverState::Disarmed);
-        d.on_frame(sp(Mode::Velocity, 1.5, 2.0, 4), ms(120));
+        d.on_frame(sp(WireMode::Velocity, 1.5, 2.0, 4), ms(120));
         assert_eq!(d.command_radps(), 1.5);
     }
 
     #[test]
     fn repeated_counters_and_garbage_are_rejected_and_flagged() {
         let mut d = DriverModel::new(Side::Left, Duration::from_millis(100));
-        d.on_frame(sp(Mode::Disarmed, 0.0, 0.0, 7), ms(0));
-        d.on_frame(sp(Mode::Velocity, 1.0, 1.0, 8), ms(5));
-        d.on_frame(sp(Mode::Velocity, 9.0, 9.0, 8), ms(10));
+        d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 7), ms(0));
+        d.on_frame(sp(WireMode::Velocity, 1.0, 1.0, 8), ms(5));
+        d.on_frame(sp(WireMode::Velocity, 9.0, 9.0, 8), ms(10));
         assert_eq!(d.command_radps(), 1.0, "a replayed frame is dropped");
         assert_ne!(d.take_flags() & status_flags::SETPOINT_REJECTED, 0);
         assert_eq!(
@@ -220,13 +220,13 @@ mod tests {
     #[test]
     fn estop_latches_until_disarmed() {
         let mut d = DriverModel::new(Side::Left, Duration::from_millis(100));
-        d.on_frame(sp(Mode::Disarmed, 0.0, 0.0, 0), ms(0));
-        d.on_frame(sp(Mode::Velocity, 1.0, 1.0, 1), ms(5));
-        d.on_frame(sp(Mode::Estop, 0.0, 0.0, 2), ms(10));
-        d.on_frame(sp(Mode::Velocity, 1.0, 1.0, 3), ms(15));
+        d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 0), ms(0));
+        d.on_frame(sp(WireMode::Velocity, 1.0, 1.0, 1), ms(5));
+        d.on_frame(sp(WireMode::Estop, 0.0, 0.0, 2), ms(10));
+        d.on_frame(sp(WireMode::Velocity, 1.0, 1.0, 3), ms(15));
         assert_eq!((d.state(), d.command_radps()), (DriverState::Estop, 0.0));
-        d.on_frame(sp(Mode::Disarmed, 0.0, 0.0, 4), ms(20));
-        d.on_frame(sp(Mode::Velocity, 1.0, 1.0, 5), ms(25));
+        d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 4), ms(20));
+        d.on_frame(sp(WireMode::Velocity, 1.0, 1.0, 5), ms(25));
         assert_eq!(d.command_radps(), 1.0);
     }
 }

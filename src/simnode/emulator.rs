@@ -157,7 +157,7 @@ mod tests {
     use crate::clock::Time;
     use crate::config::Config;
     use crate::protocol::can::{
-        CanProfile, DriverState, Frame, Inbound, Mode, ProfileKind, Transition,
+        CanProfile, DriverState, Frame, Inbound, ProfileKind, Transition, WireMode,
     };
     use crate::sim::LoopParams;
     use crate::sim::scenario::Scenario;
@@ -211,7 +211,7 @@ mod tests {
         // Velocity without arming moves nothing.
         let mut h2 = host.clone();
         drive(&mut n, 200, 50, |_| {
-            h2.encode_setpoint(2.0, 2.0, Mode::Velocity)
+            h2.encode_setpoint(2.0, 2.0, WireMode::Velocity)
                 .unwrap()
                 .as_slice()
                 .to_vec()
@@ -223,7 +223,7 @@ mod tests {
             n.on_frame(f, ms(250));
         }
         let heard = drive(&mut n, 250, 300, |_| {
-            host.encode_setpoint(2.0, -1.0, Mode::Velocity)
+            host.encode_setpoint(2.0, -1.0, WireMode::Velocity)
                 .unwrap()
                 .as_slice()
                 .to_vec()

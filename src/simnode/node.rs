@@ -268,7 +268,7 @@ impl HardwareNode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::can::{CanProfile, Inbound, Mode};
+    use crate::protocol::can::{CanProfile, Inbound, WireMode};
     use crate::sim::scenario::Scenario;
 
     fn node(name: &str) -> (HardwareNode, CanProfile) {
@@ -321,11 +321,11 @@ mod tests {
         let mut prof = CanProfile::from_config(&cfg.can).unwrap();
         let mut sp = |mode, l, r| prof.encode_setpoint(l, r, mode).unwrap().as_slice()[0];
         // Velocity without the disarmed edge first: nothing moves.
-        n.on_frame(&sp(Mode::Velocity, 2.0, 2.0), ms(0));
+        n.on_frame(&sp(WireMode::Velocity, 2.0, 2.0), ms(0));
         run(&mut n, 0, 20);
         assert_eq!(n.status().command_radps, [0.0, 0.0]);
-        n.on_frame(&sp(Mode::Disarmed, 0.0, 0.0), ms(20));
-        n.on_frame(&sp(Mode::Velocity, 2.0, -2.0), ms(21));
+        n.on_frame(&sp(WireMode::Disarmed, 0.0, 0.0), ms(20));
+        n.on_frame(&sp(WireMode::Velocity, 2.0, -2.0), ms(21));
         run(&mut n, 21, 20);
         assert_eq!(n.status().command_radps, [2.0, -2.0]);
         assert!(n.hardware().plant().state().wheel_speed_radps[0] > 0.1);
@@ -376,14 +376,14 @@ mod tests {
         let mut n = HardwareNode::new(&cfg, &sc, &LoopParams::default()).unwrap();
         let mut prof = CanProfile::from_config(&cfg.can).unwrap();
         let mut sp = |mode, w| prof.encode_setpoint(w, w, mode).unwrap().as_slice()[0];
-        n.on_frame(&sp(Mode::Disarmed, 0.0), ms(0));
+        n.on_frame(&sp(WireMode::Disarmed, 0.0), ms(0));
         // 10 rad/s = 0.3 m/s at the speaker for 5 s: 1.5 m, through the
         // speaker's body, were contact not physical.
         let mut worst = f64::INFINITY;
         let mut first_report = None;
         for k in 1..5000 {
             if k % 10 == 0 {
-                n.on_frame(&sp(Mode::Velocity, 10.0), ms(k));
+                n.on_frame(&sp(WireMode::Velocity, 10.0), ms(k));
             }
             if n.step(ms(k), |_| {}, |_, _| {}).is_some() && first_report.is_none() {
                 first_report = Some(n.status());

@@ -9,7 +9,7 @@ use phonotaxis::daemon::can::{CanRx, CanTx, MemoryBus, MemoryRx, MemoryTx};
 use phonotaxis::daemon::notify::Notifier;
 use phonotaxis::daemon::run::{Backend, RunOptions, run};
 use phonotaxis::protocol::can::{
-    CanConfig, Command, DeviceCodec, DriverState, DriverStatus, IrReading, Mode, Side,
+    CanConfig, Command, DeviceCodec, DriverState, DriverStatus, IrReading, Side, WireMode,
 };
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
@@ -37,7 +37,7 @@ impl AudioSource for Silence {
 }
 
 /// A setpoint as the drivers decoded it: (mode, left, right).
-pub type Setpoint = (Mode, f64, f64);
+pub type Setpoint = (WireMode, f64, f64);
 
 /// What the fake devices saw and do.
 #[derive(Default)]

@@ -13,7 +13,7 @@ use super::{ChildGuard, LOOPBACK_CAPTURE, LOOPBACK_PLAYBACK, can_iface, out_dir,
 use phonotaxis::protocol::can::cia402::host::HostWheel;
 use phonotaxis::protocol::can::cia402::{pdo, power};
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, Command as DevCommand, DeviceCodec, Frame, Mode, ProfileKind, Side,
+    CanConfig, CanProfile, Command as DevCommand, DeviceCodec, Frame, ProfileKind, Side, WireMode,
     odrive as od,
 };
 use serde_json::Value;
@@ -322,7 +322,7 @@ impl Drop for Rig {
 }
 
 /// One setpoint seen on the bus: arrival, mode, left and right rad/s.
-pub type Seen = (Instant, Mode, f64, f64);
+pub type Seen = (Instant, WireMode, f64, f64);
 
 /// Records the setpoint frames on the bus, decoded, with their arrival.
 pub struct Capture {
@@ -355,7 +355,7 @@ impl Decoder {
         }
     }
 
-    pub fn frame(&mut self, dev: &DeviceCodec, fr: &Frame) -> Option<(Mode, f64, f64)> {
+    pub fn frame(&mut self, dev: &DeviceCodec, fr: &Frame) -> Option<(WireMode, f64, f64)> {
         let Some(wheels) = self.cia else {
             return self.seen(dev.decode_command(fr).ok()??);
         };
@@ -365,13 +365,13 @@ impl Decoder {
             .find(|(_, w)| pdo::decode_rpdo1(w.node, fr).is_ok())?;
         let m = pdo::decode_rpdo1(w.node, fr).ok()?;
         let mode = if m.controlword & 0x8F == power::CW_ENABLE_OPERATION {
-            Mode::Velocity
+            WireMode::Velocity
         } else if m.controlword & 0x86 == power::CW_QUICK_STOP {
-            Mode::Estop
+            WireMode::Estop
         } else {
-            Mode::Disarmed
+            WireMode::Disarmed
         };
-        self.wheels[i] = if mode == Mode::Velocity {
+        self.wheels[i] = if mode == WireMode::Velocity {
             w.scale.wheel_radps(m.target_velocity)
         } else {
             0.0
@@ -379,7 +379,7 @@ impl Decoder {
         Some((mode, self.wheels[0], self.wheels[1]))
     }
 
-    pub fn seen(&mut self, cmd: DevCommand) -> Option<(Mode, f64, f64)> {
+    pub fn seen(&mut self, cmd: DevCommand) -> Option<(WireMode, f64, f64)> {
         match cmd {
             DevCommand::Setpoint {
                 mode,
@@ -390,9 +390,9 @@ impl Decoder {
             DevCommand::WheelVelocity { side, radps, .. } => {
                 self.wheels[usize::from(side == Side::Right)] = radps;
                 let mode = if self.armed {
-                    Mode::Velocity
+                    WireMode::Velocity
                 } else {
-                    Mode::Disarmed
+                    WireMode::Disarmed
                 };
                 Some((mode, self.wheels[0], self.wheels[1]))
             }
@@ -402,7 +402,7 @@ impl Decoder {
             }
             DevCommand::Estop { .. } => {
                 self.armed = false;
-                Some((Mode::Estop, 0.0, 0.0))
+                Some((WireMode::Estop, 0.0, 0.0))
             }
             DevCommand::ControllerMode { .. } | DevCommand::ClearErrors { .. } => None,
         }
@@ -465,7 +465,7 @@ impl Drop for Capture {
 }
 
 pub fn is_zero(f: &Seen) -> bool {
-    f.1 != Mode::Velocity || (f.2 == 0.0 && f.3 == 0.0)
+    f.1 != WireMode::Velocity || (f.2 == 0.0 && f.3 == 0.0)
 }
 
 pub fn moving(node: &Value) -> bool {

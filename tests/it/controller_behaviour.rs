@@ -4,7 +4,7 @@
 use phonotaxis::controller::limits;
 use phonotaxis::controller::model::{self, ModelState};
 use phonotaxis::controller::{
-    Controller, ControllerConfig, Fault, Inputs, IrReading, MAX_IR_SENSORS, Mode, Output,
+    Controller, ControllerConfig, ControllerMode, Fault, Inputs, IrReading, MAX_IR_SENSORS, Output,
     RobotConfig, SoundInput,
 };
 
@@ -260,7 +260,7 @@ fn malformed_input_gives_zero_output_and_a_fault() {
             "case {k}"
         );
         assert_eq!((o.v_mps, o.yaw_rate_radps), (0.0, 0.0), "case {k}");
-        assert_eq!(o.mode, Mode::Faulted);
+        assert_eq!(o.mode, ControllerMode::Faulted);
         // Latched: good input does not move the robot until re-armed.
         assert_eq!(c.step(&base, DT).wheel_left_radps, 0.0);
     }
@@ -305,11 +305,11 @@ fn commanded_stop_ramps_down_within_the_acceleration_limit_along_the_arc() {
                 (n.wheel_left_radps / n.wheel_right_radps - ratio).abs() < 1e-9,
                 "same arc"
             );
-            assert_eq!(n.mode, Mode::Stopping);
+            assert_eq!(n.mode, ControllerMode::Stopping);
         }
         o = n;
         steps += 1;
-        if o.mode == Mode::Disarmed {
+        if o.mode == ControllerMode::Disarmed {
             break;
         }
         assert!(steps < 10_000);
@@ -334,7 +334,7 @@ fn arming_during_the_stop_ramp_resumes_without_a_jump() {
     let s = run(&mut c, &i, 0.2);
     c.arm();
     let r = c.step(&i, DT);
-    assert_eq!(r.mode, Mode::Running);
+    assert_eq!(r.mode, ControllerMode::Running);
     assert!(
         (r.wheel_left_radps - s.wheel_left_radps).abs() <= cfg.wheel_accel_max_radps2 * DT + 1e-9
     );
@@ -348,7 +348,7 @@ fn emergency_stop_is_immediate() {
     let o = run(&mut c, &i, 5.0);
     assert!(o.wheel_left_radps.abs() > 5.0);
     c.estop();
-    assert_eq!(c.mode(), Mode::Disarmed);
+    assert_eq!(c.mode(), ControllerMode::Disarmed);
     assert_eq!(c.state(), ModelState::default());
     let o = c.step(&i, DT);
     assert_eq!(

@@ -18,7 +18,7 @@ use phonotaxis::daemon::state::{Command, RunState};
 use phonotaxis::localize::Estimate;
 use phonotaxis::protocol::can::{
     CanConfig, CanProfile, Command as DevCommand, DeviceCodec, DriverState, DriverStatus,
-    IrReading, Mode, Side,
+    IrReading, Side, WireMode,
 };
 use phonotaxis::rt::alloc_count::count_allocations;
 use phonotaxis::rt::{latest, mailbox};
@@ -44,7 +44,7 @@ struct Rig {
     thread: Option<std::thread::JoinHandle<u64>>,
     feed_ir: bool,
     seq: u8,
-    sent: Vec<(Mode, f64, f64)>,
+    sent: Vec<(WireMode, f64, f64)>,
 }
 
 /// The paper's pilot with the governor: its wheels answer a fixed bearing
@@ -200,7 +200,7 @@ impl Rig {
     }
 
     /// The setpoints sent since the last call, decoded.
-    fn setpoints(&mut self) -> Vec<(Mode, f64, f64)> {
+    fn setpoints(&mut self) -> Vec<(WireMode, f64, f64)> {
         self.drain();
         std::mem::take(&mut self.sent)
     }
@@ -215,7 +215,7 @@ impl Rig {
 
     /// Stops the loop; returns the setpoints sent and the allocations the
     /// control thread made over its whole run.
-    fn finish_counting(mut self) -> (Vec<(Mode, f64, f64)>, u64) {
+    fn finish_counting(mut self) -> (Vec<(WireMode, f64, f64)>, u64) {
         self.shutdown.store(true, Ordering::Relaxed);
         let h = self.thread.take().unwrap();
         while !h.is_finished() {
@@ -229,7 +229,7 @@ impl Rig {
         (self.setpoints(), allocations)
     }
 
-    fn finish(self) -> Vec<(Mode, f64, f64)> {
+    fn finish(self) -> Vec<(WireMode, f64, f64)> {
         self.finish_counting().0
     }
 }
@@ -243,7 +243,7 @@ fn runs_on_absolute_deadlines_and_follows_the_sound_once_started() {
     assert!(
         rig.setpoints()
             .iter()
-            .all(|s| *s == (Mode::Disarmed, 0.0, 0.0))
+            .all(|s| *s == (WireMode::Disarmed, 0.0, 0.0))
     );
     assert_eq!(rig.command(1, Command::Start), Ok(RunState::Running));
     for _ in 0..200 {
@@ -251,7 +251,7 @@ fn runs_on_absolute_deadlines_and_follows_the_sound_once_started() {
     }
     let sp = rig.setpoints();
     let &(mode, l, r) = sp.last().unwrap();
-    assert_eq!(mode, Mode::Velocity);
+    assert_eq!(mode, WireMode::Velocity);
     assert!(
         r > l && l + r > 0.0,
         "turns left towards the source and approaches: {l} {r}"
@@ -287,7 +287,7 @@ fn infrared_silence_zeroes_within_the_timeout_and_start_recovers() {
     for k in 0..(timeout_ticks + 10) {
         rig.tick();
         let sp = rig.setpoints();
-        if zero_after.is_none() && sp.last().unwrap().0 == Mode::Disarmed {
+        if zero_after.is_none() && sp.last().unwrap().0 == WireMode::Disarmed {
             zero_after = Some(k + 1);
         }
     }
@@ -324,7 +324,7 @@ fn shutdown_ramps_down_and_ends_with_a_zero_frame() {
     let sp = rig.finish();
     assert!(sp.len() > 2, "ramped over several ticks: {}", sp.len());
     let last = *sp.last().unwrap();
-    assert_eq!(last, (Mode::Disarmed, 0.0, 0.0));
+    assert_eq!(last, (WireMode::Disarmed, 0.0, 0.0));
     // Monotonic ramp down, no jump to zero from speed.
     for w in sp.windows(2) {
         assert!(w[1].1 <= w[0].1 + 1e-9);

@@ -12,7 +12,7 @@
 use crate::daemon_support;
 
 use daemon_support::{CONFIG, Client, Daemon, STILL_WITHOUT_SOUND};
-use phonotaxis::protocol::can::Mode;
+use phonotaxis::protocol::can::WireMode;
 use serde_json::{Value, json};
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -92,7 +92,7 @@ fn idle_clients_cannot_lock_out_estop() {
     assert_eq!(c.request(r#"{"cmd":"status"}"#)["state"], "estop");
     let (result, setpoints) = d.stop();
     result.unwrap();
-    assert!(setpoints.iter().any(|s| s.0 == Mode::Estop));
+    assert!(setpoints.iter().any(|s| s.0 == WireMode::Estop));
 }
 
 #[test]

@@ -7,7 +7,7 @@
 use crate::daemon_support;
 
 use daemon_support::{CONFIG, Client, Daemon, STILL_WITHOUT_SOUND};
-use phonotaxis::protocol::can::{Frame, Mode};
+use phonotaxis::protocol::can::{Frame, WireMode};
 use serde_json::Value;
 use std::io::Read;
 use std::time::Duration;
@@ -39,7 +39,7 @@ fn start_stop_status_and_shutdown_leaves_zero_on_the_bus() {
     );
     let last = setpoints.last().unwrap();
     assert_eq!((last.1, last.2), (0.0, 0.0));
-    assert!(setpoints.iter().any(|s| s.0 == Mode::Estop));
+    assert!(setpoints.iter().any(|s| s.0 == WireMode::Estop));
 }
 
 #[test]
@@ -98,7 +98,7 @@ fn bad_requests_get_clear_errors_and_the_connection_survives() {
     assert!(
         setpoints
             .iter()
-            .all(|s| s.0 == Mode::Disarmed && s.1 == 0.0 && s.2 == 0.0)
+            .all(|s| s.0 == WireMode::Disarmed && s.1 == 0.0 && s.2 == 0.0)
     );
 }
 

@@ -7,7 +7,7 @@
 
 use phonotaxis::protocol::can::{
     CAN_ERR_FLAG, CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading,
-    Mode, ProfileKind, Side, Transition, errframe,
+    ProfileKind, Side, Transition, WireMode, errframe,
 };
 use phonotaxis::rt::alloc_count::count_allocations;
 
@@ -27,7 +27,7 @@ fn exercise(c: &CanConfig) -> u64 {
         let mut sum = 0usize;
         for i in 0..1000u32 {
             let v = f64::from(i) * 0.01;
-            let sp = host.encode_setpoint(v, -v, Mode::Velocity).unwrap();
+            let sp = host.encode_setpoint(v, -v, WireMode::Velocity).unwrap();
             for f in &sp {
                 sum += usize::from(dev.decode_command(f).unwrap().is_some());
             }
@@ -100,7 +100,7 @@ fn cia402_per_tick_paths_do_not_allocate() {
             };
             let st = phonotaxis::protocol::can::DriverStatus::state_only(state, 0);
             host.observe_drivers([Some(st); 2], i % 7 != 0);
-            let mode = [Mode::Velocity, Mode::Disarmed, Mode::Estop][(i % 3) as usize];
+            let mode = [WireMode::Velocity, WireMode::Disarmed, WireMode::Estop][(i % 3) as usize];
             sum += host.encode_setpoint(v, -v, mode).unwrap().len();
             sum += host.encode_transition(Transition::ClearErrors).len();
             for f in &inbound {

@@ -13,8 +13,8 @@ use phonotaxis::config::Config;
 use phonotaxis::protocol::can::{
     AliveMonitor, AliveStatus, CAN_EFF_FLAG, CAN_ERR_FLAG, CAN_RTR_FLAG, CanConfig, CanProfile,
     Command, DecodeError, DeviceCodec, DriverState, DriverStatus, EncodeError, Filter, Frame,
-    Inbound, IrReading, LeftWheelCanConfig, Mode, ProfileKind, ProtocolError, RightWheelCanConfig,
-    Side, Transition, errframe, phonotaxis as pt,
+    Inbound, IrReading, LeftWheelCanConfig, ProfileKind, ProtocolError, RightWheelCanConfig, Side,
+    Transition, WireMode, errframe, phonotaxis as pt,
 };
 use std::f64::consts::TAU;
 
@@ -45,7 +45,7 @@ fn odrive_config() -> CanConfig {
 
 fn with_counter(p: &mut CanProfile, n: u8) {
     for _ in 0..n {
-        p.encode_setpoint(0.0, 0.0, Mode::Disarmed).unwrap();
+        p.encode_setpoint(0.0, 0.0, WireMode::Disarmed).unwrap();
     }
 }
 
@@ -57,7 +57,7 @@ fn golden_setpoint_velocity() {
     // mode 1, reserved 0, counter 0x2A, crc.
     let mut p = host();
     with_counter(&mut p, 0x2A);
-    let f = p.encode_setpoint(1.0, -2.5, Mode::Velocity).unwrap();
+    let f = p.encode_setpoint(1.0, -2.5, WireMode::Velocity).unwrap();
     assert_eq!(f.as_slice(), [frame(0x100, "F4 01 1E FB 01 00 2A 6F")]);
     assert_eq!(p.next_counter(), 0x2B);
     match device().decode_command(&f.as_slice()[0]).unwrap() {
@@ -67,7 +67,7 @@ fn golden_setpoint_velocity() {
             right_radps,
             counter,
         }) => {
-            assert_eq!(mode, Mode::Velocity);
+            assert_eq!(mode, WireMode::Velocity);
             assert!((left_radps - 1.0).abs() < 1e-12);
             assert!((right_radps + 2.5).abs() < 1e-12);
             assert_eq!(counter, 0x2A);
@@ -80,7 +80,7 @@ fn golden_setpoint_velocity() {
 fn golden_setpoint_estop_ignores_velocities() {
     let mut p = host();
     with_counter(&mut p, 0xFF);
-    let f = p.encode_setpoint(f64::NAN, 7.0, Mode::Estop).unwrap();
+    let f = p.encode_setpoint(f64::NAN, 7.0, WireMode::Estop).unwrap();
     assert_eq!(f.as_slice(), [frame(0x100, "00 00 00 00 02 00 FF E4")]);
     // The counter wraps.
     assert_eq!(p.next_counter(), 0);
@@ -99,7 +99,7 @@ fn golden_setpoint_with_mirrored_right_motor() {
         ..CanConfig::default()
     };
     let mut p = CanProfile::from_config(&c).unwrap();
-    let f = p.encode_setpoint(0.002, 1.0, Mode::Velocity).unwrap();
+    let f = p.encode_setpoint(0.002, 1.0, WireMode::Velocity).unwrap();
     assert_eq!(f.as_slice(), [frame(0x100, "01 00 0C FE 01 00 00 08")]);
     // The device side with the same config undoes the inversion.
     let d = DeviceCodec::from_config(&c).unwrap();
@@ -193,7 +193,9 @@ fn golden_odrive_setpoint_gear_and_sign() {
         ..odrive_config()
     };
     let mut p = CanProfile::from_config(&c).unwrap();
-    let f = p.encode_setpoint(2.0 * TAU, TAU, Mode::Velocity).unwrap();
+    let f = p
+        .encode_setpoint(2.0 * TAU, TAU, WireMode::Velocity)
+        .unwrap();
     assert_eq!(
         f.as_slice(),
         [
@@ -214,7 +216,7 @@ fn golden_odrive_setpoint_gear_and_sign() {
 #[test]
 fn golden_odrive_disarm_estop_and_transitions() {
     let mut p = CanProfile::from_config(&odrive_config()).unwrap();
-    let zero = p.encode_setpoint(1.0, 1.0, Mode::Disarmed).unwrap();
+    let zero = p.encode_setpoint(1.0, 1.0, WireMode::Disarmed).unwrap();
     assert_eq!(
         zero.as_slice(),
         [
@@ -222,7 +224,7 @@ fn golden_odrive_disarm_estop_and_transitions() {
             frame(0x04D, "00 00 00 00 00 00 00 00")
         ]
     );
-    let stop = p.encode_setpoint(f64::NAN, 1.0, Mode::Estop).unwrap();
+    let stop = p.encode_setpoint(f64::NAN, 1.0, WireMode::Estop).unwrap();
     assert_eq!(stop.as_slice(), [frame(0x022, ""), frame(0x042, "")]);
     let arm = p.encode_transition(Transition::Arm);
     assert_eq!(
@@ -462,13 +464,13 @@ fn extended_remote_and_unknown_frames() {
 fn velocity_encode_errors_and_the_safe_fallback() {
     let mut p = host();
     assert_eq!(
-        p.encode_setpoint(f64::NAN, 0.0, Mode::Velocity),
+        p.encode_setpoint(f64::NAN, 0.0, WireMode::Velocity),
         Err(EncodeError::NonFinite {
             field: "left_radps"
         })
     );
     assert_eq!(
-        p.encode_setpoint(0.0, 70.0, Mode::Velocity),
+        p.encode_setpoint(0.0, 70.0, WireMode::Velocity),
         Err(EncodeError::OutOfRange {
             field: "right_radps"
         })
@@ -477,10 +479,10 @@ fn velocity_encode_errors_and_the_safe_fallback() {
     assert_eq!(p.next_counter(), 0);
     let mut o = CanProfile::from_config(&odrive_config()).unwrap();
     assert!(
-        o.encode_setpoint(f64::INFINITY, 0.0, Mode::Velocity)
+        o.encode_setpoint(f64::INFINITY, 0.0, WireMode::Velocity)
             .is_err()
     );
-    for mode in [Mode::Disarmed, Mode::Estop] {
+    for mode in [WireMode::Disarmed, WireMode::Estop] {
         assert!(p.encode_setpoint(f64::NAN, f64::INFINITY, mode).is_ok());
         assert!(o.encode_setpoint(f64::NAN, f64::INFINITY, mode).is_ok());
     }
@@ -609,11 +611,11 @@ fn a_driver_detects_a_replayed_setpoint() {
     let d = device();
     let mut alive = AliveMonitor::new();
     let a = p
-        .encode_setpoint(1.0, 1.0, Mode::Velocity)
+        .encode_setpoint(1.0, 1.0, WireMode::Velocity)
         .unwrap()
         .as_slice()[0];
     let b = p
-        .encode_setpoint(1.0, 1.0, Mode::Velocity)
+        .encode_setpoint(1.0, 1.0, WireMode::Velocity)
         .unwrap()
         .as_slice()[0];
     let counter = |f: &Frame| match d.decode_command(f).unwrap() {

@@ -7,7 +7,7 @@
 
 use phonotaxis::protocol::can::{
     CanConfig, CanProfile, Command, DeviceCodec, DriverState, DriverStatus, Frame, Inbound,
-    IrReading, LeftWheelCanConfig, Mode, ProfileKind, RightWheelCanConfig, Side, crc, errframe,
+    IrReading, LeftWheelCanConfig, ProfileKind, RightWheelCanConfig, Side, WireMode, crc, errframe,
     odrive, phonotaxis as pt,
 };
 use proptest::prelude::*;
@@ -90,9 +90,9 @@ proptest! {
         let mut h = CanProfile::from_config(&c).unwrap();
         let d = DeviceCodec::from_config(&c).unwrap();
         for _ in 0..skip {
-            h.encode_setpoint(0.0, 0.0, Mode::Disarmed).unwrap();
+            h.encode_setpoint(0.0, 0.0, WireMode::Disarmed).unwrap();
         }
-        let frames = h.encode_setpoint(l, r, Mode::Velocity).unwrap();
+        let frames = h.encode_setpoint(l, r, WireMode::Velocity).unwrap();
         match c.profile {
             ProfileKind::Phonotaxis => {
                 prop_assert_eq!(frames.len(), 1);
@@ -100,7 +100,7 @@ proptest! {
                 let Some(Command::Setpoint { mode, left_radps, right_radps, counter }) = got else {
                     return Err(TestCaseError::fail(format!("{got:?}")));
                 };
-                prop_assert_eq!(mode, Mode::Velocity);
+                prop_assert_eq!(mode, WireMode::Velocity);
                 prop_assert!((left_radps - l).abs() <= 0.001 + 1e-12);
                 prop_assert!((right_radps - r).abs() <= 0.001 + 1e-12);
                 prop_assert_eq!(counter, skip);

@@ -14,8 +14,8 @@ use crate::venv;
 
 use phonotaxis::config::ControlConfig;
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Mode,
-    ProfileKind, Side, Transition, odrive as od, phonotaxis as pt,
+    CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading, ProfileKind,
+    Side, Transition, WireMode, odrive as od, phonotaxis as pt,
 };
 use serde_json::{Value, json};
 use std::f64::consts::TAU;
@@ -75,11 +75,16 @@ fn build(rng: &mut Lcg) -> (CanConfig, Vec<(Frame, Expect)>) {
     let dev = DeviceCodec::from_config(&c).unwrap();
     let mut out = Vec::new();
     for i in 0..60 {
-        let mode = [Mode::Velocity, Mode::Velocity, Mode::Disarmed, Mode::Estop][i % 4];
+        let mode = [
+            WireMode::Velocity,
+            WireMode::Velocity,
+            WireMode::Disarmed,
+            WireMode::Estop,
+        ][i % 4];
         let (l, r) = (rng.range(-40.0, 40.0), rng.range(-40.0, 40.0));
         let counter = host.next_counter();
         let f = host.encode_setpoint(l, r, mode).unwrap().as_slice()[0];
-        let (l, r) = if mode == Mode::Velocity {
+        let (l, r) = if mode == WireMode::Velocity {
             (l, r)
         } else {
             (0.0, 0.0)
@@ -337,7 +342,7 @@ fn odrive_dbc_decodes_the_odrive_profile() {
     for _ in 0..20 {
         let (l, r) = (rng.range(-40.0, 40.0), rng.range(-40.0, 40.0));
         for (k, f) in host
-            .encode_setpoint(l, r, Mode::Velocity)
+            .encode_setpoint(l, r, WireMode::Velocity)
             .unwrap()
             .as_slice()
             .iter()
@@ -368,7 +373,7 @@ fn odrive_dbc_decodes_the_odrive_profile() {
         }
     }
     for f in host
-        .encode_setpoint(0.0, 0.0, Mode::Estop)
+        .encode_setpoint(0.0, 0.0, WireMode::Estop)
         .unwrap()
         .as_slice()
     {

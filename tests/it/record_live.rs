@@ -13,7 +13,7 @@ use phonotaxis::daemon::sensors::SensorSnapshot;
 use phonotaxis::daemon::state::Faults;
 use phonotaxis::localize::Estimate;
 use phonotaxis::pilot::PilotStatus;
-use phonotaxis::protocol::can::{CanConfig, CanProfile, Frame, Mode};
+use phonotaxis::protocol::can::{CanConfig, CanProfile, Frame, WireMode};
 use phonotaxis::record::TickRecord;
 use phonotaxis::record::live::spawn_live;
 use phonotaxis::record::recorder::{RecorderOptions, RecorderStats, file_sink, spawn_recorder};
@@ -64,7 +64,7 @@ fn tick(i: u64) -> TickRecord {
     let t = Time::from_nanos(1_000_000_000 + i * 5_000_000);
     let frames = CanProfile::from_config(&CanConfig::default())
         .unwrap()
-        .encode_setpoint(0.0, 0.0, Mode::Disarmed)
+        .encode_setpoint(0.0, 0.0, WireMode::Disarmed)
         .unwrap();
     let status = ControlStatus {
         t,

@@ -53,5 +53,5 @@ pub use frame::{CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, CAN_SFF_
 pub use profile::CanProfile;
 pub use types::{
     BATCH_CAPACITY, Command, DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound,
-    IrFrame, IrReading, Mode, SetpointFrames, Side, Transition,
+    IrFrame, IrReading, SetpointFrames, Side, Transition, WireMode,
 };

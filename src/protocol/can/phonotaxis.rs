@@ -30,7 +30,7 @@
 use super::crc::frame_crc;
 use super::error::{DecodeError, EncodeError};
 use super::frame::Frame;
-use super::types::{DriverState, IrReading, Mode};
+use super::types::{DriverState, IrReading, WireMode};
 
 /// Resolution of the velocity signals, rad/s per bit.
 pub const VELOCITY_SCALE_RADPS: f64 = 0.002;
@@ -87,7 +87,7 @@ pub mod status_flags {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SetpointMsg {
     /// Mode. Unless it is `Velocity`, both velocities are zero on the wire.
-    pub mode: Mode,
+    pub mode: WireMode,
     /// Left wheel, rad/s (motor frame).
     pub left_radps: f64,
     /// Right wheel, rad/s (motor frame).
@@ -198,7 +198,7 @@ fn i16_at(d: &[u8; 8], at: usize) -> i16 {
 /// `Velocity` mode (zero otherwise) and must then be finite and within
 /// ±[`MAX_VELOCITY_RADPS`].
 pub fn encode_setpoint(id: u16, m: &SetpointMsg) -> Result<Frame, EncodeError> {
-    let (l, r) = if m.mode == Mode::Velocity {
+    let (l, r) = if m.mode == WireMode::Velocity {
         (
             velocity_raw(m.left_radps, "left_radps")?,
             velocity_raw(m.right_radps, "right_radps")?,
@@ -216,7 +216,7 @@ pub fn encode_setpoint(id: u16, m: &SetpointMsg) -> Result<Frame, EncodeError> {
 /// Decodes a setpoint frame (any identifier; the caller matched it).
 pub fn decode_setpoint(f: &Frame) -> Result<SetpointMsg, DecodeError> {
     let (id, d) = open(f)?;
-    let mode = Mode::from_code(d[4]).ok_or(DecodeError::Reserved {
+    let mode = WireMode::from_code(d[4]).ok_or(DecodeError::Reserved {
         id,
         field: "mode",
         value: d[4].into(),
@@ -232,7 +232,7 @@ pub fn decode_setpoint(f: &Frame) -> Result<SetpointMsg, DecodeError> {
     let r = i16_at(&d, 2);
     let left_radps = velocity_of(id, l, "left_velocity")?;
     let right_radps = velocity_of(id, r, "right_velocity")?;
-    if mode != Mode::Velocity && (l != 0 || r != 0) {
+    if mode != WireMode::Velocity && (l != 0 || r != 0) {
         return Err(DecodeError::Inconsistent {
             id,
             what: "non-zero velocity in a setpoint that is not in velocity mode",
@@ -415,7 +415,7 @@ mod tests {
 
     #[test]
     fn non_velocity_modes_send_zero() {
-        for mode in [Mode::Disarmed, Mode::Estop] {
+        for mode in [WireMode::Disarmed, WireMode::Estop] {
             let f = encode_setpoint(
                 0x100,
                 &SetpointMsg {

@@ -11,7 +11,7 @@
 //!
 //! Invariants:
 //! - No allocation, no clock, no I/O on any per-frame method.
-//! - `encode_setpoint` with `Mode::Disarmed` or `Mode::Estop` never fails:
+//! - `encode_setpoint` with `WireMode::Disarmed` or `WireMode::Estop` never fails:
 //!   it is the fallback when a velocity cannot be encoded.
 //! - `decode_inbound` returns `Ok(None)` for every frame that is not ours
 //!   (other identifiers, extended frames, ODrive remote requests) and an
@@ -29,8 +29,8 @@ use super::frame::Frame;
 use super::odrive as od;
 use super::phonotaxis as pt;
 use super::types::{
-    DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound, IrFrame, Mode, SetpointFrames,
-    Side, Transition,
+    DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound, IrFrame, SetpointFrames, Side,
+    Transition, WireMode,
 };
 use super::wheels::Plan;
 
@@ -141,7 +141,7 @@ impl CanProfile {
         &mut self,
         left_radps: f64,
         right_radps: f64,
-        mode: Mode,
+        mode: WireMode,
     ) -> Result<SetpointFrames, EncodeError> {
         let mut out = FrameBatch::default();
         let [wl, wr] = self.plan.wheels;
@@ -157,7 +157,7 @@ impl CanProfile {
                 self.counter = self.counter.wrapping_add(1);
             }
             ProfileKind::Odrive => match mode {
-                Mode::Velocity => {
+                WireMode::Velocity => {
                     let l = wl.turns_of_wheel(left_radps, "left_radps")?;
                     let r = wr.turns_of_wheel(right_radps, "right_radps")?;
                     for (w, t) in [(wl, l), (wr, r)] {
@@ -168,7 +168,7 @@ impl CanProfile {
                         out.push(od::encode_input_vel(w.node, &m)?);
                     }
                 }
-                Mode::Disarmed => {
+                WireMode::Disarmed => {
                     for w in [wl, wr] {
                         let m = od::InputVelMsg {
                             vel_turns_s: 0.0,
@@ -177,7 +177,7 @@ impl CanProfile {
                         out.push(od::encode_input_vel(w.node, &m)?);
                     }
                 }
-                Mode::Estop => {
+                WireMode::Estop => {
                     for w in [wl, wr] {
                         out.push(od::encode_estop(w.node));
                     }
@@ -185,11 +185,11 @@ impl CanProfile {
             },
             ProfileKind::Cia402 => {
                 if let Some(c) = &mut self.cia {
-                    let moving = mode == Mode::Velocity;
+                    let moving = mode == WireMode::Velocity;
                     let r = c.encode_setpoint(
                         [left_radps, right_radps],
                         moving,
-                        mode == Mode::Estop,
+                        mode == WireMode::Estop,
                         &mut out,
                     );
                     if r.is_err() {

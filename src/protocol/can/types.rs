@@ -35,7 +35,7 @@ impl Side {
 /// What the daemon asks of the drivers; the mode field of the setpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[repr(u8)]
-pub enum Mode {
+pub enum WireMode {
     /// Bridge off or holding zero; velocities are zero on the wire. A driver
     /// arms only on a `Disarmed` → `Velocity` edge.
     #[default]
@@ -46,13 +46,13 @@ pub enum Mode {
     Estop = 2,
 }
 
-impl Mode {
+impl WireMode {
     /// The wire code, or `None` for a reserved value.
-    pub const fn from_code(code: u8) -> Option<Mode> {
+    pub const fn from_code(code: u8) -> Option<WireMode> {
         match code {
-            0 => Some(Mode::Disarmed),
-            1 => Some(Mode::Velocity),
-            2 => Some(Mode::Estop),
+            0 => Some(WireMode::Disarmed),
+            1 => Some(WireMode::Velocity),
+            2 => Some(WireMode::Estop),
             _ => None,
         }
     }
@@ -254,7 +254,7 @@ pub enum Command {
     /// Both wheels at once (`phonotaxis` profile), in the wheel frame.
     Setpoint {
         /// Requested mode.
-        mode: Mode,
+        mode: WireMode,
         /// Left wheel angular velocity, rad/s.
         left_radps: f64,
         /// Right wheel angular velocity, rad/s.
