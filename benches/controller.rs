@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phonotaxis::controller::{
-    Controller, ControllerConfig, Inputs, IrReading, RobotConfig, SoundInput,
+    Controller, ControllerConfig, Inputs, IrMeasurement, RobotConfig, SoundInput,
 };
 use std::hint::black_box;
 
@@ -15,12 +15,12 @@ fn inputs(k: usize) -> Inputs {
         ..Inputs::clear()
     };
     // Two sensors see an obstacle, one reads nothing, one is missing.
-    i.ir[0] = IrReading::at(0.3 + 0.1 * t.sin());
-    i.ir[2] = IrReading::at(0.2);
+    i.ir[0] = IrMeasurement::at(0.3 + 0.1 * t.sin());
+    i.ir[2] = IrMeasurement::at(0.2);
     i.ir[3] = if k % 5 == 0 {
-        IrReading::missing()
+        IrMeasurement::missing()
     } else {
-        IrReading::clear()
+        IrMeasurement::clear()
     };
     i
 }

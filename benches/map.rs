@@ -20,7 +20,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phonotaxis::config::Config;
-use phonotaxis::controller::{IrReading, MAX_IR_SENSORS};
+use phonotaxis::controller::{IrMeasurement, MAX_IR_SENSORS};
 use phonotaxis::map::ObstacleMap;
 use phonotaxis::map::navigate::{NavParams, Navigator};
 use phonotaxis::pilot::PilotParams;
@@ -38,7 +38,7 @@ fn bench(c: &mut Criterion) {
     let n = p.real_ir;
     let poses = &p.sensor_poses[..n];
     let ages = [0.0; MAX_IR_SENSORS];
-    let clear = [IrReading::clear(); MAX_IR_SENSORS];
+    let clear = [IrMeasurement::clear(); MAX_IR_SENSORS];
     // A wall along y = 0.5 m seen while driving 3 m beside it.
     let mut wall = ObstacleMap::new(mp.cell_m);
     for k in 0..600 {
@@ -48,8 +48,8 @@ fn bench(c: &mut Criterion) {
             heading_rad: 0.0,
         };
         let mut ir = clear;
-        ir[0] = IrReading::at(0.25 / 60f64.to_radians().sin());
-        ir[1] = IrReading::at(0.28);
+        ir[0] = IrMeasurement::at(0.25 / 60f64.to_radians().sin());
+        ir[1] = IrMeasurement::at(0.28);
         wall.update(&mp, &pose, &ir[..n], &ages[..n], poses, 0.005);
     }
     let here = OdomPose {
@@ -65,7 +65,7 @@ fn bench(c: &mut Criterion) {
     });
     let mut w = wall.clone();
     let mut ir = clear;
-    ir[0] = IrReading::at(0.3);
+    ir[0] = IrMeasurement::at(0.3);
     c.bench_function("map_update_and_query_wall", |b| {
         b.iter(|| {
             w.update(&mp, black_box(&here), &ir[..n], &ages[..n], poses, 0.005);

@@ -9,7 +9,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phonotaxis::config::Config;
-use phonotaxis::controller::{IrReading, MAX_IR_SENSORS};
+use phonotaxis::controller::{IrMeasurement, MAX_IR_SENSORS};
 use phonotaxis::pilot::memory::{MAX_POINTS, MemoryParams, ObstacleMemory};
 use phonotaxis::pilot::odometry::OdomPose;
 use phonotaxis::pilot::{PilotInputs, PilotParams};
@@ -47,8 +47,8 @@ fn bench(c: &mut Criterion) {
         ..PilotInputs::default()
     };
     let mut pass = open;
-    pass.ir[0] = IrReading::at(0.35);
-    pass.ir[1] = IrReading::at(0.5);
+    pass.ir[0] = IrMeasurement::at(0.35);
+    pass.ir[1] = IrMeasurement::at(0.5);
     let empty = ObstacleMemory::default();
     let typical = memory(40, &p, &mp);
     let full = memory(MAX_POINTS, &p, &mp);

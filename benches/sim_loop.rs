@@ -20,7 +20,7 @@ use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
 use phonotaxis::daemon::sensors::Stamped;
 use phonotaxis::pilot::PilotConfig;
-use phonotaxis::protocol::can::IrReading;
+use phonotaxis::protocol::can::WireIrReading;
 use phonotaxis::sim::lockstep::{Lockstep, LoopParams, calibrated};
 use phonotaxis::sim::onboard::{Measurements, Onboard};
 use phonotaxis::sim::paths::max_path_m;
@@ -207,7 +207,7 @@ fn phases(c: &mut Criterion) {
     };
     for r in m.ir.iter_mut() {
         *r = Some(Stamped {
-            value: IrReading::NoTarget,
+            value: WireIrReading::NoTarget,
             t: Time::from_nanos(t_ns),
         });
     }

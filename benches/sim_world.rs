@@ -6,7 +6,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phonotaxis::sim::{
-    Encoders, IrArray, IrReading, IrSensorPose, Plant, PlantParams, Pose, SoundPaths, TapList,
+    Encoders, IrArray, IrSensorPose, Plant, PlantParams, Pose, SimIrReading, SoundPaths, TapList,
     Vec2, table2::table2_cases,
 };
 use std::hint::black_box;
@@ -33,7 +33,7 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     let mut ir = IrArray::new(&sensors, high.ir_params(), 1).expect("valid");
-    let mut out = vec![IrReading::default(); sensors.len()];
+    let mut out = vec![SimIrReading::default(); sensors.len()];
     c.bench_function("ir_read_4_sensors", |b| {
         b.iter(|| ir.read(&world, black_box(&pose), &mut out).expect("sized"));
     });

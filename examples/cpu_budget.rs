@@ -28,7 +28,7 @@ use phonotaxis::daemon::sensors::{SensorSnapshot, Stamped};
 use phonotaxis::daemon::state::Faults;
 use phonotaxis::localize::{Estimate, Localizer};
 use phonotaxis::protocol::can::{
-    CanProfile, DriverState, DriverStatus, EncoderFeedback, IrReading,
+    CanProfile, DriverState, DriverStatus, EncoderFeedback, WireIrReading,
 };
 use std::hint::black_box;
 
@@ -109,11 +109,11 @@ fn control(cfg: &Config, n: usize) -> anyhow::Result<()> {
         // two of them seeing an obstacle, the others clear.
         for (i, slot) in snap.ir.iter_mut().enumerate() {
             let value = match i {
-                0 => IrReading::Distance {
+                0 => WireIrReading::Distance {
                     mm: (1000.0 * (0.3 + 0.1 * t.sin())) as u16,
                 },
-                2 => IrReading::Distance { mm: 200 },
-                _ => IrReading::NoTarget,
+                2 => WireIrReading::Distance { mm: 200 },
+                _ => WireIrReading::NoTarget,
             };
             *slot = Some(Stamped { value, t: now });
         }

@@ -36,7 +36,7 @@ mod packaging_support;
 
 use phonotaxis::protocol::can::phonotaxis::decode_setpoint;
 use phonotaxis::protocol::can::{
-    DeviceCodec, DriverState, DriverStatus, Frame, IrReading, Side, WireMode,
+    DeviceCodec, DriverState, DriverStatus, Frame, WheelSide, WireIrReading, WireMode,
 };
 use serde_json::Value as Json;
 use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
@@ -258,15 +258,15 @@ impl Nodes {
             };
             // An obstacle 15 cm in front of the first left sensor.
             let ir = [
-                IrReading::Distance { mm: 150 },
-                IrReading::NoTarget,
-                IrReading::NoTarget,
-                IrReading::NoTarget,
+                WireIrReading::Distance { mm: 150 },
+                WireIrReading::NoTarget,
+                WireIrReading::NoTarget,
+                WireIrReading::NoTarget,
             ];
             let mut n: u32 = 0;
             while !flag.load(Ordering::Relaxed) {
                 let c = n as u8;
-                for side in [Side::Left, Side::Right] {
+                for side in [WheelSide::Left, WheelSide::Right] {
                     send(
                         codec
                             .encode_encoder(side, 0.0, 0.0, c)
@@ -286,7 +286,7 @@ impl Nodes {
                         last_setpoint_counter: None,
                         cia402_state: None,
                     };
-                    for side in [Side::Left, Side::Right] {
+                    for side in [WheelSide::Left, WheelSide::Right] {
                         send(codec.encode_status(side, &s).expect("status frame"));
                     }
                 }

@@ -28,7 +28,7 @@
 use super::AnalysisError;
 use super::closed_loop::Section33;
 use super::geometry::wall_distance;
-use crate::controller::{ControllerConfig, Params, RobotConfig, Side};
+use crate::controller::{ControllerConfig, Params, RobotConfig, SensorSide};
 use nalgebra::Vector6;
 use serde::Serialize;
 
@@ -157,7 +157,7 @@ pub fn clearance(
     let walls: Vec<Wall> = robot
         .ir_sensors
         .iter()
-        .filter(|x| x.side == Side::Left)
+        .filter(|x| x.side == SensorSide::Left)
         .map(|x| Wall {
             cos: (x.xi_deg.to_radians() - phi).cos(),
             rho: robot.body_radius_m - x.inset_m,

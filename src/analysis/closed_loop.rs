@@ -32,7 +32,7 @@
 use super::geometry::{wall_distance, wall_distance_gradient};
 use super::linear::{OperatingPoint, SensorLin};
 use crate::controller::{
-    self, Fault, Inputs, IrReading, MAX_IR_SENSORS, ModelState, Params, SensorPose, SoundInput,
+    self, Fault, Inputs, IrMeasurement, MAX_IR_SENSORS, ModelState, Params, SensorPose, SoundInput,
 };
 use nalgebra::{Matrix6, Vector6};
 
@@ -58,10 +58,10 @@ impl Section33 {
     pub fn inputs(&self, z: &Vector6<f64>) -> Inputs {
         let (s, c) = self.phi_d_rad.sin_cos();
         let heading = self.phi_d_rad + z[0];
-        let mut ir = [IrReading::clear(); MAX_IR_SENSORS];
+        let mut ir = [IrMeasurement::clear(); MAX_IR_SENSORS];
         for (r, pose) in ir.iter_mut().zip(&self.poses) {
             if let Some(d) = wall_distance(pose, z[2], heading) {
-                *r = IrReading::at(d);
+                *r = IrMeasurement::at(d);
             }
         }
         let range = self.params.ctl.r_s_m + self.r_c_m - (c * z[1] + s * z[2]);

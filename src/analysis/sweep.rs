@@ -24,7 +24,7 @@ use super::closed_loop::Section33;
 use super::geometry::wall_distance;
 use super::linear::{OperatingPoint, Plant, WallSensor};
 use super::modes::{Modes, modes};
-use crate::controller::{ControllerConfig, Params, RobotConfig, Side};
+use crate::controller::{ControllerConfig, Params, RobotConfig, SensorSide};
 use serde::Serialize;
 
 /// Which linearization to sweep.
@@ -152,7 +152,7 @@ pub fn wall_sensors(robot: &RobotConfig) -> Vec<WallSensor> {
     robot
         .ir_sensors
         .iter()
-        .filter(|s| s.side == Side::Left)
+        .filter(|s| s.side == SensorSide::Left)
         .map(|s| WallSensor {
             xi_rad: s.xi_deg.to_radians(),
             alpha: s.alpha,
@@ -185,7 +185,7 @@ pub fn sweep(
     let xi_deg = robot
         .ir_sensors
         .iter()
-        .filter(|s| s.side == Side::Left)
+        .filter(|s| s.side == SensorSide::Left)
         .map(|s| s.xi_deg)
         .collect();
     if wall.is_empty() {

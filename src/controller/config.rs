@@ -32,21 +32,21 @@ pub const MAX_IR_SENSORS: usize = 16;
 /// Which side of the centreline a sensor is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum Side {
+pub enum SensorSide {
     /// +y half of the robot.
     Left,
     /// −y half of the robot.
     Right,
 }
 
-impl Side {
+impl SensorSide {
     /// Sign of this side's obstacle term in eq. 9: an obstacle on the right
     /// (`+1`) pushes a positive (left-turning) torque, one on the left (`−1`)
     /// a negative one.
     pub fn torque_sign(self) -> f64 {
         match self {
-            Side::Left => -1.0,
-            Side::Right => 1.0,
+            SensorSide::Left => -1.0,
+            SensorSide::Right => 1.0,
         }
     }
 }
@@ -56,7 +56,7 @@ impl Side {
 #[serde(deny_unknown_fields)]
 pub struct IrSensorConfig {
     /// `left` or `right`.
-    pub side: Side,
+    pub side: SensorSide,
     /// ξ_i: mounting angle from the wheel axle line towards the front, deg,
     /// in [−90, 90] (90 = straight ahead).
     pub xi_deg: f64,
@@ -89,7 +89,7 @@ pub struct SensorPose {
 }
 
 impl IrSensorConfig {
-    fn new(side: Side, xi_deg: f64, alpha: f64, beta: f64) -> Self {
+    fn new(side: SensorSide, xi_deg: f64, alpha: f64, beta: f64) -> Self {
         IrSensorConfig {
             side,
             xi_deg,
@@ -104,8 +104,8 @@ impl IrSensorConfig {
     pub fn polar_angle_rad(&self) -> f64 {
         let g = std::f64::consts::FRAC_PI_2 - self.xi_deg.to_radians();
         match self.side {
-            Side::Left => g,
-            Side::Right => -g,
+            SensorSide::Left => g,
+            SensorSide::Right => -g,
         }
     }
 
@@ -166,10 +166,10 @@ impl Default for RobotConfig {
             ir_min_range_m: 0.04,
             ir_max_range_m: 0.80,
             ir_sensors: vec![
-                IrSensorConfig::new(Side::Left, 60.0, 6.0, 3.0),
-                IrSensorConfig::new(Side::Left, 20.0, 3.6, 1.8),
-                IrSensorConfig::new(Side::Right, 60.0, 6.0, 3.0),
-                IrSensorConfig::new(Side::Right, 20.0, 3.6, 1.8),
+                IrSensorConfig::new(SensorSide::Left, 60.0, 6.0, 3.0),
+                IrSensorConfig::new(SensorSide::Left, 20.0, 3.6, 1.8),
+                IrSensorConfig::new(SensorSide::Right, 60.0, 6.0, 3.0),
+                IrSensorConfig::new(SensorSide::Right, 20.0, 3.6, 1.8),
             ],
         }
     }
@@ -322,7 +322,7 @@ impl Validate for ControllerConfig {
 /// Run-time parameters of one infrared sensor.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct IrParams {
-    /// [`Side::torque_sign`]: +1 right, −1 left.
+    /// [`SensorSide::torque_sign`]: +1 right, −1 left.
     pub torque_sign: f64,
     /// α_i, N·m.
     pub alpha: f64,

@@ -39,11 +39,11 @@ pub mod sensors;
 
 pub use config::{
     ControllerConfig, ControllerError, IrParams, IrSensorConfig, MAX_IR_SENSORS, Params,
-    RobotConfig, SensorPose, Side,
+    RobotConfig, SensorPose, SensorSide,
 };
 pub use fade::SoundInput;
 pub use model::{ModelDrive, ModelState};
-pub use sensors::IrReading;
+pub use sensors::IrMeasurement;
 
 use fade::SoundFade;
 use limits::Wheels;
@@ -57,7 +57,7 @@ pub struct Inputs {
     pub sound: SoundInput,
     /// Infrared readings, indexed like `robot.ir_sensors`; entries past the
     /// configured sensors are ignored.
-    pub ir: [IrReading; MAX_IR_SENSORS],
+    pub ir: [IrMeasurement; MAX_IR_SENSORS],
 }
 
 impl Default for Inputs {
@@ -66,7 +66,7 @@ impl Default for Inputs {
     fn default() -> Self {
         Inputs {
             sound: SoundInput::none(),
-            ir: [IrReading::missing(); MAX_IR_SENSORS],
+            ir: [IrMeasurement::missing(); MAX_IR_SENSORS],
         }
     }
 }
@@ -76,7 +76,7 @@ impl Inputs {
     pub fn clear() -> Self {
         Inputs {
             sound: SoundInput::none(),
-            ir: [IrReading::clear(); MAX_IR_SENSORS],
+            ir: [IrMeasurement::clear(); MAX_IR_SENSORS],
         }
     }
 }

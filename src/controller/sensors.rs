@@ -26,7 +26,7 @@
 //! - valid, `d > ir_max_range_m` (80 cm): nothing seen, contributes 0. The
 //!   step from `e^{−n·0.8}` to 0 is 3.4·10⁻⁴ of the term at contact (n = 10):
 //!   negligible. Report "no echo" as a valid reading with any finite distance
-//!   beyond the range ([`IrReading::clear`] uses `f64::MAX`); ±∞ is malformed;
+//!   beyond the range ([`IrMeasurement::clear`] uses `f64::MAX`); ±∞ is malformed;
 //! - invalid (`valid == false`, the sensor gave no measurement): the last
 //!   valid reading of that sensor is repeated for `ir_hold_s`, after which
 //!   it contributes 0 and the output flags it in `ir_invalid_mask`. The
@@ -41,30 +41,30 @@ use super::model::ModelDrive;
 
 /// One infrared measurement, indexed like `robot.ir_sensors`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct IrReading {
+pub struct IrMeasurement {
     /// Distance from the sensor to the obstacle along its beam, m.
     pub distance_m: f64,
     /// Whether the sensor produced a measurement this time.
     pub valid: bool,
 }
 
-impl IrReading {
+impl IrMeasurement {
     /// A valid reading.
-    pub fn at(distance_m: f64) -> IrReading {
-        IrReading {
+    pub fn at(distance_m: f64) -> IrMeasurement {
+        IrMeasurement {
             distance_m,
             valid: true,
         }
     }
 
     /// A valid reading beyond the sensor's range: nothing seen.
-    pub fn clear() -> IrReading {
-        IrReading::at(f64::MAX)
+    pub fn clear() -> IrMeasurement {
+        IrMeasurement::at(f64::MAX)
     }
 
     /// No measurement.
-    pub fn missing() -> IrReading {
-        IrReading {
+    pub fn missing() -> IrMeasurement {
+        IrMeasurement {
             distance_m: 0.0,
             valid: false,
         }
@@ -83,7 +83,7 @@ pub fn effective_distance(p: &Params, distance_m: f64) -> Option<f64> {
 
 /// Index of the first malformed reading (valid but NaN, ±∞ or negative)
 /// among the sensors in use.
-pub fn first_malformed(p: &Params, ir: &[IrReading; MAX_IR_SENSORS]) -> Option<usize> {
+pub fn first_malformed(p: &Params, ir: &[IrMeasurement; MAX_IR_SENSORS]) -> Option<usize> {
     ir[..p.ir_count]
         .iter()
         .position(|r| r.valid && !(r.distance_m.is_finite() && r.distance_m >= 0.0))
@@ -125,7 +125,7 @@ impl IrHold {
     pub fn update(
         &mut self,
         p: &Params,
-        ir: &[IrReading; MAX_IR_SENSORS],
+        ir: &[IrMeasurement; MAX_IR_SENSORS],
         dt_s: f64,
     ) -> ([Option<f64>; MAX_IR_SENSORS], u32) {
         let mut out = [None; MAX_IR_SENSORS];
@@ -203,20 +203,20 @@ mod tests {
     #[test]
     fn malformed_readings_are_found_invalid_ones_ignored() {
         let p = params();
-        let mut ir = [IrReading::clear(); MAX_IR_SENSORS];
+        let mut ir = [IrMeasurement::clear(); MAX_IR_SENSORS];
         assert_eq!(first_malformed(&p, &ir), None);
-        ir[1] = IrReading {
+        ir[1] = IrMeasurement {
             distance_m: f64::NAN,
             valid: false,
         };
         assert_eq!(first_malformed(&p, &ir), None);
-        ir[3] = IrReading::at(f64::INFINITY);
+        ir[3] = IrMeasurement::at(f64::INFINITY);
         assert_eq!(first_malformed(&p, &ir), Some(3));
-        ir[2] = IrReading::at(-0.1);
+        ir[2] = IrMeasurement::at(-0.1);
         assert_eq!(first_malformed(&p, &ir), Some(2));
         // Entries past the configured sensors are not read.
-        let mut ir = [IrReading::clear(); MAX_IR_SENSORS];
-        ir[7] = IrReading::at(f64::NAN);
+        let mut ir = [IrMeasurement::clear(); MAX_IR_SENSORS];
+        ir[7] = IrMeasurement::at(f64::NAN);
         assert_eq!(first_malformed(&p, &ir), None);
     }
 
@@ -224,11 +224,11 @@ mod tests {
     fn hold_repeats_the_last_valid_reading_then_drops_it() {
         let p = params(); // ir_hold_s = 0.1
         let mut h = IrHold::default();
-        let mut ir = [IrReading::clear(); MAX_IR_SENSORS];
-        ir[0] = IrReading::at(0.3);
+        let mut ir = [IrMeasurement::clear(); MAX_IR_SENSORS];
+        ir[0] = IrMeasurement::at(0.3);
         let (d, m) = h.update(&p, &ir, 0.01);
         assert_eq!((d[0], m), (Some(0.3), 0));
-        ir[0] = IrReading::missing();
+        ir[0] = IrMeasurement::missing();
         for k in 1..=10 {
             let (d, m) = h.update(&p, &ir, 0.01);
             assert_eq!(d[0], Some(0.3), "step {k}");

@@ -29,14 +29,14 @@
 
 use super::arming::ArmGate;
 use super::sensors::SensorSnapshot;
-use super::state::{Command, Faults, Machine, Refused, RunState, WheelAction};
+use super::state::{Faults, Machine, OperatorCommand, Refused, RunState, WheelAction};
 use crate::clock::Time;
 use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
 use crate::localize::Estimate;
 use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
-    BusState, CanProfile, DriverState, FrameBatch, IrReading, ProfileKind, Transition, WireMode,
+    BusState, CanProfile, DriverState, FrameBatch, ProfileKind, Transition, WireIrReading, WireMode,
 };
 use crate::safety::SafetyStatus;
 use std::time::Duration;
@@ -189,7 +189,7 @@ pub struct TickIn<'a> {
     /// The newest sound estimate.
     pub estimate: Option<&'a Estimate>,
     /// An operator command to apply first.
-    pub command: Option<Command>,
+    pub command: Option<OperatorCommand>,
     /// Whether sending the previous tick's frames failed.
     pub tx_failed: bool,
     /// Causes found outside the tick's inputs (a panicked thread).
@@ -214,13 +214,13 @@ fn age(now: Time, t: Time) -> f64 {
     now.secs_since(t).max(0.0)
 }
 
-fn to_controller_ir(r: IrReading) -> controller::IrReading {
+fn to_controller_ir(r: WireIrReading) -> controller::IrMeasurement {
     match r {
-        IrReading::Distance { mm } => controller::IrReading::at(f64::from(mm) / 1000.0),
+        WireIrReading::Distance { mm } => controller::IrMeasurement::at(f64::from(mm) / 1000.0),
         // Inside the minimum range: the controller clamps up to it.
-        IrReading::TooClose => controller::IrReading::at(0.0),
-        IrReading::NoTarget => controller::IrReading::clear(),
-        IrReading::Fault => controller::IrReading::missing(),
+        WireIrReading::TooClose => controller::IrMeasurement::at(0.0),
+        WireIrReading::NoTarget => controller::IrMeasurement::clear(),
+        WireIrReading::Fault => controller::IrMeasurement::missing(),
     }
 }
 
@@ -354,7 +354,7 @@ impl ControlCore {
                     *age_s = age(now, r.t);
                     to_controller_ir(r.value)
                 }
-                _ => controller::IrReading::missing(),
+                _ => controller::IrMeasurement::missing(),
             };
         }
         // Odometry for the pilot's improvements: both wheels, both fresh.
@@ -380,18 +380,18 @@ impl ControlCore {
         }
     }
 
-    fn apply(&mut self, cmd: Command, active: Faults) -> Result<RunState, Refused> {
+    fn apply(&mut self, cmd: OperatorCommand, active: Faults) -> Result<RunState, Refused> {
         let r = self.machine.command(cmd, active);
         match (cmd, r) {
-            (Command::Start, Err(_)) => self.arming.start_refused(active),
-            (Command::EStop, _) => self.arming.estop_commanded(),
+            (OperatorCommand::Start, Err(_)) => self.arming.start_refused(active),
+            (OperatorCommand::EStop, _) => self.arming.estop_commanded(),
             _ => {}
         }
         if r.is_ok() {
             match cmd {
-                Command::Start => self.pilot.arm(),
-                Command::Stop => self.pilot.command_stop(),
-                Command::EStop => self.pilot.estop(),
+                OperatorCommand::Start => self.pilot.arm(),
+                OperatorCommand::Stop => self.pilot.command_stop(),
+                OperatorCommand::EStop => self.pilot.estop(),
             }
         }
         r
@@ -574,7 +574,7 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::daemon::sensors::SensorHub;
-    use crate::protocol::can::{CanConfig, Command as DevCommand, DeviceCodec, DriverStatus, Side};
+    use crate::protocol::can::{CanConfig, DeviceCodec, DriverCommand, DriverStatus, WheelSide};
 
     const MS: u64 = 1_000_000;
 
@@ -626,15 +626,15 @@ mod tests {
         }
 
         /// Feeds one round of device frames; `ir` for every sensor.
-        fn feed(&mut self, ir: IrReading, driver: DriverState) {
+        fn feed(&mut self, ir: WireIrReading, driver: DriverState) {
             self.feed_flags(ir, driver, 0);
         }
 
         /// [`Self::feed`] with the drivers reporting `errors`.
-        fn feed_flags(&mut self, ir: IrReading, driver: DriverState, errors: u32) {
+        fn feed_flags(&mut self, ir: WireIrReading, driver: DriverState, errors: u32) {
             self.counter = self.counter.wrapping_add(1);
             let t = self.now;
-            for side in Side::BOTH {
+            for side in WheelSide::BOTH {
                 let f = self
                     .dev
                     .encode_encoder(side, 0.0, 0.0, self.counter)
@@ -656,7 +656,7 @@ mod tests {
             self.hub.on_frame(&f, t);
         }
 
-        fn tick(&mut self, cmd: Option<Command>, e: Option<&Estimate>) -> TickOut {
+        fn tick(&mut self, cmd: Option<OperatorCommand>, e: Option<&Estimate>) -> TickOut {
             let snap = *self.hub.snapshot();
             let out = self.core.tick(TickIn {
                 now: self.now,
@@ -674,7 +674,7 @@ mod tests {
             let frames = out.frames.as_slice();
             assert_eq!(frames.len(), 1, "one setpoint frame per tick");
             match self.dev.decode_command(&frames[0]).unwrap().unwrap() {
-                DevCommand::Setpoint {
+                DriverCommand::Setpoint {
                     mode,
                     left_radps,
                     right_radps,
@@ -692,7 +692,7 @@ mod tests {
         assert_eq!(b.setpoint(&out), (WireMode::Disarmed, 0.0, 0.0));
         // Nothing heard from the devices for longer than the timeouts.
         b.now = Time::from_nanos(500 * MS);
-        let out = b.tick(Some(Command::Start), None);
+        let out = b.tick(Some(OperatorCommand::Start), None);
         let err = out.reply.unwrap().unwrap_err();
         assert!(err.to_string().contains("heartbeat"), "{err}");
         assert_eq!(out.status.state, RunState::Disarmed);
@@ -704,11 +704,11 @@ mod tests {
         use crate::protocol::can::phonotaxis::status_flags as fl;
         let mut b = Bench::new(false);
         let rejected = u32::from(fl::SETPOINT_REJECTED);
-        b.feed_flags(IrReading::NoTarget, DriverState::Disarmed, rejected);
-        let out = b.tick(Some(Command::Start), None);
+        b.feed_flags(WireIrReading::NoTarget, DriverState::Disarmed, rejected);
+        let out = b.tick(Some(OperatorCommand::Start), None);
         assert_eq!(out.reply, Some(Ok(RunState::Running)));
         let hot = u32::from(fl::OVERTEMPERATURE) | rejected;
-        b.feed_flags(IrReading::NoTarget, DriverState::Running, hot);
+        b.feed_flags(WireIrReading::NoTarget, DriverState::Running, hot);
         let out = b.tick(None, None);
         assert_eq!(out.status.state, RunState::Fault);
         assert_eq!(b.setpoint(&out).1, 0.0);
@@ -719,15 +719,15 @@ mod tests {
         // Regression: with autostart the first frame on a fresh port was a
         // velocity frame, and drivers that arm on the edge only never moved.
         let mut b = Bench::new(true);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
         let e = est(b.now, 0.3, 2.0);
         let out = b.tick(None, Some(&e));
         assert_eq!(b.setpoint(&out).0, WireMode::Velocity);
         b.core.port_replaced();
-        b.feed(IrReading::NoTarget, DriverState::Running);
+        b.feed(WireIrReading::NoTarget, DriverState::Running);
         let out = b.tick(None, Some(&e));
         assert_eq!(b.setpoint(&out), (WireMode::Disarmed, 0.0, 0.0));
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
         let out = b.tick(None, Some(&e));
         assert_eq!(b.setpoint(&out).0, WireMode::Velocity);
         assert_eq!(out.status.state, RunState::Running);
@@ -736,12 +736,12 @@ mod tests {
     #[test]
     fn source_on_the_left_turns_left_once_started() {
         let mut b = Bench::new(false);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
-        let out = b.tick(Some(Command::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        let out = b.tick(Some(OperatorCommand::Start), None);
         assert_eq!(out.reply, Some(Ok(RunState::Running)));
         let mut last = (WireMode::Disarmed, 0.0, 0.0);
         for _ in 0..100 {
-            b.feed(IrReading::NoTarget, DriverState::Running);
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
             let e = est(b.now, 0.5, 2.0);
             let out = b.tick(None, Some(&e));
             assert!(out.status.active.is_empty(), "{}", out.status.active);
@@ -756,10 +756,10 @@ mod tests {
     #[test]
     fn stale_infrared_zeroes_within_one_tick_and_latches_until_start() {
         let mut b = Bench::new(false);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
-        b.tick(Some(Command::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(OperatorCommand::Start), None);
         for _ in 0..50 {
-            b.feed(IrReading::NoTarget, DriverState::Running);
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
             let e = est(b.now, 0.0, 2.0);
             b.tick(None, Some(&e));
         }
@@ -769,7 +769,7 @@ mod tests {
         let mut faulted_at = None;
         for k in 0..200u8 {
             let t = b.now;
-            for side in Side::BOTH {
+            for side in WheelSide::BOTH {
                 // A live node: its alive counter advances.
                 let f = b.dev.encode_encoder(side, 0.0, 0.0, k).unwrap();
                 b.hub.on_frame(&f, t);
@@ -799,17 +799,17 @@ mod tests {
         // Within one tick of the timeout.
         assert!(at.saturating_since(ir_last) <= timeout + b.core.config().period);
         // The cause is gone: start recovers.
-        b.feed(IrReading::NoTarget, DriverState::Running);
-        let out = b.tick(Some(Command::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Running);
+        let out = b.tick(Some(OperatorCommand::Start), None);
         assert_eq!(out.reply, Some(Ok(RunState::Running)));
     }
 
     #[test]
     fn nan_in_the_sound_estimate_is_a_fault_with_zero_output() {
         let mut b = Bench::new(false);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
-        b.tick(Some(Command::Start), None);
-        b.feed(IrReading::NoTarget, DriverState::Running);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(OperatorCommand::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Running);
         let e = est(b.now, f64::NAN, 2.0);
         let out = b.tick(None, Some(&e));
         assert_eq!(out.status.state, RunState::Fault);
@@ -820,25 +820,25 @@ mod tests {
     #[test]
     fn estop_is_immediate_and_a_restart_sends_the_disarm_edge_first() {
         let mut b = Bench::new(false);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
-        b.tick(Some(Command::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(OperatorCommand::Start), None);
         for _ in 0..40 {
-            b.feed(IrReading::NoTarget, DriverState::Running);
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
             let e = est(b.now, 0.0, 2.0);
             b.tick(None, Some(&e));
         }
-        b.feed(IrReading::NoTarget, DriverState::Running);
-        let out = b.tick(Some(Command::EStop), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Running);
+        let out = b.tick(Some(OperatorCommand::EStop), None);
         assert_eq!(b.setpoint(&out), (WireMode::Estop, 0.0, 0.0));
-        b.feed(IrReading::NoTarget, DriverState::Estop);
-        let out = b.tick(Some(Command::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Estop);
+        let out = b.tick(Some(OperatorCommand::Start), None);
         assert_eq!(out.reply, Some(Ok(RunState::Running)));
         assert_eq!(
             b.setpoint(&out).0,
             WireMode::Disarmed,
             "edge for the drivers' latch"
         );
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
         let e = est(b.now, 0.0, 2.0);
         let out = b.tick(None, Some(&e));
         assert_eq!(b.setpoint(&out).0, WireMode::Velocity);
@@ -847,11 +847,11 @@ mod tests {
     #[test]
     fn stop_ramps_down_within_the_deceleration_limit_then_disarms() {
         let mut b = Bench::new(false);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
-        b.tick(Some(Command::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(OperatorCommand::Start), None);
         let mut speed = 0.0;
         for _ in 0..400 {
-            b.feed(IrReading::NoTarget, DriverState::Running);
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
             let e = est(b.now, 0.0, 3.0);
             let out = b.tick(None, Some(&e));
             speed = b.setpoint(&out).1;
@@ -859,11 +859,11 @@ mod tests {
         assert!(speed > 0.5, "cruising: {speed}");
         let decel = b.core.config().params.controller.ctl.stop_decel_radps2;
         let dt = b.core.config().period.as_secs_f64();
-        let mut cmd = Some(Command::Stop);
+        let mut cmd = Some(OperatorCommand::Stop);
         let mut prev = speed;
         let mut ticks = 0;
         loop {
-            b.feed(IrReading::NoTarget, DriverState::Running);
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
             let e = est(b.now, 0.0, 3.0);
             let out = b.tick(cmd.take(), Some(&e));
             let (mode, l, _) = b.setpoint(&out);
@@ -890,7 +890,7 @@ mod tests {
         let mut b = Bench::new(true);
         let out = b.tick(None, None);
         assert_eq!(out.status.state, RunState::Disarmed);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
         let e = est(b.now, 0.0, 2.0);
         let out = b.tick(None, Some(&e));
         assert_eq!(out.status.state, RunState::Running);
@@ -900,11 +900,11 @@ mod tests {
     #[test]
     fn failing_sends_become_a_fault() {
         let mut b = Bench::new(false);
-        b.feed(IrReading::NoTarget, DriverState::Disarmed);
-        b.tick(Some(Command::Start), None);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(OperatorCommand::Start), None);
         let mut state = RunState::Running;
         for _ in 0..TX_FAILURES_BEFORE_FAULT {
-            b.feed(IrReading::NoTarget, DriverState::Running);
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
             let snap = *b.hub.snapshot();
             let out = b.core.tick(TickIn {
                 now: b.now,

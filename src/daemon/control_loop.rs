@@ -24,7 +24,7 @@ use super::can::{CanIoError, CanTx};
 use super::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
 use super::notify::Notifier;
 use super::sensors::SensorSnapshot;
-use super::state::{Command, Faults, Refused, RunState};
+use super::state::{Faults, OperatorCommand, Refused, RunState};
 use crate::clock::{Clock, Time};
 use crate::localize::Estimate;
 use crate::protocol::can::WireMode;
@@ -42,7 +42,7 @@ pub struct CommandMsg {
     /// Request id chosen by the socket thread.
     pub id: u64,
     /// The command.
-    pub cmd: Command,
+    pub cmd: OperatorCommand,
 }
 
 /// The control thread's answer to a [`CommandMsg`].
@@ -206,13 +206,13 @@ pub fn run_control(
         if shutting_down && stopping_since.is_none() {
             stopping_since = Some(woke);
             if core.state() == RunState::Running {
-                command = Some(Command::Stop);
+                command = Some(OperatorCommand::Stop);
             }
         } else if let Ok(msg) = ports.commands.pop() {
             // Operator commands are obeyed in every state, the shutdown ramp
             // included (estop!); only nothing may arm the wheels then.
             command = Some(match msg.cmd {
-                Command::Start if shutting_down => Command::Stop,
+                OperatorCommand::Start if shutting_down => OperatorCommand::Stop,
                 c => c,
             });
             command_id = Some(msg.id);
@@ -285,7 +285,11 @@ pub fn run_control(
 fn final_zero(core: &mut ControlCore, ports: &mut ControlPorts, now: Time, stats: &LoopStats) {
     let sensors = ports.sensors.read();
     let moving = matches!(core.state(), RunState::Running | RunState::Stopping);
-    let cmd = if moving { Some(Command::EStop) } else { None };
+    let cmd = if moving {
+        Some(OperatorCommand::EStop)
+    } else {
+        None
+    };
     let tin = TickIn {
         now,
         sensors: &sensors,

@@ -28,7 +28,7 @@
 use crate::clock::Time;
 use crate::protocol::can::{
     AliveMonitor, AliveStatus, BusState, CanProfile, DecodeError, DriverStatus, EncoderFeedback,
-    Frame, Inbound, IrReading, MAX_IR_SENSORS, Side,
+    Frame, Inbound, MAX_IR_SENSORS, WheelSide, WireIrReading,
 };
 
 const N_IR: usize = MAX_IR_SENSORS as usize;
@@ -47,7 +47,7 @@ pub struct Stamped<T> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorSnapshot {
     /// Infrared readings by sensor index (`robot.ir_sensors`).
-    pub ir: [Option<Stamped<IrReading>>; N_IR],
+    pub ir: [Option<Stamped<WireIrReading>>; N_IR],
     /// Encoder feedback, `[left, right]`.
     pub encoders: [Option<Stamped<EncoderFeedback>>; 2],
     /// Driver status/heartbeat, `[left, right]`.
@@ -155,10 +155,10 @@ fn advances(m: &mut AliveMonitor, counter: Option<u8>) -> bool {
     counter.is_none_or(|c| m.observe(c) != AliveStatus::Repeated)
 }
 
-fn index(side: Side) -> usize {
+fn index(side: WheelSide) -> usize {
     match side {
-        Side::Left => 0,
-        Side::Right => 1,
+        WheelSide::Left => 0,
+        WheelSide::Right => 1,
     }
 }
 
@@ -292,7 +292,7 @@ mod tests {
     fn frames_from_the_devices_fill_the_snapshot_with_their_times() {
         let (mut hub, dev) = hub();
         let t = Time::from_nanos(5);
-        let enc = dev.encode_encoder(Side::Right, 1.0, 2.0, 3).unwrap();
+        let enc = dev.encode_encoder(WheelSide::Right, 1.0, 2.0, 3).unwrap();
         assert_eq!(hub.on_frame(&enc, t), FrameOutcome::Used);
         let got = hub.snapshot().encoders[1].unwrap();
         assert_eq!(got.t, t);
@@ -300,16 +300,16 @@ mod tests {
         assert!(hub.snapshot().encoders[0].is_none());
 
         let readings = [
-            IrReading::Distance { mm: 300 },
-            IrReading::NoTarget,
-            IrReading::TooClose,
-            IrReading::Fault,
+            WireIrReading::Distance { mm: 300 },
+            WireIrReading::NoTarget,
+            WireIrReading::TooClose,
+            WireIrReading::Fault,
         ];
         let f = dev.encode_ir(0, &readings, 1).unwrap();
         assert_eq!(hub.on_frame(&f, Time::from_nanos(9)), FrameOutcome::Used);
         let s = hub.snapshot();
-        assert_eq!(s.ir[0].unwrap().value, IrReading::Distance { mm: 300 });
-        assert_eq!(s.ir[3].unwrap().value, IrReading::Fault);
+        assert_eq!(s.ir[0].unwrap().value, WireIrReading::Distance { mm: 300 });
+        assert_eq!(s.ir[3].unwrap().value, WireIrReading::Fault);
         assert_eq!(s.oldest_ir(4), Some(Time::from_nanos(9)));
         assert_eq!(s.oldest_ir(5), None, "sensor 4 never reported");
     }
@@ -326,7 +326,7 @@ mod tests {
             last_setpoint_counter: Some(0),
             cia402_state: None,
         };
-        let good = dev.encode_status(Side::Left, &status).unwrap();
+        let good = dev.encode_status(WheelSide::Left, &status).unwrap();
         // Same identifier, wrong length.
         let mut bad = good;
         bad.len = 3;
@@ -353,12 +353,12 @@ mod tests {
     fn a_repeated_alive_counter_does_not_refresh_the_data() {
         let (mut hub, dev) = hub();
         let ms = |n: u64| Time::from_nanos(n * 1_000_000);
-        let enc = dev.encode_encoder(Side::Left, 1.0, 2.0, 7).unwrap();
+        let enc = dev.encode_encoder(WheelSide::Left, 1.0, 2.0, 7).unwrap();
         assert_eq!(hub.on_frame(&enc, ms(0)), FrameOutcome::Used);
         // A stuck node resends the same frame: counter 7 again.
         assert_eq!(hub.on_frame(&enc, ms(50)), FrameOutcome::Repeated);
         assert_eq!(hub.snapshot().encoders[0].unwrap().t, ms(0), "still old");
-        let ir = dev.encode_ir(0, &[IrReading::NoTarget; 4], 3).unwrap();
+        let ir = dev.encode_ir(0, &[WireIrReading::NoTarget; 4], 3).unwrap();
         assert_eq!(hub.on_frame(&ir, ms(10)), FrameOutcome::Used);
         assert_eq!(hub.on_frame(&ir, ms(60)), FrameOutcome::Repeated);
         assert_eq!(hub.snapshot().oldest_ir(4), Some(ms(10)));
@@ -371,17 +371,17 @@ mod tests {
             last_setpoint_counter: Some(0),
             cia402_state: None,
         };
-        let f = dev.encode_status(Side::Right, &st).unwrap();
+        let f = dev.encode_status(WheelSide::Right, &st).unwrap();
         assert_eq!(hub.on_frame(&f, ms(20)), FrameOutcome::Used);
         assert_eq!(hub.on_frame(&f, ms(70)), FrameOutcome::Repeated);
         assert_eq!(hub.snapshot().drivers[1].unwrap().t, ms(20));
         assert_eq!(hub.snapshot().frames_repeated, 3);
         // The next counter (and a gap: lost frames) refresh again.
-        let enc = dev.encode_encoder(Side::Left, 1.0, 2.0, 9).unwrap();
+        let enc = dev.encode_encoder(WheelSide::Left, 1.0, 2.0, 9).unwrap();
         assert_eq!(hub.on_frame(&enc, ms(80)), FrameOutcome::Used);
         assert_eq!(hub.snapshot().encoders[0].unwrap().t, ms(80));
         // Streams are independent: the right encoder has its own counter.
-        let right = dev.encode_encoder(Side::Right, 1.0, 2.0, 9).unwrap();
+        let right = dev.encode_encoder(WheelSide::Right, 1.0, 2.0, 9).unwrap();
         assert_eq!(hub.on_frame(&right, ms(81)), FrameOutcome::Used);
     }
 
@@ -393,7 +393,7 @@ mod tests {
         };
         let mut hub = SensorHub::new(CanProfile::from_config(&c).unwrap());
         let dev = DeviceCodec::from_config(&c).unwrap();
-        let enc = dev.encode_encoder(Side::Left, 1.0, 0.0, 0).unwrap();
+        let enc = dev.encode_encoder(WheelSide::Left, 1.0, 0.0, 0).unwrap();
         assert_eq!(hub.on_frame(&enc, Time::from_nanos(1)), FrameOutcome::Used);
         assert_eq!(hub.on_frame(&enc, Time::from_nanos(2)), FrameOutcome::Used);
         assert_eq!(hub.snapshot().encoders[0].unwrap().t, Time::from_nanos(2));

@@ -170,7 +170,7 @@ impl RunState {
 
 /// An operator command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Command {
+pub enum OperatorCommand {
     /// Arm and run (also: recover from `Fault`/`EStop`).
     Start,
     /// Ramp to zero and disarm.
@@ -235,20 +235,20 @@ impl Machine {
     }
 
     /// Applies an operator command given the currently active causes.
-    pub fn command(&mut self, cmd: Command, active: Faults) -> Result<RunState, Refused> {
+    pub fn command(&mut self, cmd: OperatorCommand, active: Faults) -> Result<RunState, Refused> {
         self.autostart_pending = false;
         match cmd {
-            Command::EStop => {
+            OperatorCommand::EStop => {
                 self.state = RunState::EStop;
             }
-            Command::Start => {
+            OperatorCommand::Start => {
                 if !active.is_empty() {
                     return Err(Refused::Faulted(active));
                 }
                 self.state = RunState::Running;
                 self.latched = Faults::NONE;
             }
-            Command::Stop => match self.state {
+            OperatorCommand::Stop => match self.state {
                 RunState::Running => self.state = RunState::Stopping,
                 RunState::Fault if active.is_empty() => {
                     self.state = RunState::Disarmed;
@@ -315,7 +315,7 @@ mod tests {
 
     fn running() -> Machine {
         let mut m = Machine::new(false);
-        m.command(Command::Start, Faults::NONE).unwrap();
+        m.command(OperatorCommand::Start, Faults::NONE).unwrap();
         m
     }
 
@@ -331,7 +331,7 @@ mod tests {
         assert_eq!(m.tick(Faults::NONE, false), WheelAction::Run);
         assert!(!m.autostart_pending());
         let mut m = Machine::new(true);
-        m.command(Command::Stop, Faults::NONE).unwrap();
+        m.command(OperatorCommand::Stop, Faults::NONE).unwrap();
         assert_eq!(
             m.tick(Faults::NONE, false),
             WheelAction::Zero,
@@ -345,11 +345,11 @@ mod tests {
         assert_eq!(m.state(), RunState::Disarmed);
         assert_eq!(m.tick(Faults::NONE, true), WheelAction::Zero);
         assert_eq!(
-            m.command(Command::Stop, Faults::NONE),
+            m.command(OperatorCommand::Stop, Faults::NONE),
             Ok(RunState::Disarmed)
         );
         assert_eq!(
-            m.command(Command::Start, Faults::NONE),
+            m.command(OperatorCommand::Start, Faults::NONE),
             Ok(RunState::Running)
         );
         assert_eq!(m.tick(Faults::NONE, false), WheelAction::Run);
@@ -364,11 +364,13 @@ mod tests {
         assert_eq!(m.tick(Faults::NONE, false), WheelAction::Zero);
         assert_eq!(m.latched(), Faults::IR_STALE);
         // Start is refused while a cause is active, with the reason.
-        let err = m.command(Command::Start, Faults::CAN_BUS_OFF).unwrap_err();
+        let err = m
+            .command(OperatorCommand::Start, Faults::CAN_BUS_OFF)
+            .unwrap_err();
         assert_eq!(err.to_string(), "cannot start: CAN bus-off");
         assert_eq!(m.state(), RunState::Fault);
         assert_eq!(
-            m.command(Command::Start, Faults::NONE),
+            m.command(OperatorCommand::Start, Faults::NONE),
             Ok(RunState::Running)
         );
         assert_eq!(m.latched(), Faults::NONE);
@@ -377,7 +379,7 @@ mod tests {
     #[test]
     fn stop_ramps_then_disarms() {
         let mut m = running();
-        m.command(Command::Stop, Faults::NONE).unwrap();
+        m.command(OperatorCommand::Stop, Faults::NONE).unwrap();
         assert_eq!(m.tick(Faults::NONE, false), WheelAction::Ramp);
         assert_eq!(m.tick(Faults::NONE, true), WheelAction::Zero);
         assert_eq!(m.state(), RunState::Disarmed);
@@ -386,21 +388,25 @@ mod tests {
     #[test]
     fn fault_during_stop_ramp_zeroes_at_once() {
         let mut m = running();
-        m.command(Command::Stop, Faults::NONE).unwrap();
+        m.command(OperatorCommand::Stop, Faults::NONE).unwrap();
         assert_eq!(m.tick(Faults::NON_FINITE, false), WheelAction::Zero);
         assert_eq!(m.state(), RunState::Fault);
     }
 
     #[test]
     fn estop_is_obeyed_everywhere_and_latched() {
-        for setup in [None, Some(Command::Start), Some(Command::Stop)] {
+        for setup in [
+            None,
+            Some(OperatorCommand::Start),
+            Some(OperatorCommand::Stop),
+        ] {
             let mut m = Machine::new(false);
             if let Some(c) = setup {
                 m.command(c, Faults::NONE).unwrap();
             }
-            m.command(Command::EStop, Faults::NONE).unwrap();
+            m.command(OperatorCommand::EStop, Faults::NONE).unwrap();
             assert_eq!(m.tick(Faults::NONE, true), WheelAction::EStop);
-            m.command(Command::Stop, Faults::NONE).unwrap();
+            m.command(OperatorCommand::Stop, Faults::NONE).unwrap();
             assert_eq!(
                 m.tick(Faults::NONE, true),
                 WheelAction::EStop,
@@ -408,12 +414,15 @@ mod tests {
             );
         }
         let mut m = Machine::new(false);
-        m.command(Command::EStop, Faults::NONE).unwrap();
+        m.command(OperatorCommand::EStop, Faults::NONE).unwrap();
         // Estop while faulted too; start needs the cause gone.
-        assert!(m.command(Command::Start, Faults::HEARTBEAT_LOST).is_err());
+        assert!(
+            m.command(OperatorCommand::Start, Faults::HEARTBEAT_LOST)
+                .is_err()
+        );
         assert_eq!(m.tick(Faults::HEARTBEAT_LOST, true), WheelAction::EStop);
         assert_eq!(
-            m.command(Command::Start, Faults::NONE),
+            m.command(OperatorCommand::Start, Faults::NONE),
             Ok(RunState::Running)
         );
     }
@@ -422,9 +431,10 @@ mod tests {
     fn stop_acknowledges_a_cleared_fault() {
         let mut m = running();
         m.tick(Faults::ENCODER_STALE, false);
-        m.command(Command::Stop, Faults::ENCODER_STALE).unwrap();
+        m.command(OperatorCommand::Stop, Faults::ENCODER_STALE)
+            .unwrap();
         assert_eq!(m.state(), RunState::Fault);
-        m.command(Command::Stop, Faults::NONE).unwrap();
+        m.command(OperatorCommand::Stop, Faults::NONE).unwrap();
         assert_eq!(m.state(), RunState::Disarmed);
     }
 
@@ -448,7 +458,7 @@ mod tests {
         m.report(Faults::NON_FINITE);
         assert_eq!(m.state(), RunState::Disarmed, "no latch when not moving");
         let mut m = running();
-        m.command(Command::Stop, Faults::NONE).unwrap();
+        m.command(OperatorCommand::Stop, Faults::NONE).unwrap();
         m.ramp_done();
         assert_eq!(m.state(), RunState::Disarmed);
     }
@@ -471,9 +481,9 @@ mod tests {
     fn no_motion_with_an_active_fault_from_any_state() {
         let cmds = [
             None,
-            Some(Command::Start),
-            Some(Command::Stop),
-            Some(Command::EStop),
+            Some(OperatorCommand::Start),
+            Some(OperatorCommand::Stop),
+            Some(OperatorCommand::EStop),
         ];
         for first in cmds {
             for second in cmds {

@@ -55,7 +55,7 @@ pub use config::{
 };
 pub use grid::{Cell, GRID_CELLS, OccupancyGrid};
 
-use crate::controller::{IrReading, MAX_IR_SENSORS, RobotConfig, SensorPose};
+use crate::controller::{IrMeasurement, MAX_IR_SENSORS, RobotConfig, SensorPose};
 use crate::pilot::odometry::OdomPose;
 
 /// `[map]` in run-time form, with the sensors' range.
@@ -158,7 +158,7 @@ impl ObstacleMap {
         &mut self,
         p: &MapParams,
         pose: &OdomPose,
-        ir: &[IrReading],
+        ir: &[IrMeasurement],
         age_s: &[f64],
         poses: &[SensorPose],
         dt_s: f64,

@@ -35,7 +35,14 @@ fn a_hit_marks_its_cell_and_frees_the_beam_before_it() {
     let p = params();
     let mut m = ObstacleMap::new(p.cell_m);
     let o = OdomPose::default();
-    m.update(&p, &o, &[IrReading::at(0.5)], &[0.0], &[sensor(0.0)], 0.005);
+    m.update(
+        &p,
+        &o,
+        &[IrMeasurement::at(0.5)],
+        &[0.0],
+        &[sensor(0.0)],
+        0.005,
+    );
     assert_eq!(at(&m, 0.5, 0.001), Cell::Occupied);
     for x in [0.05, 0.2, 0.4] {
         assert_eq!(at(&m, x, 0.001), Cell::Free, "{x}");
@@ -52,7 +59,7 @@ fn nothing_seen_frees_to_the_range_and_fold_back_frees_nothing() {
     m.update(
         &p,
         &o,
-        &[IrReading::clear()],
+        &[IrMeasurement::clear()],
         &[0.0],
         &[sensor(90.0)],
         0.005,
@@ -65,7 +72,7 @@ fn nothing_seen_frees_to_the_range_and_fold_back_frees_nothing() {
     f.update(
         &p,
         &o,
-        &[IrReading::at(0.01)],
+        &[IrMeasurement::at(0.01)],
         &[0.0],
         &[sensor(0.0)],
         0.005,
@@ -81,15 +88,15 @@ fn a_reading_is_integrated_once_and_dropouts_change_nothing() {
     let o = OdomPose::default();
     let s = [sensor(0.0)];
     let c = m.grid().cell_of(0.5, 0.001);
-    m.update(&p, &o, &[IrReading::at(0.5)], &[0.0], &s, 0.005);
+    m.update(&p, &o, &[IrMeasurement::at(0.5)], &[0.0], &s, 0.005);
     let once = m.grid().logodds(c);
     // The same sample again (its age grew by dt): not a new measurement.
-    m.update(&p, &o, &[IrReading::at(0.5)], &[0.005], &s, 0.005);
+    m.update(&p, &o, &[IrMeasurement::at(0.5)], &[0.005], &s, 0.005);
     assert!((m.grid().logodds(c) - once).abs() < 1e-3);
-    m.update(&p, &o, &[IrReading::missing()], &[0.0], &s, 0.005);
+    m.update(&p, &o, &[IrMeasurement::missing()], &[0.0], &s, 0.005);
     assert!((m.grid().logodds(c) - once).abs() < 1e-3);
     // A new sample adds.
-    m.update(&p, &o, &[IrReading::at(0.5)], &[0.0], &s, 0.005);
+    m.update(&p, &o, &[IrMeasurement::at(0.5)], &[0.0], &s, 0.005);
     assert!(m.grid().logodds(c) > once + 0.5);
 }
 
@@ -105,7 +112,7 @@ fn the_map_follows_the_pose_into_the_odometry_frame() {
     m.update(
         &p,
         &pose,
-        &[IrReading::at(0.5)],
+        &[IrMeasurement::at(0.5)],
         &[0.0],
         &[sensor(0.0)],
         0.005,
@@ -120,7 +127,14 @@ fn face_map(p: &MapParams) -> ObstacleMap {
     for k in 0..8 {
         let deg = 50.0 + f64::from(k);
         let d = 0.55 / deg.to_radians().sin();
-        m.update(p, &o, &[IrReading::at(d)], &[0.0], &[sensor(deg)], 0.005);
+        m.update(
+            p,
+            &o,
+            &[IrMeasurement::at(d)],
+            &[0.0],
+            &[sensor(deg)],
+            0.005,
+        );
     }
     m
 }
@@ -166,7 +180,14 @@ fn obstacles_come_nearest_first_and_stop_when_asked() {
     let mut m = ObstacleMap::new(p.cell_m);
     let o = OdomPose::default();
     for (deg, d) in [(0.0, 0.7), (90.0, 0.3), (180.0, 0.5)] {
-        m.update(&p, &o, &[IrReading::at(d)], &[0.0], &[sensor(deg)], 0.005);
+        m.update(
+            &p,
+            &o,
+            &[IrMeasurement::at(d)],
+            &[0.0],
+            &[sensor(deg)],
+            0.005,
+        );
     }
     let mut seen = Vec::new();
     m.obstacles(&p, &o, 0.37, |x, y| {

@@ -13,7 +13,7 @@
 //! [`crate::controller::MAX_IR_SENSORS`] (checked by [`super::PilotParams`]).
 
 use crate::config::{Validate, Validator};
-use crate::controller::{IrSensorConfig, Side};
+use crate::controller::{IrSensorConfig, SensorSide};
 use serde::{Deserialize, Serialize};
 
 /// `[pilot]`: the robot's "brain" around the reference-model controller.
@@ -120,7 +120,7 @@ pub struct MemoryConfig {
 }
 
 fn virtual_sensor(
-    side: Side,
+    side: SensorSide,
     xi_deg: f64,
     alpha: f64,
     beta: f64,
@@ -150,12 +150,12 @@ impl Default for MemoryConfig {
             // heading): two looking straight ahead from 8° off the centre
             // line, then 50° and 90° off the heading on each side.
             virtual_sensors: vec![
-                virtual_sensor(Side::Left, 82.0, 4.0, 4.0, -8.0),
-                virtual_sensor(Side::Left, 40.0, 5.0, 2.0, 0.0),
-                virtual_sensor(Side::Left, 0.0, 3.0, 0.0, 0.0),
-                virtual_sensor(Side::Right, 82.0, 4.0, 4.0, 8.0),
-                virtual_sensor(Side::Right, 40.0, 5.0, 2.0, 0.0),
-                virtual_sensor(Side::Right, 0.0, 3.0, 0.0, 0.0),
+                virtual_sensor(SensorSide::Left, 82.0, 4.0, 4.0, -8.0),
+                virtual_sensor(SensorSide::Left, 40.0, 5.0, 2.0, 0.0),
+                virtual_sensor(SensorSide::Left, 0.0, 3.0, 0.0, 0.0),
+                virtual_sensor(SensorSide::Right, 82.0, 4.0, 4.0, 8.0),
+                virtual_sensor(SensorSide::Right, 40.0, 5.0, 2.0, 0.0),
+                virtual_sensor(SensorSide::Right, 0.0, 3.0, 0.0, 0.0),
             ],
         }
     }

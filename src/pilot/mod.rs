@@ -57,7 +57,7 @@ pub use search::Phase;
 
 use crate::config::{FieldError, Validate, Validator};
 use crate::controller::{
-    self, Controller, ControllerConfig, ControllerError, ControllerMode, Inputs, IrReading,
+    self, Controller, ControllerConfig, ControllerError, ControllerMode, Inputs, IrMeasurement,
     MAX_IR_SENSORS, Output, Params, RobotConfig, SensorPose, SoundInput,
 };
 use crate::map::navigate::Navigator;
@@ -93,7 +93,7 @@ pub struct PilotInputs {
     /// The sound estimate, as for the controller.
     pub sound: SoundInput,
     /// The real infrared readings, indexed like `robot.ir_sensors`.
-    pub ir: [IrReading; MAX_IR_SENSORS],
+    pub ir: [IrMeasurement; MAX_IR_SENSORS],
     /// Wheel angles `[θ_l, θ_r]` from the encoders, rad, if read this step
     /// (absolute: they keep counting while a read is lost).
     pub wheel_angles_rad: Option<[f64; 2]>,
@@ -106,7 +106,7 @@ impl Default for PilotInputs {
     fn default() -> Self {
         PilotInputs {
             sound: SoundInput::none(),
-            ir: [IrReading::clear(); MAX_IR_SENSORS],
+            ir: [IrMeasurement::clear(); MAX_IR_SENSORS],
             wheel_angles_rad: None,
             ir_age_s: [0.0; MAX_IR_SENSORS],
         }
@@ -522,7 +522,7 @@ impl Pilot {
         };
         // Slots past the real sensors belong to the virtual ones.
         for r in &mut ci.ir[p.real_ir..n] {
-            *r = IrReading::clear();
+            *r = IrMeasurement::clear();
         }
         let malformed = !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= p.controller.ctl.max_dt_s)
             || inputs.sound.is_malformed()
@@ -746,7 +746,7 @@ impl Pilot {
             }
             let slot = &mut ci.ir[i];
             if !slot.valid || d < slot.distance_m {
-                *slot = IrReading::at(d);
+                *slot = IrMeasurement::at(d);
             }
         }
         self.status.nearest_virtual_m = nearest;

@@ -67,11 +67,11 @@ fn with_every_switch_off_the_pilot_is_the_bare_controller_bit_for_bit() {
         for r in inputs.ir.iter_mut().take(4) {
             let u = rng.next();
             *r = if u < 0.1 {
-                IrReading::missing()
+                IrMeasurement::missing()
             } else if u < 0.5 {
-                IrReading::clear()
+                IrMeasurement::clear()
             } else {
-                IrReading::at(u)
+                IrMeasurement::at(u)
             };
         }
         // A malformed step once in a while.
@@ -244,10 +244,10 @@ fn memory_replays_an_obstacle_that_left_the_beams_and_steers_away() {
         wheel_angles_rad: Some([0.0, 0.0]),
         ..PilotInputs::default()
     };
-    inputs.ir[2] = IrReading::at(0.25);
+    inputs.ir[2] = IrMeasurement::at(0.25);
     with.step(&inputs, 0.005);
     without.step(&inputs, 0.005);
-    inputs.ir[2] = IrReading::clear();
+    inputs.ir[2] = IrMeasurement::clear();
     // 30° right: Δθ_l − Δθ_r = 2 L Δφ / R.
     let dphi = 30f64.to_radians();
     let d = 0.25 * dphi / 0.03;
@@ -279,16 +279,16 @@ fn malformed_inputs_fault_like_the_controller_and_leave_the_pilot_state() {
     assert_eq!((o.wheel_left_radps, o.wheel_right_radps), (0.0, 0.0));
     assert_eq!(p.status().odom, before.odom);
     inputs.sound.bearing_rad = 0.3;
-    inputs.ir[1] = IrReading::at(f64::INFINITY);
+    inputs.ir[1] = IrMeasurement::at(f64::INFINITY);
     assert!(matches!(
         p.step(&inputs, 0.005).fault,
         Some(controller::Fault::IrMalformed { index: 1 })
     ));
-    inputs.ir[1] = IrReading::clear();
+    inputs.ir[1] = IrMeasurement::clear();
     assert_eq!(p.step(&inputs, -1.0).fault, Some(controller::Fault::BadDt));
     // Garbage in the virtual sensors' slots is ignored, not read.
     let mut q = armed(PilotConfig::improved());
-    inputs.ir[6] = IrReading::at(f64::NAN);
+    inputs.ir[6] = IrMeasurement::at(f64::NAN);
     assert_eq!(q.step(&inputs, 0.005).fault, None);
 }
 
@@ -339,9 +339,9 @@ fn drive_at_wall(cfg: &Config, wall_m: f64) -> (f64, u64) {
         for (i, s) in poses.iter().enumerate() {
             let along = (wall_m - x - s.x_m) / s.beam_rad.cos();
             inputs.ir[i] = if along <= cfg.robot.ir_max_range_m {
-                IrReading::at(along.max(0.0))
+                IrMeasurement::at(along.max(0.0))
             } else {
-                IrReading::clear()
+                IrMeasurement::clear()
             };
         }
         let o = p.step(&inputs, dt);
@@ -404,7 +404,7 @@ fn the_governed_setpoint_is_written_back_into_the_model() {
     }
     assert!(o.v_mps > 0.2, "cruising: {}", o.v_mps);
     // Something appears close in front of a front sensor.
-    inputs.ir[1] = IrReading::at(0.1);
+    inputs.ir[1] = IrMeasurement::at(0.1);
     let g = p.step(&inputs, 0.005);
     assert!(p.status().safety.limited);
     assert!(g.v_mps < 0.05, "cut: {}", g.v_mps);

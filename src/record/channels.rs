@@ -14,8 +14,8 @@ use super::mcap::{Channel, McapWriter, Schema};
 use super::tap::TickRecord;
 use crate::clock::Time;
 use crate::daemon::sensors::SensorSnapshot;
-use crate::daemon::state::Command;
-use crate::protocol::can::{BusState, Frame, IrReading};
+use crate::daemon::state::OperatorCommand;
+use crate::protocol::can::{BusState, Frame, WireIrReading};
 use serde_json::{Value, json};
 use std::io::Write;
 
@@ -134,21 +134,21 @@ pub fn bus_name(b: BusState) -> &'static str {
     }
 }
 
-fn command_name(c: Option<Command>) -> Option<&'static str> {
+fn command_name(c: Option<OperatorCommand>) -> Option<&'static str> {
     c.map(|c| match c {
-        Command::Start => "start",
-        Command::Stop => "stop",
-        Command::EStop => "estop",
+        OperatorCommand::Start => "start",
+        OperatorCommand::Stop => "stop",
+        OperatorCommand::EStop => "estop",
     })
 }
 
 /// Parses what [`command_name`] wrote.
-pub fn parse_command(s: Option<&str>) -> Result<Option<Command>, String> {
+pub fn parse_command(s: Option<&str>) -> Result<Option<OperatorCommand>, String> {
     match s {
         None => Ok(None),
-        Some("start") => Ok(Some(Command::Start)),
-        Some("stop") => Ok(Some(Command::Stop)),
-        Some("estop") => Ok(Some(Command::EStop)),
+        Some("start") => Ok(Some(OperatorCommand::Start)),
+        Some("stop") => Ok(Some(OperatorCommand::Stop)),
+        Some("estop") => Ok(Some(OperatorCommand::EStop)),
         Some(o) => Err(format!("unknown command {o:?}")),
     }
 }
@@ -235,10 +235,10 @@ pub fn ir(r: &TickRecord) -> Value {
             None => json!({"range_m": null, "kind": "none"}),
             Some(s) => {
                 let kind = match s.value {
-                    IrReading::Distance { .. } => "distance",
-                    IrReading::TooClose => "too_close",
-                    IrReading::NoTarget => "no_target",
-                    IrReading::Fault => "fault",
+                    WireIrReading::Distance { .. } => "distance",
+                    WireIrReading::TooClose => "too_close",
+                    WireIrReading::NoTarget => "no_target",
+                    WireIrReading::Fault => "fault",
                 };
                 json!({"range_m": s.value.distance_m(), "kind": kind, "t_ns": s.t.as_nanos()})
             }

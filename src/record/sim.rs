@@ -24,7 +24,7 @@ use crate::config::Config;
 use crate::daemon::control::ControlStatus;
 use crate::daemon::sensors::Stamped;
 use crate::localize::LocalizerConfig;
-use crate::protocol::can::IrReading;
+use crate::protocol::can::WireIrReading;
 use crate::sim::onboard::Measurements;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -94,15 +94,15 @@ fn io(path: &Path, e: &std::io::Error) -> RecordError {
     }
 }
 
-fn ir_json(r: &Option<Stamped<IrReading>>) -> Value {
+fn ir_json(r: &Option<Stamped<WireIrReading>>) -> Value {
     match r {
         None => Value::Null,
         Some(s) => {
             let (kind, mm) = match s.value {
-                IrReading::Distance { mm } => ("distance", Some(mm)),
-                IrReading::TooClose => ("too_close", None),
-                IrReading::NoTarget => ("no_target", None),
-                IrReading::Fault => ("fault", None),
+                WireIrReading::Distance { mm } => ("distance", Some(mm)),
+                WireIrReading::TooClose => ("too_close", None),
+                WireIrReading::NoTarget => ("no_target", None),
+                WireIrReading::Fault => ("fault", None),
             };
             json!({"kind": kind, "mm": mm, "t_ns": s.t.as_nanos()})
         }
@@ -110,21 +110,21 @@ fn ir_json(r: &Option<Stamped<IrReading>>) -> Value {
 }
 
 /// Parses what [`ir_json`] wrote.
-pub fn parse_ir(v: &Value) -> Result<Option<Stamped<IrReading>>, String> {
+pub fn parse_ir(v: &Value) -> Result<Option<Stamped<WireIrReading>>, String> {
     if v.is_null() {
         return Ok(None);
     }
     let t = Time::from_nanos(v["t_ns"].as_u64().ok_or("t_ns")?);
     let value = match v["kind"].as_str().ok_or("kind")? {
-        "distance" => IrReading::Distance {
+        "distance" => WireIrReading::Distance {
             mm: v["mm"]
                 .as_u64()
                 .and_then(|m| u16::try_from(m).ok())
                 .ok_or("mm")?,
         },
-        "too_close" => IrReading::TooClose,
-        "no_target" => IrReading::NoTarget,
-        "fault" => IrReading::Fault,
+        "too_close" => WireIrReading::TooClose,
+        "no_target" => WireIrReading::NoTarget,
+        "fault" => WireIrReading::Fault,
         k => return Err(format!("unknown infrared kind {k:?}")),
     };
     Ok(Some(Stamped { value, t }))

@@ -16,7 +16,7 @@ use super::recorder::RecorderStats;
 use crate::clock::Time;
 use crate::daemon::control::ControlStatus;
 use crate::daemon::sensors::SensorSnapshot;
-use crate::daemon::state::{Command, Faults};
+use crate::daemon::state::{Faults, OperatorCommand};
 use crate::pilot::PilotStatus;
 use crate::protocol::can::{Frame, FrameBatch};
 use std::sync::Arc;
@@ -89,7 +89,7 @@ pub struct TickRecord {
     /// The tick's time.
     pub now: Time,
     /// The operator command given to it.
-    pub command: Option<Command>,
+    pub command: Option<OperatorCommand>,
     /// Whether the previous send failed.
     pub tx_failed: bool,
     /// Causes from outside the inputs.

@@ -3,7 +3,7 @@
 
 use super::ReplayError;
 use crate::clock::Time;
-use crate::daemon::state::{Command, Faults};
+use crate::daemon::state::{Faults, OperatorCommand};
 use crate::protocol::can::Frame;
 use crate::record::audio_codec::{self, Decoded};
 use crate::record::channels::{self, topic};
@@ -80,7 +80,7 @@ pub struct TickIn {
     /// Tick time.
     pub now: Time,
     /// Operator command.
-    pub command: Option<Command>,
+    pub command: Option<OperatorCommand>,
     /// Previous send failed.
     pub tx_failed: bool,
     /// Extra fault causes.

@@ -42,7 +42,7 @@ pub use config::{DECEL_BOUNDS_MPS2, DELAY_BOUNDS_S, MARGIN_BOUNDS_M, SafetyConfi
 pub use governor::{GovernorParams, Point, Verdict};
 
 use crate::config::{FieldError, Validate, Validator};
-use crate::controller::{IrReading, MAX_IR_SENSORS, RobotConfig, SensorPose};
+use crate::controller::{IrMeasurement, MAX_IR_SENSORS, RobotConfig, SensorPose};
 use crate::map::{MapParams, ObstacleMap};
 use crate::pilot::memory::{MAX_POINTS, ObstacleMemory};
 use crate::pilot::odometry::OdomPose;
@@ -105,7 +105,7 @@ pub struct SafetyStatus {
 #[derive(Debug, Clone, Copy)]
 pub struct Scene<'a> {
     /// Real infrared readings (first `n` sensors).
-    pub ir: &'a [IrReading],
+    pub ir: &'a [IrMeasurement],
     /// Age of each reading, s.
     pub ir_age_s: &'a [f64],
     /// Sensor poses, robot frame.

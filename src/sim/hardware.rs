@@ -52,7 +52,7 @@ use super::mics::{MAX_BLOCK_FRAMES, MicParams, MicSynth};
 use super::paths::{SoundPaths, TapList, max_path_m};
 use super::plant::{Plant, PlantParams, Pose};
 use super::scenario::{Scenario, SuccessCriteria};
-use super::sensors::{EncoderParams, Encoders, IrArray, IrReading, IrSensorPose};
+use super::sensors::{EncoderParams, Encoders, IrArray, IrSensorPose, SimIrReading};
 use super::world::{Target, World};
 use super::{LoopParams, Outcome, SimError};
 use crate::clock::Time;
@@ -134,7 +134,7 @@ pub struct Hardware {
     ir_period_ns: u64,
     next_ir_ns: u64,
     n_ir: usize,
-    ir_readings: Vec<IrReading>,
+    ir_readings: Vec<SimIrReading>,
     ir_m: [Option<f64>; MAX_IR_SENSORS],
     taps: [TapList; 2],
     block: Vec<f32>,
@@ -235,7 +235,7 @@ impl Hardware {
             ir_period_ns: ns(1.0 / lp.ir_rate_hz).max(1),
             next_ir_ns: 0,
             n_ir,
-            ir_readings: vec![IrReading::default(); poses.len()],
+            ir_readings: vec![SimIrReading::default(); poses.len()],
             ir_m: [None; MAX_IR_SENSORS],
             taps: [TapList::new(), TapList::new()],
             block: vec![0.0; 2 * MAX_BLOCK_FRAMES],
@@ -341,7 +341,7 @@ impl Hardware {
     }
 
     /// The held infrared readings with their kind (one per real sensor).
-    pub fn ir_readings(&self) -> &[IrReading] {
+    pub fn ir_readings(&self) -> &[SimIrReading] {
         &self.ir_readings
     }
 

@@ -48,7 +48,9 @@ pub use mics::{BurstSpec, MicParams, MicSynth};
 pub use paths::{PathParams, SoundPaths, Tap, TapKind, TapList};
 pub use plant::{Disturbance, ModelError, MotorParams, Plant, PlantParams, PlantState, Pose};
 pub use scenario::{Scenario, ScenarioError};
-pub use sensors::{EncoderParams, Encoders, IrArray, IrParams, IrReading, IrSensorPose, IrStatus};
+pub use sensors::{
+    EncoderParams, Encoders, IrArray, IrParams, IrSensorPose, IrStatus, SimIrReading,
+};
 pub use world::{Medium, Obstacle, ObstacleKind, RayHit, Speaker, Target, World};
 
 /// Errors of the simulator's world model.

@@ -39,28 +39,28 @@ use crate::daemon::state::Faults;
 use crate::localize::{Estimate, LocalizeError, Localizer, LocalizerConfig};
 use crate::pilot::{Pilot, PilotError};
 use crate::protocol::can::{
-    CanProfile, DriverState, DriverStatus, EncoderFeedback, IrReading, ProtocolError, WireMode,
+    CanProfile, DriverState, DriverStatus, EncoderFeedback, ProtocolError, WireIrReading, WireMode,
 };
-use crate::sim::sensors::{IrReading as SimIrReading, IrStatus};
+use crate::sim::sensors::{IrStatus, SimIrReading};
 
 /// What the robot's sensors reported at one control tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Measurements {
     /// Each infrared sensor's report as the node sends it, with the time it
     /// was read; `None`: never read.
-    pub ir: [Option<Stamped<IrReading>>; MAX_IR_SENSORS],
+    pub ir: [Option<Stamped<WireIrReading>>; MAX_IR_SENSORS],
     /// Encoder counts `[left, right]`; `None`: the read was lost.
     pub encoder_counts: [Option<i64>; 2],
 }
 
 /// The infrared node's report of one simulated reading: the one mapping
 /// shared by the lockstep loop and `sim-node`'s CAN frames.
-pub fn node_report(r: &SimIrReading) -> IrReading {
+pub fn node_report(r: &SimIrReading) -> WireIrReading {
     match (r.status, r.distance_m) {
-        (IrStatus::Dropout, _) | (_, None) => IrReading::Fault,
-        (IrStatus::OutOfRange, _) => IrReading::NoTarget,
+        (IrStatus::Dropout, _) | (_, None) => WireIrReading::Fault,
+        (IrStatus::OutOfRange, _) => WireIrReading::NoTarget,
         // InRange, or TooClose folded back: what the sensor says.
-        (_, Some(d)) => IrReading::Distance {
+        (_, Some(d)) => WireIrReading::Distance {
             mm: (d * 1000.0).round().clamp(0.0, 4000.0) as u16,
         },
     }
@@ -261,19 +261,19 @@ mod tests {
     fn infrared_reports_map_like_the_sensor_node() {
         assert_eq!(
             node_report(&sim_ir(IrStatus::Dropout, Some(0.3))),
-            IrReading::Fault
+            WireIrReading::Fault
         );
         assert_eq!(
             node_report(&sim_ir(IrStatus::OutOfRange, Some(0.8))),
-            IrReading::NoTarget
+            WireIrReading::NoTarget
         );
         assert_eq!(
             node_report(&sim_ir(IrStatus::InRange, Some(0.3114))),
-            IrReading::Distance { mm: 311 }
+            WireIrReading::Distance { mm: 311 }
         );
         assert_eq!(
             node_report(&sim_ir(IrStatus::TooClose, Some(0.12))),
-            IrReading::Distance { mm: 120 }
+            WireIrReading::Distance { mm: 120 }
         );
     }
 
@@ -295,9 +295,9 @@ mod tests {
         assert_eq!(s.encoders[1].unwrap().t, Time::ZERO, "ages, as on the bus");
     }
 
-    fn clear_ir(t: Time) -> [Option<Stamped<IrReading>>; MAX_IR_SENSORS] {
+    fn clear_ir(t: Time) -> [Option<Stamped<WireIrReading>>; MAX_IR_SENSORS] {
         [Some(Stamped {
-            value: IrReading::NoTarget,
+            value: WireIrReading::NoTarget,
             t,
         }); MAX_IR_SENSORS]
     }
@@ -342,7 +342,7 @@ mod tests {
             let mut ir = clear_ir(t);
             let d_mm = 700u32.saturating_sub(2 * k).max(60) as u16;
             ir[1] = Some(Stamped {
-                value: IrReading::Distance { mm: d_mm },
+                value: WireIrReading::Distance { mm: d_mm },
                 t,
             });
             let counts = i64::from(k) * 40;

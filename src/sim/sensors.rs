@@ -106,7 +106,7 @@ pub enum IrStatus {
 
 /// One infrared reading.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct IrReading {
+pub struct SimIrReading {
     /// What the sensor reports, m; `None` on dropout.
     pub distance_m: Option<f64>,
     /// Ground truth: the nearest hit within the maximum range, m.
@@ -203,7 +203,7 @@ impl IrArray {
         &mut self,
         world: &World,
         pose: &Pose,
-        out: &mut [IrReading],
+        out: &mut [SimIrReading],
     ) -> Result<(), SimError> {
         if out.len() != self.sensors.len() {
             return Err(SimError::BufferLength {
@@ -224,7 +224,7 @@ impl IrArray {
             let z = if p.noise { self.rng.normal() } else { 0.0 };
             let dropped = self.rng.chance(p.dropout_prob);
             *o = if dropped {
-                IrReading {
+                SimIrReading {
                     distance_m: None,
                     true_distance_m: truth,
                     status: IrStatus::Dropout,
@@ -237,17 +237,17 @@ impl IrArray {
     }
 }
 
-fn report(s: &IrSensorPose, p: &IrParams, truth: Option<f64>, z: f64) -> IrReading {
+fn report(s: &IrSensorPose, p: &IrParams, truth: Option<f64>, z: f64) -> SimIrReading {
     let (lo, hi) = (s.min_range_m, s.max_range_m);
     match truth {
-        None => IrReading {
+        None => SimIrReading {
             distance_m: Some(hi),
             true_distance_m: None,
             status: IrStatus::OutOfRange,
         },
         Some(d) if d < lo => {
             let folded = if d > 0.0 { lo * lo / d } else { hi };
-            IrReading {
+            SimIrReading {
                 distance_m: Some(folded.clamp(lo, hi)),
                 true_distance_m: Some(d),
                 status: IrStatus::TooClose,
@@ -256,7 +256,7 @@ fn report(s: &IrSensorPose, p: &IrParams, truth: Option<f64>, z: f64) -> IrReadi
         Some(d) => {
             let r = d / hi;
             let sigma = p.noise_floor_m + p.noise_std_at_max_m * r * r;
-            IrReading {
+            SimIrReading {
                 distance_m: Some((d + sigma * z).clamp(lo, hi)),
                 true_distance_m: Some(d),
                 status: IrStatus::InRange,

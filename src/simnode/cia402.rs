@@ -31,7 +31,7 @@ use crate::protocol::can::cia402::power::{PowerState, drive_transition};
 use crate::protocol::can::cia402::sdo_server::SdoServer;
 use crate::protocol::can::cia402::units::WheelScale;
 use crate::protocol::can::{
-    CanConfig, Command, DecodeError, DeviceCodec, DriverState, EncodeError, Frame, Side,
+    CanConfig, DecodeError, DeviceCodec, DriverCommand, DriverState, EncodeError, Frame, WheelSide,
 };
 use std::time::Duration;
 
@@ -351,13 +351,13 @@ impl Cia402Drives {
     }
 
     /// One drive.
-    pub fn drive(&self, side: Side) -> &Cia402Drive {
+    pub fn drive(&self, side: WheelSide) -> &Cia402Drive {
         &self.drives[index(side)]
     }
 }
 
 impl DriveEmulator for Cia402Drives {
-    fn on_command(&mut self, _cmd: Result<Option<Command>, DecodeError>, _now: Time) {}
+    fn on_command(&mut self, _cmd: Result<Option<DriverCommand>, DecodeError>, _now: Time) {}
 
     fn on_frame(&mut self, f: &Frame, now: Time) {
         for d in &mut self.drives {
@@ -394,7 +394,7 @@ impl DriveEmulator for Cia402Drives {
     fn encoder_frame(
         &mut self,
         _dev: &DeviceCodec,
-        side: Side,
+        side: WheelSide,
         position_rad: f64,
         velocity_radps: f64,
     ) -> Result<Frame, EncodeError> {
@@ -405,7 +405,7 @@ impl DriveEmulator for Cia402Drives {
             })
     }
 
-    fn status_frame(&mut self, _dev: &DeviceCodec, side: Side) -> Result<Frame, EncodeError> {
+    fn status_frame(&mut self, _dev: &DeviceCodec, side: WheelSide) -> Result<Frame, EncodeError> {
         let d = &self.drives[index(side)];
         if d.od.tpdo[1].synchronous() {
             return Err(EncodeError::NotInProfile {

@@ -58,7 +58,7 @@ fn tick(d: &mut Cia402Drives, p: &mut CanProfile, t: u64, mode: WireMode, v: f64
     // What the host's snapshot holds: the common state and, from the
     // statusword, the drive's power state.
     let states = d.states();
-    let states = Side::BOTH.map(|side| {
+    let states = WheelSide::BOTH.map(|side| {
         Some(crate::protocol::can::DriverStatus {
             cia402_state: Some(d.drive(side).power()),
             ..crate::protocol::can::DriverStatus::state_only(states[index(side)], 0)
@@ -81,7 +81,7 @@ fn boots_both_drives_and_configures_their_pdos() {
     let mut d = Cia402Drives::new(&c);
     let t = boot(&mut d, &c);
     assert!(t < 100, "booted in {t} simulated ms");
-    let o = d.drive(Side::Right).objects();
+    let o = d.drive(WheelSide::Right).objects();
     assert_eq!(o.mode, 9);
     assert_eq!(o.rpdo.entries(), &[0x6040_0010, 0x60FF_0020]);
     assert_eq!(o.tpdo[0].entries(), &[0x6064_0020, 0x606C_0020]);
@@ -158,7 +158,7 @@ fn garbage_pdos_move_nothing_and_are_answered_with_emcy() {
     let short = Frame::standard(0x201, &[0x0F, 0, 0xFF]).unwrap();
     d.on_frame(&short, ms(t + 1));
     d.on_frame(&crate::protocol::can::cia402::nmt::encode_sync(), ms(t + 1));
-    assert_eq!(d.drive(Side::Left).rejected, 1);
+    assert_eq!(d.drive(WheelSide::Left).rejected, 1);
     let mut heard = Vec::new();
     d.emit(&mut |f| heard.push(*f));
     assert!(

@@ -19,14 +19,14 @@
 use crate::clock::Time;
 use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
-    AliveMonitor, AliveStatus, Command, DecodeError, DriverState, Side, WireMode,
+    AliveMonitor, AliveStatus, DecodeError, DriverCommand, DriverState, WheelSide, WireMode,
 };
 use std::time::Duration;
 
 /// One wheel's driver.
 #[derive(Debug, Clone)]
 pub struct DriverModel {
-    side: Side,
+    side: WheelSide,
     timeout: Duration,
     state: DriverState,
     alive: AliveMonitor,
@@ -39,7 +39,7 @@ pub struct DriverModel {
 
 impl DriverModel {
     /// A driver for `side` that powered up disarmed.
-    pub fn new(side: Side, timeout: Duration) -> Self {
+    pub fn new(side: WheelSide, timeout: Duration) -> Self {
         DriverModel {
             side,
             timeout,
@@ -80,9 +80,9 @@ impl DriverModel {
     }
 
     /// One decoded (or undecodable) frame addressed to the drivers at `now`.
-    pub fn on_frame(&mut self, frame: Result<Option<Command>, DecodeError>, now: Time) {
+    pub fn on_frame(&mut self, frame: Result<Option<DriverCommand>, DecodeError>, now: Time) {
         let (mode, left, right, counter) = match frame {
-            Ok(Some(Command::Setpoint {
+            Ok(Some(DriverCommand::Setpoint {
                 mode,
                 left_radps,
                 right_radps,
@@ -101,8 +101,8 @@ impl DriverModel {
         self.last_valid = Some(now);
         self.last_counter = counter;
         let mine = match self.side {
-            Side::Left => left,
-            Side::Right => right,
+            WheelSide::Left => left,
+            WheelSide::Right => right,
         };
         match (self.state, mode) {
             (_, WireMode::Estop) => {
@@ -151,8 +151,13 @@ impl DriverModel {
 mod tests {
     use super::*;
 
-    fn sp(mode: WireMode, l: f64, r: f64, counter: u8) -> Result<Option<Command>, DecodeError> {
-        Ok(Some(Command::Setpoint {
+    fn sp(
+        mode: WireMode,
+        l: f64,
+        r: f64,
+        counter: u8,
+    ) -> Result<Option<DriverCommand>, DecodeError> {
+        Ok(Some(DriverCommand::Setpoint {
             mode,
             left_radps: l,
             right_radps: r,
@@ -166,7 +171,7 @@ mod tests {
 
     #[test]
     fn arms_only_on_a_disarmed_to_velocity_edge() {
-        let mut d = DriverModel::new(Side::Right, Duration::from_millis(100));
+        let mut d = DriverModel::new(WheelSide::Right, Duration::from_millis(100));
         d.on_frame(sp(WireMode::Velocity, 1.0, 2.0, 0), ms(0));
         assert_eq!((d.state(), d.command_radps()), (DriverState::Disarmed, 0.0));
         d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 1), ms(5));
@@ -176,7 +181,7 @@ mod tests {
 
     #[test]
     fn the_watchdog_stops_and_faults_and_disarmed_frames_recover() {
-        let mut d = DriverModel::new(Side::Left, Duration::from_millis(100));
+        let mut d = DriverModel::new(WheelSide::Left, Duration::from_millis(100));
         d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 0), ms(0));
         d.on_frame(sp(WireMode::Velocity, 1.5, 2.0, 1), ms(5));
         d.tick(ms(100));
@@ -195,7 +200,7 @@ mod tests {
 
     #[test]
     fn repeated_counters_and_garbage_are_rejected_and_flagged() {
-        let mut d = DriverModel::new(Side::Left, Duration::from_millis(100));
+        let mut d = DriverModel::new(WheelSide::Left, Duration::from_millis(100));
         d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 7), ms(0));
         d.on_frame(sp(WireMode::Velocity, 1.0, 1.0, 8), ms(5));
         d.on_frame(sp(WireMode::Velocity, 9.0, 9.0, 8), ms(10));
@@ -219,7 +224,7 @@ mod tests {
 
     #[test]
     fn estop_latches_until_disarmed() {
-        let mut d = DriverModel::new(Side::Left, Duration::from_millis(100));
+        let mut d = DriverModel::new(WheelSide::Left, Duration::from_millis(100));
         d.on_frame(sp(WireMode::Disarmed, 0.0, 0.0, 0), ms(0));
         d.on_frame(sp(WireMode::Velocity, 1.0, 1.0, 1), ms(5));
         d.on_frame(sp(WireMode::Estop, 0.0, 0.0, 2), ms(10));

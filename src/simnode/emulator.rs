@@ -23,8 +23,8 @@ use super::driver::DriverModel;
 use super::odrive::OdriveDrives;
 use crate::clock::Time;
 use crate::protocol::can::{
-    CanConfig, Command, DecodeError, DeviceCodec, DriverState, DriverStatus, EncodeError, Frame,
-    ProfileKind, Side,
+    CanConfig, DecodeError, DeviceCodec, DriverCommand, DriverState, DriverStatus, EncodeError,
+    Frame, ProfileKind, WheelSide,
 };
 use std::time::Duration;
 
@@ -32,7 +32,7 @@ use std::time::Duration;
 pub trait DriveEmulator: std::fmt::Debug + Send {
     /// A frame from the host at `now`, decoded by the device codec
     /// (`Ok(None)`: not for the drives; `Err`: malformed on their ids).
-    fn on_command(&mut self, cmd: Result<Option<Command>, DecodeError>, now: Time);
+    fn on_command(&mut self, cmd: Result<Option<DriverCommand>, DecodeError>, now: Time);
     /// Every frame from the host at `now`, raw, for drives that decode
     /// their own protocol (CANopen: NMT, SDO, PDO, SYNC). Default: nothing.
     fn on_frame(&mut self, _f: &Frame, _now: Time) {}
@@ -51,12 +51,12 @@ pub trait DriveEmulator: std::fmt::Debug + Send {
     fn encoder_frame(
         &mut self,
         dev: &DeviceCodec,
-        side: Side,
+        side: WheelSide,
         position_rad: f64,
         velocity_radps: f64,
     ) -> Result<Frame, EncodeError>;
     /// The status (heartbeat) frame of `side`.
-    fn status_frame(&mut self, dev: &DeviceCodec, side: Side) -> Result<Frame, EncodeError>;
+    fn status_frame(&mut self, dev: &DeviceCodec, side: WheelSide) -> Result<Frame, EncodeError>;
 }
 
 /// The drives of `c`'s profile, powered up (disarmed / idle).
@@ -69,10 +69,10 @@ pub fn for_config(c: &CanConfig) -> Box<dyn DriveEmulator> {
     }
 }
 
-pub(crate) fn index(side: Side) -> usize {
+pub(crate) fn index(side: WheelSide) -> usize {
     match side {
-        Side::Left => 0,
-        Side::Right => 1,
+        WheelSide::Left => 0,
+        WheelSide::Right => 1,
     }
 }
 
@@ -89,8 +89,8 @@ impl PhonotaxisDrives {
     pub fn new(timeout: Duration) -> Self {
         PhonotaxisDrives {
             drivers: [
-                DriverModel::new(Side::Left, timeout),
-                DriverModel::new(Side::Right, timeout),
+                DriverModel::new(WheelSide::Left, timeout),
+                DriverModel::new(WheelSide::Right, timeout),
             ],
             encoder_counter: [0; 2],
             status_counter: [0; 2],
@@ -99,7 +99,7 @@ impl PhonotaxisDrives {
 }
 
 impl DriveEmulator for PhonotaxisDrives {
-    fn on_command(&mut self, cmd: Result<Option<Command>, DecodeError>, now: Time) {
+    fn on_command(&mut self, cmd: Result<Option<DriverCommand>, DecodeError>, now: Time) {
         for d in &mut self.drivers {
             d.on_frame(cmd, now);
         }
@@ -125,7 +125,7 @@ impl DriveEmulator for PhonotaxisDrives {
     fn encoder_frame(
         &mut self,
         dev: &DeviceCodec,
-        side: Side,
+        side: WheelSide,
         position_rad: f64,
         velocity_radps: f64,
     ) -> Result<Frame, EncodeError> {
@@ -134,7 +134,7 @@ impl DriveEmulator for PhonotaxisDrives {
         dev.encode_encoder(side, position_rad, velocity_radps, *c)
     }
 
-    fn status_frame(&mut self, dev: &DeviceCodec, side: Side) -> Result<Frame, EncodeError> {
+    fn status_frame(&mut self, dev: &DeviceCodec, side: WheelSide) -> Result<Frame, EncodeError> {
         let i = index(side);
         let c = &mut self.status_counter[i];
         *c = c.wrapping_add(1);

@@ -29,7 +29,9 @@
 use super::emulator::{self, DriveEmulator};
 use crate::clock::Time;
 use crate::config::Config;
-use crate::protocol::can::{DeviceCodec, DriverState, Frame, IrReading, ProtocolError, Side};
+use crate::protocol::can::{
+    DeviceCodec, DriverState, Frame, ProtocolError, WheelSide, WireIrReading,
+};
 use crate::sim::{ContactLog, Hardware, LoopParams, SimError, WorldEnd, scenario::Scenario};
 
 /// Why the node could not be set up.
@@ -196,7 +198,7 @@ impl HardwareNode {
             self.next_encoder_ns += self.encoder_period_ns;
             let counts = self.hw.read_encoders();
             if !self.injected.mute_drivers {
-                for (i, side) in Side::BOTH.into_iter().enumerate() {
+                for (i, side) in WheelSide::BOTH.into_iter().enumerate() {
                     let Some(c) = counts[i] else { continue };
                     let pos = c as f64 * self.rad_per_count;
                     let vel = wheels.wheel_speed_radps[i];
@@ -209,7 +211,7 @@ impl HardwareNode {
         if t_ns >= self.next_status_ns {
             self.next_status_ns += self.status_period_ns;
             if !self.injected.mute_drivers {
-                for side in Side::BOTH {
+                for side in WheelSide::BOTH {
                     if let Ok(f) = self.drives.status_frame(&self.dev, side) {
                         out(&f);
                     }
@@ -232,7 +234,7 @@ impl HardwareNode {
     fn send_ir(&mut self, out: &mut impl FnMut(&Frame)) {
         let readings = self.hw.ir_readings();
         for k in 0..self.ir_frames {
-            let mut four = [IrReading::NoTarget; 4];
+            let mut four = [WireIrReading::NoTarget; 4];
             for (j, slot) in four.iter_mut().enumerate() {
                 let Some(r) = readings.get(usize::from(k) * 4 + j) else {
                     break;

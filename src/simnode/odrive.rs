@@ -27,7 +27,7 @@ use super::emulator::{DriveEmulator, index};
 use crate::clock::Time;
 use crate::protocol::can::odrive as od;
 use crate::protocol::can::{
-    Command, DecodeError, DeviceCodec, DriverState, EncodeError, Frame, Side,
+    DecodeError, DeviceCodec, DriverCommand, DriverState, EncodeError, Frame, WheelSide,
 };
 use std::time::Duration;
 
@@ -76,10 +76,10 @@ impl OdriveAxis {
     }
 
     /// A command addressed to this axis at `now`.
-    pub fn on_command(&mut self, cmd: &Command, now: Time) {
+    pub fn on_command(&mut self, cmd: &DriverCommand, now: Time) {
         self.last_feed = Some(now);
         match *cmd {
-            Command::AxisState { requested, .. } => {
+            DriverCommand::AxisState { requested, .. } => {
                 if requested == od::AXIS_STATE_CLOSED_LOOP {
                     if self.error == 0 {
                         self.state = od::AXIS_STATE_CLOSED_LOOP as u8;
@@ -88,11 +88,11 @@ impl OdriveAxis {
                     self.disarm(0);
                 }
             }
-            Command::ControllerMode { control_mode, .. } => self.control_mode = control_mode,
-            Command::WheelVelocity { radps, .. } => self.input_vel_radps = radps,
-            Command::ClearErrors { .. } => self.error = 0,
-            Command::Estop { .. } => self.disarm(od::AXIS_ERROR_ESTOP_REQUESTED),
-            Command::Setpoint { .. } => {}
+            DriverCommand::ControllerMode { control_mode, .. } => self.control_mode = control_mode,
+            DriverCommand::WheelVelocity { radps, .. } => self.input_vel_radps = radps,
+            DriverCommand::ClearErrors { .. } => self.error = 0,
+            DriverCommand::Estop { .. } => self.disarm(od::AXIS_ERROR_ESTOP_REQUESTED),
+            DriverCommand::Setpoint { .. } => {}
         }
     }
 
@@ -147,19 +147,19 @@ impl OdriveDrives {
     }
 }
 
-fn side_of(cmd: &Command) -> Option<Side> {
+fn side_of(cmd: &DriverCommand) -> Option<WheelSide> {
     match *cmd {
-        Command::WheelVelocity { side, .. }
-        | Command::AxisState { side, .. }
-        | Command::ControllerMode { side, .. }
-        | Command::ClearErrors { side }
-        | Command::Estop { side } => Some(side),
-        Command::Setpoint { .. } => None,
+        DriverCommand::WheelVelocity { side, .. }
+        | DriverCommand::AxisState { side, .. }
+        | DriverCommand::ControllerMode { side, .. }
+        | DriverCommand::ClearErrors { side }
+        | DriverCommand::Estop { side } => Some(side),
+        DriverCommand::Setpoint { .. } => None,
     }
 }
 
 impl DriveEmulator for OdriveDrives {
-    fn on_command(&mut self, cmd: Result<Option<Command>, DecodeError>, now: Time) {
+    fn on_command(&mut self, cmd: Result<Option<DriverCommand>, DecodeError>, now: Time) {
         // A malformed frame is dropped by the firmware: no feed, no effect.
         let Ok(Some(cmd)) = cmd else { return };
         if let Some(side) = side_of(&cmd) {
@@ -184,14 +184,14 @@ impl DriveEmulator for OdriveDrives {
     fn encoder_frame(
         &mut self,
         dev: &DeviceCodec,
-        side: Side,
+        side: WheelSide,
         position_rad: f64,
         velocity_radps: f64,
     ) -> Result<Frame, EncodeError> {
         dev.encode_encoder(side, position_rad, velocity_radps, 0)
     }
 
-    fn status_frame(&mut self, dev: &DeviceCodec, side: Side) -> Result<Frame, EncodeError> {
+    fn status_frame(&mut self, dev: &DeviceCodec, side: WheelSide) -> Result<Frame, EncodeError> {
         let a = &self.axes[index(side)];
         let m = od::HeartbeatMsg {
             axis_error: a.axis_error(),
@@ -210,16 +210,16 @@ mod tests {
         Time::from_nanos(n * 1_000_000)
     }
 
-    fn cmd(a: &mut OdriveAxis, c: Command, t: u64) {
+    fn cmd(a: &mut OdriveAxis, c: DriverCommand, t: u64) {
         a.on_command(&c, ms(t));
     }
 
-    const S: Side = Side::Left;
+    const S: WheelSide = WheelSide::Left;
 
     fn arm(a: &mut OdriveAxis, t: u64) {
         cmd(
             a,
-            Command::ControllerMode {
+            DriverCommand::ControllerMode {
                 side: S,
                 control_mode: od::CONTROL_MODE_VELOCITY,
                 input_mode: od::INPUT_MODE_PASSTHROUGH,
@@ -228,7 +228,7 @@ mod tests {
         );
         cmd(
             a,
-            Command::AxisState {
+            DriverCommand::AxisState {
                 side: S,
                 requested: od::AXIS_STATE_CLOSED_LOOP,
             },
@@ -239,7 +239,7 @@ mod tests {
     fn vel(a: &mut OdriveAxis, radps: f64, t: u64) {
         cmd(
             a,
-            Command::WheelVelocity {
+            DriverCommand::WheelVelocity {
                 side: S,
                 radps,
                 torque_ff_nm: 0.0,
@@ -255,7 +255,7 @@ mod tests {
         assert_eq!(a.command_radps(), 0.0, "idle");
         cmd(
             &mut a,
-            Command::AxisState {
+            DriverCommand::AxisState {
                 side: S,
                 requested: od::AXIS_STATE_CLOSED_LOOP,
             },
@@ -268,7 +268,7 @@ mod tests {
         assert_eq!(a.command_radps(), 2.0);
         cmd(
             &mut a,
-            Command::AxisState {
+            DriverCommand::AxisState {
                 side: S,
                 requested: od::AXIS_STATE_IDLE,
             },
@@ -294,7 +294,7 @@ mod tests {
         // A latched error refuses closed loop.
         arm(&mut a, 160);
         assert_eq!(a.common_state(), DriverState::Fault);
-        cmd(&mut a, Command::ClearErrors { side: S }, 170);
+        cmd(&mut a, DriverCommand::ClearErrors { side: S }, 170);
         assert_eq!(
             a.common_state(),
             DriverState::Disarmed,
@@ -310,7 +310,7 @@ mod tests {
         let mut a = OdriveAxis::new(Duration::from_millis(100));
         arm(&mut a, 0);
         vel(&mut a, 1.0, 1);
-        cmd(&mut a, Command::Estop { side: S }, 2);
+        cmd(&mut a, DriverCommand::Estop { side: S }, 2);
         assert_eq!(
             (a.common_state(), a.command_radps()),
             (DriverState::Estop, 0.0)
@@ -318,7 +318,7 @@ mod tests {
         arm(&mut a, 3);
         vel(&mut a, 1.0, 4);
         assert_eq!(a.command_radps(), 0.0);
-        cmd(&mut a, Command::ClearErrors { side: S }, 5);
+        cmd(&mut a, DriverCommand::ClearErrors { side: S }, 5);
         arm(&mut a, 6);
         vel(&mut a, 1.0, 7);
         assert_eq!(a.command_radps(), 1.0);
@@ -335,17 +335,20 @@ mod tests {
         let host = CanProfile::from_config(&c).unwrap();
         let mut d = OdriveDrives::new(Duration::from_millis(100));
         d.on_command(
-            Ok(Some(Command::AxisState {
-                side: Side::Right,
+            Ok(Some(DriverCommand::AxisState {
+                side: WheelSide::Right,
                 requested: od::AXIS_STATE_CLOSED_LOOP,
             })),
             ms(0),
         );
         assert_eq!(d.states(), [DriverState::Disarmed, DriverState::Running]);
-        let f = d.status_frame(&dev, Side::Right).unwrap();
+        let f = d.status_frame(&dev, WheelSide::Right).unwrap();
         let Ok(Some(Inbound::Status { side, status })) = host.decode_inbound(&f) else {
             panic!("{f}")
         };
-        assert_eq!((side, status.state), (Side::Right, DriverState::Running));
+        assert_eq!(
+            (side, status.state),
+            (WheelSide::Right, DriverState::Running)
+        );
     }
 }

@@ -9,7 +9,8 @@ use phonotaxis::daemon::can::{CanRx, CanTx, MemoryBus, MemoryRx, MemoryTx};
 use phonotaxis::daemon::notify::Notifier;
 use phonotaxis::daemon::run::{Backend, RunOptions, run};
 use phonotaxis::protocol::can::{
-    CanConfig, Command, DeviceCodec, DriverState, DriverStatus, IrReading, Side, WireMode,
+    CanConfig, DeviceCodec, DriverCommand, DriverState, DriverStatus, WheelSide, WireIrReading,
+    WireMode,
 };
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
@@ -78,7 +79,7 @@ fn device_thread(
         clock.sleep_until(next);
         while let Some(f) = from_daemon.try_recv() {
             match dev.decode_command(&f) {
-                Ok(Some(Command::Setpoint {
+                Ok(Some(DriverCommand::Setpoint {
                     mode,
                     left_radps,
                     right_radps,
@@ -100,7 +101,7 @@ fn device_thread(
         counter = counter.wrapping_add(1);
         let mut g = to_daemon.lock().unwrap();
         let Some(tx) = g.as_mut() else { continue };
-        for side in Side::BOTH {
+        for side in WheelSide::BOTH {
             let _ = tx.send(&dev.encode_encoder(side, 0.0, 0.0, counter).unwrap());
             let st = DriverStatus {
                 state: DriverState::Disarmed,
@@ -115,7 +116,7 @@ fn device_thread(
         }
         if !devices.mute_ir.load(Ordering::Relaxed) {
             let _ = tx.send(
-                &dev.encode_ir(0, &[IrReading::NoTarget; 4], counter)
+                &dev.encode_ir(0, &[WireIrReading::NoTarget; 4], counter)
                     .unwrap(),
             );
         }

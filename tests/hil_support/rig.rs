@@ -13,7 +13,7 @@ use super::{ChildGuard, LOOPBACK_CAPTURE, LOOPBACK_PLAYBACK, can_iface, out_dir,
 use phonotaxis::protocol::can::cia402::host::HostWheel;
 use phonotaxis::protocol::can::cia402::{pdo, power};
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, Command as DevCommand, DeviceCodec, Frame, ProfileKind, Side, WireMode,
+    CanConfig, CanProfile, DeviceCodec, DriverCommand, Frame, ProfileKind, WheelSide, WireMode,
     odrive as od,
 };
 use serde_json::Value;
@@ -379,16 +379,16 @@ impl Decoder {
         Some((mode, self.wheels[0], self.wheels[1]))
     }
 
-    pub fn seen(&mut self, cmd: DevCommand) -> Option<(WireMode, f64, f64)> {
+    pub fn seen(&mut self, cmd: DriverCommand) -> Option<(WireMode, f64, f64)> {
         match cmd {
-            DevCommand::Setpoint {
+            DriverCommand::Setpoint {
                 mode,
                 left_radps,
                 right_radps,
                 ..
             } => Some((mode, left_radps, right_radps)),
-            DevCommand::WheelVelocity { side, radps, .. } => {
-                self.wheels[usize::from(side == Side::Right)] = radps;
+            DriverCommand::WheelVelocity { side, radps, .. } => {
+                self.wheels[usize::from(side == WheelSide::Right)] = radps;
                 let mode = if self.armed {
                     WireMode::Velocity
                 } else {
@@ -396,15 +396,15 @@ impl Decoder {
                 };
                 Some((mode, self.wheels[0], self.wheels[1]))
             }
-            DevCommand::AxisState { requested, .. } => {
+            DriverCommand::AxisState { requested, .. } => {
                 self.armed = requested == od::AXIS_STATE_CLOSED_LOOP;
                 None
             }
-            DevCommand::Estop { .. } => {
+            DriverCommand::Estop { .. } => {
                 self.armed = false;
                 Some((WireMode::Estop, 0.0, 0.0))
             }
-            DevCommand::ControllerMode { .. } | DevCommand::ClearErrors { .. } => None,
+            DriverCommand::ControllerMode { .. } | DriverCommand::ClearErrors { .. } => None,
         }
     }
 }

@@ -7,7 +7,7 @@
 use phonotaxis::analysis::closed_loop::Section33;
 use phonotaxis::analysis::linear::{Plant, a_matrix, a_matrix_as_printed};
 use phonotaxis::analysis::modes::modes;
-use phonotaxis::controller::{ControllerConfig, Params, RobotConfig, Side};
+use phonotaxis::controller::{ControllerConfig, Params, RobotConfig, SensorSide};
 
 fn system(phi_d_deg: f64, v_d: f64, y0: f64, k_v: f64, k_phi: f64) -> (Section33, RobotConfig) {
     let robot = RobotConfig::default();
@@ -92,7 +92,10 @@ fn eq_28_is_the_jacobian_without_the_heading_sensitivity() {
         let op = sys.operating_point(y0);
         let phi_d = phi.to_radians();
         let (mut a, mut b) = (0.0, 0.0);
-        let left = robot.ir_sensors.iter().filter(|s| s.side == Side::Left);
+        let left = robot
+            .ir_sensors
+            .iter()
+            .filter(|s| s.side == SensorSide::Left);
         for (s, lin) in left.zip(op.sensors.iter().filter(|s| s.torque_sign < 0.0)) {
             let cos = (s.xi_deg.to_radians() - phi_d).cos();
             a += s.alpha * lin.p / cos;

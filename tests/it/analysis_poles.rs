@@ -107,7 +107,7 @@ fn no_left_sensor_is_an_error() {
     let mut robot = RobotConfig::default();
     robot
         .ir_sensors
-        .retain(|s| s.side == phonotaxis::controller::Side::Right);
+        .retain(|s| s.side == phonotaxis::controller::SensorSide::Right);
     let e = sweep(
         &robot,
         &ControllerConfig::default(),

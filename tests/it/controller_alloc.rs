@@ -1,7 +1,7 @@
 //! `Controller::step` and the mode changes allocate nothing.
 
 use phonotaxis::controller::{
-    Controller, ControllerConfig, Inputs, IrReading, Params, RobotConfig, SoundInput,
+    Controller, ControllerConfig, Inputs, IrMeasurement, Params, RobotConfig, SoundInput,
 };
 use phonotaxis::rt::alloc_count::count_allocations;
 
@@ -38,9 +38,9 @@ fn control_steps_do_not_allocate() {
                 },
                 ..Inputs::clear()
             };
-            i.ir[k as usize % 4] = IrReading::at(0.05 + 0.1 * f64::from(k % 9));
+            i.ir[k as usize % 4] = IrMeasurement::at(0.05 + 0.1 * f64::from(k % 9));
             if k % 11 == 0 {
-                i.ir[1] = IrReading::missing();
+                i.ir[1] = IrMeasurement::missing();
             }
             if k % 3001 == 0 {
                 i.sound.bearing_rad = f64::NAN; // fault path

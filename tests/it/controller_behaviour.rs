@@ -4,8 +4,8 @@
 use phonotaxis::controller::limits;
 use phonotaxis::controller::model::{self, ModelState};
 use phonotaxis::controller::{
-    Controller, ControllerConfig, ControllerMode, Fault, Inputs, IrReading, MAX_IR_SENSORS, Output,
-    RobotConfig, SoundInput,
+    Controller, ControllerConfig, ControllerMode, Fault, Inputs, IrMeasurement, MAX_IR_SENSORS,
+    Output, RobotConfig, SoundInput,
 };
 
 const DT: f64 = 0.005;
@@ -73,7 +73,7 @@ fn source_on_the_left_turns_left_on_the_right_turns_right() {
 }
 
 fn with_obstacle(mut i: Inputs, index: usize, d: f64) -> Inputs {
-    i.ir[index] = IrReading::at(d);
+    i.ir[index] = IrMeasurement::at(d);
     i
 }
 
@@ -238,7 +238,7 @@ fn malformed_input_gives_zero_output_and_a_fault() {
         i.sound.age_s = bad;
         cases.push((i, DT, Fault::SoundMalformed));
         let mut i = base;
-        i.ir[3] = IrReading::at(bad);
+        i.ir[3] = IrMeasurement::at(bad);
         cases.push((i, DT, Fault::IrMalformed { index: 3 }));
         cases.push((base, bad, Fault::BadDt));
     }
@@ -246,7 +246,7 @@ fn malformed_input_gives_zero_output_and_a_fault() {
     i.sound.distance_m = Some(-0.5);
     cases.push((i, DT, Fault::SoundMalformed));
     let mut i = base;
-    i.ir[0] = IrReading::at(-0.1);
+    i.ir[0] = IrMeasurement::at(-0.1);
     cases.push((i, DT, Fault::IrMalformed { index: 0 }));
     for (k, (inputs, dt, fault)) in cases.into_iter().enumerate() {
         let mut c = armed(ControllerConfig::default());
@@ -272,11 +272,11 @@ fn fields_of_invalid_inputs_are_not_read() {
     i.sound.valid = false;
     i.sound.bearing_rad = f64::NAN;
     i.sound.distance_m = Some(f64::NAN);
-    i.ir[1] = IrReading {
+    i.ir[1] = IrMeasurement {
         distance_m: f64::NAN,
         valid: false,
     };
-    i.ir[MAX_IR_SENSORS - 1] = IrReading::at(f64::NAN); // not a configured sensor
+    i.ir[MAX_IR_SENSORS - 1] = IrMeasurement::at(f64::NAN); // not a configured sensor
     let mut c = armed(ControllerConfig::default());
     let o = c.step(&i, DT);
     assert_eq!(o.fault, None);
@@ -389,12 +389,12 @@ fn lost_or_stale_sound_fades_out_and_the_robot_comes_to_rest_with_avoidance_acti
         }
         run(&mut c, &i, 1.0);
         // Weights at 0: an obstacle still steers.
-        i.ir[RIGHT_FRONT] = IrReading::at(0.2);
+        i.ir[RIGHT_FRONT] = IrMeasurement::at(0.2);
         let o = c.step(&i, DT);
         assert_eq!((o.bearing_weight, o.range_weight), (0.0, 0.0));
         assert!(o.drive.yaw_torque_nm > 0.0 && o.drive.force_n < 0.0);
         // Without the obstacle the robot comes to rest.
-        i.ir[RIGHT_FRONT] = IrReading::clear();
+        i.ir[RIGHT_FRONT] = IrMeasurement::clear();
         let o = run(&mut c, &i, 30.0);
         assert!(
             o.v_mps.abs() < 1e-3 && o.yaw_rate_radps.abs() < 1e-3,
@@ -435,7 +435,7 @@ fn invalid_infrared_is_held_briefly_then_ignored() {
     run(&mut c, &base, 2.0);
     let seen = c.step(&with_obstacle(base, RIGHT_FRONT, 0.2), DT);
     let mut i = base;
-    i.ir[RIGHT_FRONT] = IrReading::missing();
+    i.ir[RIGHT_FRONT] = IrMeasurement::missing();
     let held = c.step(&i, DT);
     assert_eq!(held.ir_invalid_mask, 1 << RIGHT_FRONT);
     assert!((held.drive.yaw_torque_nm - seen.drive.yaw_torque_nm).abs() < 1e-12);

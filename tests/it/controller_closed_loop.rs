@@ -4,7 +4,8 @@
 //! (100 Hz against 1 kHz), the approach to r_s and wall avoidance.
 
 use phonotaxis::controller::{
-    Controller, ControllerConfig, Inputs, IrReading, Output, RobotConfig, SensorPose, SoundInput,
+    Controller, ControllerConfig, Inputs, IrMeasurement, Output, RobotConfig, SensorPose,
+    SoundInput,
 };
 
 type P = (f64, f64);
@@ -58,9 +59,9 @@ fn sense(w: &World, poses: &[SensorPose], r: Pose) -> Inputs {
             .filter_map(|&(a, b)| ray_segment(o, d, a, b))
             .fold(f64::INFINITY, f64::min);
         i.ir[k] = if hit.is_finite() {
-            IrReading::at(hit)
+            IrMeasurement::at(hit)
         } else {
-            IrReading::clear()
+            IrMeasurement::clear()
         };
     }
     let (dx, dy) = (w.source.0 - r.x, w.source.1 - r.y);

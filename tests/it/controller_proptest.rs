@@ -2,7 +2,7 @@
 //! exceeds the limits, and faults exactly on malformed input.
 
 use phonotaxis::controller::{
-    Controller, ControllerConfig, Inputs, IrReading, MAX_IR_SENSORS, RobotConfig, SoundInput,
+    Controller, ControllerConfig, Inputs, IrMeasurement, MAX_IR_SENSORS, RobotConfig, SoundInput,
 };
 use proptest::prelude::*;
 
@@ -19,8 +19,9 @@ fn any_number() -> impl Strategy<Value = f64> {
     ]
 }
 
-fn reading() -> impl Strategy<Value = IrReading> {
-    (any_number(), any::<bool>()).prop_map(|(distance_m, valid)| IrReading { distance_m, valid })
+fn reading() -> impl Strategy<Value = IrMeasurement> {
+    (any_number(), any::<bool>())
+        .prop_map(|(distance_m, valid)| IrMeasurement { distance_m, valid })
 }
 
 fn inputs() -> impl Strategy<Value = Inputs> {
@@ -32,7 +33,7 @@ fn inputs() -> impl Strategy<Value = Inputs> {
         proptest::array::uniform4(reading()),
     )
         .prop_map(|(bearing_rad, distance_m, valid, age_s, ir4)| {
-            let mut ir = [IrReading::clear(); MAX_IR_SENSORS];
+            let mut ir = [IrMeasurement::clear(); MAX_IR_SENSORS];
             ir[..4].copy_from_slice(&ir4);
             Inputs {
                 sound: SoundInput {
@@ -101,7 +102,7 @@ fn extreme_finite_inputs_held_for_long_stay_finite_and_limited() {
             sound: SoundInput::fresh(bearing, Some(distance)),
             ..Inputs::clear()
         };
-        i.ir[2] = IrReading::at(f64::MAX);
+        i.ir[2] = IrMeasurement::at(f64::MAX);
         for _ in 0..2000 {
             let o = c.step(&i, 0.01);
             assert_eq!(o.fault, None, "{o:?}");

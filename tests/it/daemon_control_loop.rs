@@ -14,11 +14,11 @@ use phonotaxis::daemon::control_loop::{
 };
 use phonotaxis::daemon::notify::Notifier;
 use phonotaxis::daemon::sensors::{SensorHub, SensorSnapshot};
-use phonotaxis::daemon::state::{Command, RunState};
+use phonotaxis::daemon::state::{OperatorCommand, RunState};
 use phonotaxis::localize::Estimate;
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, Command as DevCommand, DeviceCodec, DriverState, DriverStatus,
-    IrReading, Side, WireMode,
+    CanConfig, CanProfile, DeviceCodec, DriverCommand, DriverState, DriverStatus, WheelSide,
+    WireIrReading, WireMode,
 };
 use phonotaxis::rt::alloc_count::count_allocations;
 use phonotaxis::rt::{latest, mailbox};
@@ -141,7 +141,7 @@ impl Rig {
     fn tick(&mut self) {
         let t = self.clock.now();
         self.seq = self.seq.wrapping_add(1);
-        for side in Side::BOTH {
+        for side in WheelSide::BOTH {
             let f = self.dev.encode_encoder(side, 0.0, 0.0, self.seq).unwrap();
             self.hub.on_frame(&f, t);
             let st = DriverStatus {
@@ -161,7 +161,7 @@ impl Rig {
         if self.feed_ir {
             let f = self
                 .dev
-                .encode_ir(0, &[IrReading::NoTarget; 4], self.seq)
+                .encode_ir(0, &[WireIrReading::NoTarget; 4], self.seq)
                 .unwrap();
             self.hub.on_frame(&f, t);
         }
@@ -187,7 +187,7 @@ impl Rig {
 
     fn drain(&mut self) {
         while let Some(f) = self.bus.try_recv() {
-            if let Some(DevCommand::Setpoint {
+            if let Some(DriverCommand::Setpoint {
                 mode,
                 left_radps,
                 right_radps,
@@ -205,7 +205,7 @@ impl Rig {
         std::mem::take(&mut self.sent)
     }
 
-    fn command(&mut self, id: u64, cmd: Command) -> Result<RunState, String> {
+    fn command(&mut self, id: u64, cmd: OperatorCommand) -> Result<RunState, String> {
         self.commands.push(CommandMsg { id, cmd }).unwrap();
         self.tick();
         let r = self.replies.pop().expect("reply within one tick");
@@ -245,7 +245,10 @@ fn runs_on_absolute_deadlines_and_follows_the_sound_once_started() {
             .iter()
             .all(|s| *s == (WireMode::Disarmed, 0.0, 0.0))
     );
-    assert_eq!(rig.command(1, Command::Start), Ok(RunState::Running));
+    assert_eq!(
+        rig.command(1, OperatorCommand::Start),
+        Ok(RunState::Running)
+    );
     for _ in 0..200 {
         rig.tick();
     }
@@ -276,7 +279,7 @@ fn runs_on_absolute_deadlines_and_follows_the_sound_once_started() {
 fn infrared_silence_zeroes_within_the_timeout_and_start_recovers() {
     let mut rig = Rig::new();
     rig.tick();
-    rig.command(1, Command::Start).unwrap();
+    rig.command(1, OperatorCommand::Start).unwrap();
     for _ in 0..100 {
         rig.tick();
     }
@@ -301,13 +304,16 @@ fn infrared_silence_zeroes_within_the_timeout_and_start_recovers() {
     assert!(st.latched.to_string().contains("infrared"));
     // Start is refused while the cause lasts, accepted once it is gone.
     assert!(
-        rig.command(2, Command::Start)
+        rig.command(2, OperatorCommand::Start)
             .unwrap_err()
             .contains("infrared")
     );
     rig.feed_ir = true;
     rig.tick();
-    assert_eq!(rig.command(3, Command::Start), Ok(RunState::Running));
+    assert_eq!(
+        rig.command(3, OperatorCommand::Start),
+        Ok(RunState::Running)
+    );
     rig.finish();
 }
 
@@ -315,7 +321,7 @@ fn infrared_silence_zeroes_within_the_timeout_and_start_recovers() {
 fn shutdown_ramps_down_and_ends_with_a_zero_frame() {
     let mut rig = Rig::new();
     rig.tick();
-    rig.command(1, Command::Start).unwrap();
+    rig.command(1, OperatorCommand::Start).unwrap();
     for _ in 0..300 {
         rig.tick();
     }
@@ -335,7 +341,7 @@ fn shutdown_ramps_down_and_ends_with_a_zero_frame() {
 fn the_control_thread_allocates_nothing_per_tick() {
     let mut rig = Rig::new();
     rig.tick();
-    rig.command(1, Command::Start).unwrap();
+    rig.command(1, OperatorCommand::Start).unwrap();
     for k in 0..600 {
         if k == 200 {
             // Retuning at a tick boundary: the swap must not allocate either.
@@ -351,8 +357,8 @@ fn the_control_thread_allocates_nothing_per_tick() {
         }
         rig.tick();
     }
-    rig.command(2, Command::Start).unwrap();
-    rig.command(3, Command::EStop).unwrap();
+    rig.command(2, OperatorCommand::Start).unwrap();
+    rig.command(3, OperatorCommand::EStop).unwrap();
     let (sp, allocations) = rig.finish_counting();
     assert!(sp.len() > 600);
     assert_eq!(allocations, 0, "heap allocations on the control thread");

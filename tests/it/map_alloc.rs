@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used)]
 
 use phonotaxis::config::Config;
-use phonotaxis::controller::{IrReading, SensorPose};
+use phonotaxis::controller::{IrMeasurement, SensorPose};
 use phonotaxis::map::{MapParams, ObstacleMap};
 use phonotaxis::pilot::odometry::OdomPose;
 use phonotaxis::rt::alloc_count::count_allocations;
@@ -21,10 +21,10 @@ fn map_update_scroll_and_query_allocate_nothing() {
         .collect();
     let mut map = ObstacleMap::new(p.cell_m);
     let ir = [
-        IrReading::at(0.3),
-        IrReading::clear(),
-        IrReading::at(0.01),
-        IrReading::missing(),
+        IrMeasurement::at(0.3),
+        IrMeasurement::clear(),
+        IrMeasurement::at(0.01),
+        IrMeasurement::missing(),
     ];
     let ages = [0.0; 4];
     let (points, n) = count_allocations(|| {

@@ -6,8 +6,8 @@
 #![allow(clippy::unwrap_used)]
 
 use phonotaxis::protocol::can::{
-    CAN_ERR_FLAG, CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading,
-    ProfileKind, Side, Transition, WireMode, errframe,
+    CAN_ERR_FLAG, CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame,
+    ProfileKind, Transition, WheelSide, WireIrReading, WireMode, errframe,
 };
 use phonotaxis::rt::alloc_count::count_allocations;
 
@@ -32,9 +32,9 @@ fn exercise(c: &CanConfig) -> u64 {
                 sum += usize::from(dev.decode_command(f).unwrap().is_some());
             }
             let fb = [
-                dev.encode_encoder(Side::Left, v, v, i as u8).unwrap(),
-                dev.encode_status(Side::Right, &status).unwrap(),
-                dev.encode_ir(0, &[IrReading::Distance { mm: 100 }; 4], i as u8)
+                dev.encode_encoder(WheelSide::Left, v, v, i as u8).unwrap(),
+                dev.encode_status(WheelSide::Right, &status).unwrap(),
+                dev.encode_ir(0, &[WireIrReading::Distance { mm: 100 }; 4], i as u8)
                     .unwrap(),
                 Frame {
                     id: CAN_ERR_FLAG | errframe::CAN_ERR_CRTL,

@@ -12,9 +12,9 @@
 use phonotaxis::config::Config;
 use phonotaxis::protocol::can::{
     AliveMonitor, AliveStatus, CAN_EFF_FLAG, CAN_ERR_FLAG, CAN_RTR_FLAG, CanConfig, CanProfile,
-    Command, DecodeError, DeviceCodec, DriverState, DriverStatus, EncodeError, Filter, Frame,
-    Inbound, IrReading, LeftWheelCanConfig, ProfileKind, ProtocolError, RightWheelCanConfig, Side,
-    Transition, WireMode, errframe, phonotaxis as pt,
+    DecodeError, DeviceCodec, DriverCommand, DriverState, DriverStatus, EncodeError, Filter, Frame,
+    Inbound, LeftWheelCanConfig, ProfileKind, ProtocolError, RightWheelCanConfig, Transition,
+    WheelSide, WireIrReading, WireMode, errframe, phonotaxis as pt,
 };
 use std::f64::consts::TAU;
 
@@ -61,7 +61,7 @@ fn golden_setpoint_velocity() {
     assert_eq!(f.as_slice(), [frame(0x100, "F4 01 1E FB 01 00 2A 6F")]);
     assert_eq!(p.next_counter(), 0x2B);
     match device().decode_command(&f.as_slice()[0]).unwrap() {
-        Some(Command::Setpoint {
+        Some(DriverCommand::Setpoint {
             mode,
             left_radps,
             right_radps,
@@ -103,7 +103,8 @@ fn golden_setpoint_with_mirrored_right_motor() {
     assert_eq!(f.as_slice(), [frame(0x100, "01 00 0C FE 01 00 00 08")]);
     // The device side with the same config undoes the inversion.
     let d = DeviceCodec::from_config(&c).unwrap();
-    let Some(Command::Setpoint { right_radps, .. }) = d.decode_command(&f.as_slice()[0]).unwrap()
+    let Some(DriverCommand::Setpoint { right_radps, .. }) =
+        d.decode_command(&f.as_slice()[0]).unwrap()
     else {
         panic!()
     };
@@ -118,7 +119,7 @@ fn golden_encoder() {
     let Some(Inbound::Encoder { side, feedback }) = host().decode_inbound(&f).unwrap() else {
         panic!()
     };
-    assert_eq!(side, Side::Left);
+    assert_eq!(side, WheelSide::Left);
     assert_eq!(feedback.counts, Some(123_456));
     assert_eq!(feedback.counter, Some(7));
     assert!((feedback.velocity_radps + 0.5).abs() < 1e-12);
@@ -127,7 +128,9 @@ fn golden_encoder() {
     // And the device side builds the same bytes from the physical values.
     let pos = 123_456.0 / 2000.0 * TAU;
     assert_eq!(
-        device().encode_encoder(Side::Left, pos, -0.5, 7).unwrap(),
+        device()
+            .encode_encoder(WheelSide::Left, pos, -0.5, 7)
+            .unwrap(),
         f
     );
 }
@@ -141,7 +144,7 @@ fn golden_status() {
     let Some(Inbound::Status { side, status }) = host().decode_inbound(&f).unwrap() else {
         panic!()
     };
-    assert_eq!(side, Side::Right);
+    assert_eq!(side, WheelSide::Right);
     assert_eq!(status.state, DriverState::Running);
     assert_eq!(
         status.errors,
@@ -151,7 +154,10 @@ fn golden_status() {
     assert_eq!(status.temperature_c, Some(35.0));
     assert_eq!(status.last_setpoint_counter, Some(0x2A));
     assert_eq!(status.counter, Some(1));
-    assert_eq!(device().encode_status(Side::Right, &status).unwrap(), f);
+    assert_eq!(
+        device().encode_status(WheelSide::Right, &status).unwrap(),
+        f
+    );
 }
 
 #[test]
@@ -163,10 +169,10 @@ fn golden_ir() {
         panic!()
     };
     let expect = [
-        IrReading::Distance { mm: 250 },
-        IrReading::NoTarget,
-        IrReading::TooClose,
-        IrReading::Fault,
+        WireIrReading::Distance { mm: 250 },
+        WireIrReading::NoTarget,
+        WireIrReading::TooClose,
+        WireIrReading::Fault,
     ];
     assert_eq!(ir.readings, expect);
     assert_eq!(
@@ -204,12 +210,12 @@ fn golden_odrive_setpoint_gear_and_sign() {
         ]
     );
     let d = DeviceCodec::from_config(&c).unwrap();
-    let Some(Command::WheelVelocity { side, radps, .. }) =
+    let Some(DriverCommand::WheelVelocity { side, radps, .. }) =
         d.decode_command(&f.as_slice()[1]).unwrap()
     else {
         panic!()
     };
-    assert_eq!(side, Side::Right);
+    assert_eq!(side, WheelSide::Right);
     assert!((radps - TAU).abs() < 1e-6);
 }
 
@@ -262,14 +268,14 @@ fn golden_odrive_feedback() {
     let Some(Inbound::Encoder { side, feedback }) = p.decode_inbound(&f).unwrap() else {
         panic!()
     };
-    assert_eq!(side, Side::Left);
+    assert_eq!(side, WheelSide::Left);
     assert!((feedback.position_rad - 1.5 * TAU).abs() < 1e-9);
     assert!((feedback.velocity_radps + 0.25 * TAU).abs() < 1e-9);
     assert_eq!((feedback.counts, feedback.counter), (None, None));
     // Heartbeat node 2 (0x041): no error, closed loop → running.
     let hb = |bytes| match p.decode_inbound(&frame(0x041, bytes)).unwrap() {
         Some(Inbound::Status {
-            side: Side::Right,
+            side: WheelSide::Right,
             status,
         }) => status.state,
         other => panic!("{other:?}"),
@@ -497,10 +503,10 @@ fn ir_frames_beyond_four_sensors() {
     let h = CanProfile::from_config(&c).unwrap();
     let d = DeviceCodec::from_config(&c).unwrap();
     let r = [
-        IrReading::Distance { mm: 4000 },
-        IrReading::Distance { mm: 0 },
-        IrReading::NoTarget,
-        IrReading::NoTarget,
+        WireIrReading::Distance { mm: 4000 },
+        WireIrReading::Distance { mm: 0 },
+        WireIrReading::NoTarget,
+        WireIrReading::NoTarget,
     ];
     let f = d.encode_ir(1, &r, 0).unwrap();
     assert_eq!(f.std_id(), Some(0x121));
@@ -514,7 +520,7 @@ fn ir_frames_beyond_four_sensors() {
         Err(EncodeError::NotInProfile { .. })
     ));
     assert!(
-        d.encode_ir(0, &[IrReading::Distance { mm: 4001 }; 4], 0)
+        d.encode_ir(0, &[WireIrReading::Distance { mm: 4001 }; 4], 0)
             .is_err()
     );
     // 0x122 is not an IR frame with 6 sensors.
@@ -619,7 +625,7 @@ fn a_driver_detects_a_replayed_setpoint() {
         .unwrap()
         .as_slice()[0];
     let counter = |f: &Frame| match d.decode_command(f).unwrap() {
-        Some(Command::Setpoint { counter, .. }) => counter,
+        Some(DriverCommand::Setpoint { counter, .. }) => counter,
         other => panic!("{other:?}"),
     };
     assert_eq!(alive.observe(counter(&a)), AliveStatus::First);
@@ -642,12 +648,12 @@ fn status_round_trip_through_odrive_heartbeat() {
         last_setpoint_counter: None,
         cia402_state: None,
     };
-    let f = d.encode_status(Side::Left, &s).unwrap();
+    let f = d.encode_status(WheelSide::Left, &s).unwrap();
     assert_eq!(f, frame(0x021, "00 00 00 00 08 00 00 00"));
     assert_eq!(
         h.decode_inbound(&f).unwrap(),
         Some(Inbound::Status {
-            side: Side::Left,
+            side: WheelSide::Left,
             status: s
         })
     );

@@ -17,11 +17,12 @@ use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
 use phonotaxis::daemon::control::{ControlCore, CoreConfig, TickIn, TickOut};
 use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{Command as Op, Faults, RunState};
+use phonotaxis::daemon::state::{Faults, OperatorCommand as Op, RunState};
 use phonotaxis::localize::Estimate;
 use phonotaxis::protocol::can::{
-    BusState, CAN_ERR_FLAG, CanConfig, CanProfile, Command, DeviceCodec, DriverState, DriverStatus,
-    Frame, Inbound, IrReading, ProfileKind, Side, errframe as ef, odrive as od,
+    BusState, CAN_ERR_FLAG, CanConfig, CanProfile, DeviceCodec, DriverCommand, DriverState,
+    DriverStatus, Frame, Inbound, ProfileKind, WheelSide, WireIrReading, errframe as ef,
+    odrive as od,
 };
 use std::time::Duration;
 
@@ -76,7 +77,7 @@ impl Bench {
     fn feed(&mut self) {
         self.counter = self.counter.wrapping_add(1);
         let t = self.now;
-        for side in Side::BOTH {
+        for side in WheelSide::BOTH {
             let f = self.dev.encode_encoder(side, 0.0, 0.0, 0).unwrap();
             self.hub.on_frame(&f, t);
             let st = DriverStatus {
@@ -93,7 +94,7 @@ impl Bench {
         }
         let f = self
             .dev
-            .encode_ir(0, &[IrReading::NoTarget; 4], self.counter)
+            .encode_ir(0, &[WireIrReading::NoTarget; 4], self.counter)
             .unwrap();
         self.hub.on_frame(&f, t);
     }
@@ -124,7 +125,7 @@ impl Bench {
         out
     }
 
-    fn commands(&self, out: &TickOut) -> Vec<Command> {
+    fn commands(&self, out: &TickOut) -> Vec<DriverCommand> {
         out.frames
             .as_slice()
             .iter()
@@ -133,21 +134,21 @@ impl Bench {
     }
 }
 
-fn max_speed(cmds: &[Command]) -> f64 {
+fn max_speed(cmds: &[DriverCommand]) -> f64 {
     cmds.iter()
         .map(|c| match c {
-            Command::WheelVelocity { radps, .. } => radps.abs(),
+            DriverCommand::WheelVelocity { radps, .. } => radps.abs(),
             _ => 0.0,
         })
         .fold(0.0, f64::max)
 }
 
-fn count(cmds: &[Command], want: impl Fn(&Command) -> bool) -> usize {
+fn count(cmds: &[DriverCommand], want: impl Fn(&DriverCommand) -> bool) -> usize {
     cmds.iter().filter(|c| want(c)).count()
 }
 
-fn closed_loop_request(c: &Command) -> bool {
-    matches!(c, Command::AxisState { requested, .. } if *requested == od::AXIS_STATE_CLOSED_LOOP)
+fn closed_loop_request(c: &DriverCommand) -> bool {
+    matches!(c, DriverCommand::AxisState { requested, .. } if *requested == od::AXIS_STATE_CLOSED_LOOP)
 }
 
 #[test]
@@ -218,7 +219,7 @@ fn odrive_start_clears_a_latched_error_and_the_next_start_arms() {
     assert!(out.reply.unwrap().is_err(), "refused while the error shows");
     let cmds = b.commands(&out);
     assert_eq!(
-        count(&cmds, |c| matches!(c, Command::ClearErrors { .. })),
+        count(&cmds, |c| matches!(c, DriverCommand::ClearErrors { .. })),
         2,
         "Clear_Errors to both axes: {cmds:?}"
     );
@@ -229,7 +230,7 @@ fn odrive_start_clears_a_latched_error_and_the_next_start_arms() {
     assert_eq!(
         count(&b.commands(&out), |c| matches!(
             c,
-            Command::ClearErrors { .. }
+            DriverCommand::ClearErrors { .. }
         )),
         0
     );
@@ -242,7 +243,7 @@ fn odrive_start_clears_a_latched_error_and_the_next_start_arms() {
 fn odrive_estop_then_start_recovers_without_relatching() {
     let mut b = Bench::running();
     let out = b.tick(Some(Op::EStop));
-    let is_estop = |c: &Command| matches!(c, Command::Estop { .. });
+    let is_estop = |c: &DriverCommand| matches!(c, DriverCommand::Estop { .. });
     assert_eq!(count(&b.commands(&out), is_estop), 2);
     b.axis = (DriverState::Estop, od::AXIS_ERROR_ESTOP_REQUESTED);
     b.tick(None);
@@ -251,7 +252,7 @@ fn odrive_estop_then_start_recovers_without_relatching() {
     assert_eq!(
         count(&b.commands(&out), |c| matches!(
             c,
-            Command::ClearErrors { .. }
+            DriverCommand::ClearErrors { .. }
         )),
         2
     );
@@ -287,10 +288,10 @@ fn repeated_alive_counters_age_like_silence() {
     let dev = DeviceCodec::from_config(&c).unwrap();
     let ms = |n: u64| Time::from_nanos(n * 1_000_000);
     // A stuck node: the same encoder, status and IR frame every 10 ms.
-    let enc = dev.encode_encoder(Side::Left, 0.5, 1.0, 4).unwrap();
+    let enc = dev.encode_encoder(WheelSide::Left, 0.5, 1.0, 4).unwrap();
     let st = dev
         .encode_status(
-            Side::Left,
+            WheelSide::Left,
             &DriverStatus {
                 state: DriverState::Running,
                 errors: 0,
@@ -302,7 +303,7 @@ fn repeated_alive_counters_age_like_silence() {
             },
         )
         .unwrap();
-    let ir = dev.encode_ir(0, &[IrReading::NoTarget; 4], 4).unwrap();
+    let ir = dev.encode_ir(0, &[WireIrReading::NoTarget; 4], 4).unwrap();
     for k in 0..50 {
         for f in [&enc, &st, &ir] {
             hub.on_frame(f, ms(10 * k));
@@ -344,15 +345,17 @@ fn eight_byte_odrive_commands_and_new_axis_states_decode() {
     .unwrap();
     assert_eq!(
         dev.decode_command(&f),
-        Ok(Some(Command::AxisState {
-            side: Side::Left,
+        Ok(Some(DriverCommand::AxisState {
+            side: WheelSide::Left,
             requested: 8
         }))
     );
     let f = Frame::standard(od::can_id(2, od::CMD_ESTOP), &[0; 8]).unwrap();
     assert_eq!(
         dev.decode_command(&f),
-        Ok(Some(Command::Estop { side: Side::Right }))
+        Ok(Some(DriverCommand::Estop {
+            side: WheelSide::Right
+        }))
     );
     // A heartbeat with an axis state this firmware table does not know.
     let host = CanProfile::from_config(&c).unwrap();

@@ -6,9 +6,9 @@
 #![allow(clippy::unwrap_used)]
 
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, Command, DeviceCodec, DriverState, DriverStatus, Frame, Inbound,
-    IrReading, LeftWheelCanConfig, ProfileKind, RightWheelCanConfig, Side, WireMode, crc, errframe,
-    odrive, phonotaxis as pt,
+    CanConfig, CanProfile, DeviceCodec, DriverCommand, DriverState, DriverStatus, Frame, Inbound,
+    LeftWheelCanConfig, ProfileKind, RightWheelCanConfig, WheelSide, WireIrReading, WireMode, crc,
+    errframe, odrive, phonotaxis as pt,
 };
 use proptest::prelude::*;
 use std::f64::consts::TAU;
@@ -48,12 +48,12 @@ fn any_config() -> impl Strategy<Value = CanConfig> {
         .prop_map(|(p, a, b, g, h)| config(p, a, b, g, h))
 }
 
-fn any_ir() -> impl Strategy<Value = IrReading> {
+fn any_ir() -> impl Strategy<Value = WireIrReading> {
     prop_oneof![
-        (0u16..=4000).prop_map(|mm| IrReading::Distance { mm }),
-        Just(IrReading::TooClose),
-        Just(IrReading::NoTarget),
-        Just(IrReading::Fault),
+        (0u16..=4000).prop_map(|mm| WireIrReading::Distance { mm }),
+        Just(WireIrReading::TooClose),
+        Just(WireIrReading::NoTarget),
+        Just(WireIrReading::Fault),
     ]
 }
 
@@ -97,7 +97,7 @@ proptest! {
             ProfileKind::Phonotaxis => {
                 prop_assert_eq!(frames.len(), 1);
                 let got = d.decode_command(&frames.as_slice()[0]).unwrap();
-                let Some(Command::Setpoint { mode, left_radps, right_radps, counter }) = got else {
+                let Some(DriverCommand::Setpoint { mode, left_radps, right_radps, counter }) = got else {
                     return Err(TestCaseError::fail(format!("{got:?}")));
                 };
                 prop_assert_eq!(mode, WireMode::Velocity);
@@ -107,9 +107,9 @@ proptest! {
             }
             ProfileKind::Odrive => {
                 prop_assert_eq!(frames.len(), 2);
-                for (f, side, want) in [(frames.as_slice()[0], Side::Left, l), (frames.as_slice()[1], Side::Right, r)] {
+                for (f, side, want) in [(frames.as_slice()[0], WheelSide::Left, l), (frames.as_slice()[1], WheelSide::Right, r)] {
                     let got = d.decode_command(&f).unwrap();
-                    let Some(Command::WheelVelocity { side: s, radps, torque_ff_nm }) = got else {
+                    let Some(DriverCommand::WheelVelocity { side: s, radps, torque_ff_nm }) = got else {
                         return Err(TestCaseError::fail(format!("{got:?}")));
                     };
                     prop_assert_eq!(s, side);
@@ -126,7 +126,7 @@ proptest! {
     #[test]
     fn encoder_round_trips_device_to_host(
         c in any_config(),
-        side in prop_oneof![Just(Side::Left), Just(Side::Right)],
+        side in prop_oneof![Just(WheelSide::Left), Just(WheelSide::Right)],
         pos in -1.0e4f64..1.0e4,
         vel in -40.0f64..40.0,
         counter in any::<u8>(),
@@ -183,7 +183,7 @@ proptest! {
         temp_raw in proptest::option::of(0u8..=254),
         last in any::<u8>(),
         counter in any::<u8>(),
-        side in prop_oneof![Just(Side::Left), Just(Side::Right)],
+        side in prop_oneof![Just(WheelSide::Left), Just(WheelSide::Right)],
     ) {
         let c = CanConfig::default();
         let h = CanProfile::from_config(&c).unwrap();

@@ -26,8 +26,8 @@ use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
 use phonotaxis::daemon::control::{ControlCore, CoreConfig};
 use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{Command as Op, RunState};
-use phonotaxis::protocol::can::{CanProfile, DeviceCodec, Frame, IrReading};
+use phonotaxis::daemon::state::{OperatorCommand as Op, RunState};
+use phonotaxis::protocol::can::{CanProfile, DeviceCodec, Frame, WireIrReading};
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
@@ -163,7 +163,7 @@ impl Master {
             self.counter = self.counter.wrapping_add(1);
             let ir = self
                 .dev
-                .encode_ir(0, &[IrReading::NoTarget; 4], self.counter)
+                .encode_ir(0, &[WireIrReading::NoTarget; 4], self.counter)
                 .unwrap();
             self.hub.on_frame(&ir, now);
         }

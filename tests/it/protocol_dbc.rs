@@ -14,8 +14,8 @@ use crate::venv;
 
 use phonotaxis::config::ControlConfig;
 use phonotaxis::protocol::can::{
-    CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, IrReading, ProfileKind,
-    Side, Transition, WireMode, odrive as od, phonotaxis as pt,
+    CanConfig, CanProfile, DeviceCodec, DriverState, DriverStatus, Frame, ProfileKind, Transition,
+    WheelSide, WireIrReading, WireMode, odrive as od, phonotaxis as pt,
 };
 use serde_json::{Value, json};
 use std::f64::consts::TAU;
@@ -100,7 +100,7 @@ fn build(rng: &mut Lcg) -> (CanConfig, Vec<(Frame, Expect)>) {
         ));
     }
     for i in 0..60 {
-        let side = Side::BOTH[i % 2];
+        let side = WheelSide::BOTH[i % 2];
         let pos = rng.range(-5.0e4, 5.0e4);
         let vel = rng.range(-65.0, 65.0);
         let counter = rng.byte();
@@ -123,7 +123,7 @@ fn build(rng: &mut Lcg) -> (CanConfig, Vec<(Frame, Expect)>) {
         DriverState::Fault,
     ];
     for i in 0..40 {
-        let side = Side::BOTH[i % 2];
+        let side = WheelSide::BOTH[i % 2];
         let s = DriverStatus {
             state: states[i % 5],
             errors: (rng.next() & 0x3FF) as u32,
@@ -137,15 +137,15 @@ fn build(rng: &mut Lcg) -> (CanConfig, Vec<(Frame, Expect)>) {
     }
     for i in 0..40 {
         let k = (i % 4) as u8;
-        let mut readings = [IrReading::NoTarget; 4];
+        let mut readings = [WireIrReading::NoTarget; 4];
         let mut raw = [0u16; 4];
         for (slot, rw) in readings.iter_mut().zip(raw.iter_mut()) {
             let mm = (rng.next() % 4300) as u16;
             (*slot, *rw) = match mm {
-                0..=4000 => (IrReading::Distance { mm }, mm),
-                4001..=4100 => (IrReading::TooClose, 4093),
-                4101..=4200 => (IrReading::Fault, 4094),
-                _ => (IrReading::NoTarget, 4095),
+                0..=4000 => (WireIrReading::Distance { mm }, mm),
+                4001..=4100 => (WireIrReading::TooClose, 4093),
+                4101..=4200 => (WireIrReading::Fault, 4094),
+                _ => (WireIrReading::NoTarget, 4095),
             };
         }
         let counter = rng.byte();
@@ -381,7 +381,7 @@ fn odrive_dbc_decodes_the_odrive_profile() {
         expect.push(vec![]);
     }
     for i in 0..20 {
-        let side = Side::BOTH[i % 2];
+        let side = WheelSide::BOTH[i % 2];
         let (pos, vel) = (rng.range(-500.0, 500.0), rng.range(-40.0, 40.0));
         frames.push(dev.encode_encoder(side, pos, vel, 0).unwrap());
         expect.push(vec![
@@ -400,7 +400,7 @@ fn odrive_dbc_decodes_the_odrive_profile() {
         ]);
     }
     frames.push(
-        dev.encode_ir(0, &[IrReading::Distance { mm: 250 }; 4], 7)
+        dev.encode_ir(0, &[WireIrReading::Distance { mm: 250 }; 4], 7)
             .unwrap(),
     );
     expect.push(vec![("ir_0", 250.0), ("counter", 7.0)]);

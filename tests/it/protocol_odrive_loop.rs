@@ -17,7 +17,7 @@ use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
 use phonotaxis::daemon::control::{ControlCore, CoreConfig};
 use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{Command as Op, RunState};
+use phonotaxis::daemon::state::{OperatorCommand as Op, RunState};
 use phonotaxis::protocol::can::{CanProfile, DriverState, Frame, ProfileKind};
 use phonotaxis::sim::LoopParams;
 use phonotaxis::sim::scenario::Scenario;

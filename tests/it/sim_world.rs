@@ -3,7 +3,7 @@
 
 use phonotaxis::rt::alloc_count::count_allocations;
 use phonotaxis::sim::{
-    Encoders, IrArray, IrReading, IrSensorPose, Plant, PlantParams, PlantState, Scenario,
+    Encoders, IrArray, IrSensorPose, Plant, PlantParams, PlantState, Scenario, SimIrReading,
     SoundPaths, TapList, Vec2, World, table2::table2_cases,
 };
 
@@ -24,7 +24,7 @@ struct Rig {
     ir: IrArray,
     enc: Encoders,
     paths: SoundPaths,
-    readings: Vec<IrReading>,
+    readings: Vec<SimIrReading>,
     taps: [TapList; 2],
 }
 
@@ -47,7 +47,7 @@ impl Rig {
             ir,
             enc,
             paths,
-            readings: vec![IrReading::default(); n],
+            readings: vec![SimIrReading::default(); n],
             taps: [TapList::new(), TapList::new()],
         }
     }
@@ -67,7 +67,7 @@ impl Rig {
         self.paths.compute_pair(mics, &mut self.taps);
         let level = |t: &TapList| t.as_slice().iter().map(|t| t.gain * t.gain).sum::<f64>();
         let ld = 10.0 * (level(&self.taps[0]) / level(&self.taps[1]).max(1e-30)).log10();
-        let near = |r: &IrReading| r.distance_m.map_or(0.0, |d| (-10.0 * d).exp());
+        let near = |r: &SimIrReading| r.distance_m.map_or(0.0, |d| (-10.0 * d).exp());
         let avoid = near(&self.readings[0]) + near(&self.readings[1])
             - near(&self.readings[2])
             - near(&self.readings[3]);

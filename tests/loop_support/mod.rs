@@ -8,7 +8,7 @@
 use phonotaxis::clock::Time;
 use phonotaxis::daemon::control::{ControlCore, TickIn, TickOut};
 use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{Command, Faults, RunState};
+use phonotaxis::daemon::state::{Faults, OperatorCommand, RunState};
 use phonotaxis::localize::Estimate;
 
 /// A valid estimate of a source at `bearing_rad` and `distance_m`.
@@ -34,7 +34,7 @@ pub fn tick(
     hub: &SensorHub,
     now: Time,
     (bearing_rad, distance_m): (f64, f64),
-    cmd: Option<Command>,
+    cmd: Option<OperatorCommand>,
     reply: &mut Option<Result<RunState, String>>,
 ) -> TickOut {
     let e = truth(now, bearing_rad, distance_m);

@@ -33,7 +33,7 @@ use crate::clock::{Clock, Time};
 use crate::config::Config;
 use crate::daemon::control::{ControlStatus, CoreConfig};
 use crate::daemon::control_loop::{CommandMsg, ReplyMsg};
-use crate::daemon::state::{Command, RunState};
+use crate::daemon::state::{OperatorCommand, RunState};
 use crate::daemon::tuning::{self, Change, TuneError};
 use crate::localize::{LocalizeError, Localizer};
 use crate::rt::{latest, mailbox};
@@ -252,13 +252,13 @@ impl Hub {
     }
 
     /// Sends a command to the control thread and waits for its answer.
-    pub async fn command(&self, cmd: Command) -> Result<RunState, HubError> {
-        if cmd == Command::Start && self.shutting_down.load(Ordering::SeqCst) {
+    pub async fn command(&self, cmd: OperatorCommand) -> Result<RunState, HubError> {
+        if cmd == OperatorCommand::Start && self.shutting_down.load(Ordering::SeqCst) {
             return Err(HubError::ShuttingDown);
         }
         let deadline = tokio::time::Instant::now() + COMMAND_TIMEOUT;
         // `estop` never queues behind other commands for room.
-        let _permit = if cmd == Command::EStop {
+        let _permit = if cmd == OperatorCommand::EStop {
             None
         } else {
             match tokio::time::timeout_at(deadline, self.ordinary.acquire()).await {
@@ -280,7 +280,7 @@ impl Hub {
                     break id;
                 }
             }
-            if cmd != Command::EStop || tokio::time::Instant::now() >= deadline {
+            if cmd != OperatorCommand::EStop || tokio::time::Instant::now() >= deadline {
                 return Err(HubError::Busy);
             }
             tokio::time::sleep(Duration::from_millis(1)).await;

@@ -36,7 +36,7 @@ pub mod recording;
 pub mod status;
 
 use crate::config::SocketConfig;
-use crate::daemon::state::Command;
+use crate::daemon::state::OperatorCommand;
 use crate::daemon::stats::Stats;
 use crate::protocol::ctl::{LineFramer, Reply, Request, parse_request};
 use hub::{Hub, HubError};
@@ -385,9 +385,9 @@ impl Connection {
                 self.rate_hz,
                 hub.uptime_s(),
             )),
-            Request::Start => hub.command(Command::Start).await.map(state_map),
-            Request::Stop => hub.command(Command::Stop).await.map(state_map),
-            Request::Estop => hub.command(Command::EStop).await.map(state_map),
+            Request::Start => hub.command(OperatorCommand::Start).await.map(state_map),
+            Request::Stop => hub.command(OperatorCommand::Stop).await.map(state_map),
+            Request::Estop => hub.command(OperatorCommand::EStop).await.map(state_map),
             Request::Get { key } => hub.get(&key).map(|v| {
                 let mut m = Map::new();
                 m.insert("key".into(), json!(key));

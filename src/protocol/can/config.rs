@@ -163,10 +163,10 @@ impl Default for CanConfig {
 
 impl CanConfig {
     /// The wheel's section.
-    pub fn wheel(&self, side: super::Side) -> WheelParams {
+    pub fn wheel(&self, side: super::WheelSide) -> WheelParams {
         match side {
-            super::Side::Left => self.left.params(),
-            super::Side::Right => self.right.params(),
+            super::WheelSide::Left => self.left.params(),
+            super::WheelSide::Right => self.right.params(),
         }
     }
 
@@ -330,7 +330,7 @@ impl Validate for CanConfig {
         v.range("encoder_rate_hz", self.encoder_rate_hz, 1.0, 1000.0);
         v.range("status_rate_hz", self.status_rate_hz, 0.5, 100.0);
         v.range("ir_rate_hz", self.ir_rate_hz, 1.0, 1000.0);
-        for side in super::Side::BOTH {
+        for side in super::WheelSide::BOTH {
             let w = self.wheel(side);
             v.section(side.name(), |v| {
                 v.range("gear_ratio", w.gear_ratio, 0.01, 1000.0);

@@ -17,7 +17,7 @@ use super::filter::FilterList;
 use super::frame::Frame;
 use super::odrive as od;
 use super::phonotaxis as pt;
-use super::types::{Command, DriverState, DriverStatus, IrReading, Side};
+use super::types::{DriverCommand, DriverState, DriverStatus, WheelSide, WireIrReading};
 use super::wheels::Plan;
 
 /// The device-side codec of the configured profile.
@@ -40,7 +40,7 @@ impl DeviceCodec {
     }
 
     /// Decodes a frame addressed to the drivers. `Ok(None)`: not ours.
-    pub fn decode_command(&self, f: &Frame) -> Result<Option<Command>, DecodeError> {
+    pub fn decode_command(&self, f: &Frame) -> Result<Option<DriverCommand>, DecodeError> {
         let Some(id) = f.std_id() else {
             return Ok(None);
         };
@@ -51,7 +51,7 @@ impl DeviceCodec {
                 }
                 let m = pt::decode_setpoint(f)?;
                 let [wl, wr] = self.plan.wheels;
-                Ok(Some(Command::Setpoint {
+                Ok(Some(DriverCommand::Setpoint {
                     mode: m.mode,
                     left_radps: wl.sign * m.left_radps,
                     right_radps: wr.sign * m.right_radps,
@@ -65,19 +65,19 @@ impl DeviceCodec {
                 Ok(Some(match cmd {
                     od::CMD_SET_INPUT_VEL => {
                         let m = od::decode_input_vel(f)?;
-                        Command::WheelVelocity {
+                        DriverCommand::WheelVelocity {
                             side,
                             radps: w.wheel_of_turns(m.vel_turns_s),
                             torque_ff_nm: m.torque_ff_nm,
                         }
                     }
-                    od::CMD_SET_AXIS_STATE => Command::AxisState {
+                    od::CMD_SET_AXIS_STATE => DriverCommand::AxisState {
                         side,
                         requested: od::decode_axis_state(f)?,
                     },
                     od::CMD_SET_CONTROLLER_MODE => {
                         let (control_mode, input_mode) = od::decode_controller_mode(f)?;
-                        Command::ControllerMode {
+                        DriverCommand::ControllerMode {
                             side,
                             control_mode,
                             input_mode,
@@ -85,11 +85,11 @@ impl DeviceCodec {
                     }
                     od::CMD_CLEAR_ERRORS => {
                         od::decode_clear_errors(f)?;
-                        Command::ClearErrors { side }
+                        DriverCommand::ClearErrors { side }
                     }
                     od::CMD_ESTOP => {
                         od::decode_estop(f)?;
-                        Command::Estop { side }
+                        DriverCommand::Estop { side }
                     }
                     _ => return Ok(None),
                 }))
@@ -104,7 +104,7 @@ impl DeviceCodec {
     /// (rad/s) in the wheel frame. `counter` is ignored by `odrive`.
     pub fn encode_encoder(
         &self,
-        side: Side,
+        side: WheelSide,
         position_rad: f64,
         velocity_radps: f64,
         counter: u8,
@@ -142,7 +142,7 @@ impl DeviceCodec {
     /// `Axis_State` is 8 for `Running`, 0 for `Init` and 1 (idle) otherwise,
     /// with `Axis_Error = errors` (a host reads any non-zero error as
     /// `Fault`, so an `Estop` or `Fault` status should carry one).
-    pub fn encode_status(&self, side: Side, s: &DriverStatus) -> Result<Frame, EncodeError> {
+    pub fn encode_status(&self, side: WheelSide, s: &DriverStatus) -> Result<Frame, EncodeError> {
         let w = self.plan.wheel(side);
         match self.plan.kind {
             ProfileKind::Phonotaxis => {
@@ -182,7 +182,11 @@ impl DeviceCodec {
     /// An ODrive heartbeat with the axis's own error word and state code
     /// (what an emulated axis reports; [`Self::encode_status`] maps the
     /// common states instead). Not in the `phonotaxis` profile.
-    pub fn encode_heartbeat(&self, side: Side, m: &od::HeartbeatMsg) -> Result<Frame, EncodeError> {
+    pub fn encode_heartbeat(
+        &self,
+        side: WheelSide,
+        m: &od::HeartbeatMsg,
+    ) -> Result<Frame, EncodeError> {
         match self.plan.kind {
             ProfileKind::Odrive => Ok(od::encode_heartbeat(self.plan.wheel(side).node, m)),
             ProfileKind::Phonotaxis | ProfileKind::Cia402 => Err(EncodeError::NotInProfile {
@@ -196,7 +200,7 @@ impl DeviceCodec {
     pub fn encode_ir(
         &self,
         frame_index: u8,
-        readings: &[IrReading; 4],
+        readings: &[WireIrReading; 4],
         counter: u8,
     ) -> Result<Frame, EncodeError> {
         if frame_index >= self.plan.ir_frames {

@@ -52,6 +52,6 @@ pub use filter::{FILTER_CAPACITY, Filter, FilterList};
 pub use frame::{CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, CAN_SFF_MASK, Frame};
 pub use profile::CanProfile;
 pub use types::{
-    BATCH_CAPACITY, Command, DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound,
-    IrFrame, IrReading, SetpointFrames, Side, Transition, WireMode,
+    BATCH_CAPACITY, DriverCommand, DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound,
+    IrFrame, SetpointFrames, Transition, WheelSide, WireIrReading, WireMode,
 };

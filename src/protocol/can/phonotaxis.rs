@@ -30,7 +30,7 @@
 use super::crc::frame_crc;
 use super::error::{DecodeError, EncodeError};
 use super::frame::Frame;
-use super::types::{DriverState, IrReading, WireMode};
+use super::types::{DriverState, WireIrReading, WireMode};
 
 /// Resolution of the velocity signals, rad/s per bit.
 pub const VELOCITY_SCALE_RADPS: f64 = 0.002;
@@ -128,7 +128,7 @@ pub struct StatusMsg {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct IrMsg {
     /// The four slots; unused slots carry `NoTarget`.
-    pub readings: [IrReading; 4],
+    pub readings: [WireIrReading; 4],
     /// Alive counter.
     pub counter: u8,
 }
@@ -337,22 +337,22 @@ pub fn decode_status(f: &Frame) -> Result<StatusMsg, DecodeError> {
 
 // ----- infrared ------------------------------------------------------------
 
-fn ir_raw(r: IrReading) -> Result<u16, EncodeError> {
+fn ir_raw(r: WireIrReading) -> Result<u16, EncodeError> {
     Ok(match r {
-        IrReading::Distance { mm } if mm <= IrReading::MAX_MM => mm,
-        IrReading::Distance { .. } => return Err(EncodeError::OutOfRange { field: "ir mm" }),
-        IrReading::TooClose => IR_TOO_CLOSE,
-        IrReading::NoTarget => IR_NO_TARGET,
-        IrReading::Fault => IR_FAULT,
+        WireIrReading::Distance { mm } if mm <= WireIrReading::MAX_MM => mm,
+        WireIrReading::Distance { .. } => return Err(EncodeError::OutOfRange { field: "ir mm" }),
+        WireIrReading::TooClose => IR_TOO_CLOSE,
+        WireIrReading::NoTarget => IR_NO_TARGET,
+        WireIrReading::Fault => IR_FAULT,
     })
 }
 
-fn ir_of(id: u16, raw: u16, field: &'static str) -> Result<IrReading, DecodeError> {
+fn ir_of(id: u16, raw: u16, field: &'static str) -> Result<WireIrReading, DecodeError> {
     Ok(match raw {
-        IR_TOO_CLOSE => IrReading::TooClose,
-        IR_FAULT => IrReading::Fault,
-        IR_NO_TARGET => IrReading::NoTarget,
-        mm if mm <= IrReading::MAX_MM => IrReading::Distance { mm },
+        IR_TOO_CLOSE => WireIrReading::TooClose,
+        IR_FAULT => WireIrReading::Fault,
+        IR_NO_TARGET => WireIrReading::NoTarget,
+        mm if mm <= WireIrReading::MAX_MM => WireIrReading::Distance { mm },
         _ => {
             return Err(DecodeError::OutOfRange {
                 id,
@@ -382,7 +382,7 @@ pub fn decode_ir(f: &Frame) -> Result<IrMsg, DecodeError> {
     let mut b = [0u8; 8];
     b[0..6].copy_from_slice(&d[0..6]);
     let packed = u64::from_le_bytes(b);
-    let mut readings = [IrReading::NoTarget; 4];
+    let mut readings = [WireIrReading::NoTarget; 4];
     for (k, slot) in readings.iter_mut().enumerate() {
         let raw = ((packed >> (12 * k)) & 0xFFF) as u16;
         *slot = ir_of(id, raw, IR_FIELDS[k])?;

@@ -29,8 +29,8 @@ use super::frame::Frame;
 use super::odrive as od;
 use super::phonotaxis as pt;
 use super::types::{
-    DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound, IrFrame, SetpointFrames, Side,
-    Transition, WireMode,
+    DriverState, DriverStatus, EncoderFeedback, FrameBatch, Inbound, IrFrame, SetpointFrames,
+    Transition, WheelSide, WireMode,
 };
 use super::wheels::Plan;
 
@@ -285,7 +285,7 @@ impl CanProfile {
     }
 
     fn decode_phonotaxis(&self, id: u16, f: &Frame) -> Result<Option<Inbound>, DecodeError> {
-        for side in Side::BOTH {
+        for side in WheelSide::BOTH {
             let w = self.plan.wheel(side);
             if id == w.encoder_id {
                 let m = pt::decode_encoder(f)?;
@@ -344,7 +344,7 @@ impl CanProfile {
     /// separately with [`super::errframe::RECOMMENDED_ERR_MASK`].
     pub fn receive_filters(&self) -> FilterList {
         let mut l = FilterList::default();
-        for side in Side::BOTH {
+        for side in WheelSide::BOTH {
             let w = self.plan.wheel(side);
             match self.plan.kind {
                 ProfileKind::Phonotaxis => {

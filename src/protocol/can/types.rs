@@ -3,7 +3,7 @@
 //!
 //! Units are SI at this boundary: wheel angular velocity in rad/s (positive
 //! drives the robot forward, REP-103), wheel angle in rad, distances in mm
-//! only where the wire carries integers ([`IrReading`]) with an `_m` accessor.
+//! only where the wire carries integers ([`WireIrReading`]) with an `_m` accessor.
 //! Wheel values here are always in the *wheel* frame: the per-wheel direction
 //! sign and gear ratio from the config are applied by the codecs.
 
@@ -12,22 +12,22 @@ use super::frame::Frame;
 
 /// Which wheel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Side {
+pub enum WheelSide {
     /// The left wheel (positive y).
     Left,
     /// The right wheel.
     Right,
 }
 
-impl Side {
+impl WheelSide {
     /// Both sides, left first.
-    pub const BOTH: [Side; 2] = [Side::Left, Side::Right];
+    pub const BOTH: [WheelSide; 2] = [WheelSide::Left, WheelSide::Right];
 
     /// `"left"` or `"right"`.
     pub const fn name(self) -> &'static str {
         match self {
-            Side::Left => "left",
-            Side::Right => "right",
+            WheelSide::Left => "left",
+            WheelSide::Right => "right",
         }
     }
 }
@@ -60,7 +60,7 @@ impl WireMode {
 
 /// One infrared distance reading as it travels on the bus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum IrReading {
+pub enum WireIrReading {
     /// A target at this distance, in millimetres (0–4000).
     Distance {
         /// Distance in mm.
@@ -75,14 +75,14 @@ pub enum IrReading {
     Fault,
 }
 
-impl IrReading {
+impl WireIrReading {
     /// Largest distance the wire carries, mm.
     pub const MAX_MM: u16 = 4000;
 
     /// The distance in metres, if this is a distance.
     pub fn distance_m(self) -> Option<f64> {
         match self {
-            IrReading::Distance { mm } => Some(f64::from(mm) / 1000.0),
+            WireIrReading::Distance { mm } => Some(f64::from(mm) / 1000.0),
             _ => None,
         }
     }
@@ -194,7 +194,7 @@ pub struct IrFrame {
     pub first_sensor: u8,
     /// Up to four readings; only the first `count` belong to configured
     /// sensors.
-    pub readings: [IrReading; 4],
+    pub readings: [WireIrReading; 4],
     /// How many of `readings` are configured sensors (1–4).
     pub count: u8,
     /// Alive counter.
@@ -203,7 +203,7 @@ pub struct IrFrame {
 
 impl IrFrame {
     /// The readings of configured sensors.
-    pub fn sensors(&self) -> &[IrReading] {
+    pub fn sensors(&self) -> &[WireIrReading] {
         &self.readings[..usize::from(self.count).min(4)]
     }
 }
@@ -214,14 +214,14 @@ pub enum Inbound {
     /// Encoder feedback of one wheel.
     Encoder {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
         /// The feedback.
         feedback: EncoderFeedback,
     },
     /// Status/heartbeat of one wheel's driver.
     Status {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
         /// The status.
         status: DriverStatus,
     },
@@ -233,12 +233,12 @@ pub enum Inbound {
     /// (`cia402`); any other NMT state arrives as a `Status` in `Init`.
     Heartbeat {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
     },
     /// A CANopen emergency message of a wheel's drive (`cia402`).
     Emcy {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
         /// Emergency error code (0 = error reset).
         error_code: u16,
         /// Error register 0x1001.
@@ -250,7 +250,7 @@ pub enum Inbound {
 
 /// A decoded frame addressed to the drivers (what `sim-node` receives).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Command {
+pub enum DriverCommand {
     /// Both wheels at once (`phonotaxis` profile), in the wheel frame.
     Setpoint {
         /// Requested mode.
@@ -265,7 +265,7 @@ pub enum Command {
     /// One wheel's velocity (ODrive `Set_Input_Vel`), in the wheel frame.
     WheelVelocity {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
         /// Wheel angular velocity, rad/s.
         radps: f64,
         /// Torque feed-forward as sent, N·m at the motor.
@@ -274,14 +274,14 @@ pub enum Command {
     /// ODrive `Set_Axis_State`.
     AxisState {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
         /// Requested ODrive axis state (1 idle, 8 closed loop, …).
         requested: u32,
     },
     /// ODrive `Set_Controller_Mode`.
     ControllerMode {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
         /// ODrive control mode (2 = velocity).
         control_mode: u32,
         /// ODrive input mode (1 = passthrough).
@@ -290,12 +290,12 @@ pub enum Command {
     /// ODrive `Clear_Errors`.
     ClearErrors {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
     },
     /// ODrive `Estop`.
     Estop {
         /// Which wheel.
-        side: Side,
+        side: WheelSide,
     },
 }
 

@@ -11,7 +11,7 @@
 
 use super::config::{CanConfig, ProfileKind};
 use super::error::{EncodeError, ProtocolError};
-use super::types::Side;
+use super::types::WheelSide;
 use crate::config::{Validate, Validator};
 use std::f64::consts::TAU;
 
@@ -72,23 +72,25 @@ impl Plan {
         })
     }
 
-    pub(crate) fn wheel(&self, side: Side) -> &Wheel {
+    pub(crate) fn wheel(&self, side: WheelSide) -> &Wheel {
         match side {
-            Side::Left => &self.wheels[0],
-            Side::Right => &self.wheels[1],
+            WheelSide::Left => &self.wheels[0],
+            WheelSide::Right => &self.wheels[1],
         }
     }
 
     /// The side whose ODrive node id is `node`.
-    pub(crate) fn side_of_node(&self, node: u8) -> Option<Side> {
-        Side::BOTH.into_iter().find(|&s| self.wheel(s).node == node)
+    pub(crate) fn side_of_node(&self, node: u8) -> Option<WheelSide> {
+        WheelSide::BOTH
+            .into_iter()
+            .find(|&s| self.wheel(s).node == node)
     }
 
     /// ODrive dispatch: the side and command of a data frame addressed to one
     /// of our nodes. `None` for other nodes and for remote requests, which
     /// are ordinary CAN Simple traffic (a host polling a `Get_` message): not
     /// ours to answer, not an error.
-    pub(crate) fn odrive_target(&self, id: u16, remote: bool) -> Option<(Side, u8, Wheel)> {
+    pub(crate) fn odrive_target(&self, id: u16, remote: bool) -> Option<(WheelSide, u8, Wheel)> {
         let (node, cmd) = super::odrive::split_id(id);
         let side = self.side_of_node(node)?;
         (!remote).then(|| (side, cmd, *self.wheel(side)))

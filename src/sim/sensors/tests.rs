@@ -13,8 +13,8 @@ fn quiet() -> IrParams {
     }
 }
 
-fn read_one(ir: &mut IrArray, w: &World, pose: Pose) -> IrReading {
-    let mut out = [IrReading::default(); 1];
+fn read_one(ir: &mut IrArray, w: &World, pose: Pose) -> SimIrReading {
+    let mut out = [SimIrReading::default(); 1];
     ir.read(w, &pose, &mut out).unwrap();
     out[0]
 }
@@ -141,7 +141,7 @@ fn same_seed_same_readings() {
         let mut ir = IrArray::new(&sensors, params, seed).unwrap();
         let mut all = Vec::new();
         for k in 0..200 {
-            let mut out = [IrReading::default(); 2];
+            let mut out = [SimIrReading::default(); 2];
             let pose = Pose::new(1.0 + 0.004 * f64::from(k), 1.4, 0.1);
             ir.read(&w, &pose, &mut out).unwrap();
             all.extend(out);
@@ -156,7 +156,7 @@ fn same_seed_same_readings() {
 fn wrong_buffer_length_is_an_error() {
     let w = world(ObstacleKind::Low);
     let mut ir = IrArray::new(&[IrSensorPose::new([0.0, 0.0], 0.0)], quiet(), 1).unwrap();
-    let mut out = [IrReading::default(); 2];
+    let mut out = [SimIrReading::default(); 2];
     assert_eq!(
         ir.read(&w, &Pose::default(), &mut out),
         Err(SimError::BufferLength {

@@ -26,7 +26,9 @@ use super::nmt::{self, NmtState};
 use super::pdo::{self, Rpdo1};
 use super::power::{self, CW_FAULT_RESET, PowerState, Target};
 use super::units::WheelScale;
-use crate::protocol::can::{DriverState, DriverStatus, EncoderFeedback, Frame, FrameBatch, Side};
+use crate::protocol::can::{
+    DriverState, DriverStatus, EncoderFeedback, Frame, FrameBatch, WheelSide,
+};
 
 /// One wheel's drive as the host sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,13 +43,13 @@ pub struct HostWheel {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum HostInbound {
     /// Encoder feedback of a wheel.
-    Encoder(Side, EncoderFeedback),
+    Encoder(WheelSide, EncoderFeedback),
     /// Driver status of a wheel.
-    Status(Side, DriverStatus),
+    Status(WheelSide, DriverStatus),
     /// An emergency message of a wheel's drive.
-    Emcy(Side, Emcy),
+    Emcy(WheelSide, Emcy),
     /// An operational heartbeat of a wheel's node.
-    Heartbeat(Side),
+    Heartbeat(WheelSide),
     /// One of the node's frames with nothing for the snapshot (an SDO
     /// answer after the boot).
     Ignored,
@@ -162,7 +164,7 @@ impl Cia402Host {
         let Some(id) = f.std_id() else {
             return Ok(None);
         };
-        for (k, side) in Side::BOTH.into_iter().enumerate() {
+        for (k, side) in WheelSide::BOTH.into_iter().enumerate() {
             let w = self.wheels[k];
             let n = w.node;
             if id == nmt::tpdo_id(1, n) {

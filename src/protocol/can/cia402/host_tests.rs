@@ -108,13 +108,13 @@ fn tpdos_heartbeats_and_emcy_decode_to_the_common_values() {
             velocity: -600,
         },
     );
-    let Ok(Some(HostInbound::Encoder(Side::Right, fb))) = h.decode(&f) else {
+    let Ok(Some(HostInbound::Encoder(WheelSide::Right, fb))) = h.decode(&f) else {
         panic!("{:?}", h.decode(&f));
     };
     assert!((fb.position_rad - std::f64::consts::TAU).abs() < 1e-9);
     assert!((fb.velocity_radps - std::f64::consts::TAU).abs() < 1e-9);
     let st = |sw| match h.decode(&encode_tpdo2(1, sw)) {
-        Ok(Some(HostInbound::Status(Side::Left, s))) => Ok(s.state),
+        Ok(Some(HostInbound::Status(WheelSide::Left, s))) => Ok(s.state),
         other => Err(other),
     };
     assert_eq!(st(0x0237), Ok(DriverState::Running));
@@ -129,11 +129,11 @@ fn tpdos_heartbeats_and_emcy_decode_to_the_common_values() {
     assert!(st(0x0001).is_err(), "contradictory statusword");
     assert_eq!(
         h.decode(&encode_heartbeat(1, NmtState::Operational)),
-        Ok(Some(HostInbound::Heartbeat(Side::Left)))
+        Ok(Some(HostInbound::Heartbeat(WheelSide::Left)))
     );
     assert!(matches!(
         h.decode(&encode_heartbeat(2, NmtState::BootUp)),
-        Ok(Some(HostInbound::Status(Side::Right, s))) if s.state == DriverState::Init
+        Ok(Some(HostInbound::Status(WheelSide::Right, s))) if s.state == DriverState::Init
     ));
     let e = Emcy {
         error_code: 0x8611,
@@ -142,7 +142,7 @@ fn tpdos_heartbeats_and_emcy_decode_to_the_common_values() {
     };
     assert_eq!(
         h.decode(&encode_emcy(2, &e)),
-        Ok(Some(HostInbound::Emcy(Side::Right, e)))
+        Ok(Some(HostInbound::Emcy(WheelSide::Right, e)))
     );
     assert_eq!(
         h.decode(&Frame::standard(0x183, &[0; 8]).unwrap()),
