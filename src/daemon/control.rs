@@ -4,14 +4,17 @@
 //! CAN port; tests and the simulator call it directly.
 //!
 //! Algorithm, per tick at time `now`:
-//! 1. apply an operator command (start/stop/estop) to the state machine and
-//!    mirror it onto the controller;
+//! 1. apply an operator command (start/stop/estop) to the state machine
+//!    ([`Machine`] alone owns the run state);
 //! 2. derive the active fault causes from the sensor snapshot: infrared,
 //!    encoder or heartbeat data older than its timeout (or never heard), a
 //!    driver in fault or not ready, the bus
 //!    off, error-passive or down, setpoints that could not be sent for
 //!    several ticks;
-//! 3. step the state machine; in `Running`/`Stopping` step the controller
+//! 3. step the state machine, and let the controller's mode follow it (in
+//!    `follow`, the one place that arms, stops or zeroes the pilot; the
+//!    controller only reports back that its stop ramp reached zero, or a
+//!    fault); in `Running`/`Stopping` step the controller
 //!    with the sound estimate (its age measured on `now`) and the fresh
 //!    infrared readings; a controller fault (NaN, bad dt) becomes a fault of
 //!    this very tick;
@@ -210,6 +213,18 @@ pub struct ControlCore {
     ticks: u64,
 }
 
+/// Whether this tick's motion (`Run` or `Ramp`) reaches the wheels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Gate {
+    /// The drivers take velocities: the pilot steps.
+    Open,
+    /// The drivers are latched in estop: one disarmed frame first.
+    LeaveEstop,
+    /// The drivers have not confirmed closed-loop control yet: zero, and
+    /// the pilot waits.
+    Unconfirmed,
+}
+
 fn age(now: Time, t: Time) -> f64 {
     now.secs_since(t).max(0.0)
 }
@@ -387,14 +402,40 @@ impl ControlCore {
             (OperatorCommand::EStop, _) => self.arming.estop_commanded(),
             _ => {}
         }
-        if r.is_ok() {
-            match cmd {
-                OperatorCommand::Start => self.pilot.arm(),
-                OperatorCommand::Stop => self.pilot.command_stop(),
-                OperatorCommand::EStop => self.pilot.estop(),
-            }
-        }
         r
+    }
+
+    /// The controller's mode follows the run state: the one place where a
+    /// tick arms, stops or zeroes the pilot (besides a fault found while
+    /// stepping it, [`Self::fault`]). The pilot is armed only when its
+    /// output can reach the wheels, so a start that waits for the drivers
+    /// starts from rest.
+    fn follow(&mut self, drive: WheelAction, gate: Option<Gate>) {
+        use controller::ControllerMode::{Disarmed, Running};
+        match (drive, gate) {
+            (WheelAction::Run, Some(Gate::Open)) if self.pilot.mode() != Running => {
+                // A start, an autostart, or a start during the stop ramp
+                // (which resumes from the current motion).
+                self.pilot.arm();
+            }
+            (WheelAction::Ramp, Some(Gate::Open)) => self.pilot.command_stop(),
+            (WheelAction::Ramp, Some(Gate::Unconfirmed)) => {
+                // A stop before the drivers confirmed: nothing to ramp down.
+                self.pilot.estop();
+                self.machine.ramp_done();
+            }
+            (WheelAction::Zero, _) if self.pilot.mode() != Disarmed => self.pilot.estop(),
+            (WheelAction::EStop, _) => self.pilot.estop(),
+            _ => {}
+        }
+    }
+
+    /// A cause found during this tick: active now, reported to the machine,
+    /// and the pilot zeroed.
+    fn fault(&mut self, cause: Faults, active: &mut Faults) {
+        *active |= cause;
+        self.machine.report(cause);
+        self.pilot.estop();
     }
 
     /// Runs one tick.
@@ -429,41 +470,23 @@ impl ControlCore {
         }
         self.arming
             .take_clear(&self.profile, drive == WheelAction::EStop, &mut frames);
+        let gate = moving.then(|| {
+            if self.mode_sent == WireMode::Estop {
+                Gate::LeaveEstop
+            } else if self.arming.may_move(now, s, &self.profile, &mut frames) {
+                Gate::Open
+            } else {
+                Gate::Unconfirmed
+            }
+        });
+        self.follow(drive, gate);
         let mut out = None;
-        let (mode, left, right) = match drive {
-            WheelAction::Run | WheelAction::Ramp if self.mode_sent == WireMode::Estop => {
-                // Leave the drivers' estop latch first: one disarmed frame.
-                (WireMode::Disarmed, 0.0, 0.0)
-            }
-            WheelAction::Run | WheelAction::Ramp
-                if !self.arming.may_move(now, s, &self.profile, &mut frames) =>
-            {
-                // Not confirmed armed: zero, and the pilot waits. A stop
-                // before the confirmation has nothing to ramp down.
-                if drive == WheelAction::Ramp {
-                    self.pilot.estop();
-                    self.machine.ramp_done();
-                }
-                let refused = self.arming.faults(s);
-                if !refused.is_empty() {
-                    active |= refused;
-                    self.machine.report(refused);
-                }
-                (WireMode::Disarmed, 0.0, 0.0)
-            }
-            WheelAction::Run | WheelAction::Ramp => {
-                if self.pilot.mode() == controller::ControllerMode::Disarmed
-                    && drive == WheelAction::Run
-                {
-                    // Autostart (or a start that raced a fault) arms here.
-                    self.pilot.arm();
-                }
+        let (mode, left, right) = match (drive, gate) {
+            (_, Some(Gate::Open)) => {
                 let o = self.pilot.step(&inputs, dt_s);
                 out = Some(o);
                 if o.fault.is_some() {
-                    active |= Faults::NON_FINITE;
-                    self.machine.report(Faults::NON_FINITE);
-                    self.pilot.estop();
+                    self.fault(Faults::NON_FINITE, &mut active);
                     (WireMode::Disarmed, 0.0, 0.0)
                 } else if self.pilot.mode() == controller::ControllerMode::Disarmed {
                     // The stop ramp reached zero in this step.
@@ -473,22 +496,22 @@ impl ControlCore {
                     (WireMode::Velocity, o.wheel_left_radps, o.wheel_right_radps)
                 }
             }
-            WheelAction::Zero => {
-                if self.pilot.mode() != controller::ControllerMode::Disarmed {
-                    self.pilot.estop();
+            (_, Some(Gate::Unconfirmed)) => {
+                // Zero while the drivers have not confirmed; a refusal they
+                // reported is a fault.
+                let refused = self.arming.faults(s);
+                if !refused.is_empty() {
+                    active |= refused;
+                    self.machine.report(refused);
                 }
                 (WireMode::Disarmed, 0.0, 0.0)
             }
-            WheelAction::EStop if self.arming.estop_cleared() => {
-                // The operator cleared the drivers' estop latch: do not set
-                // it again; they stay idle until a start arms them.
-                self.pilot.estop();
-                (WireMode::Disarmed, 0.0, 0.0)
-            }
-            WheelAction::EStop => {
-                self.pilot.estop();
-                (WireMode::Estop, 0.0, 0.0)
-            }
+            // Estop, unless the operator cleared the drivers' estop latch:
+            // then do not set it again; they stay idle until a start.
+            (WheelAction::EStop, _) if !self.arming.estop_cleared() => (WireMode::Estop, 0.0, 0.0),
+            // Zero, disarmed; or one disarmed frame to leave the drivers'
+            // estop latch before moving again.
+            _ => (WireMode::Disarmed, 0.0, 0.0),
         };
 
         if mode == WireMode::Velocity
@@ -508,9 +531,7 @@ impl ControlCore {
             }
             Err(_) => {
                 // Not representable on the wire: a fault, and zero instead.
-                active |= Faults::NON_FINITE;
-                self.machine.report(Faults::NON_FINITE);
-                self.pilot.estop();
+                self.fault(Faults::NON_FINITE, &mut active);
                 let zero = self
                     .profile
                     .encode_setpoint(0.0, 0.0, WireMode::Disarmed)
@@ -883,6 +904,55 @@ mod tests {
             f64::from(ticks) * dt >= speed / decel - 2.0 * dt,
             "not faster than the limit"
         );
+    }
+
+    #[test]
+    fn the_controller_mode_follows_the_run_state_and_a_start_in_the_ramp_resumes() {
+        use crate::controller::ControllerMode;
+        fn follows(b: &Bench, out: &TickOut) {
+            let want = match out.status.state {
+                RunState::Running => ControllerMode::Running,
+                RunState::Stopping => ControllerMode::Stopping,
+                RunState::Disarmed | RunState::Fault | RunState::EStop => ControllerMode::Disarmed,
+            };
+            assert_eq!(b.core.pilot().mode(), want, "{:?}", out.status.state);
+        }
+        let mut b = Bench::new(false);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        let out = b.tick(Some(OperatorCommand::Start), None);
+        follows(&b, &out);
+        let mut speed = 0.0;
+        for _ in 0..400 {
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
+            let e = est(b.now, 0.0, 3.0);
+            let out = b.tick(None, Some(&e));
+            follows(&b, &out);
+            speed = b.setpoint(&out).1;
+        }
+        assert!(speed > 0.5, "cruising: {speed}");
+        let mut cmd = Some(OperatorCommand::Stop);
+        let mut l = speed;
+        for _ in 0..20 {
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
+            let e = est(b.now, 0.0, 3.0);
+            let out = b.tick(cmd.take(), Some(&e));
+            assert_eq!(out.status.state, RunState::Stopping);
+            follows(&b, &out);
+            l = b.setpoint(&out).1;
+        }
+        assert!(l < speed, "ramping down: {l} from {speed}");
+        // A start during the ramp resumes from the current motion.
+        b.feed(WireIrReading::NoTarget, DriverState::Running);
+        let e = est(b.now, 0.0, 3.0);
+        let out = b.tick(Some(OperatorCommand::Start), Some(&e));
+        assert_eq!(out.status.state, RunState::Running);
+        follows(&b, &out);
+        let (mode, resumed, _) = b.setpoint(&out);
+        assert_eq!(mode, WireMode::Velocity);
+        assert!((resumed - l).abs() < 0.1, "resumed at {resumed} from {l}");
+        let out = b.tick(Some(OperatorCommand::EStop), Some(&e));
+        assert_eq!(out.status.state, RunState::EStop);
+        follows(&b, &out);
     }
 
     #[test]

@@ -388,6 +388,8 @@ pub fn run(
         while !control.is_finished() && tokio::time::Instant::now() < ramp_end {
             tokio::time::sleep(Duration::from_millis(5)).await;
         }
+        // The clients get the control thread's last replies (the pump runs
+        // on) before their connections close; bounded.
         let _ = stop_tx.send(true);
         let _ = tokio::time::timeout(Duration::from_secs(1), server).await;
         socket_file.remove();

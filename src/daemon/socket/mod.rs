@@ -157,7 +157,8 @@ impl Drop for Slot {
     }
 }
 
-/// Serves until `shutdown` turns true.
+/// Serves until `shutdown` turns true and every admitted connection has
+/// closed (each answers the request in hand first).
 pub async fn serve(
     listener: UnixListener,
     hub: Arc<Hub>,
@@ -180,7 +181,7 @@ pub async fn serve(
                     continue;
                 }
             },
-            _ = shutdown.changed() => return,
+            _ = shutdown.changed() => break,
         };
         let conn = Connection {
             hub: Arc::clone(&hub),
@@ -220,6 +221,12 @@ pub async fn serve(
             conn.run(stream, shutdown).await;
             drop(slot);
         });
+    }
+    // Each connection finishes the request in hand (its reply may come
+    // from the control thread's very last tick: an estop that ended the
+    // shutdown ramp), flushes and closes. The caller bounds this wait.
+    while active.load(Ordering::Relaxed) > 0 {
+        tokio::time::sleep(Duration::from_millis(2)).await;
     }
 }
 
