@@ -73,11 +73,97 @@ pub struct Trace {
     map_cells: Vec<(f64, f64)>,
 }
 
-/// The CSV columns, in order.
-pub const CSV_HEADER: &str = "t_s,x_m,y_m,heading_rad,true_distance_m,true_bearing_rad,clearance_m,\
-desired_left_radps,desired_right_radps,actual_left_radps,actual_right_radps,voltage_left_v,\
-voltage_right_v,itd_s,bearing_rad,level_dbfs,distance_m,level_difference_db,estimate_valid,\
-bearing_used_rad,v_mps,yaw_rate_radps,belief,search,memory_points";
+/// How a CSV column writes its number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Fixed point with this many decimals.
+    Fixed(usize),
+    /// Scientific with this many decimals.
+    Exp(usize),
+    /// A flag, `0` or `1`.
+    Flag,
+}
+
+/// One numeric column of a sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Column {
+    /// The CSV header name (with its unit).
+    pub name: &'static str,
+    /// How the CSV writes it.
+    pub format: Format,
+    /// The value (a flag as 0 or 1).
+    pub get: fn(&TraceSample) -> f64,
+}
+
+const fn col(name: &'static str, format: Format, get: fn(&TraceSample) -> f64) -> Column {
+    Column { name, format, get }
+}
+
+/// Every numeric field of a sample, in CSV order: the one list that the
+/// CSV writer, its header and the determinism tests read. The discrete
+/// fields, [`DISCRETE_COLUMNS`], follow them.
+pub const NUMERIC_COLUMNS: [Column; 22] = {
+    use Format::{Exp, Fixed, Flag};
+    [
+        col("t_s", Fixed(4), |s| s.t_s),
+        col("x_m", Fixed(5), |s| s.x_m),
+        col("y_m", Fixed(5), |s| s.y_m),
+        col("heading_rad", Fixed(5), |s| s.heading_rad),
+        col("true_distance_m", Fixed(5), |s| s.true_distance_m),
+        col("true_bearing_rad", Fixed(5), |s| s.true_bearing_rad),
+        col("clearance_m", Fixed(5), |s| s.clearance_m),
+        col("desired_left_radps", Fixed(4), |s| s.desired_radps[0]),
+        col("desired_right_radps", Fixed(4), |s| s.desired_radps[1]),
+        col("actual_left_radps", Fixed(4), |s| s.actual_radps[0]),
+        col("actual_right_radps", Fixed(4), |s| s.actual_radps[1]),
+        col("voltage_left_v", Fixed(4), |s| s.voltage_v[0]),
+        col("voltage_right_v", Fixed(4), |s| s.voltage_v[1]),
+        col("itd_s", Exp(4), |s| s.itd_s),
+        col("bearing_rad", Fixed(5), |s| s.bearing_rad),
+        col("level_dbfs", Fixed(3), |s| s.level_db),
+        col("distance_m", Fixed(4), |s| s.distance_m),
+        col("level_difference_db", Fixed(3), |s| s.level_difference_db),
+        col("estimate_valid", Flag, |s| {
+            f64::from(u8::from(s.estimate_valid))
+        }),
+        col("bearing_used_rad", Fixed(5), |s| s.bearing_used_rad),
+        col("v_mps", Fixed(5), |s| s.v_mps),
+        col("yaw_rate_radps", Fixed(5), |s| s.yaw_rate_radps),
+    ]
+};
+
+/// The discrete fields, after [`NUMERIC_COLUMNS`]: `belief` and `search`
+/// by name, `memory_points` as an integer.
+pub const DISCRETE_COLUMNS: [&str; 3] = ["belief", "search", "memory_points"];
+
+/// The CSV header line: every column name, in order.
+pub fn csv_header() -> String {
+    let names: Vec<&str> = NUMERIC_COLUMNS
+        .iter()
+        .map(|c| c.name)
+        .chain(DISCRETE_COLUMNS)
+        .collect();
+    names.join(",")
+}
+
+impl TraceSample {
+    /// The front/back belief as its CSV name.
+    pub fn belief_name(&self) -> &'static str {
+        match self.belief {
+            Belief::Front => "front",
+            Belief::Back => "back",
+        }
+    }
+
+    /// The search phase as its CSV name.
+    pub fn search_name(&self) -> &'static str {
+        match self.search {
+            Phase::Idle => "idle",
+            Phase::Turning => "turning",
+            Phase::Wandering => "wandering",
+        }
+    }
+}
 
 impl Trace {
     /// Room for `n` samples.
@@ -119,47 +205,23 @@ impl Trace {
         self.dropped
     }
 
-    /// Writes the trace as CSV with [`CSV_HEADER`].
+    /// Writes the trace as CSV, [`csv_header`] first.
     pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
-        writeln!(w, "{CSV_HEADER}")?;
+        writeln!(w, "{}", csv_header())?;
         for s in &self.samples {
-            let belief = match s.belief {
-                Belief::Front => "front",
-                Belief::Back => "back",
-            };
-            let search = match s.search {
-                Phase::Idle => "idle",
-                Phase::Turning => "turning",
-                Phase::Wandering => "wandering",
-            };
+            for c in &NUMERIC_COLUMNS {
+                let x = (c.get)(s);
+                match c.format {
+                    Format::Fixed(p) => write!(w, "{x:.p$},")?,
+                    Format::Exp(p) => write!(w, "{x:.p$e},")?,
+                    Format::Flag => write!(w, "{x:.0},")?,
+                }
+            }
             writeln!(
                 w,
-                "{:.4},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},\
-                 {:.4e},{:.5},{:.3},{:.4},{:.3},{},{:.5},{:.5},{:.5},{},{},{}",
-                s.t_s,
-                s.x_m,
-                s.y_m,
-                s.heading_rad,
-                s.true_distance_m,
-                s.true_bearing_rad,
-                s.clearance_m,
-                s.desired_radps[0],
-                s.desired_radps[1],
-                s.actual_radps[0],
-                s.actual_radps[1],
-                s.voltage_v[0],
-                s.voltage_v[1],
-                s.itd_s,
-                s.bearing_rad,
-                s.level_db,
-                s.distance_m,
-                s.level_difference_db,
-                u8::from(s.estimate_valid),
-                s.bearing_used_rad,
-                s.v_mps,
-                s.yaw_rate_radps,
-                belief,
-                search,
+                "{},{},{}",
+                s.belief_name(),
+                s.search_name(),
                 s.memory_points
             )?;
         }
@@ -199,6 +261,91 @@ mod tests {
     }
 
     #[test]
+    fn the_column_list_reads_every_numeric_field_once() {
+        // Each field alone set to a marker value: exactly one column reads it.
+        for k in 0..NUMERIC_FIELDS {
+            let marked = marked_sample(k);
+            let hits = NUMERIC_COLUMNS
+                .iter()
+                .filter(|c| (c.get)(&marked) == 1234.5)
+                .count();
+            assert_eq!(hits, 1, "field {k}");
+        }
+        let flag = NUMERIC_COLUMNS
+            .iter()
+            .filter(|c| c.format == Format::Flag)
+            .count();
+        assert_eq!(flag, 1, "estimate_valid");
+        assert_eq!(csv_header().split(',').count(), NUMERIC_COLUMNS.len() + 3);
+    }
+
+    /// The `f64` fields of a sample (the flag and the discrete fields aside).
+    const NUMERIC_FIELDS: usize = 21;
+
+    /// A sample whose `k`-th `f64` field is 1234.5, every other one 0. The
+    /// pattern is exhaustive: a new field breaks it, and so points here.
+    fn marked_sample(k: usize) -> TraceSample {
+        let mut s = TraceSample {
+            distance_m: 0.0,
+            level_difference_db: 0.0,
+            ..sample(0.0)
+        };
+        let slots: [&mut f64; NUMERIC_FIELDS] = {
+            let TraceSample {
+                t_s,
+                x_m,
+                y_m,
+                heading_rad,
+                true_distance_m,
+                true_bearing_rad,
+                clearance_m,
+                desired_radps: [dl, dr],
+                actual_radps: [al, ar],
+                voltage_v: [vl, vr],
+                itd_s,
+                bearing_rad,
+                level_db,
+                distance_m,
+                level_difference_db,
+                estimate_valid: _,
+                bearing_used_rad,
+                v_mps,
+                yaw_rate_radps,
+                belief: _,
+                search: _,
+                memory_points: _,
+            } = &mut s;
+            [
+                t_s,
+                x_m,
+                y_m,
+                heading_rad,
+                true_distance_m,
+                true_bearing_rad,
+                clearance_m,
+                itd_s,
+                bearing_rad,
+                level_db,
+                distance_m,
+                level_difference_db,
+                bearing_used_rad,
+                v_mps,
+                yaw_rate_radps,
+                dl,
+                dr,
+                al,
+                ar,
+                vl,
+                vr,
+            ]
+        };
+        for (i, x) in slots.into_iter().enumerate() {
+            *x = if i == k { 1234.5 } else { 0.0 };
+        }
+        s
+    }
+
+    #[test]
     fn push_never_grows_past_the_capacity() {
         let mut t = Trace::with_capacity(2);
         for k in 0..5 {
@@ -218,7 +365,7 @@ mod tests {
         let text = String::from_utf8(out).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3);
-        let cols = CSV_HEADER.split(',').count();
+        let cols = csv_header().split(',').count();
         for l in &lines[1..] {
             assert_eq!(l.split(',').count(), cols, "{l}");
         }

@@ -12,7 +12,7 @@
 use phonotaxis::config::Config;
 use phonotaxis::pilot::PilotConfig;
 use phonotaxis::sim::lockstep::{LoopParams, Outcome};
-use phonotaxis::sim::record::TraceSample;
+use phonotaxis::sim::record::{NUMERIC_COLUMNS, TraceSample};
 use phonotaxis::sim::runner::{run_scenario, run_table2};
 use phonotaxis::sim::{Scenario, Target};
 use std::process::Command;
@@ -31,31 +31,10 @@ fn jobs() -> usize {
 /// Every number of a sample as its bit pattern (NaN marks included), and
 /// the discrete fields as numbers.
 fn bits(s: &TraceSample) -> Vec<u64> {
-    let f = [
-        s.t_s,
-        s.x_m,
-        s.y_m,
-        s.heading_rad,
-        s.true_distance_m,
-        s.true_bearing_rad,
-        s.clearance_m,
-        s.desired_radps[0],
-        s.desired_radps[1],
-        s.actual_radps[0],
-        s.actual_radps[1],
-        s.voltage_v[0],
-        s.voltage_v[1],
-        s.itd_s,
-        s.bearing_rad,
-        s.level_db,
-        s.distance_m,
-        s.level_difference_db,
-        s.bearing_used_rad,
-        s.v_mps,
-        s.yaw_rate_radps,
-    ];
-    let mut v: Vec<u64> = f.iter().map(|x| x.to_bits()).collect();
-    v.push(u64::from(s.estimate_valid));
+    let mut v: Vec<u64> = NUMERIC_COLUMNS
+        .iter()
+        .map(|c| (c.get)(s).to_bits())
+        .collect();
     v.push(s.memory_points as u64);
     v.push(s.belief as u64);
     v.push(s.search as u64);
@@ -341,7 +320,7 @@ fn simulate_plot_writes_both_pngs_and_record_writes_the_csv() {
     }
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], phonotaxis::sim::record::CSV_HEADER);
+    assert_eq!(lines[0], phonotaxis::sim::record::csv_header());
     // 2 s at the 200 Hz control rate.
     assert!((399..=402).contains(&(lines.len() - 1)), "{}", lines.len());
 }
