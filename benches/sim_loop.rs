@@ -18,7 +18,7 @@
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::daemon::sensors::Stamped;
+use phonotaxis::daemon::logic::sensors::Stamped;
 use phonotaxis::pilot::PilotConfig;
 use phonotaxis::protocol::can::WireIrReading;
 use phonotaxis::sim::lockstep::{Lockstep, LoopParams, calibrated};

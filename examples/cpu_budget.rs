@@ -23,9 +23,9 @@ use phonotaxis::acoustics::fractional_delay::delay_signal;
 use phonotaxis::acoustics::signal::{add_noise_at_snr, white_noise};
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::daemon::control::{ControlCore, CoreConfig, TickIn};
-use phonotaxis::daemon::sensors::{SensorSnapshot, Stamped};
-use phonotaxis::daemon::state::Faults;
+use phonotaxis::daemon::logic::control::{ControlCore, CoreConfig, TickIn};
+use phonotaxis::daemon::logic::sensors::{SensorSnapshot, Stamped};
+use phonotaxis::daemon::logic::state::Faults;
 use phonotaxis::localize::{Estimate, Localizer};
 use phonotaxis::protocol::can::{
     CanProfile, DriverState, DriverStatus, EncoderFeedback, WireIrReading,

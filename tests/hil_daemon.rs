@@ -386,8 +386,12 @@ fn l_interface_down_faults_and_up_reopens() {
 #[test]
 #[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
 fn m_the_receive_socket_subscribes_to_the_recommended_error_mask() {
-    let rx = phonotaxis::daemon::can_socket::open_rx(&can_iface(), &[], Duration::from_millis(50))
-        .expect("open the receive socket");
+    let rx = phonotaxis::daemon::adapters::can_socket::open_rx(
+        &can_iface(),
+        &[],
+        Duration::from_millis(50),
+    )
+    .expect("open the receive socket");
     assert_eq!(
         rx.error_mask().expect("getsockopt"),
         ef::RECOMMENDED_ERR_MASK,

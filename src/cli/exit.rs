@@ -25,7 +25,7 @@ pub fn classify(err: &anyhow::Error) -> Exit {
             use crate::daemon::run::DaemonError as D;
             match e {
                 D::Panicked(_) => return Exit::Software,
-                D::Socket(crate::daemon::socket::SocketError::InUse(_)) => {
+                D::Socket(crate::daemon::threads::socket::SocketError::InUse(_)) => {
                     return Exit::Unavailable;
                 }
                 D::Pilot(_) | D::Localizer(_) | D::Protocol(_) => return Exit::Config,

@@ -4,12 +4,12 @@
 use super::paths;
 use crate::clock::MonotonicClock;
 use crate::config::Config;
-use crate::daemon::audio::AudioSource;
-use crate::daemon::audio_alsa::AlsaCapture;
-use crate::daemon::can::{CanRx, CanTx};
-use crate::daemon::can_socket;
-use crate::daemon::notify::Notifier;
+use crate::daemon::adapters::audio_alsa::AlsaCapture;
+use crate::daemon::adapters::can::{CanRx, CanTx};
+use crate::daemon::adapters::can_socket;
+use crate::daemon::adapters::notify::Notifier;
 use crate::daemon::run::{Backend, RunOptions, run as run_daemon};
+use crate::daemon::threads::audio::AudioSource;
 use crate::protocol::can::CanProfile;
 use anyhow::Context as _;
 use std::path::PathBuf;

@@ -9,10 +9,10 @@
 
 use super::run::Args;
 use crate::clock::Clock;
-use crate::daemon::audio::AudioSource;
-use crate::daemon::can::{CanIoError, CanRx, CanTx, MemoryBus};
+use crate::daemon::adapters::can::{CanIoError, CanRx, CanTx, MemoryBus};
 use crate::daemon::run::{Backend, RunOptions, run as run_daemon};
-use crate::daemon::socket::hub::Hub;
+use crate::daemon::threads::audio::AudioSource;
+use crate::daemon::threads::socket::hub::Hub;
 use crate::protocol::can::DriverState;
 use crate::sim::{LoopParams, Outcome, WorldEnd, scenario::Scenario};
 use crate::simnode::audio_link;
@@ -133,7 +133,7 @@ pub fn run(
                 .lock()
                 .ok()
                 .and_then(|mut g| g.take())
-                .ok_or_else(|| crate::daemon::audio::AudioError::Open {
+                .ok_or_else(|| crate::daemon::threads::audio::AudioError::Open {
                     device: "sim".to_owned(),
                     what: "reopen of the simulated microphones",
                     errno: libc::ENODEV,

@@ -13,9 +13,9 @@
 
 use crate::clock::{Clock, MonotonicClock};
 use crate::config::Config;
-use crate::daemon::audio::{AudioBlock, AudioError, AudioSource};
-use crate::daemon::can::{CanRx, MemoryBus};
-use crate::daemon::can_socket;
+use crate::daemon::adapters::can::{CanRx, MemoryBus};
+use crate::daemon::adapters::can_socket;
+use crate::daemon::threads::audio::{AudioBlock, AudioError, AudioSource};
 use crate::protocol::can::DeviceCodec;
 use crate::sim::{LoopParams, scenario::Scenario};
 use crate::simnode::alsa_play::AlsaPlayback;
@@ -174,7 +174,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         std::thread::Builder::new()
             .name("node-can-rx".into())
             .spawn(move || {
-                use crate::daemon::can::CanTx as _;
+                use crate::daemon::adapters::can::CanTx as _;
                 while !control.stop.load(Ordering::Relaxed) {
                     match rx.recv(clock.as_ref()) {
                         Ok(Some((f, _))) => {

@@ -1,28 +1,23 @@
 //! The daemon: threads, run states and I/O adapters around the pure cores.
 //!
-//! Pure parts: [`state`] (run states and safety rules), [`control`] (one
-//! control tick), [`sensors`] (frames → snapshot), [`tuning`] (dotted keys,
-//! `save`). Threads: [`audio`] (capture + localization), [`can_thread`]
-//! (receive, and the CiA 402 boot in [`canopen_boot`]), [`control_loop`] (fixed rate, SCHED_FIFO), [`socket`] (tokio,
-//! control socket) with the [`reporter`]. Adapters: [`audio_alsa`],
-//! [`can_socket`], the in-memory bus in [`can`], [`notify`], [`rtsched`].
+//! Three groups, so that the split is visible:
+//! - [`logic`], pure (no clock, no I/O, no threads): [`logic::state`] (run
+//!   states and safety rules), [`logic::control`] (one control tick),
+//!   [`logic::arming`] (arming confirmation), [`logic::sensors`] (frames →
+//!   snapshot), [`logic::tuning`] (dotted keys, `save`).
+//! - [`threads`], the loops that drive the logic: [`threads::audio`]
+//!   (capture + localization), [`threads::can_thread`] (receive, and the
+//!   CiA 402 boot in [`threads::canopen_boot`]), [`threads::control_loop`]
+//!   (fixed rate, SCHED_FIFO), [`threads::socket`] (tokio, control socket)
+//!   with the [`threads::reporter`], and the counters they share
+//!   ([`threads::stats`]).
+//! - [`adapters`], the hardware and OS behind traits: [`adapters::can`]
+//!   (the CAN seam and the in-memory bus), [`adapters::can_socket`],
+//!   [`adapters::audio_alsa`], [`adapters::notify`], [`adapters::rtsched`].
+//!
 //! [`run`] wires them together. See ARCHITECTURE.md for the thread diagram.
 
-pub mod arming;
-pub mod audio;
-pub mod audio_alsa;
-pub mod can;
-pub mod can_socket;
-pub mod can_thread;
-pub mod canopen_boot;
-pub mod control;
-pub mod control_loop;
-pub mod notify;
-pub mod reporter;
-pub mod rtsched;
+pub mod adapters;
+pub mod logic;
 pub mod run;
-pub mod sensors;
-pub mod socket;
-pub mod state;
-pub mod stats;
-pub mod tuning;
+pub mod threads;

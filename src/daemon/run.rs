@@ -25,19 +25,22 @@
 //! backend's emergency port. Either way [`run`] returns an error, so the
 //! process exits non-zero and systemd restarts it.
 
-use super::audio::{AudioBlock, AudioError, AudioSource, BlockSink, run_capture};
-use super::can::{CanIoError, CanTx};
-use super::can_thread::{PortPair, run_can_rx};
-use super::control::{ControlCore, ControlStatus, CoreConfig};
-use super::control_loop::{ControlPorts, NoTx, ReplyMsg, SHUTDOWN_RAMP_MAX, run_control};
-use super::notify::Notifier;
-use super::reporter::Reporter;
-use super::sensors::{SensorHub, SensorSnapshot};
-use super::socket::{self, SocketError, hub::Hub};
-use super::stats::Stats;
-use super::{rtsched, state::RunState};
 use crate::clock::{Clock, Time};
 use crate::config::Config;
+use crate::daemon::adapters::can::{CanIoError, CanTx};
+use crate::daemon::adapters::notify::Notifier;
+use crate::daemon::adapters::rtsched;
+use crate::daemon::logic::control::{ControlCore, ControlStatus, CoreConfig};
+use crate::daemon::logic::sensors::{SensorHub, SensorSnapshot};
+use crate::daemon::logic::state::RunState;
+use crate::daemon::threads::audio::{AudioBlock, AudioError, AudioSource, BlockSink, run_capture};
+use crate::daemon::threads::can_thread::{PortPair, run_can_rx};
+use crate::daemon::threads::control_loop::{
+    ControlPorts, NoTx, ReplyMsg, SHUTDOWN_RAMP_MAX, run_control,
+};
+use crate::daemon::threads::reporter::Reporter;
+use crate::daemon::threads::socket::{self, SocketError, hub::Hub};
+use crate::daemon::threads::stats::Stats;
 use crate::localize::{Estimate, LocalizeError, Localizer};
 use crate::protocol::can::{CanProfile, ProtocolError, WireMode};
 use crate::record::tap::AudioFormat;

@@ -13,8 +13,8 @@
 use super::mcap::{Channel, McapWriter, Schema};
 use super::tap::TickRecord;
 use crate::clock::Time;
-use crate::daemon::sensors::SensorSnapshot;
-use crate::daemon::state::OperatorCommand;
+use crate::daemon::logic::sensors::SensorSnapshot;
+use crate::daemon::logic::state::OperatorCommand;
 use crate::protocol::can::{BusState, Frame, WireIrReading};
 use serde_json::{Value, json};
 use std::io::Write;
@@ -364,12 +364,12 @@ mod tests {
             now: Time::ZERO,
             command: None,
             tx_failed: false,
-            extra_faults: crate::daemon::state::Faults::NONE,
+            extra_faults: crate::daemon::logic::state::Faults::NONE,
             port_replaced: false,
             config_changed: false,
             sensors: SensorSnapshot::default(),
             estimate_t: None,
-            status: crate::daemon::control::ControlStatus::default(),
+            status: crate::daemon::logic::control::ControlStatus::default(),
             pilot: crate::pilot::PilotStatus::default(),
             frames: crate::protocol::can::FrameBatch::default(),
         };

@@ -21,8 +21,8 @@ use super::mcap::McapWriter;
 use super::{RecordError, audio_codec};
 use crate::clock::Time;
 use crate::config::Config;
-use crate::daemon::control::ControlStatus;
-use crate::daemon::sensors::Stamped;
+use crate::daemon::logic::control::ControlStatus;
+use crate::daemon::logic::sensors::Stamped;
 use crate::localize::LocalizerConfig;
 use crate::protocol::can::WireIrReading;
 use crate::sim::onboard::Measurements;
@@ -251,10 +251,10 @@ impl SimRecording {
             now,
             command: None,
             tx_failed: false,
-            extra_faults: crate::daemon::state::Faults::NONE,
+            extra_faults: crate::daemon::logic::state::Faults::NONE,
             port_replaced: false,
             config_changed: false,
-            sensors: crate::daemon::sensors::SensorSnapshot::default(),
+            sensors: crate::daemon::logic::sensors::SensorSnapshot::default(),
             estimate_t: st.estimate.map(|e| e.t),
             status: *st,
             pilot: crate::pilot::PilotStatus::default(),

@@ -14,9 +14,9 @@
 
 use super::recorder::RecorderStats;
 use crate::clock::Time;
-use crate::daemon::control::ControlStatus;
-use crate::daemon::sensors::SensorSnapshot;
-use crate::daemon::state::{Faults, OperatorCommand};
+use crate::daemon::logic::control::ControlStatus;
+use crate::daemon::logic::sensors::SensorSnapshot;
+use crate::daemon::logic::state::{Faults, OperatorCommand};
 use crate::pilot::PilotStatus;
 use crate::protocol::can::{Frame, FrameBatch};
 use std::sync::Arc;

@@ -24,8 +24,8 @@ pub mod streams;
 
 use crate::clock::Time;
 use crate::config::Config;
-use crate::daemon::control::{ControlCore, CoreConfig, TickIn};
-use crate::daemon::sensors::SensorHub;
+use crate::daemon::logic::control::{ControlCore, CoreConfig, TickIn};
+use crate::daemon::logic::sensors::SensorHub;
 use crate::localize::{Estimate, Localizer};
 use crate::protocol::can::CanProfile;
 use crate::record::RecordError;

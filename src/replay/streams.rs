@@ -3,7 +3,7 @@
 
 use super::ReplayError;
 use crate::clock::Time;
-use crate::daemon::state::{Faults, OperatorCommand};
+use crate::daemon::logic::state::{Faults, OperatorCommand};
 use crate::protocol::can::Frame;
 use crate::record::audio_codec::{self, Decoded};
 use crate::record::channels::{self, topic};
@@ -47,7 +47,7 @@ pub struct SensorKey {
 
 impl SensorKey {
     /// Whether a live snapshot is at this position.
-    pub fn matches(&self, s: &crate::daemon::sensors::SensorSnapshot) -> bool {
+    pub fn matches(&self, s: &crate::daemon::logic::sensors::SensorSnapshot) -> bool {
         self.frames_used == s.frames_used
             && self.frames_ignored == s.frames_ignored
             && self.frames_rejected == s.frames_rejected

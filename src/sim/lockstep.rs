@@ -12,7 +12,7 @@
 //!    the true pose; the reports are held until the next read;
 //! 2. control, when due at `[control] rate_hz`: the encoders are read, and
 //!    the onboard computer ([`super::onboard`]) runs the daemon's control
-//!    tick (`daemon::control::ControlCore`: state machine, staleness checks,
+//!    tick (`daemon::logic::control::ControlCore`: state machine, staleness checks,
 //!    pilot, safety governor) on the held infrared reports with their read
 //!    times, the encoder counts and the newest sound estimate; its wheel
 //!    setpoints are held until the next tick;
@@ -56,8 +56,8 @@ use super::scenario::Scenario;
 use super::world::World;
 use crate::clock::Time;
 use crate::config::{Config, SampleFormat};
-use crate::daemon::sensors::Stamped;
-use crate::daemon::state::RunState;
+use crate::daemon::logic::sensors::Stamped;
+use crate::daemon::logic::state::RunState;
 use crate::localize::LocalizerConfig;
 use crate::record::sim::{OnboardParams, SimRecording, Truth};
 use crate::wav::pcm;

@@ -33,9 +33,9 @@
 use crate::clock::Time;
 use crate::config::Config;
 use crate::controller::MAX_IR_SENSORS;
-use crate::daemon::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
-use crate::daemon::sensors::{SensorSnapshot, Stamped};
-use crate::daemon::state::Faults;
+use crate::daemon::logic::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
+use crate::daemon::logic::sensors::{SensorSnapshot, Stamped};
+use crate::daemon::logic::state::Faults;
 use crate::localize::{Estimate, LocalizeError, Localizer, LocalizerConfig};
 use crate::pilot::{Pilot, PilotError};
 use crate::protocol::can::{
@@ -241,7 +241,7 @@ impl Onboard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::daemon::state::RunState;
+    use crate::daemon::logic::state::RunState;
     use crate::localize::Estimate;
     use std::time::Duration;
 

@@ -7,7 +7,7 @@
 //! (EPIPE) in place, counting it.
 
 use crate::config::SampleFormat;
-use crate::daemon::audio::AudioError;
+use crate::daemon::threads::audio::AudioError;
 use crate::wav::pcm::{to_s16, to_s32};
 use alsa::pcm::{Access, Format, HwParams, PCM};
 use alsa::{Direction, ValueOr};

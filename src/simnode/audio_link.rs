@@ -8,7 +8,7 @@
 //! (the daemon's capture fell behind, like an ALSA overrun).
 
 use crate::clock::{Clock, Time};
-use crate::daemon::audio::{AudioBlock, AudioError, AudioSource};
+use crate::daemon::threads::audio::{AudioBlock, AudioError, AudioSource};
 use crate::rt::Counter;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -21,7 +21,7 @@
 
 use super::node::{HardwareNode, Injected, NodeStatus};
 use crate::clock::{Clock, Time};
-use crate::daemon::can::{CanTx, MemoryRx};
+use crate::daemon::adapters::can::{CanTx, MemoryRx};
 use crate::protocol::can::Frame;
 use crate::rt::Counter;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};

@@ -4,10 +4,10 @@
 
 use phonotaxis::clock::{Clock, MonotonicClock, Time};
 use phonotaxis::config::Config;
-use phonotaxis::daemon::audio::{AudioBlock, AudioError, AudioSource};
-use phonotaxis::daemon::can::{CanRx, CanTx, MemoryBus, MemoryRx, MemoryTx};
-use phonotaxis::daemon::notify::Notifier;
+use phonotaxis::daemon::adapters::can::{CanRx, CanTx, MemoryBus, MemoryRx, MemoryTx};
+use phonotaxis::daemon::adapters::notify::Notifier;
 use phonotaxis::daemon::run::{Backend, RunOptions, run};
+use phonotaxis::daemon::threads::audio::{AudioBlock, AudioError, AudioSource};
 use phonotaxis::protocol::can::{
     CanConfig, DeviceCodec, DriverCommand, DriverState, DriverStatus, WheelSide, WireIrReading,
     WireMode,
@@ -184,7 +184,7 @@ impl Daemon {
                     Box::new(rx) as Box<dyn CanRx>,
                     Box::new(tx) as Box<dyn CanTx>,
                 )),
-                None => Err(phonotaxis::daemon::can::CanIoError::Closed),
+                None => Err(phonotaxis::daemon::adapters::can::CanIoError::Closed),
             }),
             emergency_tx: None,
         };

@@ -7,14 +7,14 @@
 
 use phonotaxis::clock::{Clock, MockClock, MockMode, Time};
 use phonotaxis::config::Config;
-use phonotaxis::daemon::can::{CanTx, MemoryBus, MemoryRx};
-use phonotaxis::daemon::control::{ControlCore, ControlStatus, CoreConfig};
-use phonotaxis::daemon::control_loop::{
+use phonotaxis::daemon::adapters::can::{CanTx, MemoryBus, MemoryRx};
+use phonotaxis::daemon::adapters::notify::Notifier;
+use phonotaxis::daemon::logic::control::{ControlCore, ControlStatus, CoreConfig};
+use phonotaxis::daemon::logic::sensors::{SensorHub, SensorSnapshot};
+use phonotaxis::daemon::logic::state::{OperatorCommand, RunState};
+use phonotaxis::daemon::threads::control_loop::{
     CommandMsg, ControlPorts, LoopStats, ReplyMsg, run_control,
 };
-use phonotaxis::daemon::notify::Notifier;
-use phonotaxis::daemon::sensors::{SensorHub, SensorSnapshot};
-use phonotaxis::daemon::state::{OperatorCommand, RunState};
 use phonotaxis::localize::Estimate;
 use phonotaxis::protocol::can::{
     CanConfig, CanProfile, DeviceCodec, DriverCommand, DriverState, DriverStatus, WheelSide,

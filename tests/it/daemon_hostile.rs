@@ -509,11 +509,11 @@ fn the_socket_file_goes_on_a_clean_exit_and_other_files_stay() {
         config,
         config_path: None,
         clock: std::sync::Arc::new(phonotaxis::clock::MonotonicClock),
-        notifier: std::sync::Arc::new(phonotaxis::daemon::notify::Notifier::disabled()),
+        notifier: std::sync::Arc::new(phonotaxis::daemon::adapters::notify::Notifier::disabled()),
     };
     let backend = phonotaxis::daemon::run::Backend {
-        open_audio: Box::new(|| Err(phonotaxis::daemon::audio::AudioError::Closed)),
-        open_can: Box::new(|| Err(phonotaxis::daemon::can::CanIoError::Closed)),
+        open_audio: Box::new(|| Err(phonotaxis::daemon::threads::audio::AudioError::Closed)),
+        open_can: Box::new(|| Err(phonotaxis::daemon::adapters::can::CanIoError::Closed)),
         emergency_tx: None,
     };
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));

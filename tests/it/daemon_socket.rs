@@ -190,7 +190,7 @@ fn garbage_frames_are_counted_and_never_move_the_robot() {
     {
         let mut g = d.inject.lock().unwrap();
         let tx = g.as_mut().unwrap();
-        use phonotaxis::daemon::can::CanTx;
+        use phonotaxis::daemon::adapters::can::CanTx;
         // Our IR id with a wrong length, a bad checksum, and foreign ids.
         let ir_id = phonotaxis::protocol::can::CanConfig::default().ir_base_id;
         for k in 0..200u16 {

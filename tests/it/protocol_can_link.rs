@@ -15,9 +15,9 @@
 
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::daemon::control::{ControlCore, CoreConfig, TickIn, TickOut};
-use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{Faults, OperatorCommand as Op, RunState};
+use phonotaxis::daemon::logic::control::{ControlCore, CoreConfig, TickIn, TickOut};
+use phonotaxis::daemon::logic::sensors::SensorHub;
+use phonotaxis::daemon::logic::state::{Faults, OperatorCommand as Op, RunState};
 use phonotaxis::localize::Estimate;
 use phonotaxis::protocol::can::{
     BusState, CAN_ERR_FLAG, CanConfig, CanProfile, DeviceCodec, DriverCommand, DriverState,

@@ -24,9 +24,9 @@ use crate::venv;
 
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::daemon::control::{ControlCore, CoreConfig};
-use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{OperatorCommand as Op, RunState};
+use phonotaxis::daemon::logic::control::{ControlCore, CoreConfig};
+use phonotaxis::daemon::logic::sensors::SensorHub;
+use phonotaxis::daemon::logic::state::{OperatorCommand as Op, RunState};
 use phonotaxis::protocol::can::{CanProfile, DeviceCodec, Frame, WireIrReading};
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};

@@ -15,9 +15,9 @@ use crate::loop_support;
 
 use phonotaxis::clock::Time;
 use phonotaxis::config::Config;
-use phonotaxis::daemon::control::{ControlCore, CoreConfig};
-use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{OperatorCommand as Op, RunState};
+use phonotaxis::daemon::logic::control::{ControlCore, CoreConfig};
+use phonotaxis::daemon::logic::sensors::SensorHub;
+use phonotaxis::daemon::logic::state::{OperatorCommand as Op, RunState};
 use phonotaxis::protocol::can::{CanProfile, DriverState, Frame, ProfileKind};
 use phonotaxis::sim::LoopParams;
 use phonotaxis::sim::scenario::Scenario;

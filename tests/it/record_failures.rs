@@ -6,9 +6,9 @@
 #![allow(clippy::unwrap_used)]
 
 use phonotaxis::clock::Time;
-use phonotaxis::daemon::control::ControlStatus;
-use phonotaxis::daemon::sensors::SensorSnapshot;
-use phonotaxis::daemon::state::Faults;
+use phonotaxis::daemon::logic::control::ControlStatus;
+use phonotaxis::daemon::logic::sensors::SensorSnapshot;
+use phonotaxis::daemon::logic::state::Faults;
 use phonotaxis::pilot::PilotStatus;
 use phonotaxis::protocol::can::{Frame, FrameBatch};
 use phonotaxis::record::recorder::{RecorderOptions, RecorderStats, file_sink, spawn_recorder};

@@ -8,9 +8,9 @@
 #![allow(clippy::unwrap_used)]
 
 use phonotaxis::clock::Time;
-use phonotaxis::daemon::control::ControlStatus;
-use phonotaxis::daemon::sensors::SensorSnapshot;
-use phonotaxis::daemon::state::Faults;
+use phonotaxis::daemon::logic::control::ControlStatus;
+use phonotaxis::daemon::logic::sensors::SensorSnapshot;
+use phonotaxis::daemon::logic::state::Faults;
 use phonotaxis::localize::Estimate;
 use phonotaxis::pilot::PilotStatus;
 use phonotaxis::protocol::can::{CanConfig, CanProfile, Frame, WireMode};

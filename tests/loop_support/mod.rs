@@ -6,9 +6,9 @@
 #![allow(dead_code)]
 
 use phonotaxis::clock::Time;
-use phonotaxis::daemon::control::{ControlCore, TickIn, TickOut};
-use phonotaxis::daemon::sensors::SensorHub;
-use phonotaxis::daemon::state::{Faults, OperatorCommand, RunState};
+use phonotaxis::daemon::logic::control::{ControlCore, TickIn, TickOut};
+use phonotaxis::daemon::logic::sensors::SensorHub;
+use phonotaxis::daemon::logic::state::{Faults, OperatorCommand, RunState};
 use phonotaxis::localize::Estimate;
 
 /// A valid estimate of a source at `bearing_rad` and `distance_m`.

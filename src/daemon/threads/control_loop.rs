@@ -20,12 +20,12 @@
 //! formats nothing. A frame the queue will not take is dropped and counted,
 //! never retried later (a stale setpoint is worse than none).
 
-use super::can::{CanIoError, CanTx};
-use super::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
-use super::notify::Notifier;
-use super::sensors::SensorSnapshot;
-use super::state::{Faults, OperatorCommand, Refused, RunState};
 use crate::clock::{Clock, Time};
+use crate::daemon::adapters::can::{CanIoError, CanTx};
+use crate::daemon::adapters::notify::Notifier;
+use crate::daemon::logic::control::{ControlCore, ControlStatus, CoreConfig, TickIn};
+use crate::daemon::logic::sensors::SensorSnapshot;
+use crate::daemon::logic::state::{Faults, OperatorCommand, Refused, RunState};
 use crate::localize::Estimate;
 use crate::protocol::can::WireMode;
 use crate::record::{TickRecord, TickTap};
@@ -310,7 +310,7 @@ fn tap_tick(
     tap: &mut TickTap,
     core: &ControlCore,
     tin: &TickIn<'_>,
-    out: &super::control::TickOut,
+    out: &crate::daemon::logic::control::TickOut,
     [port_replaced, config_changed]: [bool; 2],
 ) {
     if tap.is_recording() {

@@ -15,9 +15,9 @@
 //! are exactly what the config asked for, or `open` fails (the localizer's
 //! geometry depends on the true sample rate).
 
-use super::audio::{AudioBlock, AudioError, AudioSource};
 use crate::clock::{Clock, Time};
 use crate::config::{AudioConfig, SampleFormat};
+use crate::daemon::threads::audio::{AudioBlock, AudioError, AudioSource};
 use alsa::pcm::{Access, Format, HwParams, PCM};
 use alsa::{Direction, ValueOr};
 use std::time::Duration;

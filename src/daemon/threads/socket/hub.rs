@@ -31,10 +31,10 @@
 use super::recording::{Recording, RecordingError};
 use crate::clock::{Clock, Time};
 use crate::config::Config;
-use crate::daemon::control::{ControlStatus, CoreConfig};
-use crate::daemon::control_loop::{CommandMsg, ReplyMsg};
-use crate::daemon::state::{OperatorCommand, RunState};
-use crate::daemon::tuning::{self, Change, TuneError};
+use crate::daemon::logic::control::{ControlStatus, CoreConfig};
+use crate::daemon::logic::state::{OperatorCommand, RunState};
+use crate::daemon::logic::tuning::{self, Change, TuneError};
+use crate::daemon::threads::control_loop::{CommandMsg, ReplyMsg};
 use crate::localize::{LocalizeError, Localizer};
 use crate::rt::{latest, mailbox};
 use serde_json::Value as Json;
@@ -57,7 +57,7 @@ pub const ORDINARY_COMMANDS_IN_FLIGHT: usize = 8;
 pub enum HubError {
     /// The control thread refused the command.
     #[error("{0}")]
-    Refused(#[from] crate::daemon::state::Refused),
+    Refused(#[from] crate::daemon::logic::state::Refused),
     /// The control thread did not answer in time.
     #[error("control loop did not answer within {0:?}")]
     Timeout(Duration),

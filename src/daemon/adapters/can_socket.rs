@@ -18,8 +18,8 @@
 //! classic frames in the kernel's `can_id` layout (flags included), dated on
 //! the caller's monotonic clock.
 
-use super::can::{CanIoError, CanRx, CanTx};
 use crate::clock::{Clock, Time};
+use crate::daemon::adapters::can::{CanIoError, CanRx, CanTx};
 use crate::protocol::can::{Frame, errframe};
 use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Socket, SocketOptions};
 use std::time::{Duration, SystemTime};

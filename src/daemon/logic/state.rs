@@ -60,7 +60,7 @@ fault_bits! {
     /// A thread of the daemon panicked.
     PANIC = 9, "internal error (a thread panicked)";
     /// The drivers did not confirm closed-loop control after the bounded
-    /// arm requests (`odrive`, daemon/arming.rs).
+    /// arm requests (`odrive`, daemon/logic/arming.rs).
     DRIVER_NOT_ARMED = 10, "motor driver did not enter closed-loop control";
     /// An armed driver reported that it left closed-loop control.
     DRIVER_DISARMED = 11, "motor driver left closed-loop control";

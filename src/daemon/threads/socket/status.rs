@@ -1,7 +1,7 @@
 //! The JSON bodies of `status` replies and telemetry lines.
 
-use crate::daemon::control::ControlStatus;
-use crate::daemon::stats::Stats;
+use crate::daemon::logic::control::ControlStatus;
+use crate::daemon::threads::stats::Stats;
 use serde_json::{Map, Value as Json, json};
 use std::sync::atomic::Ordering;
 

@@ -18,8 +18,8 @@
 //! reason; nothing is sent after a failure except the failing transfer's
 //! SDO abort. Not on the real-time path (it runs at open time; it may log).
 
-use super::can::{CanIoError, CanRx, CanTx};
 use crate::clock::{Clock, Time};
+use crate::daemon::adapters::can::{CanIoError, CanRx, CanTx};
 use crate::protocol::can::Frame;
 use crate::protocol::can::cia402::CanopenError;
 use crate::protocol::can::cia402::boot::{BootNode, BootStatus};

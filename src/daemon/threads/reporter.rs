@@ -11,12 +11,12 @@
 //! Invariants: at most one line per category per interval, whatever arrives
 //! on the bus or the socket.
 
-use super::audio::AudioState;
-use super::notify::Notifier;
-use super::socket::hub::Hub;
-use super::state::RunState;
-use super::stats::Stats;
 use crate::clock::Time;
+use crate::daemon::adapters::notify::Notifier;
+use crate::daemon::logic::state::RunState;
+use crate::daemon::threads::audio::AudioState;
+use crate::daemon::threads::socket::hub::Hub;
+use crate::daemon::threads::stats::Stats;
 use crate::rt::RateLimit;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;

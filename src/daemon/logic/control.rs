@@ -22,7 +22,7 @@
 //!    "disarmed" mode otherwise, "estop" mode in `EStop`. Profiles that need
 //!    explicit arm/disarm commands get them on the edges; where only the
 //!    drivers' heartbeat confirms arming (`odrive`), motion waits for it
-//!    ([`super::arming::ArmGate`], which also clears driver errors on a
+//!    ([`crate::daemon::logic::arming::ArmGate`], which also clears driver errors on a
 //!    refused `start`).
 //!
 //! Invariants: no allocation, no clock, no I/O. A tick with any active fault
@@ -30,11 +30,13 @@
 //! frame of a new start is a "disarmed" one, so drivers see the edge they
 //! arm on.
 
-use super::arming::ArmGate;
-use super::sensors::SensorSnapshot;
-use super::state::{Faults, Machine, OperatorCommand, Refused, RunState, WheelAction};
 use crate::clock::Time;
 use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
+use crate::daemon::logic::arming::ArmGate;
+use crate::daemon::logic::sensors::SensorSnapshot;
+use crate::daemon::logic::state::{
+    Faults, Machine, OperatorCommand, Refused, RunState, WheelAction,
+};
 use crate::localize::Estimate;
 use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::protocol::can::phonotaxis::status_flags;
@@ -132,7 +134,7 @@ pub struct ControlStatus {
     /// The last rejected frame's identifier and why.
     pub last_rejection: Option<(u32, crate::protocol::can::DecodeError)>,
     /// CANopen emergency messages per wheel (`cia402`; from the snapshot).
-    pub emcy: [super::sensors::EmcySeen; 2],
+    pub emcy: [crate::daemon::logic::sensors::EmcySeen; 2],
     /// Why the last CiA 402 boot failed (from the snapshot).
     pub boot_failure: Option<crate::protocol::can::cia402::CanopenError>,
 }
@@ -165,7 +167,7 @@ impl Default for ControlStatus {
             can_rejected: 0,
             can_ignored: 0,
             last_rejection: None,
-            emcy: [super::sensors::EmcySeen::default(); 2],
+            emcy: [crate::daemon::logic::sensors::EmcySeen::default(); 2],
             boot_failure: None,
         }
     }
@@ -594,7 +596,7 @@ impl ControlCore {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::daemon::sensors::SensorHub;
+    use crate::daemon::logic::sensors::SensorHub;
     use crate::protocol::can::{CanConfig, DeviceCodec, DriverCommand, DriverStatus, WheelSide};
 
     const MS: u64 = 1_000_000;

@@ -1,9 +1,9 @@
 //! Every counter of the daemon in one place, shared by the threads that bump
 //! them and read by the socket thread's status replies and reporter.
 
-use super::audio::AudioStats;
-use super::can_thread::CanStats;
-use super::control_loop::LoopStats;
+use crate::daemon::threads::audio::AudioStats;
+use crate::daemon::threads::can_thread::CanStats;
+use crate::daemon::threads::control_loop::LoopStats;
 use crate::rt::Counter;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 

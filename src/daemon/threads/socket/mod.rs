@@ -36,8 +36,8 @@ pub mod recording;
 pub mod status;
 
 use crate::config::SocketConfig;
-use crate::daemon::state::OperatorCommand;
-use crate::daemon::stats::Stats;
+use crate::daemon::logic::state::OperatorCommand;
+use crate::daemon::threads::stats::Stats;
 use crate::protocol::ctl::{LineFramer, Reply, Request, parse_request};
 use hub::{Hub, HubError};
 use serde_json::{Map, Value as Json, json};
@@ -441,7 +441,7 @@ impl Connection {
     }
 }
 
-fn state_map(s: crate::daemon::state::RunState) -> Map<String, Json> {
+fn state_map(s: crate::daemon::logic::state::RunState) -> Map<String, Json> {
     let mut m = Map::new();
     m.insert("state".into(), json!(s.name()));
     m

@@ -14,7 +14,7 @@
 //! thread does not spin reopening it.
 //!
 //! CiA 402 (`[can] profile = "cia402"`): after each open the drives are
-//! booted and configured ([`super::canopen_boot`]) before the control
+//! booted and configured ([`crate::daemon::threads::canopen_boot`]) before the control
 //! thread gets the transmit port; a failed boot is logged with node,
 //! object and reason, kept in the snapshot, and retried as a failed open.
 //!
@@ -23,12 +23,12 @@
 //! snapshot is republished after every frame and every poll timeout, so its
 //! ages never depend on traffic.
 
-use super::audio::sleep_checking;
-use super::can::{CanIoError, CanRx, CanTx};
-use super::canopen_boot::{BootError, boot_nodes};
-use super::control_loop::LoopStats;
-use super::sensors::{FrameOutcome, SensorHub, SensorSnapshot};
 use crate::clock::Clock;
+use crate::daemon::adapters::can::{CanIoError, CanRx, CanTx};
+use crate::daemon::logic::sensors::{FrameOutcome, SensorHub, SensorSnapshot};
+use crate::daemon::threads::audio::sleep_checking;
+use crate::daemon::threads::canopen_boot::{BootError, boot_nodes};
+use crate::daemon::threads::control_loop::LoopStats;
 use crate::record::tap::{CanEvent, CanTap};
 use crate::rt::{Counter, latest, mailbox};
 use std::sync::atomic::{AtomicBool, Ordering};

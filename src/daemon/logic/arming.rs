@@ -34,9 +34,9 @@
 //! Invariants: no allocation, no clock, no I/O. `may_move` is true only
 //! after a confirmation newer than the last request.
 
-use super::sensors::{SensorSnapshot, Stamped};
-use super::state::Faults;
 use crate::clock::Time;
+use crate::daemon::logic::sensors::{SensorSnapshot, Stamped};
+use crate::daemon::logic::state::Faults;
 use crate::protocol::can::{CanProfile, DriverState, DriverStatus, FrameBatch, Transition};
 use std::time::Duration;
 
