@@ -116,6 +116,9 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
     let mut c = base.clone();
     match which {
         PilotArg::Config | PilotArg::Both => {}
+        // `set_all`, not the presets: the file's other `[pilot]` values
+        // stay (they are what `--pilot improved` documents, and what a
+        // recording's configuration shows).
         PilotArg::Paper => {
             c.pilot.set_all(false);
             // The paper's controller exactly: no governor either.
@@ -129,18 +132,10 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
     c
 }
 
+/// The pilot's label in the reports (text, JSON, plot titles).
 fn pilot_name(c: &Config) -> &'static str {
     let p = &c.pilot;
-    let on = [
-        p.memory.enabled,
-        p.front_back.enabled,
-        p.search.enabled,
-        p.steer.enabled,
-        p.scan.enabled,
-        p.approach.enabled,
-    ];
-    let governor = c.safety.enabled;
-    match (on.iter().all(|&b| !b), on.iter().all(|&b| b), governor) {
+    match (!p.any_enabled(), p.all_enabled(), c.safety.enabled) {
         (true, _, false) => "paper",
         (true, _, true) => "paper+governor",
         (_, true, true) => "improved+governor",

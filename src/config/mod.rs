@@ -160,13 +160,7 @@ mod tests {
             let c = Config::from_toml(text, "t.toml").unwrap();
             let p = &c.pilot;
             assert!(
-                p.memory.enabled
-                    && p.front_back.enabled
-                    && p.search.enabled
-                    && p.steer.enabled
-                    && p.scan.enabled
-                    && p.approach.enabled
-                    && c.safety.enabled,
+                p.all_enabled() && c.safety.enabled,
                 "{text:?} fell back to something less than the shipped pilot: {p:?}"
             );
         }

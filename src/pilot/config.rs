@@ -8,12 +8,23 @@
 //! `--pilot paper`, `config/paper.toml`) switches all of them off, which is
 //! the paper's controller exactly.
 //!
+//! Every improvement is listed once, in [`PilotConfig::SWITCHES`] (its
+//! sub-table's name, its switch, its validation); the presets, the checks
+//! and the CLI's pilot names go through that table. Each improvement's
+//! run-time parameters are built from its own sub-table by a constructor
+//! in its own file (`MemoryParams::new` in `memory.rs`, …, and
+//! [`ApproachConfig::lead_s`] here), which [`super::PilotParams::new`]
+//! only calls.
+//!
 //! Invariants: after [`Validate`] passes every number is finite and in its
 //! documented range, and the real plus virtual infrared sensors fit in
-//! [`crate::controller::MAX_IR_SENSORS`] (checked by [`super::PilotParams`]).
+//! [`MAX_IR_SENSORS`] (checked by [`MemoryConfig::validate_fit`], which
+//! [`super::PilotParams`] calls: it needs `[robot]`).
 
 use crate::config::{Validate, Validator};
-use crate::controller::{IrSensorConfig, SensorSide};
+use crate::controller::{
+    ControllerConfig, IrSensorConfig, MAX_IR_SENSORS, RobotConfig, SensorSide,
+};
 use serde::{Deserialize, Serialize};
 
 /// `[pilot]`: the robot's "brain" around the reference-model controller.
@@ -34,7 +45,44 @@ pub struct PilotConfig {
     pub approach: ApproachConfig,
 }
 
+/// One improvement's switch: the single list of the improvements that the
+/// presets, the checks and the CLI's pilot names go through.
+#[derive(Debug, Clone, Copy)]
+pub struct Switch {
+    /// The sub-table, as in `[pilot.<name>]`.
+    pub name: &'static str,
+    /// Whether the improvement is on.
+    pub enabled: fn(&PilotConfig) -> bool,
+    /// Switches the improvement on or off, keeping its parameters.
+    pub set: fn(&mut PilotConfig, bool),
+    /// The sub-table, to validate.
+    section: fn(&PilotConfig) -> &dyn Validate,
+}
+
+/// The [`Switch`] of the sub-table `field` of [`PilotConfig`] (its name is
+/// the field's, so the TOML key cannot drift from it).
+macro_rules! switch {
+    ($field:ident) => {
+        Switch {
+            name: stringify!($field),
+            enabled: |c| c.$field.enabled,
+            set: |c, on| c.$field.enabled = on,
+            section: |c| &c.$field,
+        }
+    };
+}
+
 impl PilotConfig {
+    /// Every improvement's switch, in the order of the sub-tables.
+    pub const SWITCHES: [Switch; 6] = [
+        switch!(memory),
+        switch!(front_back),
+        switch!(search),
+        switch!(steer),
+        switch!(scan),
+        switch!(approach),
+    ];
+
     /// The paper's controller: every improvement off.
     pub fn paper() -> PilotConfig {
         let mut c = PilotConfig::default();
@@ -44,12 +92,9 @@ impl PilotConfig {
 
     /// Switches every improvement on or off, keeping their parameters.
     pub fn set_all(&mut self, on: bool) {
-        self.memory.enabled = on;
-        self.front_back.enabled = on;
-        self.search.enabled = on;
-        self.steer.enabled = on;
-        self.scan.enabled = on;
-        self.approach.enabled = on;
+        for s in Self::SWITCHES {
+            (s.set)(self, on);
+        }
     }
 
     /// Every improvement on, with the default parameters (the default).
@@ -68,23 +113,20 @@ impl PilotConfig {
 
     /// Whether any improvement is on.
     pub fn any_enabled(&self) -> bool {
-        self.memory.enabled
-            || self.front_back.enabled
-            || self.search.enabled
-            || self.steer.enabled
-            || self.scan.enabled
-            || self.approach.enabled
+        Self::SWITCHES.iter().any(|s| (s.enabled)(self))
+    }
+
+    /// Whether every improvement is on.
+    pub fn all_enabled(&self) -> bool {
+        Self::SWITCHES.iter().all(|s| (s.enabled)(self))
     }
 }
 
 impl Validate for PilotConfig {
     fn validate(&self, v: &mut Validator) {
-        v.section("memory", |v| self.memory.validate(v));
-        v.section("front_back", |v| self.front_back.validate(v));
-        v.section("search", |v| self.search.validate(v));
-        v.section("steer", |v| self.steer.validate(v));
-        v.section("scan", |v| self.scan.validate(v));
-        v.section("approach", |v| self.approach.validate(v));
+        for s in Self::SWITCHES {
+            v.section(s.name, |v| (s.section)(self).validate(v));
+        }
         if self.steer.enabled && !self.memory.enabled {
             v.error("steer.enabled", "gap steering needs pilot.memory.enabled");
         }
@@ -158,6 +200,35 @@ impl Default for MemoryConfig {
                 virtual_sensor(SensorSide::Right, 0.0, 3.0, 0.0, 0.0),
             ],
         }
+    }
+}
+
+impl MemoryConfig {
+    /// The virtual sensors must fit beside `robot`'s real ones in the
+    /// controller's [`MAX_IR_SENSORS`] (when the memory is on).
+    pub fn validate_fit(&self, robot: &RobotConfig, v: &mut Validator) {
+        let real_ir = robot.ir_sensors.len();
+        if self.enabled && real_ir + self.virtual_sensors.len() > MAX_IR_SENSORS {
+            v.error(
+                "memory.virtual_sensors",
+                format!(
+                    "{real_ir} real and {} virtual sensors exceed the {MAX_IR_SENSORS} the controller takes",
+                    self.virtual_sensors.len()
+                ),
+            );
+        }
+    }
+
+    /// `robot` with the virtual sensors appended after the real ones, when
+    /// the memory is on (allocates: off the real-time path).
+    pub fn with_virtual_sensors(&self, robot: &RobotConfig) -> RobotConfig {
+        let mut extended = robot.clone();
+        if self.enabled {
+            extended
+                .ir_sensors
+                .extend(self.virtual_sensors.iter().cloned());
+        }
+        extended
     }
 }
 
@@ -429,6 +500,15 @@ impl Default for ApproachConfig {
     }
 }
 
+impl ApproachConfig {
+    /// The lead τ = (2ζ√(M k_v) − C_v)/k_v of the velocity feedback, s
+    /// (never negative: a model already damped past ζ gets none).
+    pub fn lead_s(&self, robot: &RobotConfig, ctl: &ControllerConfig) -> f64 {
+        let critical = 2.0 * (robot.mass_kg * ctl.k_v).sqrt();
+        ((self.damping_ratio * critical - ctl.c_v) / ctl.k_v).max(0.0)
+    }
+}
+
 impl Validate for ApproachConfig {
     fn validate(&self, v: &mut Validator) {
         v.range("damping_ratio", self.damping_ratio, 0.5, 3.0);
@@ -442,8 +522,7 @@ mod tests {
     #[test]
     fn defaults_are_on_and_valid_paper_switches_everything_off() {
         let d = PilotConfig::default();
-        assert!(d.memory.enabled && d.front_back.enabled && d.search.enabled);
-        assert!(d.steer.enabled && d.scan.enabled && d.approach.enabled);
+        assert!(d.all_enabled());
         let mut v = Validator::default();
         d.validate(&mut v);
         assert!(v.into_errors().is_empty());
@@ -486,6 +565,37 @@ mod tests {
         let e = v.into_errors();
         assert_eq!(e.len(), 1);
         assert_eq!(e[0].key, "steer.enabled");
+    }
+
+    #[test]
+    fn each_switch_is_its_own_sub_tables_enabled() {
+        // The table's names are the TOML keys, and each entry reads and
+        // writes its own sub-table's switch only.
+        for (i, s) in PilotConfig::SWITCHES.iter().enumerate() {
+            let text = format!("[{}]\nenabled = false\n", s.name);
+            let c: PilotConfig = toml::from_str(&text).unwrap();
+            let mut want = PilotConfig::improved();
+            (s.set)(&mut want, false);
+            assert_eq!(c, want, "{}", s.name);
+            for (j, t) in PilotConfig::SWITCHES.iter().enumerate() {
+                assert_eq!((t.enabled)(&c), i != j, "{} read {}", t.name, s.name);
+            }
+        }
+        let names: Vec<_> = PilotConfig::SWITCHES.iter().map(|s| s.name).collect();
+        let table = toml::Value::try_from(PilotConfig::default()).unwrap();
+        let keys: Vec<_> = table
+            .as_table()
+            .unwrap()
+            .iter()
+            .filter(|(_, v)| v.get("enabled").is_some())
+            .map(|(k, _)| k.as_str())
+            .collect();
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        assert_eq!(
+            keys, sorted,
+            "every sub-table with a switch is in the table"
+        );
     }
 
     #[test]

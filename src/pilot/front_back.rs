@@ -35,6 +35,7 @@
 //! Invariants: no allocation; every output bearing is finite for a finite
 //! input and within (−π, π].
 
+use super::FrontBackConfig;
 use crate::controller::SoundInput;
 
 /// Where the source is believed to be.
@@ -69,6 +70,24 @@ pub struct FrontBackParams {
     pub turn_before_approach: bool,
     /// The controller's freshness limit, s.
     pub max_age_s: f64,
+}
+
+impl FrontBackParams {
+    /// The run-time form of `[pilot.front_back]` (validated), with the
+    /// controller's freshness limit `max_age_s`.
+    pub fn new(fb: &FrontBackConfig, max_age_s: f64) -> FrontBackParams {
+        FrontBackParams {
+            window_s: fb.window_s,
+            lag_s: fb.lag_s,
+            decide_slope: fb.decide_slope,
+            min_excitation: fb.min_excitation,
+            crossover_rad: fb.crossover_deg.to_radians(),
+            default_range_m: fb.default_range_m,
+            probe_rad: fb.probe_deg.to_radians(),
+            turn_before_approach: fb.turn_before_approach,
+            max_age_s,
+        }
+    }
 }
 
 /// The disambiguation state.

@@ -27,8 +27,9 @@
 //! Invariants: no allocation; at most [`MAX_POINTS`] points; every replayed
 //! distance is finite and within the sensor's range.
 
+use super::MemoryConfig;
 use super::odometry::OdomPose;
-use crate::controller::{MAX_IR_SENSORS, SensorPose};
+use crate::controller::{MAX_IR_SENSORS, RobotConfig, SensorPose};
 
 /// Points the memory holds at most.
 pub const MAX_POINTS: usize = 256;
@@ -50,6 +51,22 @@ pub struct MemoryParams {
     pub min_range_m: f64,
     /// Sensor range, m.
     pub max_range_m: f64,
+}
+
+impl MemoryParams {
+    /// The run-time form of `[pilot.memory]` (validated) for the sensors of
+    /// `robot`.
+    pub fn new(m: &MemoryConfig, robot: &RobotConfig) -> MemoryParams {
+        MemoryParams {
+            duration_s: m.duration_s,
+            min_spacing_m: m.min_spacing_m,
+            forget_distance_m: m.forget_distance_m,
+            record_max_m: m.record_max_m,
+            cone_tan: m.cone_half_width_deg.to_radians().tan(),
+            min_range_m: robot.ir_min_range_m,
+            max_range_m: robot.ir_max_range_m,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -35,6 +35,14 @@
 //! With every switch off the pilot is the bare controller, bit for bit (no
 //! virtual sensors, inputs passed through; tested).
 //!
+//! Parameters: each improvement owns its configuration. Its sub-table
+//! (config.rs) validates itself, and its run-time form is built by a
+//! constructor beside the algorithm that reads it ([`MemoryParams::new`],
+//! [`FrontBackParams::new`], [`SearchParams::new`], [`SteerParams::new`],
+//! [`ScanParams::new`], [`ApproachConfig::lead_s`]), each taking exactly
+//! the other sections' values it needs; [`PilotParams::new`] validates,
+//! then only calls them.
+//!
 //! Invariants: pure (no I/O, no clock); [`Pilot::step`] does not allocate;
 //! parameters are a `Copy` value ([`PilotParams`]) built off the real-time
 //! path and applied at a step boundary ([`Pilot::set_params`]).
@@ -156,28 +164,16 @@ impl PilotParams {
         pilot: &PilotConfig,
     ) -> Result<PilotParams, PilotError> {
         let mut v = Validator::default();
-        v.section("pilot", |v| pilot.validate(v));
-        let real_ir = robot.ir_sensors.len();
         let m = &pilot.memory;
-        if m.enabled && real_ir + m.virtual_sensors.len() > MAX_IR_SENSORS {
-            v.error(
-                "pilot.memory.virtual_sensors",
-                format!(
-                    "{real_ir} real and {} virtual sensors exceed the {MAX_IR_SENSORS} the controller takes",
-                    m.virtual_sensors.len()
-                ),
-            );
-        }
+        v.section("pilot", |v| {
+            pilot.validate(v);
+            m.validate_fit(robot, v);
+        });
         let errors = v.into_errors();
         if !errors.is_empty() {
             return Err(PilotError::Config(errors));
         }
-        let mut extended = robot.clone();
-        if m.enabled {
-            extended
-                .ir_sensors
-                .extend(m.virtual_sensors.iter().cloned());
-        }
+        let extended = m.with_virtual_sensors(robot);
         let controller = Params::new(&extended, ctl)?;
         let mut sensor_poses = [SensorPose {
             x_m: 0.0,
@@ -189,79 +185,28 @@ impl PilotParams {
                 *slot = p;
             }
         }
-        let memory_params = MemoryParams {
-            duration_s: m.duration_s,
-            min_spacing_m: m.min_spacing_m,
-            forget_distance_m: m.forget_distance_m,
-            record_max_m: m.record_max_m,
-            cone_tan: m.cone_half_width_deg.to_radians().tan(),
-            min_range_m: robot.ir_min_range_m,
-            max_range_m: robot.ir_max_range_m,
-        };
+        let memory = MemoryParams::new(m, robot);
         let max_age_s = ctl.sound_max_age_s;
         let fb = &pilot.front_back;
         let s = &pilot.search;
         let st = &pilot.steer;
         let sc = &pilot.scan;
+        let ap = &pilot.approach;
         Ok(PilotParams {
             controller,
-            real_ir,
+            real_ir: robot.ir_sensors.len(),
             sensor_poses,
-            memory: m.enabled.then_some(memory_params),
-            memory_record: m.enabled.then_some(memory_params),
-            memory_configured: memory_params,
-            approach_lead_s: pilot.approach.enabled.then(|| {
-                let critical = 2.0 * (robot.mass_kg * ctl.k_v).sqrt();
-                ((pilot.approach.damping_ratio * critical - ctl.c_v) / ctl.k_v).max(0.0)
-            }),
+            memory: m.enabled.then_some(memory),
+            memory_record: m.enabled.then_some(memory),
+            memory_configured: memory,
+            memory_to_real: m.apply_to_real,
+            front_back: fb.enabled.then(|| FrontBackParams::new(fb, max_age_s)),
+            search: s.enabled.then(|| SearchParams::new(s, max_age_s)),
+            steer: (st.enabled && m.enabled).then(|| SteerParams::new(st, robot)),
+            scan: sc.enabled.then(|| ScanParams::new(sc)),
+            approach_lead_s: ap.enabled.then(|| ap.lead_s(robot, ctl)),
             safety: None,
             map: None,
-            memory_to_real: m.apply_to_real,
-            front_back: fb.enabled.then(|| FrontBackParams {
-                window_s: fb.window_s,
-                lag_s: fb.lag_s,
-                decide_slope: fb.decide_slope,
-                min_excitation: fb.min_excitation,
-                crossover_rad: fb.crossover_deg.to_radians(),
-                default_range_m: fb.default_range_m,
-                probe_rad: fb.probe_deg.to_radians(),
-                turn_before_approach: fb.turn_before_approach,
-                max_age_s,
-            }),
-            search: s.enabled.then(|| SearchParams {
-                lost_after_s: s.lost_after_s,
-                turn_bearing_rad: s.turn_bearing_deg.to_radians(),
-                turn_rad: s.turn_deg.to_radians(),
-                wander_s: s.wander_s,
-                wander_push_m: s.wander_push_m,
-                max_age_s,
-            }),
-            steer: (st.enabled && m.enabled).then(|| SteerParams {
-                body_radius_m: robot.body_radius_m,
-                radius_m: robot.body_radius_m + st.margin_m,
-                lookahead_m: st.lookahead_m,
-                open_min_m: st.open_min_m,
-                gap_pref_m: st.gap_pref_m,
-                free_weight: st.free_weight,
-                gap_weight: st.gap_weight,
-                sectors: ((360.0 / st.sector_deg).round() as usize).min(steer::MAX_SECTORS),
-                heading_weight: st.heading_weight,
-                side_weight: st.side_weight,
-                goal_fraction: st.goal_fraction,
-                slow_gain: st.slow_gain,
-                stop_m: st.stop_m,
-                max_err_m: st.max_err_m,
-                period_s: st.period_s,
-                final_approach_m: st.final_approach_m,
-            }),
-            scan: sc.enabled.then(|| ScanParams {
-                amplitude_rad: sc.amplitude_deg.to_radians(),
-                period_s: sc.period_s,
-                full_err_m: sc.full_err_m,
-                off_err_m: sc.off_err_m,
-                look_s: sc.look_s,
-                look_rad: sc.look_deg.to_radians(),
-            }),
         })
     }
 

@@ -25,6 +25,8 @@
 //! Invariants: no allocation; the offset is finite and within ±A (±look_deg
 //! while looking round).
 
+use super::ScanConfig;
+
 /// Run-time parameters (angles in radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScanParams {
@@ -40,6 +42,20 @@ pub struct ScanParams {
     pub look_s: f64,
     /// Amplitude of the look round, rad.
     pub look_rad: f64,
+}
+
+impl ScanParams {
+    /// The run-time form of `[pilot.scan]` (validated).
+    pub fn new(sc: &ScanConfig) -> ScanParams {
+        ScanParams {
+            amplitude_rad: sc.amplitude_deg.to_radians(),
+            period_s: sc.period_s,
+            full_err_m: sc.full_err_m,
+            off_err_m: sc.off_err_m,
+            look_s: sc.look_s,
+            look_rad: sc.look_deg.to_radians(),
+        }
+    }
 }
 
 /// The weave's phase.

@@ -22,6 +22,7 @@
 //!
 //! Invariants: no allocation; synthetic inputs are finite and valid.
 
+use super::SearchConfig;
 use crate::controller::SoundInput;
 
 /// What the search is doing.
@@ -52,6 +53,21 @@ pub struct SearchParams {
     pub wander_push_m: f64,
     /// The controller's freshness limit, s.
     pub max_age_s: f64,
+}
+
+impl SearchParams {
+    /// The run-time form of `[pilot.search]` (validated), with the
+    /// controller's freshness limit `max_age_s`.
+    pub fn new(s: &SearchConfig, max_age_s: f64) -> SearchParams {
+        SearchParams {
+            lost_after_s: s.lost_after_s,
+            turn_bearing_rad: s.turn_bearing_deg.to_radians(),
+            turn_rad: s.turn_deg.to_radians(),
+            wander_s: s.wander_s,
+            wander_push_m: s.wander_push_m,
+            max_age_s,
+        }
+    }
 }
 
 /// The search state.

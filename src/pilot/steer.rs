@@ -56,50 +56,85 @@
 //!    going while it turns: below `stop_m` it is negative and the model
 //!    brakes instead of coasting into an obstacle it is turning away from.
 //!
+//! Parameters: [`SteerParams`] is [`SteerConfig`] in run-time form plus
+//! what is derived from it and the robot (the inflated radius, the sector
+//! count). The fields it copies unchanged are documented once, on the
+//! configuration, which the operator reads; the run-time struct stays a
+//! flat `Copy` value, so the planner reads `p.lookahead_m` and not a nested
+//! configuration.
+//!
 //! Invariants: no allocation (fixed sector array); outputs finite.
 
+use super::SteerConfig;
 use super::odometry::OdomPose;
+use crate::controller::RobotConfig;
 use std::f64::consts::{PI, TAU};
 
 /// Most candidate directions.
 pub const MAX_SECTORS: usize = 144;
 
-/// Run-time parameters (angles in radians).
+/// Run-time parameters: `[pilot.steer]` with the robot's body. The fields
+/// copied unchanged from [`SteerConfig`] are documented there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SteerParams {
-    /// The body's radius, m.
+    /// The body's radius (`[robot] body_radius_m`), m.
     pub body_radius_m: f64,
-    /// Body radius plus margin: the hard clearance, m.
+    /// Body radius plus [`SteerConfig::margin_m`]: the hard clearance, m.
     pub radius_m: f64,
-    /// Free distance that counts as fully open, m.
+    /// [`SteerConfig::lookahead_m`], m.
     pub lookahead_m: f64,
-    /// A direction with less free distance than this is not taken, m.
+    /// [`SteerConfig::open_min_m`], m.
     pub open_min_m: f64,
-    /// Side gap (beyond the body) that costs nothing, m.
+    /// [`SteerConfig::gap_pref_m`], m.
     pub gap_pref_m: f64,
-    /// Candidate directions.
+    /// Candidate directions: a full turn in steps of
+    /// [`SteerConfig::sector_deg`], at most [`MAX_SECTORS`].
     pub sectors: usize,
-    /// Cost per rad of turning away from the current heading.
+    /// [`SteerConfig::heading_weight`].
     pub heading_weight: f64,
-    /// Cost of a free distance short of the need (full cost at zero), rad.
+    /// [`SteerConfig::free_weight`], rad.
     pub free_weight: f64,
-    /// Cost of a side gap short of `gap_pref_m` (full cost at zero), rad.
+    /// [`SteerConfig::gap_weight`], rad.
     pub gap_weight: f64,
-    /// Cost of changing the side of the pass while blocked, rad.
+    /// [`SteerConfig::side_weight`], rad.
     pub side_weight: f64,
-    /// Needed free distance near the goal, as a fraction of `r_d − r_s`.
+    /// [`SteerConfig::goal_fraction`].
     pub goal_fraction: f64,
-    /// Approach error per metre of free distance.
+    /// [`SteerConfig::slow_gain`].
     pub slow_gain: f64,
-    /// Free distance at which the approach error is zero, m.
+    /// [`SteerConfig::stop_m`], m.
     pub stop_m: f64,
-    /// Largest approach error handed on, m (with Table I's k_v = C_v it is
-    /// the model's steady speed in m/s).
+    /// [`SteerConfig::max_err_m`], m.
     pub max_err_m: f64,
-    /// Re-plan period, s.
+    /// [`SteerConfig::period_s`], s.
     pub period_s: f64,
-    /// Within this of r_s the steering stands aside (final approach), m.
+    /// [`SteerConfig::final_approach_m`], m.
     pub final_approach_m: f64,
+}
+
+impl SteerParams {
+    /// The run-time form of `[pilot.steer]` (validated) for the body of
+    /// `robot`.
+    pub fn new(st: &SteerConfig, robot: &RobotConfig) -> SteerParams {
+        SteerParams {
+            body_radius_m: robot.body_radius_m,
+            radius_m: robot.body_radius_m + st.margin_m,
+            lookahead_m: st.lookahead_m,
+            open_min_m: st.open_min_m,
+            gap_pref_m: st.gap_pref_m,
+            free_weight: st.free_weight,
+            gap_weight: st.gap_weight,
+            sectors: ((360.0 / st.sector_deg).round() as usize).min(MAX_SECTORS),
+            heading_weight: st.heading_weight,
+            side_weight: st.side_weight,
+            goal_fraction: st.goal_fraction,
+            slow_gain: st.slow_gain,
+            stop_m: st.stop_m,
+            max_err_m: st.max_err_m,
+            period_s: st.period_s,
+            final_approach_m: st.final_approach_m,
+        }
+    }
 }
 
 /// The steering state.
