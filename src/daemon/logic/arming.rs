@@ -121,7 +121,7 @@ impl ArmGate {
             Phase::Armed { .. } => true,
             Phase::Failed => false,
             Phase::Idle => {
-                push(out, profile.encode_transition(Transition::Arm));
+                out.append(&profile.encode_transition(Transition::Arm));
                 self.phase = Phase::Arming {
                     since: now,
                     attempts: 1,
@@ -143,7 +143,7 @@ impl ArmGate {
                 if attempts >= ARM_ATTEMPTS {
                     self.phase = Phase::Failed;
                 } else {
-                    push(out, profile.encode_transition(Transition::RetryArm));
+                    out.append(&profile.encode_transition(Transition::RetryArm));
                     self.phase = Phase::Arming {
                         since: now,
                         attempts: attempts + 1,
@@ -159,7 +159,7 @@ impl ArmGate {
     /// core's own disarm transition does that).
     pub fn release(&mut self, profile: &CanProfile, out: &mut FrameBatch) {
         if matches!(self.phase, Phase::Arming { .. } | Phase::Failed) {
-            push(out, profile.encode_transition(Transition::Disarm));
+            out.append(&profile.encode_transition(Transition::Disarm));
         }
         self.phase = Phase::Idle;
     }
@@ -185,7 +185,7 @@ impl ArmGate {
             if in_estop && !frames.is_empty() {
                 self.cleared_in_estop = true;
             }
-            push(out, frames);
+            out.append(&frames);
         }
     }
 
@@ -199,12 +199,6 @@ impl ArmGate {
     /// The estop is over (any state but `EStop`).
     pub fn estop_over(&mut self) {
         self.cleared_in_estop = false;
-    }
-}
-
-fn push(out: &mut FrameBatch, frames: FrameBatch) {
-    for f in frames.as_slice() {
-        out.push(*f);
     }
 }
 

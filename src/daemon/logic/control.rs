@@ -432,6 +432,45 @@ impl ControlCore {
         }
     }
 
+    /// Encodes this tick's setpoint `(mode, left, right)`, with the explicit
+    /// arm and disarm commands a profile needs on the edges, and returns
+    /// what went on the wire: a setpoint the wire cannot carry is a fault,
+    /// and zero goes out instead.
+    fn encode(
+        &mut self,
+        (mode, left, right): (WireMode, f64, f64),
+        active: &mut Faults,
+        frames: &mut FrameBatch,
+    ) -> (WireMode, f64, f64) {
+        if mode == WireMode::Velocity
+            && self.mode_sent != WireMode::Velocity
+            && !self.profile.confirms_arming()
+        {
+            frames.append(&self.profile.encode_transition(Transition::Arm));
+        }
+        let sent = match self.profile.encode_setpoint(left, right, mode) {
+            Ok(batch) => {
+                frames.append(&batch);
+                (mode, left, right)
+            }
+            Err(_) => {
+                // Not representable on the wire: a fault, and zero instead.
+                self.fault(Faults::NON_FINITE, active);
+                let zero = self
+                    .profile
+                    .encode_setpoint(0.0, 0.0, WireMode::Disarmed)
+                    .unwrap_or_default();
+                frames.append(&zero);
+                (WireMode::Disarmed, 0.0, 0.0)
+            }
+        };
+        if self.mode_sent == WireMode::Velocity && sent.0 != WireMode::Velocity {
+            frames.append(&self.profile.encode_transition(Transition::Disarm));
+        }
+        self.mode_sent = sent.0;
+        sent
+    }
+
     /// A cause found during this tick: active now, reported to the machine,
     /// and the pilot zeroed.
     fn fault(&mut self, cause: Faults, active: &mut Faults) {
@@ -516,44 +555,7 @@ impl ControlCore {
             _ => (WireMode::Disarmed, 0.0, 0.0),
         };
 
-        if mode == WireMode::Velocity
-            && self.mode_sent != WireMode::Velocity
-            && !self.profile.confirms_arming()
-        {
-            for f in self.profile.encode_transition(Transition::Arm).as_slice() {
-                frames.push(*f);
-            }
-        }
-        let (mode, left, right) = match self.profile.encode_setpoint(left, right, mode) {
-            Ok(batch) => {
-                for f in batch.as_slice() {
-                    frames.push(*f);
-                }
-                (mode, left, right)
-            }
-            Err(_) => {
-                // Not representable on the wire: a fault, and zero instead.
-                self.fault(Faults::NON_FINITE, &mut active);
-                let zero = self
-                    .profile
-                    .encode_setpoint(0.0, 0.0, WireMode::Disarmed)
-                    .unwrap_or_default();
-                for f in zero.as_slice() {
-                    frames.push(*f);
-                }
-                (WireMode::Disarmed, 0.0, 0.0)
-            }
-        };
-        if self.mode_sent == WireMode::Velocity && mode != WireMode::Velocity {
-            for f in self
-                .profile
-                .encode_transition(Transition::Disarm)
-                .as_slice()
-            {
-                frames.push(*f);
-            }
-        }
-        self.mode_sent = mode;
+        let (mode, left, right) = self.encode((mode, left, right), &mut active, &mut frames);
 
         let measured = |i: usize| s.encoders[i].map(|e| e.value.velocity_radps);
         let status = ControlStatus {

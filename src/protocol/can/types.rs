@@ -340,6 +340,14 @@ impl FrameBatch {
         }
     }
 
+    /// Appends every frame of `other` (the same capacity rule as
+    /// [`Self::push`]).
+    pub(crate) fn append(&mut self, other: &FrameBatch) {
+        for f in other.as_slice() {
+            self.push(*f);
+        }
+    }
+
     /// The frames.
     pub fn as_slice(&self) -> &[Frame] {
         &self.frames[..self.len]
