@@ -87,6 +87,23 @@ pub struct Series<'a> {
     pub color: usize,
 }
 
+impl<'a> Series<'a> {
+    /// A series of `points` drawn in `style` and palette `color`.
+    pub const fn new(
+        label: &'a str,
+        points: &'a [(f64, f64)],
+        style: Style,
+        color: usize,
+    ) -> Series<'a> {
+        Series {
+            label,
+            points,
+            style,
+            color,
+        }
+    }
+}
+
 /// Where the legend goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Legend {

@@ -160,24 +160,9 @@ fn plot_poles(path: &Path, r: &SweepReport) -> anyhow::Result<()> {
         .filter(|(re, im)| *re > -0.02 && im.abs() < 0.05)
         .collect();
     let axis = [(0.0, -1e3), (0.0, 1e3)];
-    let axis_series = Series {
-        label: "",
-        points: &axis,
-        style: Style::Line(1),
-        color: 7,
-    };
-    let series = |c: &'static str, pts| Series {
-        label: c,
-        points: pts,
-        style: Style::Dots(2),
-        color: 0,
-    };
-    let fixed_series = Series {
-        label: "uncontrolled (fixed) modes",
-        points: &fixed,
-        style: Style::Crosses(5),
-        color: 1,
-    };
+    let axis_series = Series::new("", &axis, Style::Line(1), 7);
+    let series = |c: &'static str, pts| Series::new(c, pts, Style::Dots(2), 0);
+    let fixed_series = Series::new("uncontrolled (fixed) modes", &fixed, Style::Crosses(5), 1);
     let title = match r.model {
         SweepModel::Eq28 => "Poles of eq. 28 over the Fig. 7 sweep",
         SweepModel::Exact => "Poles of the exact closed-loop Jacobian",

@@ -1,23 +1,19 @@
 //! `phonotaxis run --sim`: the daemon on the built-in simulator.
 //!
 //! The daemon's real threads, control socket and safety logic run
-//! unchanged; only the backend differs: its CAN ports are an in-memory bus
-//! and its audio source an in-memory link, both ending at a simulated robot
-//! ([`HardwareNode`]) that a thread steps in real time. Progress (the
-//! truth of the simulated world next to the daemon's state) goes to stderr
-//! once a second.
+//! unchanged on the backend of [`in_process`] (an in-memory bus and audio
+//! link to a simulated robot stepped in real time). This file only loads
+//! the scenario and formats: progress (the truth of the simulated world
+//! next to the daemon's state) goes to stderr once a second, then the
+//! world's verdict.
 
 use super::run::Args;
-use crate::clock::Clock;
-use crate::daemon::adapters::can::{CanIoError, CanRx, CanTx, MemoryBus};
-use crate::daemon::run::{Backend, RunOptions, run as run_daemon};
-use crate::daemon::threads::audio::AudioSource;
+use crate::daemon::run::{RunOptions, run as run_daemon};
 use crate::daemon::threads::socket::hub::Hub;
 use crate::protocol::can::DriverState;
 use crate::sim::{LoopParams, Outcome, WorldEnd, scenario::Scenario};
-use crate::simnode::audio_link;
+use crate::simnode::in_process;
 use crate::simnode::node::{HardwareNode, NodeStatus};
-use crate::simnode::realtime::{self, NodeControl, Ports};
 use anyhow::Context as _;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -107,102 +103,43 @@ pub fn run(
     // would do with this speaker, unless the config has one.
     let hw = node.hardware();
     opts.config.localizer = hw.calibrated(&opts.config.localizer, &lp);
-    let cfg = opts.config.clone();
-    let clock: Arc<dyn Clock> = Arc::clone(&opts.clock);
 
-    let (to_node, from_daemon) = MemoryBus::link(4096, Duration::from_millis(20));
-    let (to_daemon, daemon_rx) = MemoryBus::link_waking(4096, Duration::from_millis(20));
-    let period = cfg.audio.period_frames as usize;
-    let rate = cfg.audio.rate_hz;
-    let (mut feed, source) = audio_link::link(rate as usize / 2, period, rate);
-    let can_ports = Mutex::new(Some((
-        Box::new(daemon_rx) as Box<dyn CanRx>,
-        Box::new(to_node) as Box<dyn CanTx>,
-    )));
-    let audio_port = Mutex::new(Some(Box::new(source) as Box<dyn AudioSource>));
-    let backend = Backend {
-        open_can: Box::new(move || {
-            can_ports
-                .lock()
-                .ok()
-                .and_then(|mut g| g.take())
-                .ok_or(CanIoError::Closed)
-        }),
-        open_audio: Box::new(move || {
-            audio_port
-                .lock()
-                .ok()
-                .and_then(|mut g| g.take())
-                .ok_or_else(|| crate::daemon::threads::audio::AudioError::Open {
-                    device: "sim".to_owned(),
-                    what: "reopen of the simulated microphones",
-                    errno: libc::ENODEV,
-                })
-        }),
-        emergency_tx: None,
-    };
-
-    let control = Arc::new(NodeControl::default());
     let hub: Arc<OnceLock<Arc<Hub>>> = Arc::new(OnceLock::new());
     let verdict: Arc<Mutex<Option<Outcome>>> = Arc::new(Mutex::new(None));
     let exit_on_arrival = args.exit_on_arrival;
-    let node_thread = {
-        let control = Arc::clone(&control);
-        let hub = Arc::clone(&hub);
-        let verdict = Arc::clone(&verdict);
-        let shutdown = Arc::clone(shutdown);
-        let clock = Arc::clone(&clock);
-        let can = cfg.can.clone();
-        let mut node = node;
-        std::thread::Builder::new()
-            .name("sim-robot".into())
-            .stack_size(crate::daemon::run::THREAD_STACK_BYTES)
-            .spawn(move || {
-                let mut to_daemon = to_daemon;
-                let mut audio = |b: &[f32], t| feed.push(b, t);
-                let ports = Ports {
-                    from_daemon,
-                    to_daemon: &mut to_daemon,
-                    audio: &mut audio,
-                };
-                let mut reported = false;
-                realtime::run(
-                    &mut node,
-                    clock.as_ref(),
-                    ports,
-                    &control,
-                    &can,
-                    Duration::from_secs(1),
-                    |s| {
-                        eprintln!("{}", progress(s, hub.get()));
-                        if let (Some(end), false) = (s.end, reported) {
-                            reported = true;
-                            eprintln!("{}", verdict_line(&end));
-                            if let Ok(mut v) = verdict.lock() {
-                                *v = Some(end.outcome);
-                            }
-                            if exit_on_arrival {
-                                shutdown.store(true, Ordering::Relaxed);
-                            }
-                        }
-                    },
-                );
-            })
-            .context("spawn the simulated robot")?
+    let on_status = {
+        let (hub, verdict, shutdown) =
+            (Arc::clone(&hub), Arc::clone(&verdict), Arc::clone(shutdown));
+        let mut reported = false;
+        move |s: &NodeStatus| {
+            eprintln!("{}", progress(s, hub.get()));
+            if let (Some(end), false) = (s.end, reported) {
+                reported = true;
+                eprintln!("{}", verdict_line(&end));
+                if let Ok(mut v) = verdict.lock() {
+                    *v = Some(end.outcome);
+                }
+                if exit_on_arrival {
+                    shutdown.store(true, Ordering::Relaxed);
+                }
+            }
+        }
     };
+    let clock = Arc::clone(&opts.clock);
+    let (backend, robot) =
+        in_process::start(node, &opts.config, clock, Duration::from_secs(1), on_status)?;
     tracing::info!(
         scenario = %args.scenario,
         seed = args.seed,
-        socket = %cfg.socket.path,
+        socket = %opts.config.socket.path,
         "starting on the simulator; try: phonotaxis ctl --socket {} start",
-        cfg.socket.path
+        opts.config.socket.path
     );
     let hub_slot = Arc::clone(&hub);
     let result = run_daemon(&opts, backend, shutdown, move |h, _| {
         let _ = hub_slot.set(Arc::clone(h));
     });
-    control.stop.store(true, Ordering::Relaxed);
-    let _ = node_thread.join();
+    robot.stop();
     result?;
     let outcome = verdict.lock().ok().and_then(|v| *v);
     Ok(exit_code(exit_on_arrival, outcome))

@@ -1,27 +1,18 @@
 //! `phonotaxis sim-node`: the robot's hardware side in real time on real
-//! interfaces — the motor drivers and the infrared node on a CAN interface
-//! (vcan0), the microphones on an ALSA playback device (the snd-aloop
-//! Loopback's playback side), around the simulator's world.
+//! interfaces (the motor drivers and the infrared node on vcan0, the
+//! microphones on an ALSA playback device), around the simulator's world.
 //!
-//! Threads: the node loop ([`realtime::run`], 1 kHz absolute deadlines), a
-//! CAN receive thread feeding it through a lock-free queue, an ALSA
-//! playback thread fed through the in-memory audio link (its blocking
-//! writes never stall the node), and this thread reading commands from
+//! The threads are [`on_interfaces`]'s; this thread reads commands from
 //! stdin: `mute-ir`, `unmute-ir`, `mute-audio`, `unmute-audio`,
 //! `mute-drivers`, `unmute-drivers`, `garbage N`, `quit` (`--mute-drivers`
 //! starts muted). Status goes to stdout as one JSON object per line.
 
 use crate::clock::{Clock, MonotonicClock};
 use crate::config::Config;
-use crate::daemon::adapters::can::{CanRx, MemoryBus};
-use crate::daemon::adapters::can_socket;
-use crate::daemon::threads::audio::{AudioBlock, AudioError, AudioSource};
-use crate::protocol::can::DeviceCodec;
 use crate::sim::{LoopParams, scenario::Scenario};
-use crate::simnode::alsa_play::AlsaPlayback;
-use crate::simnode::audio_link;
 use crate::simnode::node::{HardwareNode, NodeStatus};
-use crate::simnode::realtime::{self, NodeControl, Ports};
+use crate::simnode::on_interfaces;
+use crate::simnode::realtime::NodeControl;
 use anyhow::Context as _;
 use std::io::{BufRead as _, Write as _};
 use std::path::PathBuf;
@@ -129,7 +120,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         ..sc
     };
     let lp = LoopParams::default();
-    let mut node = HardwareNode::new(&config, &sc, &lp).context("simulated robot")?;
+    let node = HardwareNode::new(&config, &sc, &lp).context("simulated robot")?;
     if args.print_calibration {
         let hw = node.hardware();
         let c = hw.calibrated(&config.localizer, &lp);
@@ -140,97 +131,27 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--status-every-s must be a positive number of seconds");
     }
     let iface = config.can.interface.clone();
-    let dev = DeviceCodec::from_config(&config.can)?;
-    let filters: Vec<(u32, u32)> = dev
-        .receive_filters()
-        .as_slice()
-        .iter()
-        .map(|f| (f.id, f.mask))
-        .collect();
-    let mut rx = can_socket::open_rx(&iface, &filters, Duration::from_millis(50))
-        .with_context(|| format!("CAN interface {iface}"))?;
-    let mut tx = can_socket::open_tx(&iface).with_context(|| format!("CAN interface {iface}"))?;
-    let a = &config.audio;
-    let mut playback = AlsaPlayback::open(
-        &args.audio,
-        a.format,
-        a.rate_hz,
-        a.period_frames,
-        a.buffer_frames,
-    )
-    .with_context(|| format!("ALSA playback device {}", args.audio))?;
-
     let clock: Arc<dyn Clock> = Arc::new(MonotonicClock);
     let control = Arc::new(NodeControl::default());
     control
         .mute_drivers
         .store(args.mute_drivers, Ordering::Relaxed);
-    let (mut to_node, from_daemon) = MemoryBus::link(4096, Duration::from_millis(20));
-    let period = a.period_frames as usize;
-    let (mut feed, mut source) = audio_link::link(a.rate_hz as usize / 2, period, a.rate_hz);
-
-    let can_thread = {
-        let (control, clock) = (Arc::clone(&control), Arc::clone(&clock));
-        std::thread::Builder::new()
-            .name("node-can-rx".into())
-            .spawn(move || {
-                use crate::daemon::adapters::can::CanTx as _;
-                while !control.stop.load(Ordering::Relaxed) {
-                    match rx.recv(clock.as_ref()) {
-                        Ok(Some((f, _))) => {
-                            let _ = to_node.send(&f);
-                        }
-                        Ok(None) => {}
-                        // A bus error frame or a vanished interface: keep going.
-                        Err(_) => std::thread::sleep(Duration::from_millis(10)),
-                    }
-                }
-            })?
-    };
-    let play_thread = {
-        let (control, clock) = (Arc::clone(&control), Arc::clone(&clock));
-        std::thread::Builder::new()
-            .name("node-playback".into())
-            .spawn(move || {
-                while !control.stop.load(Ordering::Relaxed) {
-                    match source.read(clock.as_ref()) {
-                        Ok((AudioBlock::F32(b), _)) => {
-                            let _ = playback.write(b);
-                        }
-                        Ok(_) | Err(AudioError::Again | AudioError::Overrun) => {}
-                        Err(_) => return,
-                    }
-                }
-            })?
-    };
-    let node_thread = {
-        let (control, clock) = (Arc::clone(&control), Arc::clone(&clock));
-        let can = config.can.clone();
-        let every = Duration::from_secs_f64(args.status_every_s);
-        std::thread::Builder::new()
-            .name("node".into())
-            .spawn(move || {
-                let mut audio = |b: &[f32], t| feed.push(b, t);
-                realtime::run(
-                    &mut node,
-                    clock.as_ref(),
-                    Ports {
-                        from_daemon,
-                        to_daemon: &mut tx,
-                        audio: &mut audio,
-                    },
-                    &control,
-                    &can,
-                    every,
-                    |s| {
-                        let line = status_json(s, &control).to_string();
-                        let mut out = std::io::stdout().lock();
-                        let _ = writeln!(out, "{line}");
-                        let _ = out.flush();
-                    },
-                );
-            })?
-    };
+    let every = Duration::from_secs_f64(args.status_every_s);
+    let status_control = Arc::clone(&control);
+    let threads = on_interfaces::start(
+        node,
+        &config,
+        &args.audio,
+        &control,
+        &clock,
+        every,
+        move |s| {
+            let line = status_json(s, &status_control).to_string();
+            let mut out = std::io::stdout().lock();
+            let _ = writeln!(out, "{line}");
+            let _ = out.flush();
+        },
+    )?;
     eprintln!(
         "sim-node: {} on {iface}, microphones on {}",
         args.scenario, args.audio
@@ -243,10 +164,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             Err(e) => eprintln!("sim-node: {e}"),
         }
     }
-    control.stop.store(true, Ordering::Relaxed);
-    let _ = node_thread.join();
-    let _ = can_thread.join();
-    let _ = play_thread.join();
+    threads.stop();
     Ok(ExitCode::SUCCESS)
 }
 

@@ -54,6 +54,7 @@ pub mod odometry;
 pub mod scan;
 pub mod search;
 pub mod source_track;
+mod stages;
 pub mod steer;
 
 pub use config::{
@@ -478,147 +479,22 @@ impl Pilot {
             self.status.sound_used = ci.sound;
             return out;
         }
-        let state = self.controller.state();
-        self.odometry.update(
-            inputs.wheel_angles_rad,
-            (state.v_mps, state.yaw_rate_radps),
-            dt_s,
-            p.controller.wheel_radius_m,
-            p.controller.half_track_m,
-        );
-        let pose = self.odometry.pose();
-        self.status.nearest_virtual_m = None;
-        if let Some(mp) = &p.memory {
-            self.remember(&mut ci, &pose, mp, dt_s);
-        } else if let Some(mp) = &p.memory_record {
-            self.record(&ci, &pose, mp, dt_s);
+        let pose = self.sense(&p, inputs, &mut ci, dt_s);
+        self.hear(&p, &mut ci.sound, dt_s);
+        let (weave, looking) = self.look_and_weave(&p, &mut ci.sound, dt_s);
+        // The range and bearing shapers below act only on a fresh sound
+        // that is neither a look round nor a search turn.
+        if self.may_shape(&p, &ci.sound, looking) {
+            self.approach(&p, &mut ci.sound);
         }
-        if let Some(mp) = &p.map {
-            let n = p.real_ir;
-            self.map.update(
-                mp,
-                &pose,
-                &inputs.ir[..n],
-                &inputs.ir_age_s[..n],
-                &p.sensor_poses[..n],
-                dt_s,
-            );
+        if self.may_shape(&p, &ci.sound, looking) {
+            self.navigate(&p, &mut ci.sound, &pose, dt_s);
         }
-        let r_s = p.controller.ctl.r_s_m;
-        if let Some(fp) = &p.front_back {
-            self.front_back.update(
-                &inputs.sound,
-                self.odometry.v_mps(),
-                self.odometry.yaw_rate_radps(),
-                dt_s,
-                fp,
-            );
-            ci.sound = self.front_back.apply(ci.sound, r_s, fp);
-        }
-        let fresh = ci.sound.is_fresh(p.controller.ctl.sound_max_age_s);
-        if fresh {
-            self.last_real_bearing = ci.sound.bearing_rad;
-        }
-        if let Some(sp) = &p.search {
-            let was = self.search.phase();
-            self.search.update(
-                &ci.sound,
-                self.last_real_bearing,
-                self.odometry.yaw_rate_radps(),
-                dt_s,
-                sp,
-            );
-            if was == Phase::Idle && self.search.phase() != Phase::Idle {
-                // The source may be anywhere when it is heard again.
-                self.front_back.unconfirm();
-            }
-            if let Some(s) = self.search.synthetic(r_s, sp) {
-                ci.sound = s;
-            }
-        }
-        let mut weave = 0.0;
-        let mut looking = false;
-        if let Some(scp) = &p.scan {
-            let s = &mut ci.sound;
-            if self.controller.mode() == ControllerMode::Running {
-                if let Some(offset) = self.scan.look(dt_s, scp) {
-                    // Look round on the spot before driving off.
-                    *s = SoundInput::fresh(offset, Some(r_s));
-                    looking = true;
-                }
-            }
-            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
-            let err = s.distance_m.map(|d| d - r_s);
-            let offset = self.scan.offset(err, dt_s, scp);
-            if !looking && fresh && self.search.phase() != Phase::Turning {
-                s.bearing_rad += offset;
-                weave = offset;
-            }
-        }
-        if let Some(lead_s) = p.approach_lead_s {
-            // Velocity feedback on the range error (before the steering's
-            // bound, so cruising is unchanged): a damped final approach.
-            let s = &mut ci.sound;
-            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
-            if fresh && !looking && self.search.phase() != Phase::Turning {
-                let v = self.controller.state().v_mps;
-                s.distance_m = s.distance_m.map(|d| (d - lead_s * v).max(0.0));
-            }
-        }
-        if let Some(np) = p.map.and_then(|m| m.navigate) {
-            // Round what the map holds when the straight line is blocked.
-            let s = &mut ci.sound;
-            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
-            if fresh && !looking && self.search.phase() != Phase::Turning {
-                let d = s
-                    .distance_m
-                    .map(|d| d.min(p.controller.ctl.sound_range_max_m));
-                if let Some(d) = d {
-                    let g = self.map.grid();
-                    let nav = self
-                        .navigator
-                        .bearing(g, &pose, (s.bearing_rad, d), dt_s, &np);
-                    if let Some(b) = nav {
-                        s.bearing_rad = b;
-                    }
-                }
-            }
-        }
-        if let Some(stp) = &p.steer {
-            let s = &mut ci.sound;
-            let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
-            if fresh && !looking && self.search.phase() != Phase::Turning {
-                let err = s
-                    .distance_m
-                    .map(|d| d.min(p.controller.ctl.sound_range_max_m) - r_s);
-                let (memory, governor) = (&self.memory, &self.governor);
-                let buf = &mut self.steer_points;
-                let (b, e) = self.steer.update(
-                    || steer_points(buf, memory, governor, &pose),
-                    &pose,
-                    s.bearing_rad,
-                    weave,
-                    err,
-                    r_s,
-                    dt_s,
-                    stp,
-                );
-                s.bearing_rad = b;
-                s.distance_m = e.map(|e| (r_s + e).max(0.0));
-            } else {
-                self.steer.clear();
-            }
-        }
+        let steer = self.may_shape(&p, &ci.sound, looking);
+        self.steer(&p, &mut ci.sound, steer, &pose, weave, dt_s);
         let mut out = self.controller.step(&ci, dt_s);
         self.govern(&mut out, inputs, &pose, dt_s);
-        self.status.odom = pose;
-        self.status.memory_points = self.memory.len();
-        self.status.belief = self.front_back.belief();
-        self.status.belief_confirmed = self.front_back.confirmed();
-        self.status.front_back_slope = self.front_back.slope();
-        self.status.search = self.search.phase();
-        self.status.steer_blocked = self.steer.goal_blocked();
-        self.status.sound_used = ci.sound;
+        self.publish_status(&pose, &ci.sound);
         out
     }
 

@@ -142,19 +142,14 @@ pub fn write_trajectory(
         ),
         _ => ((Vec::new(), Vec::new()), (Vec::new(), Vec::new())),
     };
-    let mut series = vec![Series {
-        label: "walls",
-        points: &walls,
-        style: Style::Line(3),
-        color: 7,
-    }];
+    let mut series = vec![Series::new("walls", &walls, Style::Line(3), 7)];
     if !map_cells.is_empty() {
-        series.push(Series {
-            label: "robot's map at the end: occupied cells",
-            points: map_cells,
-            style: Style::Dots(2),
-            color: 7,
-        });
+        series.push(Series::new(
+            "robot's map at the end: occupied cells",
+            map_cells,
+            Style::Dots(2),
+            7,
+        ));
     }
     for (i, o) in low.iter().enumerate() {
         series.push(Series {
@@ -181,72 +176,17 @@ pub fn write_trajectory(
         });
     }
     series.extend([
-        Series {
-            label: "",
-            points: &speaker_body,
-            style: Style::Line(2),
-            color: 1,
-        },
-        Series {
-            label: "speaker",
-            points: &speaker,
-            style: Style::Dots(5),
-            color: 1,
-        },
-        Series {
-            label: "r_s ± tolerance (settled band)",
-            points: &ring,
-            style: Style::Line(1),
-            color: 6,
-        },
-        Series {
-            label: "",
-            points: &ring_in,
-            style: Style::Line(1),
-            color: 6,
-        },
-        Series {
-            label: "",
-            points: &ring_out,
-            style: Style::Line(1),
-            color: 6,
-        },
-        Series {
-            label: "robot path",
-            points: &route,
-            style: Style::Line(2),
-            color: 0,
-        },
-        Series {
-            label: "every 5 s",
-            points: &marks,
-            style: Style::Dots(4),
-            color: 0,
-        },
-        Series {
-            label: "start pose (body, heading)",
-            points: &start.0,
-            style: Style::Line(2),
-            color: 2,
-        },
-        Series {
-            label: "",
-            points: &start.1,
-            style: Style::Line(3),
-            color: 2,
-        },
-        Series {
-            label: "end pose",
-            points: &end.0,
-            style: Style::Line(2),
-            color: 3,
-        },
-        Series {
-            label: "",
-            points: &end.1,
-            style: Style::Line(2),
-            color: 3,
-        },
+        Series::new("", &speaker_body, Style::Line(2), 1),
+        Series::new("speaker", &speaker, Style::Dots(5), 1),
+        Series::new("r_s ± tolerance (settled band)", &ring, Style::Line(1), 6),
+        Series::new("", &ring_in, Style::Line(1), 6),
+        Series::new("", &ring_out, Style::Line(1), 6),
+        Series::new("robot path", &route, Style::Line(2), 0),
+        Series::new("every 5 s", &marks, Style::Dots(4), 0),
+        Series::new("start pose (body, heading)", &start.0, Style::Line(2), 2),
+        Series::new("", &start.1, Style::Line(3), 2),
+        Series::new("end pose", &end.0, Style::Line(2), 3),
+        Series::new("", &end.1, Style::Line(2), 3),
     ]);
     let panel = Panel {
         title,
@@ -296,24 +236,9 @@ pub fn write_time_series(
         pts(&|s| s.desired_radps[1] - s.actual_radps[1]),
     ];
     let volts = [pts(&|s| s.voltage_v[0]), pts(&|s| s.voltage_v[1])];
-    let line = |label, points, color| Series {
-        label,
-        points,
-        style: Style::Line(2),
-        color,
-    };
-    let wide = |label, points, color| Series {
-        label,
-        points,
-        style: Style::Line(3),
-        color,
-    };
-    let thin = |label, points, color| Series {
-        label,
-        points,
-        style: Style::Line(1),
-        color,
-    };
+    let line = |label, points, color| Series::new(label, points, Style::Line(2), color);
+    let wide = |label, points, color| Series::new(label, points, Style::Line(3), color);
+    let thin = |label, points, color| Series::new(label, points, Style::Line(1), color);
     let caption_ld = format!("{title}: level difference l_d (eq. 8)");
     let panels = [
         Panel {
@@ -331,12 +256,7 @@ pub fn write_time_series(
             x_label: "t [s]",
             y_label: "ITD t_l [ms]",
             series: vec![
-                Series {
-                    label: "estimated",
-                    points: &itd,
-                    style: Style::Dots(1),
-                    color: 0,
-                },
+                Series::new("estimated", &itd, Style::Dots(1), 0),
                 thin("far field, true bearing", &itd_true, 7),
             ],
             ..Panel::default()
@@ -346,12 +266,7 @@ pub fn write_time_series(
             x_label: "t [s]",
             y_label: "bearing [deg]",
             series: vec![
-                Series {
-                    label: "estimated ψ (valid)",
-                    points: &psi,
-                    style: Style::Dots(1),
-                    color: 0,
-                },
+                Series::new("estimated ψ (valid)", &psi, Style::Dots(1), 0),
                 thin("given to the controller", &used, 3),
                 thin("true", &truth, 7),
             ],

@@ -9,6 +9,8 @@ pub mod cia402;
 pub mod cia402_od;
 pub mod driver;
 pub mod emulator;
+pub mod in_process;
 pub mod node;
 pub mod odrive;
+pub mod on_interfaces;
 pub mod realtime;

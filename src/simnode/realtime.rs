@@ -19,13 +19,78 @@
 //! transmit never stops the loop (counted, like a real node that lost the
 //! bus); the loop ends only on `stop`.
 
+use super::audio_link::AudioFeed;
 use super::node::{HardwareNode, Injected, NodeStatus};
 use crate::clock::{Clock, Time};
 use crate::daemon::adapters::can::{CanTx, MemoryRx};
-use crate::protocol::can::Frame;
+use crate::protocol::can::{CanConfig, Frame};
 use crate::rt::Counter;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Duration;
+
+/// A node loop on a thread of its own, with its ports owned by the thread.
+pub struct NodeThread<T> {
+    /// The simulated robot.
+    pub node: HardwareNode,
+    /// Frames from the daemon.
+    pub from_daemon: MemoryRx,
+    /// Frames to the daemon.
+    pub to_daemon: T,
+    /// Where the microphones' signals go.
+    pub feed: AudioFeed,
+    /// Stop and the injected faults.
+    pub control: Arc<NodeControl>,
+    /// The CAN profile and ids.
+    pub can: CanConfig,
+    /// The shared clock.
+    pub clock: Arc<dyn Clock>,
+    /// Time between `on_status` calls.
+    pub status_every: Duration,
+}
+
+impl<T: CanTx + Send + 'static> NodeThread<T> {
+    /// Spawns [`run`] on `builder`'s thread.
+    pub fn spawn(
+        self,
+        builder: std::thread::Builder,
+        mut on_status: impl FnMut(&NodeStatus) + Send + 'static,
+    ) -> std::io::Result<std::thread::JoinHandle<()>> {
+        let NodeThread {
+            mut node,
+            from_daemon,
+            mut to_daemon,
+            mut feed,
+            control,
+            can,
+            clock,
+            status_every,
+        } = self;
+        builder.spawn(move || {
+            let mut audio = |b: &[f32], t| feed.push(b, t);
+            let ports = Ports {
+                from_daemon,
+                to_daemon: &mut to_daemon,
+                audio: &mut audio,
+            };
+            run(
+                &mut node,
+                clock.as_ref(),
+                ports,
+                &control,
+                &can,
+                status_every,
+                &mut on_status,
+            );
+        })
+    }
+}
+
+impl<T> std::fmt::Debug for NodeThread<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NodeThread").finish_non_exhaustive()
+    }
+}
 
 /// How far behind the loop may fall before it skips ahead.
 pub const MAX_LAG: Duration = Duration::from_millis(200);

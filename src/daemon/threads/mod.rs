@@ -6,6 +6,7 @@ pub mod audio;
 pub mod can_thread;
 pub mod canopen_boot;
 pub mod control_loop;
+pub(crate) mod localizer_sink;
 pub mod reporter;
 pub mod socket;
 pub mod stats;

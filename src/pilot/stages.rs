@@ -1,0 +1,214 @@
+//! The stages of [`Pilot::step`], in the order it runs them: sense (the
+//! odometry, the obstacle memory and the map), hear (front/back and the
+//! search), look and weave (the scan), then the range and bearing shapers
+//! (the damped approach, the map's navigation, the steering), and last the
+//! status.
+//!
+//! Invariants: each stage runs only if its improvement is configured, and
+//! leaves the sound untouched otherwise; the shapers act on the sound as
+//! the stages before them left it, so their order is part of the
+//! behaviour (a change of it changes Table II and the random benchmark);
+//! nothing here allocates.
+
+use super::{Phase, Pilot, PilotInputs, PilotParams, steer_points};
+use crate::controller::{ControllerMode, Inputs, SoundInput};
+use crate::pilot::odometry::OdomPose;
+
+impl Pilot {
+    /// Integrates the odometry and updates the obstacle memory (or its
+    /// record-only twin) and the map from this step's infrared; returns the
+    /// pose.
+    pub(super) fn sense(
+        &mut self,
+        p: &PilotParams,
+        inputs: &PilotInputs,
+        ci: &mut Inputs,
+        dt_s: f64,
+    ) -> OdomPose {
+        let state = self.controller.state();
+        self.odometry.update(
+            inputs.wheel_angles_rad,
+            (state.v_mps, state.yaw_rate_radps),
+            dt_s,
+            p.controller.wheel_radius_m,
+            p.controller.half_track_m,
+        );
+        let pose = self.odometry.pose();
+        self.status.nearest_virtual_m = None;
+        if let Some(mp) = &p.memory {
+            self.remember(ci, &pose, mp, dt_s);
+        } else if let Some(mp) = &p.memory_record {
+            self.record(ci, &pose, mp, dt_s);
+        }
+        if let Some(mp) = &p.map {
+            let n = p.real_ir;
+            self.map.update(
+                mp,
+                &pose,
+                &inputs.ir[..n],
+                &inputs.ir_age_s[..n],
+                &p.sensor_poses[..n],
+                dt_s,
+            );
+        }
+        pose
+    }
+
+    /// Resolves front/back, remembers the last real bearing, and lets the
+    /// search replace a lost sound with its synthetic one.
+    pub(super) fn hear(&mut self, p: &PilotParams, sound: &mut SoundInput, dt_s: f64) {
+        let r_s = p.controller.ctl.r_s_m;
+        if let Some(fp) = &p.front_back {
+            self.front_back.update(
+                sound,
+                self.odometry.v_mps(),
+                self.odometry.yaw_rate_radps(),
+                dt_s,
+                fp,
+            );
+            *sound = self.front_back.apply(*sound, r_s, fp);
+        }
+        if sound.is_fresh(p.controller.ctl.sound_max_age_s) {
+            self.last_real_bearing = sound.bearing_rad;
+        }
+        if let Some(sp) = &p.search {
+            let was = self.search.phase();
+            self.search.update(
+                sound,
+                self.last_real_bearing,
+                self.odometry.yaw_rate_radps(),
+                dt_s,
+                sp,
+            );
+            if was == Phase::Idle && self.search.phase() != Phase::Idle {
+                // The source may be anywhere when it is heard again.
+                self.front_back.unconfirm();
+            }
+            if let Some(s) = self.search.synthetic(r_s, sp) {
+                *sound = s;
+            }
+        }
+    }
+
+    /// The scan: a look round on the spot before driving off (which
+    /// replaces the sound), then the weave's bearing offset. Returns the
+    /// offset applied and whether the robot is looking round.
+    pub(super) fn look_and_weave(
+        &mut self,
+        p: &PilotParams,
+        s: &mut SoundInput,
+        dt_s: f64,
+    ) -> (f64, bool) {
+        let Some(scp) = &p.scan else {
+            return (0.0, false);
+        };
+        let r_s = p.controller.ctl.r_s_m;
+        let mut looking = false;
+        if self.controller.mode() == ControllerMode::Running {
+            if let Some(offset) = self.scan.look(dt_s, scp) {
+                *s = SoundInput::fresh(offset, Some(r_s));
+                looking = true;
+            }
+        }
+        let fresh = s.is_fresh(p.controller.ctl.sound_max_age_s);
+        let err = s.distance_m.map(|d| d - r_s);
+        let offset = self.scan.offset(err, dt_s, scp);
+        if !looking && fresh && self.search.phase() != Phase::Turning {
+            s.bearing_rad += offset;
+            return (offset, false);
+        }
+        (0.0, looking)
+    }
+
+    /// Whether the shapers may act on `s`: fresh, not a look round, not a
+    /// search turn.
+    pub(super) fn may_shape(&self, p: &PilotParams, s: &SoundInput, looking: bool) -> bool {
+        s.is_fresh(p.controller.ctl.sound_max_age_s)
+            && !looking
+            && self.search.phase() != Phase::Turning
+    }
+
+    /// Velocity feedback on the range error (before the steering's bound,
+    /// so cruising is unchanged): a damped final approach.
+    pub(super) fn approach(&self, p: &PilotParams, s: &mut SoundInput) {
+        if let Some(lead_s) = p.approach_lead_s {
+            let v = self.controller.state().v_mps;
+            s.distance_m = s.distance_m.map(|d| (d - lead_s * v).max(0.0));
+        }
+    }
+
+    /// Rounds what the map holds when the straight line is blocked.
+    pub(super) fn navigate(
+        &mut self,
+        p: &PilotParams,
+        s: &mut SoundInput,
+        pose: &OdomPose,
+        dt_s: f64,
+    ) {
+        let Some(np) = p.map.and_then(|m| m.navigate) else {
+            return;
+        };
+        let d = s
+            .distance_m
+            .map(|d| d.min(p.controller.ctl.sound_range_max_m));
+        if let Some(d) = d {
+            let g = self.map.grid();
+            let nav = self
+                .navigator
+                .bearing(g, pose, (s.bearing_rad, d), dt_s, &np);
+            if let Some(b) = nav {
+                s.bearing_rad = b;
+            }
+        }
+    }
+
+    /// The steering round remembered obstacles; cleared when it may not
+    /// act (`active` false).
+    pub(super) fn steer(
+        &mut self,
+        p: &PilotParams,
+        s: &mut SoundInput,
+        active: bool,
+        pose: &OdomPose,
+        weave: f64,
+        dt_s: f64,
+    ) {
+        let Some(stp) = &p.steer else {
+            return;
+        };
+        if !active {
+            self.steer.clear();
+            return;
+        }
+        let r_s = p.controller.ctl.r_s_m;
+        let err = s
+            .distance_m
+            .map(|d| d.min(p.controller.ctl.sound_range_max_m) - r_s);
+        let (memory, governor) = (&self.memory, &self.governor);
+        let buf = &mut self.steer_points;
+        let (b, e) = self.steer.update(
+            || steer_points(buf, memory, governor, pose),
+            pose,
+            s.bearing_rad,
+            weave,
+            err,
+            r_s,
+            dt_s,
+            stp,
+        );
+        s.bearing_rad = b;
+        s.distance_m = e.map(|e| (r_s + e).max(0.0));
+    }
+
+    /// What the step shows about itself.
+    pub(super) fn publish_status(&mut self, pose: &OdomPose, sound_used: &SoundInput) {
+        self.status.odom = *pose;
+        self.status.memory_points = self.memory.len();
+        self.status.belief = self.front_back.belief();
+        self.status.belief_confirmed = self.front_back.confirmed();
+        self.status.front_back_slope = self.front_back.slope();
+        self.status.search = self.search.phase();
+        self.status.steer_blocked = self.steer.goal_blocked();
+        self.status.sound_used = *sound_used;
+    }
+}
