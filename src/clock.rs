@@ -57,12 +57,12 @@ impl Time {
     }
 
     /// `self - earlier`, or zero when `earlier` is later.
-    pub fn saturating_since(self, earlier: Time) -> Duration {
+    pub(crate) fn saturating_since(self, earlier: Time) -> Duration {
         Duration::from_nanos(self.0.saturating_sub(earlier.0))
     }
 
     /// Seconds from `earlier` to `self`; negative when `earlier` is later.
-    pub fn secs_since(self, earlier: Time) -> f64 {
+    pub(crate) fn secs_since(self, earlier: Time) -> f64 {
         (i128::from(self.0) - i128::from(earlier.0)) as f64 * 1e-9
     }
 }
@@ -187,8 +187,9 @@ impl MockClock {
         self.notify();
     }
 
+    #[cfg(test)]
     /// Sets the clock to `t` if that is later than now.
-    pub fn set(&self, t: Time) {
+    pub(crate) fn set(&self, t: Time) {
         self.now_ns.fetch_max(t.0, Ordering::SeqCst);
         self.notify();
     }

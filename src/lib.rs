@@ -10,6 +10,8 @@
 //! frames (x forward, y left, angles counter-clockwise, so a source on the
 //! left has a positive bearing); audio channel 0 is the left microphone.
 
+#![warn(unreachable_pub)]
+
 pub mod acoustics;
 pub mod analysis;
 pub mod cli;
@@ -20,7 +22,7 @@ pub mod daemon;
 pub mod localize;
 pub mod map;
 pub mod pilot;
-pub mod plot;
+pub(crate) mod plot;
 pub mod protocol;
 pub mod record;
 pub mod replay;

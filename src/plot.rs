@@ -24,7 +24,7 @@ use std::sync::OnceLock;
 
 /// Font files tried, in order, after `$PHONOTAXIS_FONT`. `scripts/setup`
 /// installs the first (Debian's fonts-dejavu-core).
-pub const FONT_PATHS: &[&str] = &[
+pub(crate) const FONT_PATHS: &[&str] = &[
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
@@ -38,7 +38,7 @@ pub const FONT_PATHS: &[&str] = &[
 
 /// Why a plot could not be drawn.
 #[derive(Debug, Clone, thiserror::Error)]
-pub enum PlotError {
+pub(crate) enum PlotError {
     /// No usable TrueType font was found.
     #[error(
         "no TrueType font for plot text: tried {tried} (install fonts-dejavu-core, or set PHONOTAXIS_FONT to a .ttf file)"
@@ -65,7 +65,7 @@ pub enum PlotError {
 
 /// How a series is drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Style {
+pub(crate) enum Style {
     /// Connected line of the given width, px.
     Line(u32),
     /// Filled circles of the given radius, px.
@@ -76,7 +76,7 @@ pub enum Style {
 
 /// One data series.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Series<'a> {
+pub(crate) struct Series<'a> {
     /// Legend text (empty: not in the legend).
     pub label: &'a str,
     /// The points `(x, y)`.
@@ -89,7 +89,7 @@ pub struct Series<'a> {
 
 impl<'a> Series<'a> {
     /// A series of `points` drawn in `style` and palette `color`.
-    pub const fn new(
+    pub(crate) const fn new(
         label: &'a str,
         points: &'a [(f64, f64)],
         style: Style,
@@ -106,14 +106,12 @@ impl<'a> Series<'a> {
 
 /// Where the legend goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Legend {
+pub(crate) enum Legend {
     /// Upper right corner.
     #[default]
     UpperRight,
     /// Upper left corner.
     UpperLeft,
-    /// Lower left corner.
-    LowerLeft,
     /// Lower right corner.
     LowerRight,
 }
@@ -123,7 +121,6 @@ impl Legend {
         match self {
             Legend::UpperRight => SeriesLabelPosition::UpperRight,
             Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
-            Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
             Legend::LowerRight => SeriesLabelPosition::LowerRight,
         }
     }
@@ -131,7 +128,7 @@ impl Legend {
 
 /// One chart.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct Panel<'a> {
+pub(crate) struct Panel<'a> {
     /// Caption.
     pub title: &'a str,
     /// X axis label.
@@ -162,14 +159,14 @@ const PALETTE: [RGBColor; 8] = [
 ];
 
 /// A palette colour.
-pub fn color(index: usize) -> RGBColor {
+pub(crate) fn color(index: usize) -> RGBColor {
     PALETTE[index % PALETTE.len()]
 }
 
 static FONT: OnceLock<Result<String, PlotError>> = OnceLock::new();
 
 /// Loads and registers the plot font once; returns the file used.
-pub fn ensure_font() -> Result<String, PlotError> {
+pub(crate) fn ensure_font() -> Result<String, PlotError> {
     FONT.get_or_init(|| {
         let candidates: Vec<String> = std::env::var("PHONOTAXIS_FONT")
             .ok()
@@ -332,7 +329,7 @@ fn draw_all<DB: DrawingBackend>(
 
 /// Draws `panels` in a grid of `columns` columns into `path` (`.png` or
 /// `.svg`), `size_px` = (width, height) of the whole image.
-pub fn render(
+pub(crate) fn render(
     path: &Path,
     panels: &[Panel<'_>],
     columns: usize,

@@ -11,7 +11,7 @@
 use realfft::RealFftPlanner;
 
 /// The full linear convolution `x * h`.
-pub fn convolve(x: &[f32], h: &[f32]) -> Vec<f32> {
+pub(crate) fn convolve(x: &[f32], h: &[f32]) -> Vec<f32> {
     if x.is_empty() || h.is_empty() {
         return Vec::new();
     }

@@ -101,7 +101,7 @@ pub struct TailParams {
 /// The late tail's energy and start beyond image order `order`, for a room
 /// of `volume_m3` and `surface_m2` with mean absorption `alpha`:
 /// `(16π·(1 − ᾱ)^(order+1)/(S·ᾱ), (order + 1)·4V/(S·c))`.
-pub fn late_energy(
+pub(crate) fn late_energy(
     volume_m3: f64,
     surface_m2: f64,
     alpha: f64,
@@ -116,7 +116,7 @@ pub fn late_energy(
 
 /// The network. See the module documentation.
 #[derive(Debug, Clone)]
-pub struct DiffuseTail {
+pub(crate) struct DiffuseTail {
     /// Line lengths, samples.
     len: [usize; LINES],
     /// Per-line attenuation.
@@ -154,7 +154,7 @@ pub struct DiffuseTail {
 impl DiffuseTail {
     /// A tail for `p`. Allocates every buffer and measures the network's
     /// energy (one impulse response, `1.5·T60` long).
-    pub fn new(p: TailParams) -> Result<DiffuseTail, AcousticsError> {
+    pub(crate) fn new(p: TailParams) -> Result<DiffuseTail, AcousticsError> {
         let bad = |m: String| Err(AcousticsError::InvalidParams(m));
         if !(p.sample_rate_hz.is_finite() && (8_000.0..=384_000.0).contains(&p.sample_rate_hz)) {
             return bad(format!("tail sample rate {} Hz", p.sample_rate_hz));
@@ -283,14 +283,14 @@ impl DiffuseTail {
     /// The tail with every input sample multiplied by `gain` (its energy
     /// scales by `gain²`): a caller whose source is at another level passes
     /// it unscaled.
-    pub fn with_input_gain(mut self, gain: f32) -> DiffuseTail {
+    pub(crate) fn with_input_gain(mut self, gain: f32) -> DiffuseTail {
         self.input_gain = gain;
         self
     }
 
     /// Adds the tail of the next `input.len()` source samples to `left` and
     /// `right` (each at least as long). No allocation.
-    pub fn process(&mut self, input: &[f32], left: &mut [f32], right: &mut [f32]) {
+    pub(crate) fn process(&mut self, input: &[f32], left: &mut [f32], right: &mut [f32]) {
         let mut start = 0;
         // No block longer than the shortest line: its outputs must all have
         // been written before the block.

@@ -28,7 +28,7 @@
 //! construction.
 
 /// Kaiser window shape parameter of the kernels.
-pub const KAISER_BETA: f64 = 8.0;
+pub(crate) const KAISER_BETA: f64 = 8.0;
 /// Fractional phases tabulated per sample.
 const PHASES: usize = 512;
 
@@ -49,7 +49,7 @@ fn bessel_i0(x: f64) -> f64 {
 
 /// Kaiser-windowed sinc, evaluated directly. `x` in samples from the centre;
 /// zero outside `|x| < half`.
-pub fn windowed_sinc(x: f64, half: usize, beta: f64) -> f64 {
+pub(crate) fn windowed_sinc(x: f64, half: usize, beta: f64) -> f64 {
     let h = half as f64;
     if x.abs() >= h {
         return 0.0;
@@ -67,7 +67,7 @@ pub fn windowed_sinc(x: f64, half: usize, beta: f64) -> f64 {
 /// The tabulated kernel: for a fraction `f ∈ [0, 1)`, the `2·half` taps
 /// `h_j = sinc(j − f)·w(j − f)` for `j = −half+1 ..= half`.
 #[derive(Debug, Clone)]
-pub struct SincTable {
+pub(crate) struct SincTable {
     half: usize,
     /// `(PHASES + 1) × 2·half` taps, row `p` for fraction `p / PHASES`.
     table: Vec<f32>,
@@ -75,7 +75,7 @@ pub struct SincTable {
 
 impl SincTable {
     /// A table for kernels of `2·half` taps (`half ≥ 1`).
-    pub fn new(half: usize) -> Self {
+    pub(crate) fn new(half: usize) -> Self {
         let half = half.max(1);
         let taps = 2 * half;
         let mut table = Vec::with_capacity((PHASES + 1) * taps);
@@ -90,14 +90,14 @@ impl SincTable {
     }
 
     /// Taps on each side of the centre.
-    pub fn half(&self) -> usize {
+    pub(crate) fn half(&self) -> usize {
         self.half
     }
 
     /// Writes the `2·half` taps for fraction `frac` (clamped to `[0, 1]`)
     /// into `out[..2·half]`; tap `t` weighs the sample `t − half + 1` after
     /// the integer part of the delay (the first tap is the newest sample).
-    pub fn taps(&self, frac: f64, out: &mut [f32]) {
+    pub(crate) fn taps(&self, frac: f64, out: &mut [f32]) {
         let taps = 2 * self.half;
         let pos = frac.clamp(0.0, 1.0) * PHASES as f64;
         let p = (pos as usize).min(PHASES - 1);
@@ -112,7 +112,7 @@ impl SincTable {
 
 /// A streaming delay line with a per-sample fractional delay.
 #[derive(Debug, Clone)]
-pub struct FractionalDelay {
+pub(crate) struct FractionalDelay {
     kernel: SincTable,
     taps: Vec<f32>,
     history: Vec<f32>,
@@ -125,7 +125,7 @@ impl FractionalDelay {
     /// A delay line for delays up to `max_delay_samples` (on top of the fixed
     /// latency of `half` samples), with a `2·half`-tap kernel. `half = 32`
     /// is a good default.
-    pub fn new(max_delay_samples: f64, half: usize) -> Self {
+    pub(crate) fn new(max_delay_samples: f64, half: usize) -> Self {
         let kernel = SincTable::new(half);
         let half = kernel.half();
         let max_delay = if max_delay_samples.is_finite() {
@@ -146,13 +146,13 @@ impl FractionalDelay {
     }
 
     /// The fixed latency added to every delay, samples.
-    pub fn latency_samples(&self) -> usize {
+    pub(crate) fn latency_samples(&self) -> usize {
         self.kernel.half()
     }
 
     /// Pushes `x` and returns the output delayed by `latency + delay_samples`
     /// (the delay clamped to `[0, max_delay]`; NaN counts as 0).
-    pub fn process(&mut self, x: f32, delay_samples: f64) -> f32 {
+    pub(crate) fn process(&mut self, x: f32, delay_samples: f64) -> f32 {
         self.pos = (self.pos + 1) & self.mask;
         self.history[self.pos] = x;
         let d = if delay_samples.is_nan() {
@@ -172,11 +172,6 @@ impl FractionalDelay {
             acc += h * self.history[self.pos.wrapping_sub(back) & self.mask];
         }
         acc
-    }
-
-    /// Clears the history.
-    pub fn reset(&mut self) {
-        self.history.fill(0.0);
     }
 }
 

@@ -23,7 +23,7 @@ pub type Point3 = [f64; 3];
 /// Speed of sound in dry air at `temperature_c` degrees Celsius, in m/s:
 /// `331.3·sqrt(1 + T/273.15)` (343.2 m/s at 20 °C). Temperatures below
 /// absolute zero are clamped to it.
-pub fn speed_of_sound_mps(temperature_c: f64) -> f64 {
+pub(crate) fn speed_of_sound_mps(temperature_c: f64) -> f64 {
     331.3 * (1.0 + temperature_c / 273.15).max(0.0).sqrt()
 }
 
@@ -67,7 +67,7 @@ impl MicPair {
     }
 
     /// Distance between the microphones, `d_m`, metres.
-    pub fn spacing_m(&self) -> f64 {
+    pub(crate) fn spacing_m(&self) -> f64 {
         distance(self.left, self.right)
     }
 
@@ -82,13 +82,14 @@ impl MicPair {
 
     /// Path-length difference `|s − right| − |s − left|`, metres: positive
     /// when the sound reaches the left microphone first.
-    pub fn path_difference_m(&self, source: Point3) -> f64 {
+    pub(crate) fn path_difference_m(&self, source: Point3) -> f64 {
         distance(source, self.right) - distance(source, self.left)
     }
 
+    #[cfg(test)]
     /// Interaural time difference `t_l` for a sound travelling at
     /// `speed_mps`, seconds: positive when the left microphone hears it first.
-    pub fn itd_s(&self, source: Point3, speed_mps: f64) -> f64 {
+    pub(crate) fn itd_s(&self, source: Point3, speed_mps: f64) -> f64 {
         self.path_difference_m(source) / speed_mps
     }
 

@@ -38,11 +38,12 @@
 //! # Ok::<(), phonotaxis::acoustics::AcousticsError>(())
 //! ```
 
-pub mod convolve;
-pub mod diffuse;
+pub(crate) mod convolve;
+pub(crate) mod diffuse;
 pub mod fractional_delay;
 pub mod geometry;
-pub mod render;
+#[cfg(test)]
+mod render;
 pub mod room;
 pub mod signal;
 

@@ -21,7 +21,7 @@ use super::geometry::{MicPair, Point3, distance};
 
 /// A source rendered to two microphones, sample by sample.
 #[derive(Debug, Clone)]
-pub struct FreeFieldPair {
+pub(crate) struct FreeFieldPair {
     left: FractionalDelay,
     right: FractionalDelay,
     samples_per_m: f64,
@@ -31,7 +31,12 @@ pub struct FreeFieldPair {
 impl FreeFieldPair {
     /// A renderer at `sample_rate_hz` for sound at `speed_mps`, for paths up
     /// to `max_distance_m`, with unit gain at `reference_m`.
-    pub fn new(sample_rate_hz: f64, speed_mps: f64, max_distance_m: f64, reference_m: f64) -> Self {
+    pub(crate) fn new(
+        sample_rate_hz: f64,
+        speed_mps: f64,
+        max_distance_m: f64,
+        reference_m: f64,
+    ) -> Self {
         let samples_per_m = sample_rate_hz / speed_mps;
         let max_delay = (max_distance_m * samples_per_m).max(1.0);
         FreeFieldPair {
@@ -44,13 +49,13 @@ impl FreeFieldPair {
 
     /// The latency every output has on top of the propagation delay,
     /// samples.
-    pub fn latency_samples(&self) -> usize {
+    pub(crate) fn latency_samples(&self) -> usize {
         self.left.latency_samples()
     }
 
     /// Renders one source sample `x` emitted at `source`, heard by `mics`
     /// (positions at this sample's time): `(left, right)`.
-    pub fn process(&mut self, x: f32, source: Point3, mics: &MicPair) -> (f32, f32) {
+    pub(crate) fn process(&mut self, x: f32, source: Point3, mics: &MicPair) -> (f32, f32) {
         let rl = distance(source, mics.left).max(0.01);
         let rr = distance(source, mics.right).max(0.01);
         let l = self.left.process(x, rl * self.samples_per_m);
@@ -59,12 +64,6 @@ impl FreeFieldPair {
             l * (self.reference_m / rl) as f32,
             r * (self.reference_m / rr) as f32,
         )
-    }
-
-    /// Clears the delay lines.
-    pub fn reset(&mut self) {
-        self.left.reset();
-        self.right.reset();
     }
 }
 

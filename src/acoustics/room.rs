@@ -53,7 +53,7 @@ const K_RT: f64 = 24.0 * std::f64::consts::LN_10;
 /// the two is given: the mean absorption `ᾱ` of a room with reverberation
 /// time `given` (seconds), or the reverberation time, seconds, of a room
 /// with mean absorption `given`. The one place the formula is written.
-pub fn sabine(volume_m3: f64, surface_m2: f64, given: f64, speed_of_sound_mps: f64) -> f64 {
+pub(crate) fn sabine(volume_m3: f64, surface_m2: f64, given: f64, speed_of_sound_mps: f64) -> f64 {
     K_RT * volume_m3 / (speed_of_sound_mps * surface_m2 * given)
 }
 
@@ -105,7 +105,7 @@ impl ShoeboxRoom {
     /// A room of `dims_m` (x, y, z lengths, metres) whose walls reflect with
     /// pressure coefficient `beta ∈ [0, 1]` (0: anechoic, only the direct
     /// path).
-    pub fn with_reflection(dims_m: [f64; 3], beta: f64) -> Result<Self, AcousticsError> {
+    pub(crate) fn with_reflection(dims_m: [f64; 3], beta: f64) -> Result<Self, AcousticsError> {
         check_dims(dims_m)?;
         if !(0.0..=1.0).contains(&beta) {
             return Err(AcousticsError::InvalidRoom(format!(
@@ -141,19 +141,15 @@ impl ShoeboxRoom {
         self.dims_m
     }
 
-    /// Pressure reflection coefficient of the walls.
-    pub fn reflection(&self) -> f64 {
-        self.beta
-    }
-
     /// Whether `p` lies strictly inside the room.
-    pub fn contains(&self, p: Point3) -> bool {
+    pub(crate) fn contains(&self, p: Point3) -> bool {
         (0..3).all(|i| p[i] > 0.0 && p[i] < self.dims_m[i])
     }
 
+    #[cfg(test)]
     /// The RT60 that `model` predicts for this room, seconds (0 when
     /// anechoic, infinite when the walls do not absorb).
-    pub fn rt60_s(&self, speed_mps: f64, model: AbsorptionModel) -> f64 {
+    pub(crate) fn rt60_s(&self, speed_mps: f64, model: AbsorptionModel) -> f64 {
         let (v, s) = volume_surface(self.dims_m);
         let alpha = 1.0 - self.beta * self.beta;
         match model {
@@ -303,7 +299,7 @@ fn volume_surface(d: [f64; 3]) -> (f64, f64) {
 
 /// The wall absorption coefficient `α` that gives `rt60_s` in a room of
 /// `dims_m` for sound at `speed_mps` under `model`.
-pub fn absorption_for_rt60(
+pub(crate) fn absorption_for_rt60(
     dims_m: [f64; 3],
     rt60_s: f64,
     speed_mps: f64,

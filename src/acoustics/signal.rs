@@ -27,7 +27,7 @@ pub struct WhiteNoise {
 
 impl WhiteNoise {
     /// White noise of RMS `rms` from `seed`, on ChaCha stream 0.
-    pub fn new(seed: u64, rms: f64) -> Self {
+    pub(crate) fn new(seed: u64, rms: f64) -> Self {
         Self::with_stream(seed, 0, rms)
     }
 
@@ -50,7 +50,7 @@ impl WhiteNoise {
     }
 
     /// The next standard normal sample (mean 0, variance 1).
-    pub fn next_standard(&mut self) -> f64 {
+    pub(crate) fn next_standard(&mut self) -> f64 {
         if let Some(z) = self.spare.take() {
             return z;
         }
@@ -63,7 +63,7 @@ impl WhiteNoise {
     }
 
     /// The next sample, scaled to the stream's RMS.
-    pub fn next_sample(&mut self) -> f64 {
+    pub(crate) fn next_sample(&mut self) -> f64 {
         self.rms * self.next_standard()
     }
 
@@ -75,7 +75,7 @@ impl WhiteNoise {
     }
 
     /// Adds the next samples to `out`.
-    pub fn add_to(&mut self, out: &mut [f32]) {
+    pub(crate) fn add_to(&mut self, out: &mut [f32]) {
         for x in out {
             *x += self.next_sample() as f32;
         }
@@ -130,7 +130,7 @@ impl Bursts {
     }
 
     /// The next envelope value in `[0, 1]`.
-    pub fn next_gain(&mut self) -> f32 {
+    pub(crate) fn next_gain(&mut self) -> f32 {
         let g = self.gain_at(self.pos);
         self.pos = (self.pos + 1) % self.period;
         g
@@ -138,7 +138,7 @@ impl Bursts {
 
     /// Whether the next sample (the one [`Self::next_gain`] returns next) is
     /// inside a burst.
-    pub fn is_active(&self) -> bool {
+    pub(crate) fn is_active(&self) -> bool {
         self.pos < self.on
     }
 }
@@ -166,7 +166,7 @@ pub fn burst_noise(seed: u64, n: usize, rms: f64, envelope: &mut Bursts) -> (Vec
 
 /// Mean square of `x` over the samples where `active` is true (all samples
 /// when `active` is `None`); 0 for no samples.
-pub fn mean_power(x: &[f32], active: Option<&[bool]>) -> f64 {
+pub(crate) fn mean_power(x: &[f32], active: Option<&[bool]>) -> f64 {
     let mut sum = 0.0;
     let mut n = 0usize;
     for (i, &v) in x.iter().enumerate() {

@@ -55,7 +55,7 @@ pub struct Section33 {
 
 impl Section33 {
     /// The controller's inputs in state `z`.
-    pub fn inputs(&self, z: &Vector6<f64>) -> Inputs {
+    pub(crate) fn inputs(&self, z: &Vector6<f64>) -> Inputs {
         let (s, c) = self.phi_d_rad.sin_cos();
         let heading = self.phi_d_rad + z[0];
         let mut ir = [IrMeasurement::clear(); MAX_IR_SENSORS];

@@ -26,7 +26,7 @@
 use crate::controller::SensorPose;
 
 /// Distance along the beam from the sensor to the wall `y = 0`.
-pub fn wall_distance(pose: &SensorPose, y_m: f64, heading_rad: f64) -> Option<f64> {
+pub(crate) fn wall_distance(pose: &SensorPose, y_m: f64, heading_rad: f64) -> Option<f64> {
     let (sp, cp) = heading_rad.sin_cos();
     let height = y_m + pose.x_m * sp + pose.y_m * cp;
     let st = (heading_rad + pose.beam_rad).sin();
@@ -38,7 +38,11 @@ pub fn wall_distance(pose: &SensorPose, y_m: f64, heading_rad: f64) -> Option<f6
 }
 
 /// `(∂d/∂y, ∂d/∂φ)` of [`wall_distance`] where the beam meets the wall.
-pub fn wall_distance_gradient(pose: &SensorPose, y_m: f64, heading_rad: f64) -> Option<(f64, f64)> {
+pub(crate) fn wall_distance_gradient(
+    pose: &SensorPose,
+    y_m: f64,
+    heading_rad: f64,
+) -> Option<(f64, f64)> {
     wall_distance(pose, y_m, heading_rad)?;
     let (sp, cp) = heading_rad.sin_cos();
     let height = y_m + pose.x_m * sp + pose.y_m * cp;

@@ -114,7 +114,12 @@ pub struct WallSensor {
 impl OperatingPoint {
     /// The paper's operating point: wall-side sensors with a common `p`,
     /// `∂d/∂y_s` from eq. 12 and no heading sensitivity.
-    pub fn eq28(phi_d_rad: f64, v_d_mps: f64, p: f64, wall: &[WallSensor]) -> OperatingPoint {
+    pub(crate) fn eq28(
+        phi_d_rad: f64,
+        v_d_mps: f64,
+        p: f64,
+        wall: &[WallSensor],
+    ) -> OperatingPoint {
         OperatingPoint {
             phi_d_rad,
             v_d_mps,
@@ -135,7 +140,7 @@ impl OperatingPoint {
 
 /// The input matrix of the closed loop's two forcing channels (torque τ
 /// and force F): the columns along which the controller acts.
-pub fn b_matrix(plant: &Plant, phi_d_rad: f64) -> SMatrix<f64, 6, 2> {
+pub(crate) fn b_matrix(plant: &Plant, phi_d_rad: f64) -> SMatrix<f64, 6, 2> {
     let (s, c) = phi_d_rad.sin_cos();
     let mut b = SMatrix::<f64, 6, 2>::zeros();
     b[(3, 0)] = 1.0 / plant.inertia_kgm2;
@@ -211,12 +216,13 @@ pub fn eq28_a_b(phi_d_rad: f64, p: f64, wall: &[WallSensor]) -> (f64, f64) {
     })
 }
 
+#[cfg(test)]
 /// The left eigenvector `ℓ = (v_d, 0, 0, 0, s, −c)` with `ℓ A = 0`: the
 /// linearized lateral velocity `w = s ẋ_s − c ẏ_s + v_d φ_s`, which the
 /// nonholonomic constraint (eq. 26) keeps at zero. Eq. 27 is its time
 /// derivative, so A conserves `w`: one eigenvalue is exactly 0 and the
 /// forcing channels cannot move it (`ℓ B = 0`).
-pub fn constraint_row(phi_d_rad: f64, v_d_mps: f64) -> SMatrix<f64, 1, 6> {
+pub(crate) fn constraint_row(phi_d_rad: f64, v_d_mps: f64) -> SMatrix<f64, 1, 6> {
     let (s, c) = phi_d_rad.sin_cos();
     SMatrix::<f64, 1, 6>::from_row_slice(&[v_d_mps, 0.0, 0.0, 0.0, s, -c])
 }

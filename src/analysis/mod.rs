@@ -20,7 +20,7 @@
 
 pub mod clearance;
 pub mod closed_loop;
-pub mod geometry;
+pub(crate) mod geometry;
 pub mod linear;
 pub mod modes;
 pub mod sweep;

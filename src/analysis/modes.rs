@@ -22,7 +22,7 @@ use super::linear::{OperatingPoint, Plant, a_matrix, b_matrix};
 use nalgebra::{Complex, DMatrix, Matrix6};
 
 /// Relative smallest-singular-value threshold of the PBH rank test.
-pub const PBH_TOLERANCE: f64 = 1e-9;
+pub(crate) const PBH_TOLERANCE: f64 = 1e-9;
 
 /// The modes of one operating point.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,7 +35,7 @@ pub struct Modes {
 
 impl Modes {
     /// Largest real part of a controlled mode (−∞ when there is none).
-    pub fn max_controlled_real(&self) -> f64 {
+    pub(crate) fn max_controlled_real(&self) -> f64 {
         self.controlled
             .iter()
             .map(|l| l.re)
@@ -43,13 +43,13 @@ impl Modes {
     }
 
     /// Whether every controlled mode has a negative real part.
-    pub fn stable(&self) -> bool {
+    pub(crate) fn stable(&self) -> bool {
         self.max_controlled_real() < 0.0
     }
 }
 
 /// The measurement matrix of the PBH observability test.
-pub fn c_matrix(op: &OperatingPoint) -> DMatrix<f64> {
+pub(crate) fn c_matrix(op: &OperatingPoint) -> DMatrix<f64> {
     let (s, c) = op.phi_d_rad.sin_cos();
     let active: Vec<_> = op.sensors.iter().filter(|k| k.p != 0.0).collect();
     let mut m = DMatrix::zeros(4 + active.len(), 6);
@@ -74,7 +74,7 @@ fn smallest_relative_singular_value(m: &DMatrix<Complex<f64>>) -> f64 {
 }
 
 /// Whether `λ` is a fixed mode of `(A, B, C)`.
-pub fn is_fixed_mode(
+pub(crate) fn is_fixed_mode(
     a: &Matrix6<f64>,
     b: &DMatrix<f64>,
     c: &DMatrix<f64>,

@@ -83,7 +83,7 @@ impl SweepSpec {
 }
 
 /// One eigenvalue, `[re, im]`.
-pub type Pole = [f64; 2];
+pub(crate) type Pole = [f64; 2];
 
 /// The result at one grid point.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -10,7 +10,7 @@ use std::process::ExitCode;
 
 /// Arguments of `analyze`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(super) struct Args {
     #[command(subcommand)]
     what: What,
 }
@@ -33,7 +33,7 @@ enum ModelArg {
 
 /// Arguments of `analyze poles`.
 #[derive(Debug, clap::Args)]
-pub struct PolesArgs {
+pub(super) struct PolesArgs {
     /// Configuration file (default: the built-in defaults, Table I).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -50,7 +50,7 @@ pub struct PolesArgs {
 
 /// Arguments of `analyze clearance`.
 #[derive(Debug, clap::Args)]
-pub struct ClearanceArgs {
+pub(super) struct ClearanceArgs {
     /// Configuration file (default: the built-in defaults, Table I).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -85,7 +85,7 @@ fn load(path: Option<&Path>) -> anyhow::Result<Config> {
 }
 
 /// Runs `analyze`.
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+pub(super) fn run(args: &Args) -> anyhow::Result<ExitCode> {
     match &args.what {
         What::Poles(a) => poles(a),
         What::Clearance(a) => clearance(a),

@@ -7,13 +7,13 @@ use std::process::ExitCode;
 
 /// Arguments of `check-config`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(super) struct Args {
     /// The TOML file to check.
     pub file: PathBuf,
 }
 
 /// Parses and validates the file; prints `FILE: ok` on success.
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+pub(super) fn run(args: &Args) -> anyhow::Result<ExitCode> {
     Config::from_file(&args.file)?;
     // A closed pipe (`| head`) is not an error of the check.
     let _ = writeln!(std::io::stdout(), "{}: ok", args.file.display());

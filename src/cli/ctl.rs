@@ -12,7 +12,7 @@ use std::time::Duration;
 
 /// Arguments of `ctl`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(super) struct Args {
     /// Socket path (default: $PHONOTAXIS_SOCKET, the `[socket] path` of
     /// --config, /run/phonotaxis/control.sock, then the per-user socket).
     #[arg(long, short)]
@@ -32,7 +32,7 @@ pub struct Args {
 
 /// A request to the daemon.
 #[derive(Debug, clap::Subcommand)]
-pub enum CtlCommand {
+pub(super) enum CtlCommand {
     /// State, fault reason, sound estimate, sensor ages, timing, counters.
     Status,
     /// Arm: the wheels may move.
@@ -75,7 +75,7 @@ pub enum CtlCommand {
 
 /// `ctl record …`.
 #[derive(Debug, clap::Subcommand)]
-pub enum RecordCommand {
+pub(super) enum RecordCommand {
     /// Start recording to NAME (a file name ending in .mcap) in the
     /// daemon's `telemetry.record_dir`; an existing file is refused.
     Start {
@@ -296,7 +296,7 @@ fn print_reply(out: &mut dyn Write, cmd: &CtlCommand, r: &Reply) -> std::io::Res
 /// Sends the request and prints the reply; exit 1 when the daemon says no.
 /// A reader that goes away (`ctl status | head -1`) ends the output
 /// quietly: exit 0 once the request was answered, never a panic.
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+pub(super) fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let path = socket_path(args)?;
     let timeout = Duration::from_secs_f64(args.timeout.clamp(0.1, 3600.0));
     let mut conn = Conn::open(&path, timeout)?;

@@ -3,7 +3,7 @@
 /// Process exit codes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
-pub enum Exit {
+pub(crate) enum Exit {
     /// A generic runtime failure.
     Failure = 1,
     /// Bad input data (EX_DATAERR): malformed WAV, bad scenario, …
@@ -19,7 +19,7 @@ pub enum Exit {
 }
 
 /// The exit code for an error: the first cause in the chain that is known.
-pub fn classify(err: &anyhow::Error) -> Exit {
+pub(crate) fn classify(err: &anyhow::Error) -> Exit {
     for cause in err.chain() {
         if let Some(e) = cause.downcast_ref::<crate::daemon::run::DaemonError>() {
             use crate::daemon::run::DaemonError as D;

@@ -28,7 +28,7 @@ use std::process::ExitCode;
 
 /// Arguments of `localize`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The stereo WAV file (channel 0 = left microphone); `-` reads stdin.
     pub file: PathBuf,
     /// The input is raw interleaved stereo PCM without a header
@@ -83,7 +83,7 @@ pub struct Summary {
 }
 
 /// The `[localizer]` section after the file and the flags.
-pub fn localizer_config(args: &Args) -> anyhow::Result<LocalizerConfig> {
+pub(crate) fn localizer_config(args: &Args) -> anyhow::Result<LocalizerConfig> {
     let mut cfg = match &args.config {
         Some(p) => Config::from_file(p)?.localizer,
         None => LocalizerConfig::default(),
@@ -130,7 +130,7 @@ fn push_f64(buf: &mut Vec<u8>, v: f64) {
 /// what `serde_json::to_vec` gives for the documented object (the test
 /// `json_line_is_byte_identical_to_serde_json` checks it), without its
 /// per-field machinery.
-pub fn format_json_line(buf: &mut Vec<u8>, e: &Estimate) {
+pub(crate) fn format_json_line(buf: &mut Vec<u8>, e: &Estimate) {
     buf.extend_from_slice(b"{\"t_s\":");
     push_f64(buf, e.t.as_secs_f64());
     buf.extend_from_slice(b",\"itd_s\":");
@@ -163,13 +163,6 @@ pub fn format_json_line(buf: &mut Vec<u8>, e: &Estimate) {
         None => buf.extend_from_slice(b"null"),
     }
     buf.extend_from_slice(b"}\n");
-}
-
-/// Writes `e` as one JSON line.
-pub fn write_json_line(out: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
-    let mut text = Vec::with_capacity(256);
-    format_json_line(&mut text, e);
-    out.write_all(&text)
 }
 
 /// Runs the localizer over `input` block by block, pushing it in hop-sized
@@ -285,7 +278,7 @@ fn open_input(args: &Args) -> anyhow::Result<WavReader<Box<dyn Read>>> {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+pub(crate) fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let cfg = localizer_config(args)?;
     let mut input = open_input(args)?;
     let stdout = std::io::stdout();

@@ -20,7 +20,7 @@ fn filter(default_filter: &str) -> EnvFilter {
 }
 
 /// Installs a stderr subscriber filtered by RUST_LOG, or by `default_filter`.
-pub fn init_stderr(default_filter: &str) {
+pub(super) fn init_stderr(default_filter: &str) {
     // A second init (tests) is harmless: ignore the error.
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter(default_filter))
@@ -31,7 +31,7 @@ pub fn init_stderr(default_filter: &str) {
 /// Installs the journal subscriber when stderr is connected to the journal
 /// (the daemon under systemd), otherwise the stderr one. Returns whether the
 /// journal is used.
-pub fn init_for_daemon(default_filter: &str) -> bool {
+pub(super) fn init_for_daemon(default_filter: &str) -> bool {
     if systemd_journal_logger::connected_to_journal() {
         if let Ok(journal) = systemd_journal_logger::JournalLog::new() {
             let _ = tracing_subscriber::registry()
@@ -46,7 +46,7 @@ pub fn init_for_daemon(default_filter: &str) -> bool {
 }
 
 /// Forwards tracing events to the systemd journal.
-pub struct JournalLayer {
+pub(super) struct JournalLayer {
     journal: systemd_journal_logger::JournalLog,
 }
 

@@ -11,10 +11,10 @@
 mod analyze;
 mod check_config;
 mod ctl;
-pub mod exit;
+pub(crate) mod exit;
 pub mod localize;
 mod logging;
-pub mod paths;
+pub(crate) mod paths;
 mod replay;
 mod run;
 mod run_sim;
@@ -37,7 +37,7 @@ pub(crate) fn emit(text: &str) -> anyhow::Result<()> {
 /// Sound-source tracking with obstacle avoidance for a two-wheeled robot.
 #[derive(Debug, Parser)]
 #[command(name = "phonotaxis", version, about, long_about = None)]
-pub struct Cli {
+pub(crate) struct Cli {
     /// Log filter (tracing EnvFilter syntax), e.g. `info` or `phonotaxis=debug`.
     /// RUST_LOG overrides it.
     #[arg(long, global = true, default_value = "info")]

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 /// Arguments of `replay`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(super) struct Args {
     /// The recording (`run --record`, `simulate --scenario … --record X.mcap`).
     pub file: PathBuf,
     /// Replay with this configuration instead of the recorded one.
@@ -20,7 +20,7 @@ pub struct Args {
 }
 
 /// Exit 0 when every setpoint is bit-identical, 1 when some differ.
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+pub(super) fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let file = McapFile::open(&args.file)?;
     let cfg = match &args.config {
         Some(p) => Some(Config::from_file(p)?),

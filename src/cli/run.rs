@@ -20,7 +20,7 @@ use std::time::Duration;
 
 /// Arguments of `run`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(super) struct Args {
     /// Configuration file (default: /etc/phonotaxis/phonotaxis.toml if it
     /// exists, else the shipped configuration: the improved pilot with the
     /// safety governor, as in config/phonotaxis.toml).
@@ -111,7 +111,7 @@ fn hardware_backend(config: &Config) -> anyhow::Result<Backend> {
 }
 
 /// Runs the daemon until SIGTERM/SIGINT.
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+pub(super) fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let (config, path) = load(args)?;
     let notifier = Arc::new(Notifier::from_env().context("systemd notify socket")?);
     let shutdown = Arc::new(AtomicBool::new(false));

@@ -87,7 +87,7 @@ fn exit_code(exit_on_arrival: bool, outcome: Option<Outcome>) -> ExitCode {
 }
 
 /// Runs the daemon against the simulated robot.
-pub fn run(
+pub(super) fn run(
     args: &Args,
     mut opts: RunOptions,
     shutdown: &Arc<AtomicBool>,

@@ -23,7 +23,7 @@ use std::time::Duration;
 
 /// Arguments of `sim-node`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(super) struct Args {
     /// The daemon's configuration file (robot, CAN ids and rates, audio
     /// format); default: the shipped configuration (config/phonotaxis.toml).
     #[arg(long, short)]
@@ -106,7 +106,7 @@ fn command(line: &str, c: &NodeControl) -> Result<bool, String> {
 }
 
 /// Runs the simulated hardware until `quit` or the end of stdin.
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+pub(super) fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mut config = match &args.config {
         Some(p) => Config::from_file(p)?,
         None => Config::shipped(),

@@ -54,7 +54,7 @@ impl PlotFormat {
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("what").required(true).args(["scenario", "table2", "random"])))]
-pub struct Args {
+pub(super) struct Args {
     /// A built-in scenario (`empty-room`, `fig4-wall`, `table2`,
     /// `table2-low-p3-s45`, …), a random one (`random-<seed>-<index>`), or a
     /// scenario TOML file.
@@ -215,7 +215,7 @@ fn jobs(a: &Args) -> usize {
 }
 
 /// Runs the subcommand.
-pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+pub(super) fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let base = load_config(a.config.as_deref())?;
     let lp = LoopParams {
         bursts: a.bursts.as_deref().map(parse_bursts).transpose()?,

@@ -77,7 +77,7 @@ pub(crate) fn read_as<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, 
 /// not a regular file (after following symlinks): a FIFO, a device or a
 /// directory at the path would block or feed the reader forever. The open
 /// is non-blocking, so even a FIFO without a writer returns at once.
-pub fn read_regular_file(path: &Path) -> std::io::Result<String> {
+pub(crate) fn read_regular_file(path: &Path) -> std::io::Result<String> {
     use std::io::Read as _;
     use std::os::unix::fs::OpenOptionsExt as _;
     let mut f = std::fs::OpenOptions::new()

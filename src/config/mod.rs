@@ -22,9 +22,9 @@ mod load;
 mod validate;
 
 pub use daemon::{AudioConfig, ControlConfig, DaemonConfig, SampleFormat, SocketConfig};
-pub use load::{ConfigError, read_regular_file};
+pub(crate) use load::{ConfigError, read_regular_file};
 pub(crate) use load::{parse_as, read_as};
-pub use validate::{FieldError, Validate, Validator, join_field_errors};
+pub(crate) use validate::{FieldError, Validate, Validator, join_field_errors};
 
 use serde::{Deserialize, Serialize};
 
@@ -107,9 +107,10 @@ impl Config {
         Config::default()
     }
 
+    #[cfg(test)]
     /// The paper's controller exactly as published: every `[pilot]`
     /// improvement off and no safety governor.
-    pub fn paper() -> Config {
+    pub(crate) fn paper() -> Config {
         Config {
             pilot: crate::pilot::PilotConfig::paper(),
             safety: crate::safety::SafetyConfig::off(),
@@ -120,7 +121,7 @@ impl Config {
 
     /// The validation errors of this value (empty when valid). Used to check
     /// a tuning change before it is applied.
-    pub fn check(&self) -> Vec<FieldError> {
+    pub(crate) fn check(&self) -> Vec<FieldError> {
         let mut v = Validator::default();
         self.validate(&mut v);
         v.into_errors()

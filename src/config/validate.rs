@@ -13,7 +13,7 @@ pub struct FieldError {
 
 /// The errors of one validation, `; `-separated, as every config error
 /// message shows them.
-pub fn join_field_errors(errors: &[FieldError]) -> String {
+pub(crate) fn join_field_errors(errors: &[FieldError]) -> String {
     errors
         .iter()
         .map(ToString::to_string)
@@ -28,14 +28,14 @@ impl fmt::Display for FieldError {
 }
 
 /// A configuration section that can check its own values.
-pub trait Validate {
+pub(crate) trait Validate {
     /// Reports every invalid value to `v`.
     fn validate(&self, v: &mut Validator);
 }
 
 /// Collects [`FieldError`]s, tracking the current key prefix.
 #[derive(Debug, Default)]
-pub struct Validator {
+pub(crate) struct Validator {
     prefix: Vec<String>,
     errors: Vec<FieldError>,
 }
@@ -51,14 +51,14 @@ impl Validator {
     }
 
     /// Runs `f` with `name` appended to the key prefix.
-    pub fn section(&mut self, name: &str, f: impl FnOnce(&mut Validator)) {
+    pub(crate) fn section(&mut self, name: &str, f: impl FnOnce(&mut Validator)) {
         self.prefix.push(name.to_owned());
         f(self);
         self.prefix.pop();
     }
 
     /// Records an error for `key` unconditionally.
-    pub fn error(&mut self, key: &str, message: impl Into<String>) {
+    pub(crate) fn error(&mut self, key: &str, message: impl Into<String>) {
         let key = self.path(key);
         self.errors.push(FieldError {
             key,
@@ -67,7 +67,7 @@ impl Validator {
     }
 
     /// `value` must be finite and within `[lo, hi]`.
-    pub fn range(&mut self, key: &str, value: f64, lo: f64, hi: f64) {
+    pub(crate) fn range(&mut self, key: &str, value: f64, lo: f64, hi: f64) {
         if !(value.is_finite() && value >= lo && value <= hi) {
             self.error(
                 key,
@@ -76,29 +76,30 @@ impl Validator {
         }
     }
 
+    #[cfg(test)]
     /// `value` must be finite and strictly positive.
-    pub fn positive(&mut self, key: &str, value: f64) {
+    pub(crate) fn positive(&mut self, key: &str, value: f64) {
         if !(value.is_finite() && value > 0.0) {
             self.error(key, format!("must be finite and > 0, got {value}"));
         }
     }
 
     /// An integer within `[lo, hi]`.
-    pub fn int_range(&mut self, key: &str, value: i64, lo: i64, hi: i64) {
+    pub(crate) fn int_range(&mut self, key: &str, value: i64, lo: i64, hi: i64) {
         if value < lo || value > hi {
             self.error(key, format!("must be in [{lo}, {hi}], got {value}"));
         }
     }
 
     /// Records `message` for `key` when `ok` is false.
-    pub fn check(&mut self, ok: bool, key: &str, message: &str) {
+    pub(crate) fn check(&mut self, ok: bool, key: &str, message: &str) {
         if !ok {
             self.error(key, message);
         }
     }
 
     /// The errors collected.
-    pub fn into_errors(self) -> Vec<FieldError> {
+    pub(crate) fn into_errors(self) -> Vec<FieldError> {
         self.errors
     }
 }

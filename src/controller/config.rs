@@ -43,7 +43,7 @@ impl SensorSide {
     /// Sign of this side's obstacle term in eq. 9: an obstacle on the right
     /// (`+1`) pushes a positive (left-turning) torque, one on the left (`−1`)
     /// a negative one.
-    pub fn torque_sign(self) -> f64 {
+    pub(crate) fn torque_sign(self) -> f64 {
         match self {
             SensorSide::Left => -1.0,
             SensorSide::Right => 1.0,
@@ -101,7 +101,7 @@ impl IrSensorConfig {
     }
 
     /// Polar angle of the sensor position in the robot frame, rad.
-    pub fn polar_angle_rad(&self) -> f64 {
+    pub(crate) fn polar_angle_rad(&self) -> f64 {
         let g = std::f64::consts::FRAC_PI_2 - self.xi_deg.to_radians();
         match self.side {
             SensorSide::Left => g,
@@ -110,7 +110,7 @@ impl IrSensorConfig {
     }
 
     /// The sensor's pose in the robot frame for a body of `body_radius_m`.
-    pub fn pose(&self, body_radius_m: f64) -> SensorPose {
+    pub(crate) fn pose(&self, body_radius_m: f64) -> SensorPose {
         let g = self.polar_angle_rad();
         let rho = body_radius_m - self.inset_m;
         SensorPose {

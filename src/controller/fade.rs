@@ -53,7 +53,7 @@ impl SoundInput {
 
     /// Whether the estimate is valid and no older than `max_age_s`: the
     /// one freshness test of the controller and the pilot.
-    pub fn is_fresh(&self, max_age_s: f64) -> bool {
+    pub(crate) fn is_fresh(&self, max_age_s: f64) -> bool {
         self.valid && self.age_s <= max_age_s
     }
 
@@ -64,7 +64,7 @@ impl SoundInput {
 
     /// Whether a field the controller reads is NaN, ±∞ or a negative
     /// distance. The bearing and distance of an invalid estimate are not read.
-    pub fn is_malformed(&self) -> bool {
+    pub(crate) fn is_malformed(&self) -> bool {
         if !self.age_s.is_finite() {
             return true;
         }
@@ -80,7 +80,7 @@ impl SoundInput {
 /// controller, the pilot, the map and the simulator's world). Within an ulp
 /// of π of the exact answer, even for huge angles: `rem_euclid` is an exact
 /// remainder, and only the shift by π rounds.
-pub fn wrap_angle(a: f64) -> f64 {
+pub(crate) fn wrap_angle(a: f64) -> f64 {
     let w = (a + PI).rem_euclid(TAU) - PI;
     // w is in [−π, π); map −π to π.
     if w <= -PI { w + TAU } else { w }
@@ -88,7 +88,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 
 /// Fading state of the sound terms.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SoundFade {
+pub(crate) struct SoundFade {
     /// Current weight of the bearing term.
     pub bearing_weight: f64,
     /// Current weight of the range term.
@@ -108,7 +108,7 @@ fn toward(w: f64, target: f64, step: f64) -> f64 {
 impl SoundFade {
     /// Advances the fade by `dt_s` and returns the sound part of the drive
     /// for this step. `s` must not be [`SoundInput::is_malformed`].
-    pub fn update(&mut self, p: &Params, s: &SoundInput, dt_s: f64) -> ModelDrive {
+    pub(crate) fn update(&mut self, p: &Params, s: &SoundInput, dt_s: f64) -> ModelDrive {
         let fresh = s.is_fresh(p.ctl.sound_max_age_s);
         if fresh {
             self.bearing_rad = wrap_angle(s.bearing_rad);
@@ -130,14 +130,14 @@ impl SoundFade {
     }
 
     /// Drops the weights to 0 (the terms then fade in from nothing).
-    pub fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         *self = SoundFade::default();
     }
 }
 
 /// The sound part of the drive with full weights: what eqs. 9–10 say for
 /// an estimate taken at face value (used by the analysis).
-pub fn instantaneous(p: &Params, s: &SoundInput) -> ModelDrive {
+pub(crate) fn instantaneous(p: &Params, s: &SoundInput) -> ModelDrive {
     let fresh = s.is_fresh(p.ctl.sound_max_age_s);
     if !fresh {
         return ModelDrive::default();

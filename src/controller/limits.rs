@@ -54,7 +54,7 @@ pub fn limit_speed(w: Wheels, max_radps: f64) -> (Wheels, bool) {
 /// Moves from `prev` towards `target` by at most `max_step` per wheel,
 /// scaling the change by a common factor. Returns the result and whether
 /// it was limited.
-pub fn limit_accel(prev: Wheels, target: Wheels, max_step_radps: f64) -> (Wheels, bool) {
+pub(crate) fn limit_accel(prev: Wheels, target: Wheels, max_step_radps: f64) -> (Wheels, bool) {
     let d = Wheels {
         left_radps: target.left_radps - prev.left_radps,
         right_radps: target.right_radps - prev.right_radps,
@@ -76,7 +76,7 @@ pub fn limit_accel(prev: Wheels, target: Wheels, max_step_radps: f64) -> (Wheels
 
 /// One step of the stop ramp: the faster wheel loses `decel · dt`, the other
 /// the same fraction of its speed. Exactly zero once the ramp is done.
-pub fn ramp_down(w: Wheels, decel_radps2: f64, dt_s: f64) -> Wheels {
+pub(crate) fn ramp_down(w: Wheels, decel_radps2: f64, dt_s: f64) -> Wheels {
     let m = w.max_abs();
     let next = m - decel_radps2 * dt_s;
     if next <= 0.0 || m == 0.0 {

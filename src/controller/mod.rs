@@ -32,17 +32,17 @@
 //! allocate; every output is finite — a non-finite intermediate is a fault.
 
 mod config;
-pub mod fade;
+pub(crate) mod fade;
 pub mod limits;
 pub mod model;
-pub mod sensors;
+pub(crate) mod sensors;
 
 pub use config::{
     ControllerConfig, ControllerError, IrParams, IrSensorConfig, MAX_IR_SENSORS, Params,
     RobotConfig, SensorPose, SensorSide,
 };
 pub use fade::SoundInput;
-pub use model::{ModelDrive, ModelState};
+pub(crate) use model::{ModelDrive, ModelState};
 pub use sensors::IrMeasurement;
 
 use fade::SoundFade;
@@ -176,7 +176,7 @@ fn check_inputs(p: &Params, inputs: &Inputs) -> Result<(), Fault> {
 /// for `inputs` taken at face value (full sound weights, no hold, no
 /// limits): `(v̇, φ̈)`. The stability analysis linearizes exactly this; the
 /// controller's step is its exact zero-order-hold discretization.
-pub fn reference_derivative(
+pub(crate) fn reference_derivative(
     p: &Params,
     state: ModelState,
     inputs: &Inputs,
@@ -211,7 +211,7 @@ impl Controller {
     }
 
     /// A disarmed controller on already validated parameters.
-    pub fn from_params(params: Params) -> Controller {
+    pub(crate) fn from_params(params: Params) -> Controller {
         Controller {
             params,
             state: ModelState::default(),
@@ -284,7 +284,7 @@ impl Controller {
     /// governor after the controller lowered, and writes it back into the
     /// model state (anti-windup, as the wheel limits do). Ignored unless
     /// running or stopping, or when not finite.
-    pub fn override_wheels(&mut self, wheels_radps: [f64; 2]) {
+    pub(crate) fn override_wheels(&mut self, wheels_radps: [f64; 2]) {
         let [l, r] = wheels_radps;
         if !(l.is_finite()
             && r.is_finite()

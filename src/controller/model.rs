@@ -43,7 +43,7 @@ pub struct ModelDrive {
 
 impl ModelDrive {
     /// Component-wise sum.
-    pub fn plus(self, o: ModelDrive) -> ModelDrive {
+    pub(crate) fn plus(self, o: ModelDrive) -> ModelDrive {
         ModelDrive {
             yaw_torque_nm: self.yaw_torque_nm + o.yaw_torque_nm,
             force_n: self.force_n + o.force_n,
@@ -52,7 +52,7 @@ impl ModelDrive {
 }
 
 /// Time derivative of the state: (v̇, φ̈) from eqs. 10 and 9.
-pub fn derivative(p: &Params, s: ModelState, d: ModelDrive) -> ModelState {
+pub(crate) fn derivative(p: &Params, s: ModelState, d: ModelDrive) -> ModelState {
     ModelState {
         v_mps: (d.force_n - p.ctl.c_v * s.v_mps) / p.mass_kg,
         yaw_rate_radps: (d.yaw_torque_nm - p.ctl.c_phi * s.yaw_rate_radps) / p.inertia_kgm2,
@@ -90,7 +90,7 @@ pub fn wheels_from_body(p: &Params, s: ModelState) -> (f64, f64) {
 }
 
 /// The body motion of wheel speeds (left, right): the inverse of eqs. 3–4.
-pub fn body_from_wheels(p: &Params, left_radps: f64, right_radps: f64) -> ModelState {
+pub(crate) fn body_from_wheels(p: &Params, left_radps: f64, right_radps: f64) -> ModelState {
     ModelState {
         v_mps: p.wheel_radius_m * (right_radps + left_radps) / 2.0,
         yaw_rate_radps: p.wheel_radius_m * (right_radps - left_radps) / (2.0 * p.half_track_m),

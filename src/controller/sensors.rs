@@ -73,7 +73,7 @@ impl IrMeasurement {
 
 /// The distance the model uses for a valid, well-formed reading: clamped up
 /// to the minimum range, `None` beyond the maximum range.
-pub fn effective_distance(p: &Params, distance_m: f64) -> Option<f64> {
+pub(crate) fn effective_distance(p: &Params, distance_m: f64) -> Option<f64> {
     if distance_m > p.ir_max_range_m {
         None
     } else {
@@ -83,7 +83,7 @@ pub fn effective_distance(p: &Params, distance_m: f64) -> Option<f64> {
 
 /// Index of the first malformed reading (valid but NaN, ±∞ or negative)
 /// among the sensors in use.
-pub fn first_malformed(p: &Params, ir: &[IrMeasurement; MAX_IR_SENSORS]) -> Option<usize> {
+pub(crate) fn first_malformed(p: &Params, ir: &[IrMeasurement; MAX_IR_SENSORS]) -> Option<usize> {
     ir[..p.ir_count]
         .iter()
         .position(|r| r.valid && !(r.distance_m.is_finite() && r.distance_m >= 0.0))
@@ -91,7 +91,7 @@ pub fn first_malformed(p: &Params, ir: &[IrMeasurement; MAX_IR_SENSORS]) -> Opti
 
 /// Obstacle torque and braking force for per-sensor effective distances
 /// (`None` = nothing seen).
-pub fn obstacle_drive(p: &Params, distances: &[Option<f64>; MAX_IR_SENSORS]) -> ModelDrive {
+pub(crate) fn obstacle_drive(p: &Params, distances: &[Option<f64>; MAX_IR_SENSORS]) -> ModelDrive {
     let mut d = ModelDrive::default();
     for (s, dist) in p.ir[..p.ir_count].iter().zip(distances) {
         if let Some(dist) = *dist {
@@ -105,7 +105,7 @@ pub fn obstacle_drive(p: &Params, distances: &[Option<f64>; MAX_IR_SENSORS]) -> 
 
 /// Per-sensor hold of the last valid reading.
 #[derive(Debug, Clone, Copy)]
-pub struct IrHold {
+pub(crate) struct IrHold {
     last: [Option<f64>; MAX_IR_SENSORS],
     since_valid_s: [f64; MAX_IR_SENSORS],
 }
@@ -122,7 +122,7 @@ impl Default for IrHold {
 impl IrHold {
     /// The effective distances for this step, and a bit mask of the sensors
     /// whose reading was invalid. `ir` must have passed [`first_malformed`].
-    pub fn update(
+    pub(crate) fn update(
         &mut self,
         p: &Params,
         ir: &[IrMeasurement; MAX_IR_SENSORS],

@@ -119,7 +119,7 @@ impl Default for LocalizerConfig {
 
 impl LocalizerConfig {
     /// The speed of sound in use, m/s.
-    pub fn speed_of_sound(&self) -> f64 {
+    pub(crate) fn speed_of_sound(&self) -> f64 {
         self.speed_of_sound_mps.unwrap_or_else(|| {
             crate::acoustics::geometry::speed_of_sound_mps(self.air_temperature_c)
         })

@@ -18,13 +18,13 @@ const LN_2: f32 = std::f32::consts::LN_2;
 
 /// The floor of [`fast_ln`]: `ln` of the smallest normal float.
 #[cfg(test)]
-pub const LN_FLOOR: f32 = -87.336_55;
+pub(crate) const LN_FLOOR: f32 = -87.336_55;
 
 /// Natural logarithm of `x`; `x` below the smallest normal float (zero,
 /// negative, subnormal or NaN) gives [`LN_FLOOR`], `+∞` gives `ln(f32::MAX)`.
 /// Branch-free, so loops over it vectorize.
 #[inline]
-pub fn fast_ln(x: f32) -> f32 {
+pub(super) fn fast_ln(x: f32) -> f32 {
     // `max` returns the other operand for NaN (`clamp` would keep the NaN).
     #[allow(clippy::manual_clamp)]
     let x = x.max(f32::MIN_POSITIVE).min(f32::MAX);
@@ -45,7 +45,7 @@ pub fn fast_ln(x: f32) -> f32 {
 /// Branch-free and free of float-to-integer conversions, so loops over it
 /// vectorize.
 #[inline]
-pub fn fast_sin_cos(x: f32) -> (f32, f32) {
+pub(super) fn fast_sin_cos(x: f32) -> (f32, f32) {
     // Round x·2/π to the nearest integer q by adding 1.5·2²³: the sum's
     // last mantissa bits are then q + 2²² (so its two low bits are q mod 4),
     // and subtracting the constant again gives q as a float. `f32::round`

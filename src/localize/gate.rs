@@ -61,7 +61,7 @@ pub enum InvalidReason {
 
 impl InvalidReason {
     /// A short lower-case name (as in the JSON output).
-    pub fn as_str(self) -> &'static str {
+    pub(crate) fn as_str(self) -> &'static str {
         match self {
             InvalidReason::NonFinite => "non_finite",
             InvalidReason::Silent => "silent",
@@ -75,7 +75,7 @@ impl InvalidReason {
 /// The effective number of independent frames in a recursive average of
 /// factor `alpha ∈ (0, 1]` per independent frame, `frames` of them after a
 /// reset (at least 1).
-pub fn effective_frames(alpha: f64, frames: f64) -> f64 {
+pub(crate) fn effective_frames(alpha: f64, frames: f64) -> f64 {
     let alpha = alpha.clamp(1e-9, 1.0);
     let beta = 1.0 - alpha;
     let steady = (2.0 - alpha) / alpha;
@@ -94,13 +94,13 @@ pub fn effective_frames(alpha: f64, frames: f64) -> f64 {
 
 /// The standard deviation of the coherence estimate for independent noise:
 /// `1/sqrt(values · frames)`.
-pub fn chance_coherence(values_per_frame: f64, effective_frames: f64) -> f64 {
+pub(crate) fn chance_coherence(values_per_frame: f64, effective_frames: f64) -> f64 {
     1.0 / (values_per_frame.max(1.0) * effective_frames.max(1.0)).sqrt()
 }
 
 /// The gate's thresholds and what it needs to know about the estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Gate {
+pub(crate) struct Gate {
     /// Levels below this are silent, dB re full scale.
     pub noise_floor_db: f64,
     /// A hop whose energy is more than this below the average is faded, dB.
@@ -119,7 +119,7 @@ pub struct Gate {
 
 impl Gate {
     /// The coherence threshold `hops` hops after a reset.
-    pub fn coherence_threshold(&self, hops: u64) -> f64 {
+    pub(crate) fn coherence_threshold(&self, hops: u64) -> f64 {
         let frames = effective_frames(
             self.alpha_independent,
             hops as f64 * self.independent_per_hop,
@@ -130,7 +130,7 @@ impl Gate {
 
     /// The coherence threshold for an average of `hop_frames` effective
     /// hop-spaced frames (onset weighting counts them itself).
-    pub fn coherence_threshold_for_frames(&self, hop_frames: f64) -> f64 {
+    pub(crate) fn coherence_threshold_for_frames(&self, hop_frames: f64) -> f64 {
         let frames = (hop_frames * self.independent_per_hop).max(1.0);
         self.min_coherence
             .max(self.coherence_sigmas * chance_coherence(self.values_per_frame, frames))
@@ -138,7 +138,7 @@ impl Gate {
 
     /// The reason a hop is invalid, or `None` when it is valid. `fade_db` is
     /// the hop's energy over the average energy, in dB (≤ 0 when fading).
-    pub fn judge(
+    pub(crate) fn judge(
         &self,
         samples_ok: bool,
         level_db: f64,

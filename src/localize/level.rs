@@ -15,10 +15,10 @@
 //! distance there; calibrate at the distance the robot should keep.
 
 /// The floor of every level, dB: the level of digital silence.
-pub const LEVEL_FLOOR_DB: f64 = -200.0;
+pub(crate) const LEVEL_FLOOR_DB: f64 = -200.0;
 
 /// `10·log10(energy / n)`, floored at [`LEVEL_FLOOR_DB`].
-pub fn level_db(energy: f64, n: usize) -> f64 {
+pub(crate) fn level_db(energy: f64, n: usize) -> f64 {
     if n == 0 || energy.is_nan() || energy <= 0.0 {
         return LEVEL_FLOOR_DB;
     }
@@ -26,12 +26,12 @@ pub fn level_db(energy: f64, n: usize) -> f64 {
 }
 
 /// The paper's level: the mean of the two channels' levels in dB.
-pub fn mean_level_db(energy_left: f64, energy_right: f64, n: usize) -> f64 {
+pub(crate) fn mean_level_db(energy_left: f64, energy_right: f64, n: usize) -> f64 {
     0.5 * (level_db(energy_left, n) + level_db(energy_right, n))
 }
 
 /// Eq. 8 solved for `r_d`: `r_ref·10^((L_ref − L)/20)`, metres.
-pub fn distance_m(level_db: f64, reference_level_db: f64, reference_distance_m: f64) -> f64 {
+pub(crate) fn distance_m(level_db: f64, reference_level_db: f64, reference_distance_m: f64) -> f64 {
     reference_distance_m * 10f64.powf((reference_level_db - level_db) / 20.0)
 }
 

@@ -38,17 +38,17 @@
 mod config;
 mod equalize;
 mod fastmath;
-pub mod gate;
+pub(crate) mod gate;
 mod gcc_phat;
 mod kernels;
-pub mod level;
+pub(crate) mod level;
 mod ncc;
 #[cfg(target_arch = "aarch64")]
 mod neon;
-pub mod peak;
+pub(crate) mod peak;
 #[cfg(test)]
 mod simd_reference;
-pub mod smooth;
+pub(crate) mod smooth;
 
 pub use config::{LocalizerConfig, Method};
 pub use gate::InvalidReason;
@@ -264,18 +264,6 @@ impl Localizer {
         })
     }
 
-    /// The coherence below which a hop is `Incoherent` in the steady state:
-    /// the larger of `min_coherence` and `coherence_sigmas` times the chance
-    /// level (higher during the first hops after a reset).
-    pub fn coherence_threshold(&self) -> f64 {
-        self.gate.coherence_threshold(u64::MAX / 2)
-    }
-
-    /// The largest lag searched, samples.
-    pub fn max_lag_samples(&self) -> usize {
-        self.max_lag
-    }
-
     /// Samples per channel between estimates.
     pub fn hop_samples(&self) -> usize {
         self.hop
@@ -284,12 +272,6 @@ impl Localizer {
     /// Samples per channel in one analysis frame.
     pub fn frame_samples(&self) -> usize {
         self.n
-    }
-
-    /// The correlation of the last hop over lags `−max_lag..=max_lag`
-    /// (for diagnostics and tests).
-    pub fn correlation(&self) -> &[f32] {
-        &self.corr
     }
 
     /// Feeds interleaved stereo f32 samples (full scale ±1.0; channel 0 =

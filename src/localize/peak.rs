@@ -21,7 +21,7 @@
 
 /// The maximum of a correlation function.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Peak {
+pub(crate) struct Peak {
     /// Index of the largest sample.
     pub index: usize,
     /// Sub-sample offset of the vertex from `index`, in `[−0.5, 0.5]`.
@@ -34,7 +34,7 @@ pub struct Peak {
 
 /// The vertex `(offset, value)` of the parabola through three equally spaced
 /// samples around a maximum `y0`.
-pub fn parabolic(ym: f64, y0: f64, yp: f64) -> (f64, f64) {
+pub(crate) fn parabolic(ym: f64, y0: f64, yp: f64) -> (f64, f64) {
     let den = ym - 2.0 * y0 + yp;
     if den.is_nan() || den >= 0.0 {
         return (0.0, y0);
@@ -45,7 +45,7 @@ pub fn parabolic(ym: f64, y0: f64, yp: f64) -> (f64, f64) {
 
 /// The refined maximum of `corr` (empty input: index 0, value 0, not
 /// interior).
-pub fn find_peak(corr: &[f32]) -> Peak {
+pub(crate) fn find_peak(corr: &[f32]) -> Peak {
     let mut index = 0;
     let mut best = f32::NEG_INFINITY;
     for (i, &v) in corr.iter().enumerate() {

@@ -14,14 +14,14 @@ use crate::clock::Time;
 
 /// A first-order exponential filter over irregularly timed samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Ema {
+pub(crate) struct Ema {
     tau_s: f64,
     state: Option<(Time, f64)>,
 }
 
 impl Ema {
     /// A filter with time constant `tau_s` (≤ 0 or NaN: pass-through).
-    pub fn new(tau_s: f64) -> Self {
+    pub(crate) fn new(tau_s: f64) -> Self {
         Ema {
             tau_s: if tau_s > 0.0 { tau_s } else { 0.0 },
             state: None,
@@ -29,7 +29,7 @@ impl Ema {
     }
 
     /// Feeds `x` observed at `t`; returns the filtered value.
-    pub fn update(&mut self, t: Time, x: f64) -> f64 {
+    pub(crate) fn update(&mut self, t: Time, x: f64) -> f64 {
         if !x.is_finite() {
             return self.state.map_or(0.0, |s| s.1);
         }
@@ -45,7 +45,7 @@ impl Ema {
     }
 
     /// Forgets the history.
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.state = None;
     }
 }

@@ -15,32 +15,33 @@
 use super::grid::GRID_CELLS;
 
 /// Words per line: the line's bits twice.
-pub const WORDS: usize = (2 * GRID_CELLS).div_ceil(64);
+pub(super) const WORDS: usize = (2 * GRID_CELLS).div_ceil(64);
 
 /// [`GRID_CELLS`] lines of [`GRID_CELLS`] bits each, every line doubled.
 #[derive(Debug, Clone)]
-pub struct LineBits {
+pub(super) struct LineBits {
     lines: Box<[[u64; WORDS]]>,
 }
 
 impl LineBits {
     /// Bytes on the heap.
-    pub const HEAP_BYTES: usize = GRID_CELLS * WORDS * 8;
+    #[cfg(test)]
+    pub(super) const HEAP_BYTES: usize = GRID_CELLS * WORDS * 8;
 
     /// All clear.
-    pub fn new() -> LineBits {
+    pub(super) fn new() -> LineBits {
         LineBits {
             lines: vec![[0; WORDS]; GRID_CELLS].into_boxed_slice(),
         }
     }
 
     /// Clears every bit.
-    pub fn clear(&mut self) {
+    pub(super) fn clear(&mut self) {
         self.lines.fill([0; WORDS]);
     }
 
     /// Sets bit `pos` of `line` to `on` (both copies).
-    pub fn set(&mut self, line: usize, pos: usize, on: bool) {
+    pub(super) fn set(&mut self, line: usize, pos: usize, on: bool) {
         let l = &mut self.lines[line];
         for p in [pos, pos + GRID_CELLS] {
             let (w, b) = (p / 64, p % 64);
@@ -53,12 +54,12 @@ impl LineBits {
     }
 
     /// Clears `line`.
-    pub fn clear_line(&mut self, line: usize) {
+    pub(super) fn clear_line(&mut self, line: usize) {
         self.lines[line] = [0; WORDS];
     }
 
     /// Clears bit `pos` of every line.
-    pub fn clear_pos(&mut self, pos: usize) {
+    pub(super) fn clear_pos(&mut self, pos: usize) {
         for line in 0..GRID_CELLS {
             self.set(line, pos, false);
         }
@@ -68,7 +69,7 @@ impl LineBits {
     /// `len ≤ 64`), bit `t` of the result being position
     /// `(start + t) mod GRID_CELLS`.
     #[inline]
-    pub fn window(&self, line: usize, start: usize, len: usize) -> u64 {
+    pub(super) fn window(&self, line: usize, start: usize, len: usize) -> u64 {
         debug_assert!(start < GRID_CELLS && len <= 64);
         let l = &self.lines[line];
         let (w, b) = (start / 64, start % 64);
@@ -80,13 +81,13 @@ impl LineBits {
     }
 
     /// The words of `line` (a copy, for [`ones`]).
-    pub fn line(&self, line: usize) -> [u64; WORDS] {
+    pub(super) fn line(&self, line: usize) -> [u64; WORDS] {
         self.lines[line]
     }
 }
 
 /// The set positions `< GRID_CELLS` of a line's words, ascending.
-pub fn ones(words: [u64; WORDS]) -> impl Iterator<Item = usize> {
+pub(super) fn ones(words: [u64; WORDS]) -> impl Iterator<Item = usize> {
     (0..GRID_CELLS.div_ceil(64)).flat_map(move |w| {
         let mut m = words[w];
         if (w + 1) * 64 > GRID_CELLS {

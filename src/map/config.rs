@@ -15,16 +15,16 @@ use serde::{Deserialize, Serialize};
 
 /// Bounds of `cell_m`, m: fine enough for a 5 cm margin, coarse enough that
 /// the fixed grid spans at least 4.8 m.
-pub const CELL_BOUNDS_M: (f64, f64) = (0.03, 0.08);
+pub(crate) const CELL_BOUNDS_M: (f64, f64) = (0.03, 0.08);
 /// Bounds of the log-odds increments.
-pub const LOGODDS_BOUNDS: (f64, f64) = (0.05, 4.0);
+pub(crate) const LOGODDS_BOUNDS: (f64, f64) = (0.05, 4.0);
 /// Bounds of `decay_time_s`, s.
-pub const DECAY_BOUNDS_S: (f64, f64) = (1.0, 600.0);
+pub(crate) const DECAY_BOUNDS_S: (f64, f64) = (1.0, 600.0);
 /// Bounds of `guard_band_m` and `guard_near_m`, m.
-pub const GUARD_BOUNDS_M: (f64, f64) = (0.0, 0.5);
+pub(crate) const GUARD_BOUNDS_M: (f64, f64) = (0.0, 0.5);
 /// Bounds of `reach_m`, m (at most a quarter of the smallest grid: the
 /// robot stays within the central half of the window).
-pub const REACH_BOUNDS_M: (f64, f64) = (0.3, 1.2);
+pub(crate) const REACH_BOUNDS_M: (f64, f64) = (0.3, 1.2);
 
 /// `[map]`: the bounded local occupancy grid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -74,13 +74,13 @@ pub struct MapConfig {
 }
 
 /// Bounds of `nav_clearance_m`, m.
-pub const NAV_CLEARANCE_BOUNDS_M: (f64, f64) = (0.0, 0.5);
+pub(super) const NAV_CLEARANCE_BOUNDS_M: (f64, f64) = (0.0, 0.5);
 /// Bounds of `nav_lookahead_m`, m.
-pub const NAV_LOOKAHEAD_BOUNDS_M: (f64, f64) = (0.1, 2.0);
+pub(super) const NAV_LOOKAHEAD_BOUNDS_M: (f64, f64) = (0.1, 2.0);
 /// Bounds of `nav_replan_s`, s.
-pub const NAV_REPLAN_BOUNDS_S: (f64, f64) = (0.02, 5.0);
+pub(super) const NAV_REPLAN_BOUNDS_S: (f64, f64) = (0.02, 5.0);
 /// Bounds of `nav_min_deviation_deg`, deg.
-pub const NAV_DEVIATION_BOUNDS_DEG: (f64, f64) = (0.0, 90.0);
+pub(super) const NAV_DEVIATION_BOUNDS_DEG: (f64, f64) = (0.0, 90.0);
 
 impl Default for MapConfig {
     fn default() -> Self {
@@ -106,8 +106,9 @@ impl Default for MapConfig {
 }
 
 impl MapConfig {
+    #[cfg(test)]
     /// The map off (the paper's controller).
-    pub fn off() -> MapConfig {
+    pub(crate) fn off() -> MapConfig {
         MapConfig {
             enabled: false,
             ..MapConfig::default()

@@ -28,21 +28,21 @@
 use super::bits::{LineBits, ones};
 
 /// Cells per side of the grid.
-pub const GRID_CELLS: usize = 160;
+pub(crate) const GRID_CELLS: usize = 160;
 /// Log-odds at or above which a cell is occupied (one hit, or a hit and one
 /// grazing pass).
-pub const OCCUPIED_LOGODDS: f32 = 0.4;
+pub(crate) const OCCUPIED_LOGODDS: f32 = 0.4;
 /// Log-odds at or below which a cell has been seen free.
-pub const FREE_LOGODDS: f32 = -0.2;
+pub(crate) const FREE_LOGODDS: f32 = -0.2;
 /// Clamp of every cell, so a cell seen for minutes still heals in
 /// `τ·ln(LIMIT/threshold)`.
-pub const LOGODDS_LIMIT: f32 = 3.5;
+pub(crate) const LOGODDS_LIMIT: f32 = 3.5;
 
 const N: i64 = GRID_CELLS as i64;
 
 /// What the grid holds at one cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Cell {
+pub(crate) enum Cell {
     /// Something was seen there.
     Occupied,
     /// A beam has passed through it.
@@ -71,7 +71,7 @@ pub struct OccupancyGrid {
 
 impl OccupancyGrid {
     /// An all-unknown grid of `cell_m` cells centred on the origin.
-    pub fn new(cell_m: f64) -> OccupancyGrid {
+    pub(crate) fn new(cell_m: f64) -> OccupancyGrid {
         OccupancyGrid {
             cells: vec![0.0; GRID_CELLS * GRID_CELLS].into_boxed_slice(),
             row_time_s: vec![0.0; GRID_CELLS].into_boxed_slice(),
@@ -85,25 +85,26 @@ impl OccupancyGrid {
         }
     }
 
+    #[cfg(test)]
     /// Bytes the grid holds on the heap.
-    pub fn heap_bytes(&self) -> usize {
+    pub(crate) fn heap_bytes(&self) -> usize {
         std::mem::size_of_val(&*self.cells)
             + std::mem::size_of_val(&*self.row_time_s)
             + 2 * LineBits::HEAP_BYTES
     }
 
     /// The window's corner: world cell of storage offset (0, 0).
-    pub fn origin(&self) -> (i64, i64) {
+    pub(crate) fn origin(&self) -> (i64, i64) {
         self.origin
     }
 
     /// Edge of a cell, m.
-    pub fn cell_m(&self) -> f64 {
+    pub(crate) fn cell_m(&self) -> f64 {
         self.cell_m
     }
 
     /// Forgets everything and takes `cell_m` (no allocation).
-    pub fn clear(&mut self, cell_m: f64) {
+    pub(crate) fn clear(&mut self, cell_m: f64) {
         self.cells.fill(0.0);
         self.by_x.clear();
         self.by_y.clear();
@@ -114,7 +115,7 @@ impl OccupancyGrid {
     }
 
     /// The world cell holding `(x, y)` (odometry frame).
-    pub fn cell_of(&self, x_m: f64, y_m: f64) -> (i64, i64) {
+    pub(crate) fn cell_of(&self, x_m: f64, y_m: f64) -> (i64, i64) {
         (
             (x_m / self.cell_m).floor() as i64,
             (y_m / self.cell_m).floor() as i64,
@@ -122,7 +123,7 @@ impl OccupancyGrid {
     }
 
     /// Centre of world cell `c`, m.
-    pub fn centre(&self, c: (i64, i64)) -> (f64, f64) {
+    pub(crate) fn centre(&self, c: (i64, i64)) -> (f64, f64) {
         (
             (c.0 as f64 + 0.5) * self.cell_m,
             (c.1 as f64 + 0.5) * self.cell_m,
@@ -139,12 +140,12 @@ impl OccupancyGrid {
     }
 
     /// Log-odds of world cell `c` (0, unknown, outside the window).
-    pub fn logodds(&self, c: (i64, i64)) -> f32 {
+    pub(crate) fn logodds(&self, c: (i64, i64)) -> f32 {
         self.index(c).map_or(0.0, |i| self.cells[i])
     }
 
     /// State of world cell `c`.
-    pub fn state(&self, c: (i64, i64)) -> Cell {
+    pub(crate) fn state(&self, c: (i64, i64)) -> Cell {
         let l = self.logodds(c);
         if l >= OCCUPIED_LOGODDS {
             Cell::Occupied
@@ -156,7 +157,7 @@ impl OccupancyGrid {
     }
 
     /// Adds `delta` to world cell `c` (ignored outside the window).
-    pub fn add(&mut self, c: (i64, i64), delta: f32) {
+    pub(crate) fn add(&mut self, c: (i64, i64), delta: f32) {
         if let Some(i) = self.index(c) {
             let was = self.cells[i] >= OCCUPIED_LOGODDS;
             self.cells[i] = (self.cells[i] + delta).clamp(-LOGODDS_LIMIT, LOGODDS_LIMIT);
@@ -171,7 +172,7 @@ impl OccupancyGrid {
     /// Occupied bits of the cells `(from + t, y)`, `t < len ≤ 64`, as bit
     /// `t`; cells outside the window read 0.
     #[inline]
-    pub fn row_bits(&self, y: i64, from: i64, len: usize) -> u64 {
+    pub(crate) fn row_bits(&self, y: i64, from: i64, len: usize) -> u64 {
         let (o, s) = (self.origin, self.origin_slot);
         span(&self.by_y, (y - o.1, s.1), from - o.0, s.0, len)
     }
@@ -179,14 +180,14 @@ impl OccupancyGrid {
     /// Occupied bits of the cells `(x, from + t)`, `t < len ≤ 64`, as bit
     /// `t`; cells outside the window read 0.
     #[inline]
-    pub fn column_bits(&self, x: i64, from: i64, len: usize) -> u64 {
+    pub(crate) fn column_bits(&self, x: i64, from: i64, len: usize) -> u64 {
         let (o, s) = (self.origin, self.origin_slot);
         span(&self.by_x, (x - o.0, s.0), from - o.1, s.1, len)
     }
 
     /// Every occupied world cell of the window (for plots), by storage
     /// column.
-    pub fn occupied_cells(&self) -> impl Iterator<Item = (i64, i64)> + '_ {
+    pub(crate) fn occupied_cells(&self) -> impl Iterator<Item = (i64, i64)> + '_ {
         let ((ox, oy), (sx, sy)) = (self.origin, self.origin_slot);
         (0..GRID_CELLS).flat_map(move |dx| {
             let line = self.by_x.line(wrap(dx + sx));
@@ -198,7 +199,7 @@ impl OccupancyGrid {
     }
 
     /// Keeps `(x, y)` in the window's central half, clearing what enters.
-    pub fn follow(&mut self, x_m: f64, y_m: f64) {
+    pub(crate) fn follow(&mut self, x_m: f64, y_m: f64) {
         let (rx, ry) = self.cell_of(x_m, y_m);
         let inside = |r: i64, o: i64| (N / 4..3 * N / 4).contains(&(r - o));
         if inside(rx, self.origin.0) && inside(ry, self.origin.1) {
@@ -233,7 +234,7 @@ impl OccupancyGrid {
 
     /// Advances the clock by `dt_s` and decays the next row towards unknown
     /// with time constant `tau_s`.
-    pub fn decay_step(&mut self, dt_s: f64, tau_s: f64) {
+    pub(crate) fn decay_step(&mut self, dt_s: f64, tau_s: f64) {
         self.now_s += dt_s;
         let r = self.next_row;
         let f = (-(self.now_s - self.row_time_s[r]) / tau_s).exp() as f32;
@@ -252,7 +253,7 @@ impl OccupancyGrid {
     }
 
     /// The grid's clock, s.
-    pub fn now_s(&self) -> f64 {
+    pub(crate) fn now_s(&self) -> f64 {
         self.now_s
     }
 }

@@ -46,14 +46,12 @@
 
 mod bits;
 mod config;
-pub mod grid;
+pub(crate) mod grid;
 pub mod navigate;
 mod rings;
 
-pub use config::{
-    CELL_BOUNDS_M, DECAY_BOUNDS_S, GUARD_BOUNDS_M, LOGODDS_BOUNDS, MapConfig, REACH_BOUNDS_M,
-};
-pub use grid::{Cell, GRID_CELLS, OccupancyGrid};
+pub(crate) use config::MapConfig;
+pub(crate) use grid::{Cell, OccupancyGrid};
 
 use crate::controller::{IrMeasurement, MAX_IR_SENSORS, RobotConfig, SensorPose};
 use crate::pilot::odometry::OdomPose;
@@ -147,7 +145,7 @@ impl ObstacleMap {
     }
 
     /// Forgets everything (no allocation); `cell_m` may change.
-    pub fn clear(&mut self, cell_m: f64) {
+    pub(crate) fn clear(&mut self, cell_m: f64) {
         self.grid.clear(cell_m);
         self.last_sample_s = [f64::NEG_INFINITY; MAX_IR_SENSORS];
     }

@@ -75,9 +75,6 @@ impl Default for Navigator {
 }
 
 impl Navigator {
-    /// Bytes on the heap.
-    pub const HEAP_BYTES: usize = N * N * (2 + 1 + 2);
-
     /// Forgets the plan.
     pub fn clear(&mut self) {
         self.planned = false;
@@ -215,7 +212,7 @@ impl Navigator {
 }
 
 /// The 8-connected grid neighbours (also the simulator's shortest path).
-pub const NEIGHBOURS: [(i64, i64); 8] = [
+pub(crate) const NEIGHBOURS: [(i64, i64); 8] = [
     (1, 0),
     (-1, 0),
     (0, 1),

@@ -20,7 +20,7 @@ use super::grid::OccupancyGrid;
 
 /// Widest square gathered as one `u128` per row (validated `[map]` values
 /// give at most 2·⌈1.2 / 0.03⌉ + 3 = 83).
-pub const MAX_SIDE: usize = 127;
+pub(super) const MAX_SIDE: usize = 127;
 
 /// `n` low bits (`n < 128`).
 fn low(n: usize) -> u128 {
@@ -30,7 +30,7 @@ fn low(n: usize) -> u128 {
 /// Visits the occupied cells of rings `1..=rings` round `centre`, nearest
 /// ring first, in the full scan's order; `false` as soon as `visit` says
 /// stop.
-pub fn occupied_rings(
+pub(super) fn occupied_rings(
     g: &OccupancyGrid,
     centre: (i64, i64),
     rings: i64,

@@ -48,7 +48,7 @@ pub struct PilotConfig {
 /// One improvement's switch: the single list of the improvements that the
 /// presets, the checks and the CLI's pilot names go through.
 #[derive(Debug, Clone, Copy)]
-pub struct Switch {
+pub(crate) struct Switch {
     /// The sub-table, as in `[pilot.<name>]`.
     pub name: &'static str,
     /// Whether the improvement is on.
@@ -74,7 +74,7 @@ macro_rules! switch {
 
 impl PilotConfig {
     /// Every improvement's switch, in the order of the sub-tables.
-    pub const SWITCHES: [Switch; 6] = [
+    pub(crate) const SWITCHES: [Switch; 6] = [
         switch!(memory),
         switch!(front_back),
         switch!(search),
@@ -91,7 +91,7 @@ impl PilotConfig {
     }
 
     /// Switches every improvement on or off, keeping their parameters.
-    pub fn set_all(&mut self, on: bool) {
+    pub(crate) fn set_all(&mut self, on: bool) {
         for s in Self::SWITCHES {
             (s.set)(self, on);
         }
@@ -112,12 +112,12 @@ impl PilotConfig {
     }
 
     /// Whether any improvement is on.
-    pub fn any_enabled(&self) -> bool {
+    pub(crate) fn any_enabled(&self) -> bool {
         Self::SWITCHES.iter().any(|s| (s.enabled)(self))
     }
 
     /// Whether every improvement is on.
-    pub fn all_enabled(&self) -> bool {
+    pub(crate) fn all_enabled(&self) -> bool {
         Self::SWITCHES.iter().all(|s| (s.enabled)(self))
     }
 }
@@ -206,7 +206,7 @@ impl Default for MemoryConfig {
 impl MemoryConfig {
     /// The virtual sensors must fit beside `robot`'s real ones in the
     /// controller's [`MAX_IR_SENSORS`] (when the memory is on).
-    pub fn validate_fit(&self, robot: &RobotConfig, v: &mut Validator) {
+    pub(crate) fn validate_fit(&self, robot: &RobotConfig, v: &mut Validator) {
         let real_ir = robot.ir_sensors.len();
         if self.enabled && real_ir + self.virtual_sensors.len() > MAX_IR_SENSORS {
             v.error(
@@ -221,7 +221,7 @@ impl MemoryConfig {
 
     /// `robot` with the virtual sensors appended after the real ones, when
     /// the memory is on (allocates: off the real-time path).
-    pub fn with_virtual_sensors(&self, robot: &RobotConfig) -> RobotConfig {
+    pub(crate) fn with_virtual_sensors(&self, robot: &RobotConfig) -> RobotConfig {
         let mut extended = robot.clone();
         if self.enabled {
             extended
@@ -503,7 +503,7 @@ impl Default for ApproachConfig {
 impl ApproachConfig {
     /// The lead τ = (2ζ√(M k_v) − C_v)/k_v of the velocity feedback, s
     /// (never negative: a model already damped past ζ gets none).
-    pub fn lead_s(&self, robot: &RobotConfig, ctl: &ControllerConfig) -> f64 {
+    pub(crate) fn lead_s(&self, robot: &RobotConfig, ctl: &ControllerConfig) -> f64 {
         let critical = 2.0 * (robot.mass_kg * ctl.k_v).sqrt();
         ((self.damping_ratio * critical - ctl.c_v) / ctl.k_v).max(0.0)
     }

@@ -75,7 +75,7 @@ pub struct FrontBackParams {
 impl FrontBackParams {
     /// The run-time form of `[pilot.front_back]` (validated), with the
     /// controller's freshness limit `max_age_s`.
-    pub fn new(fb: &FrontBackConfig, max_age_s: f64) -> FrontBackParams {
+    pub(crate) fn new(fb: &FrontBackConfig, max_age_s: f64) -> FrontBackParams {
         FrontBackParams {
             window_s: fb.window_s,
             lag_s: fb.lag_s,
@@ -92,7 +92,7 @@ impl FrontBackParams {
 
 /// The disambiguation state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct FrontBack {
+pub(crate) struct FrontBack {
     belief: Belief,
     confirmed: bool,
     last_x: Option<f64>,
@@ -105,17 +105,17 @@ pub struct FrontBack {
 
 impl FrontBack {
     /// The belief.
-    pub fn belief(&self) -> Belief {
+    pub(crate) fn belief(&self) -> Belief {
         self.belief
     }
 
     /// Whether the belief was decided on evidence (not just assumed).
-    pub fn confirmed(&self) -> bool {
+    pub(crate) fn confirmed(&self) -> bool {
         self.confirmed
     }
 
     /// The regression slope (+1 front, −1 behind; 0 without evidence).
-    pub fn slope(&self) -> f64 {
+    pub(crate) fn slope(&self) -> f64 {
         if self.s_uu > 0.0 {
             self.s_xu / self.s_uu
         } else {
@@ -123,19 +123,14 @@ impl FrontBack {
         }
     }
 
-    /// The evidence gathered, `Σ|u·Δt|` with forgetting.
-    pub fn excitation(&self) -> f64 {
-        self.excitation
-    }
-
     /// Back to "front, unconfirmed, no evidence".
-    pub fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         *self = FrontBack::default();
     }
 
     /// Forgets the confirmation (the sound was lost: the source may be
     /// anywhere when it returns).
-    pub fn unconfirm(&mut self) {
+    pub(crate) fn unconfirm(&mut self) {
         self.confirmed = false;
         self.last_x = None;
     }
@@ -147,7 +142,7 @@ impl FrontBack {
     }
 
     /// One step: `sound` as received, the robot's motion from odometry.
-    pub fn update(
+    pub(crate) fn update(
         &mut self,
         sound: &SoundInput,
         v_mps: f64,
@@ -206,7 +201,7 @@ impl FrontBack {
     }
 
     /// The sound input with the belief applied (see the module docs).
-    pub fn apply(&self, sound: SoundInput, r_s_m: f64, p: &FrontBackParams) -> SoundInput {
+    pub(crate) fn apply(&self, sound: SoundInput, r_s_m: f64, p: &FrontBackParams) -> SoundInput {
         let fresh = sound.is_fresh(p.max_age_s);
         if !fresh || !sound.bearing_rad.is_finite() {
             return sound;

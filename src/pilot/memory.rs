@@ -56,7 +56,7 @@ pub struct MemoryParams {
 impl MemoryParams {
     /// The run-time form of `[pilot.memory]` (validated) for the sensors of
     /// `robot`.
-    pub fn new(m: &MemoryConfig, robot: &RobotConfig) -> MemoryParams {
+    pub(crate) fn new(m: &MemoryConfig, robot: &RobotConfig) -> MemoryParams {
         MemoryParams {
             duration_s: m.duration_s,
             min_spacing_m: m.min_spacing_m,
@@ -99,27 +99,28 @@ impl Default for ObstacleMemory {
 
 impl ObstacleMemory {
     /// Number of remembered points.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.pts.iter().filter(|p| p.live).count()
     }
 
+    #[cfg(test)]
     /// Whether nothing is remembered.
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
     /// Forgets everything.
-    pub fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         *self = ObstacleMemory::default();
     }
 
     /// The remembered points, odometry frame (for plots and tests).
-    pub fn points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+    pub(crate) fn points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.pts.iter().filter(|p| p.live).map(|p| (p.x, p.y))
     }
 
     /// Advances the memory's clock by `dt_s` and forgets old and far points.
-    pub fn age(&mut self, dt_s: f64, pose: &OdomPose, p: &MemoryParams) {
+    pub(crate) fn age(&mut self, dt_s: f64, pose: &OdomPose, p: &MemoryParams) {
         self.now_s += dt_s;
         let far2 = p.forget_distance_m * p.forget_distance_m;
         for q in self.pts.iter_mut().filter(|q| q.live) {
@@ -180,7 +181,12 @@ impl ObstacleMemory {
     /// The distance a sensor at `sensor` (robot frame) would read from the
     /// remembered points with the robot at `pose`: the nearest point within
     /// the cone and the range, `None` for nothing seen.
-    pub fn replay(&self, sensor: &SensorPose, pose: &OdomPose, p: &MemoryParams) -> Option<f64> {
+    pub(crate) fn replay(
+        &self,
+        sensor: &SensorPose,
+        pose: &OdomPose,
+        p: &MemoryParams,
+    ) -> Option<f64> {
         let (bs, bc) = sensor.beam_rad.sin_cos();
         let (ps, pc) = pose.heading_rad.sin_cos();
         // Sensor origin and beam in the odometry frame.

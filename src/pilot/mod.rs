@@ -48,21 +48,21 @@
 //! path and applied at a step boundary ([`Pilot::set_params`]).
 
 mod config;
-pub mod front_back;
+pub(crate) mod front_back;
 pub mod memory;
 pub mod odometry;
-pub mod scan;
-pub mod search;
+pub(crate) mod scan;
+pub(crate) mod search;
 pub mod source_track;
 mod stages;
-pub mod steer;
+pub(crate) mod steer;
 
 pub use config::{
     ApproachConfig, FrontBackConfig, MemoryConfig, PilotConfig, ScanConfig, SearchConfig,
     SteerConfig,
 };
-pub use front_back::Belief;
-pub use search::Phase;
+pub(crate) use front_back::Belief;
+pub(crate) use search::Phase;
 
 use crate::config::{FieldError, Validate, Validator};
 use crate::controller::{
@@ -159,7 +159,7 @@ pub struct PilotParams {
 
 impl PilotParams {
     /// Validates the three sections and builds the run-time parameters.
-    pub fn new(
+    pub(crate) fn new(
         robot: &RobotConfig,
         ctl: &ControllerConfig,
         pilot: &PilotConfig,
@@ -219,7 +219,7 @@ impl PilotParams {
     }
 
     /// These parameters with the occupancy grid of `map` (validated here).
-    pub fn with_map(
+    pub(crate) fn with_map(
         mut self,
         robot: &RobotConfig,
         map: &MapConfig,
@@ -235,7 +235,7 @@ impl PilotParams {
     }
 
     /// These parameters with the governor of `safety` (validated here).
-    pub fn with_safety(
+    pub(crate) fn with_safety(
         mut self,
         robot: &RobotConfig,
         safety: &SafetyConfig,
@@ -278,7 +278,7 @@ pub struct PilotStatus {
 
 /// The pilot. See the module documentation.
 #[derive(Debug, Clone)]
-pub struct Pilot {
+pub(crate) struct Pilot {
     params: PilotParams,
     controller: Controller,
     odometry: Odometry,
@@ -301,7 +301,7 @@ pub struct Pilot {
 
 /// Most of the governor's points the steering plans around besides the
 /// memory's (beams and faces first, then the grid's cells nearest first).
-pub const STEER_SENSED_POINTS: usize = 256;
+pub(crate) const STEER_SENSED_POINTS: usize = 256;
 
 /// Fills `buf` with the obstacle points the steering plans around, in the
 /// robot frame at `pose`: the memory's points and, if the governor cut the
@@ -333,14 +333,15 @@ fn steer_points<'a>(
 }
 
 impl Pilot {
+    #[cfg(test)]
     /// Validates `[robot]`, `[controller]` and `[pilot]` of `cfg` and builds
     /// a disarmed pilot.
-    pub fn new(cfg: &crate::config::Config) -> Result<Pilot, PilotError> {
+    pub(crate) fn new(cfg: &crate::config::Config) -> Result<Pilot, PilotError> {
         Ok(Pilot::from_params(PilotParams::from_config(cfg)?))
     }
 
     /// A disarmed pilot on already validated parameters.
-    pub fn from_params(params: PilotParams) -> Pilot {
+    pub(crate) fn from_params(params: PilotParams) -> Pilot {
         Pilot {
             params,
             controller: Controller::from_params(params.controller),
@@ -361,14 +362,14 @@ impl Pilot {
     }
 
     /// The parameters in use.
-    pub fn params(&self) -> &PilotParams {
+    pub(crate) fn params(&self) -> &PilotParams {
         &self.params
     }
 
     /// Replaces the parameters at a step boundary (runtime tuning; does not
     /// allocate). The motion and the mode carry over; an improvement that is
     /// switched off forgets its state.
-    pub fn set_params(&mut self, params: PilotParams) {
+    pub(crate) fn set_params(&mut self, params: PilotParams) {
         if params.memory_record.is_none() || params.real_ir != self.params.real_ir {
             self.memory.clear();
         }
@@ -394,36 +395,32 @@ impl Pilot {
         self.params = params;
     }
 
-    /// Validates a new configuration and applies it like [`Self::set_params`].
-    pub fn set_config(&mut self, cfg: &crate::config::Config) -> Result<(), PilotError> {
-        self.set_params(PilotParams::from_config(cfg)?);
-        Ok(())
-    }
-
     /// The controller's mode.
-    pub fn mode(&self) -> ControllerMode {
+    pub(crate) fn mode(&self) -> ControllerMode {
         self.controller.mode()
     }
 
+    #[cfg(test)]
     /// The wrapped controller (its state and parameters).
-    pub fn controller(&self) -> &Controller {
+    pub(crate) fn controller(&self) -> &Controller {
         &self.controller
     }
 
     /// What the improvements are doing.
-    pub fn status(&self) -> PilotStatus {
+    pub(crate) fn status(&self) -> PilotStatus {
         self.status
     }
 
+    #[cfg(test)]
     /// The obstacle memory (for plots and tests).
-    pub fn memory(&self) -> &ObstacleMemory {
+    pub(crate) fn memory(&self) -> &ObstacleMemory {
         &self.memory
     }
 
     /// Starts (or resumes) following the sound; see [`Controller::arm`].
     /// From `Disarmed`/`Faulted` the front/back belief and the search start
     /// afresh (the robot may have been carried anywhere).
-    pub fn arm(&mut self) {
+    pub(crate) fn arm(&mut self) {
         if matches!(
             self.controller.mode(),
             ControllerMode::Disarmed | ControllerMode::Faulted
@@ -437,29 +434,23 @@ impl Pilot {
     }
 
     /// Decelerates to zero, then disarms; see [`Controller::command_stop`].
-    pub fn command_stop(&mut self) {
+    pub(crate) fn command_stop(&mut self) {
         self.controller.command_stop();
     }
 
     /// Emergency stop; see [`Controller::estop`].
-    pub fn estop(&mut self) {
+    pub(crate) fn estop(&mut self) {
         self.controller.estop();
     }
 
     /// The occupancy grid (for plots and tests).
-    pub fn map(&self) -> &ObstacleMap {
+    pub(crate) fn map(&self) -> &ObstacleMap {
         &self.map
-    }
-
-    /// Back to the state after construction (allocates a new grid: not
-    /// for the real-time path).
-    pub fn reset(&mut self) {
-        *self = Pilot::from_params(self.params);
     }
 
     /// One step of `dt_s` seconds. Never allocates, never panics, never
     /// returns a non-finite number.
-    pub fn step(&mut self, inputs: &PilotInputs, dt_s: f64) -> Output {
+    pub(crate) fn step(&mut self, inputs: &PilotInputs, dt_s: f64) -> Output {
         let p = self.params;
         let n = p.controller.ir_count;
         let mut ci = Inputs {

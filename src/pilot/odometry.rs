@@ -28,7 +28,7 @@ pub struct OdomPose {
 
 impl OdomPose {
     /// A point in the robot frame, expressed in the odometry frame.
-    pub fn to_odom(&self, x_m: f64, y_m: f64) -> (f64, f64) {
+    pub(crate) fn to_odom(self, x_m: f64, y_m: f64) -> (f64, f64) {
         let (s, c) = self.heading_rad.sin_cos();
         (self.x_m + c * x_m - s * y_m, self.y_m + s * x_m + c * y_m)
     }
@@ -43,7 +43,7 @@ impl OdomPose {
 
 /// The dead-reckoning state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Odometry {
+pub(crate) struct Odometry {
     pose: OdomPose,
     last_angles: Option<[f64; 2]>,
     /// Travel `(Δs, Δφ)` taken from the model since the last reading.
@@ -56,24 +56,24 @@ pub struct Odometry {
 
 impl Odometry {
     /// The pose.
-    pub fn pose(&self) -> OdomPose {
+    pub(crate) fn pose(&self) -> OdomPose {
         self.pose
     }
 
     /// Forward speed over the last step, m/s.
-    pub fn v_mps(&self) -> f64 {
+    pub(crate) fn v_mps(&self) -> f64 {
         self.v_mps
     }
 
     /// Yaw rate over the last step, rad/s (positive: turning left).
-    pub fn yaw_rate_radps(&self) -> f64 {
+    pub(crate) fn yaw_rate_radps(&self) -> f64 {
         self.yaw_rate_radps
     }
 
     /// Advances by one step of `dt_s`. `angles` are the wheel angles
     /// `[θ_l, θ_r]` if read this step; `model` the reference model's
     /// `(v, φ̇)` used when they are not.
-    pub fn update(
+    pub(crate) fn update(
         &mut self,
         angles: Option<[f64; 2]>,
         model: (f64, f64),

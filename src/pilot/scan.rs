@@ -46,7 +46,7 @@ pub struct ScanParams {
 
 impl ScanParams {
     /// The run-time form of `[pilot.scan]` (validated).
-    pub fn new(sc: &ScanConfig) -> ScanParams {
+    pub(crate) fn new(sc: &ScanConfig) -> ScanParams {
         ScanParams {
             amplitude_rad: sc.amplitude_deg.to_radians(),
             period_s: sc.period_s,
@@ -60,19 +60,19 @@ impl ScanParams {
 
 /// The weave's phase.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Scan {
+pub(crate) struct Scan {
     t_s: f64,
     since_arm_s: f64,
 }
 
 impl Scan {
     /// Back to phase zero (and a new look round).
-    pub fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         *self = Scan::default();
     }
 
     /// While looking round at the start: the offset (advancing by `dt_s`).
-    pub fn look(&mut self, dt_s: f64, p: &ScanParams) -> Option<f64> {
+    pub(crate) fn look(&mut self, dt_s: f64, p: &ScanParams) -> Option<f64> {
         // (A tolerance: the time is a sum of steps.)
         if self.since_arm_s >= p.look_s - 1e-9 {
             return None;
@@ -84,7 +84,7 @@ impl Scan {
 
     /// Advances by `dt_s` and returns the bearing offset for an approach
     /// error `err_m` (`None`: no distance known, full amplitude).
-    pub fn offset(&mut self, err_m: Option<f64>, dt_s: f64, p: &ScanParams) -> f64 {
+    pub(crate) fn offset(&mut self, err_m: Option<f64>, dt_s: f64, p: &ScanParams) -> f64 {
         self.t_s = (self.t_s + dt_s) % p.period_s;
         let k = match err_m {
             None => 1.0,

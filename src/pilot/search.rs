@@ -58,7 +58,7 @@ pub struct SearchParams {
 impl SearchParams {
     /// The run-time form of `[pilot.search]` (validated), with the
     /// controller's freshness limit `max_age_s`.
-    pub fn new(s: &SearchConfig, max_age_s: f64) -> SearchParams {
+    pub(crate) fn new(s: &SearchConfig, max_age_s: f64) -> SearchParams {
         SearchParams {
             lost_after_s: s.lost_after_s,
             turn_bearing_rad: s.turn_bearing_deg.to_radians(),
@@ -72,7 +72,7 @@ impl SearchParams {
 
 /// The search state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Search {
+pub(crate) struct Search {
     phase: Phase,
     since_fresh_s: f64,
     turned_rad: f64,
@@ -82,23 +82,18 @@ pub struct Search {
 
 impl Search {
     /// The phase.
-    pub fn phase(&self) -> Phase {
+    pub(crate) fn phase(&self) -> Phase {
         self.phase
     }
 
-    /// Time since the last fresh valid estimate, s.
-    pub fn since_fresh_s(&self) -> f64 {
-        self.since_fresh_s
-    }
-
     /// Back to idle.
-    pub fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         *self = Search::default();
     }
 
     /// One step. `used_bearing_rad` is the bearing the controller was last
     /// given from a real estimate (its sign picks the turn direction).
-    pub fn update(
+    pub(crate) fn update(
         &mut self,
         sound: &SoundInput,
         used_bearing_rad: f64,
@@ -143,7 +138,7 @@ impl Search {
     }
 
     /// The synthetic estimate to hand the controller, if searching.
-    pub fn synthetic(&self, r_s_m: f64, p: &SearchParams) -> Option<SoundInput> {
+    pub(crate) fn synthetic(&self, r_s_m: f64, p: &SearchParams) -> Option<SoundInput> {
         let dir = if self.direction == 0.0 {
             1.0
         } else {

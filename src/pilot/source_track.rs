@@ -130,7 +130,7 @@
 use super::odometry::OdomPose;
 
 /// Pose coordinates beyond this magnitude (m) are rejected as malformed.
-pub const MAX_POSE_M: f64 = 1.0e6;
+pub(crate) const MAX_POSE_M: f64 = 1.0e6;
 
 /// The per-hop level log-likelihood is clipped here (4σ).
 const LEVEL_LOG_FLOOR: f64 = -8.0;
@@ -221,21 +221,22 @@ impl SourceEstimate {
     }
 
     /// Distance from `pose` to the estimated source, m.
-    pub fn range_m(&self, pose: &OdomPose) -> f64 {
+    pub(crate) fn range_m(&self, pose: &OdomPose) -> f64 {
         let (dx, dy) = self.offset(pose);
         dx.hypot(dy)
     }
 
+    #[cfg(test)]
     /// Bearing of the estimated source from `pose`, robot frame, rad, in
     /// (−π, π] (front/back resolved by the dominant hypothesis).
-    pub fn bearing_rad(&self, pose: &OdomPose) -> f64 {
+    pub(crate) fn bearing_rad(&self, pose: &OdomPose) -> f64 {
         let (xr, yr) = pose.to_robot(self.x_m, self.y_m);
         yr.atan2(xr)
     }
 
     /// Standard deviation of [`Self::range_m`]: the covariance projected on
     /// the line of sight from `pose`, m.
-    pub fn range_sigma_m(&self, pose: &OdomPose) -> f64 {
+    pub(crate) fn range_sigma_m(&self, pose: &OdomPose) -> f64 {
         let (dx, dy) = self.offset(pose);
         let r = dx.hypot(dy);
         if r < 1e-9 {
@@ -244,9 +245,10 @@ impl SourceEstimate {
         quad(&self.cov_m2, dx / r, dy / r).sqrt()
     }
 
+    #[cfg(test)]
     /// Standard deviation of [`Self::bearing_rad`]: the covariance across
     /// the line of sight over the range, rad.
-    pub fn bearing_sigma_rad(&self, pose: &OdomPose) -> f64 {
+    pub(crate) fn bearing_sigma_rad(&self, pose: &OdomPose) -> f64 {
         let (dx, dy) = self.offset(pose);
         let r = dx.hypot(dy);
         if r < 1e-9 {
@@ -256,7 +258,7 @@ impl SourceEstimate {
     }
 
     /// [`Self::range_sigma_m`] over [`Self::range_m`] (∞ at the source).
-    pub fn range_rel_sigma(&self, pose: &OdomPose) -> f64 {
+    pub(crate) fn range_rel_sigma(&self, pose: &OdomPose) -> f64 {
         let r = self.range_m(pose);
         if r < 1e-9 {
             f64::INFINITY
@@ -418,8 +420,9 @@ impl SourceTrack {
         })
     }
 
+    #[cfg(test)]
     /// The configuration.
-    pub fn config(&self) -> &SourceTrackConfig {
+    pub(crate) fn config(&self) -> &SourceTrackConfig {
         &self.cfg
     }
 
@@ -436,9 +439,10 @@ impl SourceTrack {
         self.stats
     }
 
+    #[cfg(test)]
     /// Probability that the source is in front of `pose` (None without an
     /// estimate, or for a malformed pose). O(particles), no allocation.
-    pub fn front_probability(&self, pose: &OdomPose) -> Option<f64> {
+    pub(crate) fn front_probability(&self, pose: &OdomPose) -> Option<f64> {
         self.estimate?;
         if !pose_ok(pose) {
             return None;
@@ -453,10 +457,11 @@ impl SourceTrack {
         Some((front / self.output_mass()).clamp(0.0, 1.0))
     }
 
+    #[cfg(test)]
     /// Forgets the source and the remembered hops (the next `init_hops`
     /// accepted hops initialise); keeps the counters and the generator's
     /// state.
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.estimate = None;
         self.recent_len = 0;
         self.recent_next = 0;
@@ -704,6 +709,7 @@ impl SourceTrack {
 
     /// `Σ w_i F_i/G_i`: positive, because the weights sum to 1 and
     /// `F_i/G_i ≥ e^−6`.
+    #[cfg(test)]
     fn output_mass(&self) -> f64 {
         self.particles.iter().map(Particle::output_weight).sum()
     }

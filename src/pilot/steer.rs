@@ -71,7 +71,7 @@ use crate::controller::RobotConfig;
 use std::f64::consts::{PI, TAU};
 
 /// Most candidate directions.
-pub const MAX_SECTORS: usize = 144;
+pub(crate) const MAX_SECTORS: usize = 144;
 
 /// Run-time parameters: `[pilot.steer]` with the robot's body. The fields
 /// copied unchanged from [`SteerConfig`] are documented there.
@@ -115,7 +115,7 @@ pub struct SteerParams {
 impl SteerParams {
     /// The run-time form of `[pilot.steer]` (validated) for the body of
     /// `robot`.
-    pub fn new(st: &SteerConfig, robot: &RobotConfig) -> SteerParams {
+    pub(crate) fn new(st: &SteerConfig, robot: &RobotConfig) -> SteerParams {
         SteerParams {
             body_radius_m: robot.body_radius_m,
             radius_m: robot.body_radius_m + st.margin_m,
@@ -139,7 +139,7 @@ impl SteerParams {
 
 /// The steering state.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Steer {
+pub(crate) struct Steer {
     since_s: f64,
     /// Chosen direction in the odometry frame (held between plans).
     chosen_odom: Option<f64>,
@@ -201,18 +201,13 @@ fn effect(rho: f64, d: f64, horizon_m: f64, p: &SteerParams) -> (f64, f64) {
 
 impl Steer {
     /// Forgets the plan.
-    pub fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         *self = Steer::default();
     }
 
     /// Whether the goal's direction was blocked at the last plan.
-    pub fn goal_blocked(&self) -> bool {
+    pub(crate) fn goal_blocked(&self) -> bool {
         self.goal_blocked
-    }
-
-    /// The free distance along the chosen direction at the last plan, m.
-    pub fn free_m(&self) -> f64 {
-        self.free_m
     }
 
     /// Free distance and side gap along robot-frame direction `phi`.
@@ -265,7 +260,7 @@ impl Steer {
     /// the approach. `points` gives the obstacle points in the robot frame
     /// at `pose`; it is called only when a plan is due.
     #[allow(clippy::too_many_arguments)]
-    pub fn update<'a>(
+    pub(crate) fn update<'a>(
         &mut self,
         points: impl FnOnce() -> &'a [(f64, f64)],
         pose: &OdomPose,

@@ -261,14 +261,14 @@ pub fn encode_i16(interleaved: &[i16], out: &mut Vec<u8>) {
 }
 
 /// Encodes interleaved S32 stereo.
-pub fn encode_i32(interleaved: &[i32], out: &mut Vec<u8>) {
+pub(crate) fn encode_i32(interleaved: &[i32], out: &mut Vec<u8>) {
     let w: Vec<i64> = interleaved.iter().map(|&s| i64::from(s)).collect();
     encode_i64(&w, SampleFormat::I32, out);
 }
 
 /// Encodes interleaved f32 stereo by bit pattern (lossless, compresses
 /// poorly: the simulator and ALSA deliver integers by default).
-pub fn encode_f32(interleaved: &[f32], out: &mut Vec<u8>) {
+pub(crate) fn encode_f32(interleaved: &[f32], out: &mut Vec<u8>) {
     let w: Vec<i64> = interleaved
         .iter()
         .map(|&s| i64::from(s.to_bits() as i32))

@@ -24,35 +24,35 @@ pub mod topic {
     /// The configuration in force (at start and after every change).
     pub const CONFIG: &str = "/config";
     /// CAN frames received.
-    pub const CAN_RX: &str = "/can/rx";
+    pub(crate) const CAN_RX: &str = "/can/rx";
     /// CAN frames sent.
-    pub const CAN_TX: &str = "/can/tx";
+    pub(crate) const CAN_TX: &str = "/can/tx";
     /// CAN link up/down events.
-    pub const CAN_LINK: &str = "/can/link";
+    pub(crate) const CAN_LINK: &str = "/can/link";
     /// Stereo audio periods (lossless).
-    pub const AUDIO: &str = "/audio";
+    pub(crate) const AUDIO: &str = "/audio";
     /// Audio stream gaps.
-    pub const AUDIO_GAP: &str = "/audio/gap";
+    pub(crate) const AUDIO_GAP: &str = "/audio/gap";
     /// Localizer estimates.
-    pub const ESTIMATE: &str = "/localizer/estimate";
+    pub(crate) const ESTIMATE: &str = "/localizer/estimate";
     /// Infrared ranges.
-    pub const IR: &str = "/ir";
+    pub(crate) const IR: &str = "/ir";
     /// Odometry pose.
-    pub const TF: &str = "/tf";
+    pub(crate) const TF: &str = "/tf";
     /// 3D scene: robot, sound ray, remembered obstacles.
-    pub const SCENE: &str = "/scene";
+    pub(crate) const SCENE: &str = "/scene";
     /// Reference model, setpoints and measured speeds.
-    pub const CONTROL: &str = "/control";
+    pub(crate) const CONTROL: &str = "/control";
     /// Safety state, faults, governor.
-    pub const SAFETY: &str = "/safety";
+    pub(crate) const SAFETY: &str = "/safety";
     /// Tick inputs for replay.
     pub const TICK: &str = "/replay/tick";
     /// Simulator ground truth.
-    pub const TRUTH: &str = "/sim/truth";
+    pub(crate) const TRUTH: &str = "/sim/truth";
 }
 
 /// The audio message encoding.
-pub const AUDIO_ENCODING: &str = "phonotaxis.audio.rice.v2";
+pub(crate) const AUDIO_ENCODING: &str = "phonotaxis.audio.rice.v2";
 
 const FRAME_TRANSFORM_SCHEMA: &str = r#"{"title":"foxglove.FrameTransform","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}"#;
 const SCENE_UPDATE_SCHEMA: &str = r#"{"title":"foxglove.SceneUpdate","type":"object","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"type":"object"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array"},"arrows":{"type":"array"},"cubes":{"type":"array"},"spheres":{"type":"array"},"cylinders":{"type":"array"},"lines":{"type":"array"},"triangles":{"type":"array"},"texts":{"type":"array"},"models":{"type":"array"}}}}}}"#;
@@ -76,7 +76,7 @@ pub const CHANNELS: &[(&str, &str, &str)] = &[
 ];
 
 /// The JSON schema of `name`.
-pub fn schema_text(name: &str) -> String {
+pub(crate) fn schema_text(name: &str) -> String {
     match name {
         "foxglove.FrameTransform" => FRAME_TRANSFORM_SCHEMA.to_owned(),
         "foxglove.SceneUpdate" => SCENE_UPDATE_SCHEMA.to_owned(),
@@ -86,7 +86,7 @@ pub fn schema_text(name: &str) -> String {
 
 /// Writes every schema and channel; returns the channel ids in
 /// [`CHANNELS`] order.
-pub fn declare<W: Write>(w: &mut McapWriter<W>) -> std::io::Result<Vec<u16>> {
+pub(crate) fn declare<W: Write>(w: &mut McapWriter<W>) -> std::io::Result<Vec<u16>> {
     let mut schema_ids: Vec<(&str, u16)> = Vec::new();
     let mut ids = Vec::with_capacity(CHANNELS.len());
     for &(topic, schema, encoding) in CHANNELS {
@@ -113,19 +113,19 @@ pub fn declare<W: Write>(w: &mut McapWriter<W>) -> std::io::Result<Vec<u16>> {
 }
 
 /// Foxglove's `Time`.
-pub fn stamp(t: Time) -> Value {
+pub(crate) fn stamp(t: Time) -> Value {
     let ns = t.as_nanos();
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
 }
 
 /// A CAN frame.
-pub fn can_frame(f: &Frame, t: Time) -> Value {
+pub(crate) fn can_frame(f: &Frame, t: Time) -> Value {
     let len = usize::from(f.len.min(8));
     json!({"timestamp": stamp(t), "id": f.id, "len": f.len, "data": &f.data[..len]})
 }
 
 /// The recorded name of a bus state.
-pub fn bus_name(b: BusState) -> &'static str {
+pub(crate) fn bus_name(b: BusState) -> &'static str {
     match b {
         BusState::ErrorActive => "error_active",
         BusState::ErrorWarning => "error_warning",
@@ -143,7 +143,7 @@ fn command_name(c: Option<OperatorCommand>) -> Option<&'static str> {
 }
 
 /// Parses what [`command_name`] wrote.
-pub fn parse_command(s: Option<&str>) -> Result<Option<OperatorCommand>, String> {
+pub(crate) fn parse_command(s: Option<&str>) -> Result<Option<OperatorCommand>, String> {
     match s {
         None => Ok(None),
         Some("start") => Ok(Some(OperatorCommand::Start)),
@@ -154,7 +154,7 @@ pub fn parse_command(s: Option<&str>) -> Result<Option<OperatorCommand>, String>
 }
 
 /// The part of a snapshot that replay lines the CAN stream up with.
-pub fn sensor_key(s: &SensorSnapshot) -> Value {
+pub(crate) fn sensor_key(s: &SensorSnapshot) -> Value {
     json!({
         "frames_used": s.frames_used,
         "frames_ignored": s.frames_ignored,
@@ -166,7 +166,7 @@ pub fn sensor_key(s: &SensorSnapshot) -> Value {
 }
 
 /// The `/replay/tick` message.
-pub fn tick_input(r: &TickRecord) -> Value {
+pub(crate) fn tick_input(r: &TickRecord) -> Value {
     let st = &r.status;
     json!({
         "timestamp": stamp(r.now),
@@ -186,7 +186,7 @@ pub fn tick_input(r: &TickRecord) -> Value {
 
 /// The `/control` message: the reference model, setpoints and speeds
 /// (the series of the paper's Figs. 8–10 that the daemon knows).
-pub fn control(r: &TickRecord) -> Value {
+pub(crate) fn control(r: &TickRecord) -> Value {
     let st = &r.status;
     json!({
         "timestamp": stamp(st.t),
@@ -208,7 +208,7 @@ pub fn control(r: &TickRecord) -> Value {
 }
 
 /// The `/safety` message.
-pub fn safety(r: &TickRecord) -> Value {
+pub(crate) fn safety(r: &TickRecord) -> Value {
     let st = &r.status;
     json!({
         "timestamp": stamp(st.t),
@@ -226,7 +226,7 @@ pub fn safety(r: &TickRecord) -> Value {
 
 /// The `/ir` message: one range per sensor, m (null: no target or no
 /// reading), with the raw reading kind.
-pub fn ir(r: &TickRecord) -> Value {
+pub(crate) fn ir(r: &TickRecord) -> Value {
     let items: Vec<Value> = r
         .sensors
         .ir
@@ -248,7 +248,7 @@ pub fn ir(r: &TickRecord) -> Value {
 }
 
 /// The `/localizer/estimate` message.
-pub fn estimate(e: &crate::localize::Estimate) -> Value {
+pub(crate) fn estimate(e: &crate::localize::Estimate) -> Value {
     json!({
         "timestamp": stamp(e.t),
         "itd_s": e.itd_s,
@@ -267,7 +267,7 @@ fn quat_z(yaw: f64) -> Value {
 }
 
 /// The `/tf` message: odometry pose as `odom` → `base_link`.
-pub fn frame_transform(t: Time, x_m: f64, y_m: f64, yaw_rad: f64) -> Value {
+pub(crate) fn frame_transform(t: Time, x_m: f64, y_m: f64, yaw_rad: f64) -> Value {
     json!({
         "timestamp": stamp(t),
         "parent_frame_id": "odom",
@@ -292,7 +292,7 @@ fn entity(t: Time, frame: &str, id: &str, cubes: &[Value], arrows: &[Value]) -> 
 
 /// The `/scene` message: the robot's body and the heard sound ray in
 /// `base_link`; `obstacles` (x, y in `odom`, m) as small cubes.
-pub fn scene(t: Time, bearing_rad: Option<f64>, obstacles: &[(f64, f64)]) -> Value {
+pub(crate) fn scene(t: Time, bearing_rad: Option<f64>, obstacles: &[(f64, f64)]) -> Value {
     let body = json!({"pose": pose(0.0, 0.0, 0.05, 0.0), "size": {"x": 0.3, "y": 0.25, "z": 0.1},
         "color": {"r": 0.2, "g": 0.4, "b": 0.9, "a": 0.8}});
     let rays: Vec<Value> = bearing_rad
@@ -317,7 +317,7 @@ pub fn scene(t: Time, bearing_rad: Option<f64>, obstacles: &[(f64, f64)]) -> Val
 /// A `/scene` update holding only the robot's map: the occupied cells of
 /// its grid (x, y in `odom`, m) as grey cubes of `cell_m`, one entity
 /// (`robot_map`) that each update replaces.
-pub fn map_scene(t: Time, cells: &[(f64, f64)], cell_m: f64) -> Value {
+pub(crate) fn map_scene(t: Time, cells: &[(f64, f64)], cell_m: f64) -> Value {
     let cubes: Vec<Value> = cells
         .iter()
         .map(|&(x, y)| {

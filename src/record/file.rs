@@ -22,7 +22,7 @@ pub(super) struct Queues {
 }
 
 /// The `n`-th file of a recording: `run.mcap`, `run.1.mcap`, …
-pub fn rotated_path(base: &Path, n: u64) -> PathBuf {
+pub(super) fn rotated_path(base: &Path, n: u64) -> PathBuf {
     if n == 0 {
         return base.to_path_buf();
     }

@@ -27,7 +27,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use tokio::io::{AsyncReadExt as _, AsyncWriteExt as _};
 
 /// Most clients at once.
-pub const MAX_CLIENTS: usize = 4;
+pub(crate) const MAX_CLIENTS: usize = 4;
 /// Messages buffered per client before it starts losing them.
 const BACKLOG: usize = 4096;
 
@@ -43,7 +43,7 @@ pub struct LiveMsg {
 }
 
 /// What the recorder thread sends on.
-pub type LiveTx = tokio::sync::broadcast::Sender<Arc<LiveMsg>>;
+pub(crate) type LiveTx = tokio::sync::broadcast::Sender<Arc<LiveMsg>>;
 
 /// The running server.
 #[derive(Debug)]

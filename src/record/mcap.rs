@@ -21,29 +21,29 @@ use std::collections::BTreeMap;
 use std::io::Write;
 
 /// The file's magic bytes (start and end).
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+pub(crate) const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
 /// Record opcodes.
-pub mod op {
+pub(crate) mod op {
     /// Header.
-    pub const HEADER: u8 = 0x01;
+    pub(crate) const HEADER: u8 = 0x01;
     /// Footer.
-    pub const FOOTER: u8 = 0x02;
+    pub(crate) const FOOTER: u8 = 0x02;
     /// Schema.
-    pub const SCHEMA: u8 = 0x03;
+    pub(crate) const SCHEMA: u8 = 0x03;
     /// Channel.
-    pub const CHANNEL: u8 = 0x04;
+    pub(crate) const CHANNEL: u8 = 0x04;
     /// Message.
-    pub const MESSAGE: u8 = 0x05;
+    pub(crate) const MESSAGE: u8 = 0x05;
     /// Statistics.
-    pub const STATISTICS: u8 = 0x0B;
+    pub(crate) const STATISTICS: u8 = 0x0B;
     /// Data end.
-    pub const DATA_END: u8 = 0x0F;
+    pub(crate) const DATA_END: u8 = 0x0F;
 }
 
 /// A schema: name, encoding (`jsonschema`, or empty for none) and text.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Schema {
+pub(crate) struct Schema {
     /// Schema name, e.g. `foxglove.FrameTransform`.
     pub name: String,
     /// Schema encoding.
@@ -54,7 +54,7 @@ pub struct Schema {
 
 /// A channel: topic, message encoding and schema (0 = none).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Channel {
+pub(crate) struct Channel {
     /// Topic, e.g. `/can/rx`.
     pub topic: String,
     /// Message encoding, e.g. `json`.
@@ -90,7 +90,7 @@ fn channel_record(id: u16, c: &Channel) -> Vec<u8> {
 
 /// Writes one MCAP file.
 #[derive(Debug)]
-pub struct McapWriter<W: Write> {
+pub(crate) struct McapWriter<W: Write> {
     out: W,
     written: u64,
     schemas: Vec<Schema>,
@@ -104,7 +104,7 @@ pub struct McapWriter<W: Write> {
 
 impl<W: Write> McapWriter<W> {
     /// Starts a file: magic and header.
-    pub fn new(out: W, library: &str) -> std::io::Result<Self> {
+    pub(crate) fn new(out: W, library: &str) -> std::io::Result<Self> {
         let mut w = McapWriter {
             out,
             written: 0,
@@ -139,17 +139,17 @@ impl<W: Write> McapWriter<W> {
     }
 
     /// Bytes written so far.
-    pub fn bytes_written(&self) -> u64 {
+    pub(crate) fn bytes_written(&self) -> u64 {
         self.written
     }
 
     /// Messages written so far.
-    pub fn message_count(&self) -> u64 {
+    pub(crate) fn message_count(&self) -> u64 {
         self.messages
     }
 
     /// Adds a schema; returns its id (1, 2, …).
-    pub fn add_schema(&mut self, s: Schema) -> std::io::Result<u16> {
+    pub(crate) fn add_schema(&mut self, s: Schema) -> std::io::Result<u16> {
         let id = self.schemas.len() as u16 + 1;
         self.record(op::SCHEMA, &schema_record(id, &s))?;
         self.schemas.push(s);
@@ -157,7 +157,7 @@ impl<W: Write> McapWriter<W> {
     }
 
     /// Adds a channel; returns its id (0, 1, …).
-    pub fn add_channel(&mut self, c: Channel) -> std::io::Result<u16> {
+    pub(crate) fn add_channel(&mut self, c: Channel) -> std::io::Result<u16> {
         let id = self.channels.len() as u16;
         self.record(op::CHANNEL, &channel_record(id, &c))?;
         self.channels.push(c);
@@ -166,7 +166,12 @@ impl<W: Write> McapWriter<W> {
     }
 
     /// Writes a message on `channel` at `log_time_ns` (also its publish time).
-    pub fn message(&mut self, channel: u16, log_time_ns: u64, data: &[u8]) -> std::io::Result<()> {
+    pub(crate) fn message(
+        &mut self,
+        channel: u16,
+        log_time_ns: u64,
+        data: &[u8],
+    ) -> std::io::Result<()> {
         let i = usize::from(channel);
         let Some(seq) = self.seq.get_mut(i) else {
             return Err(std::io::Error::other("message on an unknown channel"));
@@ -191,7 +196,7 @@ impl<W: Write> McapWriter<W> {
     }
 
     /// Writes the data end, the summary and the footer; returns the sink.
-    pub fn finish(mut self) -> std::io::Result<W> {
+    pub(crate) fn finish(mut self) -> std::io::Result<W> {
         self.record(op::DATA_END, &0u32.to_le_bytes())?;
         let summary_start = self.written;
         let schemas = std::mem::take(&mut self.schemas);

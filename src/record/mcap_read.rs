@@ -136,7 +136,7 @@ impl McapFile {
     }
 
     /// The channel id of `topic`.
-    pub fn channel(&self, topic: &str) -> Option<u16> {
+    pub(crate) fn channel(&self, topic: &str) -> Option<u16> {
         self.topics
             .iter()
             .find(|(_, t)| t.as_str() == topic)

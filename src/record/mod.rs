@@ -15,17 +15,17 @@
 
 pub mod audio_codec;
 pub mod channels;
-pub mod config;
+pub(crate) mod config;
 mod file;
 pub mod live;
-pub mod mcap;
+pub(crate) mod mcap;
 pub mod mcap_read;
 pub mod recorder;
-pub mod sim;
+pub(crate) mod sim;
 pub mod tap;
-pub mod ws;
+pub(crate) mod ws;
 
-pub use config::TelemetryConfig;
+pub(crate) use config::TelemetryConfig;
 pub use recorder::{RecordControl, Recorder, RecorderOptions, RecorderStats, spawn_recorder};
 pub use tap::{AudioTap, CanTap, TickRecord, TickTap};
 

@@ -101,7 +101,7 @@ impl std::fmt::Debug for Cmd {
 /// stop, configuration changes. It cannot end the recorder thread; only
 /// [`RecordControl`] does.
 #[derive(Debug, Clone)]
-pub struct RecordHandle {
+pub(crate) struct RecordHandle {
     tx: mpsc::Sender<Cmd>,
     stats: Arc<RecorderStats>,
 }
@@ -110,7 +110,7 @@ impl RecordHandle {
     /// Starts recording to `path` with `config` (JSON) as the first
     /// message, ending any recording in progress. With `fresh`, a file
     /// already at `path` is refused (the recording fails), never replaced.
-    pub fn start(
+    pub(crate) fn start(
         &self,
         path: PathBuf,
         config_json: Option<String>,
@@ -122,24 +122,24 @@ impl RecordHandle {
     }
 
     /// Stops recording and finishes the file.
-    pub fn stop(&self) -> Result<(), RecordError> {
+    pub(crate) fn stop(&self) -> Result<(), RecordError> {
         self.tx.send(Cmd::Stop).map_err(|_| RecordError::NotRunning)
     }
 
     /// Records a new configuration in force (JSON).
-    pub fn config_changed(&self, config_json: String) {
+    pub(crate) fn config_changed(&self, config_json: String) {
         let _ = self.tx.send(Cmd::Config(config_json));
     }
 
     /// The shared counters.
-    pub fn stats(&self) -> &Arc<RecorderStats> {
+    pub(crate) fn stats(&self) -> &Arc<RecorderStats> {
         &self.stats
     }
 }
 
 impl RecordControl {
     /// A handle for another thread.
-    pub fn handle(&self) -> RecordHandle {
+    pub(crate) fn handle(&self) -> RecordHandle {
         RecordHandle {
             tx: self.tx.clone(),
             stats: Arc::clone(&self.stats),
@@ -151,23 +151,13 @@ impl RecordControl {
         self.handle().start(path, config_json, false)
     }
 
-    /// Stops recording and finishes the file.
-    pub fn stop(&self) -> Result<(), RecordError> {
-        self.handle().stop()
-    }
-
-    /// Records a new configuration in force (JSON).
-    pub fn config_changed(&self, config_json: String) {
-        self.handle().config_changed(config_json);
-    }
-
     /// The shared counters.
     pub fn stats(&self) -> &Arc<RecorderStats> {
         &self.stats
     }
 
     /// Stops the thread, finishing any open file, and waits for it.
-    pub fn shutdown(mut self) {
+    pub(crate) fn shutdown(mut self) {
         self.finish();
     }
 
@@ -270,7 +260,7 @@ pub fn spawn_recorder(
 
 /// The `record` object of `status`: whether a file is being written, the
 /// events dropped (queue full), what was written, and the last error.
-pub fn status_json(st: &RecorderStats) -> serde_json::Value {
+pub(crate) fn status_json(st: &RecorderStats) -> serde_json::Value {
     let info = st.info();
     serde_json::json!({
         "recording": st.recording.load(Ordering::Relaxed),
@@ -285,7 +275,7 @@ pub fn status_json(st: &RecorderStats) -> serde_json::Value {
 
 /// Waits (bounded) until a `start` has opened its file or failed, so a
 /// recording from the start sees the first events.
-pub fn wait_started(st: &RecorderStats, timeout: Duration) {
+pub(crate) fn wait_started(st: &RecorderStats, timeout: Duration) {
     let end = std::time::Instant::now() + timeout;
     while std::time::Instant::now() < end {
         let i = st.info();

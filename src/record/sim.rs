@@ -30,14 +30,14 @@ use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 
 /// Topic of the per-tick measurements.
-pub const MEASUREMENTS: &str = "/sim/measurements";
+pub(crate) const MEASUREMENTS: &str = "/sim/measurements";
 /// Topic of the onboard computer's parameters.
-pub const ONBOARD: &str = "/sim/onboard";
+pub(crate) const ONBOARD: &str = "/sim/onboard";
 /// Topic of the static world.
-pub const WORLD: &str = "/sim/world";
+pub(crate) const WORLD: &str = "/sim/world";
 
 /// The extra channels of a simulator recording.
-pub const SIM_CHANNELS: &[(&str, &str, &str)] = &[
+pub(crate) const SIM_CHANNELS: &[(&str, &str, &str)] = &[
     (MEASUREMENTS, "phonotaxis.SimMeasurements", "json"),
     (ONBOARD, "phonotaxis.SimOnboard", "json"),
     (WORLD, "phonotaxis.SimWorld", "json"),
@@ -45,7 +45,7 @@ pub const SIM_CHANNELS: &[(&str, &str, &str)] = &[
 
 /// The onboard computer's parameters (what `Onboard::new` takes).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct OnboardParams {
+pub(crate) struct OnboardParams {
     /// The calibrated localizer.
     pub localizer: LocalizerConfig,
     /// Audio rate, Hz.
@@ -56,7 +56,7 @@ pub struct OnboardParams {
 
 /// The world's ground truth at a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Truth {
+pub(crate) struct Truth {
     /// Pose x, m.
     pub x_m: f64,
     /// Pose y, m.
@@ -71,7 +71,7 @@ pub struct Truth {
 
 /// A simulator run being written.
 #[derive(Debug)]
-pub struct SimRecording {
+pub(crate) struct SimRecording {
     w: McapWriter<std::io::BufWriter<std::fs::File>>,
     ids: Vec<(String, u16)>,
     path: PathBuf,
@@ -85,7 +85,7 @@ pub struct SimRecording {
 }
 
 /// Ticks between two `/scene` updates of the robot's map (0.5 s at 200 Hz).
-pub const MAP_SCENE_TICKS: u64 = 100;
+pub(crate) const MAP_SCENE_TICKS: u64 = 100;
 
 fn io(path: &Path, e: &std::io::Error) -> RecordError {
     RecordError::Io {
@@ -110,7 +110,7 @@ fn ir_json(r: &Option<Stamped<WireIrReading>>) -> Value {
 }
 
 /// Parses what [`ir_json`] wrote.
-pub fn parse_ir(v: &Value) -> Result<Option<Stamped<WireIrReading>>, String> {
+pub(crate) fn parse_ir(v: &Value) -> Result<Option<Stamped<WireIrReading>>, String> {
     if v.is_null() {
         return Ok(None);
     }
@@ -133,7 +133,7 @@ pub fn parse_ir(v: &Value) -> Result<Option<Stamped<WireIrReading>>, String> {
 impl SimRecording {
     /// Creates `path` and writes the configuration, the onboard parameters
     /// and the world (`rooms`: polygons, `(x, y)` vertices in m).
-    pub fn create(
+    pub(crate) fn create(
         path: &Path,
         cfg: &Config,
         onboard: &OnboardParams,
@@ -210,7 +210,7 @@ impl SimRecording {
     }
 
     /// One captured S16 period (before the localizer hears it).
-    pub fn audio_i16(&mut self, s: &[i16], t_first: Time) {
+    pub(crate) fn audio_i16(&mut self, s: &[i16], t_first: Time) {
         let mut b = std::mem::take(&mut self.buf);
         b.clear();
         audio_codec::encode_i16(s, &mut b);
@@ -219,7 +219,7 @@ impl SimRecording {
     }
 
     /// One captured S32 period.
-    pub fn audio_i32(&mut self, s: &[i32], t_first: Time) {
+    pub(crate) fn audio_i32(&mut self, s: &[i32], t_first: Time) {
         let mut b = std::mem::take(&mut self.buf);
         b.clear();
         audio_codec::encode_i32(s, &mut b);
@@ -230,7 +230,7 @@ impl SimRecording {
     /// One control tick: its measurements, its outputs, the truth.
     /// `map_cells` gives the robot's occupied map cells in the room frame
     /// (empty with the map off); it is called every [`MAP_SCENE_TICKS`].
-    pub fn tick(
+    pub(crate) fn tick(
         &mut self,
         now: Time,
         m: &Measurements,
@@ -290,7 +290,7 @@ impl SimRecording {
     }
 
     /// Finishes the file; the first error of the run, if any.
-    pub fn finish(self) -> Result<(), RecordError> {
+    pub(crate) fn finish(self) -> Result<(), RecordError> {
         if let Some(e) = &self.error {
             return Err(io(&self.path, e));
         }
@@ -301,7 +301,7 @@ impl SimRecording {
 
 /// The room, the obstacles and the speaker as JSON, and the obstacles'
 /// vertices for `/scene`.
-pub fn world_json(w: &crate::sim::world::World) -> (Value, Vec<(f64, f64)>) {
+pub(crate) fn world_json(w: &crate::sim::world::World) -> (Value, Vec<(f64, f64)>) {
     let poly = |p: &crate::sim::geometry::Polygon| -> Vec<[f64; 2]> {
         p.vertices().iter().map(|v| [v.x, v.y]).collect()
     };

@@ -23,25 +23,25 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 /// Capacity of the CAN event ring (about 2 s of the default traffic).
-pub const CAN_EVENTS: usize = 4096;
+pub(crate) const CAN_EVENTS: usize = 4096;
 /// Capacity of the tick ring (about 1.3 s at 200 Hz).
-pub const TICK_EVENTS: usize = 256;
+pub(crate) const TICK_EVENTS: usize = 256;
 /// Capacity of the audio header ring.
-pub const AUDIO_EVENTS: usize = 128;
+pub(crate) const AUDIO_EVENTS: usize = 128;
 /// Capacity of the audio sample ring (1 s of 48 kHz stereo).
-pub const AUDIO_SAMPLES: usize = 96_000;
+pub(crate) const AUDIO_SAMPLES: usize = 96_000;
 /// Capacity of the map snapshot ring (2 s of snapshots).
-pub const MAP_EVENTS: usize = 4;
+pub(crate) const MAP_EVENTS: usize = 4;
 /// Occupied cells a map snapshot holds at most (the nearest are not
 /// preferred: past this the snapshot is marked truncated).
-pub const MAP_CELLS: usize = 1024;
+pub(crate) const MAP_CELLS: usize = 1024;
 /// Ticks between two map snapshots (0.5 s at 200 Hz).
-pub const MAP_EVERY_TICKS: u64 = 100;
+pub(crate) const MAP_EVERY_TICKS: u64 = 100;
 
 /// The robot's occupancy grid at one tick, for `/scene`: its
 /// occupied world cells (odometry frame, in cells of `cell_m`).
 #[derive(Debug, Clone, Copy)]
-pub struct MapSnapshot {
+pub(crate) struct MapSnapshot {
     /// The tick's time.
     pub now: Time,
     /// Edge of a cell, m.
@@ -76,7 +76,7 @@ pub enum AudioFormat {
 
 /// What the audio thread saw, in order.
 #[derive(Debug, Clone, Copy)]
-pub enum AudioEvent {
+pub(crate) enum AudioEvent {
     /// A period of `samples` interleaved samples starting at `t_first`.
     Block(Time, AudioFormat, u32),
     /// The stream had a gap (overrun, reopen): the localizer was reset.
@@ -124,11 +124,6 @@ pub struct CanTap {
 }
 
 impl CanTap {
-    /// A tap that records nothing (tests, tools).
-    pub fn off() -> Self {
-        CanTap::default()
-    }
-
     pub(super) fn new(q: rtrb::Producer<CanEvent>, stats: Arc<RecorderStats>) -> Self {
         CanTap {
             q: Some(q),
@@ -154,11 +149,6 @@ pub struct AudioTap {
 }
 
 impl AudioTap {
-    /// A tap that records nothing.
-    pub fn off() -> Self {
-        AudioTap::default()
-    }
-
     pub(super) fn new(
         ev: rtrb::Producer<AudioEvent>,
         samples: rtrb::Producer<i32>,
@@ -196,7 +186,7 @@ impl AudioTap {
     }
 
     /// Records a stream gap.
-    pub fn gap(&mut self) {
+    pub(crate) fn gap(&mut self) {
         if let (Some(st), Some((ev, _))) = (active(&self.stats), self.q.as_mut()) {
             if ev.push(AudioEvent::Gap).is_err() {
                 st.drop_one();
@@ -235,7 +225,7 @@ impl TickTap {
     }
 
     /// Whether a recording is on (the caller may skip building the record).
-    pub fn is_recording(&self) -> bool {
+    pub(crate) fn is_recording(&self) -> bool {
         active(&self.stats).is_some()
     }
 

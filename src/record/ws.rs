@@ -7,12 +7,12 @@
 //! allocation; server frames are never masked.
 
 /// Longest client frame accepted (subscribe requests are small).
-pub const MAX_CLIENT_FRAME: u64 = 1 << 20;
+pub(crate) const MAX_CLIENT_FRAME: u64 = 1 << 20;
 
 const WS_GUID: &str = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11";
 
 /// SHA-1 of `data` (FIPS 180-4).
-pub fn sha1(data: &[u8]) -> [u8; 20] {
+pub(crate) fn sha1(data: &[u8]) -> [u8; 20] {
     let mut h: [u32; 5] = [
         0x6745_2301,
         0xEFCD_AB89,
@@ -67,7 +67,7 @@ pub fn sha1(data: &[u8]) -> [u8; 20] {
 }
 
 /// Standard base64 with padding.
-pub fn base64(data: &[u8]) -> String {
+pub(crate) fn base64(data: &[u8]) -> String {
     const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut s = String::with_capacity(data.len().div_ceil(3) * 4);
     for c in data.chunks(3) {
@@ -86,26 +86,26 @@ pub fn base64(data: &[u8]) -> String {
 }
 
 /// `Sec-WebSocket-Accept` for a client's `Sec-WebSocket-Key`.
-pub fn accept_key(key: &str) -> String {
+pub(crate) fn accept_key(key: &str) -> String {
     base64(&sha1(format!("{}{WS_GUID}", key.trim()).as_bytes()))
 }
 
 /// Frame opcodes.
-pub mod opcode {
+pub(crate) mod opcode {
     /// Text.
-    pub const TEXT: u8 = 1;
+    pub(crate) const TEXT: u8 = 1;
     /// Binary.
-    pub const BINARY: u8 = 2;
+    pub(crate) const BINARY: u8 = 2;
     /// Close.
-    pub const CLOSE: u8 = 8;
+    pub(crate) const CLOSE: u8 = 8;
     /// Ping.
-    pub const PING: u8 = 9;
+    pub(crate) const PING: u8 = 9;
     /// Pong.
-    pub const PONG: u8 = 10;
+    pub(crate) const PONG: u8 = 10;
 }
 
 /// A whole unmasked frame (server to client), FIN set.
-pub fn frame(op: u8, payload: &[u8]) -> Vec<u8> {
+pub(crate) fn frame(op: u8, payload: &[u8]) -> Vec<u8> {
     let mut f = Vec::with_capacity(payload.len() + 10);
     f.push(0x80 | op);
     let n = payload.len();
@@ -122,28 +122,9 @@ pub fn frame(op: u8, payload: &[u8]) -> Vec<u8> {
     f
 }
 
-/// A masked frame (client to server; for tests and tools).
-pub fn masked_frame(op: u8, payload: &[u8], mask: [u8; 4]) -> Vec<u8> {
-    let mut f = frame(op, &[]);
-    f.truncate(1);
-    let n = payload.len();
-    if n < 126 {
-        f.push(0x80 | n as u8);
-    } else if n <= 0xFFFF {
-        f.push(0x80 | 126);
-        f.extend_from_slice(&(n as u16).to_be_bytes());
-    } else {
-        f.push(0x80 | 127);
-        f.extend_from_slice(&(n as u64).to_be_bytes());
-    }
-    f.extend_from_slice(&mask);
-    f.extend(payload.iter().enumerate().map(|(i, b)| b ^ mask[i % 4]));
-    f
-}
-
 /// Why a frame was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum FrameError {
+pub(crate) enum FrameError {
     /// Longer than [`MAX_CLIENT_FRAME`].
     #[error("frame too long")]
     TooLong,
@@ -156,7 +137,7 @@ pub enum FrameError {
 }
 
 /// Reads one frame: `(fin, opcode, payload)`.
-pub async fn read_frame<R: tokio::io::AsyncRead + Unpin>(
+pub(crate) async fn read_frame<R: tokio::io::AsyncRead + Unpin>(
     r: &mut R,
     require_mask: bool,
 ) -> Result<(bool, u8, Vec<u8>), FrameError> {

@@ -18,8 +18,8 @@
 //! file, so a recording begun mid-run (`RecordControl::start`) or a rotated
 //! continuation file starts from a fresh core and is expected to differ.
 
-pub mod plot;
-pub mod sim;
+pub(crate) mod plot;
+pub(crate) mod sim;
 pub mod streams;
 
 use crate::clock::Time;
@@ -222,7 +222,7 @@ pub fn replay(file: &McapFile, config: Option<Config>) -> Result<ReplayReport, R
 
 impl ReplayReport {
     /// Adds one tick; `same_mode`: the replayed mode equals the recorded.
-    pub fn push(&mut self, tick: u64, pair: TickPair, same_mode: bool) {
+    pub(crate) fn push(&mut self, tick: u64, pair: TickPair, same_mode: bool) {
         let same_bits = pair
             .replayed
             .iter()

@@ -6,7 +6,7 @@ use crate::plot::{self, Panel, PlotError, Series, Style};
 use std::path::Path;
 
 /// Draws the report into `path` (`.png` or `.svg`).
-pub fn draw(report: &ReplayReport, path: &Path) -> Result<(), PlotError> {
+pub(crate) fn draw(report: &ReplayReport, path: &Path) -> Result<(), PlotError> {
     let pts = |f: &dyn Fn(&super::TickPair) -> f64| -> Vec<(f64, f64)> {
         report.pairs.iter().map(|p| (p.t_s, f(p))).collect()
     };

@@ -42,7 +42,7 @@ fn measurements(v: &Value) -> Result<(Measurements, [f64; 2], String), ReplayErr
 
 /// Replays a simulator recording with `config` (None: the recorded one;
 /// the localizer keeps its recorded calibration either way).
-pub fn replay_sim(
+pub(crate) fn replay_sim(
     file: &McapFile,
     s: &super::streams::Streams,
     config: Option<Config>,

@@ -47,7 +47,7 @@ pub struct SensorKey {
 
 impl SensorKey {
     /// Whether a live snapshot is at this position.
-    pub fn matches(&self, s: &crate::daemon::logic::sensors::SensorSnapshot) -> bool {
+    pub(crate) fn matches(&self, s: &crate::daemon::logic::sensors::SensorSnapshot) -> bool {
         self.frames_used == s.frames_used
             && self.frames_ignored == s.frames_ignored
             && self.frames_rejected == s.frames_rejected
@@ -198,7 +198,7 @@ impl Streams {
 }
 
 /// Decodes the audio message with index `i`.
-pub fn decode_audio(f: &McapFile, i: usize) -> Result<Decoded, ReplayError> {
+pub(crate) fn decode_audio(f: &McapFile, i: usize) -> Result<Decoded, ReplayError> {
     let m = f
         .messages
         .get(i)

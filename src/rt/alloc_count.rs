@@ -48,7 +48,7 @@ unsafe impl GlobalAlloc for CountingAlloc {
 
 /// Allocations made by this thread so far (only meaningful when
 /// [`CountingAlloc`] is the global allocator).
-pub fn thread_allocations() -> u64 {
+pub(crate) fn thread_allocations() -> u64 {
     ALLOCS.try_with(Cell::get).unwrap_or(0)
 }
 

@@ -61,7 +61,7 @@ fn upper_edge_ns(k: usize) -> u64 {
 
 impl Histogram {
     /// An empty histogram.
-    pub const fn new() -> Self {
+    pub(crate) const fn new() -> Self {
         Histogram {
             counts: [const { AtomicU64::new(0) }; BUCKETS],
             max_ns: AtomicU64::new(0),
@@ -70,7 +70,7 @@ impl Histogram {
 
     /// Records one value.
     #[inline]
-    pub fn record(&self, d: Duration) {
+    pub(crate) fn record(&self, d: Duration) {
         let ns = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
         self.counts[bucket(ns)].fetch_add(1, Ordering::Relaxed);
         self.max_ns.fetch_max(ns, Ordering::Relaxed);
@@ -91,13 +91,13 @@ impl Histogram {
 
 impl HistogramSnapshot {
     /// Number of values recorded.
-    pub fn total(&self) -> u64 {
+    pub(crate) fn total(&self) -> u64 {
         self.counts.iter().sum()
     }
 
     /// An upper bound on the `q`-quantile (0 ≤ q ≤ 1): the upper edge of the
     /// bucket holding it, capped by the maximum seen. `None` when empty.
-    pub fn quantile_upper(&self, q: f64) -> Option<Duration> {
+    pub(crate) fn quantile_upper(&self, q: f64) -> Option<Duration> {
         let total = self.total();
         if total == 0 {
             return None;

@@ -94,8 +94,9 @@ impl<T: Copy + Send> Reader<T> {
         unsafe { *self.shared.slots[self.front as usize].get() }
     }
 
+    #[cfg(test)]
     /// The newest value if one was published since the last read.
-    pub fn read_new(&mut self) -> Option<T> {
+    pub(crate) fn read_new(&mut self) -> Option<T> {
         if self.take_fresh() {
             // SAFETY: as in `read`.
             Some(unsafe { *self.shared.slots[self.front as usize].get() })

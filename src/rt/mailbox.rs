@@ -87,13 +87,14 @@ impl<T: Send> Poster<T> {
         }
     }
 
+    #[cfg(test)]
     /// Whether the last posted value is still waiting to be taken.
-    pub fn is_pending(&self) -> bool {
+    pub(crate) fn is_pending(&self) -> bool {
         !self.slots.pending.load(Ordering::Acquire).is_null()
     }
 
     /// Frees the value the taker replaced, if any.
-    pub fn collect(&mut self) {
+    pub(crate) fn collect(&mut self) {
         let old = self.slots.retired.swap(ptr::null_mut(), Ordering::AcqRel);
         if !old.is_null() {
             // SAFETY: the taker parked a Box::into_raw pointer in `retired`
@@ -107,7 +108,7 @@ impl<T: Send> Taker<T> {
     /// If a value was posted, swaps it into `live` and returns true. Never
     /// allocates or frees. If the previous old value has not been collected
     /// yet, the new offer waits for the next call (returns false).
-    pub fn take_into(&mut self, live: &mut T) -> bool {
+    pub(crate) fn take_into(&mut self, live: &mut T) -> bool {
         if self.slots.pending.load(Ordering::Relaxed).is_null()
             || !self.slots.retired.load(Ordering::Acquire).is_null()
         {

@@ -24,6 +24,6 @@ pub mod latest;
 pub mod mailbox;
 mod rate_limit;
 
-pub use counter::Counter;
-pub use histogram::{Histogram, HistogramSnapshot};
-pub use rate_limit::RateLimit;
+pub(crate) use counter::Counter;
+pub(crate) use histogram::Histogram;
+pub(crate) use rate_limit::RateLimit;

@@ -13,7 +13,7 @@ use std::time::Duration;
 /// real-time thread may call it, though it must then still not format a log
 /// line itself: it hands the event to a reporter.
 #[derive(Debug)]
-pub struct RateLimit {
+pub(crate) struct RateLimit {
     interval_ns: u64,
     // Time of the last pass plus one (0 = never passed).
     last_ns: AtomicU64,
@@ -22,7 +22,7 @@ pub struct RateLimit {
 
 impl RateLimit {
     /// A limiter that passes at most once per `interval`.
-    pub const fn new(interval: Duration) -> Self {
+    pub(crate) const fn new(interval: Duration) -> Self {
         RateLimit {
             interval_ns: interval.as_nanos() as u64,
             last_ns: AtomicU64::new(0),
@@ -32,7 +32,7 @@ impl RateLimit {
 
     /// `Some(n)` if a line may be written now, `n` being how many events were
     /// suppressed since the previous line; `None` if this one is suppressed.
-    pub fn allow(&self, now: Time) -> Option<u64> {
+    pub(crate) fn allow(&self, now: Time) -> Option<u64> {
         let now_ns = now.as_nanos().saturating_add(1);
         let last = self.last_ns.load(Ordering::Relaxed);
         if last != 0 && now_ns.saturating_sub(last) < self.interval_ns {

@@ -14,11 +14,11 @@ use crate::config::{Validate, Validator};
 use serde::{Deserialize, Serialize};
 
 /// Bounds of `decel_mps2`, m/s².
-pub const DECEL_BOUNDS_MPS2: (f64, f64) = (0.05, 5.0);
+pub(crate) const DECEL_BOUNDS_MPS2: (f64, f64) = (0.05, 5.0);
 /// Bounds of `margin_m`, m.
-pub const MARGIN_BOUNDS_M: (f64, f64) = (0.0, 0.5);
+pub(crate) const MARGIN_BOUNDS_M: (f64, f64) = (0.0, 0.5);
 /// Bounds of `sensor_delay_s` and `driver_latency_s`, s.
-pub const DELAY_BOUNDS_S: (f64, f64) = (0.0, 0.5);
+pub(crate) const DELAY_BOUNDS_S: (f64, f64) = (0.0, 0.5);
 
 /// `[safety]`: the safety governor after the pilot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,8 +63,9 @@ impl Default for SafetyConfig {
 }
 
 impl SafetyConfig {
+    #[cfg(test)]
     /// The governor off (the paper's controller as published).
-    pub fn off() -> SafetyConfig {
+    pub(crate) fn off() -> SafetyConfig {
         SafetyConfig {
             enabled: false,
             ..SafetyConfig::default()

@@ -37,7 +37,7 @@
 //! finite inputs give finite outputs.
 
 /// Refinement passes after cutting the speed (the arc tightens).
-pub const PASSES: usize = 3;
+pub(crate) const PASSES: usize = 3;
 
 /// The governor's run-time parameters (validated `[safety]` plus the robot's
 /// geometry).
@@ -61,7 +61,7 @@ pub struct GovernorParams {
 
 /// An obstacle point in the robot frame, with the age of its measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Point {
+pub(crate) struct Point {
     /// x forward, m.
     pub x_m: f64,
     /// y left, m.
@@ -72,7 +72,7 @@ pub struct Point {
 
 /// What the governor did to one setpoint.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Verdict {
+pub(crate) struct Verdict {
     /// Wheel speeds `[left, right]` after the governor, rad/s.
     pub wheels_radps: [f64; 2],
     /// Whether the forward speed was cut.
@@ -84,7 +84,7 @@ pub struct Verdict {
 
 /// Arc length the centre may travel along curvature `kappa` (forward) before
 /// a circle of `r` touches `(x, y)`; `f64::INFINITY` when it never does.
-pub fn free_travel(x: f64, y: f64, kappa: f64, r: f64) -> f64 {
+pub(crate) fn free_travel(x: f64, y: f64, kappa: f64, r: f64) -> f64 {
     let d2 = x * x + y * y;
     if d2 < r * r {
         // Already within the circle: block only motion towards the point.
@@ -113,7 +113,7 @@ pub fn free_travel(x: f64, y: f64, kappa: f64, r: f64) -> f64 {
 }
 
 /// Largest speed from which the robot stops within `s` after a delay `t`.
-pub fn safe_speed(s: f64, t: f64, decel: f64) -> f64 {
+pub(crate) fn safe_speed(s: f64, t: f64, decel: f64) -> f64 {
     if s <= 0.0 {
         return 0.0;
     }
@@ -125,7 +125,7 @@ pub fn safe_speed(s: f64, t: f64, decel: f64) -> f64 {
 
 /// Limits `wheels_radps` (`[left, right]`) so that the body stops before
 /// every point of `points`; `period_s` is the control period.
-pub fn govern(
+pub(crate) fn govern(
     p: &GovernorParams,
     wheels_radps: [f64; 2],
     period_s: f64,

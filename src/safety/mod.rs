@@ -36,10 +36,10 @@
 //! forward speed.
 
 mod config;
-pub mod governor;
+pub(crate) mod governor;
 
-pub use config::{DECEL_BOUNDS_MPS2, DELAY_BOUNDS_S, MARGIN_BOUNDS_M, SafetyConfig};
-pub use governor::{GovernorParams, Point, Verdict};
+pub(crate) use config::SafetyConfig;
+pub(crate) use governor::{GovernorParams, Point};
 
 use crate::config::{FieldError, Validate, Validator};
 use crate::controller::{IrMeasurement, MAX_IR_SENSORS, RobotConfig, SensorPose};
@@ -66,7 +66,10 @@ pub struct SafetyParams {
 
 impl SafetyParams {
     /// `None` when the governor is off.
-    pub fn new(robot: &RobotConfig, c: &SafetyConfig) -> Result<Option<SafetyParams>, SafetyError> {
+    pub(crate) fn new(
+        robot: &RobotConfig,
+        c: &SafetyConfig,
+    ) -> Result<Option<SafetyParams>, SafetyError> {
         let mut v = Validator::default();
         v.section("safety", |v| c.validate(v));
         let e = v.into_errors();
@@ -120,16 +123,16 @@ pub struct Scene<'a> {
 
 /// Faces: a sensor's hit moving by at least this since its last sample
 /// gives a new sample of the face, m.
-pub const FACE_STEP_M: f64 = 0.02;
+pub(crate) const FACE_STEP_M: f64 = 0.02;
 /// A hit jumping farther than this is a different surface, m.
-pub const FACE_JUMP_M: f64 = 0.25;
+pub(crate) const FACE_JUMP_M: f64 = 0.25;
 /// How far a seen face is extended beyond its newest hit, m: the half-width
 /// of the blind strip between the front beams where the robot could meet it
 /// (the ±30° beams from sensors 0.125 m off the centre line are 0.3 m off it
 /// 0.3 m ahead of the body).
-pub const FACE_EXTENSION_M: f64 = 0.3;
+pub(crate) const FACE_EXTENSION_M: f64 = 0.3;
 /// Points placed along an extended face.
-pub const FACE_POINTS: usize = 6;
+pub(crate) const FACE_POINTS: usize = 6;
 
 /// Per sensor: its two newest distinct hits, odometry frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -140,7 +143,7 @@ struct Face {
 
 /// Points the governor takes from the occupancy grid at most (nearest
 /// rings first).
-pub const MAX_MAP_POINTS: usize = 768;
+pub(crate) const MAX_MAP_POINTS: usize = 768;
 
 const SCRATCH: usize = MAX_MAP_POINTS + MAX_POINTS + MAX_IR_SENSORS * (1 + FACE_POINTS);
 
@@ -173,13 +176,13 @@ impl Default for Governor {
 
 impl Governor {
     /// The status after the last tick.
-    pub fn status(&self) -> SafetyStatus {
+    pub(crate) fn status(&self) -> SafetyStatus {
         self.status
     }
 
     /// Marks the governor as idle (no intervention this tick); `enabled`:
     /// whether it is on at all.
-    pub fn idle(&mut self, enabled: bool) {
+    pub(crate) fn idle(&mut self, enabled: bool) {
         self.status.enabled = enabled;
         self.status.limited = false;
         self.status.v_max_mps = None;
@@ -189,13 +192,13 @@ impl Governor {
     /// obstacle memory does not hold — the beams' hits, the extended faces
     /// and, with the map on, the grid's cells — in the robot frame at the
     /// returned pose; otherwise none.
-    pub fn binding_points(&self) -> (OdomPose, &[Point]) {
+    pub(crate) fn binding_points(&self) -> (OdomPose, &[Point]) {
         let n = if self.status.limited { self.sensed } else { 0 };
         (self.at, &self.points[..n])
     }
 
     /// Forgets the faces (the robot may have been moved).
-    pub fn clear_faces(&mut self) {
+    pub(crate) fn clear_faces(&mut self) {
         self.faces = [Face::default(); MAX_IR_SENSORS];
     }
 

@@ -24,7 +24,7 @@ use crate::config::Config;
 
 /// Why a class benchmark could not run.
 #[derive(Debug, thiserror::Error)]
-pub enum ClassBenchError {
+pub(crate) enum ClassBenchError {
     /// A layout could not be generated.
     #[error(transparent)]
     Class(#[from] ClassError),
@@ -35,7 +35,7 @@ pub enum ClassBenchError {
 
 /// One run of the class benchmark.
 #[derive(Debug, Clone)]
-pub struct ClassResult {
+pub(crate) struct ClassResult {
     /// The scenario's name (`<class>-<seed>-<index>`).
     pub name: String,
     /// Straight-line start distance to the speaker, m.
@@ -48,7 +48,7 @@ pub struct ClassResult {
 
 impl ClassResult {
     /// Path length over the shortest path, for a settled run.
-    pub fn path_ratio(&self) -> Option<f64> {
+    pub(crate) fn path_ratio(&self) -> Option<f64> {
         match (self.summary.world.outcome, self.shortest_m) {
             (Outcome::Success, Some(s)) if s > 0.05 => Some(self.summary.world.path_length_m / s),
             _ => None,
@@ -58,7 +58,7 @@ impl ClassResult {
 
 /// Path-ratio figures of the settled runs.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct RatioStats {
+pub(crate) struct RatioStats {
     /// Settled runs with a ratio.
     pub runs: usize,
     /// Mean ratio.
@@ -70,7 +70,7 @@ pub struct RatioStats {
 }
 
 /// Path-ratio figures of `results`.
-pub fn ratio_stats(results: &[ClassResult]) -> RatioStats {
+pub(crate) fn ratio_stats(results: &[ClassResult]) -> RatioStats {
     let r: Vec<f64> = results.iter().filter_map(ClassResult::path_ratio).collect();
     let n = r.len();
     RatioStats {
@@ -87,7 +87,7 @@ pub fn ratio_stats(results: &[ClassResult]) -> RatioStats {
 
 /// Runs `n` layouts of `class` with `seed` (the body radius and r_s from
 /// `cfg`).
-pub fn run_class(
+pub(crate) fn run_class(
     cfg: &Config,
     lp: &LoopParams,
     class: RandomClass,

@@ -27,10 +27,10 @@ use super::SimError;
 use std::ops::{Add, AddAssign, Mul, Neg, Sub};
 
 /// Geometric tolerance in metres: distances below this count as touching.
-pub const EPS_M: f64 = 1e-7;
+pub(crate) const EPS_M: f64 = 1e-7;
 
 /// Most vertices a polygon may have (keeps the per-call scratch on the stack).
-pub const MAX_POLYGON_VERTICES: usize = 64;
+pub(crate) const MAX_POLYGON_VERTICES: usize = 64;
 
 /// A 2-D vector or point, metres (world frame unless stated).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -43,7 +43,7 @@ pub struct Vec2 {
 
 impl Vec2 {
     /// The zero vector.
-    pub const ZERO: Vec2 = Vec2 { x: 0.0, y: 0.0 };
+    pub(crate) const ZERO: Vec2 = Vec2 { x: 0.0, y: 0.0 };
 
     /// A vector from its components.
     pub const fn new(x: f64, y: f64) -> Vec2 {
@@ -62,24 +62,24 @@ impl Vec2 {
     }
 
     /// Dot product.
-    pub fn dot(self, o: Vec2) -> f64 {
+    pub(crate) fn dot(self, o: Vec2) -> f64 {
         self.x * o.x + self.y * o.y
     }
 
     /// z component of the 3-D cross product (positive when `o` is
     /// counter-clockwise from `self`).
-    pub fn cross(self, o: Vec2) -> f64 {
+    pub(crate) fn cross(self, o: Vec2) -> f64 {
         self.x * o.y - self.y * o.x
     }
 
     /// Squared length.
-    pub fn norm_sq(self) -> f64 {
+    pub(crate) fn norm_sq(self) -> f64 {
         self.dot(self)
     }
 
     /// Length (`sqrt(x² + y²)`: no overflow guard, `hypot` is several
     /// times slower and room-sized values cannot overflow).
-    pub fn norm(self) -> f64 {
+    pub(crate) fn norm(self) -> f64 {
         self.norm_sq().sqrt()
     }
 
@@ -89,7 +89,7 @@ impl Vec2 {
     }
 
     /// The vector rotated by `angle_rad` counter-clockwise.
-    pub fn rotated(self, angle_rad: f64) -> Vec2 {
+    pub(crate) fn rotated(self, angle_rad: f64) -> Vec2 {
         let (s, c) = angle_rad.sin_cos();
         Vec2 {
             x: c * self.x - s * self.y,
@@ -97,8 +97,9 @@ impl Vec2 {
         }
     }
 
+    #[cfg(test)]
     /// The vector rotated by +90°.
-    pub fn perp(self) -> Vec2 {
+    pub(crate) fn perp(self) -> Vec2 {
         Vec2 {
             x: -self.y,
             y: self.x,
@@ -106,12 +107,12 @@ impl Vec2 {
     }
 
     /// Angle from +x, counter-clockwise, in (−π, π].
-    pub fn angle(self) -> f64 {
+    pub(crate) fn angle(self) -> f64 {
         self.y.atan2(self.x)
     }
 
     /// Both components finite.
-    pub fn is_finite(self) -> bool {
+    pub(crate) fn is_finite(self) -> bool {
         self.x.is_finite() && self.y.is_finite()
     }
 }
@@ -162,17 +163,17 @@ pub struct Segment {
 
 impl Segment {
     /// A segment between two points.
-    pub const fn new(a: Vec2, b: Vec2) -> Segment {
+    pub(crate) const fn new(a: Vec2, b: Vec2) -> Segment {
         Segment { a, b }
     }
 
     /// Length.
-    pub fn length(&self) -> f64 {
+    pub(crate) fn length(&self) -> f64 {
         self.a.dist(self.b)
     }
 
     /// The point of the segment nearest to `p`.
-    pub fn closest_point(&self, p: Vec2) -> Vec2 {
+    pub(crate) fn closest_point(&self, p: Vec2) -> Vec2 {
         let ab = self.b - self.a;
         let l2 = ab.norm_sq();
         if l2 <= 0.0 {
@@ -183,12 +184,12 @@ impl Segment {
     }
 
     /// Distance from `p` to the segment.
-    pub fn distance_to(&self, p: Vec2) -> f64 {
+    pub(crate) fn distance_to(&self, p: Vec2) -> f64 {
         self.distance_sq_to(p).sqrt()
     }
 
     /// Squared distance from `p` to the segment.
-    pub fn distance_sq_to(&self, p: Vec2) -> f64 {
+    pub(crate) fn distance_sq_to(&self, p: Vec2) -> f64 {
         (self.closest_point(p) - p).norm_sq()
     }
 
@@ -196,7 +197,7 @@ impl Segment {
     /// unit; `t` is then in units of `|dir|`) at which it meets the segment,
     /// or `None`. A ray parallel to the segment never hits it (its ends are
     /// hit through the neighbouring edges of a polygon).
-    pub fn ray_hit(&self, origin: Vec2, dir: Vec2) -> Option<f64> {
+    pub(crate) fn ray_hit(&self, origin: Vec2, dir: Vec2) -> Option<f64> {
         let s = self.b - self.a;
         let denom = dir.cross(s);
         if denom.abs() < 1e-15 {
@@ -213,7 +214,7 @@ impl Segment {
     }
 
     /// Whether two segments share at least one point (touching counts).
-    pub fn intersects(&self, o: &Segment) -> bool {
+    pub(crate) fn intersects(&self, o: &Segment) -> bool {
         let d1 = orient(o.a, o.b, self.a);
         let d2 = orient(o.a, o.b, self.b);
         let d3 = orient(self.a, self.b, o.a);
@@ -230,7 +231,7 @@ impl Segment {
     }
 
     /// Distance between two segments (0 when they intersect).
-    pub fn distance_to_segment(&self, o: &Segment) -> f64 {
+    pub(crate) fn distance_to_segment(&self, o: &Segment) -> f64 {
         if self.intersects(o) {
             return 0.0;
         }
@@ -263,7 +264,7 @@ impl Polygon {
     /// Builds a polygon from its vertices in either winding; checks that it
     /// is simple, finite, of non-zero area and at most
     /// [`MAX_POLYGON_VERTICES`] vertices.
-    pub fn new(mut vertices: Vec<Vec2>) -> Result<Polygon, SimError> {
+    pub(crate) fn new(mut vertices: Vec<Vec2>) -> Result<Polygon, SimError> {
         let n = vertices.len();
         if !(3..=MAX_POLYGON_VERTICES).contains(&n) {
             return Err(SimError::Geometry(format!(
@@ -344,7 +345,7 @@ impl Polygon {
     }
 
     /// An axis-aligned rectangle `[x0, x1] × [y0, y1]`.
-    pub fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Result<Polygon, SimError> {
+    pub(crate) fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Result<Polygon, SimError> {
         Polygon::new(vec![
             Vec2::new(x0, y0),
             Vec2::new(x1, y0),
@@ -355,7 +356,7 @@ impl Polygon {
 
     /// A rectangle of `size` (length along its own x, depth along its own
     /// y) centred at `center` and rotated by `angle_rad`.
-    pub fn oriented_rect(
+    pub(crate) fn oriented_rect(
         center: Vec2,
         size: [f64; 2],
         angle_rad: f64,
@@ -376,33 +377,28 @@ impl Polygon {
     }
 
     /// Number of vertices (= number of edges).
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.vertices.len()
     }
 
-    /// Never true: a polygon has at least 3 vertices.
-    pub fn is_empty(&self) -> bool {
-        false
-    }
-
     /// Edge `i`, from vertex `i` to vertex `i + 1`.
-    pub fn edge(&self, i: usize) -> Segment {
+    pub(crate) fn edge(&self, i: usize) -> Segment {
         let n = self.vertices.len();
         Segment::new(self.vertices[i % n], self.vertices[(i + 1) % n])
     }
 
     /// The edges in order.
-    pub fn edges(&self) -> impl Iterator<Item = Segment> + '_ {
+    pub(crate) fn edges(&self) -> impl Iterator<Item = Segment> + '_ {
         (0..self.vertices.len()).map(move |i| self.edge(i))
     }
 
     /// Centre of the bounding circle (the vertex centroid).
-    pub fn bound_center(&self) -> Vec2 {
+    pub(crate) fn bound_center(&self) -> Vec2 {
         self.center
     }
 
     /// Radius of the bounding circle around [`Polygon::bound_center`].
-    pub fn bound_radius(&self) -> f64 {
+    pub(crate) fn bound_radius(&self) -> f64 {
         self.radius
     }
 
@@ -412,7 +408,7 @@ impl Polygon {
     }
 
     /// Whether vertex `i` is convex (interior angle below 180°).
-    pub fn is_convex_vertex(&self, i: usize) -> bool {
+    pub(crate) fn is_convex_vertex(&self, i: usize) -> bool {
         let n = self.vertices.len();
         let prev = self.vertices[(i + n - 1) % n];
         let next = self.vertices[(i + 1) % n];
@@ -420,12 +416,12 @@ impl Polygon {
     }
 
     /// Whether no vertex is reflex.
-    pub fn is_convex(&self) -> bool {
+    pub(crate) fn is_convex(&self) -> bool {
         !self.normals.is_empty()
     }
 
     /// Even–odd point-in-polygon (points on the boundary may go either way).
-    pub fn contains(&self, p: Vec2) -> bool {
+    pub(crate) fn contains(&self, p: Vec2) -> bool {
         let mut inside = false;
         let n = self.vertices.len();
         let mut j = n - 1;
@@ -443,7 +439,7 @@ impl Polygon {
     }
 
     /// Distance from `p` to the polygon's boundary.
-    pub fn boundary_distance(&self, p: Vec2) -> f64 {
+    pub(crate) fn boundary_distance(&self, p: Vec2) -> f64 {
         self.edges()
             .map(|e| e.distance_sq_to(p))
             .fold(f64::INFINITY, f64::min)
@@ -451,13 +447,13 @@ impl Polygon {
     }
 
     /// Signed distance: negative inside, positive outside.
-    pub fn signed_distance(&self, p: Vec2) -> f64 {
+    pub(crate) fn signed_distance(&self, p: Vec2) -> f64 {
         let d = self.boundary_distance(p);
         if self.contains(p) { -d } else { d }
     }
 
     /// Nearest boundary hit `t ∈ [0, max_t]` along `origin + t·dir`.
-    pub fn ray_cast(&self, origin: Vec2, dir: Vec2, max_t: f64) -> Option<f64> {
+    pub(crate) fn ray_cast(&self, origin: Vec2, dir: Vec2, max_t: f64) -> Option<f64> {
         let mut best: Option<f64> = None;
         for e in self.edges() {
             if let Some(t) = e.ray_hit(origin, dir) {
@@ -477,7 +473,7 @@ impl Polygon {
     /// Convex polygons take a fast path (Cyrus–Beck clipping against the
     /// polygon shrunk by [`EPS_M`]; a convex region is left only through an
     /// end outside it) that agrees with the general one.
-    pub fn segment_enters(&self, a: Vec2, b: Vec2, inside: bool) -> bool {
+    pub(crate) fn segment_enters(&self, a: Vec2, b: Vec2, inside: bool) -> bool {
         if !self.is_convex() {
             return self.segment_enters_general(a, b, inside);
         }

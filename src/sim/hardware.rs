@@ -133,7 +133,6 @@ pub struct Hardware {
     timeout_ns: u64,
     ir_period_ns: u64,
     next_ir_ns: u64,
-    n_ir: usize,
     ir_readings: Vec<SimIrReading>,
     ir_m: [Option<f64>; MAX_IR_SENSORS],
     taps: [TapList; 2],
@@ -234,7 +233,6 @@ impl Hardware {
             timeout_ns: ns(scenario.timeout_s),
             ir_period_ns: ns(1.0 / lp.ir_rate_hz).max(1),
             next_ir_ns: 0,
-            n_ir,
             ir_readings: vec![SimIrReading::default(); poses.len()],
             ir_m: [None; MAX_IR_SENSORS],
             taps: [TapList::new(), TapList::new()],
@@ -254,12 +252,12 @@ impl Hardware {
     }
 
     /// Simulated time now (`t_k`).
-    pub fn now(&self) -> Time {
+    pub(crate) fn now(&self) -> Time {
         Time::from_nanos(self.steps * self.step_ns)
     }
 
     /// The plant's step, ns.
-    pub fn step_ns(&self) -> u64 {
+    pub(crate) fn step_ns(&self) -> u64 {
         self.step_ns
     }
 
@@ -269,33 +267,18 @@ impl Hardware {
     }
 
     /// The world.
-    pub fn world(&self) -> &World {
+    pub(crate) fn world(&self) -> &World {
         &self.world
     }
 
-    /// The sound paths (for plots).
-    pub fn paths(&self) -> &SoundPaths {
-        &self.paths
-    }
-
     /// The microphones' parameters (sample rate, sensitivity).
-    pub fn mic_params(&self) -> &MicParams {
+    pub(crate) fn mic_params(&self) -> &MicParams {
         &self.mic_params
-    }
-
-    /// The speaker's level at 1 m, dB SPL.
-    pub fn speaker_level_db(&self) -> f64 {
-        self.speaker_level_db
-    }
-
-    /// The speaker's position.
-    pub fn speaker(&self) -> Vec2 {
-        self.speaker
     }
 
     /// `cfg` with the free-field calibration of eq. 8 for this speaker and
     /// these microphones ([`super::lockstep::calibrated`]).
-    pub fn calibrated(
+    pub(crate) fn calibrated(
         &self,
         cfg: &crate::localize::LocalizerConfig,
         lp: &LoopParams,
@@ -304,13 +287,8 @@ impl Hardware {
     }
 
     /// The encoders' parameters (counts per wheel revolution).
-    pub fn encoder_params(&self) -> &EncoderParams {
+    pub(crate) fn encoder_params(&self) -> &EncoderParams {
         &self.enc_params
-    }
-
-    /// Number of real infrared sensors.
-    pub fn ir_count(&self) -> usize {
-        self.n_ir
     }
 
     /// Step 1: reads the infrared sensors when due; true when it did.
@@ -334,14 +312,8 @@ impl Hardware {
         true
     }
 
-    /// The held infrared readings, m (`None`: no reading), one per sensor
-    /// slot (only the first [`Self::ir_count`] are real).
-    pub fn ir_m(&self) -> &[Option<f64>; MAX_IR_SENSORS] {
-        &self.ir_m
-    }
-
     /// The held infrared readings with their kind (one per real sensor).
-    pub fn ir_readings(&self) -> &[SimIrReading] {
+    pub(crate) fn ir_readings(&self) -> &[SimIrReading] {
         &self.ir_readings
     }
 

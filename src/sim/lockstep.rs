@@ -49,8 +49,7 @@ use super::SimError;
 use super::hardware::{Hardware, WorldEnd};
 use super::mics::{BurstSpec, MicParams};
 use super::onboard::{Measurements, Onboard, OnboardError, node_report};
-use super::paths::SoundPaths;
-use super::plant::{Plant, Pose};
+use super::plant::Pose;
 use super::record::{Trace, TraceSample};
 use super::scenario::Scenario;
 use super::world::World;
@@ -306,43 +305,23 @@ impl Lockstep {
     }
 
     /// What the onboard computer was built with (for recordings).
-    pub fn onboard_params(&self) -> &OnboardParams {
+    pub(crate) fn onboard_params(&self) -> &OnboardParams {
         &self.onboard_params
     }
 
     /// Records the rest of the run into `rec`.
-    pub fn record_to(&mut self, rec: SimRecording) {
+    pub(crate) fn record_to(&mut self, rec: SimRecording) {
         self.rec = Some(rec);
     }
 
     /// The recording, to finish it.
-    pub fn take_recording(&mut self) -> Option<SimRecording> {
+    pub(crate) fn take_recording(&mut self) -> Option<SimRecording> {
         self.rec.take()
     }
 
-    /// Simulated time now.
-    pub fn now(&self) -> Time {
-        self.hw.now()
-    }
-
-    /// The plant (true state).
-    pub fn plant(&self) -> &Plant {
-        self.hw.plant()
-    }
-
     /// The world.
-    pub fn world(&self) -> &World {
+    pub(crate) fn world(&self) -> &World {
         self.hw.world()
-    }
-
-    /// The sound paths (for plots).
-    pub fn paths(&self) -> &SoundPaths {
-        self.hw.paths()
-    }
-
-    /// The onboard computer (localizer and pilot).
-    pub fn onboard(&self) -> &Onboard {
-        &self.onboard
     }
 
     /// The trace, when kept.
@@ -353,15 +332,10 @@ impl Lockstep {
     /// Takes the trace out.
     /// With the trace, the robot's occupied map cells at this moment, in
     /// the world frame: the odometry frame starts at the start pose.
-    pub fn take_trace(&mut self) -> Option<Trace> {
+    pub(crate) fn take_trace(&mut self) -> Option<Trace> {
         let mut t = self.trace.take()?;
         t.set_map_cells(map_cells(&self.onboard, self.start));
         Some(t)
-    }
-
-    /// The result, once the run has ended.
-    pub fn summary(&self) -> Option<RunSummary> {
-        self.done
     }
 
     /// Runs to the end.
@@ -471,11 +445,6 @@ impl Lockstep {
             search: status.search,
             memory_points: status.memory_points,
         }
-    }
-
-    /// Number of real infrared sensors.
-    pub fn ir_count(&self) -> usize {
-        self.hw.ir_count()
     }
 }
 

@@ -57,7 +57,7 @@ use crate::acoustics::fractional_delay::SincTable;
 use crate::acoustics::signal::{Bursts, WhiteNoise};
 
 /// Most frames one [`MicSynth::render`] call produces.
-pub const MAX_BLOCK_FRAMES: usize = 2048;
+pub(crate) const MAX_BLOCK_FRAMES: usize = 2048;
 
 /// Self-noise loop length per microphone, samples.
 const NOISE_LOOP: usize = 1 << 16;
@@ -127,12 +127,12 @@ impl Default for MicParams {
 
 impl MicParams {
     /// Full-scale RMS per pascal RMS: `10^((sensitivity − 0 dB re 1 Pa)/20)`.
-    pub fn fs_per_pa(&self) -> f64 {
+    pub(crate) fn fs_per_pa(&self) -> f64 {
         10f64.powf(self.sensitivity_dbfs / 20.0)
     }
 
     /// The recorded level, dBFS, of a sound of `spl_db` dB SPL.
-    pub fn dbfs_of_spl(&self, spl_db: f64) -> f64 {
+    pub(crate) fn dbfs_of_spl(&self, spl_db: f64) -> f64 {
         spl_db - 94.0 + self.sensitivity_dbfs
     }
 
@@ -287,13 +287,9 @@ impl MicSynth {
         })
     }
 
-    /// Frames produced so far (the index of the next frame).
-    pub fn frames(&self) -> u64 {
-        self.frame
-    }
-
+    #[cfg(test)]
     /// How many tap delays were beyond `max_path_m` and clamped.
-    pub fn clamped_delays(&self) -> u64 {
+    pub(crate) fn clamped_delays(&self) -> u64 {
         self.clamped
     }
 

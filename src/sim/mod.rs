@@ -20,26 +20,26 @@
 //! Invariants: every type here is deterministic given its inputs and seed
 //! (same seed, bit-identical results); queries and steps do not allocate.
 
-pub mod class_bench;
-pub mod geometry;
-pub mod hardware;
+pub(crate) mod class_bench;
+pub(crate) mod geometry;
+pub(crate) mod hardware;
 pub mod lockstep;
-pub mod mics;
+pub(crate) mod mics;
 pub mod onboard;
 pub mod paths;
-pub mod plant;
-pub mod plots;
+pub(crate) mod plant;
+pub(crate) mod plots;
 pub mod random;
-pub mod random_classes;
+pub(crate) mod random_classes;
 pub mod record;
-pub mod reverb;
+pub(crate) mod reverb;
 pub(crate) mod rng;
 pub mod runner;
 pub mod scenario;
-pub mod sensors;
-pub mod shortest;
+pub(crate) mod sensors;
+pub(crate) mod shortest;
 pub mod table2;
-pub mod world;
+pub(crate) mod world;
 
 pub use geometry::{Polygon, Segment, Vec2};
 pub use hardware::{ContactLog, Hardware, WorldEnd};

@@ -55,7 +55,7 @@ pub struct Measurements {
 
 /// The infrared node's report of one simulated reading: the one mapping
 /// shared by the lockstep loop and `sim-node`'s CAN frames.
-pub fn node_report(r: &SimIrReading) -> WireIrReading {
+pub(crate) fn node_report(r: &SimIrReading) -> WireIrReading {
     match (r.status, r.distance_m) {
         (IrStatus::Dropout, _) | (_, None) => WireIrReading::Fault,
         (IrStatus::OutOfRange, _) => WireIrReading::NoTarget,
@@ -140,7 +140,7 @@ impl Onboard {
     }
 
     /// As [`Self::hear_i16`] for S32 samples.
-    pub fn hear_i32(&mut self, interleaved: &[i32], t_first: Time) {
+    pub(crate) fn hear_i32(&mut self, interleaved: &[i32], t_first: Time) {
         let (est, n, v) = (
             &mut self.estimate,
             &mut self.estimates,
@@ -155,7 +155,7 @@ impl Onboard {
 
     /// Writes the measurements `m` taken at `now` into the sensor snapshot
     /// as the daemon's CAN receive thread would, and returns it.
-    pub fn sense(&mut self, now: Time, m: &Measurements) -> &SensorSnapshot {
+    pub(crate) fn sense(&mut self, now: Time, m: &Measurements) -> &SensorSnapshot {
         let s = &mut self.snapshot;
         for (slot, r) in s.ir.iter_mut().zip(&m.ir).take(self.n_ir) {
             if r.is_some() {
@@ -213,27 +213,22 @@ impl Onboard {
     }
 
     /// The status of the last tick.
-    pub fn status(&self) -> &ControlStatus {
+    pub(crate) fn status(&self) -> &ControlStatus {
         &self.status
     }
 
     /// The newest estimate.
-    pub fn estimate(&self) -> Option<&Estimate> {
+    pub(crate) fn estimate(&self) -> Option<&Estimate> {
         self.estimate.as_ref()
     }
 
     /// Estimates so far, and how many were valid.
-    pub fn estimate_counts(&self) -> (u64, u64) {
+    pub(crate) fn estimate_counts(&self) -> (u64, u64) {
         (self.estimates, self.valid_estimates)
     }
 
-    /// The control core.
-    pub fn core(&self) -> &ControlCore {
-        &self.core
-    }
-
     /// The pilot inside the core.
-    pub fn pilot(&self) -> &Pilot {
+    pub(crate) fn pilot(&self) -> &Pilot {
         self.core.pilot()
     }
 }

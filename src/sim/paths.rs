@@ -56,14 +56,14 @@ use super::{SimError, check_range};
 
 /// Most taps one microphone gets: two diffracted paths plus one per image
 /// source.
-pub const MAX_TAPS: usize = 24;
+pub(crate) const MAX_TAPS: usize = 24;
 
 /// Most image sources (all orders): the taps a block may render beside the
 /// direct or two diffracted paths.
-pub const MAX_IMAGES: usize = MAX_TAPS - 2;
+pub(crate) const MAX_IMAGES: usize = MAX_TAPS - 2;
 
 /// Highest image order.
-pub const MAX_ORDER: usize = 4;
+pub(crate) const MAX_ORDER: usize = 4;
 
 /// How a tap's sound travelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -128,8 +128,9 @@ impl TapList {
         }
     }
 
+    #[cfg(test)]
     /// A list of the first [`MAX_TAPS`] of `taps` (for tests and tools).
-    pub fn from_slice(taps: &[Tap]) -> TapList {
+    pub(crate) fn from_slice(taps: &[Tap]) -> TapList {
         let mut l = TapList::new();
         for &t in taps {
             l.push(t);
@@ -142,13 +143,15 @@ impl TapList {
         &self.taps[..self.len]
     }
 
+    #[cfg(test)]
     /// Number of taps.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.len
     }
 
+    #[cfg(test)]
     /// No taps (the microphone hears nothing).
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.len == 0
     }
 
@@ -204,14 +207,14 @@ impl Default for PathParams {
 }
 
 /// Fresnel number `N = 2δ/λ` of an excess path `δ` (signed).
-pub fn fresnel_number(excess_m: f64, wavelength_m: f64) -> f64 {
+pub(crate) fn fresnel_number(excess_m: f64, wavelength_m: f64) -> f64 {
     2.0 * excess_m / wavelength_m
 }
 
 /// Maekawa's barrier attenuation, dB, for a Fresnel number `n` (negative
 /// on the lit side): `10·log10(3 + 20·n)` for `n > −0.1`, 0 below, capped at
 /// `max_db`. Monotonic non-decreasing in `n`; 4.77 dB at `n = 0`.
-pub fn maekawa_loss_db(n: f64, max_db: f64) -> f64 {
+pub(crate) fn maekawa_loss_db(n: f64, max_db: f64) -> f64 {
     if n.is_nan() {
         return max_db;
     }
@@ -266,7 +269,7 @@ impl SoundPaths {
 
     /// As [`SoundPaths::new`], with one pressure reflection coefficient per
     /// room edge when `wall_betas` is given.
-    pub fn with_walls(
+    pub(crate) fn with_walls(
         world: &World,
         params: PathParams,
         wall_betas: Option<&[f64]>,
@@ -354,7 +357,7 @@ impl SoundPaths {
     }
 
     /// The parameters.
-    pub fn params(&self) -> &PathParams {
+    pub(crate) fn params(&self) -> &PathParams {
         &self.params
     }
 
@@ -366,7 +369,7 @@ impl SoundPaths {
     /// The taps for a microphone at `mic` (world frame) into `out`. A
     /// microphone outside the room or inside a high obstacle, or a
     /// non-finite position, hears nothing (empty list).
-    pub fn compute(&self, mic: Vec2, out: &mut TapList) {
+    pub(crate) fn compute(&self, mic: Vec2, out: &mut TapList) {
         out.clear();
         let w = &self.world;
         if !mic.is_finite() || !w.room().contains(mic) {
@@ -582,7 +585,7 @@ pub fn max_path_m(room: &Polygon, max_order: usize) -> f64 {
 /// [`image_count`] at most [`MAX_IMAGES`] (the taps a block renders in its
 /// time budget). The message says which limit is exceeded. The one place
 /// the budget is checked.
-pub fn image_budget(walls: usize, max_order: usize) -> Result<(), String> {
+pub(crate) fn image_budget(walls: usize, max_order: usize) -> Result<(), String> {
     if max_order == 0 || max_order > MAX_ORDER {
         return Err(format!(
             "order {max_order}: the simulator renders orders 1 to {MAX_ORDER}"
@@ -600,7 +603,7 @@ pub fn image_budget(walls: usize, max_order: usize) -> Result<(), String> {
 
 /// How many image sources orders `1..=max_order` give in a room of `walls`
 /// walls: `Σ W·(W − 1)^(k−1)`.
-pub fn image_count(walls: usize, max_order: usize) -> usize {
+pub(crate) fn image_count(walls: usize, max_order: usize) -> usize {
     let mut n = 0usize;
     let mut per = walls;
     for _ in 0..max_order {

@@ -75,7 +75,7 @@ pub struct Pose {
 
 impl Pose {
     /// A pose from its parts.
-    pub const fn new(x_m: f64, y_m: f64, heading_rad: f64) -> Pose {
+    pub(crate) const fn new(x_m: f64, y_m: f64, heading_rad: f64) -> Pose {
         Pose {
             x_m,
             y_m,
@@ -94,7 +94,7 @@ impl Pose {
     }
 
     /// All parts finite.
-    pub fn is_finite(&self) -> bool {
+    pub(crate) fn is_finite(&self) -> bool {
         self.x_m.is_finite() && self.y_m.is_finite() && self.heading_rad.is_finite()
     }
 }
@@ -194,7 +194,7 @@ pub struct Disturbance {
 
 impl Disturbance {
     /// No disturbance.
-    pub const NONE: Disturbance = Disturbance {
+    pub(crate) const NONE: Disturbance = Disturbance {
         force_n: [0.0, 0.0],
         torque_nm: 0.0,
     };
@@ -257,7 +257,7 @@ impl Default for PlantParams {
 
 impl PlantParams {
     /// Checks every value.
-    pub fn validate(&self) -> Result<(), SimError> {
+    pub(crate) fn validate(&self) -> Result<(), SimError> {
         check_range("mass_kg", self.mass_kg, 0.1, 1000.0)?;
         check_range("inertia_kgm2", self.inertia_kgm2, 1e-4, 100.0)?;
         check_range("half_track_m", self.half_track_m, 0.01, 5.0)?;
@@ -315,7 +315,7 @@ impl PlantParams {
 
     /// Total wheel-side inertia of one wheel: its own plus the rotor's
     /// reflected through the gear, kg m².
-    pub fn wheel_side_inertia_kgm2(&self) -> f64 {
+    pub(crate) fn wheel_side_inertia_kgm2(&self) -> f64 {
         self.wheel_inertia_kgm2
             + self.motor.gear_ratio * self.motor.gear_ratio * self.motor.rotor_inertia_kgm2
     }
@@ -367,7 +367,7 @@ const NS: usize = 7;
 
 /// The plant's state vector before a step, for [`Plant::block_translation`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlantSnapshot {
+pub(crate) struct PlantSnapshot {
     s: [f64; NS],
 }
 
@@ -378,6 +378,8 @@ pub struct Plant {
     /// True wheel radii [left, right] and half-track.
     radius: [f64; 2],
     half_track: f64,
+    /// The true mass (tests read it).
+    #[cfg(test)]
     mass: f64,
     /// Inverse of the 2×2 mass matrix of (v̇, φ̈), row-major.
     inv_mass: [f64; 4],
@@ -434,6 +436,7 @@ impl Plant {
             params,
             radius,
             half_track,
+            #[cfg(test)]
             mass,
             inv_mass,
             torque_per_amp: m.gear_efficiency * m.gear_ratio * m.torque_constant_nm_per_a,
@@ -458,13 +461,14 @@ impl Plant {
     }
 
     /// The step, s.
-    pub fn step_s(&self) -> f64 {
+    pub(crate) fn step_s(&self) -> f64 {
         self.params.step_s
     }
 
+    #[cfg(test)]
     /// Replaces the disturbance from the next step on (a non-finite one is
     /// refused and counted as a rejected input).
-    pub fn set_disturbance(&mut self, d: Disturbance) {
+    pub(crate) fn set_disturbance(&mut self, d: Disturbance) {
         if check_disturbance(&d).is_ok() {
             self.disturbance = d;
         } else {
@@ -472,15 +476,11 @@ impl Plant {
         }
     }
 
+    #[cfg(test)]
     /// How many non-finite inputs were replaced by 0 (commands) or refused
     /// (disturbances).
-    pub fn rejected_inputs(&self) -> u64 {
+    pub(crate) fn rejected_inputs(&self) -> u64 {
         self.rejected
-    }
-
-    /// Steps taken.
-    pub fn steps(&self) -> u64 {
-        self.steps
     }
 
     /// True wheel speeds from the body state (eqs. 3–4).
@@ -538,7 +538,7 @@ impl Plant {
     }
 
     /// The state vector now (cheap: a copy of seven numbers).
-    pub fn snapshot(&self) -> PlantSnapshot {
+    pub(crate) fn snapshot(&self) -> PlantSnapshot {
         PlantSnapshot { s: self.s }
     }
 
@@ -546,7 +546,7 @@ impl Plant {
     /// module documentation on contact): position back to `before`'s,
     /// forward speed 0, the step's rotation and yaw rate kept, the wheel
     /// angles consistent with that rotation alone.
-    pub fn block_translation(&mut self, before: &PlantSnapshot) {
+    pub(crate) fn block_translation(&mut self, before: &PlantSnapshot) {
         let b = &before.s;
         let turned = self.s[PHI] - b[PHI];
         self.s[X] = b[X];
@@ -558,7 +558,7 @@ impl Plant {
 
     /// The larger of the two wheels' ground speeds `|v ∓ L·φ̇|`, m/s: the
     /// fastest any part of the wheelbase moves over the floor.
-    pub fn max_wheel_ground_speed_mps(&self) -> f64 {
+    pub(crate) fn max_wheel_ground_speed_mps(&self) -> f64 {
         self.s[V].abs() + self.half_track * self.s[W].abs()
     }
 
@@ -617,8 +617,9 @@ impl Plant {
         }
     }
 
+    #[cfg(test)]
     /// The true mass after model error, kg.
-    pub fn true_mass_kg(&self) -> f64 {
+    pub(crate) fn true_mass_kg(&self) -> f64 {
         self.mass
     }
 }

@@ -16,7 +16,7 @@ use std::path::Path;
 
 /// What the trajectory plot shows besides the trace.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MapStyle {
+pub(crate) struct MapStyle {
     /// The robot's body radius, m (start and end circles).
     pub body_radius_m: f64,
     /// The keep distance r_s, m (a ring round the speaker).
@@ -100,7 +100,7 @@ fn heading_tick(s: &TraceSample, len: f64) -> Vec<(f64, f64)> {
 /// Draws the room, the obstacles, the speaker with its target rings, the
 /// robot's path and — with `[map]` on — the occupied cells of its map at
 /// the end (`map_cells`, world frame) into `path` (`.png` or `.svg`).
-pub fn write_trajectory(
+pub(crate) fn write_trajectory(
     path: &Path,
     title: &str,
     world: &World,
@@ -205,7 +205,7 @@ pub fn write_trajectory(
 /// tracking error) into `path`.
 /// `mic_spacing_m` and `speed_of_sound_mps` give the far-field ITD of the
 /// true bearing for comparison.
-pub fn write_time_series(
+pub(crate) fn write_time_series(
     path: &Path,
     title: &str,
     trace: &[TraceSample],

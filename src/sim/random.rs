@@ -89,7 +89,7 @@ impl Default for RandomParams {
 /// The class of a generated layout (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
-pub enum LayoutClass {
+pub(crate) enum LayoutClass {
     /// No obstacle.
     Empty,
     /// Only low obstacles (the sound passes them).
@@ -100,10 +100,11 @@ pub enum LayoutClass {
 
 impl LayoutClass {
     /// Every class, in report order.
-    pub const ALL: [LayoutClass; 3] = [LayoutClass::Empty, LayoutClass::Low, LayoutClass::High];
+    pub(crate) const ALL: [LayoutClass; 3] =
+        [LayoutClass::Empty, LayoutClass::Low, LayoutClass::High];
 
     /// "empty", "low" or "high".
-    pub fn label(self) -> &'static str {
+    pub(crate) fn label(self) -> &'static str {
         match self {
             LayoutClass::Empty => "empty",
             LayoutClass::Low => "low",
@@ -113,7 +114,7 @@ impl LayoutClass {
 }
 
 /// The class of `s`'s layout.
-pub fn classify(s: &Scenario) -> LayoutClass {
+pub(crate) fn classify(s: &Scenario) -> LayoutClass {
     if s.obstacles.is_empty() {
         LayoutClass::Empty
     } else if s.obstacles.iter().any(|o| o.kind == ObstacleKind::High) {
@@ -223,7 +224,7 @@ pub fn random_scenario(seed: u64, index: u64, p: &RandomParams) -> Scenario {
 }
 
 /// `n` random scenarios `0..n` of `seed`.
-pub fn random_scenarios(seed: u64, n: u64, p: &RandomParams) -> Vec<Scenario> {
+pub(crate) fn random_scenarios(seed: u64, n: u64, p: &RandomParams) -> Vec<Scenario> {
     (0..n).map(|i| random_scenario(seed, i, p)).collect()
 }
 

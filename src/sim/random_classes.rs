@@ -42,15 +42,15 @@ use super::scenario::{ObstacleSpec, RectSpec, Scenario};
 use super::world::ObstacleKind;
 
 /// Redraws of one layout at most.
-pub const ATTEMPTS: u64 = 64;
+pub(crate) const ATTEMPTS: u64 = 64;
 /// Margin of the solvability check beyond the body, m.
-pub const SOLVABLE_MARGIN_M: f64 = 0.05;
+pub(crate) const SOLVABLE_MARGIN_M: f64 = 0.05;
 /// Cell of the solvability and shortest-path grid, m.
-pub const PATH_CELL_M: f64 = 0.025;
+pub(crate) const PATH_CELL_M: f64 = 0.025;
 
 /// A layout class of `--class`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum RandomClass {
+pub(crate) enum RandomClass {
     /// The project's own generator (0–3 convex boxes).
     Mixed,
     /// U and L shapes opening towards the robot.
@@ -69,7 +69,7 @@ pub enum RandomClass {
 
 /// Why a class could not give a scenario.
 #[derive(Debug, thiserror::Error, PartialEq)]
-pub enum ClassError {
+pub(crate) enum ClassError {
     /// Not a class name.
     #[error(
         "unknown --class `{0}`: expected one of mixed, concave, corridor, wall-gap, clutter, model-error, reverberant"
@@ -91,7 +91,7 @@ pub enum ClassError {
 
 impl RandomClass {
     /// Every class, in report order.
-    pub const ALL: [RandomClass; 7] = [
+    pub(crate) const ALL: [RandomClass; 7] = [
         RandomClass::Mixed,
         RandomClass::Concave,
         RandomClass::Corridor,
@@ -102,7 +102,7 @@ impl RandomClass {
     ];
 
     /// The class's name on the command line.
-    pub fn label(self) -> &'static str {
+    pub(crate) fn label(self) -> &'static str {
         match self {
             RandomClass::Mixed => "mixed",
             RandomClass::Concave => "concave",
@@ -130,7 +130,7 @@ const CLASS_STREAM_BASE: u64 = 3 << 40;
 
 /// Scenario `index` of `seed` in `class`, named `<class>-<seed>-<index>`;
 /// `r_s_m` is the target distance the solvability check uses.
-pub fn class_scenario(
+pub(crate) fn class_scenario(
     class: RandomClass,
     seed: u64,
     index: u64,
@@ -177,7 +177,7 @@ pub fn class_scenario(
 
 /// Whether `s` validates, its start is clear and a path exists for the body
 /// with [`SOLVABLE_MARGIN_M`] to within `r_s_m` of the speaker.
-pub fn solvable(s: &Scenario, p: &RandomParams, r_s_m: f64) -> bool {
+pub(crate) fn solvable(s: &Scenario, p: &RandomParams, r_s_m: f64) -> bool {
     let mut v = crate::config::Validator::default();
     crate::config::Validate::validate(s, &mut v);
     if !v.into_errors().is_empty() {

@@ -134,7 +134,7 @@ pub const NUMERIC_COLUMNS: [Column; 22] = {
 
 /// The discrete fields, after [`NUMERIC_COLUMNS`]: `belief` and `search`
 /// by name, `memory_points` as an integer.
-pub const DISCRETE_COLUMNS: [&str; 3] = ["belief", "search", "memory_points"];
+pub(crate) const DISCRETE_COLUMNS: [&str; 3] = ["belief", "search", "memory_points"];
 
 /// The CSV header line: every column name, in order.
 pub fn csv_header() -> String {
@@ -148,7 +148,7 @@ pub fn csv_header() -> String {
 
 impl TraceSample {
     /// The front/back belief as its CSV name.
-    pub fn belief_name(&self) -> &'static str {
+    pub(crate) fn belief_name(&self) -> &'static str {
         match self.belief {
             Belief::Front => "front",
             Belief::Back => "back",
@@ -156,7 +156,7 @@ impl TraceSample {
     }
 
     /// The search phase as its CSV name.
-    pub fn search_name(&self) -> &'static str {
+    pub(crate) fn search_name(&self) -> &'static str {
         match self.search {
             Phase::Idle => "idle",
             Phase::Turning => "turning",
@@ -167,7 +167,7 @@ impl TraceSample {
 
 impl Trace {
     /// Room for `n` samples.
-    pub fn with_capacity(n: usize) -> Trace {
+    pub(crate) fn with_capacity(n: usize) -> Trace {
         Trace {
             samples: Vec::with_capacity(n),
             dropped: 0,
@@ -176,7 +176,7 @@ impl Trace {
     }
 
     /// Sets the end-of-run map ([`Trace::map_cells`]).
-    pub fn set_map_cells(&mut self, cells: Vec<(f64, f64)>) {
+    pub(crate) fn set_map_cells(&mut self, cells: Vec<(f64, f64)>) {
         self.map_cells = cells;
     }
 
@@ -187,7 +187,7 @@ impl Trace {
     }
 
     /// Appends a sample if there is room (never allocates).
-    pub fn push(&mut self, s: TraceSample) {
+    pub(crate) fn push(&mut self, s: TraceSample) {
         if self.samples.len() < self.samples.capacity() {
             self.samples.push(s);
         } else {
@@ -206,7 +206,7 @@ impl Trace {
     }
 
     /// Writes the trace as CSV, [`csv_header`] first.
-    pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
+    pub(crate) fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
         writeln!(w, "{}", csv_header())?;
         for s in &self.samples {
             for c in &NUMERIC_COLUMNS {

@@ -38,7 +38,7 @@ use crate::acoustics::room::sabine;
 
 /// The least mean absorption a plausible room has (bare concrete and
 /// glass are about 0.02).
-pub const MIN_MEAN_ABSORPTION: f64 = 0.01;
+pub(crate) const MIN_MEAN_ABSORPTION: f64 = 0.01;
 
 /// What the paths and the microphones need of a reverberant room.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,7 +63,7 @@ impl RoomAcoustics {
     /// `room` (its polygon); `None` when neither `rt60_s` nor
     /// `wall_absorption` is set (the direct sound and first-order
     /// reflections only, as without reverberation). Errors name the key.
-    pub fn from_spec(
+    pub(crate) fn from_spec(
         spec: &AcousticsSpec,
         walls_m: &[[f64; 2]],
         room: &Polygon,
@@ -169,7 +169,7 @@ impl RoomAcoustics {
 
     /// Energy of the tail beyond `max_order` relative to the direct sound
     /// at 1 m, and its start after the emission, s.
-    pub fn tail(&self, speed_of_sound_mps: f64) -> (f64, f64) {
+    pub(crate) fn tail(&self, speed_of_sound_mps: f64) -> (f64, f64) {
         late_energy(
             self.volume_m3,
             self.surface_m2,

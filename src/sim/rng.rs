@@ -17,17 +17,17 @@ use rand_chacha::ChaCha8Rng;
 /// Stream numbers, one per consumer.
 pub(crate) mod stream {
     /// Infrared sensors.
-    pub const INFRARED: u64 = 1;
+    pub(crate) const INFRARED: u64 = 1;
     /// Wheel encoders.
-    pub const ENCODERS: u64 = 2;
+    pub(crate) const ENCODERS: u64 = 2;
     /// The speaker's noise loop (microphone synthesis).
-    pub const MIC_SOURCE: u64 = 16;
+    pub(crate) const MIC_SOURCE: u64 = 16;
     /// Self-noise loop of the left microphone.
-    pub const MIC_NOISE_LEFT: u64 = 17;
+    pub(crate) const MIC_NOISE_LEFT: u64 = 17;
     /// Self-noise loop of the right microphone.
-    pub const MIC_NOISE_RIGHT: u64 = 18;
+    pub(crate) const MIC_NOISE_RIGHT: u64 = 18;
     /// Offsets into the self-noise loops.
-    pub const MIC_NOISE_OFFSETS: u64 = 19;
+    pub(crate) const MIC_NOISE_OFFSETS: u64 = 19;
 }
 
 /// A seeded random stream with a normal-variate helper.

@@ -30,7 +30,11 @@ pub fn run_scenario(
 }
 
 /// Runs `f(i)` for `i in 0..n` on `jobs` threads; results in index order.
-pub fn parallel_map<T: Send>(n: usize, jobs: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+pub(crate) fn parallel_map<T: Send>(
+    n: usize,
+    jobs: usize,
+    f: impl Fn(usize) -> T + Sync,
+) -> Vec<T> {
     let jobs = jobs.clamp(1, n.max(1));
     if jobs == 1 {
         return (0..n).map(f).collect();
@@ -73,7 +77,7 @@ pub struct Table2Result {
 
 impl Table2Result {
     /// Whether our outcome (settled) agrees with the paper's ○/×.
-    pub fn agrees(&self) -> bool {
+    pub(crate) fn agrees(&self) -> bool {
         (self.summary.world.outcome == Outcome::Success) == self.case.paper_success
     }
 
@@ -85,7 +89,7 @@ impl Table2Result {
     }
 
     /// Whether [`Self::reached`] agrees with the paper's ○/×.
-    pub fn agrees_reached(&self) -> bool {
+    pub(crate) fn agrees_reached(&self) -> bool {
         self.reached() == self.case.paper_success
     }
 }
@@ -118,7 +122,7 @@ pub fn run_table2(
 
 /// One randomized run.
 #[derive(Debug, Clone)]
-pub struct RandomResult {
+pub(crate) struct RandomResult {
     /// The scenario's name (`random-<seed>-<index>`).
     pub name: String,
     /// Its layout class.
@@ -133,7 +137,7 @@ pub struct RandomResult {
 
 /// Totals of a set of runs (a whole benchmark or one layout class).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct RandomTotals {
+pub(crate) struct RandomTotals {
     /// Runs.
     pub runs: usize,
     /// Settled runs (successes).
@@ -161,7 +165,7 @@ pub struct RandomTotals {
 }
 
 /// Totals of `summaries`.
-pub fn totals<'a>(summaries: impl IntoIterator<Item = &'a RunSummary>) -> RandomTotals {
+pub(crate) fn totals<'a>(summaries: impl IntoIterator<Item = &'a RunSummary>) -> RandomTotals {
     let mut t = RandomTotals {
         runs: 0,
         settled: 0,
@@ -212,13 +216,13 @@ pub fn totals<'a>(summaries: impl IntoIterator<Item = &'a RunSummary>) -> Random
 }
 
 /// Totals of `results`.
-pub fn random_totals(results: &[RandomResult]) -> RandomTotals {
+pub(crate) fn random_totals(results: &[RandomResult]) -> RandomTotals {
     totals(results.iter().map(|r| &r.summary))
 }
 
 /// Totals per layout class, every class of the generator in report order
 /// (a class without runs has `runs == 0`).
-pub fn class_totals(results: &[RandomResult]) -> Vec<(LayoutClass, RandomTotals)> {
+pub(crate) fn class_totals(results: &[RandomResult]) -> Vec<(LayoutClass, RandomTotals)> {
     LayoutClass::ALL
         .iter()
         .map(|&c| {
@@ -229,7 +233,7 @@ pub fn class_totals(results: &[RandomResult]) -> Vec<(LayoutClass, RandomTotals)
 }
 
 /// Runs `n` random scenarios of `seed` (the body radius from `cfg`).
-pub fn run_random(
+pub(crate) fn run_random(
     cfg: &Config,
     lp: &LoopParams,
     n: u64,

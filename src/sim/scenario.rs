@@ -194,7 +194,7 @@ impl Default for ObstacleSpec {
 
 impl ObstacleSpec {
     /// The footprint polygon.
-    pub fn polygon(&self) -> Result<Polygon, SimError> {
+    pub(crate) fn polygon(&self) -> Result<Polygon, SimError> {
         match (&self.rect, self.vertices_m.is_empty()) {
             (Some(r), true) => Polygon::oriented_rect(
                 Vec2::from_array(r.center_m),
@@ -315,13 +315,13 @@ impl Default for SuccessCriteria {
 
 impl SuccessCriteria {
     /// The target distance: the scenario's, else `default_r_s_m`.
-    pub fn r_s_m(&self, default_r_s_m: f64) -> f64 {
+    pub(crate) fn r_s_m(&self, default_r_s_m: f64) -> f64 {
         self.target_distance_m.unwrap_or(default_r_s_m)
     }
 
     /// Whether `pose` is within the settled band (distance and heading; the
     /// speed and the hold are the caller's) for a speaker at `speaker`.
-    pub fn in_band(&self, pose: &Pose, speaker: Vec2, default_r_s_m: f64) -> bool {
+    pub(crate) fn in_band(&self, pose: &Pose, speaker: Vec2, default_r_s_m: f64) -> bool {
         within(
             pose,
             speaker,
@@ -332,7 +332,7 @@ impl SuccessCriteria {
     }
 
     /// Whether `pose` is within the first-entry band.
-    pub fn entered(&self, pose: &Pose, speaker: Vec2, default_r_s_m: f64) -> bool {
+    pub(crate) fn entered(&self, pose: &Pose, speaker: Vec2, default_r_s_m: f64) -> bool {
         within(
             pose,
             speaker,
@@ -504,7 +504,7 @@ impl Scenario {
     }
 
     /// Names [`Scenario::builtin`] accepts.
-    pub fn builtin_names() -> Vec<String> {
+    pub(crate) fn builtin_names() -> Vec<String> {
         let mut v: Vec<String> = BUILTIN.iter().map(|(n, _)| (*n).to_owned()).collect();
         v.extend(
             super::table2::table2_cases()
@@ -514,13 +514,14 @@ impl Scenario {
         v
     }
 
+    #[cfg(test)]
     /// The scenario as TOML (loads back to an equal scenario).
-    pub fn to_toml(&self) -> String {
+    pub(crate) fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise: {e}\n"))
     }
 
     /// The room's walls as a polygon.
-    pub fn room_polygon(&self) -> Result<Polygon, SimError> {
+    pub(crate) fn room_polygon(&self) -> Result<Polygon, SimError> {
         Polygon::new(
             self.room
                 .walls_m
@@ -547,7 +548,7 @@ impl Scenario {
     }
 
     /// The speaker.
-    pub fn speaker(&self) -> Speaker {
+    pub(crate) fn speaker(&self) -> Speaker {
         Speaker {
             position: Vec2::from_array(self.speaker.position_m),
             level_db: self.speaker.level_db,
@@ -566,7 +567,7 @@ impl Scenario {
 
     /// Whether a body of `body_radius_m` at the start is clear of
     /// everything; the clearance, m, or an error when it overlaps.
-    pub fn check_start(&self, world: &World, body_radius_m: f64) -> Result<f64, SimError> {
+    pub(crate) fn check_start(&self, world: &World, body_radius_m: f64) -> Result<f64, SimError> {
         let (c, _) = world.clearance(self.start_pose().position(), body_radius_m);
         if c < 0.0 {
             Err(SimError::Geometry(format!(
@@ -587,7 +588,7 @@ impl Scenario {
 
     /// [`Scenario::path_params`] for this scenario's already derived
     /// `reverb` (its [`Scenario::room_acoustics`]).
-    pub fn path_params_for(&self, reverb: Option<&RoomAcoustics>) -> PathParams {
+    pub(crate) fn path_params_for(&self, reverb: Option<&RoomAcoustics>) -> PathParams {
         PathParams {
             speed_of_sound_mps: self.acoustics.speed_of_sound_mps,
             diffraction_freq_hz: self.acoustics.diffraction_freq_hz,

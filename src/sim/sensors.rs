@@ -154,11 +154,6 @@ impl IrArray {
         })
     }
 
-    /// The sensors, in reading order.
-    pub fn sensors(&self) -> &[IrSensorPose] {
-        &self.sensors
-    }
-
     /// Number of sensors.
     pub fn len(&self) -> usize {
         self.sensors.len()
@@ -171,7 +166,7 @@ impl IrArray {
 
     /// The true distance along sensor `s`'s beam from the robot at `pose`,
     /// up to `max_m`, or `None`.
-    pub fn true_distance(
+    pub(crate) fn true_distance(
         &self,
         world: &World,
         pose: &Pose,
@@ -322,13 +317,14 @@ impl Encoders {
         })
     }
 
+    #[cfg(test)]
     /// The parameters.
-    pub fn params(&self) -> &EncoderParams {
+    pub(crate) fn params(&self) -> &EncoderParams {
         &self.params
     }
 
     /// The quantised count for a wheel angle (no dropout).
-    pub fn count(&self, wheel_angle_rad: f64) -> i64 {
+    pub(crate) fn count(&self, wheel_angle_rad: f64) -> i64 {
         let c = (wheel_angle_rad * self.counts_per_rad).floor();
         if c.is_finite() {
             // Saturating float-to-int conversion; far beyond any run.

@@ -25,7 +25,7 @@ use std::collections::BinaryHeap;
 
 /// A found path.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ShortestPath {
+pub(crate) struct ShortestPath {
     /// Its length, m.
     pub length_m: f64,
     /// Its vertices after string pulling, start first.
@@ -48,7 +48,7 @@ impl Ord for Node {
 
 /// The shortest path for a circle of `radius_m` from `start` to within
 /// `goal_m` of `goal`, on a grid of `cell_m`.
-pub fn shortest_path(
+pub(crate) fn shortest_path(
     world: &World,
     start: Vec2,
     goal: Vec2,

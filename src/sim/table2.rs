@@ -52,7 +52,7 @@ pub const POSITIONS_M: [[f64; 2]; 3] = [[1.8, 1.8], [1.8, 1.2], [1.8, 0.6]];
 pub const SIGMAS_DEG: [f64; 3] = [0.0, 45.0, 90.0];
 
 /// The obstacle conditions in the table's order.
-pub const CONDITIONS: [ObstacleCondition; 3] = [
+pub(crate) const CONDITIONS: [ObstacleCondition; 3] = [
     ObstacleCondition::None,
     ObstacleCondition::Low,
     ObstacleCondition::High,
@@ -60,7 +60,7 @@ pub const CONDITIONS: [ObstacleCondition; 3] = [
 
 /// Table II as printed: `PAPER[row][sigma]`, rows 1–9 (none p1–p3, low
 /// p1–p3, high p1–p3), σ = 0, 45, 90; true = ○ (succeeded).
-pub const PAPER: [[bool; 3]; 9] = [
+pub(crate) const PAPER: [[bool; 3]; 9] = [
     [true, true, true],
     [true, true, true],
     [true, true, true],
@@ -92,7 +92,7 @@ pub struct Table2Case {
 }
 
 /// The base scenario of all cases (`config/scenarios/table2.toml`).
-pub fn table2_base() -> Scenario {
+pub(crate) fn table2_base() -> Scenario {
     Scenario::from_toml(
         include_str!("../../config/scenarios/table2.toml"),
         "config/scenarios/table2.toml",
@@ -106,7 +106,7 @@ pub fn heading_for_sigma_rad(sigma_deg: f64) -> f64 {
 }
 
 /// The name of a case: `table2-<none|low|high>-p<1..3>-s<σ>`.
-pub fn case_name(obstacle: ObstacleCondition, position: usize, sigma_deg: f64) -> String {
+pub(crate) fn case_name(obstacle: ObstacleCondition, position: usize, sigma_deg: f64) -> String {
     format!("table2-{}-p{position}-s{sigma_deg:.0}", obstacle.label())
 }
 

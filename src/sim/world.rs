@@ -47,7 +47,7 @@ pub enum Medium {
 
 impl ObstacleKind {
     /// Whether this kind of obstacle blocks `medium`.
-    pub fn blocks(self, medium: Medium) -> bool {
+    pub(crate) fn blocks(self, medium: Medium) -> bool {
         match medium {
             Medium::Motion | Medium::Infrared => true,
             Medium::Sound => self == ObstacleKind::High,
@@ -77,8 +77,9 @@ pub struct Speaker {
 }
 
 impl Speaker {
+    #[cfg(test)]
     /// RMS sound pressure at 1 m, Pa: `20 µPa · 10^(level/20)`.
-    pub fn pressure_at_1m_pa(&self) -> f64 {
+    pub(crate) fn pressure_at_1m_pa(&self) -> f64 {
         20e-6 * 10f64.powf(self.level_db / 20.0)
     }
 }
@@ -99,7 +100,7 @@ pub enum Target {
 impl Target {
     /// "wall", "speaker" or "obstacle N" (N counted from 0 in the
     /// scenario's `[[obstacles]]`).
-    pub fn label(self) -> String {
+    pub(crate) fn label(self) -> String {
         match self {
             Target::Wall => "wall".into(),
             Target::Speaker => "speaker".into(),
@@ -132,7 +133,7 @@ const SPEAKER_BODY_SIDES: usize = 12;
 
 impl World {
     /// Builds and checks a world.
-    pub fn new(
+    pub(crate) fn new(
         room: Polygon,
         obstacles: Vec<Obstacle>,
         speaker: Speaker,
@@ -195,7 +196,7 @@ impl World {
     }
 
     /// All obstacles, the speaker's body (if any) last.
-    pub fn obstacles(&self) -> &[Obstacle] {
+    pub(crate) fn obstacles(&self) -> &[Obstacle] {
         &self.obstacles
     }
 
@@ -220,7 +221,7 @@ impl World {
 
     /// Nearest hit along the ray `origin + t·dir_unit`, `t ∈ [0, max_m]`,
     /// against the walls and every obstacle that blocks `medium`.
-    pub fn ray_cast(
+    pub(crate) fn ray_cast(
         &self,
         origin: Vec2,
         dir_unit: Vec2,
@@ -274,16 +275,17 @@ impl World {
         best
     }
 
+    #[cfg(test)]
     /// Whether a body circle at `center` overlaps a wall or obstacle
     /// (touching, zero clearance, is not a collision).
-    pub fn collides(&self, center: Vec2, radius_m: f64) -> bool {
+    pub(crate) fn collides(&self, center: Vec2, radius_m: f64) -> bool {
         self.clearance(center, radius_m).0 < 0.0
     }
 
     /// Whether the straight segment `a → b` is free of everything that
     /// blocks `medium`: it neither leaves the room nor runs through the
     /// inside of a blocking obstacle (touching a corner is allowed).
-    pub fn line_of_sight(&self, a: Vec2, b: Vec2, medium: Medium) -> bool {
+    pub(crate) fn line_of_sight(&self, a: Vec2, b: Vec2, medium: Medium) -> bool {
         if self.room.segment_enters(a, b, false) {
             return false;
         }

@@ -13,7 +13,7 @@ use alsa::pcm::{Access, Format, HwParams, PCM};
 use alsa::{Direction, ValueOr};
 
 /// An open playback stream.
-pub struct AlsaPlayback {
+pub(crate) struct AlsaPlayback {
     pcm: PCM,
     format: SampleFormat,
     s16: Vec<i16>,
@@ -40,7 +40,7 @@ fn err(device: &str, what: &'static str, e: alsa::Error) -> AudioError {
 
 impl AlsaPlayback {
     /// Opens `device` for interleaved stereo playback.
-    pub fn open(
+    pub(crate) fn open(
         device: &str,
         format: SampleFormat,
         rate_hz: u32,
@@ -80,7 +80,7 @@ impl AlsaPlayback {
     }
 
     /// Plays interleaved stereo samples (full scale ±1.0, channel 0 left).
-    pub fn write(&mut self, interleaved: &[f32]) -> Result<(), AudioError> {
+    pub(crate) fn write(&mut self, interleaved: &[f32]) -> Result<(), AudioError> {
         for chunk in interleaved.chunks(self.s16.capacity().max(2) & !1) {
             let r = match self.format {
                 SampleFormat::S16LE => {

@@ -24,14 +24,14 @@ struct Shared {
 
 /// The simulated microphones' end.
 #[derive(Debug)]
-pub struct AudioFeed {
+pub(crate) struct AudioFeed {
     tx: rtrb::Producer<f32>,
     shared: Arc<Shared>,
 }
 
 /// The daemon's end: an [`AudioSource`].
 #[derive(Debug)]
-pub struct LinkedSource {
+pub(crate) struct LinkedSource {
     rx: rtrb::Consumer<f32>,
     shared: Arc<Shared>,
     rate_hz: u32,
@@ -42,7 +42,7 @@ pub struct LinkedSource {
 
 /// A link holding up to `capacity_frames` stereo frames, read in periods of
 /// `period_frames`.
-pub fn link(
+pub(crate) fn link(
     capacity_frames: usize,
     period_frames: usize,
     rate_hz: u32,
@@ -69,7 +69,7 @@ impl AudioFeed {
     /// Pushes interleaved stereo frames whose first frame was captured at
     /// `t_first` (only the first call's time is used: the stream is
     /// continuous from there).
-    pub fn push(&mut self, interleaved: &[f32], t_first: Time) {
+    pub(crate) fn push(&mut self, interleaved: &[f32], t_first: Time) {
         let _ = self.shared.t0_ns.compare_exchange(
             0,
             t_first.as_nanos().saturating_add(1),
@@ -96,11 +96,6 @@ impl AudioFeed {
             // (`a.len() + b.len() == n == x.len() + y.len()`).
             unsafe { chunk.commit_all() };
         }
-    }
-
-    /// Frames dropped because the daemon did not keep up.
-    pub fn dropped_frames(&self) -> u64 {
-        self.shared.dropped.get()
     }
 }
 

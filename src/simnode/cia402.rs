@@ -37,15 +37,15 @@ use std::time::Duration;
 
 const QUEUE: usize = 16;
 /// EMCY: PDO not processed due to length error.
-pub const EMCY_PDO_LENGTH: u16 = 0x8210;
+pub(crate) const EMCY_PDO_LENGTH: u16 = 0x8210;
 /// EMCY: RPDO timeout.
-pub const EMCY_RPDO_TIMEOUT: u16 = 0x8250;
+pub(crate) const EMCY_RPDO_TIMEOUT: u16 = 0x8250;
 /// Statusword bit 9 (remote), always set by the emulated drive.
 const SW_REMOTE: u16 = 1 << 9;
 
 /// One emulated drive.
 #[derive(Debug, Clone)]
-pub struct Cia402Drive {
+pub(crate) struct Cia402Drive {
     od: DriveObjects,
     sdo: SdoServer,
     nmt: Option<NmtState>,
@@ -64,7 +64,7 @@ pub struct Cia402Drive {
 
 impl Cia402Drive {
     /// A powered, not yet booted drive (it boots on the first NMT reset).
-    pub fn new(node: u8, scale: WheelScale) -> Self {
+    pub(crate) fn new(node: u8, scale: WheelScale) -> Self {
         Cia402Drive {
             od: DriveObjects::new(node),
             sdo: SdoServer::new(node),
@@ -90,18 +90,15 @@ impl Cia402Drive {
         }
     }
 
+    #[cfg(test)]
     /// The CiA 402 state.
-    pub fn power(&self) -> PowerState {
+    pub(crate) fn power(&self) -> PowerState {
         self.power
     }
 
-    /// The NMT state (`None` before the first boot).
-    pub fn nmt(&self) -> Option<NmtState> {
-        self.nmt
-    }
-
+    #[cfg(test)]
     /// The objects (for tests).
-    pub fn objects(&self) -> &DriveObjects {
+    pub(crate) fn objects(&self) -> &DriveObjects {
         &self.od
     }
 
@@ -210,7 +207,7 @@ impl Cia402Drive {
     }
 
     /// A frame from the bus at `now`.
-    pub fn on_frame(&mut self, f: &Frame, now: Time) {
+    pub(crate) fn on_frame(&mut self, f: &Frame, now: Time) {
         let Some(id) = f.std_id() else { return };
         if f.is_remote() {
             return;
@@ -273,7 +270,7 @@ impl Cia402Drive {
     }
 
     /// Deadlines and the heartbeat at `now`.
-    pub fn tick(&mut self, now: Time) {
+    pub(crate) fn tick(&mut self, now: Time) {
         let deadline = self.od.rpdo.timer_ms;
         if deadline > 0
             && self.power == PowerState::OperationEnabled
@@ -296,7 +293,7 @@ impl Cia402Drive {
     }
 
     /// Sends the queued frames through `out`.
-    pub fn drain(&mut self, out: &mut dyn FnMut(&Frame)) {
+    pub(crate) fn drain(&mut self, out: &mut dyn FnMut(&Frame)) {
         for f in &self.queue[..self.queued] {
             out(f);
         }
@@ -304,7 +301,7 @@ impl Cia402Drive {
     }
 
     /// The wheel velocity the drive's loop tracks, rad/s.
-    pub fn command_radps(&self) -> f64 {
+    pub(crate) fn command_radps(&self) -> f64 {
         if self.power == PowerState::OperationEnabled && self.operational() {
             self.scale.wheel_radps(self.od.target_velocity)
         } else {
@@ -314,7 +311,12 @@ impl Cia402Drive {
 
     /// Takes the plant's wheel angle and velocity; the asynchronous TPDO
     /// `k` (0: position and velocity, 1: statusword), if it is one.
-    pub fn feedback(&mut self, position_rad: f64, velocity_radps: f64, k: usize) -> Option<Frame> {
+    pub(crate) fn feedback(
+        &mut self,
+        position_rad: f64,
+        velocity_radps: f64,
+        k: usize,
+    ) -> Option<Frame> {
         let per_count = self.scale.wheel_rad(1);
         self.od.position = (position_rad / per_count).round() as i32;
         self.od.velocity = self.scale.velocity_units(velocity_radps).unwrap_or(0);
@@ -350,8 +352,9 @@ impl Cia402Drives {
         }
     }
 
+    #[cfg(test)]
     /// One drive.
-    pub fn drive(&self, side: WheelSide) -> &Cia402Drive {
+    pub(crate) fn drive(&self, side: WheelSide) -> &Cia402Drive {
         &self.drives[index(side)]
     }
 }

@@ -22,11 +22,11 @@ use crate::protocol::can::cia402::sdo::SDO_MAX_LEN;
 use crate::protocol::can::cia402::sdo_server::ObjectDictionary;
 
 /// The device name 0x1008 (long enough for a segmented upload).
-pub const DEVICE_NAME: &[u8] = b"phonotaxis sim-node CiA 402 drive";
+pub(crate) const DEVICE_NAME: &[u8] = b"phonotaxis sim-node CiA 402 drive";
 
 /// One PDO's communication and mapping parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct PdoParams {
+pub(crate) struct PdoParams {
     /// COB-ID (bit 31: not valid).
     pub cob: u32,
     /// Transmission type.
@@ -53,29 +53,29 @@ impl PdoParams {
     }
 
     /// Whether the PDO is valid (enabled).
-    pub fn valid(&self) -> bool {
+    pub(crate) fn valid(&self) -> bool {
         self.cob & COB_INVALID == 0
     }
 
     /// The 11-bit identifier.
-    pub fn id(&self) -> u16 {
+    pub(crate) fn id(&self) -> u16 {
         (self.cob & 0x7FF) as u16
     }
 
     /// The mapped entries.
-    pub fn entries(&self) -> &[u32] {
+    pub(crate) fn entries(&self) -> &[u32] {
         &self.map[..usize::from(self.count.min(8))]
     }
 
     /// Whether the PDO is sent/acted on at SYNC.
-    pub fn synchronous(&self) -> bool {
+    pub(crate) fn synchronous(&self) -> bool {
         self.tx_type <= 240
     }
 }
 
 /// The drive's objects.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct DriveObjects {
+pub(crate) struct DriveObjects {
     /// Node id.
     pub node: u8,
     /// RPDO1.
@@ -109,7 +109,7 @@ fn le(v: u32, n: usize, out: &mut [u8; SDO_MAX_LEN]) -> usize {
 
 impl DriveObjects {
     /// The objects after power-on of `node`.
-    pub fn new(node: u8) -> Self {
+    pub(crate) fn new(node: u8) -> Self {
         let mut o = DriveObjects {
             node,
             rpdo: PdoParams::new(0, 0),
@@ -129,7 +129,7 @@ impl DriveObjects {
     }
 
     /// Restores the communication parameters' defaults.
-    pub fn reset_communication(&mut self) {
+    pub(crate) fn reset_communication(&mut self) {
         let n = self.node;
         self.rpdo = PdoParams::new(u32::from(rpdo_id(1, n)), map_entry(pdo::CONTROLWORD, 0, 16));
         self.tpdo = [
@@ -143,7 +143,7 @@ impl DriveObjects {
     }
 
     /// The value and byte length of a mappable object.
-    pub fn mapped_value(&self, entry: u32) -> Option<(u32, usize)> {
+    pub(crate) fn mapped_value(&self, entry: u32) -> Option<(u32, usize)> {
         let v = match (entry >> 16) as u16 {
             pdo::CONTROLWORD => u32::from(self.controlword),
             pdo::STATUSWORD => u32::from(self.statusword),

@@ -25,7 +25,7 @@ use std::time::Duration;
 
 /// One wheel's driver.
 #[derive(Debug, Clone)]
-pub struct DriverModel {
+pub(crate) struct DriverModel {
     side: WheelSide,
     timeout: Duration,
     state: DriverState,
@@ -39,7 +39,7 @@ pub struct DriverModel {
 
 impl DriverModel {
     /// A driver for `side` that powered up disarmed.
-    pub fn new(side: WheelSide, timeout: Duration) -> Self {
+    pub(crate) fn new(side: WheelSide, timeout: Duration) -> Self {
         DriverModel {
             side,
             timeout,
@@ -54,22 +54,22 @@ impl DriverModel {
     }
 
     /// The state reported in the status frame.
-    pub fn state(&self) -> DriverState {
+    pub(crate) fn state(&self) -> DriverState {
         self.state
     }
 
     /// The wheel velocity the driver's own loop tracks, rad/s.
-    pub fn command_radps(&self) -> f64 {
+    pub(crate) fn command_radps(&self) -> f64 {
         self.command_radps
     }
 
     /// Counter of the last accepted setpoint.
-    pub fn last_counter(&self) -> u8 {
+    pub(crate) fn last_counter(&self) -> u8 {
         self.last_counter
     }
 
     /// Error flags for the next status; clears the one-shot ones.
-    pub fn take_flags(&mut self) -> u16 {
+    pub(crate) fn take_flags(&mut self) -> u16 {
         let f = self.flags;
         self.flags &= !status_flags::SETPOINT_REJECTED;
         f
@@ -80,7 +80,11 @@ impl DriverModel {
     }
 
     /// One decoded (or undecodable) frame addressed to the drivers at `now`.
-    pub fn on_frame(&mut self, frame: Result<Option<DriverCommand>, DecodeError>, now: Time) {
+    pub(crate) fn on_frame(
+        &mut self,
+        frame: Result<Option<DriverCommand>, DecodeError>,
+        now: Time,
+    ) {
         let (mode, left, right, counter) = match frame {
             Ok(Some(DriverCommand::Setpoint {
                 mode,
@@ -133,7 +137,7 @@ impl DriverModel {
     }
 
     /// The watchdog, once per driver loop step at `now`.
-    pub fn tick(&mut self, now: Time) {
+    pub(crate) fn tick(&mut self, now: Time) {
         let expired = self
             .last_valid
             .is_none_or(|t| now.saturating_since(t) > self.timeout);

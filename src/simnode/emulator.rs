@@ -60,7 +60,7 @@ pub trait DriveEmulator: std::fmt::Debug + Send {
 }
 
 /// The drives of `c`'s profile, powered up (disarmed / idle).
-pub fn for_config(c: &CanConfig) -> Box<dyn DriveEmulator> {
+pub(crate) fn for_config(c: &CanConfig) -> Box<dyn DriveEmulator> {
     let timeout = Duration::from_secs_f64(c.setpoint_timeout_s);
     match c.profile {
         ProfileKind::Phonotaxis => Box::new(PhonotaxisDrives::new(timeout)),
@@ -78,7 +78,7 @@ pub(crate) fn index(side: WheelSide) -> usize {
 
 /// Two drives of the `phonotaxis` profile.
 #[derive(Debug, Clone)]
-pub struct PhonotaxisDrives {
+pub(crate) struct PhonotaxisDrives {
     drivers: [DriverModel; 2],
     encoder_counter: [u8; 2],
     status_counter: [u8; 2],
@@ -86,7 +86,7 @@ pub struct PhonotaxisDrives {
 
 impl PhonotaxisDrives {
     /// Two powered-up drives with setpoint watchdog `timeout`.
-    pub fn new(timeout: Duration) -> Self {
+    pub(crate) fn new(timeout: Duration) -> Self {
         PhonotaxisDrives {
             drivers: [
                 DriverModel::new(WheelSide::Left, timeout),

@@ -26,7 +26,7 @@ use std::time::Duration;
 
 /// Why the simulated robot could not start.
 #[derive(Debug, thiserror::Error)]
-pub enum InProcessError {
+pub(crate) enum InProcessError {
     /// The robot thread could not be spawned.
     #[error("cannot start the simulated robot's thread: {0}")]
     Spawn(#[from] std::io::Error),
@@ -39,14 +39,14 @@ const BUS_POLL: Duration = Duration::from_millis(20);
 
 /// The running robot thread.
 #[derive(Debug)]
-pub struct RobotThread {
+pub(crate) struct RobotThread {
     control: Arc<NodeControl>,
     join: std::thread::JoinHandle<()>,
 }
 
 impl RobotThread {
     /// Stops the robot thread and waits for it.
-    pub fn stop(self) {
+    pub(crate) fn stop(self) {
         self.control.stop.store(true, Ordering::Relaxed);
         let _ = self.join.join();
     }
@@ -55,7 +55,7 @@ impl RobotThread {
 /// Starts `node` on its own thread and returns the daemon's backend wired
 /// to it. `on_status` runs every `status_every` (and at the world's
 /// verdict and each new contact, see [`super::realtime::run`]).
-pub fn start(
+pub(crate) fn start(
     node: HardwareNode,
     cfg: &Config,
     clock: Arc<dyn Clock>,

@@ -3,14 +3,14 @@
 //! (`phonotaxis sim-node` on vcan0 and an ALSA playback device; the
 //! in-process backend of `phonotaxis run --sim`).
 
-pub mod alsa_play;
-pub mod audio_link;
+pub(crate) mod alsa_play;
+pub(crate) mod audio_link;
 pub mod cia402;
-pub mod cia402_od;
-pub mod driver;
+pub(crate) mod cia402_od;
+pub(crate) mod driver;
 pub mod emulator;
-pub mod in_process;
+pub(crate) mod in_process;
 pub mod node;
-pub mod odrive;
-pub mod on_interfaces;
-pub mod realtime;
+pub(crate) mod odrive;
+pub(crate) mod on_interfaces;
+pub(crate) mod realtime;

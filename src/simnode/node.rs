@@ -137,12 +137,12 @@ impl HardwareNode {
     }
 
     /// The world (for calibration and plots).
-    pub fn hardware(&self) -> &Hardware {
+    pub(crate) fn hardware(&self) -> &Hardware {
         &self.hw
     }
 
     /// The plant's step, ns: call [`Self::step`] this often.
-    pub fn step_ns(&self) -> u64 {
+    pub(crate) fn step_ns(&self) -> u64 {
         self.hw.step_ns()
     }
 
@@ -152,7 +152,7 @@ impl HardwareNode {
     }
 
     /// The injected faults.
-    pub fn injected(&self) -> Injected {
+    pub(crate) fn injected(&self) -> Injected {
         self.injected
     }
 

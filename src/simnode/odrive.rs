@@ -33,7 +33,7 @@ use std::time::Duration;
 
 /// One emulated ODrive axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OdriveAxis {
+pub(crate) struct OdriveAxis {
     state: u8,
     error: u32,
     control_mode: u32,
@@ -44,7 +44,7 @@ pub struct OdriveAxis {
 
 impl OdriveAxis {
     /// A powered-up axis (idle, position control) with watchdog `timeout`.
-    pub fn new(watchdog: Duration) -> Self {
+    pub(crate) fn new(watchdog: Duration) -> Self {
         OdriveAxis {
             state: od::AXIS_STATE_IDLE as u8,
             error: 0,
@@ -56,12 +56,12 @@ impl OdriveAxis {
     }
 
     /// `Axis_State` as the heartbeat reports it.
-    pub fn axis_state(&self) -> u8 {
+    pub(crate) fn axis_state(&self) -> u8 {
         self.state
     }
 
     /// `Axis_Error` as the heartbeat reports it.
-    pub fn axis_error(&self) -> u32 {
+    pub(crate) fn axis_error(&self) -> u32 {
         self.error
     }
 
@@ -76,7 +76,7 @@ impl OdriveAxis {
     }
 
     /// A command addressed to this axis at `now`.
-    pub fn on_command(&mut self, cmd: &DriverCommand, now: Time) {
+    pub(crate) fn on_command(&mut self, cmd: &DriverCommand, now: Time) {
         self.last_feed = Some(now);
         match *cmd {
             DriverCommand::AxisState { requested, .. } => {
@@ -97,7 +97,7 @@ impl OdriveAxis {
     }
 
     /// The watchdog at `now`.
-    pub fn tick(&mut self, now: Time) {
+    pub(crate) fn tick(&mut self, now: Time) {
         let starved = self
             .last_feed
             .is_none_or(|t| now.saturating_since(t) > self.watchdog);
@@ -107,7 +107,7 @@ impl OdriveAxis {
     }
 
     /// The wheel velocity the axis tracks, rad/s.
-    pub fn command_radps(&self) -> f64 {
+    pub(crate) fn command_radps(&self) -> f64 {
         if self.closed_loop() && self.error == 0 && self.control_mode == od::CONTROL_MODE_VELOCITY {
             self.input_vel_radps
         } else {
@@ -117,7 +117,7 @@ impl OdriveAxis {
 
     /// The common state: running in closed loop, estop or fault with a
     /// latched error, disarmed when idle, init otherwise.
-    pub fn common_state(&self) -> DriverState {
+    pub(crate) fn common_state(&self) -> DriverState {
         if self.error & od::AXIS_ERROR_ESTOP_REQUESTED != 0 {
             DriverState::Estop
         } else if self.error != 0 {
@@ -134,13 +134,13 @@ impl OdriveAxis {
 
 /// Two emulated ODrive axes, left and right.
 #[derive(Debug, Clone)]
-pub struct OdriveDrives {
+pub(crate) struct OdriveDrives {
     axes: [OdriveAxis; 2],
 }
 
 impl OdriveDrives {
     /// Two powered-up axes with watchdog `timeout`.
-    pub fn new(watchdog: Duration) -> Self {
+    pub(crate) fn new(watchdog: Duration) -> Self {
         OdriveDrives {
             axes: [OdriveAxis::new(watchdog); 2],
         }

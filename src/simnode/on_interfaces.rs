@@ -29,7 +29,7 @@ use std::time::Duration;
 
 /// Why the node could not start.
 #[derive(Debug, thiserror::Error)]
-pub enum InterfacesError {
+pub(crate) enum InterfacesError {
     /// The CAN configuration.
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
@@ -59,14 +59,14 @@ const RX_POLL: Duration = Duration::from_millis(50);
 
 /// The node's three threads.
 #[derive(Debug)]
-pub struct NodeThreads {
+pub(crate) struct NodeThreads {
     control: Arc<NodeControl>,
     joins: [std::thread::JoinHandle<()>; 3],
 }
 
 impl NodeThreads {
     /// Stops every thread and waits for them.
-    pub fn stop(self) {
+    pub(crate) fn stop(self) {
         self.control.stop.store(true, Ordering::Relaxed);
         for j in self.joins {
             let _ = j.join();
@@ -77,7 +77,7 @@ impl NodeThreads {
 /// Opens `config.can.interface` and the ALSA playback `audio_device`, then
 /// starts `node` and its I/O threads. `control` carries the injected
 /// faults; `on_status` runs on the node thread every `status_every`.
-pub fn start(
+pub(crate) fn start(
     node: HardwareNode,
     config: &Config,
     audio_device: &str,

@@ -30,7 +30,7 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Duration;
 
 /// A node loop on a thread of its own, with its ports owned by the thread.
-pub struct NodeThread<T> {
+pub(crate) struct NodeThread<T> {
     /// The simulated robot.
     pub node: HardwareNode,
     /// Frames from the daemon.
@@ -51,7 +51,7 @@ pub struct NodeThread<T> {
 
 impl<T: CanTx + Send + 'static> NodeThread<T> {
     /// Spawns [`run`] on `builder`'s thread.
-    pub fn spawn(
+    pub(crate) fn spawn(
         self,
         builder: std::thread::Builder,
         mut on_status: impl FnMut(&NodeStatus) + Send + 'static,
@@ -93,11 +93,11 @@ impl<T> std::fmt::Debug for NodeThread<T> {
 }
 
 /// How far behind the loop may fall before it skips ahead.
-pub const MAX_LAG: Duration = Duration::from_millis(200);
+pub(crate) const MAX_LAG: Duration = Duration::from_millis(200);
 
 /// Commands to a running node, from any thread.
 #[derive(Debug, Default)]
-pub struct NodeControl {
+pub(crate) struct NodeControl {
     /// End the loop.
     pub stop: AtomicBool,
     /// Stop the infrared frames.
@@ -118,7 +118,7 @@ pub struct NodeControl {
 /// (wrong length on our ids, a zero-length frame, foreign ids). On
 /// `cia402` the drive feedback ids are TPDO1 of the left node (3 bytes, 8
 /// mapped) and TPDO2 of the right one (empty, 2 mapped).
-pub fn garbage_frame(cfg: &crate::protocol::can::CanConfig, k: u32) -> Frame {
+pub(crate) fn garbage_frame(cfg: &crate::protocol::can::CanConfig, k: u32) -> Frame {
     use crate::protocol::can::ProfileKind;
     use crate::protocol::can::cia402::nmt::tpdo_id;
     let b = (k & 0xff) as u8;
@@ -137,7 +137,7 @@ pub fn garbage_frame(cfg: &crate::protocol::can::CanConfig, k: u32) -> Frame {
 }
 
 /// Where the node's output goes.
-pub struct Ports<'a> {
+pub(crate) struct Ports<'a> {
     /// Frames from the daemon (a receive thread or an in-memory bus fills it).
     pub from_daemon: MemoryRx,
     /// Frames to the daemon.
@@ -154,7 +154,7 @@ impl std::fmt::Debug for Ports<'_> {
 }
 
 /// Runs `node` until `control.stop`; `on_status` every `status_every`.
-pub fn run(
+pub(crate) fn run(
     node: &mut HardwareNode,
     clock: &dyn Clock,
     ports: Ports<'_>,

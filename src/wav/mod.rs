@@ -92,7 +92,7 @@ pub enum Encoding {
 
 impl Encoding {
     /// Bytes per sample in the file.
-    pub fn bytes(self) -> usize {
+    pub(crate) fn bytes(self) -> usize {
         match self {
             Encoding::Pcm16 => 2,
             Encoding::Pcm24 => 3,
@@ -127,8 +127,9 @@ impl Samples {
         self.len() == 0
     }
 
+    #[cfg(test)]
     /// Sample `i` scaled to full scale ±1.0 (0 outside the buffer).
-    pub fn get_f32(&self, i: usize) -> f32 {
+    pub(crate) fn get_f32(&self, i: usize) -> f32 {
         match self {
             Samples::I16(v) => v.get(i).map_or(0.0, |&x| f32::from(x) / 32_768.0),
             Samples::I32(v) => v.get(i).map_or(0.0, |&x| x as f32 / 2_147_483_648.0),
@@ -149,16 +150,8 @@ pub struct Wav {
 }
 
 impl Wav {
-    /// Channels: always 2.
-    pub const CHANNELS: u16 = 2;
-
     /// Number of stereo frames.
     pub fn frames(&self) -> usize {
         self.samples.len() / 2
-    }
-
-    /// Duration in seconds.
-    pub fn duration_s(&self) -> f64 {
-        self.frames() as f64 / f64::from(self.sample_rate_hz)
     }
 }

@@ -12,7 +12,7 @@
 /// clipped: its rounded magnitude exceeds the largest positive code, so
 /// the symmetric range is the unclipped one and −1.0 itself counts.
 #[inline]
-pub fn quantize(x: f32, bits: u32) -> (i32, bool) {
+pub(crate) fn quantize(x: f32, bits: u32) -> (i32, bool) {
     debug_assert!(matches!(bits, 16 | 24 | 32));
     let full = f64::from(1u32 << (bits - 1));
     let v = (f64::from(x) * full).round();
@@ -28,7 +28,7 @@ pub fn to_s16(x: f32) -> i16 {
 
 /// `x` as 32-bit PCM.
 #[inline]
-pub fn to_s32(x: f32) -> i32 {
+pub(crate) fn to_s32(x: f32) -> i32 {
     quantize(x, 32).0
 }
 

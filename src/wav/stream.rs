@@ -130,7 +130,7 @@ pub enum RawFormat {
 
 impl RawFormat {
     /// The encoding of such samples.
-    pub fn encoding(self) -> Encoding {
+    pub(crate) fn encoding(self) -> Encoding {
         match self {
             RawFormat::S16Le => Encoding::Pcm16,
             RawFormat::S32Le => Encoding::Pcm32,
@@ -166,7 +166,7 @@ pub enum Block<'a> {
 
 impl Block<'_> {
     /// Samples in the block (both channels).
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         match self {
             Block::I16(v) => v.len(),
             Block::I32(v) => v.len(),
@@ -400,7 +400,7 @@ impl<R: Read> WavReader<R> {
     }
 
     /// Raw interleaved stereo PCM at `sample_rate_hz` (no header).
-    pub fn raw(
+    pub(crate) fn raw(
         r: R,
         origin: &str,
         sample_rate_hz: u32,
@@ -465,7 +465,7 @@ impl<R: Read> WavReader<R> {
     }
 
     /// Boxes the input (one type for files, pipes and raw input).
-    pub fn boxed(self) -> WavReader<Box<dyn Read>>
+    pub(crate) fn boxed(self) -> WavReader<Box<dyn Read>>
     where
         R: 'static,
     {
@@ -486,7 +486,7 @@ impl<R: Read> WavReader<R> {
 
     /// Frames per block from now on (at least 1); blocks then hold exactly
     /// this many frames except at the end of the input.
-    pub fn set_block_frames(&mut self, frames: usize) {
+    pub(crate) fn set_block_frames(&mut self, frames: usize) {
         let frames = frames.max(1);
         let bytes = frames * 2 * self.encoding.bytes();
         // The carried partial frame (shorter than a frame) stays at the start.
@@ -500,29 +500,31 @@ impl<R: Read> WavReader<R> {
         }
     }
 
+    #[cfg(test)]
     /// Frames per block.
-    pub fn block_frames(&self) -> usize {
+    pub(crate) fn block_frames(&self) -> usize {
         self.bytes.len() / (2 * self.encoding.bytes())
     }
 
     /// Sample rate, Hz (> 0).
-    pub fn sample_rate_hz(&self) -> u32 {
+    pub(crate) fn sample_rate_hz(&self) -> u32 {
         self.sample_rate_hz
     }
 
     /// Encoding of the samples.
-    pub fn encoding(&self) -> Encoding {
+    pub(crate) fn encoding(&self) -> Encoding {
         self.encoding
     }
 
+    #[cfg(test)]
     /// Stereo frames delivered so far.
-    pub fn frames_read(&self) -> u64 {
+    pub(crate) fn frames_read(&self) -> u64 {
         self.frames
     }
 
     /// Data bytes still expected (`None`: to the end of the input), a
     /// capacity hint.
-    pub fn remaining_bytes(&self) -> Option<u64> {
+    pub(crate) fn remaining_bytes(&self) -> Option<u64> {
         self.remaining
     }
 

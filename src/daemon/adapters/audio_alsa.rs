@@ -23,7 +23,7 @@ use alsa::{Direction, ValueOr};
 use std::time::Duration;
 
 /// An open ALSA capture stream.
-pub struct AlsaCapture {
+pub(crate) struct AlsaCapture {
     pcm: PCM,
     format: SampleFormat,
     rate_hz: u32,
@@ -53,7 +53,7 @@ fn open_err(device: &str, what: &'static str, e: alsa::Error) -> AudioError {
 
 impl AlsaCapture {
     /// Opens and configures the capture device.
-    pub fn open(cfg: &AudioConfig) -> Result<Self, AudioError> {
+    pub(crate) fn open(cfg: &AudioConfig) -> Result<Self, AudioError> {
         let dev = cfg.device.as_str();
         let pcm = PCM::new(dev, Direction::Capture, false).map_err(|e| open_err(dev, "open", e))?;
         let (period, buffer) = {

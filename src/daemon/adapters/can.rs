@@ -52,7 +52,7 @@ pub enum CanIoError {
 
 impl CanIoError {
     /// Classifies an OS error of `what` on `interface`.
-    pub fn from_io(interface: &str, what: &'static str, e: std::io::Error) -> CanIoError {
+    pub(crate) fn from_io(interface: &str, what: &'static str, e: std::io::Error) -> CanIoError {
         match e.raw_os_error() {
             Some(libc::ENOBUFS | libc::EAGAIN) => CanIoError::QueueFull,
             Some(libc::ENODEV | libc::ENETDOWN | libc::ENXIO | libc::ENETUNREACH) => {
@@ -72,7 +72,7 @@ impl CanIoError {
     }
 
     /// Whether the interface must be reopened.
-    pub fn is_down(&self) -> bool {
+    pub(crate) fn is_down(&self) -> bool {
         matches!(self, CanIoError::Down { .. } | CanIoError::Closed)
     }
 }
@@ -136,7 +136,7 @@ impl MemoryBus {
     /// time, up to `poll`) until the sender pushes, instead of polling on
     /// the clock: for a real-time backend (`run --sim`), where a polling
     /// receive thread would cost CPU that real SocketCAN does not.
-    pub fn link_waking(capacity: usize, poll: std::time::Duration) -> (MemoryTx, MemoryRx) {
+    pub(crate) fn link_waking(capacity: usize, poll: std::time::Duration) -> (MemoryTx, MemoryRx) {
         let (p, c) = rtrb::RingBuffer::new(capacity);
         let wake = std::sync::Arc::new(Wake::default());
         (

@@ -25,7 +25,7 @@ use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Socket, SocketOpt
 use std::time::{Duration, SystemTime};
 
 /// The error classes the receive socket subscribes to.
-pub const RX_ERR_MASK: u32 = errframe::RECOMMENDED_ERR_MASK;
+pub(crate) const RX_ERR_MASK: u32 = errframe::RECOMMENDED_ERR_MASK;
 
 fn io_err(interface: &str, what: &'static str, e: std::io::Error) -> CanIoError {
     CanIoError::from_io(interface, what, e)
@@ -38,7 +38,7 @@ pub struct SocketCanRx {
 }
 
 /// The transmitting socket.
-pub struct SocketCanTx {
+pub(crate) struct SocketCanTx {
     socket: CanSocket,
     interface: String,
 }
@@ -126,7 +126,7 @@ impl SocketCanRx {
 }
 
 /// Opens the transmit socket.
-pub fn open_tx(interface: &str) -> Result<SocketCanTx, CanIoError> {
+pub(crate) fn open_tx(interface: &str) -> Result<SocketCanTx, CanIoError> {
     let socket = CanSocket::open(interface).map_err(|e| io_err(interface, "open", e))?;
     socket
         .set_filter_drop_all()

@@ -26,7 +26,7 @@ pub struct Notifier {
 
 /// Why the notify socket could not be set up.
 #[derive(Debug, thiserror::Error)]
-pub enum NotifyError {
+pub(crate) enum NotifyError {
     /// `$NOTIFY_SOCKET` is set but cannot be connected.
     #[error("cannot connect to NOTIFY_SOCKET {path}: {source}")]
     Connect {
@@ -47,7 +47,7 @@ impl Notifier {
     }
 
     /// Connects to `$NOTIFY_SOCKET` if set and reads the watchdog interval.
-    pub fn from_env() -> Result<Self, NotifyError> {
+    pub(crate) fn from_env() -> Result<Self, NotifyError> {
         let Some(path) = std::env::var_os("NOTIFY_SOCKET") else {
             return Ok(Self::disabled());
         };
@@ -74,40 +74,40 @@ impl Notifier {
 
     /// The interval at which `WATCHDOG=1` must be sent (half of systemd's
     /// `WatchdogSec`), when the watchdog is armed for this process.
-    pub fn watchdog_interval(&self) -> Option<Duration> {
+    pub(crate) fn watchdog_interval(&self) -> Option<Duration> {
         self.watchdog.map(|d| d / 2)
     }
 
     /// Whether messages go anywhere.
-    pub fn is_enabled(&self) -> bool {
+    pub(crate) fn is_enabled(&self) -> bool {
         self.socket.is_some()
     }
 
     /// Sends one raw message such as `READY=1`. Errors are ignored: systemd
     /// going away must not take the robot down.
-    pub fn send(&self, msg: &str) {
+    pub(crate) fn send(&self, msg: &str) {
         if let Some(s) = &self.socket {
             let _ = s.send(msg.as_bytes());
         }
     }
 
     /// `READY=1`.
-    pub fn ready(&self) {
+    pub(crate) fn ready(&self) {
         self.send("READY=1");
     }
 
     /// `WATCHDOG=1`.
-    pub fn watchdog(&self) {
+    pub(crate) fn watchdog(&self) {
         self.send("WATCHDOG=1");
     }
 
     /// `STOPPING=1`.
-    pub fn stopping(&self) {
+    pub(crate) fn stopping(&self) {
         self.send("STOPPING=1");
     }
 
     /// `STATUS=…` (one line).
-    pub fn status(&self, text: &str) {
+    pub(crate) fn status(&self, text: &str) {
         if self.socket.is_some() {
             let line: String = text.chars().filter(|&c| c != '\n').collect();
             self.send(&format!("STATUS={line}"));

@@ -11,7 +11,7 @@
 
 /// Why a real-time request was refused.
 #[derive(Debug, thiserror::Error)]
-pub enum RtError {
+pub(crate) enum RtError {
     /// `sched_setscheduler` failed (usually EPERM without CAP_SYS_NICE or
     /// LimitRTPRIO).
     #[error("SCHED_FIFO priority {priority} refused: {source}")]
@@ -27,7 +27,7 @@ pub enum RtError {
 }
 
 /// Switches the calling thread to SCHED_FIFO at `priority` (1–99).
-pub fn set_fifo_priority(priority: u8) -> Result<(), RtError> {
+pub(crate) fn set_fifo_priority(priority: u8) -> Result<(), RtError> {
     let param = libc::sched_param {
         sched_priority: i32::from(priority),
     };
@@ -44,14 +44,15 @@ pub fn set_fifo_priority(priority: u8) -> Result<(), RtError> {
     }
 }
 
+#[cfg(test)]
 /// The calling thread's scheduling policy (`libc::SCHED_*`).
-pub fn current_policy() -> i32 {
+pub(crate) fn current_policy() -> i32 {
     // SAFETY: plain syscall without pointers; pid 0 = calling thread.
     unsafe { libc::sched_getscheduler(0) }
 }
 
 /// Locks all current and future pages of the process into RAM.
-pub fn lock_all_memory() -> Result<(), RtError> {
+pub(crate) fn lock_all_memory() -> Result<(), RtError> {
     // SAFETY: plain syscall without pointers.
     let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
     if rc == 0 {

@@ -41,9 +41,9 @@ use crate::protocol::can::{CanProfile, DriverState, DriverStatus, FrameBatch, Tr
 use std::time::Duration;
 
 /// Arm requests before the arming counts as failed.
-pub const ARM_ATTEMPTS: u32 = 3;
+pub(crate) const ARM_ATTEMPTS: u32 = 3;
 /// Status periods to wait for a confirmation after each request.
-pub const ATTEMPT_HEARTBEATS: u32 = 3;
+pub(crate) const ATTEMPT_HEARTBEATS: u32 = 3;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
@@ -59,7 +59,7 @@ enum Phase {
 
 /// The arming state of the drivers. See the module documentation.
 #[derive(Debug, Clone)]
-pub struct ArmGate {
+pub(crate) struct ArmGate {
     confirms: bool,
     attempt_window: Duration,
     phase: Phase,
@@ -74,7 +74,7 @@ fn running_since(d: &Option<Stamped<DriverStatus>>, t: Time) -> Option<bool> {
 
 impl ArmGate {
     /// The gate for `profile`.
-    pub fn new(profile: &CanProfile) -> Self {
+    pub(crate) fn new(profile: &CanProfile) -> Self {
         ArmGate {
             confirms: profile.confirms_arming(),
             attempt_window: profile.status_period() * ATTEMPT_HEARTBEATS,
@@ -86,7 +86,7 @@ impl ArmGate {
 
     /// The causes the gate holds at `now`: arming failed, or an armed axis
     /// fell out of closed-loop control.
-    pub fn faults(&self, s: &SensorSnapshot) -> Faults {
+    pub(crate) fn faults(&self, s: &SensorSnapshot) -> Faults {
         match self.phase {
             Phase::Failed => Faults::DRIVER_NOT_ARMED,
             Phase::Armed { at } => {
@@ -107,7 +107,7 @@ impl ArmGate {
     /// A tick that would move the wheels: whether they may, with the arm
     /// requests to send first pushed to `out`. `false` leaves the wheels at
     /// zero this tick; a failure shows in [`Self::faults`] at once.
-    pub fn may_move(
+    pub(crate) fn may_move(
         &mut self,
         now: Time,
         s: &SensorSnapshot,
@@ -157,7 +157,7 @@ impl ArmGate {
     /// A tick that does not move the wheels: forget the arming; withdraw a
     /// pending request (the axes are told idle; once they were armed the
     /// core's own disarm transition does that).
-    pub fn release(&mut self, profile: &CanProfile, out: &mut FrameBatch) {
+    pub(crate) fn release(&mut self, profile: &CanProfile, out: &mut FrameBatch) {
         if matches!(self.phase, Phase::Arming { .. } | Phase::Failed) {
             out.append(&profile.encode_transition(Transition::Disarm));
         }
@@ -166,20 +166,25 @@ impl ArmGate {
 
     /// `start` was refused with `causes`: a driver error among them makes
     /// this tick send Clear_Errors (see the module documentation).
-    pub fn start_refused(&mut self, causes: Faults) {
+    pub(crate) fn start_refused(&mut self, causes: Faults) {
         if causes.contains(Faults::DRIVER_ERROR) {
             self.clear_requested = true;
         }
     }
 
     /// `estop` was commanded: the Estop command is sent again.
-    pub fn estop_commanded(&mut self) {
+    pub(crate) fn estop_commanded(&mut self) {
         self.cleared_in_estop = false;
     }
 
     /// Pushes a requested Clear_Errors to `out`; `in_estop` remembers that
     /// the latch was cleared on purpose during this estop.
-    pub fn take_clear(&mut self, profile: &CanProfile, in_estop: bool, out: &mut FrameBatch) {
+    pub(crate) fn take_clear(
+        &mut self,
+        profile: &CanProfile,
+        in_estop: bool,
+        out: &mut FrameBatch,
+    ) {
         if std::mem::take(&mut self.clear_requested) {
             let frames = profile.encode_transition(Transition::ClearErrors);
             if in_estop && !frames.is_empty() {
@@ -192,12 +197,12 @@ impl ArmGate {
     /// Whether an estop tick should send zero velocity instead of the Estop
     /// command: the operator cleared the drivers' latched estop (they are
     /// idle and stay so until a `start` arms them).
-    pub fn estop_cleared(&self) -> bool {
+    pub(crate) fn estop_cleared(&self) -> bool {
         self.cleared_in_estop
     }
 
     /// The estop is over (any state but `EStop`).
-    pub fn estop_over(&mut self) {
+    pub(crate) fn estop_over(&mut self) {
         self.cleared_in_estop = false;
     }
 }

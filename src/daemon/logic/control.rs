@@ -31,7 +31,7 @@
 //! arm on.
 
 use crate::clock::Time;
-use crate::controller::{self, MAX_IR_SENSORS, SoundInput};
+use crate::controller::{self, MAX_IR_SENSORS, Output, SoundInput};
 use crate::daemon::logic::arming::ArmGate;
 use crate::daemon::logic::sensors::SensorSnapshot;
 use crate::daemon::logic::state::{
@@ -47,7 +47,7 @@ use crate::safety::SafetyStatus;
 use std::time::Duration;
 
 /// Setpoint sends that may fail in a row before it is a fault.
-pub const TX_FAILURES_BEFORE_FAULT: u32 = 3;
+pub(crate) const TX_FAILURES_BEFORE_FAULT: u32 = 3;
 
 /// The tunable part of the core: controller parameters and timeouts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -258,7 +258,7 @@ impl ControlCore {
     }
 
     /// Replaces the tunable configuration at a tick boundary.
-    pub fn set_config(&mut self, cfg: CoreConfig) {
+    pub(crate) fn set_config(&mut self, cfg: CoreConfig) {
         self.pilot.set_params(cfg.params);
         self.cfg = cfg;
     }
@@ -267,17 +267,17 @@ impl ControlCore {
     /// before (or have timed out since). They arm only on a disarmed →
     /// velocity edge, so the next motion starts with one disarmed frame,
     /// exactly as after an estop.
-    pub fn port_replaced(&mut self) {
+    pub(crate) fn port_replaced(&mut self) {
         self.mode_sent = WireMode::Estop;
     }
 
     /// The configuration in use.
-    pub fn config(&self) -> &CoreConfig {
+    pub(crate) fn config(&self) -> &CoreConfig {
         &self.cfg
     }
 
     /// The pilot (its improvements' and the governor's state).
-    pub fn pilot(&self) -> &Pilot {
+    pub(crate) fn pilot(&self) -> &Pilot {
         &self.pilot
     }
 
@@ -293,7 +293,7 @@ impl ControlCore {
     }
 
     /// The fault causes present in `s` at `now`.
-    pub fn active_faults(&self, now: Time, s: &SensorSnapshot) -> Faults {
+    pub(crate) fn active_faults(&self, now: Time, s: &SensorSnapshot) -> Faults {
         let mut f = Faults::NONE;
         let n_ir = self.cfg.params.real_ir;
         if n_ir > 0 && Self::stale(now, s.oldest_ir(n_ir), self.cfg.ir_timeout) {
@@ -413,13 +413,11 @@ impl ControlCore {
     /// output can reach the wheels, so a start that waits for the drivers
     /// starts from rest.
     fn follow(&mut self, drive: WheelAction, gate: Option<Gate>) {
-        use controller::ControllerMode::{Disarmed, Running};
+        use controller::ControllerMode::Disarmed;
         match (drive, gate) {
-            (WheelAction::Run, Some(Gate::Open)) if self.pilot.mode() != Running => {
-                // A start, an autostart, or a start during the stop ramp
-                // (which resumes from the current motion).
-                self.pilot.arm();
-            }
+            // A start, an autostart, or a start during the stop ramp (which
+            // resumes from the current motion); a no-op while running.
+            (WheelAction::Run, Some(Gate::Open)) => self.pilot.arm(),
             (WheelAction::Ramp, Some(Gate::Open)) => self.pilot.command_stop(),
             (WheelAction::Ramp, Some(Gate::Unconfirmed)) => {
                 // A stop before the drivers confirmed: nothing to ramp down.
@@ -474,91 +472,152 @@ impl ControlCore {
     /// A cause found during this tick: active now, reported to the machine,
     /// and the pilot zeroed.
     fn fault(&mut self, cause: Faults, active: &mut Faults) {
+        self.report(cause, active);
+        self.pilot.estop();
+    }
+
+    /// Marks `cause` active and reports it to the run state; the caller
+    /// decides what the wheels get.
+    fn report(&mut self, cause: Faults, active: &mut Faults) {
         *active |= cause;
         self.machine.report(cause);
-        self.pilot.estop();
     }
 
     /// Runs one tick.
     pub fn tick(&mut self, input: TickIn<'_>) -> TickOut {
-        let now = input.now;
-        let s = input.sensors;
+        let TickIn {
+            now,
+            sensors: s,
+            estimate,
+            command,
+            tx_failed,
+            extra_faults,
+        } = input;
         self.ticks += 1;
-        if input.tx_failed {
+        if tx_failed {
             self.tx_fail_streak = self.tx_fail_streak.saturating_add(1);
         } else {
             self.tx_fail_streak = 0;
         }
-        let mut active = self.active_faults(now, s) | input.extra_faults;
-        let reply = input.command.map(|c| self.apply(c, active));
+        let mut active = self.active_faults(now, s) | extra_faults;
+        let reply = command.map(|c| self.apply(c, active));
         let dt_s = self.dt_s(now);
         self.last_tick = Some(now);
-        let inputs = self.inputs(now, s, input.estimate);
+        let inputs = self.inputs(now, s, estimate);
 
         let at_rest = self.pilot.mode() == controller::ControllerMode::Disarmed;
         let drive = self.machine.tick(active, at_rest);
         let mut frames = FrameBatch::default();
+        let gate = self.gate(drive, now, s, &mut frames);
+        self.follow(drive, gate);
+        let (wanted, out) = self.wheels(drive, gate, &inputs, dt_s, s, &mut active);
+        let sent = self.encode(wanted, &mut active, &mut frames);
+        let status = self.status(now, s, estimate, &inputs, out, active, sent);
+        TickOut {
+            frames,
+            status,
+            reply,
+        }
+    }
+
+    /// The drivers' side of this tick's action: their observed state, the
+    /// release and estop-latch frames, and whether the wheels may move
+    /// (`None`: the action does not move them).
+    fn gate(
+        &mut self,
+        drive: WheelAction,
+        now: Time,
+        s: &SensorSnapshot,
+        frames: &mut FrameBatch,
+    ) -> Option<Gate> {
         let moving = matches!(drive, WheelAction::Run | WheelAction::Ramp);
         self.profile.observe_drivers(
             s.drivers.map(|d| d.map(|d| d.value)),
             moving && self.mode_sent != WireMode::Estop,
         );
         if !moving {
-            self.arming.release(&self.profile, &mut frames);
+            self.arming.release(&self.profile, frames);
         }
         if drive != WheelAction::EStop {
             self.arming.estop_over();
         }
         self.arming
-            .take_clear(&self.profile, drive == WheelAction::EStop, &mut frames);
-        let gate = moving.then(|| {
+            .take_clear(&self.profile, drive == WheelAction::EStop, frames);
+        moving.then(|| {
             if self.mode_sent == WireMode::Estop {
                 Gate::LeaveEstop
-            } else if self.arming.may_move(now, s, &self.profile, &mut frames) {
+            } else if self.arming.may_move(now, s, &self.profile, frames) {
                 Gate::Open
             } else {
                 Gate::Unconfirmed
             }
-        });
-        self.follow(drive, gate);
-        let mut out = None;
-        let (mode, left, right) = match (drive, gate) {
+        })
+    }
+
+    /// What the wheels get, before the encoder's checks: the pilot's step
+    /// through an open gate (zero after a fault or at the end of the stop
+    /// ramp), the drivers' estop for an estop action (unless the operator
+    /// cleared their latch), zero otherwise. Also the pilot's output, if it
+    /// stepped.
+    fn wheels(
+        &mut self,
+        drive: WheelAction,
+        gate: Option<Gate>,
+        inputs: &PilotInputs,
+        dt_s: f64,
+        s: &SensorSnapshot,
+        active: &mut Faults,
+    ) -> ((WireMode, f64, f64), Option<Output>) {
+        let zero = (WireMode::Disarmed, 0.0, 0.0);
+        match (drive, gate) {
             (_, Some(Gate::Open)) => {
-                let o = self.pilot.step(&inputs, dt_s);
-                out = Some(o);
-                if o.fault.is_some() {
-                    self.fault(Faults::NON_FINITE, &mut active);
-                    (WireMode::Disarmed, 0.0, 0.0)
+                let o = self.pilot.step(inputs, dt_s);
+                let wanted = if o.fault.is_some() {
+                    self.fault(Faults::NON_FINITE, active);
+                    zero
                 } else if self.pilot.mode() == controller::ControllerMode::Disarmed {
                     // The stop ramp reached zero in this step.
                     self.machine.ramp_done();
-                    (WireMode::Disarmed, 0.0, 0.0)
+                    zero
                 } else {
                     (WireMode::Velocity, o.wheel_left_radps, o.wheel_right_radps)
-                }
+                };
+                (wanted, Some(o))
             }
             (_, Some(Gate::Unconfirmed)) => {
                 // Zero while the drivers have not confirmed; a refusal they
                 // reported is a fault.
                 let refused = self.arming.faults(s);
                 if !refused.is_empty() {
-                    active |= refused;
-                    self.machine.report(refused);
+                    self.report(refused, active);
                 }
-                (WireMode::Disarmed, 0.0, 0.0)
+                (zero, None)
             }
             // Estop, unless the operator cleared the drivers' estop latch:
             // then do not set it again; they stay idle until a start.
-            (WheelAction::EStop, _) if !self.arming.estop_cleared() => (WireMode::Estop, 0.0, 0.0),
+            (WheelAction::EStop, _) if !self.arming.estop_cleared() => {
+                ((WireMode::Estop, 0.0, 0.0), None)
+            }
             // Zero, disarmed; or one disarmed frame to leave the drivers'
             // estop latch before moving again.
-            _ => (WireMode::Disarmed, 0.0, 0.0),
-        };
+            _ => (zero, None),
+        }
+    }
 
-        let (mode, left, right) = self.encode((mode, left, right), &mut active, &mut frames);
-
+    /// The tick's status, for the socket and the recorder.
+    #[allow(clippy::too_many_arguments)]
+    fn status(
+        &self,
+        now: Time,
+        s: &SensorSnapshot,
+        estimate: Option<&Estimate>,
+        inputs: &PilotInputs,
+        out: Option<Output>,
+        active: Faults,
+        (mode, left, right): (WireMode, f64, f64),
+    ) -> ControlStatus {
         let measured = |i: usize| s.encoders[i].map(|e| e.value.velocity_radps);
-        let status = ControlStatus {
+        ControlStatus {
             t: now,
             tick: self.ticks,
             state: self.machine.state(),
@@ -570,7 +629,7 @@ impl ControlCore {
             v_mps: out.map_or(0.0, |o| o.v_mps),
             yaw_rate_radps: out.map_or(0.0, |o| o.yaw_rate_radps),
             sound: inputs.sound,
-            estimate: input.estimate.copied(),
+            estimate: estimate.copied(),
             ir_age_s: s.oldest_ir(self.cfg.params.real_ir).map(|t| age(now, t)),
             encoder_age_s: [0, 1].map(|i| s.encoders[i].map(|e| age(now, e.t))),
             heartbeat_age_s: [0, 1].map(|i| s.drivers[i].map(|d| age(now, d.t))),
@@ -585,11 +644,6 @@ impl ControlCore {
             last_rejection: s.last_rejection,
             emcy: s.emcy,
             boot_failure: s.boot_failure,
-        };
-        TickOut {
-            frames,
-            status,
-            reply,
         }
     }
 }

@@ -2,8 +2,8 @@
 //! as functions of their inputs. No clock, no I/O, no threads; the threads
 //! in [`super::threads`] drive it, and the simulator drives the same code.
 
-pub mod arming;
+pub(crate) mod arming;
 pub mod control;
 pub mod sensors;
 pub mod state;
-pub mod tuning;
+pub(crate) mod tuning;

@@ -185,13 +185,16 @@ impl SensorHub {
     }
 
     /// Records the outcome of a CiA 402 boot (`None`: succeeded).
-    pub fn set_boot_failure(&mut self, e: Option<crate::protocol::can::cia402::CanopenError>) {
+    pub(crate) fn set_boot_failure(
+        &mut self,
+        e: Option<crate::protocol::can::cia402::CanopenError>,
+    ) {
         self.snap.boot_failure = e;
     }
 
     /// Marks the interface down or up again (a reopened link starts
     /// error-active).
-    pub fn set_link_down(&mut self, down: bool) {
+    pub(crate) fn set_link_down(&mut self, down: bool) {
         if self.snap.link_down && !down {
             self.snap.bus = BusState::ErrorActive;
         }

@@ -71,7 +71,7 @@ impl Faults {
     pub const NONE: Faults = Faults(0);
 
     /// Whether no cause is set.
-    pub fn is_empty(self) -> bool {
+    pub(crate) fn is_empty(self) -> bool {
         self.0 == 0
     }
 
@@ -81,17 +81,17 @@ impl Faults {
     }
 
     /// The raw bits (for atomics and telemetry).
-    pub fn bits(self) -> u32 {
+    pub(crate) fn bits(self) -> u32 {
         self.0
     }
 
     /// From raw bits; unknown bits are kept (and printed as such).
-    pub fn from_bits(bits: u32) -> Faults {
+    pub(crate) fn from_bits(bits: u32) -> Faults {
         Faults(bits)
     }
 
     /// Human-readable cause names.
-    pub fn names(self) -> impl Iterator<Item = &'static str> {
+    pub(crate) fn names(self) -> impl Iterator<Item = &'static str> {
         Faults::NAMES
             .iter()
             .filter(move |(f, _)| self.contains(*f))
@@ -152,7 +152,7 @@ pub enum RunState {
 
 impl RunState {
     /// The lowercase name used in status replies.
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             RunState::Disarmed => "disarmed",
             RunState::Running => "running",
@@ -160,11 +160,6 @@ impl RunState {
             RunState::Fault => "fault",
             RunState::EStop => "estop",
         }
-    }
-
-    /// Stable small integer for atomics and telemetry.
-    pub fn code(self) -> u8 {
-        self as u8
     }
 }
 
@@ -181,7 +176,7 @@ pub enum OperatorCommand {
 
 /// What a tick must do with the wheels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WheelAction {
+pub(crate) enum WheelAction {
     /// Step the controller normally.
     Run,
     /// Step the controller in its stop ramp.
@@ -202,7 +197,7 @@ pub enum Refused {
 
 /// The run-state machine.
 #[derive(Debug, Clone)]
-pub struct Machine {
+pub(crate) struct Machine {
     state: RunState,
     latched: Faults,
     autostart_pending: bool,
@@ -211,7 +206,7 @@ pub struct Machine {
 impl Machine {
     /// A machine in `Disarmed`; with `autostart` it starts at the first
     /// tick without an active fault cause.
-    pub fn new(autostart: bool) -> Self {
+    pub(crate) fn new(autostart: bool) -> Self {
         Machine {
             state: RunState::Disarmed,
             latched: Faults::NONE,
@@ -220,22 +215,26 @@ impl Machine {
     }
 
     /// Whether an autostart is still waiting for the causes to clear.
-    pub fn autostart_pending(&self) -> bool {
+    pub(crate) fn autostart_pending(&self) -> bool {
         self.autostart_pending
     }
 
     /// The current state.
-    pub fn state(&self) -> RunState {
+    pub(crate) fn state(&self) -> RunState {
         self.state
     }
 
     /// The causes that put the machine into `Fault` (empty otherwise).
-    pub fn latched(&self) -> Faults {
+    pub(crate) fn latched(&self) -> Faults {
         self.latched
     }
 
     /// Applies an operator command given the currently active causes.
-    pub fn command(&mut self, cmd: OperatorCommand, active: Faults) -> Result<RunState, Refused> {
+    pub(crate) fn command(
+        &mut self,
+        cmd: OperatorCommand,
+        active: Faults,
+    ) -> Result<RunState, Refused> {
         self.autostart_pending = false;
         match cmd {
             OperatorCommand::EStop => {
@@ -264,7 +263,7 @@ impl Machine {
 
     /// A cause found after this tick's [`Machine::tick`] (a controller fault
     /// while stepping): moves to `Fault` at once if the wheels were moving.
-    pub fn report(&mut self, causes: Faults) {
+    pub(crate) fn report(&mut self, causes: Faults) {
         if causes.is_empty() {
             return;
         }
@@ -277,7 +276,7 @@ impl Machine {
     }
 
     /// The stop ramp reached zero during this tick.
-    pub fn ramp_done(&mut self) {
+    pub(crate) fn ramp_done(&mut self) {
         if self.state == RunState::Stopping {
             self.state = RunState::Disarmed;
         }
@@ -285,7 +284,7 @@ impl Machine {
 
     /// Called once per tick with the active causes and whether the stop ramp
     /// has reached zero; returns what the tick must do.
-    pub fn tick(&mut self, active: Faults, at_rest: bool) -> WheelAction {
+    pub(crate) fn tick(&mut self, active: Faults, at_rest: bool) -> WheelAction {
         if self.autostart_pending && self.state == RunState::Disarmed && active.is_empty() {
             self.state = RunState::Running;
             self.autostart_pending = false;

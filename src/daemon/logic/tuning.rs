@@ -30,31 +30,32 @@ use std::path::Path;
 /// Sections whose keys `set` may change while the robot runs; they are
 /// applied at a tick boundary. Everything else (devices, CAN ids, rates,
 /// timeouts, socket, start-up) only takes effect at restart.
-pub const LIVE_SECTIONS: &[&str] = &["controller", "robot", "pilot", "localizer", "safety", "map"];
+pub(crate) const LIVE_SECTIONS: &[&str] =
+    &["controller", "robot", "pilot", "localizer", "safety", "map"];
 
 /// Live sections that a `reload` still does not apply to a running daemon:
 /// a file edit of the robot's geometry (or an empty file, which would reset
 /// it to the defaults) takes effect at the next restart; a deliberate `set`
 /// of one key still applies at once.
-pub const RELOAD_RESTART_SECTIONS: &[&str] = &["robot"];
+pub(crate) const RELOAD_RESTART_SECTIONS: &[&str] = &["robot"];
 
 fn section_of(key: &str) -> &str {
     key.split(['.', '[']).next().unwrap_or("")
 }
 
 /// Whether `set` may change `key` while the daemon runs.
-pub fn is_live(key: &str) -> bool {
+pub(crate) fn is_live(key: &str) -> bool {
     LIVE_SECTIONS.contains(&section_of(key))
 }
 
 /// Whether a `reload` applies a changed `key` at once (else: at restart).
-pub fn applies_on_reload(key: &str) -> bool {
+pub(crate) fn applies_on_reload(key: &str) -> bool {
     is_live(key) && !RELOAD_RESTART_SECTIONS.contains(&section_of(key))
 }
 
 /// One leaf of the configuration whose value differs between two versions.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Change {
+pub(crate) struct Change {
     /// Its key, spelled as `get` takes it (`robot.ir_sensors[0].alpha`).
     pub key: String,
     /// The new value.
@@ -63,7 +64,7 @@ pub struct Change {
 
 /// Why a tuning request was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
-pub enum TuneError {
+pub(crate) enum TuneError {
     /// The key is not in the schema.
     #[error("unknown key `{0}`")]
     UnknownKey(String),
@@ -88,7 +89,7 @@ pub enum TuneError {
 
 /// Why `save` failed.
 #[derive(Debug, thiserror::Error)]
-pub enum SaveError {
+pub(crate) enum SaveError {
     /// Reading or writing the file failed.
     #[error("cannot save to {path}: {source}")]
     Io {
@@ -160,7 +161,7 @@ fn render_key(steps: &[Step<'_>]) -> String {
 
 /// The canonical spelling of `key` (`robot.ir_sensors[00].alpha` →
 /// `robot.ir_sensors[0].alpha`), or why it names no value.
-pub fn canonical_key(config: &Config, key: &str) -> Result<String, TuneError> {
+pub(crate) fn canonical_key(config: &Config, key: &str) -> Result<String, TuneError> {
     let steps = parse_key(key).ok_or_else(|| TuneError::UnknownKey(key.to_owned()))?;
     let root = to_json(config);
     match lookup(&root, &steps) {
@@ -189,7 +190,7 @@ fn lookup_mut<'v>(root: &'v mut Value, steps: &[Step<'_>]) -> Option<&'v mut Val
 }
 
 /// The current value of `key`.
-pub fn get(config: &Config, key: &str) -> Result<Value, TuneError> {
+pub(crate) fn get(config: &Config, key: &str) -> Result<Value, TuneError> {
     let steps = parse_key(key).ok_or_else(|| TuneError::UnknownKey(key.to_owned()))?;
     let root = to_json(config);
     lookup(&root, &steps)
@@ -199,7 +200,7 @@ pub fn get(config: &Config, key: &str) -> Result<Value, TuneError> {
 
 /// A copy of `config` with `key` set to `value`, validated. Only keys in
 /// [`LIVE_SECTIONS`] are accepted.
-pub fn set(config: &Config, key: &str, value: Value) -> Result<Config, TuneError> {
+pub(crate) fn set(config: &Config, key: &str, value: Value) -> Result<Config, TuneError> {
     let mut root = to_json(config);
     replace_leaf(&mut root, key, value, true)?;
     from_json_checked(root, key)
@@ -252,7 +253,7 @@ fn from_json_checked(root: Value, key: &str) -> Result<Config, TuneError> {
 /// The leaves whose values differ from `old` to `new`, in schema order.
 /// Lists of tables of equal length compare element by element; any other
 /// list counts as one value.
-pub fn changes(old: &Config, new: &Config) -> Vec<Change> {
+pub(crate) fn changes(old: &Config, new: &Config) -> Vec<Change> {
     let mut out = Vec::new();
     let mut path = Vec::new();
     diff_leaves(&to_json(old), &to_json(new), &mut path, &mut |p, v| {
@@ -266,7 +267,7 @@ pub fn changes(old: &Config, new: &Config) -> Vec<Change> {
 
 /// A copy of `config` with every change applied (any section), validated
 /// as a whole; nothing is applied unless all of it passes.
-pub fn apply(config: &Config, changes: &[Change]) -> Result<Config, TuneError> {
+pub(crate) fn apply(config: &Config, changes: &[Change]) -> Result<Config, TuneError> {
     let mut root = to_json(config);
     for c in changes {
         replace_leaf(&mut root, &c.key, c.value.clone(), false)?;
@@ -279,7 +280,7 @@ pub fn apply(config: &Config, changes: &[Change]) -> Result<Config, TuneError> {
 /// keeping its comments and every other line as it is (an edit not yet
 /// reloaded, a command-line override: neither is touched), then replaces
 /// the file atomically. Returns the number of keys written.
-pub fn save<'k>(
+pub(crate) fn save<'k>(
     path: &Path,
     running: &Config,
     tuned: impl IntoIterator<Item = &'k str>,

@@ -51,9 +51,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 /// Opens the audio source (called again after a loss).
-pub type OpenAudio = Box<dyn FnMut() -> Result<Box<dyn AudioSource>, AudioError> + Send>;
+pub(crate) type OpenAudio = Box<dyn FnMut() -> Result<Box<dyn AudioSource>, AudioError> + Send>;
 /// Opens the CAN ports (called again after a loss).
-pub type OpenCan = Box<dyn FnMut() -> Result<PortPair, CanIoError> + Send>;
+pub(crate) type OpenCan = Box<dyn FnMut() -> Result<PortPair, CanIoError> + Send>;
 
 /// The hardware side of the daemon.
 pub struct Backend {
@@ -121,7 +121,7 @@ impl std::fmt::Debug for dyn Clock {
 /// resident, so the default 2 MiB per thread would be most of the RSS; the
 /// threads keep their buffers on the heap (allocated at start-up) and need
 /// far less.
-pub const THREAD_STACK_BYTES: usize = 512 * 1024;
+pub(crate) const THREAD_STACK_BYTES: usize = 512 * 1024;
 
 /// The fallible pieces of the threads, built before anything starts.
 struct Pieces {

@@ -34,8 +34,9 @@ pub enum AudioBlock<'a> {
 }
 
 impl AudioBlock<'_> {
+    #[cfg(test)]
     /// Number of stereo frames.
-    pub fn frames(&self) -> usize {
+    pub(crate) fn frames(&self) -> usize {
         match self {
             AudioBlock::I16(s) => s.len() / 2,
             AudioBlock::I32(s) => s.len() / 2,
@@ -97,7 +98,7 @@ pub trait AudioSource: Send {
 /// Streaming state, as an atomic for the status reporter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
-pub enum AudioState {
+pub(crate) enum AudioState {
     /// Not opened yet.
     Starting = 0,
     /// Capturing.
@@ -110,7 +111,7 @@ pub enum AudioState {
 
 impl AudioState {
     /// The name used in status replies.
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             AudioState::Starting => "starting",
             AudioState::Streaming => "streaming",
@@ -146,7 +147,7 @@ pub struct AudioStats {
 
 impl AudioStats {
     /// The current state.
-    pub fn state(&self) -> AudioState {
+    pub(crate) fn state(&self) -> AudioState {
         AudioState::from_u8(self.state.load(Ordering::Relaxed))
     }
 
@@ -155,13 +156,13 @@ impl AudioStats {
     }
 
     /// The errno of the last failure (0 if none).
-    pub fn last_errno(&self) -> i32 {
+    pub(crate) fn last_errno(&self) -> i32 {
         self.last_errno.load(Ordering::Relaxed)
     }
 }
 
 /// What the capture loop feeds each block to (the localizer, in the daemon).
-pub trait BlockSink {
+pub(crate) trait BlockSink {
     /// Processes one block whose first frame was captured at `t_first`.
     fn block(&mut self, block: AudioBlock<'_>, t_first: Time);
     /// The stream had a gap (overrun, reopen): forget partial frames.
@@ -170,7 +171,7 @@ pub trait BlockSink {
 
 /// Runs the capture loop until `shutdown` is set. `open` (re)opens the
 /// source; it may allocate, it runs only at start and after a loss.
-pub fn run_capture(
+pub(crate) fn run_capture(
     mut open: impl FnMut() -> Result<Box<dyn AudioSource>, AudioError>,
     sink: &mut dyn BlockSink,
     clock: &dyn Clock,

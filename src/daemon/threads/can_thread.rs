@@ -50,7 +50,7 @@ pub struct CanStats {
 }
 
 /// A pair of ports on one interface.
-pub type PortPair = (Box<dyn CanRx>, Box<dyn CanTx>);
+pub(crate) type PortPair = (Box<dyn CanRx>, Box<dyn CanTx>);
 
 /// A failed open (or boot): the link is down; wait `backoff`, then double it.
 fn failed_open(
@@ -71,7 +71,7 @@ fn failed_open(
 
 /// Runs until `shutdown`. `open` (re)opens the interface.
 #[allow(clippy::too_many_arguments)]
-pub fn run_can_rx(
+pub(crate) fn run_can_rx(
     mut open: impl FnMut() -> Result<PortPair, CanIoError>,
     hub: &mut SensorHub,
     tap: &mut CanTap,

@@ -28,7 +28,7 @@ use std::time::Duration;
 
 /// Why the boot did not complete.
 #[derive(Debug, thiserror::Error)]
-pub enum BootError {
+pub(crate) enum BootError {
     /// A node failed its boot.
     #[error("CiA 402 boot failed: {0}")]
     Node(#[from] CanopenError),
@@ -50,7 +50,7 @@ fn send(tx: &mut dyn CanTx, f: &Frame) -> Result<(), BootError> {
 
 /// Boots `nodes` over `rx`/`tx`; `seen` gets every frame received. Returns
 /// the time from the first NMT reset to both nodes operational.
-pub fn boot_nodes(
+pub(crate) fn boot_nodes(
     nodes: &mut [BootNode; 2],
     rx: &mut dyn CanRx,
     tx: &mut dyn CanTx,

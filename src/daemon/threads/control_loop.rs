@@ -34,7 +34,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// The longest a shutdown waits for the stop ramp before zeroing at once.
-pub const SHUTDOWN_RAMP_MAX: Duration = Duration::from_secs(3);
+pub(crate) const SHUTDOWN_RAMP_MAX: Duration = Duration::from_secs(3);
 
 /// An operator command with the id its reply is routed by.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -108,7 +108,7 @@ pub struct ControlPorts {
 
 /// A transmit port that is not connected (before the first open).
 #[derive(Debug, Default)]
-pub struct NoTx;
+pub(crate) struct NoTx;
 
 impl CanTx for NoTx {
     fn send(&mut self, _frame: &crate::protocol::can::Frame) -> Result<(), CanIoError> {

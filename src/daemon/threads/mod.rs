@@ -3,10 +3,10 @@
 //! I/O goes through the traits of [`super::adapters`].
 
 pub mod audio;
-pub mod can_thread;
-pub mod canopen_boot;
+pub(crate) mod can_thread;
+pub(crate) mod canopen_boot;
 pub mod control_loop;
 pub(crate) mod localizer_sink;
-pub mod reporter;
-pub mod socket;
-pub mod stats;
+pub(crate) mod reporter;
+pub(crate) mod socket;
+pub(crate) mod stats;

@@ -23,7 +23,7 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// Least time between two lines of one category.
-pub const LINE_INTERVAL: Duration = Duration::from_secs(10);
+pub(crate) const LINE_INTERVAL: Duration = Duration::from_secs(10);
 
 #[derive(Default, Clone, Copy)]
 struct Seen {
@@ -39,7 +39,7 @@ struct Seen {
 }
 
 /// Logs what the counters say.
-pub struct Reporter {
+pub(crate) struct Reporter {
     hub: Arc<Hub>,
     stats: Arc<Stats>,
     notifier: Arc<Notifier>,
@@ -58,7 +58,7 @@ impl std::fmt::Debug for Reporter {
 
 impl Reporter {
     /// A reporter over the daemon's hub and counters.
-    pub fn new(hub: Arc<Hub>, stats: Arc<Stats>, notifier: Arc<Notifier>) -> Self {
+    pub(crate) fn new(hub: Arc<Hub>, stats: Arc<Stats>, notifier: Arc<Notifier>) -> Self {
         Reporter {
             hub,
             stats,
@@ -72,7 +72,7 @@ impl Reporter {
     }
 
     /// Reports once a second, forever.
-    pub async fn run(&mut self) {
+    pub(crate) async fn run(&mut self) {
         let mut every = tokio::time::interval(Duration::from_secs(1));
         loop {
             every.tick().await;
@@ -85,7 +85,7 @@ impl Reporter {
     }
 
     /// One round of reporting at `now`.
-    pub fn report(&mut self, now: Time) {
+    pub(crate) fn report(&mut self, now: Time) {
         let s = self.hub.status();
         let st = &self.stats;
         if self.state != Some(s.state) {

@@ -40,7 +40,7 @@ pub struct RtSetup {
 
 impl RtSetup {
     /// Records the outcome.
-    pub fn record(&self, fifo: bool, locked: bool) {
+    pub(crate) fn record(&self, fifo: bool, locked: bool) {
         self.fifo.store(fifo, Ordering::Relaxed);
         self.memory_locked.store(locked, Ordering::Relaxed);
         self.done.store(1, Ordering::Relaxed);

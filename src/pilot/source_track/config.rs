@@ -128,7 +128,7 @@ fn check(
 
 impl SourceTrackConfig {
     /// Checks every value; the first invalid one is returned.
-    pub fn validate(&self) -> Result<(), SourceTrackError> {
+    pub(crate) fn validate(&self) -> Result<(), SourceTrackError> {
         for (key, value, max) in [
             ("particles", self.particles, MAX_PARTICLES),
             ("init_hops", self.init_hops, MAX_INIT_HOPS),
@@ -190,7 +190,7 @@ impl SourceTrackConfig {
     /// σ of the log level range at `coherence` (step 5 of the header), or
     /// `None` where the level is uninformative (γ ≤ γ_off, or γ not finite).
     /// γ above 1 counts as 1.
-    pub fn level_log_sigma(&self, coherence: f64) -> Option<f64> {
+    pub(crate) fn level_log_sigma(&self, coherence: f64) -> Option<f64> {
         let off = self.level_coherence_off;
         if !coherence.is_finite() || coherence <= off {
             return None;

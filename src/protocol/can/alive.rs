@@ -51,7 +51,7 @@ impl AliveMonitor {
     }
 
     /// Forgets the previous value.
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.last = None;
     }
 }

@@ -16,21 +16,21 @@ use super::config::{CanConfig, ProfileKind};
 
 /// Bit times of a base-format data frame with `dlc` bytes (clamped to 8),
 /// without stuffing.
-pub const fn frame_bits_nominal(dlc: u8) -> u32 {
+pub(crate) const fn frame_bits_nominal(dlc: u8) -> u32 {
     let n = if dlc > 8 { 8 } else { dlc } as u32;
     47 + 8 * n
 }
 
 /// Bit times of a base-format data frame with `dlc` bytes, worst-case
 /// stuffing.
-pub const fn frame_bits_worst(dlc: u8) -> u32 {
+pub(crate) const fn frame_bits_worst(dlc: u8) -> u32 {
     let n = if dlc > 8 { 8 } else { dlc } as u32;
     frame_bits_nominal(dlc) + (34 + 8 * n - 1) / 4
 }
 
 /// One message stream: frames per second and data length.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stream {
+pub(crate) struct Stream {
     /// What it is.
     pub name: &'static str,
     /// Frames per second (all senders of this message together).
@@ -41,7 +41,7 @@ pub struct Stream {
 
 /// The bus load of a configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BusLoad {
+pub(crate) struct BusLoad {
     /// The streams counted (setpoints, encoders, status, IR).
     pub streams: [Stream; 4],
     /// All frames per second.
@@ -58,7 +58,7 @@ pub struct BusLoad {
 
 /// The load of `c` with setpoints sent at `setpoint_rate_hz` (the control
 /// rate).
-pub fn bus_load(c: &CanConfig, setpoint_rate_hz: f64) -> BusLoad {
+pub(crate) fn bus_load(c: &CanConfig, setpoint_rate_hz: f64) -> BusLoad {
     let (setpoint_frames, setpoint_name) = match c.profile {
         ProfileKind::Phonotaxis => (1.0, "setpoint (both wheels)"),
         ProfileKind::Odrive => (2.0, "Set_Input_Vel (per wheel)"),

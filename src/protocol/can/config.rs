@@ -57,7 +57,7 @@ macro_rules! wheel_section {
 
         impl $name {
             /// The values as a side-independent [`WheelParams`].
-            pub fn params(&self) -> WheelParams {
+            pub(crate) fn params(&self) -> WheelParams {
                 WheelParams {
                     node_id: self.node_id,
                     invert: self.invert,
@@ -92,7 +92,7 @@ pub struct WheelParams {
 
 impl WheelParams {
     /// +1.0, or −1.0 when inverted.
-    pub fn sign(&self) -> f64 {
+    pub(crate) fn sign(&self) -> f64 {
         if self.invert { -1.0 } else { 1.0 }
     }
 }
@@ -171,7 +171,7 @@ impl CanConfig {
     }
 
     /// Number of infrared frames: `ceil(ir_sensor_count / 4)`.
-    pub fn ir_frames(&self) -> u8 {
+    pub(crate) fn ir_frames(&self) -> u8 {
         self.ir_sensor_count.div_ceil(4)
     }
 }

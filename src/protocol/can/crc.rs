@@ -33,8 +33,9 @@ const TABLE: [u8; 256] = {
     t
 };
 
+#[cfg(test)]
 /// CRC-8/SAE-J1850 of `bytes`.
-pub fn crc8_sae_j1850(bytes: &[u8]) -> u8 {
+pub(crate) fn crc8_sae_j1850(bytes: &[u8]) -> u8 {
     finish(update(0xFF, bytes))
 }
 

@@ -34,11 +34,6 @@ impl DeviceCodec {
         })
     }
 
-    /// The profile on the wire.
-    pub fn kind(&self) -> ProfileKind {
-        self.plan.kind
-    }
-
     /// Decodes a frame addressed to the drivers. `Ok(None)`: not ours.
     pub fn decode_command(&self, f: &Frame) -> Result<Option<DriverCommand>, DecodeError> {
         let Some(id) = f.std_id() else {

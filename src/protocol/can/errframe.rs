@@ -18,19 +18,19 @@
 use super::frame::Frame;
 
 /// The class bits of an error frame's `can_id`.
-pub const CAN_ERR_MASK: u32 = 0x1FFF_FFFF;
+pub(crate) const CAN_ERR_MASK: u32 = 0x1FFF_FFFF;
 /// TX timeout (by netdevice driver).
-pub const CAN_ERR_TX_TIMEOUT: u32 = 0x0000_0001;
+pub(crate) const CAN_ERR_TX_TIMEOUT: u32 = 0x0000_0001;
 /// Lost arbitration (`data[0]`: bit).
-pub const CAN_ERR_LOSTARB: u32 = 0x0000_0002;
+pub(crate) const CAN_ERR_LOSTARB: u32 = 0x0000_0002;
 /// Controller problems (`data[1]`).
 pub const CAN_ERR_CRTL: u32 = 0x0000_0004;
 /// Protocol violations (`data[2..4]`).
-pub const CAN_ERR_PROT: u32 = 0x0000_0008;
+pub(crate) const CAN_ERR_PROT: u32 = 0x0000_0008;
 /// Transceiver status (`data[4]`).
-pub const CAN_ERR_TRX: u32 = 0x0000_0010;
+pub(crate) const CAN_ERR_TRX: u32 = 0x0000_0010;
 /// No acknowledge on transmission.
-pub const CAN_ERR_ACK: u32 = 0x0000_0020;
+pub(crate) const CAN_ERR_ACK: u32 = 0x0000_0020;
 /// Bus off.
 pub const CAN_ERR_BUSOFF: u32 = 0x0000_0040;
 /// Bus error (may flood).
@@ -38,22 +38,22 @@ pub const CAN_ERR_BUSERROR: u32 = 0x0000_0080;
 /// Controller restarted.
 pub const CAN_ERR_RESTARTED: u32 = 0x0000_0100;
 /// TX/RX error counters in `data[6]`/`data[7]`.
-pub const CAN_ERR_CNT: u32 = 0x0000_0200;
+pub(crate) const CAN_ERR_CNT: u32 = 0x0000_0200;
 
 /// `data[1]`: RX buffer overflow.
-pub const CAN_ERR_CRTL_RX_OVERFLOW: u8 = 0x01;
+pub(crate) const CAN_ERR_CRTL_RX_OVERFLOW: u8 = 0x01;
 /// `data[1]`: TX buffer overflow.
-pub const CAN_ERR_CRTL_TX_OVERFLOW: u8 = 0x02;
+pub(crate) const CAN_ERR_CRTL_TX_OVERFLOW: u8 = 0x02;
 /// `data[1]`: reached warning level for RX errors.
 pub const CAN_ERR_CRTL_RX_WARNING: u8 = 0x04;
 /// `data[1]`: reached warning level for TX errors.
 pub const CAN_ERR_CRTL_TX_WARNING: u8 = 0x08;
 /// `data[1]`: reached error-passive status RX.
-pub const CAN_ERR_CRTL_RX_PASSIVE: u8 = 0x10;
+pub(crate) const CAN_ERR_CRTL_RX_PASSIVE: u8 = 0x10;
 /// `data[1]`: reached error-passive status TX.
-pub const CAN_ERR_CRTL_TX_PASSIVE: u8 = 0x20;
+pub(crate) const CAN_ERR_CRTL_TX_PASSIVE: u8 = 0x20;
 /// `data[1]`: recovered to error-active state.
-pub const CAN_ERR_CRTL_ACTIVE: u8 = 0x40;
+pub(crate) const CAN_ERR_CRTL_ACTIVE: u8 = 0x40;
 
 /// The error classes the daemon should subscribe to. Bus errors, protocol
 /// violations, lost arbitration and missing ACKs are left out: they can
@@ -106,24 +106,7 @@ pub enum BusEvent {
     Transceiver,
 }
 
-impl BusEvent {
-    /// Every event, in the order [`BusErrors::has`] documents.
-    pub const ALL: [BusEvent; 13] = [
-        BusEvent::BusOff,
-        BusEvent::ErrorPassive,
-        BusEvent::ErrorWarning,
-        BusEvent::ErrorActive,
-        BusEvent::Restarted,
-        BusEvent::RxOverflow,
-        BusEvent::TxOverflow,
-        BusEvent::TxTimeout,
-        BusEvent::LostArbitration,
-        BusEvent::ProtocolViolation,
-        BusEvent::NoAck,
-        BusEvent::BusError,
-        BusEvent::Transceiver,
-    ];
-}
+impl BusEvent {}
 
 /// What one error frame reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -172,7 +155,7 @@ impl BusErrors {
     }
 
     /// Whether the frame reports `event`.
-    pub fn has(&self, event: BusEvent) -> bool {
+    pub(crate) fn has(&self, event: BusEvent) -> bool {
         match event {
             BusEvent::BusOff => self.class(CAN_ERR_BUSOFF),
             BusEvent::ErrorPassive => self.crtl(CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE),
@@ -191,7 +174,7 @@ impl BusErrors {
     }
 
     /// The most severe fault-confinement state the frame reports, if any.
-    pub fn state(&self) -> Option<BusState> {
+    pub(crate) fn state(&self) -> Option<BusState> {
         if self.has(BusEvent::BusOff) {
             Some(BusState::BusOff)
         } else if self.has(BusEvent::ErrorPassive) {
@@ -216,7 +199,7 @@ impl BusErrors {
 
     /// The controller restarted or returned to error-active. The daemon
     /// stays disarmed until the next `start`.
-    pub fn is_recovery(&self) -> bool {
+    pub(crate) fn is_recovery(&self) -> bool {
         !self.is_fault() && (self.has(BusEvent::Restarted) || self.has(BusEvent::ErrorActive))
     }
 }
@@ -232,7 +215,7 @@ impl BusState {
     /// look better. Below bus-off the kernel reports decreasing error
     /// counters as the lower state, which is taken as it is. A frame
     /// reporting no state (overflow, TX timeout, ...) changes nothing.
-    pub fn after(self, e: &BusErrors) -> BusState {
+    pub(crate) fn after(self, e: &BusErrors) -> BusState {
         if e.is_recovery() {
             return BusState::ErrorActive;
         }

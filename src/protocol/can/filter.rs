@@ -23,7 +23,7 @@ impl Filter {
     pub const EXACT_STD_MASK: u32 = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
 
     /// Passes exactly standard data frames with identifier `id`.
-    pub const fn exact(id: u16) -> Filter {
+    pub(crate) const fn exact(id: u16) -> Filter {
         Filter {
             id: (id as u32) & CAN_SFF_MASK,
             mask: Self::EXACT_STD_MASK,
@@ -31,7 +31,7 @@ impl Filter {
     }
 
     /// What the kernel does with `f` under this filter.
-    pub const fn matches(&self, f: &Frame) -> bool {
+    pub(crate) const fn matches(&self, f: &Frame) -> bool {
         (f.id & self.mask) == (self.id & self.mask)
     }
 }

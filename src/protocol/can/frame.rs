@@ -25,7 +25,7 @@ pub const CAN_SFF_MASK: u32 = 0x0000_07FF;
 /// The 29-bit extended identifier bits.
 pub const CAN_EFF_MASK: u32 = 0x1FFF_FFFF;
 /// Most data bytes of a classic CAN frame.
-pub const CAN_MAX_DLEN: usize = 8;
+pub(super) const CAN_MAX_DLEN: usize = 8;
 
 /// One classic CAN frame: Linux `can_id` word, data length, data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]

@@ -24,8 +24,9 @@
 //! decoder never panics, whatever the bytes; a malformed frame on one of our
 //! identifiers is a typed [`DecodeError`], any other frame is `Ok(None)`.
 
-pub mod alive;
-pub mod busload;
+pub(crate) mod alive;
+#[cfg(test)]
+mod busload;
 pub mod cia402;
 mod config;
 pub mod crc;

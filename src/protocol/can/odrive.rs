@@ -49,14 +49,12 @@ pub const CMD_SET_INPUT_VEL: u8 = 0x00D;
 pub const CMD_CLEAR_ERRORS: u8 = 0x018;
 
 /// `AXIS_STATE_IDLE`.
-pub const AXIS_STATE_IDLE: u32 = 1;
+pub(crate) const AXIS_STATE_IDLE: u32 = 1;
 /// `AXIS_STATE_CLOSED_LOOP_CONTROL`.
 pub const AXIS_STATE_CLOSED_LOOP: u32 = 8;
 /// Highest axis state code defined by the firmware we know (anticogging,
 /// 0.6). Higher codes still decode (see the module documentation).
-pub const AXIS_STATE_MAX: u8 = 14;
-/// `AXIS_STATE_UNDEFINED`: what an axis reports while it boots.
-pub const AXIS_STATE_UNDEFINED: u8 = 0;
+pub(crate) const AXIS_STATE_MAX: u8 = 14;
 /// `AXIS_ERROR_WATCHDOG_TIMER_EXPIRED` (firmware 0.5.x numbering; 0.6
 /// renumbered its `ODriveError` flags, a host should treat any non-zero
 /// `Axis_Error` alike).
@@ -64,11 +62,11 @@ pub const AXIS_ERROR_WATCHDOG_TIMER_EXPIRED: u32 = 0x800;
 /// `AXIS_ERROR_ESTOP_REQUESTED` (firmware 0.5.x numbering).
 pub const AXIS_ERROR_ESTOP_REQUESTED: u32 = 0x4000;
 /// `CONTROL_MODE_POSITION_CONTROL`: the firmware's default.
-pub const CONTROL_MODE_POSITION: u32 = 3;
+pub(crate) const CONTROL_MODE_POSITION: u32 = 3;
 /// `CONTROL_MODE_VELOCITY_CONTROL`.
-pub const CONTROL_MODE_VELOCITY: u32 = 2;
+pub(crate) const CONTROL_MODE_VELOCITY: u32 = 2;
 /// `INPUT_MODE_PASSTHROUGH`.
-pub const INPUT_MODE_PASSTHROUGH: u32 = 1;
+pub(crate) const INPUT_MODE_PASSTHROUGH: u32 = 1;
 
 /// The identifier of `cmd` for `node` (node ≤ 0x3F, cmd ≤ 0x1F).
 pub const fn can_id(node: u8, cmd: u8) -> u16 {
@@ -242,7 +240,7 @@ pub fn decode_axis_state(f: &Frame) -> Result<u32, DecodeError> {
 }
 
 /// Encodes Set_Controller_Mode.
-pub fn encode_controller_mode(node: u8, control_mode: u32, input_mode: u32) -> Frame {
+pub(crate) fn encode_controller_mode(node: u8, control_mode: u32, input_mode: u32) -> Frame {
     let mut d = [0u8; 8];
     d[0..4].copy_from_slice(&control_mode.to_le_bytes());
     d[4..8].copy_from_slice(&input_mode.to_le_bytes());
@@ -256,23 +254,23 @@ pub fn decode_controller_mode(f: &Frame) -> Result<(u32, u32), DecodeError> {
 }
 
 /// Encodes Clear_Errors (DLC 1, Identify = 0).
-pub fn encode_clear_errors(node: u8) -> Frame {
+pub(crate) fn encode_clear_errors(node: u8) -> Frame {
     frame(can_id(node, CMD_CLEAR_ERRORS), &[0])
 }
 
 /// Decodes Clear_Errors (DLC 0 from firmware 0.5 hosts, 1 from 0.6, 8 from
 /// tools following ODrive's DBC).
-pub fn decode_clear_errors(f: &Frame) -> Result<(), DecodeError> {
+pub(crate) fn decode_clear_errors(f: &Frame) -> Result<(), DecodeError> {
     check_len_in(f, 0, 8).map(|_| ())
 }
 
 /// Encodes Estop.
-pub fn encode_estop(node: u8) -> Frame {
+pub(crate) fn encode_estop(node: u8) -> Frame {
     frame(can_id(node, CMD_ESTOP), &[])
 }
 
 /// Decodes Estop (DLC 0, or up to 8 with an ignored payload).
-pub fn decode_estop(f: &Frame) -> Result<(), DecodeError> {
+pub(crate) fn decode_estop(f: &Frame) -> Result<(), DecodeError> {
     check_len_in(f, 0, 8).map(|_| ())
 }
 

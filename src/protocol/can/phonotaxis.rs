@@ -33,28 +33,28 @@ use super::frame::Frame;
 use super::types::{DriverState, WireIrReading, WireMode};
 
 /// Resolution of the velocity signals, rad/s per bit.
-pub const VELOCITY_SCALE_RADPS: f64 = 0.002;
+pub(crate) const VELOCITY_SCALE_RADPS: f64 = 0.002;
 /// Raw velocity code reserved as invalid (never sent).
-pub const VELOCITY_RESERVED_RAW: i16 = i16::MIN;
+pub(crate) const VELOCITY_RESERVED_RAW: i16 = i16::MIN;
 /// Largest velocity magnitude the wire carries, rad/s (32767 × 0.002).
-pub const MAX_VELOCITY_RADPS: f64 = 32767.0 * VELOCITY_SCALE_RADPS;
+pub(crate) const MAX_VELOCITY_RADPS: f64 = 32767.0 * VELOCITY_SCALE_RADPS;
 // The issue asks for ±40 rad/s at a resolution of 0.002 rad/s or finer.
 const _: () = assert!(MAX_VELOCITY_RADPS >= 40.0 && VELOCITY_SCALE_RADPS <= 0.002);
 
 /// Resolution of the supply voltage, V per bit.
-pub const SUPPLY_SCALE_V: f64 = 0.2;
+pub(crate) const SUPPLY_SCALE_V: f64 = 0.2;
 /// Offset of the temperature byte, °C (raw = °C + 40).
-pub const TEMPERATURE_OFFSET_C: f64 = -40.0;
+pub(crate) const TEMPERATURE_OFFSET_C: f64 = -40.0;
 /// Raw code of supply voltage and temperature meaning "not reported".
-pub const NOT_AVAILABLE: u8 = 0xFF;
+pub(crate) const NOT_AVAILABLE: u8 = 0xFF;
 /// Raw IR codes.
-pub const IR_TOO_CLOSE: u16 = 0xFFD;
+pub(crate) const IR_TOO_CLOSE: u16 = 0xFFD;
 /// Raw IR code: sensor fault.
-pub const IR_FAULT: u16 = 0xFFE;
+pub(crate) const IR_FAULT: u16 = 0xFFE;
 /// Raw IR code: no target within range.
-pub const IR_NO_TARGET: u16 = 0xFFF;
+pub(crate) const IR_NO_TARGET: u16 = 0xFFF;
 /// Data length of every message of the profile.
-pub const DLC: u8 = 8;
+pub(crate) const DLC: u8 = 8;
 
 /// Error flag bits of the status message.
 pub mod status_flags {
@@ -80,7 +80,7 @@ pub mod status_flags {
     /// Any other internal fault.
     pub const INTERNAL: u16 = 1 << 9;
     /// All defined bits; the others are reserved and must be zero.
-    pub const DEFINED: u16 = (1 << 10) - 1;
+    pub(crate) const DEFINED: u16 = (1 << 10) - 1;
 }
 
 /// The wheel setpoint, daemon → drivers, one frame for both wheels.

@@ -80,7 +80,7 @@ impl CanProfile {
     /// How old a wheel node's own heartbeat may be (`cia402`: `[can.cia402]
     /// heartbeat_timeout_s`); `None` in the profiles whose status frame is
     /// the heartbeat.
-    pub fn node_heartbeat_timeout(&self) -> Option<std::time::Duration> {
+    pub(crate) fn node_heartbeat_timeout(&self) -> Option<std::time::Duration> {
         self.heartbeat_timeout
     }
 
@@ -109,21 +109,21 @@ impl CanProfile {
     }
 
     /// The profile on the wire.
-    pub fn kind(&self) -> ProfileKind {
+    pub(crate) fn kind(&self) -> ProfileKind {
         self.plan.kind
     }
 
     /// Whether the drivers need explicit commands to arm, whose success only
     /// their heartbeat confirms (`odrive`), rather than the setpoint's mode
     /// field (`phonotaxis`).
-    pub fn confirms_arming(&self) -> bool {
+    pub(crate) fn confirms_arming(&self) -> bool {
         matches!(self.plan.kind, ProfileKind::Odrive | ProfileKind::Cia402)
     }
 
     /// The drivers' status period (`[can] status_rate_hz`; `cia402`: the
     /// heartbeat producer time, the pace at which a drive is expected to
     /// change state).
-    pub fn status_period(&self) -> std::time::Duration {
+    pub(crate) fn status_period(&self) -> std::time::Duration {
         self.plan.status_period
     }
 

@@ -24,7 +24,7 @@ impl WheelSide {
     pub const BOTH: [WheelSide; 2] = [WheelSide::Left, WheelSide::Right];
 
     /// `"left"` or `"right"`.
-    pub const fn name(self) -> &'static str {
+    pub(crate) const fn name(self) -> &'static str {
         match self {
             WheelSide::Left => "left",
             WheelSide::Right => "right",
@@ -48,7 +48,7 @@ pub enum WireMode {
 
 impl WireMode {
     /// The wire code, or `None` for a reserved value.
-    pub const fn from_code(code: u8) -> Option<WireMode> {
+    pub(crate) const fn from_code(code: u8) -> Option<WireMode> {
         match code {
             0 => Some(WireMode::Disarmed),
             1 => Some(WireMode::Velocity),
@@ -77,7 +77,7 @@ pub enum WireIrReading {
 
 impl WireIrReading {
     /// Largest distance the wire carries, mm.
-    pub const MAX_MM: u16 = 4000;
+    pub(crate) const MAX_MM: u16 = 4000;
 
     /// The distance in metres, if this is a distance.
     pub fn distance_m(self) -> Option<f64> {
@@ -116,7 +116,7 @@ impl DriverState {
     }
 
     /// From a `phonotaxis` wire code; `None` when reserved.
-    pub const fn from_code(code: u8) -> Option<DriverState> {
+    pub(crate) const fn from_code(code: u8) -> Option<DriverState> {
         match code {
             0 => Some(DriverState::Init),
             1 => Some(DriverState::Disarmed),

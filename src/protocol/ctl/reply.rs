@@ -35,7 +35,7 @@ impl Reply {
     }
 
     /// A success reply without fields.
-    pub fn ok_empty() -> Reply {
+    pub(crate) fn ok_empty() -> Reply {
         Reply::Ok(Map::new())
     }
 
@@ -61,18 +61,19 @@ impl Reply {
     }
 
     /// A telemetry line: an `ok` reply whose `event` field is `name`.
-    pub fn event(name: &str, mut fields: Map<String, Json>) -> Reply {
+    pub(crate) fn event(name: &str, mut fields: Map<String, Json>) -> Reply {
         fields.insert("event".into(), Json::String(name.into()));
         Reply::Ok(fields)
     }
 
     /// Whether this is a success.
-    pub fn is_ok(&self) -> bool {
+    pub(crate) fn is_ok(&self) -> bool {
         matches!(self, Reply::Ok(_))
     }
 
+    #[cfg(test)]
     /// The event name of a telemetry line.
-    pub fn event_name(&self) -> Option<&str> {
+    pub(crate) fn event_name(&self) -> Option<&str> {
         match self {
             Reply::Ok(m) => m.get("event").and_then(Json::as_str),
             Reply::Error { .. } => None,

@@ -48,13 +48,13 @@ pub const COMMANDS: [&str; 11] = [
 ];
 
 /// Longest recording file name, bytes (a file name on Linux).
-pub const MAX_RECORDING_NAME_BYTES: usize = 255;
+pub(super) const MAX_RECORDING_NAME_BYTES: usize = 255;
 
 /// Whether `name` may name a recording that a client asks for: a plain
 /// file name ending in `.mcap`, written in the daemon's recording
 /// directory, so that no client can point the daemon's writes anywhere
 /// else. `Err` is the reason.
-pub fn check_recording_name(name: &str) -> Result<(), &'static str> {
+pub(super) fn check_recording_name(name: &str) -> Result<(), &'static str> {
     if name.len() > MAX_RECORDING_NAME_BYTES {
         return Err("longer than 255 bytes");
     }
@@ -84,7 +84,7 @@ pub enum Value {
 impl Value {
     /// Reads a command-line word the way `phonotaxis ctl set KEY WORD` means
     /// it: `true`/`false`, a finite number, or else text.
-    pub fn from_cli(word: &str) -> Value {
+    pub(crate) fn from_cli(word: &str) -> Value {
         match word {
             "true" => Value::Bool(true),
             "false" => Value::Bool(false),
@@ -96,7 +96,7 @@ impl Value {
     }
 
     /// The JSON form of the value.
-    pub fn to_json(&self) -> Json {
+    pub(crate) fn to_json(&self) -> Json {
         match self {
             // A non-finite number has no JSON form; serde_json would write
             // null, which the server rejects as a bad value.
@@ -153,7 +153,7 @@ pub enum Request {
 
 impl Request {
     /// The `cmd` string.
-    pub fn command(&self) -> &'static str {
+    pub(crate) fn command(&self) -> &'static str {
         match self {
             Request::Status => "status",
             Request::Start => "start",

@@ -46,15 +46,15 @@ use std::time::Duration;
 use tokio::sync::oneshot;
 
 /// How long a command waits for the control thread's answer.
-pub const COMMAND_TIMEOUT: Duration = Duration::from_secs(1);
+pub(crate) const COMMAND_TIMEOUT: Duration = Duration::from_secs(1);
 /// How long `reload` or `save` waits for the file system.
-pub const FILE_IO_TIMEOUT: Duration = Duration::from_secs(10);
+pub(crate) const FILE_IO_TIMEOUT: Duration = Duration::from_secs(10);
 /// Commands other than `estop` in flight at once (the queue holds 16).
-pub const ORDINARY_COMMANDS_IN_FLIGHT: usize = 8;
+pub(crate) const ORDINARY_COMMANDS_IN_FLIGHT: usize = 8;
 
 /// Why a command or a tuning request failed.
 #[derive(Debug, thiserror::Error)]
-pub enum HubError {
+pub(crate) enum HubError {
     /// The control thread refused the command.
     #[error("{0}")]
     Refused(#[from] crate::daemon::logic::state::Refused),
@@ -146,7 +146,7 @@ impl std::fmt::Debug for Hub {
 
 /// What `reload` changed.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ReloadReport {
+pub(crate) struct ReloadReport {
     /// Keys applied now.
     pub applied: Vec<String>,
     /// Keys whose value in the file differs from the one running since the
@@ -159,7 +159,7 @@ impl Hub {
     /// command-line overrides); `file_config` is what the file at
     /// `config_path` says (without them).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
+    pub(crate) fn new(
         config: Config,
         file_config: Config,
         config_path: Option<PathBuf>,
@@ -195,20 +195,20 @@ impl Hub {
 
     /// The hub with `record start/stop`; every applied `set` and `reload`
     /// is recorded as a configuration change.
-    pub fn with_recording(mut self, r: Recording) -> Hub {
+    pub(crate) fn with_recording(mut self, r: Recording) -> Hub {
         self.recording = Some(r);
         self
     }
 
     /// `record start {name}`: the file's path.
-    pub async fn record_start(&self, name: &str) -> Result<PathBuf, HubError> {
+    pub(crate) async fn record_start(&self, name: &str) -> Result<PathBuf, HubError> {
         let r = self.recording.as_ref().ok_or(HubError::NoRecorder)?;
         let config = serde_json::to_string(&self.config()).unwrap_or_default();
         Ok(r.start(name, config).await?)
     }
 
     /// `record stop`: the finished file's path.
-    pub async fn record_stop(&self) -> Result<String, HubError> {
+    pub(crate) async fn record_stop(&self) -> Result<String, HubError> {
         let r = self.recording.as_ref().ok_or(HubError::NoRecorder)?;
         Ok(r.stop().await?)
     }
@@ -225,34 +225,34 @@ impl Hub {
     }
 
     /// Seconds since the daemon started.
-    pub fn uptime_s(&self) -> f64 {
+    pub(crate) fn uptime_s(&self) -> f64 {
         self.clock.now().secs_since(self.started)
     }
 
     /// The newest status of the control thread.
-    pub fn status(&self) -> ControlStatus {
+    pub(crate) fn status(&self) -> ControlStatus {
         self.lock().status.read()
     }
 
     /// A copy of the live configuration.
-    pub fn config(&self) -> Config {
+    pub(crate) fn config(&self) -> Config {
         self.lock().config.clone()
     }
 
     /// From now on `start` is refused (the shutdown ramp runs).
-    pub fn begin_shutdown(&self) {
+    pub(crate) fn begin_shutdown(&self) {
         self.shutting_down.store(true, Ordering::SeqCst);
     }
 
     /// Routes one reply of the control thread to its waiting command.
-    pub fn deliver(&self, reply: ReplyMsg) {
+    pub(crate) fn deliver(&self, reply: ReplyMsg) {
         if let Some(tx) = self.lock().waiting.remove(&reply.id) {
             let _ = tx.send(reply);
         }
     }
 
     /// Sends a command to the control thread and waits for its answer.
-    pub async fn command(&self, cmd: OperatorCommand) -> Result<RunState, HubError> {
+    pub(crate) async fn command(&self, cmd: OperatorCommand) -> Result<RunState, HubError> {
         if cmd == OperatorCommand::Start && self.shutting_down.load(Ordering::SeqCst) {
             return Err(HubError::ShuttingDown);
         }
@@ -295,13 +295,13 @@ impl Hub {
     }
 
     /// `get {key}`.
-    pub fn get(&self, key: &str) -> Result<Json, HubError> {
+    pub(crate) fn get(&self, key: &str) -> Result<Json, HubError> {
         Ok(tuning::get(&self.lock().config, key)?)
     }
 
     /// `set {key, value}`: validates, posts to the control thread, and
     /// returns the value now in force.
-    pub fn set(&self, key: &str, value: Json) -> Result<Json, HubError> {
+    pub(crate) fn set(&self, key: &str, value: Json) -> Result<Json, HubError> {
         let mut g = self.lock();
         let new = tuning::set(&g.config, key, value)?;
         let canonical = tuning::canonical_key(&new, key)?;
@@ -314,7 +314,7 @@ impl Hub {
 
     /// `reload`: re-reads the file (off this runtime); on any error the old
     /// configuration stays.
-    pub async fn reload(&self) -> Result<ReloadReport, HubError> {
+    pub(crate) async fn reload(&self) -> Result<ReloadReport, HubError> {
         let _one = self.file_ops.lock().await;
         let path = self.lock().config_path.clone().ok_or(HubError::NoFile)?;
         let fresh = off_runtime(move || read_for_reload(&path)).await??;
@@ -354,7 +354,7 @@ impl Hub {
 
     /// `save`: writes the tuned keys into the file (off this runtime),
     /// keeping its comments and everything else in it.
-    pub async fn save(&self) -> Result<(usize, PathBuf), HubError> {
+    pub(crate) async fn save(&self) -> Result<(usize, PathBuf), HubError> {
         let _one = self.file_ops.lock().await;
         let (path, running, tuned) = {
             let g = self.lock();

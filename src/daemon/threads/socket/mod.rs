@@ -31,9 +31,9 @@
 //! here to the control thread is a bounded lock-free queue and a mailbox.
 //! No file I/O runs on this runtime (see [`hub`]).
 
-pub mod hub;
-pub mod recording;
-pub mod status;
+pub(crate) mod hub;
+pub(crate) mod recording;
+pub(crate) mod status;
 
 use crate::config::SocketConfig;
 use crate::daemon::logic::state::OperatorCommand;
@@ -54,9 +54,9 @@ use tokio::sync::{mpsc, watch};
 const WRITE_QUEUE: usize = 64;
 /// Connections beyond `max_clients` read for a first `estop`/`stop` line
 /// at once; more than that are refused at once.
-pub const OVERFLOW_MAX: usize = 64;
+pub(crate) const OVERFLOW_MAX: usize = 64;
 /// How long a connection beyond `max_clients` may take to send its line.
-pub const OVERFLOW_DEADLINE: Duration = Duration::from_secs(1);
+pub(crate) const OVERFLOW_DEADLINE: Duration = Duration::from_secs(1);
 
 /// Why the socket could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -82,14 +82,14 @@ pub enum SocketError {
 /// The socket file a [`bind`] created, removed again by [`SocketFile::remove`]
 /// if it is still that very file.
 #[derive(Debug)]
-pub struct SocketFile {
+pub(crate) struct SocketFile {
     path: std::path::PathBuf,
     dev_ino: Option<(u64, u64)>,
 }
 
 impl SocketFile {
     /// Removes the socket file, unless another one has replaced it.
-    pub fn remove(&self) {
+    pub(crate) fn remove(&self) {
         use std::os::unix::fs::MetadataExt as _;
         if let Ok(m) = std::fs::symlink_metadata(&self.path) {
             if Some((m.dev(), m.ino())) == self.dev_ino {
@@ -102,7 +102,7 @@ impl SocketFile {
 /// Binds the socket at `cfg.path` with `cfg.mode`, replacing a stale socket
 /// file left by a crashed daemon (but never a live one, and never a file
 /// that is not a socket).
-pub fn bind(cfg: &SocketConfig) -> Result<(UnixListener, SocketFile), SocketError> {
+pub(crate) fn bind(cfg: &SocketConfig) -> Result<(UnixListener, SocketFile), SocketError> {
     use std::os::unix::fs::{FileTypeExt as _, MetadataExt as _};
     let path = Path::new(&cfg.path);
     let err = |what, source| SocketError::Setup {
@@ -159,7 +159,7 @@ impl Drop for Slot {
 
 /// Serves until `shutdown` turns true and every admitted connection has
 /// closed (each answers the request in hand first).
-pub async fn serve(
+pub(crate) async fn serve(
     listener: UnixListener,
     hub: Arc<Hub>,
     stats: Arc<Stats>,

@@ -23,13 +23,13 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// How long a start or stop waits for the recorder thread.
-pub const START_TIMEOUT: Duration = Duration::from_secs(2);
+pub(crate) const START_TIMEOUT: Duration = Duration::from_secs(2);
 /// How often it looks.
-pub const POLL: Duration = Duration::from_millis(5);
+pub(crate) const POLL: Duration = Duration::from_millis(5);
 
 /// Why `record start` or `record stop` failed.
 #[derive(Debug, thiserror::Error)]
-pub enum RecordingError {
+pub(crate) enum RecordingError {
     /// A recording runs already.
     #[error("already recording to {0}; `record stop` first")]
     AlreadyRecording(String),
@@ -46,14 +46,14 @@ pub enum RecordingError {
 
 /// The recorder as the control socket drives it.
 #[derive(Debug, Clone)]
-pub struct Recording {
+pub(crate) struct Recording {
     handle: RecordHandle,
     dir: PathBuf,
 }
 
 impl Recording {
     /// Recordings go to `dir` (`telemetry.record_dir`).
-    pub fn new(handle: RecordHandle, dir: &Path) -> Recording {
+    pub(crate) fn new(handle: RecordHandle, dir: &Path) -> Recording {
         Recording {
             handle,
             dir: dir.to_path_buf(),
@@ -66,7 +66,11 @@ impl Recording {
 
     /// Starts recording to `name` (already checked by the request parser)
     /// with `config_json` as the configuration in force; the file's path.
-    pub async fn start(&self, name: &str, config_json: String) -> Result<PathBuf, RecordingError> {
+    pub(crate) async fn start(
+        &self,
+        name: &str,
+        config_json: String,
+    ) -> Result<PathBuf, RecordingError> {
         let st = self.handle.stats();
         if self.recording() {
             let now = st.info().path.unwrap_or_default();
@@ -90,7 +94,7 @@ impl Recording {
     }
 
     /// Stops the recording; the path of the finished file.
-    pub async fn stop(&self) -> Result<String, RecordingError> {
+    pub(crate) async fn stop(&self) -> Result<String, RecordingError> {
         let st = self.handle.stats();
         if !self.recording() {
             return Err(RecordingError::NotRecording);
@@ -104,7 +108,7 @@ impl Recording {
     }
 
     /// Records a configuration change (no-op while not recording).
-    pub fn config_changed(&self, config_json: impl FnOnce() -> Option<String>) {
+    pub(crate) fn config_changed(&self, config_json: impl FnOnce() -> Option<String>) {
         if self.recording() {
             if let Some(j) = config_json() {
                 self.handle.config_changed(j);

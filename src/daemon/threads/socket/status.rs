@@ -66,7 +66,7 @@ fn state_fields(s: &ControlStatus, out: &mut Map<String, Json>) {
 }
 
 /// The body of a `status` reply.
-pub fn status_json(
+pub(crate) fn status_json(
     s: &ControlStatus,
     stats: &Stats,
     rate_hz: f64,
@@ -153,7 +153,7 @@ pub fn status_json(
 }
 
 /// The body of one telemetry line.
-pub fn telemetry_json(s: &ControlStatus) -> Map<String, Json> {
+pub(crate) fn telemetry_json(s: &ControlStatus) -> Map<String, Json> {
     let mut m = Map::new();
     m.insert("t_s".into(), num(s.t.as_secs_f64()));
     state_fields(s, &mut m);

@@ -5,29 +5,29 @@
 //! newer) are "unknown abort code"; the number is always shown beside it.
 
 /// Toggle bit not alternated.
-pub const TOGGLE_NOT_ALTERNATED: u32 = 0x0503_0000;
+pub(crate) const TOGGLE_NOT_ALTERNATED: u32 = 0x0503_0000;
 /// SDO protocol timed out.
-pub const TIMED_OUT: u32 = 0x0504_0000;
+pub(crate) const TIMED_OUT: u32 = 0x0504_0000;
 /// Client/server command specifier not valid or unknown.
-pub const BAD_COMMAND: u32 = 0x0504_0001;
+pub(crate) const BAD_COMMAND: u32 = 0x0504_0001;
 /// Out of memory.
-pub const OUT_OF_MEMORY: u32 = 0x0504_0005;
+pub(crate) const OUT_OF_MEMORY: u32 = 0x0504_0005;
 /// Unsupported access to an object.
-pub const UNSUPPORTED_ACCESS: u32 = 0x0601_0000;
+pub(crate) const UNSUPPORTED_ACCESS: u32 = 0x0601_0000;
 /// Attempt to write a read-only object.
-pub const READ_ONLY: u32 = 0x0601_0002;
+pub(crate) const READ_ONLY: u32 = 0x0601_0002;
 /// Object does not exist in the object dictionary.
-pub const NO_OBJECT: u32 = 0x0602_0000;
+pub(crate) const NO_OBJECT: u32 = 0x0602_0000;
 /// Data type does not match, length of service parameter does not match.
-pub const LENGTH_MISMATCH: u32 = 0x0607_0010;
+pub(crate) const LENGTH_MISMATCH: u32 = 0x0607_0010;
 /// Sub-index does not exist.
-pub const NO_SUBINDEX: u32 = 0x0609_0011;
+pub(crate) const NO_SUBINDEX: u32 = 0x0609_0011;
 /// Invalid value for parameter (download only).
-pub const INVALID_VALUE: u32 = 0x0609_0030;
+pub(crate) const INVALID_VALUE: u32 = 0x0609_0030;
 /// General error.
-pub const GENERAL: u32 = 0x0800_0000;
+pub(crate) const GENERAL: u32 = 0x0800_0000;
 /// Data cannot be transferred or stored because of the present device state.
-pub const DEVICE_STATE: u32 = 0x0800_0022;
+pub(crate) const DEVICE_STATE: u32 = 0x0800_0022;
 
 const TABLE: [(u32, &str); 31] = [
     (TOGGLE_NOT_ALTERNATED, "toggle bit not alternated"),
@@ -82,7 +82,7 @@ const TABLE: [(u32, &str); 31] = [
 ];
 
 /// The CiA 301 meaning of an SDO abort code.
-pub fn abort_meaning(code: u32) -> &'static str {
+pub(crate) fn abort_meaning(code: u32) -> &'static str {
     TABLE
         .iter()
         .find(|(c, _)| *c == code)
@@ -91,7 +91,7 @@ pub fn abort_meaning(code: u32) -> &'static str {
 
 /// Whether an abort on a write says the object or sub-index is not offered
 /// by the device (so an optional setting can be skipped).
-pub fn is_not_offered(code: u32) -> bool {
+pub(crate) fn is_not_offered(code: u32) -> bool {
     matches!(code, NO_OBJECT | NO_SUBINDEX | UNSUPPORTED_ACCESS)
 }
 

@@ -64,7 +64,7 @@ pub struct BootNode {
 impl BootNode {
     /// The boot of `node` with `c`; `rpdo_timeout_ms` as in
     /// [`ConfigPlan::new`].
-    pub fn new(node: u8, c: &Cia402Config, rpdo_timeout_ms: u16) -> Self {
+    pub(crate) fn new(node: u8, c: &Cia402Config, rpdo_timeout_ms: u16) -> Self {
         BootNode {
             node,
             plan: ConfigPlan::new(node, c, rpdo_timeout_ms),
@@ -80,8 +80,9 @@ impl BootNode {
         self.node
     }
 
+    #[cfg(test)]
     /// Optional writes the device did not offer.
-    pub fn skipped(&self) -> u32 {
+    pub(crate) fn skipped(&self) -> u32 {
         self.skipped
     }
 

@@ -12,9 +12,9 @@ use crate::config::{Validate, Validator};
 use serde::{Deserialize, Serialize};
 
 /// Mode of operation 0x6060: profile velocity.
-pub const MODE_PROFILE_VELOCITY: i8 = 3;
+pub(crate) const MODE_PROFILE_VELOCITY: i8 = 3;
 /// Mode of operation 0x6060: cyclic synchronous velocity.
-pub const MODE_CYCLIC_SYNC_VELOCITY: i8 = 9;
+pub(crate) const MODE_CYCLIC_SYNC_VELOCITY: i8 = 9;
 
 /// `[can.cia402]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -23,13 +23,15 @@ pub struct Emcy {
 }
 
 impl Emcy {
+    #[cfg(test)]
     /// Whether this message says the error is gone.
-    pub fn is_reset(&self) -> bool {
+    pub(crate) fn is_reset(&self) -> bool {
         self.error_code == 0
     }
 
+    #[cfg(test)]
     /// The class of the error code (its high byte), as CiA 301 names it.
-    pub fn class(&self) -> &'static str {
+    pub(crate) fn class(&self) -> &'static str {
         match self.error_code >> 8 {
             0x00 => "error reset or no error",
             0x10 => "generic error",
@@ -60,7 +62,7 @@ pub fn encode_emcy(node: u8, e: &Emcy) -> Frame {
 }
 
 /// Decodes an EMCY of `node`.
-pub fn decode_emcy(node: u8, f: &Frame) -> Result<Emcy, CanopenError> {
+pub(crate) fn decode_emcy(node: u8, f: &Frame) -> Result<Emcy, CanopenError> {
     let id = emcy_id(node);
     if f.std_id() != Some(id) || f.is_remote() || f.payload().len() != 8 {
         return Err(CanopenError::Malformed {
@@ -76,9 +78,10 @@ pub fn decode_emcy(node: u8, f: &Frame) -> Result<Emcy, CanopenError> {
     })
 }
 
+#[cfg(test)]
 /// What the daemon keeps of a node's EMCYs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct EmcyRecord {
+pub(crate) struct EmcyRecord {
     /// EMCY messages received.
     pub count: u32,
     /// The last one, if any.
@@ -87,9 +90,11 @@ pub struct EmcyRecord {
     pub active: bool,
 }
 
+#[cfg(test)]
 impl EmcyRecord {
+    #[cfg(test)]
     /// Records a received EMCY.
-    pub fn on_emcy(&mut self, e: Emcy) {
+    pub(crate) fn on_emcy(&mut self, e: Emcy) {
         self.count = self.count.saturating_add(1);
         self.last = Some(e);
         self.active = !e.is_reset();

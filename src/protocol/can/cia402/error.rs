@@ -122,7 +122,7 @@ pub enum CanopenError {
 
 impl CanopenError {
     /// A static reason, for the per-frame [`crate::protocol::can::DecodeError`].
-    pub fn static_reason(&self) -> &'static str {
+    pub(crate) fn static_reason(&self) -> &'static str {
         match *self {
             CanopenError::Malformed { what, .. } | CanopenError::Unencodable { what, .. } => what,
             CanopenError::UnexpectedState { what, .. } => what,
@@ -131,8 +131,9 @@ impl CanopenError {
         }
     }
 
+    #[cfg(test)]
     /// The node the error concerns, when it names one.
-    pub fn node(&self) -> Option<u8> {
+    pub(crate) fn node(&self) -> Option<u8> {
         match *self {
             CanopenError::SdoAbort { node, .. }
             | CanopenError::SdoTimeout { node, .. }

@@ -41,7 +41,7 @@ pub struct HostWheel {
 
 /// What a received frame is, for the daemon.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum HostInbound {
+pub(crate) enum HostInbound {
     /// Encoder feedback of a wheel.
     Encoder(WheelSide, EncoderFeedback),
     /// Driver status of a wheel.
@@ -70,7 +70,7 @@ fn status(state: DriverState) -> DriverStatus {
 
 impl Cia402Host {
     /// The host of `wheels` (`[left, right]`); `sync`: mode 9.
-    pub fn new(wheels: [HostWheel; 2], sync: bool) -> Self {
+    pub(crate) fn new(wheels: [HostWheel; 2], sync: bool) -> Self {
         Cia402Host {
             wheels,
             sync,
@@ -84,15 +84,10 @@ impl Cia402Host {
         &self.wheels
     }
 
-    /// Whether a SYNC follows every setpoint.
-    pub fn sync(&self) -> bool {
-        self.sync
-    }
-
     /// The drives' last reported states and whether the daemon wants them
     /// enabled (arming or driving); called once per tick before the
     /// setpoint.
-    pub fn observe(&mut self, states: [Option<DriverStatus>; 2], enable: bool) {
+    pub(crate) fn observe(&mut self, states: [Option<DriverStatus>; 2], enable: bool) {
         self.states = states;
         self.target = if enable {
             Target::Enabled
@@ -103,7 +98,7 @@ impl Cia402Host {
 
     /// The frames of one setpoint: `radps` is `[left, right]` (ignored
     /// unless `moving`); `estop` sends quick stop and zero.
-    pub fn encode_setpoint(
+    pub(crate) fn encode_setpoint(
         &mut self,
         radps: [f64; 2],
         moving: bool,
@@ -145,7 +140,7 @@ impl Cia402Host {
 
     /// The fault-reset frames (the operator's `start` after a driver
     /// fault).
-    pub fn encode_fault_reset(&self, out: &mut FrameBatch) {
+    pub(crate) fn encode_fault_reset(&self, out: &mut FrameBatch) {
         for w in self.wheels {
             let m = Rpdo1 {
                 controlword: CW_FAULT_RESET,
@@ -160,7 +155,7 @@ impl Cia402Host {
 
     /// Decodes a frame on one of the nodes' identifiers; `Ok(None)`: not
     /// theirs.
-    pub fn decode(&self, f: &Frame) -> Result<Option<HostInbound>, CanopenError> {
+    pub(crate) fn decode(&self, f: &Frame) -> Result<Option<HostInbound>, CanopenError> {
         let Some(id) = f.std_id() else {
             return Ok(None);
         };
@@ -207,7 +202,7 @@ impl Cia402Host {
 
     /// The identifiers the host receives, per wheel: TPDO1, TPDO2,
     /// heartbeat, EMCY, SDO answers.
-    pub fn receive_ids(&self) -> [u16; 10] {
+    pub(crate) fn receive_ids(&self) -> [u16; 10] {
         let [l, r] = self.wheels.map(|w| w.node);
         let ids = |n| {
             [

@@ -20,19 +20,19 @@
 //! per-frame or per-tick call; decoders never panic; every error is a
 //! [`CanopenError`] naming node, object and reason.
 
-pub mod abort;
+pub(crate) mod abort;
 pub mod boot;
-pub mod config;
+pub(crate) mod config;
 pub mod emcy;
 mod error;
 pub mod host;
 pub mod nmt;
 pub mod pdo;
-pub mod plan;
+pub(crate) mod plan;
 pub mod power;
-pub mod sdo;
-pub mod sdo_server;
-pub mod units;
+pub(crate) mod sdo;
+pub(crate) mod sdo_server;
+pub(crate) mod units;
 
-pub use config::Cia402Config;
-pub use error::CanopenError;
+pub(crate) use config::Cia402Config;
+pub(crate) use error::CanopenError;

@@ -8,46 +8,48 @@
 //! Invariants: pure, no allocation; decoders never panic.
 
 use super::error::CanopenError;
+#[cfg(test)]
 use crate::clock::Time;
 use crate::protocol::can::Frame;
+#[cfg(test)]
 use std::time::Duration;
 
 /// The NMT master's identifier.
-pub const NMT_ID: u16 = 0x000;
+pub(crate) const NMT_ID: u16 = 0x000;
 /// The SYNC identifier.
-pub const SYNC_ID: u16 = 0x080;
+pub(crate) const SYNC_ID: u16 = 0x080;
 /// Highest CANopen node id.
-pub const MAX_NODE_ID: u8 = 127;
+pub(crate) const MAX_NODE_ID: u8 = 127;
 
 /// EMCY producer identifier of `node`.
-pub const fn emcy_id(node: u8) -> u16 {
+pub(crate) const fn emcy_id(node: u8) -> u16 {
     0x080 + node as u16
 }
 /// TPDO `n` (1–4) of `node` (drive → host).
-pub const fn tpdo_id(n: u8, node: u8) -> u16 {
+pub(crate) const fn tpdo_id(n: u8, node: u8) -> u16 {
     0x080 + 0x100 * n as u16 + node as u16
 }
 /// RPDO `n` (1–4) of `node` (host → drive).
-pub const fn rpdo_id(n: u8, node: u8) -> u16 {
+pub(crate) const fn rpdo_id(n: u8, node: u8) -> u16 {
     0x100 + 0x100 * n as u16 + node as u16
 }
 /// SDO server → client (drive → host) of `node`.
-pub const fn sdo_tx_id(node: u8) -> u16 {
+pub(crate) const fn sdo_tx_id(node: u8) -> u16 {
     0x580 + node as u16
 }
 /// SDO client → server (host → drive) of `node`.
-pub const fn sdo_rx_id(node: u8) -> u16 {
+pub(crate) const fn sdo_rx_id(node: u8) -> u16 {
     0x600 + node as u16
 }
 /// Heartbeat / boot-up identifier of `node`.
-pub const fn heartbeat_id(node: u8) -> u16 {
+pub(crate) const fn heartbeat_id(node: u8) -> u16 {
     0x700 + node as u16
 }
 
 /// NMT command specifiers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
-pub enum NmtCommand {
+pub(crate) enum NmtCommand {
     /// Enter operational.
     Start = 0x01,
     /// Enter stopped.
@@ -62,7 +64,7 @@ pub enum NmtCommand {
 
 impl NmtCommand {
     /// From the command specifier byte.
-    pub const fn from_code(c: u8) -> Option<NmtCommand> {
+    pub(crate) const fn from_code(c: u8) -> Option<NmtCommand> {
         match c {
             0x01 => Some(NmtCommand::Start),
             0x02 => Some(NmtCommand::Stop),
@@ -75,12 +77,12 @@ impl NmtCommand {
 }
 
 /// The NMT command frame for `node` (0 = all nodes).
-pub fn encode_nmt(cmd: NmtCommand, node: u8) -> Frame {
+pub(crate) fn encode_nmt(cmd: NmtCommand, node: u8) -> Frame {
     Frame::from_parts(NMT_ID, 2, [cmd as u8, node, 0, 0, 0, 0, 0, 0])
 }
 
 /// Decodes an NMT command frame: `(command, node)`.
-pub fn decode_nmt(f: &Frame) -> Result<(NmtCommand, u8), CanopenError> {
+pub(crate) fn decode_nmt(f: &Frame) -> Result<(NmtCommand, u8), CanopenError> {
     let p = f.payload();
     if f.std_id() != Some(NMT_ID) || f.is_remote() || p.len() != 2 {
         return Err(CanopenError::Malformed {
@@ -96,7 +98,7 @@ pub fn decode_nmt(f: &Frame) -> Result<(NmtCommand, u8), CanopenError> {
 }
 
 /// A SYNC frame without counter.
-pub fn encode_sync() -> Frame {
+pub(crate) fn encode_sync() -> Frame {
     Frame::from_parts(SYNC_ID, 0, [0; 8])
 }
 
@@ -115,7 +117,7 @@ pub enum NmtState {
 
 impl NmtState {
     /// The heartbeat state byte.
-    pub const fn code(self) -> u8 {
+    pub(crate) const fn code(self) -> u8 {
         match self {
             NmtState::BootUp => 0,
             NmtState::Stopped => 4,
@@ -132,7 +134,7 @@ pub fn encode_heartbeat(node: u8, state: NmtState) -> Frame {
 
 /// Decodes a heartbeat of a node already known from its identifier. The
 /// toggle bit (bit 7, node guarding only) is ignored.
-pub fn decode_heartbeat(f: &Frame) -> Result<NmtState, CanopenError> {
+pub(crate) fn decode_heartbeat(f: &Frame) -> Result<NmtState, CanopenError> {
     let id = f.std_id().unwrap_or(0);
     let p = f.payload();
     if f.is_remote() || p.len() != 1 {
@@ -153,9 +155,10 @@ pub fn decode_heartbeat(f: &Frame) -> Result<NmtState, CanopenError> {
     }
 }
 
+#[cfg(test)]
 /// Freshness of a node's heartbeat.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum HeartbeatStatus {
+pub(crate) enum HeartbeatStatus {
     /// No heartbeat yet.
     Never,
     /// The last heartbeat is younger than the timeout.
@@ -164,34 +167,34 @@ pub enum HeartbeatStatus {
     Stale(NmtState),
 }
 
+#[cfg(test)]
 /// Heartbeat consumer of one node.
 #[derive(Debug, Clone, Copy)]
-pub struct HeartbeatConsumer {
+pub(crate) struct HeartbeatConsumer {
     timeout: Duration,
     last: Option<(Time, NmtState)>,
 }
 
+#[cfg(test)]
 impl HeartbeatConsumer {
+    #[cfg(test)]
     /// A consumer that calls a heartbeat older than `timeout` stale.
-    pub fn new(timeout: Duration) -> Self {
+    pub(crate) fn new(timeout: Duration) -> Self {
         HeartbeatConsumer {
             timeout,
             last: None,
         }
     }
 
+    #[cfg(test)]
     /// A heartbeat arrived at `t`.
-    pub fn on_heartbeat(&mut self, state: NmtState, t: Time) {
+    pub(crate) fn on_heartbeat(&mut self, state: NmtState, t: Time) {
         self.last = Some((t, state));
     }
 
-    /// Time of the last heartbeat.
-    pub fn last_seen(&self) -> Option<Time> {
-        self.last.map(|l| l.0)
-    }
-
+    #[cfg(test)]
     /// The status at `now`.
-    pub fn status(&self, now: Time) -> HeartbeatStatus {
+    pub(crate) fn status(&self, now: Time) -> HeartbeatStatus {
         match self.last {
             None => HeartbeatStatus::Never,
             Some((t, s)) if now.saturating_since(t) < self.timeout => HeartbeatStatus::Fresh(s),

@@ -18,37 +18,35 @@ use super::nmt::{rpdo_id, tpdo_id};
 use crate::protocol::can::Frame;
 
 /// One mapping entry: index << 16 | sub << 8 | bit length.
-pub const fn map_entry(index: u16, sub: u8, bits: u8) -> u32 {
+pub(crate) const fn map_entry(index: u16, sub: u8, bits: u8) -> u32 {
     ((index as u32) << 16) | ((sub as u32) << 8) | bits as u32
 }
 
 /// Controlword.
-pub const CONTROLWORD: u16 = 0x6040;
+pub(crate) const CONTROLWORD: u16 = 0x6040;
 /// Statusword.
-pub const STATUSWORD: u16 = 0x6041;
+pub(crate) const STATUSWORD: u16 = 0x6041;
 /// Mode of operation.
-pub const MODES_OF_OPERATION: u16 = 0x6060;
-/// Mode of operation display.
-pub const MODES_OF_OPERATION_DISPLAY: u16 = 0x6061;
+pub(crate) const MODES_OF_OPERATION: u16 = 0x6060;
 /// Position actual value.
-pub const POSITION_ACTUAL: u16 = 0x6064;
+pub(crate) const POSITION_ACTUAL: u16 = 0x6064;
 /// Velocity actual value.
-pub const VELOCITY_ACTUAL: u16 = 0x606C;
+pub(crate) const VELOCITY_ACTUAL: u16 = 0x606C;
 /// Target velocity.
-pub const TARGET_VELOCITY: u16 = 0x60FF;
+pub(crate) const TARGET_VELOCITY: u16 = 0x60FF;
 
 /// RPDO1 mapping.
-pub const RPDO1_MAP: [u32; 2] = [
+pub(crate) const RPDO1_MAP: [u32; 2] = [
     map_entry(CONTROLWORD, 0, 16),
     map_entry(TARGET_VELOCITY, 0, 32),
 ];
 /// TPDO1 mapping.
-pub const TPDO1_MAP: [u32; 2] = [
+pub(crate) const TPDO1_MAP: [u32; 2] = [
     map_entry(POSITION_ACTUAL, 0, 32),
     map_entry(VELOCITY_ACTUAL, 0, 32),
 ];
 /// TPDO2 mapping.
-pub const TPDO2_MAP: [u32; 1] = [map_entry(STATUSWORD, 0, 16)];
+pub(crate) const TPDO2_MAP: [u32; 1] = [map_entry(STATUSWORD, 0, 16)];
 
 /// What RPDO1 carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -80,7 +78,7 @@ fn i32_at(d: &[u8; 8], k: usize) -> i32 {
 }
 
 /// RPDO1 of `node`.
-pub fn encode_rpdo1(node: u8, m: &Rpdo1) -> Frame {
+pub(crate) fn encode_rpdo1(node: u8, m: &Rpdo1) -> Frame {
     let c = m.controlword.to_le_bytes();
     let v = m.target_velocity.to_le_bytes();
     Frame::from_parts(
@@ -111,7 +109,7 @@ pub fn encode_tpdo1(node: u8, m: &Tpdo1) -> Frame {
 }
 
 /// Decodes TPDO1 of `node`.
-pub fn decode_tpdo1(node: u8, f: &Frame) -> Result<Tpdo1, CanopenError> {
+pub(crate) fn decode_tpdo1(node: u8, f: &Frame) -> Result<Tpdo1, CanopenError> {
     check(f, tpdo_id(1, node), 8, "TPDO1 must be 8 data bytes")?;
     Ok(Tpdo1 {
         position: i32_at(&f.data, 0),
@@ -126,7 +124,7 @@ pub fn encode_tpdo2(node: u8, statusword: u16) -> Frame {
 }
 
 /// Decodes TPDO2 of `node`: statusword.
-pub fn decode_tpdo2(node: u8, f: &Frame) -> Result<u16, CanopenError> {
+pub(crate) fn decode_tpdo2(node: u8, f: &Frame) -> Result<u16, CanopenError> {
     check(f, tpdo_id(2, node), 2, "TPDO2 must be 2 data bytes")?;
     Ok(u16::from_le_bytes([f.data[0], f.data[1]]))
 }

@@ -21,17 +21,17 @@ use super::nmt::{rpdo_id, tpdo_id};
 use super::pdo::{MODES_OF_OPERATION, RPDO1_MAP, TPDO1_MAP, TPDO2_MAP};
 
 /// Most writes in a plan.
-pub const PLAN_CAPACITY: usize = 40;
+pub(crate) const PLAN_CAPACITY: usize = 40;
 
 /// CiA 301 COB-ID bit 31: PDO not valid.
-pub const COB_INVALID: u32 = 0x8000_0000;
+pub(crate) const COB_INVALID: u32 = 0x8000_0000;
 /// The COB-ID bits compared on read-back (bit 30 "no RTR" and bit 29 are
 /// the device's to choose).
-pub const COB_COMPARE: u32 = 0x8000_07FF;
+pub(crate) const COB_COMPARE: u32 = 0x8000_07FF;
 
 /// One configuration write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Write {
+pub(crate) struct Write {
     /// Object index.
     pub index: u16,
     /// Sub-index.
@@ -67,14 +67,14 @@ impl Write {
     }
 
     /// The value's bytes on the wire.
-    pub fn bytes(&self) -> ([u8; 4], usize) {
+    pub(crate) fn bytes(&self) -> ([u8; 4], usize) {
         (self.value.to_le_bytes(), usize::from(self.len))
     }
 }
 
 /// The ordered writes of one node.
 #[derive(Debug, Clone)]
-pub struct ConfigPlan {
+pub(crate) struct ConfigPlan {
     writes: [Write; PLAN_CAPACITY],
     len: usize,
 }
@@ -82,7 +82,7 @@ pub struct ConfigPlan {
 impl ConfigPlan {
     /// The plan for `node` with `c`; `rpdo_timeout_ms` is the drive-side
     /// setpoint deadline (`[can] setpoint_timeout_s`).
-    pub fn new(node: u8, c: &Cia402Config, rpdo_timeout_ms: u16) -> ConfigPlan {
+    pub(crate) fn new(node: u8, c: &Cia402Config, rpdo_timeout_ms: u16) -> ConfigPlan {
         let mut p = ConfigPlan {
             writes: [Write::new(0, 0, 0, 1, ""); PLAN_CAPACITY],
             len: 0,
@@ -186,7 +186,7 @@ impl ConfigPlan {
     }
 
     /// The writes in order.
-    pub fn writes(&self) -> &[Write] {
+    pub(crate) fn writes(&self) -> &[Write] {
         &self.writes[..self.len]
     }
 }

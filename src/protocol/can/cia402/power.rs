@@ -19,26 +19,27 @@
 //! the enable-operation command.
 
 /// Controlword: shutdown (→ ready to switch on).
-pub const CW_SHUTDOWN: u16 = 0x0006;
+pub(crate) const CW_SHUTDOWN: u16 = 0x0006;
 /// Controlword: switch on (→ switched on); also "disable operation".
-pub const CW_SWITCH_ON: u16 = 0x0007;
+pub(crate) const CW_SWITCH_ON: u16 = 0x0007;
 /// Controlword: enable operation (→ operation enabled).
 pub const CW_ENABLE_OPERATION: u16 = 0x000F;
 /// Controlword: disable voltage (→ switch on disabled).
-pub const CW_DISABLE_VOLTAGE: u16 = 0x0000;
+pub(crate) const CW_DISABLE_VOLTAGE: u16 = 0x0000;
 /// Controlword: quick stop (bit 2 clear, bit 1 set).
 pub const CW_QUICK_STOP: u16 = 0x0002;
 /// Controlword: fault reset (bit 7, rising edge).
-pub const CW_FAULT_RESET: u16 = 0x0080;
+pub(crate) const CW_FAULT_RESET: u16 = 0x0080;
 
+#[cfg(test)]
 /// Statusword bit 7: warning.
-pub const SW_WARNING: u16 = 1 << 7;
+pub(crate) const SW_WARNING: u16 = 1 << 7;
+#[cfg(test)]
 /// Statusword bit 9: remote (controlword is obeyed).
-pub const SW_REMOTE: u16 = 1 << 9;
+pub(crate) const SW_REMOTE: u16 = 1 << 9;
+#[cfg(test)]
 /// Statusword bit 10: target reached.
-pub const SW_TARGET_REACHED: u16 = 1 << 10;
-/// Statusword bit 4: voltage enabled.
-pub const SW_VOLTAGE_ENABLED: u16 = 1 << 4;
+pub(crate) const SW_TARGET_REACHED: u16 = 1 << 10;
 
 /// The drive's power state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,7 +65,7 @@ pub enum PowerState {
 impl PowerState {
     /// Decodes the state bits of a statusword. Patterns that match no
     /// state (bits 0–3 and 5–6 contradicting each other) are `None`.
-    pub const fn from_statusword(sw: u16) -> Option<PowerState> {
+    pub(crate) const fn from_statusword(sw: u16) -> Option<PowerState> {
         match (sw & 0x4F, sw & 0x6F) {
             (0x00, _) => Some(PowerState::NotReadyToSwitchOn),
             (0x40, _) => Some(PowerState::SwitchOnDisabled),
@@ -80,7 +81,7 @@ impl PowerState {
 
     /// The state bits of a statusword in this state (what an emulated
     /// drive reports; other bits clear).
-    pub const fn statusword_bits(self) -> u16 {
+    pub(crate) const fn statusword_bits(self) -> u16 {
         match self {
             PowerState::NotReadyToSwitchOn => 0x00,
             PowerState::SwitchOnDisabled => 0x40,
@@ -93,22 +94,9 @@ impl PowerState {
         }
     }
 
-    /// Short name for messages.
-    pub const fn name(self) -> &'static str {
-        match self {
-            PowerState::NotReadyToSwitchOn => "not ready to switch on",
-            PowerState::SwitchOnDisabled => "switch on disabled",
-            PowerState::ReadyToSwitchOn => "ready to switch on",
-            PowerState::SwitchedOn => "switched on",
-            PowerState::OperationEnabled => "operation enabled",
-            PowerState::QuickStopActive => "quick stop active",
-            PowerState::FaultReactionActive => "fault reaction active",
-            PowerState::Fault => "fault",
-        }
-    }
-
+    #[cfg(test)]
     /// Whether the drive is in a fault state.
-    pub const fn is_fault(self) -> bool {
+    pub(crate) const fn is_fault(self) -> bool {
         matches!(self, PowerState::Fault | PowerState::FaultReactionActive)
     }
 }
@@ -128,7 +116,7 @@ pub enum Target {
 /// `fault_reset` asks for a fault reset in `Fault` (send it once per
 /// operator request; the drive acts on the rising edge of bit 7, and every
 /// other controlword here has bit 7 clear).
-pub const fn controlword_for(state: PowerState, target: Target, fault_reset: bool) -> u16 {
+pub(crate) const fn controlword_for(state: PowerState, target: Target, fault_reset: bool) -> u16 {
     use PowerState as S;
     match target {
         Target::QuickStop => CW_QUICK_STOP,
@@ -153,7 +141,11 @@ pub const fn controlword_for(state: PowerState, target: Target, fault_reset: boo
 /// The transition a drive makes on `controlword` from `state` (CiA 402-2
 /// figure 7, device side): what an emulated drive does. `prev_cw` is the
 /// previous controlword, for the fault-reset edge.
-pub const fn drive_transition(state: PowerState, controlword: u16, prev_cw: u16) -> PowerState {
+pub(crate) const fn drive_transition(
+    state: PowerState,
+    controlword: u16,
+    prev_cw: u16,
+) -> PowerState {
     use PowerState as S;
     let reset_edge = controlword & CW_FAULT_RESET != 0 && prev_cw & CW_FAULT_RESET == 0;
     let cw = controlword & 0x0F;
@@ -184,13 +176,13 @@ pub const fn drive_transition(state: PowerState, controlword: u16, prev_cw: u16)
 
 /// What the host knows of a drive's state: the common [`DriverState`]
 /// decoded from its statusword ([`PowerState::driver_state`]).
-pub type Coarse = crate::protocol::can::DriverState;
+pub(crate) type Coarse = crate::protocol::can::DriverState;
 
 impl PowerState {
     /// The common driver state: operation enabled is running, quick stop
     /// active is estop, the fault states are fault, not ready to switch on
     /// is init, the rest ("switched on" or lower) is disarmed.
-    pub const fn driver_state(self) -> Coarse {
+    pub(crate) const fn driver_state(self) -> Coarse {
         match self {
             PowerState::OperationEnabled => Coarse::Running,
             PowerState::QuickStopActive => Coarse::Estop,
@@ -212,7 +204,11 @@ impl PowerState {
 /// that stepped on every tick would send "shutdown" again while an enabled
 /// drive still reported "switched on"). Never a fault reset (that is
 /// [`CW_FAULT_RESET`], sent only on the operator's request).
-pub const fn controlword(state: Option<Coarse>, power: Option<PowerState>, target: Target) -> u16 {
+pub(crate) const fn controlword(
+    state: Option<Coarse>,
+    power: Option<PowerState>,
+    target: Target,
+) -> u16 {
     match (target, state, power) {
         (Target::QuickStop, _, _) => CW_QUICK_STOP,
         // Leave quick stop active and fault without resetting anything.

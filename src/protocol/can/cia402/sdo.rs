@@ -23,14 +23,14 @@ use crate::protocol::can::Frame;
 use std::time::Duration;
 
 /// Longest value the client transfers, bytes.
-pub const SDO_MAX_LEN: usize = 64;
+pub(crate) const SDO_MAX_LEN: usize = 64;
 
 /// Command byte of an abort (both directions).
-pub const CS_ABORT: u8 = 0x80;
+pub(crate) const CS_ABORT: u8 = 0x80;
 
 /// What [`SdoClient::on_frame`] or [`SdoClient::poll`] asks of the caller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SdoStep {
+pub(crate) enum SdoStep {
     /// Nothing to do (not an SDO answer of this node, or still waiting).
     Wait,
     /// Send this request; the transfer continues.
@@ -57,7 +57,7 @@ enum Phase {
 
 /// The SDO client of one node. See the module documentation.
 #[derive(Debug, Clone)]
-pub struct SdoClient {
+pub(crate) struct SdoClient {
     node: u8,
     timeout: Duration,
     phase: Phase,
@@ -81,14 +81,14 @@ fn mux_frame(id: u16, cs: u8, index: u16, sub: u8, tail: [u8; 4]) -> Frame {
 }
 
 /// The abort frame for `(index, sub)` with `code`, on identifier `id`.
-pub fn encode_abort(id: u16, index: u16, sub: u8, code: u32) -> Frame {
+pub(crate) fn encode_abort(id: u16, index: u16, sub: u8, code: u32) -> Frame {
     mux_frame(id, CS_ABORT, index, sub, code.to_le_bytes())
 }
 
 /// The next segment of `rest` on identifier `id` (both directions share
 /// the layout): command byte `t n n n c` (toggle, unused bytes, last), up to
 /// 7 data bytes. Returns the frame and the bytes it carries.
-pub fn segment(id: u16, toggle: bool, rest: &[u8]) -> (Frame, usize) {
+pub(crate) fn segment(id: u16, toggle: bool, rest: &[u8]) -> (Frame, usize) {
     let n = rest.len().min(7);
     let last = n == rest.len();
     let mut data = [0u8; 8];
@@ -98,13 +98,13 @@ pub fn segment(id: u16, toggle: bool, rest: &[u8]) -> (Frame, usize) {
 }
 
 /// The multiplexer of an initiate or abort frame.
-pub fn mux_of(d: &[u8; 8]) -> (u16, u8) {
+pub(crate) fn mux_of(d: &[u8; 8]) -> (u16, u8) {
     (u16::from_le_bytes([d[1], d[2]]), d[3])
 }
 
 impl SdoClient {
     /// An idle client for `node` with a per-answer `timeout`.
-    pub fn new(node: u8, timeout: Duration) -> Self {
+    pub(crate) fn new(node: u8, timeout: Duration) -> Self {
         SdoClient {
             node,
             timeout,
@@ -119,23 +119,19 @@ impl SdoClient {
         }
     }
 
-    /// The node this client talks to.
-    pub fn node(&self) -> u8 {
-        self.node
-    }
-
     /// Whether a transfer is running.
-    pub fn busy(&self) -> bool {
+    pub(crate) fn busy(&self) -> bool {
         self.phase != Phase::Idle
     }
 
+    #[cfg(test)]
     /// The value of the last completed upload.
-    pub fn data(&self) -> &[u8] {
+    pub(crate) fn data(&self) -> &[u8] {
         &self.buf[..self.len]
     }
 
     /// The last completed upload as a little-endian integer (first 4 bytes).
-    pub fn data_u32(&self) -> u32 {
+    pub(crate) fn data_u32(&self) -> u32 {
         let mut b = [0u8; 4];
         let n = self.len.min(4);
         b[..n].copy_from_slice(&self.buf[..n]);
@@ -151,7 +147,7 @@ impl SdoClient {
     }
 
     /// Starts writing `value` to `(index, sub)`: the first request frame.
-    pub fn download(
+    pub(crate) fn download(
         &mut self,
         index: u16,
         sub: u8,
@@ -187,7 +183,7 @@ impl SdoClient {
     }
 
     /// Starts reading `(index, sub)`: the first request frame.
-    pub fn upload(&mut self, index: u16, sub: u8, now: Time) -> Result<Frame, CanopenError> {
+    pub(crate) fn upload(&mut self, index: u16, sub: u8, now: Time) -> Result<Frame, CanopenError> {
         if self.busy() {
             return Err(self.busy_error(index, sub));
         }
@@ -206,7 +202,7 @@ impl SdoClient {
     }
 
     /// Fails a transfer whose answer is overdue at `now`.
-    pub fn poll(&mut self, now: Time) -> SdoStep {
+    pub(crate) fn poll(&mut self, now: Time) -> SdoStep {
         if self.busy() && now >= self.deadline {
             let error = CanopenError::SdoTimeout {
                 node: self.node,
@@ -219,7 +215,7 @@ impl SdoClient {
     }
 
     /// Gives up the running transfer (if any) without a frame.
-    pub fn cancel(&mut self) {
+    pub(crate) fn cancel(&mut self) {
         self.phase = Phase::Idle;
     }
 
@@ -256,7 +252,7 @@ impl SdoClient {
 
     /// A frame received at `now`. Frames on other identifiers, and any
     /// frame while idle, are [`SdoStep::Wait`].
-    pub fn on_frame(&mut self, f: &Frame, now: Time) -> SdoStep {
+    pub(crate) fn on_frame(&mut self, f: &Frame, now: Time) -> SdoStep {
         if f.std_id() != Some(sdo_tx_id(self.node)) || f.is_remote() || !self.busy() {
             return SdoStep::Wait;
         }

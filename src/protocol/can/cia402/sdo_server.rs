@@ -18,7 +18,7 @@ use crate::protocol::can::Frame;
 
 /// The object dictionary an SDO server serves. Errors are CiA 301 abort
 /// codes.
-pub trait ObjectDictionary {
+pub(crate) trait ObjectDictionary {
     /// Reads `(index, sub)` into `out`, returning its length.
     fn read(&self, index: u16, sub: u8, out: &mut [u8; SDO_MAX_LEN]) -> Result<usize, u32>;
     /// Writes `data` to `(index, sub)`.
@@ -34,7 +34,7 @@ enum Phase {
 
 /// The SDO server of one node.
 #[derive(Debug, Clone)]
-pub struct SdoServer {
+pub(crate) struct SdoServer {
     node: u8,
     phase: Phase,
     index: u16,
@@ -47,7 +47,7 @@ pub struct SdoServer {
 
 impl SdoServer {
     /// An idle server for `node`.
-    pub fn new(node: u8) -> Self {
+    pub(crate) fn new(node: u8) -> Self {
         SdoServer {
             node,
             phase: Phase::Idle,
@@ -75,7 +75,7 @@ impl SdoServer {
     }
 
     /// A frame from the client; the answer to send, if any.
-    pub fn on_request(&mut self, f: &Frame, od: &mut dyn ObjectDictionary) -> Option<Frame> {
+    pub(crate) fn on_request(&mut self, f: &Frame, od: &mut dyn ObjectDictionary) -> Option<Frame> {
         if f.std_id() != Some(sdo_rx_id(self.node)) || f.is_remote() {
             return None;
         }

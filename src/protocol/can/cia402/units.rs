@@ -38,7 +38,7 @@ pub struct WheelScale {
 impl WheelScale {
     /// The scale of a wheel. Inputs come from a validated config: every
     /// factor finite and positive.
-    pub fn new(
+    pub(crate) fn new(
         unit: VelocityUnit,
         velocity_per_unit: f64,
         counts_per_rev: u32,
@@ -57,7 +57,7 @@ impl WheelScale {
     }
 
     /// The target velocity 0x60FF for a wheel angular velocity.
-    pub fn velocity_units(&self, wheel_radps: f64) -> Result<i32, CanopenError> {
+    pub(crate) fn velocity_units(&self, wheel_radps: f64) -> Result<i32, CanopenError> {
         let u = (wheel_radps * self.units_per_radps).round();
         if !u.is_finite() {
             return Err(CanopenError::Unencodable {
@@ -81,7 +81,7 @@ impl WheelScale {
     }
 
     /// The wheel angle of a position actual 0x6064.
-    pub fn wheel_rad(&self, counts: i32) -> f64 {
+    pub(crate) fn wheel_rad(&self, counts: i32) -> f64 {
         f64::from(counts) * self.rad_per_count
     }
 }
