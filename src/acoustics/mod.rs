@@ -16,7 +16,7 @@
 //! - [`diffuse`]: the late reverberant tail (a feedback delay network heard
 //!   as plane waves from all directions: a room's decay, energy and the
 //!   diffuse-field interaural coherence).
-//! - [`render`]: a moving source heard by a moving microphone pair in the
+//! - `render` (test-only): a moving source heard by a moving microphone pair in the
 //!   free field, sample by sample (exact time-varying delays, 1/r gain).
 //! - [`signal`]: white noise, bursts and sensor noise at a given SNR
 //!   (ChaCha8, so every signal is reproducible from its seed).

@@ -18,9 +18,10 @@
 //!    differ by more than `min_deviation_rad` (the straight line is blocked)
 //!    and a path exists; otherwise the heard bearing stands.
 //!
-//! Invariants: pure, no clock, no I/O; allocated at construction
-//! ([`Navigator::HEAP_BYTES`]), nothing per call; a replan costs one pass
-//! over the window (its figure: BENCHMARKS.md, "obstacle map and class
+//! Invariants: pure, no clock, no I/O; allocated at construction (three
+//! buffers of one entry per grid cell: `u16` distances, `bool` blocked
+//! flags and a `u16` queue, 5 bytes per cell), nothing per call; a replan
+//! costs one pass over the window (its figure: BENCHMARKS.md, "obstacle map and class
 //! benchmark").
 
 use super::grid::{GRID_CELLS, OccupancyGrid};

@@ -169,7 +169,7 @@ pub enum Outcome {
     /// estimate yet.
     Collecting,
     /// The first estimate, after `init_hops` accepted hops (counted from
-    /// the start or from [`SourceTrack::reset`]).
+    /// the start or from `SourceTrack::reset`, test-only).
     Initialised,
     /// The cloud no longer explained the bearings: re-initialised.
     Reinitialised,
@@ -205,7 +205,7 @@ pub struct SourceEstimate {
     /// means front/back is unresolved.
     pub mode_probability: f64,
     /// Probability that the source is in front (`x_r > 0`) of `pose`, over
-    /// all particles (see [`SourceTrack::front_probability`] for another
+    /// all particles (see `SourceTrack::front_probability`, test-only, for another
     /// pose).
     pub front_probability: f64,
     /// Whether the range σ from `pose` is below `observable_rel_sigma` times

@@ -230,7 +230,7 @@ pub struct PlantParams {
     pub step_s: f64,
     /// True plant versus nominal.
     pub model_error: ModelError,
-    /// Initial disturbance (see [`Plant::set_disturbance`]).
+    /// Initial disturbance (tests change it with `Plant::set_disturbance`).
     pub disturbance: Disturbance,
 }
 

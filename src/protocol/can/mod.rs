@@ -18,7 +18,7 @@
 //!   identifier dispatch and the wheel ↔ wire conversions from the config.
 //! - [`errframe`]: Linux error frames → bus events; [`FilterList`]: kernel
 //!   receive filters; [`AliveMonitor`]: alive-counter supervision;
-//!   [`busload::bus_load`]: the bus load of a configuration.
+//!   `busload::bus_load` (test-only): the bus load of a configuration.
 //!
 //! Invariants: no I/O, no clock, no allocation on any per-frame call; a
 //! decoder never panics, whatever the bytes; a malformed frame on one of our

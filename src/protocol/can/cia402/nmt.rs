@@ -3,7 +3,7 @@
 //!
 //! Algorithm: the heartbeat consumer keeps the time and NMT state of the
 //! last heartbeat; it is fresh while `now - last < timeout`. A node that has
-//! never sent one is [`HeartbeatStatus::Never`]. The caller supplies time.
+//! never sent one is `HeartbeatStatus::Never` (the consumer is test-only). The caller supplies time.
 //!
 //! Invariants: pure, no allocation; decoders never panic.
 
