@@ -11,6 +11,11 @@
 //! left has a positive bearing); audio channel 0 is the left microphone.
 
 #![warn(unreachable_pub)]
+// The module headers are the developers' map: they link to the crate-private
+// pieces they describe. Read them with `cargo doc --document-private-items`,
+// where every such link resolves; scripts/test builds that with warnings as
+// errors, so an unresolved link fails the tests.
+#![allow(rustdoc::private_intra_doc_links)]
 
 pub mod acoustics;
 pub mod analysis;

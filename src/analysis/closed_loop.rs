@@ -8,7 +8,7 @@
 //! [`controller::reference_derivative`] — the same sensor conditioning, sign
 //! conventions and eqs. 9–10 that [`controller::Controller::step`]
 //! discretizes exactly. A test differentiates it numerically and compares
-//! the result with [`linear::a_matrix`] at [`Section33::operating_point`].
+//! the result with [`crate::analysis::linear::a_matrix`] at [`Section33::operating_point`].
 //!
 //! The world of section 3.3:
 //! - the desired state moves at `v_d` along `φ_d`; `(x_s, y_s, φ_s)` is the

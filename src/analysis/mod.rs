@@ -14,7 +14,7 @@
 //! - [`closed_loop`]: the nonlinear closed loop driven by the controller's
 //!   own reference model, whose Jacobian is A (tested);
 //! - [`modes`]: eigenvalues and the PBH split into controlled and fixed modes;
-//! - [`sweep`]: the Fig. 7 grid; [`clearance`]: eqs. 29–31.
+//! - [`mod@sweep`]: the Fig. 7 grid; [`mod@clearance`]: eqs. 29–31.
 //!
 //! Invariants: pure (no I/O); results are plain data with `Serialize`.
 

@@ -12,7 +12,7 @@
 //! Invariants: `fast_ln` errs by less than 2e-6 + 2e-7·|ln x| on positive
 //! normal floats and `fast_sin_cos` by less than 2e-6 on `|x| ≤ 1000` (the
 //! unit tests scan both); non-positive or non-finite input to `fast_ln`
-//! gives [`LN_FLOOR`], never NaN.
+//! gives `ln` of the smallest normal float (−87.34), never NaN.
 
 const LN_2: f32 = std::f32::consts::LN_2;
 
@@ -21,7 +21,7 @@ const LN_2: f32 = std::f32::consts::LN_2;
 pub(crate) const LN_FLOOR: f32 = -87.336_55;
 
 /// Natural logarithm of `x`; `x` below the smallest normal float (zero,
-/// negative, subnormal or NaN) gives [`LN_FLOOR`], `+∞` gives `ln(f32::MAX)`.
+/// negative, subnormal or NaN) gives `LN_FLOOR` (−87.34), `+∞` gives `ln(f32::MAX)`.
 /// Branch-free, so loops over it vectorize.
 #[inline]
 pub(super) fn fast_ln(x: f32) -> f32 {

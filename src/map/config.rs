@@ -2,7 +2,7 @@
 //! governor's unknown-space guard, with the validation that owns their
 //! bounds.
 //!
-//! The grid's size in cells is fixed ([`super::GRID_CELLS`], allocated at
+//! The grid's size in cells is fixed ([`crate::map::grid::GRID_CELLS`], allocated at
 //! start); `cell_m` sets the area it covers. Every number is a property of
 //! the sensors and of how far odometry can be trusted, not of a test layout
 //! (docs/navigation.md says what each default rests on).

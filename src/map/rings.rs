@@ -95,7 +95,7 @@ pub(super) fn occupied_rings(
 }
 
 /// Visits the occupied cells of Chebyshev ring `k` round `centre` in the
-/// order of the full scan in [`ObstacleMap::obstacles`]: the two rows
+/// order of the full scan in [`super::ObstacleMap::obstacles`]: the two rows
 /// `y = cy ∓ k` interleaved by `x`, then the two columns `x = cx ∓ k`
 /// interleaved by `y`. `false` as soon as `visit` says stop.
 fn ring_occupied(

@@ -28,7 +28,8 @@
 //! would be silently unused).
 //!
 //! Invariants: [`RoomAcoustics::from_spec`] succeeds exactly when
-//! [`check`] reports nothing.
+//! `AcousticsSpec`'s validation (sim/scenario/validate.rs) reports
+//! nothing.
 
 use super::geometry::{Polygon, Vec2};
 use super::paths::image_budget;

@@ -8,6 +8,7 @@
 //! (the daemon's capture fell behind, like an ALSA overrun).
 
 use crate::clock::{Clock, Time};
+use crate::config::AudioConfig;
 use crate::daemon::threads::audio::{AudioBlock, AudioError, AudioSource};
 use crate::rt::Counter;
 use std::sync::Arc;
@@ -63,6 +64,14 @@ pub(crate) fn link(
             overrun_reported: 0,
         },
     )
+}
+
+/// The link both simulated robots use: half a second of audio at the
+/// configured rate, read in the configured periods (enough to ride out a
+/// daemon that falls behind for a few periods without an overrun).
+pub(crate) fn for_config(audio: &AudioConfig) -> (AudioFeed, LinkedSource) {
+    let half_second = audio.rate_hz as usize / 2;
+    link(half_second, audio.period_frames as usize, audio.rate_hz)
 }
 
 impl AudioFeed {

@@ -12,9 +12,9 @@
 //! [`RobotThread::stop`]; `on_status` runs on the robot thread, so it must
 //! not block for long (it delays the simulated world, which catches up).
 
-use super::audio_link;
 use super::node::{HardwareNode, NodeStatus};
 use super::realtime::{NodeControl, NodeThread};
+use super::{BUS_FRAMES, BUS_POLL, audio_link};
 use crate::clock::Clock;
 use crate::config::Config;
 use crate::daemon::adapters::can::{CanIoError, CanRx, CanTx, MemoryBus};
@@ -31,11 +31,6 @@ pub(crate) enum InProcessError {
     #[error("cannot start the simulated robot's thread: {0}")]
     Spawn(#[from] std::io::Error),
 }
-
-/// Frames each in-memory bus direction holds.
-const BUS_FRAMES: usize = 4096;
-/// How long a receive on the in-memory bus waits.
-const BUS_POLL: Duration = Duration::from_millis(20);
 
 /// The running robot thread.
 #[derive(Debug)]
@@ -64,9 +59,7 @@ pub(crate) fn start(
 ) -> Result<(Backend, RobotThread), InProcessError> {
     let (to_node, from_daemon) = MemoryBus::link(BUS_FRAMES, BUS_POLL);
     let (to_daemon, daemon_rx) = MemoryBus::link_waking(BUS_FRAMES, BUS_POLL);
-    let rate = cfg.audio.rate_hz;
-    let period = cfg.audio.period_frames as usize;
-    let (feed, source) = audio_link::link(rate as usize / 2, period, rate);
+    let (feed, source) = audio_link::for_config(&cfg.audio);
     let can_ports = Mutex::new(Some((
         Box::new(daemon_rx) as Box<dyn CanRx>,
         Box::new(to_node) as Box<dyn CanTx>,

@@ -14,3 +14,11 @@ pub mod node;
 pub(crate) mod odrive;
 pub(crate) mod on_interfaces;
 pub(crate) mod realtime;
+
+use std::time::Duration;
+
+/// Frames each direction of the in-memory bus between the daemon side and
+/// the simulated node holds (both wirings).
+pub(crate) const BUS_FRAMES: usize = 4096;
+/// How long a receive on that in-memory bus waits before it looks again.
+pub(crate) const BUS_POLL: Duration = Duration::from_millis(20);

@@ -14,9 +14,9 @@
 //! [`NodeThreads::stop`] (or, for playback, a lost device).
 
 use super::alsa_play::AlsaPlayback;
-use super::audio_link;
 use super::node::{HardwareNode, NodeStatus};
 use super::realtime::{NodeControl, NodeThread};
+use super::{BUS_FRAMES, BUS_POLL, audio_link};
 use crate::clock::Clock;
 use crate::config::Config;
 use crate::daemon::adapters::can::{CanIoError, CanRx as _, CanTx as _, MemoryBus};
@@ -112,9 +112,8 @@ pub(crate) fn start(
         device: audio_device.to_owned(),
         error,
     })?;
-    let (mut to_node, from_daemon) = MemoryBus::link(4096, Duration::from_millis(20));
-    let period = a.period_frames as usize;
-    let (feed, mut source) = audio_link::link(a.rate_hz as usize / 2, period, a.rate_hz);
+    let (mut to_node, from_daemon) = MemoryBus::link(BUS_FRAMES, BUS_POLL);
+    let (feed, mut source) = audio_link::for_config(a);
     // A thread that failed to spawn stops the ones already running.
     let stop_on_err = |e: std::io::Error| {
         control.stop.store(true, Ordering::Relaxed);

@@ -512,7 +512,13 @@ impl ControlCore {
         self.follow(drive, gate);
         let (wanted, out) = self.wheels(drive, gate, &inputs, dt_s, s, &mut active);
         let sent = self.encode(wanted, &mut active, &mut frames);
-        let status = self.status(now, s, estimate, &inputs, out, active, sent);
+        let decided = Decided {
+            inputs: &inputs,
+            out,
+            active,
+            sent,
+        };
+        let status = self.status(now, s, estimate, decided);
         TickOut {
             frames,
             status,
@@ -605,17 +611,19 @@ impl ControlCore {
     }
 
     /// The tick's status, for the socket and the recorder.
-    #[allow(clippy::too_many_arguments)]
     fn status(
         &self,
         now: Time,
         s: &SensorSnapshot,
         estimate: Option<&Estimate>,
-        inputs: &PilotInputs,
-        out: Option<Output>,
-        active: Faults,
-        (mode, left, right): (WireMode, f64, f64),
+        decided: Decided<'_>,
     ) -> ControlStatus {
+        let Decided {
+            inputs,
+            out,
+            active,
+            sent: (mode, left, right),
+        } = decided;
         let measured = |i: usize| s.encoders[i].map(|e| e.value.velocity_radps);
         ControlStatus {
             t: now,
@@ -646,6 +654,19 @@ impl ControlCore {
             boot_failure: s.boot_failure,
         }
     }
+}
+
+/// What one tick decided, for its status.
+#[derive(Clone, Copy)]
+struct Decided<'a> {
+    /// What the pilot was given.
+    inputs: &'a PilotInputs,
+    /// What the pilot answered (`None`: it was not stepped).
+    out: Option<Output>,
+    /// The faults active after the tick.
+    active: Faults,
+    /// The wire mode and the wheel setpoints sent, rad/s (left, right).
+    sent: (WireMode, f64, f64),
 }
 
 #[cfg(test)]

@@ -35,16 +35,16 @@ use crate::clock::Clock;
 use crate::config::Config;
 use crate::daemon::adapters::can::{CanIoError, CanTx};
 use crate::daemon::adapters::notify::Notifier;
-use crate::daemon::logic::control::{ControlCore, ControlStatus, CoreConfig};
+use crate::daemon::logic::control::{ControlCore, CoreConfig};
 use crate::daemon::threads::audio::{AudioError, AudioSource};
 use crate::daemon::threads::can_thread::PortPair;
-use crate::daemon::threads::control_loop::{CommandMsg, ReplyMsg};
-use crate::daemon::threads::socket::{self, SocketError, hub::Hub};
+use crate::daemon::threads::control_loop::ReplyMsg;
+use crate::daemon::threads::socket::hub::{ControlEnds, Hub};
+use crate::daemon::threads::socket::{self, SocketError};
 use crate::daemon::threads::stats::Stats;
 use crate::localize::{LocalizeError, Localizer};
 use crate::protocol::can::{CanProfile, ProtocolError};
 use crate::record::{RecordError, Recorder, RecorderOptions, recorder};
-use crate::rt::{latest, mailbox};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -144,11 +144,8 @@ impl Pieces {
 
 /// The ends of the queues that the socket side keeps.
 struct SocketEnds {
-    commands: rtrb::Producer<CommandMsg>,
+    control: ControlEnds,
     replies: rtrb::Consumer<ReplyMsg>,
-    core: mailbox::Poster<CoreConfig>,
-    localizer: mailbox::Poster<Localizer>,
-    status: latest::Reader<ControlStatus>,
 }
 
 /// Runs the daemon until `shutdown` is set (by a signal or the caller).
@@ -198,10 +195,7 @@ pub fn run(
             cfg.clone(),
             file_config,
             opts.config_path.clone(),
-            ends.commands,
-            ends.core,
-            ends.localizer,
-            ends.status,
+            ends.control,
             Arc::clone(&opts.clock),
         )
         .with_recording(socket::recording::Recording::new(
@@ -210,14 +204,12 @@ pub fn run(
         )),
     );
     let serving = serve_until_shutdown(
-        cfg,
+        &ctx,
+        opts,
         listener,
         &hub,
-        &stats,
         ends.replies,
         &threads.control,
-        opts,
-        shutdown,
         on_ready,
     );
     runtime.block_on(serving);

@@ -7,7 +7,7 @@
 //! during the ramp. After the join, the first thread that panicked decides
 //! the daemon's error.
 
-use super::spawn::Joined;
+use super::spawn::{Ctx, Joined};
 use super::{DaemonError, RunOptions};
 use crate::config::Config;
 use crate::daemon::adapters::can::CanTx;
@@ -24,18 +24,16 @@ use std::time::Duration;
 /// The socket side, on the calling thread's runtime, until the shutdown:
 /// the control socket, the reply pump and the reporter. The socket keeps
 /// serving (estop!) while the control thread ramps down.
-#[allow(clippy::too_many_arguments)]
 pub(super) async fn serve_until_shutdown(
-    cfg: &Config,
+    ctx: &Ctx<'_>,
+    opts: &RunOptions,
     listener: tokio::net::UnixListener,
     hub: &Arc<Hub>,
-    stats: &Arc<Stats>,
     mut replies: rtrb::Consumer<ReplyMsg>,
     control: &std::thread::JoinHandle<()>,
-    opts: &RunOptions,
-    shutdown: &Arc<AtomicBool>,
     on_ready: impl FnOnce(&Arc<Hub>, &Arc<Stats>),
 ) {
+    let (cfg, stats, shutdown) = (&opts.config, ctx.stats, ctx.shutdown);
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let notifier = Arc::clone(&opts.notifier);
     let server = tokio::spawn(socket::serve(

@@ -17,6 +17,7 @@ use crate::daemon::threads::audio::run_capture;
 use crate::daemon::threads::can_thread::run_can_rx;
 use crate::daemon::threads::control_loop::{ControlPorts, NoTx, ReplyMsg, run_control};
 use crate::daemon::threads::localizer_sink::LocalizerSink;
+use crate::daemon::threads::socket::hub::ControlEnds;
 use crate::daemon::threads::stats::Stats;
 use crate::localize::{Estimate, Localizer};
 use crate::record::{AudioTap, CanTap, TickTap};
@@ -113,11 +114,13 @@ pub(super) fn start_threads(
         control,
     };
     let ends = SocketEnds {
-        commands: cmd_p,
+        control: ControlEnds {
+            commands: cmd_p,
+            core_config: core_post,
+            localizer: loc_post,
+            status: status_r,
+        },
         replies: rep_c,
-        core: core_post,
-        localizer: loc_post,
-        status: status_r,
     };
     Ok((threads, ends))
 }

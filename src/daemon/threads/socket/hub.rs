@@ -154,21 +154,36 @@ pub(crate) struct ReloadReport {
     pub need_restart: Vec<String>,
 }
 
+/// The hub's ends of the queues to the control thread (and the localizer's
+/// mailbox), made when the threads start.
+pub(crate) struct ControlEnds {
+    /// Operator commands to the control thread.
+    pub(crate) commands: rtrb::Producer<CommandMsg>,
+    /// A new controller configuration (`set`, `reload`).
+    pub(crate) core_config: mailbox::Poster<CoreConfig>,
+    /// A new localizer (a `set` of a `[localizer]` key).
+    pub(crate) localizer: mailbox::Poster<Localizer>,
+    /// The control thread's latest status.
+    pub(crate) status: latest::Reader<ControlStatus>,
+}
+
 impl Hub {
     /// A hub over the control thread's queues. `config` is what runs (with
     /// command-line overrides); `file_config` is what the file at
     /// `config_path` says (without them).
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn new(
         config: Config,
         file_config: Config,
         config_path: Option<PathBuf>,
-        commands: rtrb::Producer<CommandMsg>,
-        core_config: mailbox::Poster<CoreConfig>,
-        localizer: mailbox::Poster<Localizer>,
-        status: latest::Reader<ControlStatus>,
+        ends: ControlEnds,
         clock: Arc<dyn Clock>,
     ) -> Hub {
+        let ControlEnds {
+            commands,
+            core_config,
+            localizer,
+            status,
+        } = ends;
         let started = clock.now();
         Hub {
             inner: Mutex::new(Inner {
@@ -461,10 +476,12 @@ mod tests {
                 running(&file),
                 file,
                 Some(path),
-                cmd_p,
-                core_post,
-                loc_post,
-                status_r,
+                ControlEnds {
+                    commands: cmd_p,
+                    core_config: core_post,
+                    localizer: loc_post,
+                    status: status_r,
+                },
                 Arc::new(MonotonicClock),
             );
             let rt = tokio::runtime::Builder::new_current_thread()

@@ -1,11 +1,12 @@
-//! Emergency messages (CiA 301 §7.2.7): decoding and the per-node record.
+//! Emergency messages (CiA 301 §7.2.7): encoding, decoding and classes. The
+//! per-node record of what arrived is the daemon's sensor hub
+//! (`SensorSnapshot::emcy`).
 //!
 //! Layout (0x080 + node, 8 bytes): error code (u16 LE), error register
 //! 0x1001 (u8), manufacturer-specific error field (5 bytes). Error code
 //! 0x0000 is "error reset or no error": the node left its error state.
 //!
-//! Invariants: pure, no allocation; the record keeps the last error code,
-//! error register and manufacturer field, and counts every EMCY.
+//! Invariants: pure, no allocation; decoders never panic.
 
 use super::error::CanopenError;
 use super::nmt::emcy_id;
@@ -79,34 +80,11 @@ pub(crate) fn decode_emcy(node: u8, f: &Frame) -> Result<Emcy, CanopenError> {
 }
 
 #[cfg(test)]
-/// What the daemon keeps of a node's EMCYs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub(crate) struct EmcyRecord {
-    /// EMCY messages received.
-    pub count: u32,
-    /// The last one, if any.
-    pub last: Option<Emcy>,
-    /// Whether the last one reports an active error (not a reset).
-    pub active: bool,
-}
-
-#[cfg(test)]
-impl EmcyRecord {
-    #[cfg(test)]
-    /// Records a received EMCY.
-    pub(crate) fn on_emcy(&mut self, e: Emcy) {
-        self.count = self.count.saturating_add(1);
-        self.last = Some(e);
-        self.active = !e.is_reset();
-    }
-}
-
-#[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn emcy_round_trips_and_is_recorded() {
+    fn emcy_round_trips_and_classifies() {
         let e = Emcy {
             error_code: 0x3210,
             error_register: 0x05,
@@ -116,12 +94,9 @@ mod tests {
         assert_eq!(f.to_string(), "084#1032050102030405");
         assert_eq!(decode_emcy(4, &f), Ok(e));
         assert_eq!(e.class(), "voltage");
-        let mut r = EmcyRecord::default();
-        r.on_emcy(e);
-        assert!(r.active);
-        r.on_emcy(Emcy::default());
-        assert_eq!((r.count, r.active), (2, false));
-        assert_eq!(r.last.map(|e| e.class()), Some("error reset or no error"));
+        assert!(!e.is_reset());
+        assert!(Emcy::default().is_reset());
+        assert_eq!(Emcy::default().class(), "error reset or no error");
     }
 
     #[test]

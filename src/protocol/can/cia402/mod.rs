@@ -4,12 +4,11 @@
 //!
 //! Purpose: everything the daemon, the emulated drive in `sim-node` and the
 //! tests need to speak to a CiA 402 drive, as pure, sans-IO cores:
-//! - [`nmt`]: identifiers, NMT commands, SYNC, boot-up/heartbeat and the
-//!   heartbeat consumer;
+//! - [`nmt`]: identifiers, NMT commands, SYNC, boot-up/heartbeat;
 //! - [`sdo`] (client) and [`sdo_server`] (server): expedited and segmented
 //!   transfers, timeouts, aborts; [`abort`]: abort codes with meanings;
 //! - [`pdo`]: the PDO mapping the daemon configures and its codecs;
-//! - [`emcy`]: emergency messages and the per-node record;
+//! - [`emcy`]: emergency messages;
 //! - [`power`]: statusword decoding and controlword sequencing;
 //! - [`units`]: wheel rad/s and rad ↔ drive units;
 //! - [`plan`] and [`boot`]: the boot of one node (NMT reset communication,

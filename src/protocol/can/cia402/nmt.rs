@@ -1,18 +1,13 @@
-//! NMT commands, SYNC, the CANopen identifiers of a node, boot-up and
-//! heartbeat messages, and the heartbeat consumer (CiA 301 §7.2.8).
-//!
-//! Algorithm: the heartbeat consumer keeps the time and NMT state of the
-//! last heartbeat; it is fresh while `now - last < timeout`. A node that has
-//! never sent one is `HeartbeatStatus::Never` (the consumer is test-only). The caller supplies time.
+//! NMT commands, SYNC, the CANopen identifiers of a node, and boot-up and
+//! heartbeat messages (CiA 301 §7.2.8). The heartbeat consumer, the time of
+//! each node's last operational heartbeat and its timeout, is the daemon's
+//! sensor hub (`SensorSnapshot::heartbeats`), judged stale by the control core's
+//! fault checks.
 //!
 //! Invariants: pure, no allocation; decoders never panic.
 
 use super::error::CanopenError;
-#[cfg(test)]
-use crate::clock::Time;
 use crate::protocol::can::Frame;
-#[cfg(test)]
-use std::time::Duration;
 
 /// The NMT master's identifier.
 pub(crate) const NMT_ID: u16 = 0x000;
@@ -156,54 +151,6 @@ pub(crate) fn decode_heartbeat(f: &Frame) -> Result<NmtState, CanopenError> {
 }
 
 #[cfg(test)]
-/// Freshness of a node's heartbeat.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum HeartbeatStatus {
-    /// No heartbeat yet.
-    Never,
-    /// The last heartbeat is younger than the timeout.
-    Fresh(NmtState),
-    /// The last heartbeat is too old.
-    Stale(NmtState),
-}
-
-#[cfg(test)]
-/// Heartbeat consumer of one node.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct HeartbeatConsumer {
-    timeout: Duration,
-    last: Option<(Time, NmtState)>,
-}
-
-#[cfg(test)]
-impl HeartbeatConsumer {
-    #[cfg(test)]
-    /// A consumer that calls a heartbeat older than `timeout` stale.
-    pub(crate) fn new(timeout: Duration) -> Self {
-        HeartbeatConsumer {
-            timeout,
-            last: None,
-        }
-    }
-
-    #[cfg(test)]
-    /// A heartbeat arrived at `t`.
-    pub(crate) fn on_heartbeat(&mut self, state: NmtState, t: Time) {
-        self.last = Some((t, state));
-    }
-
-    #[cfg(test)]
-    /// The status at `now`.
-    pub(crate) fn status(&self, now: Time) -> HeartbeatStatus {
-        match self.last {
-            None => HeartbeatStatus::Never,
-            Some((t, s)) if now.saturating_since(t) < self.timeout => HeartbeatStatus::Fresh(s),
-            Some((_, s)) => HeartbeatStatus::Stale(s),
-        }
-    }
-}
-
-#[cfg(test)]
 mod tests {
     use super::*;
 
@@ -244,26 +191,5 @@ mod tests {
         assert!(decode_heartbeat(&bad).is_err());
         let long = Frame::standard(0x709, &[5, 0]).unwrap();
         assert!(decode_heartbeat(&long).is_err());
-    }
-
-    #[test]
-    fn consumer_goes_stale_after_the_timeout() {
-        let ms = |n: u64| Time::from_nanos(n * 1_000_000);
-        let mut c = HeartbeatConsumer::new(Duration::from_millis(300));
-        assert_eq!(c.status(ms(0)), HeartbeatStatus::Never);
-        c.on_heartbeat(NmtState::Operational, ms(100));
-        assert_eq!(
-            c.status(ms(399)),
-            HeartbeatStatus::Fresh(NmtState::Operational)
-        );
-        assert_eq!(
-            c.status(ms(400)),
-            HeartbeatStatus::Stale(NmtState::Operational)
-        );
-        c.on_heartbeat(NmtState::PreOperational, ms(450));
-        assert_eq!(
-            c.status(ms(500)),
-            HeartbeatStatus::Fresh(NmtState::PreOperational)
-        );
     }
 }

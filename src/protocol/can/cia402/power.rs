@@ -174,7 +174,7 @@ pub(crate) const fn drive_transition(
     }
 }
 
-/// What the host knows of a drive's state: the common [`DriverState`]
+/// What the host knows of a drive's state: the common [`crate::protocol::can::DriverState`]
 /// decoded from its statusword ([`PowerState::driver_state`]).
 pub(crate) type Coarse = crate::protocol::can::DriverState;
 

@@ -35,7 +35,7 @@ pub(crate) enum SdoStep {
     Wait,
     /// Send this request; the transfer continues.
     Send(Frame),
-    /// The transfer is complete; an upload's value is in [`SdoClient::data`].
+    /// The transfer is complete; an upload's value is in the client's buffer.
     Done,
     /// The transfer failed; send `abort` if there is one.
     Failed {
