@@ -2,7 +2,8 @@
 //! Loopback capture device, against `phonotaxis sim-node` playing the
 //! robot's hardware on vcan0 and the Loopback playback device (cases
 //! a–h, and the same cases on the `odrive` profile, estop then start, the
-//! drivers' watchdog, bus-off and an interface that goes down).
+//! drivers' watchdog, bus-off and an interface that goes down; case o:
+//! a run recorded with `--record` replays bit-identically).
 //!
 //! Profiles: [`Profile::Phonotaxis`] (the default), [`Profile::Odrive`]
 //! (`[can] profile = "odrive"`: sim-node emulates two ODrive CAN Simple
@@ -503,4 +504,53 @@ print(' '.join(f'{k}={v}' for k, v in sorted(seen.items())))
             "no {name} message decoded: {out}"
         );
     }
+}
+
+#[test]
+#[ignore = "needs vcan0 and the snd-aloop Loopback card: run by scripts/hil"]
+fn o_a_run_recorded_on_the_interfaces_replays_bit_identically() {
+    // The daemon records what it took from vcan0 and the Loopback card
+    // (`run --record`); `replay` feeds that through the control core on a
+    // virtual clock and must give every recorded setpoint bit for bit.
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let rec = dir.path().join("hil-run.mcap");
+    let rec_arg = rec.to_str().expect("a UTF-8 path");
+    let mut rig = Rig::launch(
+        "table2-none-p1-s45",
+        true,
+        Profile::Phonotaxis,
+        [&[], &["--record", rec_arg]],
+        |_| {},
+    );
+    rig.start_robot();
+    rig.wait(30.0, "the wheels turn", || moving(&rig.node()));
+    std::thread::sleep(Duration::from_secs(4));
+    assert_eq!(rig.sigterm().code(), Some(0));
+
+    let file = phonotaxis::record::mcap_read::McapFile::open(&rec).expect("the recording opens");
+    assert!(!file.truncated, "the daemon finished the file at SIGTERM");
+    let same = phonotaxis::replay::replay(&file, None).expect("the recording replays");
+    eprintln!(
+        "replay: {} ticks, {} differ, warnings {:?}",
+        same.ticks, same.diverged, same.warnings
+    );
+    assert!(same.ticks > 200, "{} ticks", same.ticks);
+    assert!(
+        same.pairs.iter().any(|p| p.recorded[0].abs() > 0.5),
+        "the robot drove (otherwise bit-identity proves little)"
+    );
+    assert!(same.warnings.is_empty(), "{:?}", same.warnings);
+    assert_eq!(
+        same.diverged, 0,
+        "{} of {} ticks differ, first: {:?}",
+        same.diverged, same.ticks, same.first_divergence
+    );
+    let out = Command::new(hil_support::phonotaxis_bin())
+        .arg("replay")
+        .arg(&rec)
+        .output()
+        .expect("run replay");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("bit-identical"), "{text}");
 }

@@ -187,41 +187,11 @@ impl Localizer {
         } else {
             1.0
         };
-        let (values_per_frame, frame_spacing);
-        let engine = match cfg.method {
-            Method::GccPhat => {
-                let k_lo = ((cfg.band_low_hz * n as f64 / fs).ceil() as usize).max(1);
-                let high = cfg.band_high_hz.min(0.45 * fs);
-                let k_hi = (high * n as f64 / fs).floor() as usize;
-                if k_hi >= n / 2 || k_hi < k_lo + 2 {
-                    return Err(misfit(format!(
-                        "the band {}–{high} Hz must hold at least 3 FFT bins below 0.45·f_s ({} Hz)",
-                        cfg.band_low_hz,
-                        0.45 * fs
-                    )));
-                }
-                // Independent bins: the Hann window's noise bandwidth is 1.5;
-                // Hann frames half a frame apart are nearly independent.
-                values_per_frame = (k_hi + 1 - k_lo) as f64 / 1.5;
-                frame_spacing = (n / 2) as f64;
-                Engine::Gcc(Box::new(GccPhat::new(
-                    n,
-                    k_lo,
-                    k_hi,
-                    max_lag,
-                    alpha as f32,
-                    cfg.minimum_phase_equalization,
-                    cfg.onset_weighting,
-                )))
-            }
-            Method::Ncc => {
-                // Independent samples of the core, for white noise;
-                // rectangular frames are independent only when disjoint.
-                values_per_frame = (n - 2 * max_lag) as f64;
-                frame_spacing = n as f64;
-                Engine::Ncc(Box::new(Ncc::new(n, max_lag, alpha)))
-            }
-        };
+        let Built {
+            engine,
+            values_per_frame,
+            frame_spacing,
+        } = Built::new(cfg, fs, max_lag, alpha).map_err(misfit)?;
         // The averaging factor per independent frame.
         let step = (hop as f64).max(frame_spacing);
         let alpha_independent = if cfg.averaging_s > 0.0 {
@@ -469,6 +439,63 @@ impl Localizer {
             valid,
             invalid_reason: reason,
         }
+    }
+}
+
+/// The correlation engine for `cfg.method`, with what the gate needs to
+/// know of its statistics.
+struct Built {
+    engine: Engine,
+    /// Independent values per analysis frame.
+    values_per_frame: f64,
+    /// Samples between two independent frames.
+    frame_spacing: f64,
+}
+
+impl Built {
+    /// Builds the engine; `Err` says why the band does not fit the rate.
+    fn new(cfg: &LocalizerConfig, fs: f64, max_lag: usize, alpha: f64) -> Result<Built, String> {
+        let n = cfg.frame_samples as usize;
+        let (values_per_frame, frame_spacing);
+        let engine = match cfg.method {
+            Method::GccPhat => {
+                let k_lo = ((cfg.band_low_hz * n as f64 / fs).ceil() as usize).max(1);
+                let high = cfg.band_high_hz.min(0.45 * fs);
+                let k_hi = (high * n as f64 / fs).floor() as usize;
+                if k_hi >= n / 2 || k_hi < k_lo + 2 {
+                    return Err(format!(
+                        "the band {}–{high} Hz must hold at least 3 FFT bins below 0.45·f_s ({} Hz)",
+                        cfg.band_low_hz,
+                        0.45 * fs
+                    ));
+                }
+                // Independent bins: the Hann window's noise bandwidth is 1.5;
+                // Hann frames half a frame apart are nearly independent.
+                values_per_frame = (k_hi + 1 - k_lo) as f64 / 1.5;
+                frame_spacing = (n / 2) as f64;
+                Engine::Gcc(Box::new(GccPhat::new(
+                    n,
+                    k_lo,
+                    k_hi,
+                    max_lag,
+                    alpha as f32,
+                    cfg.minimum_phase_equalization,
+                    cfg.onset_weighting,
+                )))
+            }
+            Method::Ncc => {
+                // Independent samples of the core, for white noise;
+                // rectangular frames are independent only when disjoint.
+                values_per_frame = (n - 2 * max_lag) as f64;
+                frame_spacing = n as f64;
+                Engine::Ncc(Box::new(Ncc::new(n, max_lag, alpha)))
+            }
+        };
+        Ok(Built {
+            engine,
+            values_per_frame,
+            frame_spacing,
+        })
     }
 }
 

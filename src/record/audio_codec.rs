@@ -161,12 +161,47 @@ fn predict(x: &[i64], n: usize, order: usize) -> i64 {
     }
 }
 
+/// The summed absolute residual of each predictor order 0–3 over `x`
+/// (order `k` from sample `k` on, as [`predict`] defines it). The samples
+/// are i32 or the difference of two (33 bits), so a residual stays below
+/// 2^36: blocks of 4096 add up in `u64` without overflow (and vectorize),
+/// and the blocks in `u128`, so no length can overflow the total.
+fn residual_costs(x: &[i64]) -> [u128; 4] {
+    let mut cost = [0u128; 4];
+    for (n, &s) in x.iter().enumerate().take(3) {
+        for (k, c) in cost.iter_mut().enumerate().take(n + 1) {
+            *c += u128::from((s - predict(x, n, k)).unsigned_abs());
+        }
+    }
+    if x.len() < 4 {
+        return cost;
+    }
+    const BLOCK: usize = 4096;
+    let mut start = 3;
+    while start < x.len() {
+        let end = (start + BLOCK).min(x.len());
+        // x[n], x[n−1], x[n−2], x[n−3] for n in start..end.
+        let (a, b) = (&x[start..end], &x[start - 1..end - 1]);
+        let (c, d) = (&x[start - 2..end - 2], &x[start - 3..end - 3]);
+        let mut part = [0u64; 4];
+        for (((&a, &b), &c), &d) in a.iter().zip(b).zip(c).zip(d) {
+            part[0] += a.unsigned_abs();
+            part[1] += (a - b).unsigned_abs();
+            part[2] += (a - 2 * b + c).unsigned_abs();
+            part[3] += (a - 3 * b + 3 * c - d).unsigned_abs();
+        }
+        for (c, p) in cost.iter_mut().zip(part) {
+            *c += u128::from(p);
+        }
+        start = end;
+    }
+    cost
+}
+
 fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
+    let costs = residual_costs(x);
     let mut best = (0usize, u128::MAX);
-    for order in 0..=3usize.min(x.len()) {
-        let cost: u128 = (order..x.len())
-            .map(|n| u128::from((x[n] - predict(x, n, order)).unsigned_abs()))
-            .sum();
+    for (order, &cost) in costs.iter().enumerate().take(x.len().min(3) + 1) {
         if cost < best.1 {
             best = (order, cost);
         }
@@ -376,6 +411,27 @@ mod tests {
             let mut out = Vec::new();
             encode_i32(x, &mut out);
             prop_assert_eq!(decode(&out).unwrap(), Decoded::I32(x.to_vec()));
+        }
+
+        #[test]
+        fn one_pass_costs_are_the_per_order_sums(
+            x in proptest::collection::vec(any::<i32>(), 0..9000),
+            side in any::<bool>(),
+        ) {
+            // Sides of full-scale stereo (33 bits) as well as plain i32, and
+            // lengths past one 4096-sample block.
+            let x: Vec<i64> = if side {
+                x.windows(2).map(|w| i64::from(w[0]) - i64::from(w[1])).collect()
+            } else {
+                x.iter().map(|&s| i64::from(s)).collect()
+            };
+            let costs = residual_costs(&x);
+            for (order, &cost) in costs.iter().enumerate() {
+                let naive: u128 = (order..x.len())
+                    .map(|n| u128::from((x[n] - predict(&x, n, order)).unsigned_abs()))
+                    .sum();
+                prop_assert_eq!(cost, naive, "order {}", order);
+            }
         }
 
         #[test]

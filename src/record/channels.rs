@@ -9,6 +9,13 @@
 //! `phonotaxis.audio.rice.v2` encoding of [`super::audio_codec`]. Times
 //! are the daemon's clock in ns. `/replay/tick` carries what `replay` needs
 //! to line each tick up with the CAN and audio streams.
+//!
+//! The messages written on every tick or frame (`/can/*`, `/replay/tick`,
+//! `/control`, `/safety`) are typed structs serialized straight into the
+//! writer's buffer, with no `serde_json::Value` tree in between: their
+//! fields are declared in alphabetical order, the order a `Value` map
+//! writes, so the bytes are the same as those of the `json!` form (a unit
+//! test compares the two). The rarer messages are built as `Value`s.
 
 use super::mcap::{Channel, McapWriter, Schema};
 use super::tap::TickRecord;
@@ -16,6 +23,7 @@ use crate::clock::Time;
 use crate::daemon::logic::sensors::SensorSnapshot;
 use crate::daemon::logic::state::OperatorCommand;
 use crate::protocol::can::{BusState, Frame, WireIrReading};
+use serde::Serialize;
 use serde_json::{Value, json};
 use std::io::Write;
 
@@ -114,14 +122,45 @@ pub(crate) fn declare<W: Write>(w: &mut McapWriter<W>) -> std::io::Result<Vec<u1
 
 /// Foxglove's `Time`.
 pub(crate) fn stamp(t: Time) -> Value {
-    let ns = t.as_nanos();
-    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+    json!(Stamp::of(t))
+}
+
+/// Foxglove's `Time`, typed (fields in alphabetical order, see the module
+/// documentation).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub(crate) struct Stamp {
+    nsec: u64,
+    sec: u64,
+}
+
+impl Stamp {
+    fn of(t: Time) -> Stamp {
+        let ns = t.as_nanos();
+        Stamp {
+            nsec: ns % 1_000_000_000,
+            sec: ns / 1_000_000_000,
+        }
+    }
+}
+
+/// A CAN frame (`/can/rx`, `/can/tx`).
+#[derive(Debug, Serialize)]
+pub(crate) struct CanFrameMsg<'a> {
+    data: &'a [u8],
+    id: u32,
+    len: u8,
+    timestamp: Stamp,
 }
 
 /// A CAN frame.
-pub(crate) fn can_frame(f: &Frame, t: Time) -> Value {
+pub(crate) fn can_frame(f: &Frame, t: Time) -> CanFrameMsg<'_> {
     let len = usize::from(f.len.min(8));
-    json!({"timestamp": stamp(t), "id": f.id, "len": f.len, "data": &f.data[..len]})
+    CanFrameMsg {
+        data: &f.data[..len],
+        id: f.id,
+        len: f.len,
+        timestamp: Stamp::of(t),
+    }
 }
 
 /// The recorded name of a bus state.
@@ -154,74 +193,137 @@ pub(crate) fn parse_command(s: Option<&str>) -> Result<Option<OperatorCommand>, 
 }
 
 /// The part of a snapshot that replay lines the CAN stream up with.
-pub(crate) fn sensor_key(s: &SensorSnapshot) -> Value {
-    json!({
-        "frames_used": s.frames_used,
-        "frames_ignored": s.frames_ignored,
-        "frames_rejected": s.frames_rejected,
-        "frames_repeated": s.frames_repeated,
-        "bus": bus_name(s.bus),
-        "link_down": s.link_down,
-    })
+#[derive(Debug, Serialize)]
+pub(crate) struct SensorKey {
+    bus: &'static str,
+    frames_ignored: u64,
+    frames_rejected: u64,
+    frames_repeated: u64,
+    frames_used: u64,
+    link_down: bool,
+}
+
+/// The part of a snapshot that replay lines the CAN stream up with.
+pub(crate) fn sensor_key(s: &SensorSnapshot) -> SensorKey {
+    SensorKey {
+        bus: bus_name(s.bus),
+        frames_ignored: s.frames_ignored,
+        frames_rejected: s.frames_rejected,
+        frames_repeated: s.frames_repeated,
+        frames_used: s.frames_used,
+        link_down: s.link_down,
+    }
 }
 
 /// The `/replay/tick` message.
-pub(crate) fn tick_input(r: &TickRecord) -> Value {
+#[derive(Debug, Serialize)]
+pub(crate) struct TickInputMsg {
+    command: Option<&'static str>,
+    config_changed: bool,
+    desired_bits: [u64; 2],
+    estimate_t_ns: Option<u64>,
+    extra_faults: u32,
+    mode: String,
+    now_ns: u64,
+    port_replaced: bool,
+    sensors: SensorKey,
+    tick: u64,
+    timestamp: Stamp,
+    tx_failed: bool,
+}
+
+/// The `/replay/tick` message.
+pub(crate) fn tick_input(r: &TickRecord) -> TickInputMsg {
     let st = &r.status;
-    json!({
-        "timestamp": stamp(r.now),
-        "tick": st.tick,
-        "now_ns": r.now.as_nanos(),
-        "command": command_name(r.command),
-        "tx_failed": r.tx_failed,
-        "extra_faults": r.extra_faults.bits(),
-        "port_replaced": r.port_replaced,
-        "config_changed": r.config_changed,
-        "sensors": sensor_key(&r.sensors),
-        "estimate_t_ns": r.estimate_t.map(Time::as_nanos),
-        "desired_bits": [st.desired_radps[0].to_bits(), st.desired_radps[1].to_bits()],
-        "mode": format!("{:?}", st.mode_sent),
-    })
+    TickInputMsg {
+        command: command_name(r.command),
+        config_changed: r.config_changed,
+        desired_bits: [st.desired_radps[0].to_bits(), st.desired_radps[1].to_bits()],
+        estimate_t_ns: r.estimate_t.map(Time::as_nanos),
+        extra_faults: r.extra_faults.bits(),
+        mode: format!("{:?}", st.mode_sent),
+        now_ns: r.now.as_nanos(),
+        port_replaced: r.port_replaced,
+        sensors: sensor_key(&r.sensors),
+        tick: st.tick,
+        timestamp: Stamp::of(r.now),
+        tx_failed: r.tx_failed,
+    }
+}
+
+/// The `/control` message.
+#[derive(Debug, Serialize)]
+pub(crate) struct ControlMsg {
+    desired_left_radps: f64,
+    desired_right_radps: f64,
+    limited: bool,
+    measured_left_radps: Option<f64>,
+    measured_right_radps: Option<f64>,
+    mode: String,
+    sound_age_s: f64,
+    sound_bearing_rad: f64,
+    sound_distance_m: Option<f64>,
+    sound_valid: bool,
+    sound_weights: [f64; 2],
+    state: &'static str,
+    timestamp: Stamp,
+    v_mps: f64,
+    yaw_rate_radps: f64,
 }
 
 /// The `/control` message: the reference model, setpoints and speeds
 /// (the series of the paper's Figs. 8–10 that the daemon knows).
-pub(crate) fn control(r: &TickRecord) -> Value {
+pub(crate) fn control(r: &TickRecord) -> ControlMsg {
     let st = &r.status;
-    json!({
-        "timestamp": stamp(st.t),
-        "state": st.state.name(),
-        "mode": format!("{:?}", st.mode_sent),
-        "v_mps": st.v_mps,
-        "yaw_rate_radps": st.yaw_rate_radps,
-        "desired_left_radps": st.desired_radps[0],
-        "desired_right_radps": st.desired_radps[1],
-        "measured_left_radps": st.measured_radps[0],
-        "measured_right_radps": st.measured_radps[1],
-        "sound_bearing_rad": st.sound.bearing_rad,
-        "sound_distance_m": st.sound.distance_m,
-        "sound_valid": st.sound.valid,
-        "sound_age_s": st.sound.age_s,
-        "sound_weights": st.sound_weights,
-        "limited": st.limited,
-    })
+    ControlMsg {
+        desired_left_radps: st.desired_radps[0],
+        desired_right_radps: st.desired_radps[1],
+        limited: st.limited,
+        measured_left_radps: st.measured_radps[0],
+        measured_right_radps: st.measured_radps[1],
+        mode: format!("{:?}", st.mode_sent),
+        sound_age_s: st.sound.age_s,
+        sound_bearing_rad: st.sound.bearing_rad,
+        sound_distance_m: st.sound.distance_m,
+        sound_valid: st.sound.valid,
+        sound_weights: st.sound_weights,
+        state: st.state.name(),
+        timestamp: Stamp::of(st.t),
+        v_mps: st.v_mps,
+        yaw_rate_radps: st.yaw_rate_radps,
+    }
 }
 
 /// The `/safety` message.
-pub(crate) fn safety(r: &TickRecord) -> Value {
+#[derive(Debug, Serialize)]
+pub(crate) struct SafetyMsg {
+    active: Vec<&'static str>,
+    bus: &'static str,
+    controller_fault: Option<String>,
+    governor_enabled: bool,
+    governor_interventions: u64,
+    governor_limiting: bool,
+    governor_v_max_mps: Option<f64>,
+    latched: Vec<&'static str>,
+    state: &'static str,
+    timestamp: Stamp,
+}
+
+/// The `/safety` message.
+pub(crate) fn safety(r: &TickRecord) -> SafetyMsg {
     let st = &r.status;
-    json!({
-        "timestamp": stamp(st.t),
-        "state": st.state.name(),
-        "active": st.active.names().collect::<Vec<_>>(),
-        "latched": st.latched.names().collect::<Vec<_>>(),
-        "controller_fault": st.controller_fault.map(|f| format!("{f:?}")),
-        "governor_enabled": st.safety.enabled,
-        "governor_limiting": st.safety.limited,
-        "governor_interventions": st.safety.interventions,
-        "governor_v_max_mps": st.safety.v_max_mps,
-        "bus": bus_name(st.bus),
-    })
+    SafetyMsg {
+        active: st.active.names().collect(),
+        bus: bus_name(st.bus),
+        controller_fault: st.controller_fault.map(|f| format!("{f:?}")),
+        governor_enabled: st.safety.enabled,
+        governor_interventions: st.safety.interventions,
+        governor_limiting: st.safety.limited,
+        governor_v_max_mps: st.safety.v_max_mps,
+        latched: st.latched.names().collect(),
+        state: st.state.name(),
+        timestamp: Stamp::of(st.t),
+    }
 }
 
 /// The `/ir` message: one range per sensor, m (null: no target or no
@@ -384,11 +486,72 @@ mod tests {
             }
             let sample = match topic {
                 topic::ESTIMATE => estimate(&est),
-                topic::CONTROL => control(&rec),
-                topic::SAFETY => safety(&rec),
+                topic::CONTROL => json!(control(&rec)),
+                topic::SAFETY => json!(safety(&rec)),
                 _ => continue,
             };
             assert!(sample.get(field).is_some(), "{topic} has no field {field}");
         }
+    }
+
+    /// The typed messages write the bytes a `Value` map of the same fields
+    /// writes (keys in alphabetical order), on a record whose fields are
+    /// not all zero.
+    #[test]
+    fn typed_messages_write_what_a_value_map_writes() {
+        use crate::daemon::logic::state::{Faults, RunState};
+        let t = Time::from_nanos(12_345_678_901);
+        let mut status = crate::daemon::logic::control::ControlStatus {
+            t,
+            tick: 77,
+            state: RunState::Running,
+            desired_radps: [1.25, -0.5],
+            measured_radps: [Some(1.0), None],
+            v_mps: 0.1,
+            yaw_rate_radps: -0.02,
+            sound_weights: [1.0, 0.5],
+            limited: true,
+            ..Default::default()
+        };
+        status.active = Faults::PANIC;
+        status.sound.distance_m = Some(1.5);
+        status.sound.valid = true;
+        status.safety.v_max_mps = Some(0.2);
+        status.safety.interventions = 3;
+        let sensors = SensorSnapshot {
+            frames_used: 9,
+            frames_rejected: 2,
+            ..Default::default()
+        };
+        let mut frames = crate::protocol::can::FrameBatch::default();
+        let f = Frame::standard(0x123, &[1, 2, 3]).expect("a frame");
+        frames.push(f);
+        let rec = TickRecord {
+            now: t,
+            command: Some(OperatorCommand::Start),
+            tx_failed: true,
+            extra_faults: Faults::PANIC,
+            port_replaced: false,
+            config_changed: true,
+            sensors,
+            estimate_t: Some(Time::from_nanos(5)),
+            status,
+            pilot: crate::pilot::PilotStatus::default(),
+            frames,
+        };
+        fn same(v: &impl Serialize) {
+            let direct = serde_json::to_string(v).expect("serializes");
+            let via = serde_json::to_string(&json!(v)).expect("serializes");
+            assert_eq!(direct, via);
+        }
+        same(&can_frame(&f, t));
+        same(&tick_input(&rec));
+        same(&control(&rec));
+        same(&safety(&rec));
+        let c = serde_json::to_string(&can_frame(&f, t)).expect("serializes");
+        assert_eq!(
+            c,
+            r#"{"data":[1,2,3],"id":291,"len":3,"timestamp":{"nsec":345678901,"sec":12}}"#
+        );
     }
 }

@@ -44,6 +44,9 @@ pub(super) struct Open {
     live: Option<LiveTx>,
     /// A real file (false: the live view alone, written nowhere).
     pub(super) is_file: bool,
+    /// Where each JSON message is serialized (reused: no allocation per
+    /// message once it has grown).
+    json_buf: Vec<u8>,
 }
 
 /// The live view alone: messages encoded for it, no file.
@@ -62,6 +65,7 @@ pub(super) fn live_only(live: LiveTx, at: Time) -> Option<Open> {
         last_t: at,
         live: Some(live),
         is_file: false,
+        json_buf: Vec::new(),
     })
 }
 
@@ -92,6 +96,7 @@ pub(super) fn open_file(
         last_t: at,
         live: opts.live.clone(),
         is_file: true,
+        json_buf: Vec::new(),
     };
     if let Some(c) = o.config.clone() {
         o.put(topic::CONFIG, at, c.as_bytes())
@@ -118,9 +123,14 @@ impl Open {
         self.w.message(id, t.as_nanos(), data)
     }
 
-    fn json(&mut self, topic: &str, t: Time, v: &serde_json::Value) -> std::io::Result<()> {
-        let s = serde_json::to_vec(v).map_err(std::io::Error::other)?;
-        self.put(topic, t, &s)
+    fn json(&mut self, topic: &str, t: Time, v: &impl serde::Serialize) -> std::io::Result<()> {
+        let mut b = std::mem::take(&mut self.json_buf);
+        b.clear();
+        let r = serde_json::to_writer(&mut b, v)
+            .map_err(std::io::Error::other)
+            .and_then(|()| self.put(topic, t, &b));
+        self.json_buf = b;
+        r
     }
 
     fn tick(&mut self, r: &TickRecord) -> std::io::Result<()> {

@@ -286,11 +286,22 @@ pub(crate) fn wait_started(st: &RecorderStats, timeout: Duration) {
     }
 }
 
+/// How often an open recording drains the taps' queues.
+const DRAIN_EVERY: Duration = Duration::from_millis(5);
+
 fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &RecorderStats) {
     let mut file: Option<Open> = idle(&opts, Time::ZERO, st);
     let mut buf = Vec::new();
     loop {
-        let cmd = match rx.recv_timeout(Duration::from_millis(5)) {
+        // With nothing open, the taps queue nothing (`recording` is false),
+        // so the thread sleeps until a command instead of polling.
+        let next = if file.is_none() {
+            rx.recv()
+                .map_err(|mpsc::RecvError| mpsc::RecvTimeoutError::Disconnected)
+        } else {
+            rx.recv_timeout(DRAIN_EVERY)
+        };
+        let cmd = match next {
             Err(mpsc::RecvTimeoutError::Timeout) => None,
             Ok(Cmd::Shutdown) | Err(mpsc::RecvTimeoutError::Disconnected) => {
                 st.recording.store(false, Ordering::SeqCst);

@@ -202,7 +202,7 @@ impl SimRecording {
         }
     }
 
-    fn json(&mut self, t: &str, at: Time, v: &Value) {
+    fn json(&mut self, t: &str, at: Time, v: &impl serde::Serialize) {
         match serde_json::to_vec(v) {
             Ok(b) => self.put(t, at, &b),
             Err(e) => self.error = Some(std::io::Error::other(e)),

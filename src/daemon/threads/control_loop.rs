@@ -167,22 +167,7 @@ pub fn run_control(
     let mut frames_seen = 0u64;
     let wake_early = core.config().wake_early;
     loop {
-        let woke = if wake_early.is_zero() {
-            clock.sleep_until(deadline)
-        } else {
-            // Sleep to just before the deadline, then spin to it.
-            let early = Time::from_nanos(
-                deadline
-                    .as_nanos()
-                    .saturating_sub(wake_early.as_nanos() as u64),
-            );
-            let mut now = clock.sleep_until(early);
-            while now < deadline {
-                std::hint::spin_loop();
-                now = clock.now();
-            }
-            now
-        };
+        let woke = wait_for(clock, deadline, wake_early);
         let late = woke.saturating_since(deadline);
         stats.lateness.record(late);
         if late > period {
@@ -201,22 +186,13 @@ pub fn run_control(
         }
 
         let shutting_down = shutdown.load(Ordering::Relaxed);
-        let mut command = None;
-        let mut command_id = None;
-        if shutting_down && stopping_since.is_none() {
+        let (command, command_id) = if shutting_down && stopping_since.is_none() {
             stopping_since = Some(woke);
-            if core.state() == RunState::Running {
-                command = Some(OperatorCommand::Stop);
-            }
-        } else if let Ok(msg) = ports.commands.pop() {
-            // Operator commands are obeyed in every state, the shutdown ramp
-            // included (estop!); only nothing may arm the wheels then.
-            command = Some(match msg.cmd {
-                OperatorCommand::Start if shutting_down => OperatorCommand::Stop,
-                c => c,
-            });
-            command_id = Some(msg.id);
-        }
+            let running = core.state() == RunState::Running;
+            (running.then_some(OperatorCommand::Stop), None)
+        } else {
+            next_command(&mut ports.commands, shutting_down)
+        };
         let sensors = ports.sensors.read();
         if sensors.frames_used != frames_seen {
             frames_seen = sensors.frames_used;
@@ -260,24 +236,69 @@ pub fn run_control(
                 next_watchdog = woke + every;
             }
         }
-        if let Some(since) = stopping_since {
-            let at_rest = !matches!(core.state(), RunState::Running | RunState::Stopping);
-            if (at_rest && out.status.mode_sent != WireMode::Velocity)
-                || woke.saturating_since(since) > SHUTDOWN_RAMP_MAX
-            {
-                final_zero(core, ports, woke, stats);
-                return;
-            }
+        if stopping_since.is_some_and(|since| ramp_over(core, &out.status, since, woke)) {
+            final_zero(core, ports, woke, stats);
+            return;
         }
-        deadline = deadline + period;
-        let now = clock.now();
-        if deadline < now {
-            // Skip deadlines that passed while the tick ran; never burst.
-            let behind = now.saturating_since(deadline).as_nanos() / period.as_nanos().max(1);
-            stats.missed.add(behind as u64 + 1);
-            deadline = deadline + period * (behind as u32 + 1);
-        }
+        deadline = next_deadline(deadline, period, clock.now(), stats);
     }
+}
+
+/// Whether the shutdown's stop ramp, begun at `since`, is over at `now`:
+/// the wheels at rest and no longer commanded in velocity mode, or the ramp
+/// out of time ([`SHUTDOWN_RAMP_MAX`]).
+fn ramp_over(core: &ControlCore, status: &ControlStatus, since: Time, now: Time) -> bool {
+    let at_rest = !matches!(core.state(), RunState::Running | RunState::Stopping);
+    (at_rest && status.mode_sent != WireMode::Velocity)
+        || now.saturating_since(since) > SHUTDOWN_RAMP_MAX
+}
+
+/// Sleeps to `deadline` (to `wake_early` before it, then spins) and returns
+/// the time of the wake-up.
+fn wait_for(clock: &dyn Clock, deadline: Time, wake_early: Duration) -> Time {
+    if wake_early.is_zero() {
+        return clock.sleep_until(deadline);
+    }
+    let early = Time::from_nanos(
+        deadline
+            .as_nanos()
+            .saturating_sub(wake_early.as_nanos() as u64),
+    );
+    let mut now = clock.sleep_until(early);
+    while now < deadline {
+        std::hint::spin_loop();
+        now = clock.now();
+    }
+    now
+}
+
+/// The next operator command and its id, if one waits. Commands are obeyed
+/// in every state, the shutdown ramp included (estop!); only nothing may
+/// arm the wheels then, so a `start` during the shutdown counts as a `stop`.
+fn next_command(
+    commands: &mut rtrb::Consumer<CommandMsg>,
+    shutting_down: bool,
+) -> (Option<OperatorCommand>, Option<u64>) {
+    let Ok(msg) = commands.pop() else {
+        return (None, None);
+    };
+    let cmd = match msg.cmd {
+        OperatorCommand::Start if shutting_down => OperatorCommand::Stop,
+        c => c,
+    };
+    (Some(cmd), Some(msg.id))
+}
+
+/// The deadline after `deadline`; deadlines that passed while the tick ran
+/// (`now` beyond them) are skipped and counted, never run in a burst.
+fn next_deadline(deadline: Time, period: Duration, now: Time, stats: &LoopStats) -> Time {
+    let next = deadline + period;
+    if next >= now {
+        return next;
+    }
+    let behind = now.saturating_since(next).as_nanos() / period.as_nanos().max(1);
+    stats.missed.add(behind as u64 + 1);
+    next + period * (behind as u32 + 1)
 }
 
 /// Sends the last setpoint of the process: zero, drivers disarmed (or estop

@@ -13,6 +13,7 @@
 
 use crate::clock::Time;
 use crate::daemon::adapters::notify::Notifier;
+use crate::daemon::logic::control::ControlStatus;
 use crate::daemon::logic::state::RunState;
 use crate::daemon::threads::audio::AudioState;
 use crate::daemon::threads::socket::hub::Hub;
@@ -87,6 +88,16 @@ impl Reporter {
     /// One round of reporting at `now`.
     pub(crate) fn report(&mut self, now: Time) {
         let s = self.hub.status();
+        self.report_transitions(&s);
+        self.report_counters(&s, now);
+        if self.notifier.is_enabled() {
+            self.notify_status(&s);
+        }
+    }
+
+    /// The run state, the real-time setup (once) and the audio capture's
+    /// state, each when it changes.
+    fn report_transitions(&mut self, s: &ControlStatus) {
         let st = &self.stats;
         if self.state != Some(s.state) {
             let reason = s.latched.to_string();
@@ -123,6 +134,13 @@ impl Reporter {
             }
             self.audio = audio;
         }
+    }
+
+    /// The counters of what went wrong since the last report, each at most
+    /// as often as its rate limit allows (what a suppressed report held is
+    /// reported with the next).
+    fn report_counters(&mut self, s: &ControlStatus, now: Time) {
+        let st = &self.stats;
         let now_seen = Seen {
             rejected: s.can_rejected,
             tx_dropped: st.control.tx_dropped.get(),
@@ -197,22 +215,24 @@ impl Reporter {
             );
             self.seen.slow_clients = now_seen.slow_clients;
         }
-        if self.notifier.is_enabled() {
-            let sound = match s.estimate {
-                Some(e) if e.valid => format!(
-                    "bearing {:+.0} deg, distance {}",
-                    e.bearing_rad.to_degrees(),
-                    e.distance_m.map_or("?".into(), |d| format!("{d:.2} m"))
-                ),
-                _ => "no sound".into(),
-            };
-            let fault = if s.latched.is_empty() {
-                String::new()
-            } else {
-                format!(" ({})", s.latched)
-            };
-            self.notifier
-                .status(&format!("{}{fault}; {sound}", s.state.name()));
-        }
+    }
+
+    /// The one-line state for systemd (`systemctl status`).
+    fn notify_status(&self, s: &ControlStatus) {
+        let sound = match s.estimate {
+            Some(e) if e.valid => format!(
+                "bearing {:+.0} deg, distance {}",
+                e.bearing_rad.to_degrees(),
+                e.distance_m.map_or("?".into(), |d| format!("{d:.2} m"))
+            ),
+            _ => "no sound".into(),
+        };
+        let fault = if s.latched.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", s.latched)
+        };
+        self.notifier
+            .status(&format!("{}{fault}; {sound}", s.state.name()));
     }
 }
