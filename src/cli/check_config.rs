@@ -12,10 +12,14 @@ pub(super) struct Args {
     pub file: PathBuf,
 }
 
-/// Parses and validates the file; prints `FILE: ok` on success.
+/// Parses and validates the file; prints `FILE: ok` on success, then each
+/// of [`Config::advisories`] on stderr as `FILE: note: …` (not an error).
 pub(super) fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    Config::from_file(&args.file)?;
+    let cfg = Config::from_file(&args.file)?;
     // A closed pipe (`| head`) is not an error of the check.
     let _ = writeln!(std::io::stdout(), "{}: ok", args.file.display());
+    for note in cfg.advisories() {
+        let _ = writeln!(std::io::stderr(), "{}: note: {note}", args.file.display());
+    }
     Ok(ExitCode::SUCCESS)
 }

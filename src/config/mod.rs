@@ -89,6 +89,23 @@ impl Validate for Config {
 }
 
 impl Config {
+    /// What a valid configuration still leaves to the installer's judgement,
+    /// one sentence each (printed by `check-config`, logged at start).
+    pub fn advisories(&self) -> Vec<String> {
+        let mut notes = Vec::new();
+        if let Some(w) =
+            crate::pilot::scan::blind_wedge_deg(&self.robot.ir_sensors, &self.pilot.scan)
+        {
+            notes.push(format!(
+                "no infrared beam ever looks within ±{w:.1}° of the heading (the nearest \
+                 forward beam less [pilot.scan]'s weave): a post or a bar end narrower than \
+                 that wedge straight ahead is not seen before it touches the body; a sensor \
+                 looking ahead, or amplitude_deg beyond the nearest beam's angle, closes it"
+            ));
+        }
+        notes
+    }
+
     /// Parses and validates a TOML document. `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Config, ConfigError> {
         load::parse(text, origin)

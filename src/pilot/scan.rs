@@ -26,6 +26,29 @@
 //! while looking round).
 
 use super::ScanConfig;
+use crate::controller::IrSensorConfig;
+
+/// Half-width of the wedge ahead that no infrared beam ever looks into,
+/// deg: the smallest angle between a forward-looking beam and the heading,
+/// less the weave's amplitude (`[pilot.scan]`, when on). Radial beams from
+/// a robot driving straight never cross the centre line ahead, so an object
+/// narrower than this wedge straight ahead is not seen until it touches the
+/// body (BENCHMARKS.md, issue 12, "weave amplitude"). `None`: some beam
+/// reaches the centre line during the weave, or no beam looks forward.
+pub(crate) fn blind_wedge_deg(sensors: &[IrSensorConfig], scan: &ScanConfig) -> Option<f64> {
+    let nearest = sensors
+        .iter()
+        .map(|s| s.pose(1.0).beam_rad.to_degrees().abs())
+        .filter(|a| *a < 90.0)
+        .fold(f64::INFINITY, f64::min);
+    let weave = if scan.enabled {
+        scan.amplitude_deg
+    } else {
+        0.0
+    };
+    let wedge = nearest - weave;
+    (nearest.is_finite() && wedge > 1e-9).then_some(wedge)
+}
 
 /// Run-time parameters (angles in radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -110,6 +133,29 @@ mod tests {
             look_s: 2.0,
             look_rad: 1.0,
         }
+    }
+
+    #[test]
+    fn the_blind_wedge_is_the_nearest_beam_less_the_weave() {
+        let robot = crate::controller::RobotConfig::default();
+        let mut sc = ScanConfig::default();
+        // Table I's sensors: 30° and 70° off the heading; the weave ±25°.
+        let w = blind_wedge_deg(&robot.ir_sensors, &sc).expect("a wedge");
+        assert!((w - 5.0).abs() < 1e-9, "{w}");
+        sc.enabled = false;
+        let w = blind_wedge_deg(&robot.ir_sensors, &sc).expect("a wedge");
+        assert!((w - 30.0).abs() < 1e-9, "{w}");
+        sc.enabled = true;
+        sc.amplitude_deg = 35.0;
+        assert_eq!(blind_wedge_deg(&robot.ir_sensors, &sc), None);
+        // A sensor looking straight ahead closes it; none at all has none.
+        let mut five = robot.ir_sensors.clone();
+        let mut centre = five[0].clone();
+        centre.xi_deg = 90.0;
+        five.push(centre);
+        sc.amplitude_deg = 25.0;
+        assert_eq!(blind_wedge_deg(&five, &sc), None);
+        assert_eq!(blind_wedge_deg(&[], &sc), None);
     }
 
     #[test]

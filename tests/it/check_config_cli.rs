@@ -27,6 +27,23 @@ fn the_shipped_configuration_is_ok() {
         String::from_utf8_lossy(&out.stdout).trim(),
         format!("{}: ok", path.display())
     );
+    // Table I's front beams sit 30° off the heading and the shipped weave
+    // swings ±25°: the check says so, without failing.
+    let err = stderr(&out);
+    assert!(
+        err.contains("note: no infrared beam ever looks within ±5.0° of the heading"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_weave_beyond_the_front_beams_leaves_no_note() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = dir.path().join("wide.toml");
+    std::fs::write(&p, "[pilot.scan]\namplitude_deg = 35.0\n").expect("write");
+    let out = check(&p);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).is_empty(), "{}", stderr(&out));
 }
 
 #[test]

@@ -158,6 +158,9 @@ pub fn run(
     on_ready: impl FnOnce(&Arc<Hub>, &Arc<Stats>),
 ) -> Result<(), DaemonError> {
     let cfg = &opts.config;
+    for note in cfg.advisories() {
+        tracing::warn!("configuration: {note}");
+    }
     let pieces = Pieces::build(cfg)?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
