@@ -109,6 +109,12 @@ impl IrSensorConfig {
         }
     }
 
+    /// Beam direction in the robot frame, rad, CCW from the x axis (the
+    /// same for any body radius).
+    pub(crate) fn beam_rad(&self) -> f64 {
+        self.polar_angle_rad() + self.beam_offset_deg.to_radians()
+    }
+
     /// The sensor's pose in the robot frame for a body of `body_radius_m`.
     pub(crate) fn pose(&self, body_radius_m: f64) -> SensorPose {
         let g = self.polar_angle_rad();
@@ -116,7 +122,7 @@ impl IrSensorConfig {
         SensorPose {
             x_m: rho * g.cos(),
             y_m: rho * g.sin(),
-            beam_rad: g + self.beam_offset_deg.to_radians(),
+            beam_rad: self.beam_rad(),
         }
     }
 

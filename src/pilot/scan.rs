@@ -38,7 +38,7 @@ use crate::controller::IrSensorConfig;
 pub(crate) fn blind_wedge_deg(sensors: &[IrSensorConfig], scan: &ScanConfig) -> Option<f64> {
     let nearest = sensors
         .iter()
-        .map(|s| s.pose(1.0).beam_rad.to_degrees().abs())
+        .map(|s| s.beam_rad().to_degrees().abs())
         .filter(|a| *a < 90.0)
         .fold(f64::INFINITY, f64::min);
     let weave = if scan.enabled {

@@ -244,7 +244,7 @@ impl SimRecording {
             "ir": ir,
             "encoder_counts": m.encoder_counts,
             "desired_bits": [st.desired_radps[0].to_bits(), st.desired_radps[1].to_bits()],
-            "mode": format!("{:?}", st.mode_sent),
+            "mode": st.mode_sent.name(),
         });
         self.json(MEASUREMENTS, now, &meas);
         let rec = super::tap::TickRecord {

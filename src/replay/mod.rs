@@ -211,11 +211,7 @@ pub fn replay(file: &McapFile, config: Option<Config>) -> Result<ReplayReport, R
             recorded: rec.desired_radps,
             replayed: out.status.desired_radps,
         };
-        report.push(
-            rec.tick,
-            pair,
-            format!("{:?}", out.status.mode_sent) == rec.mode,
-        );
+        report.push(rec.tick, pair, out.status.mode_sent.name() == rec.mode);
     }
     Ok(report)
 }

@@ -92,7 +92,7 @@ pub(crate) fn replay_sim(
                 replayed: st.desired_radps,
             };
             let tick = r.ticks as u64;
-            r.push(tick, pair, format!("{:?}", st.mode_sent) == mode);
+            r.push(tick, pair, st.mode_sent.name() == mode);
         }
     }
     Ok(r)

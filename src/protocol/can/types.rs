@@ -47,6 +47,16 @@ pub enum WireMode {
 }
 
 impl WireMode {
+    /// The variant's name (`"Disarmed"`, `"Velocity"`, `"Estop"`), as the
+    /// recordings write it and replay compares it.
+    pub(crate) const fn name(self) -> &'static str {
+        match self {
+            WireMode::Disarmed => "Disarmed",
+            WireMode::Velocity => "Velocity",
+            WireMode::Estop => "Estop",
+        }
+    }
+
     /// The wire code, or `None` for a reserved value.
     pub(crate) const fn from_code(code: u8) -> Option<WireMode> {
         match code {
@@ -369,5 +379,18 @@ impl<'a> IntoIterator for &'a FrameBatch {
     type IntoIter = std::slice::Iter<'a, Frame>;
     fn into_iter(self) -> Self::IntoIter {
         self.as_slice().iter()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wire_mode_is_named_as_recordings_have_always_named_it() {
+        // Recordings made before `name` existed carry the `Debug` form.
+        for m in [WireMode::Disarmed, WireMode::Velocity, WireMode::Estop] {
+            assert_eq!(m.name(), format!("{m:?}"));
+        }
     }
 }
