@@ -293,6 +293,56 @@ fn f_cia402_garbage_and_a_flood_leave_the_daemon_up() {
     garbage_and_flood(Profile::Cia402);
 }
 
+/// Writes `n` standard data frames, 1 ms apart, drawn from a seeded
+/// generator: any identifier, length (0 to 8) and payload, except the
+/// identifiers the daemon itself transmits on. A frame there is not
+/// garbage the daemon receives: on CiA 402 a random RPDO1 with the "enable
+/// operation" bits would be the test driving the emulated drives, and the
+/// capture would count it as the daemon's (cangen's random identifiers hit
+/// 0x201 about twice in 2000 frames, and one such frame failed CI once).
+fn flood(profile: Profile, n: usize, seed: u64) {
+    use socketcan::{CanFrame, EmbeddedFrame, StandardId};
+    let c = profile.can_config();
+    let ours = phonotaxis::protocol::can::DeviceCodec::from_config(&c)
+        .expect("codec")
+        .receive_filters();
+    let s = CanSocket::open(&can_iface()).expect("open the CAN interface");
+    let mut x = seed | 1;
+    let mut next = move || {
+        // xorshift64: reproducible, and enough for garbage.
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    let (mut sent, end) = (0, Instant::now() + Duration::from_secs(30));
+    while sent < n {
+        assert!(
+            Instant::now() < end,
+            "flood: {sent} of {n} frames sent in 30 s"
+        );
+        let r = next();
+        let id = (r & 0x7FF) as u16;
+        let len = ((r >> 11) % 9) as usize;
+        let data = next().to_le_bytes();
+        let Some(ours_too) = phonotaxis::protocol::can::Frame::standard(id, &data[..len]) else {
+            continue;
+        };
+        if ours.passes(&ours_too) {
+            continue;
+        }
+        let f = StandardId::new(id)
+            .and_then(|i| CanFrame::new(i, &data[..len]))
+            .expect("a classic frame");
+        // A full transmit queue (ENOBUFS) drops the frame: the flood is
+        // about the receive side, so count only what went out.
+        if s.write_frame(&f).is_ok() {
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 /// Writes a Linux error frame (`CAN_ERR_FLAG | classes`, `data[1]` =
 /// controller status) on the CAN interface. vcan loops it back to every
 /// raw socket whose error mask has one of its classes: the daemon's receive
@@ -417,27 +467,40 @@ fn garbage_and_flood(profile: Profile) {
     let before = rig.status()["can"]["frames_rejected"].as_u64().unwrap_or(0);
     let t = Instant::now();
     rig.node_cmd("garbage 200");
-    // A flood of random frames from cangen (can-utils), 1 ms apart.
-    let _ = Command::new("cangen")
+    flood(profile, 2000, 0x5EED_F100D);
+    // Extended frames at random from cangen (can-utils), 1 ms apart: every
+    // profile is 11-bit, so the daemon's exact filters drop them all.
+    let cangen = Command::new("cangen")
         .args([
             can_iface().as_str(),
+            "-e",
+            "-i",
             "-g",
             "1",
             "-n",
             "2000",
-            "-I",
-            "r",
             "-L",
             "r",
         ])
         .status();
+    assert!(
+        cangen.as_ref().is_ok_and(|s| s.success()),
+        "cangen: {cangen:?}"
+    );
     rig.wait(20.0, "rejections counted", || {
         rig.status()["can"]["frames_rejected"].as_u64().unwrap_or(0) > before
     });
     let s = rig.status();
     assert_eq!(s["ok"], true, "still answering: {s}");
     // Disarmed all along: no motion artefact on the bus.
-    assert!(cap.since(t).iter().all(is_zero));
+    let moved: Vec<_> = cap.since(t).into_iter().filter(|f| !is_zero(f)).collect();
+    assert!(
+        moved.is_empty(),
+        "motion commands on the bus, {} of them, the first {:?} s after the garbage began: {:?}",
+        moved.len(),
+        moved.first().map(|f| f.0.duration_since(t).as_secs_f64()),
+        moved.first()
+    );
     assert!(!moving(&rig.node()));
     assert_eq!(rig.sigterm().code(), Some(0));
 }
