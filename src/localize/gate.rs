@@ -60,6 +60,17 @@ pub enum InvalidReason {
 }
 
 impl InvalidReason {
+    /// The variant's name, as `Debug` writes it (recordings store it).
+    pub(crate) fn variant_name(self) -> &'static str {
+        match self {
+            InvalidReason::NonFinite => "NonFinite",
+            InvalidReason::Silent => "Silent",
+            InvalidReason::Faded => "Faded",
+            InvalidReason::Incoherent => "Incoherent",
+            InvalidReason::NoPeak => "NoPeak",
+        }
+    }
+
     /// A short lower-case name (as in the JSON output).
     pub(crate) fn as_str(self) -> &'static str {
         match self {
@@ -176,6 +187,14 @@ mod tests {
             values_per_frame: 100.0,
             alpha_independent: 0.1,
             independent_per_hop: 1.0,
+        }
+    }
+
+    #[test]
+    fn the_variant_name_is_what_debug_writes() {
+        use InvalidReason::*;
+        for r in [NonFinite, Silent, Faded, Incoherent, NoPeak] {
+            assert_eq!(r.variant_name(), format!("{r:?}"));
         }
     }
 

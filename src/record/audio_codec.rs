@@ -12,7 +12,8 @@
 //!
 //! Stereo: left/right, or FLAC's mid/side (mid = (L + R) >> 1, side =
 //! L − R; exact, the side's low bit restores the mid's), whichever codes
-//! smaller for the period.
+//! smaller for the period. The four channels' exact lengths are counted
+//! first (a [`Plan`] each), and only the chosen pair is written.
 //!
 //! Format of a message: `version: u8 = 2`, `format: u8` (0 = S16, 1 = S32,
 //! 2 = f32 bit patterns), `frames: u32 LE`, `stereo: u8` (0 = L/R, 1 =
@@ -55,11 +56,13 @@ impl<'a> BitWriter<'a> {
         if bits == 0 {
             return;
         }
+        // `n` < 32 between calls, so the shift keeps every pending bit.
         self.acc = (self.acc << bits) | (v & ((1u64 << bits) - 1));
         self.n += bits;
-        while self.n >= 8 {
-            self.n -= 8;
-            self.out.push((self.acc >> self.n) as u8);
+        if self.n >= 32 {
+            self.n -= 32;
+            let word = (self.acc >> self.n) as u32;
+            self.out.extend_from_slice(&word.to_be_bytes());
         }
     }
     fn put64(&mut self, v: u64) {
@@ -73,10 +76,15 @@ impl<'a> BitWriter<'a> {
         }
         self.put((1u64 << count) - 1, count as u32);
     }
-    fn finish(mut self) {
-        if self.n > 0 {
-            let pad = 8 - self.n;
-            self.put(0, pad);
+    /// Flushes the pending bits, the last byte padded with zeros.
+    fn finish(self) {
+        let mut n = self.n;
+        while n >= 8 {
+            n -= 8;
+            self.out.push((self.acc >> n) as u8);
+        }
+        if n > 0 {
+            self.out.push((self.acc << (8 - n)) as u8);
         }
     }
 }
@@ -161,6 +169,34 @@ fn predict(x: &[i64], n: usize, order: usize) -> i64 {
     }
 }
 
+/// Calls `f` with each residual of predictor `order` over `x` (from sample
+/// `order` on), the order matched once, not per sample. `order` ≤ 3 and
+/// ≤ `x.len()`.
+fn for_each_residual(x: &[i64], order: usize, mut f: impl FnMut(i64)) {
+    let (a, b, c) = (
+        x,
+        x.get(1..).unwrap_or_default(),
+        x.get(2..).unwrap_or_default(),
+    );
+    match order {
+        0 => x.iter().for_each(|&s| f(s)),
+        1 => b.iter().zip(a).for_each(|(&s, &p1)| f(s - p1)),
+        2 => c
+            .iter()
+            .zip(b)
+            .zip(a)
+            .for_each(|((&s, &p1), &p2)| f(s - 2 * p1 + p2)),
+        _ => x
+            .get(3..)
+            .unwrap_or_default()
+            .iter()
+            .zip(c)
+            .zip(b)
+            .zip(a)
+            .for_each(|(((&s, &p1), &p2), &p3)| f(s - 3 * p1 + 3 * p2 - p3)),
+    }
+}
+
 /// The summed absolute residual of each predictor order 0–3 over `x`
 /// (order `k` from sample `k` on, as [`predict`] defines it). The samples
 /// are i32 or the difference of two (33 bits), so a residual stays below
@@ -198,7 +234,29 @@ fn residual_costs(x: &[i64]) -> [u128; 4] {
     cost
 }
 
-fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
+/// How one channel is coded: the predictor order, the Rice parameter, and
+/// the exact length of its bit stream in bytes (padding included).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Plan {
+    order: usize,
+    k: u32,
+    bytes: usize,
+}
+
+/// The bits of one zigzag-mapped residual `u` under Rice parameter `k`.
+fn code_bits(u: u64, k: u32) -> u64 {
+    let q = u >> k;
+    if q >= ESCAPE_Q {
+        ESCAPE_Q + 64
+    } else {
+        q + 1 + u64::from(k)
+    }
+}
+
+/// Chooses the order (smallest summed absolute residual) and k (from the
+/// mean), and counts the bits [`write_channel`] will write, without
+/// writing them: the stereo choice needs only the lengths.
+fn plan_channel(x: &[i64]) -> Plan {
     let costs = residual_costs(x);
     let mut best = (0usize, u128::MAX);
     for (order, &cost) in costs.iter().enumerate().take(x.len().min(3) + 1) {
@@ -213,6 +271,19 @@ fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
     // Rice parameter that minimizes the expected length.
     let mean = 2 * best.1 / count;
     let k = (128 - mean.leading_zeros()).saturating_sub(1).min(40);
+    let mut body = 0u64;
+    for_each_residual(x, order, |r| body += code_bits(zigzag(r), k));
+    let bits = 8 + 64 * order as u64 + body;
+    Plan {
+        order,
+        k,
+        bytes: bits.div_ceil(8) as usize,
+    }
+}
+
+/// Writes `x` as `plan` says: exactly `plan.bytes` bytes.
+fn write_channel(x: &[i64], plan: Plan, out: &mut Vec<u8>) {
+    let Plan { order, k, .. } = plan;
     let mut w = BitWriter::new(out);
     w.put(order as u64, 2);
     w.put(u64::from(k), 6);
@@ -221,12 +292,16 @@ fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
     for &s in &x[..order] {
         w.put64(s as u64);
     }
-    for n in order..x.len() {
-        let u = zigzag(x[n] - predict(x, n, order));
+    for_each_residual(x, order, |r| {
+        let u = zigzag(r);
         let q = u >> k;
         if q >= ESCAPE_Q {
             w.ones(ESCAPE_Q);
             w.put64(u);
+        } else if q + 1 + u64::from(k) <= 32 {
+            // The common code in one field: q ones, the zero, k low bits.
+            let ones = ((1u64 << q) - 1) << (k + 1);
+            w.put(ones | (u & ((1u64 << k) - 1)), (q + 1) as u32 + k);
         } else {
             w.ones(q);
             w.put(0, 1);
@@ -237,7 +312,7 @@ fn encode_channel(x: &[i64], out: &mut Vec<u8>) {
                 w.put(u, k);
             }
         }
-    }
+    });
     w.finish();
 }
 
@@ -265,28 +340,34 @@ fn decode_channel(r: &mut BitReader<'_>, x: &mut [i64]) -> Result<(), RecordErro
 
 /// Encodes interleaved stereo samples (already widened to i64) into `out`:
 /// left/right or FLAC's mid/side (mid = (L + R) >> 1, side = L − R),
-/// whichever is smaller for this period.
+/// whichever is smaller for this period (from the exact lengths of the
+/// four plans; only the chosen pair is written).
 fn encode_i64(interleaved: &[i64], format: SampleFormat, out: &mut Vec<u8>) {
     let frames = interleaved.len() / 2;
     let l: Vec<i64> = interleaved.chunks_exact(2).map(|f| f[0]).collect();
     let r: Vec<i64> = interleaved.chunks_exact(2).map(|f| f[1]).collect();
     let mid: Vec<i64> = l.iter().zip(&r).map(|(a, b)| (a + b) >> 1).collect();
     let side: Vec<i64> = l.iter().zip(&r).map(|(a, b)| a - b).collect();
-    let (mut lr, mut ms) = (Vec::new(), Vec::new());
-    encode_channel(&l, &mut lr);
-    encode_channel(&r, &mut lr);
-    encode_channel(&mid, &mut ms);
-    encode_channel(&side, &mut ms);
-    let (mode, body) = if ms.len() < lr.len() {
-        (1u8, ms)
+    let (pl, pr) = (plan_channel(&l), plan_channel(&r));
+    let (pm, ps) = (plan_channel(&mid), plan_channel(&side));
+    let ms = pm.bytes + ps.bytes < pl.bytes + pr.bytes;
+    let body = if ms {
+        pm.bytes + ps.bytes
     } else {
-        (0u8, lr)
+        pl.bytes + pr.bytes
     };
+    out.reserve(7 + body);
     out.push(2);
     out.push(format as u8);
     out.extend_from_slice(&(frames as u32).to_le_bytes());
-    out.push(mode);
-    out.extend_from_slice(&body);
+    out.push(u8::from(ms));
+    if ms {
+        write_channel(&mid, pm, out);
+        write_channel(&side, ps, out);
+    } else {
+        write_channel(&l, pl, out);
+        write_channel(&r, pr, out);
+    }
 }
 
 /// Encodes interleaved S16 stereo.
@@ -431,7 +512,39 @@ mod tests {
                     .map(|n| u128::from((x[n] - predict(&x, n, order)).unsigned_abs()))
                     .sum();
                 prop_assert_eq!(cost, naive, "order {}", order);
+                let mut fast = Vec::new();
+                if order <= x.len() {
+                    for_each_residual(&x, order, |r| fast.push(r));
+                }
+                let slow: Vec<i64> = (order..x.len()).map(|n| x[n] - predict(&x, n, order)).collect();
+                prop_assert_eq!(fast, slow, "order {}", order);
             }
+        }
+
+        #[test]
+        fn a_plan_counts_exactly_the_bytes_written_and_the_smaller_pair_wins(
+            x in proptest::collection::vec(any::<i32>(), 0..1200),
+            shift in 0u32..24,
+        ) {
+            // Full-scale noise (escapes, k up to 32) down to small samples.
+            let x: Vec<i64> = x.iter().map(|&s| i64::from(s >> shift)).collect();
+            let x = &x[..x.len() / 2 * 2];
+            let l: Vec<i64> = x.chunks_exact(2).map(|f| f[0]).collect();
+            let r: Vec<i64> = x.chunks_exact(2).map(|f| f[1]).collect();
+            let m: Vec<i64> = l.iter().zip(&r).map(|(a, b)| (a + b) >> 1).collect();
+            let d: Vec<i64> = l.iter().zip(&r).map(|(a, b)| a - b).collect();
+            let mut len = [0usize; 4];
+            for (c, n) in [&l, &r, &m, &d].into_iter().zip(&mut len) {
+                let (plan, mut out) = (plan_channel(c), Vec::new());
+                write_channel(c, plan, &mut out);
+                prop_assert_eq!(out.len(), plan.bytes);
+                *n = out.len();
+            }
+            let mut msg = Vec::new();
+            encode_i64(x, SampleFormat::I32, &mut msg);
+            prop_assert_eq!(msg.len(), 7 + (len[0] + len[1]).min(len[2] + len[3]));
+            let narrow: Vec<i32> = x.iter().map(|&s| s as i32).collect();
+            prop_assert_eq!(decode(&msg).unwrap(), Decoded::I32(narrow));
         }
 
         #[test]

@@ -10,17 +10,21 @@
 //! are the daemon's clock in ns. `/replay/tick` carries what `replay` needs
 //! to line each tick up with the CAN and audio streams.
 //!
-//! The messages written on every tick or frame (`/can/*`, `/replay/tick`,
-//! `/control`, `/safety`) are typed structs serialized straight into the
-//! writer's buffer, with no `serde_json::Value` tree in between: their
-//! fields are declared in alphabetical order, the order a `Value` map
-//! writes, so the bytes are the same as those of the `json!` form (a unit
-//! test compares the two). The rarer messages are built as `Value`s.
+//! The messages written on every tick, frame or estimate (`/can/*`,
+//! `/replay/tick`, `/control`, `/safety`, `/localizer/estimate`, `/ir`,
+//! and `/tf` and `/scene` in [`super::foxglove`]) are typed structs
+//! serialized straight into the writer's buffer, with no
+//! `serde_json::Value` tree in between: their fields are declared in
+//! alphabetical order, the order a `Value` map writes, so the bytes are
+//! the same as those of the `json!` form (unit tests compare the two). The
+//! rare ones (`/can/link`, `/audio/gap`, the configuration) are built as
+//! `Value`s.
 
+pub(crate) use super::foxglove::{Stamp, frame_transform, map_scene, scene};
 use super::mcap::{Channel, McapWriter, Schema};
 use super::tap::TickRecord;
 use crate::clock::Time;
-use crate::daemon::logic::sensors::SensorSnapshot;
+use crate::daemon::logic::sensors::{SensorSnapshot, Stamped};
 use crate::daemon::logic::state::OperatorCommand;
 use crate::protocol::can::{BusState, Frame, WireIrReading};
 use serde::Serialize;
@@ -123,24 +127,6 @@ pub(crate) fn declare<W: Write>(w: &mut McapWriter<W>) -> std::io::Result<Vec<u1
 /// Foxglove's `Time`.
 pub(crate) fn stamp(t: Time) -> Value {
     json!(Stamp::of(t))
-}
-
-/// Foxglove's `Time`, typed (fields in alphabetical order, see the module
-/// documentation).
-#[derive(Debug, Clone, Copy, Serialize)]
-pub(crate) struct Stamp {
-    nsec: u64,
-    sec: u64,
-}
-
-impl Stamp {
-    fn of(t: Time) -> Stamp {
-        let ns = t.as_nanos();
-        Stamp {
-            nsec: ns % 1_000_000_000,
-            sec: ns / 1_000_000_000,
-        }
-    }
 }
 
 /// A CAN frame (`/can/rx`, `/can/tx`).
@@ -326,108 +312,92 @@ pub(crate) fn safety(r: &TickRecord) -> SafetyMsg {
     }
 }
 
+/// One sensor of the `/ir` message: its range, m (null: no target or no
+/// reading), the raw reading kind, and its time (absent with no reading).
+#[derive(Debug, Serialize)]
+struct IrItem {
+    kind: &'static str,
+    range_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    t_ns: Option<u64>,
+}
+
+impl IrItem {
+    fn of(s: &Option<Stamped<WireIrReading>>) -> IrItem {
+        let Some(s) = s else {
+            return IrItem {
+                kind: "none",
+                range_m: None,
+                t_ns: None,
+            };
+        };
+        IrItem {
+            kind: match s.value {
+                WireIrReading::Distance { .. } => "distance",
+                WireIrReading::TooClose => "too_close",
+                WireIrReading::NoTarget => "no_target",
+                WireIrReading::Fault => "fault",
+            },
+            range_m: s.value.distance_m(),
+            t_ns: Some(s.t.as_nanos()),
+        }
+    }
+}
+
+/// The sensors of an `/ir` message, serialized one [`IrItem`] at a time.
+#[derive(Debug)]
+struct IrList<'a>(&'a [Option<Stamped<WireIrReading>>]);
+
+impl Serialize for IrList<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter().map(IrItem::of))
+    }
+}
+
+/// The `/ir` message.
+#[derive(Debug, Serialize)]
+pub(crate) struct IrMsg<'a> {
+    sensors: IrList<'a>,
+    timestamp: Stamp,
+}
+
 /// The `/ir` message: one range per sensor, m (null: no target or no
 /// reading), with the raw reading kind.
-pub(crate) fn ir(r: &TickRecord) -> Value {
-    let items: Vec<Value> = r
-        .sensors
-        .ir
-        .iter()
-        .map(|s| match s {
-            None => json!({"range_m": null, "kind": "none"}),
-            Some(s) => {
-                let kind = match s.value {
-                    WireIrReading::Distance { .. } => "distance",
-                    WireIrReading::TooClose => "too_close",
-                    WireIrReading::NoTarget => "no_target",
-                    WireIrReading::Fault => "fault",
-                };
-                json!({"range_m": s.value.distance_m(), "kind": kind, "t_ns": s.t.as_nanos()})
-            }
-        })
-        .collect();
-    json!({"timestamp": stamp(r.now), "sensors": items})
+pub(crate) fn ir(r: &TickRecord) -> IrMsg<'_> {
+    IrMsg {
+        sensors: IrList(&r.sensors.ir),
+        timestamp: Stamp::of(r.now),
+    }
+}
+
+/// The `/localizer/estimate` message (`invalid_reason` is the variant's
+/// name, as `Debug` writes it).
+#[derive(Debug, Serialize)]
+pub(crate) struct EstimateMsg {
+    bearing_rad: f64,
+    coherence: f64,
+    confidence: f64,
+    distance_m: Option<f64>,
+    invalid_reason: Option<&'static str>,
+    itd_s: f64,
+    level_db: f64,
+    timestamp: Stamp,
+    valid: bool,
 }
 
 /// The `/localizer/estimate` message.
-pub(crate) fn estimate(e: &crate::localize::Estimate) -> Value {
-    json!({
-        "timestamp": stamp(e.t),
-        "itd_s": e.itd_s,
-        "bearing_rad": e.bearing_rad,
-        "level_db": e.level_db,
-        "distance_m": e.distance_m,
-        "confidence": e.confidence,
-        "coherence": e.coherence,
-        "valid": e.valid,
-        "invalid_reason": e.invalid_reason.map(|r| format!("{r:?}")),
-    })
-}
-
-fn quat_z(yaw: f64) -> Value {
-    json!({"x": 0.0, "y": 0.0, "z": (yaw / 2.0).sin(), "w": (yaw / 2.0).cos()})
-}
-
-/// The `/tf` message: odometry pose as `odom` → `base_link`.
-pub(crate) fn frame_transform(t: Time, x_m: f64, y_m: f64, yaw_rad: f64) -> Value {
-    json!({
-        "timestamp": stamp(t),
-        "parent_frame_id": "odom",
-        "child_frame_id": "base_link",
-        "translation": {"x": x_m, "y": y_m, "z": 0.0},
-        "rotation": quat_z(yaw_rad),
-    })
-}
-
-fn pose(x: f64, y: f64, z: f64, yaw: f64) -> Value {
-    json!({"position": {"x": x, "y": y, "z": z}, "orientation": quat_z(yaw)})
-}
-
-fn entity(t: Time, frame: &str, id: &str, cubes: &[Value], arrows: &[Value]) -> Value {
-    json!({
-        "timestamp": stamp(t), "frame_id": frame, "id": id,
-        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
-        "arrows": arrows, "cubes": cubes, "spheres": [], "cylinders": [], "lines": [],
-        "triangles": [], "texts": [], "models": [],
-    })
-}
-
-/// The `/scene` message: the robot's body and the heard sound ray in
-/// `base_link`; `obstacles` (x, y in `odom`, m) as small cubes.
-pub(crate) fn scene(t: Time, bearing_rad: Option<f64>, obstacles: &[(f64, f64)]) -> Value {
-    let body = json!({"pose": pose(0.0, 0.0, 0.05, 0.0), "size": {"x": 0.3, "y": 0.25, "z": 0.1},
-        "color": {"r": 0.2, "g": 0.4, "b": 0.9, "a": 0.8}});
-    let rays: Vec<Value> = bearing_rad
-        .map(|b| json!({"pose": pose(0.0, 0.0, 0.12, b), "shaft_length": 1.0, "shaft_diameter": 0.02,
-            "head_length": 0.1, "head_diameter": 0.06, "color": {"r": 1.0, "g": 0.6, "b": 0.0, "a": 1.0}}))
-        .into_iter()
-        .collect();
-    let cubes: Vec<Value> = obstacles
-        .iter()
-        .map(|&(x, y)| {
-            json!({"pose": pose(x, y, 0.05, 0.0), "size": {"x": 0.05, "y": 0.05, "z": 0.1},
-            "color": {"r": 0.9, "g": 0.1, "b": 0.1, "a": 0.7}})
-        })
-        .collect();
-    let mut entities = vec![entity(t, "base_link", "robot", &[body], &rays)];
-    if !obstacles.is_empty() {
-        entities.push(entity(t, "odom", "map", &cubes, &[]));
+pub(crate) fn estimate(e: &crate::localize::Estimate) -> EstimateMsg {
+    EstimateMsg {
+        bearing_rad: e.bearing_rad,
+        coherence: e.coherence,
+        confidence: e.confidence,
+        distance_m: e.distance_m,
+        invalid_reason: e.invalid_reason.map(|r| r.variant_name()),
+        itd_s: e.itd_s,
+        level_db: e.level_db,
+        timestamp: Stamp::of(e.t),
+        valid: e.valid,
     }
-    json!({"deletions": [], "entities": entities})
-}
-
-/// A `/scene` update holding only the robot's map: the occupied cells of
-/// its grid (x, y in `odom`, m) as grey cubes of `cell_m`, one entity
-/// (`robot_map`) that each update replaces.
-pub(crate) fn map_scene(t: Time, cells: &[(f64, f64)], cell_m: f64) -> Value {
-    let cubes: Vec<Value> = cells
-        .iter()
-        .map(|&(x, y)| {
-            json!({"pose": pose(x, y, 0.02, 0.0), "size": {"x": cell_m, "y": cell_m, "z": 0.04},
-            "color": {"r": 0.35, "g": 0.35, "b": 0.35, "a": 0.8}})
-        })
-        .collect();
-    json!({"deletions": [], "entities": [entity(t, "odom", "robot_map", &cubes, &[])]})
 }
 
 #[cfg(test)]
@@ -485,7 +455,7 @@ mod tests {
                 continue;
             }
             let sample = match topic {
-                topic::ESTIMATE => estimate(&est),
+                topic::ESTIMATE => json!(estimate(&est)),
                 topic::CONTROL => json!(control(&rec)),
                 topic::SAFETY => json!(safety(&rec)),
                 _ => continue,
@@ -518,11 +488,19 @@ mod tests {
         status.sound.valid = true;
         status.safety.v_max_mps = Some(0.2);
         status.safety.interventions = 3;
-        let sensors = SensorSnapshot {
+        let mut sensors = SensorSnapshot {
             frames_used: 9,
             frames_rejected: 2,
             ..Default::default()
         };
+        sensors.ir[0] = Some(Stamped {
+            value: WireIrReading::Distance { mm: 250 },
+            t: Time::from_nanos(7),
+        });
+        sensors.ir[2] = Some(Stamped {
+            value: WireIrReading::TooClose,
+            t: Time::from_nanos(8),
+        });
         let mut frames = crate::protocol::can::FrameBatch::default();
         let f = Frame::standard(0x123, &[1, 2, 3]).expect("a frame");
         frames.push(f);
@@ -548,6 +526,28 @@ mod tests {
         same(&tick_input(&rec));
         same(&control(&rec));
         same(&safety(&rec));
+        same(&ir(&rec));
+        let ir_text = serde_json::to_string(&ir(&rec)).expect("serializes");
+        assert!(
+            ir_text.starts_with(
+                r#"{"sensors":[{"kind":"distance","range_m":0.25,"t_ns":7},{"kind":"none","range_m":null},{"kind":"too_close","range_m":null,"t_ns":8},"#
+            ),
+            "{ir_text}"
+        );
+        let e = crate::localize::Estimate {
+            t,
+            itd_s: -1.5e-4,
+            bearing_rad: 0.3,
+            level_db: -31.25,
+            distance_m: Some(1.2),
+            confidence: 0.8,
+            coherence: 0.6,
+            valid: false,
+            invalid_reason: Some(crate::localize::InvalidReason::NoPeak),
+        };
+        same(&estimate(&e));
+        let e_text = serde_json::to_string(&estimate(&e)).expect("serializes");
+        assert!(e_text.contains(r#""invalid_reason":"NoPeak""#), "{e_text}");
         let c = serde_json::to_string(&can_frame(&f, t)).expect("serializes");
         assert_eq!(
             c,

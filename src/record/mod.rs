@@ -4,9 +4,10 @@
 //! Purpose: the real-time threads hand copies of what passes through them
 //! (CAN frames in, audio periods, each control tick's inputs and outputs)
 //! to bounded lock-free queues ([`tap`]); a recorder thread
-//! ([`recorder`]) drains them, encodes the channels ([`channels`]; audio
-//! losslessly by [`audio_codec`]) and writes MCAP files ([`mcap`]),
-//! rotating by size. [`mcap_read`] reads them back for `replay`.
+//! ([`recorder`]) drains them, encodes the channels ([`channels`], with
+//! Foxglove's schemas in [`foxglove`]; audio losslessly by
+//! [`audio_codec`]) and writes MCAP files ([`mcap`]), rotating by size.
+//! [`mcap_read`] reads them back for `replay`.
 //!
 //! Invariants: a tap never waits and never allocates: a full queue drops
 //! the event and counts it (`status` shows the drops). Any failure of the
@@ -17,6 +18,7 @@ pub mod audio_codec;
 pub mod channels;
 pub(crate) mod config;
 mod file;
+mod foxglove;
 pub mod live;
 pub(crate) mod mcap;
 pub mod mcap_read;

@@ -1,7 +1,7 @@
 //! The recorder thread: drains the taps' queues, encodes, writes MCAP
 //! files, rotates them by size, and fails alone.
 //!
-//! Algorithm: every 5 ms (or at once on a command) drain the three queues;
+//! Algorithm: every 20 ms (or at once on a command) drain the queues;
 //! while a file is open, encode each event onto its channel; between files
 //! the queues are drained and discarded. A file past `max_file_bytes` is
 //! finished and the next one (`NAME.1.mcap`, `NAME.2.mcap`, …) opened, the
@@ -286,8 +286,11 @@ pub(crate) fn wait_started(st: &RecorderStats, timeout: Duration) {
     }
 }
 
-/// How often an open recording drains the taps' queues.
-const DRAIN_EVERY: Duration = Duration::from_millis(5);
+/// How often an open recording drains the taps' queues: a fiftieth of the
+/// shortest ring (the audio's 1 s, the ticks' 1.3 s), and a frame of the
+/// live view at 50 Hz. It was 5 ms; each wake costs a futex round trip
+/// and a context switch, so 200 wakes a second were ~0.1 % of a core.
+const DRAIN_EVERY: Duration = Duration::from_millis(20);
 
 fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &RecorderStats) {
     let mut file: Option<Open> = idle(&opts, Time::ZERO, st);
