@@ -202,11 +202,15 @@ impl SimRecording {
         }
     }
 
+    /// Serializes `v` into the reused buffer and writes it on `t`.
     fn json(&mut self, t: &str, at: Time, v: &impl serde::Serialize) {
-        match serde_json::to_vec(v) {
-            Ok(b) => self.put(t, at, &b),
+        let mut b = std::mem::take(&mut self.buf);
+        b.clear();
+        match serde_json::to_writer(&mut b, v) {
+            Ok(()) => self.put(t, at, &b),
             Err(e) => self.error = Some(std::io::Error::other(e)),
         }
+        self.buf = b;
     }
 
     /// One captured S16 period (before the localizer hears it).
