@@ -17,6 +17,10 @@ use crate::daemon::threads::reporter::Reporter;
 use crate::daemon::threads::socket::{self, hub::Hub};
 use crate::daemon::threads::stats::Stats;
 use crate::protocol::can::{CanProfile, WireMode};
+
+/// How often the reply pump reads the control thread's replies while a
+/// command waits: a bound on what a reply adds to a command's latency.
+const REPLY_POLL: Duration = Duration::from_millis(5);
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -44,12 +48,18 @@ pub(super) async fn serve_until_shutdown(
         cfg.control.rate_hz,
         stop_rx,
     ));
-    // Replies of the control thread, routed to their waiting commands.
+    // Replies of the control thread, routed to their waiting commands: the
+    // queue is read every 5 ms while a command waits, and not at all while
+    // none does (it used to be read every 5 ms always: 200 wakes a
+    // second, most of this thread's CPU on an idle daemon).
     let pump_hub = Arc::clone(hub);
     let pump = tokio::spawn(async move {
-        let mut every = tokio::time::interval(Duration::from_millis(5));
         loop {
-            every.tick().await;
+            if pump_hub.awaiting_replies() {
+                tokio::time::sleep(REPLY_POLL).await;
+            } else {
+                pump_hub.command_sent().await;
+            }
             while let Ok(r) = replies.pop() {
                 pump_hub.deliver(r);
             }

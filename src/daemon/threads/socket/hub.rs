@@ -136,6 +136,9 @@ pub struct Hub {
     shutting_down: AtomicBool,
     /// `record start/stop` and the configuration changes it records.
     recording: Option<Recording>,
+    /// Told each time a command is sent: the reply pump polls the control
+    /// thread's reply queue only while a command waits for its answer.
+    commands_sent: tokio::sync::Notify,
 }
 
 impl std::fmt::Debug for Hub {
@@ -205,6 +208,7 @@ impl Hub {
             ordinary: tokio::sync::Semaphore::new(ORDINARY_COMMANDS_IN_FLIGHT),
             shutting_down: AtomicBool::new(false),
             recording: None,
+            commands_sent: tokio::sync::Notify::new(),
         }
     }
 
@@ -266,6 +270,19 @@ impl Hub {
         }
     }
 
+    /// Whether a command waits for the control thread's reply.
+    pub(crate) fn awaiting_replies(&self) -> bool {
+        !self.lock().waiting.is_empty()
+    }
+
+    /// Resolves when a command has been sent since the last call returned
+    /// (`Notify` keeps the one permit when nobody waits, so a command sent
+    /// between a check of [`Self::awaiting_replies`] and this wait is not
+    /// missed).
+    pub(crate) async fn command_sent(&self) {
+        self.commands_sent.notified().await;
+    }
+
     /// Sends a command to the control thread and waits for its answer.
     pub(crate) async fn command(&self, cmd: OperatorCommand) -> Result<RunState, HubError> {
         if cmd == OperatorCommand::Start && self.shutting_down.load(Ordering::SeqCst) {
@@ -292,6 +309,8 @@ impl Hub {
                     if let Some(tx) = tx.take() {
                         g.waiting.insert(id, tx);
                     }
+                    drop(g);
+                    self.commands_sent.notify_one();
                     break id;
                 }
             }
