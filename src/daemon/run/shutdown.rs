@@ -17,13 +17,13 @@ use crate::daemon::threads::reporter::Reporter;
 use crate::daemon::threads::socket::{self, hub::Hub};
 use crate::daemon::threads::stats::Stats;
 use crate::protocol::can::{CanProfile, WireMode};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 /// How often the reply pump reads the control thread's replies while a
 /// command waits: a bound on what a reply adds to a command's latency.
 const REPLY_POLL: Duration = Duration::from_millis(5);
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 /// The socket side, on the calling thread's runtime, until the shutdown:
 /// the control socket, the reply pump and the reporter. The socket keeps
