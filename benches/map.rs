@@ -14,6 +14,11 @@
 //!   the grid's points through `Governor::limit`) in the same scene;
 //! - `map_governor_tick_open`: the same on open floor the robot has driven
 //!   over (free cells only, clear readings): the common tick;
+//! - `map_governor_tick_reverse_driven`, `map_governor_tick_reverse_fresh`:
+//!   a backward setpoint of the shipped robot (no rear beam), so the
+//!   unknown cells behind it count: on the open floor it has driven over
+//!   (its footprint free behind it), and on a map that has seen nothing
+//!   (every cell behind unknown: the most points, the speed cut to zero);
 //! - `map_navigate_replan_wall`, `map_navigate_tick_wall`: the opt-in
 //!   navigation layer in the wall scene, the source 2 m away beyond the
 //!   wall: one replan, and one tick between replans.
@@ -111,6 +116,23 @@ fn bench(c: &mut Criterion) {
     for (name, s) in scenes {
         c.bench_function(name, |b| {
             b.iter(|| black_box(g.limit(&sp, black_box([12.0, 13.0]), 0.005, &s)))
+        });
+    }
+    let mut fresh = ObstacleMap::new(mp.cell_m);
+    fresh.update(&mp, &here, &clear[..n], &ages[..n], poses, 0.005);
+    let backward = [
+        ("map_governor_tick_reverse_driven", open_scene),
+        (
+            "map_governor_tick_reverse_fresh",
+            Scene {
+                map: Some((&fresh, &mp)),
+                ..open_scene
+            },
+        ),
+    ];
+    for (name, s) in backward {
+        c.bench_function(name, |b| {
+            b.iter(|| black_box(g.limit(&sp, black_box([-3.0, -2.5]), 0.005, &s)))
         });
     }
     // The navigation layer (opt-in) beside the wall, the source beyond it:

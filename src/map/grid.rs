@@ -169,6 +169,16 @@ impl OccupancyGrid {
         }
     }
 
+    /// Marks world cell `c` as surely free (the clamp) unless it is
+    /// occupied, which it keeps (ignored outside the window).
+    pub(crate) fn mark_free(&mut self, c: (i64, i64)) {
+        if let Some(i) = self.index(c) {
+            if self.cells[i] < OCCUPIED_LOGODDS {
+                self.cells[i] = -LOGODDS_LIMIT;
+            }
+        }
+    }
+
     /// Occupied bits of the cells `(from + t, y)`, `t < len ≤ 64`, as bit
     /// `t`; cells outside the window read 0.
     #[inline]

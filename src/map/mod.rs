@@ -82,6 +82,9 @@ pub struct MapParams {
     pub max_range_m: f64,
     /// The navigation layer, when on.
     pub navigate: Option<navigate::NavParams>,
+    /// Radius round the robot's centre within which every cell lies wholly
+    /// inside the body: the body radius less half a cell's diagonal, m.
+    pub footprint_m: f64,
 }
 
 impl MapParams {
@@ -113,15 +116,25 @@ impl MapParams {
                     min_deviation_rad: c.nav_min_deviation_deg.to_radians(),
                 }
             }),
+            footprint_m: (robot.body_radius_m - c.cell_m * std::f64::consts::FRAC_1_SQRT_2)
+                .max(0.0),
         })
     }
 }
 
-/// The map: the grid and each sensor's last sample time.
+/// How often the body's footprint is marked free while the robot stays in
+/// one cell, s: far inside the time a free cell takes to decay back to
+/// unknown (`τ·ln(LOGODDS_LIMIT / −FREE_LOGODDS)`, 86 s at the shipped 30 s).
+const FOOTPRINT_REFRESH_S: f64 = 1.0;
+
+/// The map: the grid, each sensor's last sample time and where the body's
+/// footprint was last marked.
 #[derive(Debug, Clone)]
 pub struct ObstacleMap {
     grid: OccupancyGrid,
     last_sample_s: [f64; MAX_IR_SENSORS],
+    /// The robot's cell and the grid time at the last footprint marking.
+    footprint_at: Option<((i64, i64), f64)>,
 }
 
 impl Default for ObstacleMap {
@@ -136,6 +149,7 @@ impl ObstacleMap {
         ObstacleMap {
             grid: OccupancyGrid::new(cell_m),
             last_sample_s: [f64::NEG_INFINITY; MAX_IR_SENSORS],
+            footprint_at: None,
         }
     }
 
@@ -148,6 +162,7 @@ impl ObstacleMap {
     pub(crate) fn clear(&mut self, cell_m: f64) {
         self.grid.clear(cell_m);
         self.last_sample_s = [f64::NEG_INFINITY; MAX_IR_SENSORS];
+        self.footprint_at = None;
     }
 
     /// One tick: scroll, decay, and integrate the new readings of the real
@@ -167,6 +182,7 @@ impl ObstacleMap {
         self.grid.follow(pose.x_m, pose.y_m);
         self.grid.decay_step(dt_s, p.decay_time_s);
         let now = self.grid.now_s();
+        self.mark_footprint(p, pose, now);
         for (i, ((r, age), sp)) in ir.iter().zip(age_s).zip(poses).enumerate() {
             let Some(last) = self.last_sample_s.get_mut(i) else {
                 break;
@@ -180,6 +196,70 @@ impl ObstacleMap {
             *last = stamp;
             self.integrate(p, pose, sp, r.distance_m);
         }
+    }
+
+    /// Marks the cells wholly inside the body free: the robot is there, so
+    /// nothing else is. Done when the robot enters a new cell, and every
+    /// [`FOOTPRINT_REFRESH_S`] against the decay. Occupied cells are kept
+    /// (only a reading can clear what a reading saw).
+    fn mark_footprint(&mut self, p: &MapParams, pose: &OdomPose, now: f64) {
+        let at = self.grid.cell_of(pose.x_m, pose.y_m);
+        if let Some((c, t)) = self.footprint_at {
+            if c == at && now - t < FOOTPRINT_REFRESH_S {
+                return;
+            }
+        }
+        self.footprint_at = Some((at, now));
+        let cell = self.grid.cell_m();
+        let k = (p.footprint_m / cell).ceil() as i64;
+        let r2 = p.footprint_m * p.footprint_m;
+        for i in -k..=k {
+            for j in -k..=k {
+                let c = (at.0 + i, at.1 + j);
+                let (cx, cy) = self.grid.centre(c);
+                let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
+                if dx * dx + dy * dy <= r2 {
+                    self.grid.mark_free(c);
+                }
+            }
+        }
+    }
+
+    /// Calls `f(x, y)` with the robot-frame points of the unknown cells
+    /// behind the robot (centre behind the axle line) within `reach_m`,
+    /// nearest rings first, until `f` returns `false`: what a robot that
+    /// cannot see behind itself must treat as blocked when it backs up.
+    /// Each is the cell's centre moved half a cell diagonal towards the
+    /// robot, as in [`Self::obstacles`].
+    pub(crate) fn unknown_behind(
+        &self,
+        pose: &OdomPose,
+        reach_m: f64,
+        mut f: impl FnMut(f64, f64) -> bool,
+    ) {
+        let g = &self.grid;
+        let cell = g.cell_m();
+        let (rx, ry) = g.cell_of(pose.x_m, pose.y_m);
+        let rings = (reach_m / cell).ceil() as i64 + 1;
+        let reach2 = reach_m * reach_m;
+        let shift = cell * std::f64::consts::FRAC_1_SQRT_2;
+        let (sn, cs) = pose.heading_rad.sin_cos();
+        let mut visit = |c: (i64, i64)| -> bool {
+            if g.state(c) != Cell::Unknown {
+                return true;
+            }
+            let (cx, cy) = g.centre(c);
+            let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
+            let d2 = dx * dx + dy * dy;
+            let x = cs * dx + sn * dy;
+            if d2 > reach2 || x >= 0.0 {
+                return true;
+            }
+            let d = d2.sqrt().max(1e-9);
+            let k = (d - shift).max(0.0) / d;
+            f(x * k, (-sn * dx + cs * dy) * k)
+        };
+        walk_rings((rx, ry), rings, &mut visit);
     }
 
     /// The inverse sensor model for one reading `d` of the sensor at `sp`.
@@ -292,19 +372,28 @@ impl ObstacleMap {
             rings::occupied_rings(g, (rx, ry), rings, &mut visit);
             return;
         }
-        for k in 1..=rings {
-            for i in -k..=k {
-                for c in [(rx + i, ry - k), (rx + i, ry + k)] {
-                    if !visit(c) {
-                        return;
-                    }
+        walk_rings((rx, ry), rings, &mut visit);
+    }
+}
+
+/// Visits the cells of the Chebyshev rings `1..=rings` round `c` cell by
+/// cell, nearest ring first (each ring's two rows interleaved by x, then its
+/// two columns interleaved by y: the order [`rings::occupied_rings`]
+/// keeps), until `visit` returns `false`. The centre itself is the caller's.
+fn walk_rings(c: (i64, i64), rings: i64, visit: &mut impl FnMut((i64, i64)) -> bool) {
+    let (rx, ry) = c;
+    for k in 1..=rings {
+        for i in -k..=k {
+            for c in [(rx + i, ry - k), (rx + i, ry + k)] {
+                if !visit(c) {
+                    return;
                 }
             }
-            for j in (-k + 1)..k {
-                for c in [(rx - k, ry + j), (rx + k, ry + j)] {
-                    if !visit(c) {
-                        return;
-                    }
+        }
+        for j in (-k + 1)..k {
+            for c in [(rx - k, ry + j), (rx + k, ry + j)] {
+                if !visit(c) {
+                    return;
                 }
             }
         }

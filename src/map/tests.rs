@@ -13,6 +13,7 @@ fn params() -> MapParams {
         min_range_m: 0.04,
         max_range_m: 0.8,
         navigate: None,
+        footprint_m: 0.0,
     }
 }
 
@@ -243,4 +244,116 @@ proptest! {
         let [fast, full] = scans(&m, &p, &o, limit);
         prop_assert_eq!(fast, full);
     }
+}
+
+#[test]
+fn the_body_footprint_is_marked_free_but_an_occupied_cell_is_kept() {
+    let p = MapParams {
+        footprint_m: 0.29,
+        ..params()
+    };
+    let mut m = ObstacleMap::new(p.cell_m);
+    let o = OdomPose::default();
+    // A cell seen occupied before the footprint covers it (a point robot's
+    // map, then the body's).
+    m.update(
+        &params(),
+        &o,
+        &[IrMeasurement::at(0.2)],
+        &[0.0],
+        &[sensor(0.0)],
+        0.005,
+    );
+    assert_eq!(at(&m, 0.2, 0.001), Cell::Occupied);
+    // A second later (the footprint is refreshed at least once a second).
+    m.update(
+        &p,
+        &o,
+        &[IrMeasurement::missing()],
+        &[0.0],
+        &[sensor(0.0)],
+        1.5,
+    );
+    assert_eq!(at(&m, 0.2, 0.001), Cell::Occupied, "kept");
+    for (x, y) in [(-0.2, 0.0), (0.0, 0.2), (0.15, -0.15)] {
+        assert_eq!(at(&m, x, y), Cell::Free, "({x}, {y}) inside the body");
+    }
+    assert_eq!(at(&m, -0.36, 0.0), Cell::Unknown, "outside the body");
+    // Driving on marks the new footprint; the old one stays free behind.
+    let on = OdomPose { x_m: 0.3, ..o };
+    m.update(
+        &p,
+        &on,
+        &[IrMeasurement::missing()],
+        &[0.0],
+        &[sensor(0.0)],
+        0.005,
+    );
+    assert_eq!(at(&m, 0.5, 0.0), Cell::Free);
+    assert_eq!(at(&m, -0.2, 0.0), Cell::Free);
+}
+
+#[test]
+fn unknown_behind_gives_only_unknown_cells_behind_the_axle_within_reach() {
+    let p = MapParams {
+        footprint_m: 0.29,
+        ..params()
+    };
+    let mut m = ObstacleMap::new(p.cell_m);
+    let o = OdomPose {
+        x_m: 0.0,
+        y_m: 0.0,
+        heading_rad: 0.5,
+    };
+    m.update(
+        &p,
+        &o,
+        &[IrMeasurement::missing()],
+        &[0.0],
+        &[sensor(0.0)],
+        0.005,
+    );
+    let mut pts = Vec::new();
+    m.unknown_behind(&o, 0.45, |x, y| {
+        pts.push((x, y));
+        true
+    });
+    assert!(!pts.is_empty());
+    let mut last = 0.0;
+    for &(x, y) in &pts {
+        let d = x.hypot(y);
+        assert!(x < 0.0, "({x}, {y}) is not behind");
+        // Outside the free footprint, inside the reach; nearest rings
+        // first (within a ring's spread).
+        assert!((0.26..=0.45).contains(&d), "({x}, {y}) at {d}");
+        assert!(d + 0.08 >= last, "out of order: {d} after {last}");
+        last = d;
+    }
+    let on_line = |m: &ObstacleMap| {
+        let mut n = 0;
+        m.unknown_behind(&o, 0.45, |x, y| {
+            n += usize::from(y.abs() < 0.01 && x < 0.0);
+            true
+        });
+        n
+    };
+    assert!(on_line(&m) > 0);
+    // Seen free (a beam looking backwards): nothing is returned there.
+    let back = SensorPose {
+        beam_rad: std::f64::consts::PI,
+        ..sensor(0.0)
+    };
+    m.update(&p, &o, &[IrMeasurement::clear()], &[0.0], &[back], 0.005);
+    assert_eq!(
+        on_line(&m),
+        0,
+        "the free beam behind still counts as unknown"
+    );
+    // Stops when asked.
+    let mut k = 0;
+    m.unknown_behind(&o, 0.45, |_, _| {
+        k += 1;
+        k < 3
+    });
+    assert_eq!(k, 3);
 }

@@ -47,6 +47,15 @@ pub struct SafetyConfig {
     /// durations and spacing) so what left the beams still counts: the
     /// unseen strip ahead. Recorded even when `[pilot.memory]` is off.
     pub use_memory: bool,
+    /// Let the robot back up blind. Off (the default): on a robot none of
+    /// whose beams looks backwards, a backward setpoint counts the map's
+    /// unknown cells behind it as obstacles, so it backs up only into space
+    /// a beam has seen free or its own body has covered (without `[map]`,
+    /// not at all), because it cannot stop for what it never saw; it can
+    /// still turn on the spot. A robot with a beam pointing backwards
+    /// (|direction| > 90°) reverses under the stopping model whatever this
+    /// says.
+    pub blind_reverse: bool,
 }
 
 impl Default for SafetyConfig {
@@ -58,6 +67,7 @@ impl Default for SafetyConfig {
             sensor_delay_s: 0.01,
             driver_latency_s: 0.02,
             use_memory: true,
+            blind_reverse: false,
         }
     }
 }

@@ -26,6 +26,12 @@
 //! (`p·ṫ > 0` at the start of the arc), so a robot that ends up nearer than
 //! the margin can still back or turn away.
 //!
+//! Reversing blind: on a robot none of whose beams looks backwards the
+//! points behind it are only what odometry carried there, so nothing it
+//! never saw (a wall it has not yet faced) can limit a backward arc; there
+//! `reverse_max_mps` is 0 and a backward speed is cut to zero before the
+//! points are looked at. Turning on the spot is still free.
+//!
 //! Cost: a point whose straight-line distance already allows the present
 //! speed (`|p| − R` is a lower bound of every arc length, and
 //! `safe_speed(s) ≥ u ⟺ s ≥ u·t + u²/(2a)`) is skipped with one squared
@@ -57,6 +63,10 @@ pub struct GovernorParams {
     pub wheel_radius_m: f64,
     /// Half the track, m.
     pub half_track_m: f64,
+    /// Largest backward speed of the body's centre, m/s: `f64::INFINITY`
+    /// (reversing is governed by the points like driving forward), or 0 on
+    /// a robot that cannot see behind itself ([`super::SafetyParams::new`]).
+    pub reverse_max_mps: f64,
 }
 
 /// An obstacle point in the robot frame, with the age of its measurement.
@@ -140,7 +150,18 @@ pub(crate) fn govern(
         limited: false,
         v_max_mps: f64::INFINITY,
     };
-    if !(v.is_finite() && w.is_finite()) || v.abs() < 1e-6 || points.is_empty() {
+    if !(v.is_finite() && w.is_finite()) || v.abs() < 1e-6 {
+        return unchanged;
+    }
+    if v < 0.0 && -v > p.reverse_max_mps {
+        let v_new = -p.reverse_max_mps;
+        return Verdict {
+            wheels_radps: [(v_new - w * b) / rw, (v_new + w * b) / rw],
+            limited: true,
+            v_max_mps: p.reverse_max_mps,
+        };
+    }
+    if points.is_empty() {
         return unchanged;
     }
     let base_t = p.sensor_delay_s + period_s.max(0.0) + p.driver_latency_s;
@@ -202,6 +223,7 @@ mod tests {
             sensor_delay_s: 0.01,
             wheel_radius_m: 0.03,
             half_track_m: 0.25,
+            reverse_max_mps: f64::INFINITY,
         }
     }
 
@@ -348,5 +370,24 @@ mod tests {
         // Turning on the spot is never limited.
         let spin = govern(&p, wheels(0.0, 1.0), 0.005, &pts);
         assert!(!spin.limited);
+    }
+
+    #[test]
+    fn a_robot_blind_behind_does_not_back_up_but_still_turns() {
+        let p = GovernorParams {
+            reverse_max_mps: 0.0,
+            ..params()
+        };
+        // No point anywhere: backing up is still cut, the yaw rate kept.
+        let out = govern(&p, wheels(-0.1, 0.5), 0.005, &[]);
+        assert!(out.limited);
+        let (v, w) = body(&p, out.wheels_radps);
+        assert!(v.abs() < 1e-12, "{v}");
+        assert!((w - 0.5).abs() < 1e-9, "{w}");
+        // Forward and on-the-spot turns are untouched.
+        assert!(!govern(&p, wheels(0.1, 0.5), 0.005, &[]).limited);
+        assert!(!govern(&p, wheels(0.0, 1.0), 0.005, &[]).limited);
+        // With a sensor behind (∞) the same reverse passes.
+        assert!(!govern(&params(), wheels(-0.1, 0.5), 0.005, &[]).limited);
     }
 }

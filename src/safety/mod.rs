@@ -22,10 +22,18 @@
 //!    part lies in the blind strip between the beams — is in the sweep long
 //!    before the beams' own hits are (a face seen running alongside the
 //!    robot extends alongside it and blocks nothing);
-//! 3. [`governor::govern`] cuts the forward speed to the largest one from
+//! 3. reversing blind: on a robot none of whose beams looks backwards
+//!    ([`sees_behind`]; unless `[safety] blind_reverse`), a backward
+//!    setpoint also counts the map's UNKNOWN cells behind the axle within
+//!    its stopping reach as obstacles ([`ObstacleMap::unknown_behind`]):
+//!    the robot backs up only into space a beam has seen free or its own
+//!    body has covered (the map marks the footprint free). Without the map
+//!    it does not back up at all (`reverse_max_mps` 0). Turning on the spot
+//!    stays free;
+//! 4. [`governor::govern`] cuts the speed to the largest one from
 //!    which the body stops within the free arc length ahead, keeping the yaw
 //!    rate;
-//! 4. count the ticks it intervened.
+//! 5. count the ticks it intervened.
 //!
 //! The caller writes the governed setpoint back into the reference model
 //! (anti-windup, as the wheel limits do), so the model never runs ahead of
@@ -62,6 +70,9 @@ pub struct SafetyParams {
     pub governor: GovernorParams,
     /// Hold the obstacle memory's points too.
     pub use_memory: bool,
+    /// The robot cannot see behind itself (and `[safety] blind_reverse` is
+    /// off): it backs up only into space the map holds as free.
+    pub guard_reverse: bool,
 }
 
 impl SafetyParams {
@@ -84,10 +95,18 @@ impl SafetyParams {
                 sensor_delay_s: c.sensor_delay_s,
                 wheel_radius_m: robot.wheel_radius_m,
                 half_track_m: robot.half_track_m,
+                reverse_max_mps: f64::INFINITY,
             },
             use_memory: c.use_memory,
+            guard_reverse: !(c.blind_reverse || sees_behind(robot)),
         }))
     }
+}
+
+/// Whether some infrared beam of the robot points backwards (more than 90°
+/// off the heading).
+pub(crate) fn sees_behind(robot: &RobotConfig) -> bool {
+    robot.ir_sensors.iter().any(|s| s.beam_rad().cos() < -1e-9)
 }
 
 /// What the governor has done, for status and telemetry.
@@ -145,7 +164,42 @@ struct Face {
 /// rings first).
 pub(crate) const MAX_MAP_POINTS: usize = 768;
 
-const SCRATCH: usize = MAX_MAP_POINTS + MAX_POINTS + MAX_IR_SENSORS * (1 + FACE_POINTS);
+/// Unknown cells behind the robot the governor takes at most when it backs
+/// up blind (nearest rings first): the half annulus between the footprint
+/// and the keep radius plus a 0.3 m/s stop is about 200 cells of 4 cm.
+pub(crate) const MAX_REAR_POINTS: usize = 256;
+
+const SCRATCH: usize =
+    MAX_MAP_POINTS + MAX_POINTS + MAX_REAR_POINTS + MAX_IR_SENSORS * (1 + FACE_POINTS);
+
+/// Appends fresh (age 0) points from a map query to the scratch array,
+/// at most `budget` of them and never past its end.
+struct Filler<'a> {
+    points: &'a mut [Point],
+    n: &'a mut usize,
+    end: usize,
+}
+
+impl<'a> Filler<'a> {
+    fn new(points: &'a mut [Point], n: &'a mut usize, budget: usize) -> Filler<'a> {
+        let end = (*n + budget).min(points.len());
+        Filler { points, n, end }
+    }
+
+    /// Adds `(x_m, y_m)`; whether there is room for another.
+    fn push(&mut self, x_m: f64, y_m: f64) -> bool {
+        if *self.n >= self.end {
+            return false;
+        }
+        self.points[*self.n] = Point {
+            x_m,
+            y_m,
+            age_s: 0.0,
+        };
+        *self.n += 1;
+        *self.n < self.end
+    }
+}
 
 /// The governor: scratch space, faces and counters. See the module
 /// documentation.
@@ -191,7 +245,8 @@ impl Governor {
     /// If the last tick cut the speed, the points it limited by that the
     /// obstacle memory does not hold — the beams' hits, the extended faces
     /// and, with the map on, the grid's cells — in the robot frame at the
-    /// returned pose; otherwise none.
+    /// returned pose; otherwise none. The unknown cells behind a robot
+    /// backing up blind are never among them (the steering plans forwards).
     pub(crate) fn binding_points(&self) -> (OdomPose, &[Point]) {
         let n = if self.status.limited { self.sensed } else { 0 };
         (self.at, &self.points[..n])
@@ -271,17 +326,8 @@ impl Governor {
             }
         }
         if let Some((map, mp)) = scene.map {
-            let end = (n + MAX_MAP_POINTS).min(self.points.len());
-            let points = &mut self.points;
-            map.obstacles(mp, &pose, p.governor.keep_radius_m, |x_m, y_m| {
-                points[n] = Point {
-                    x_m,
-                    y_m,
-                    age_s: 0.0,
-                };
-                n += 1;
-                n < end
-            });
+            let mut push = Filler::new(&mut self.points, &mut n, MAX_MAP_POINTS);
+            map.obstacles(mp, &pose, p.governor.keep_radius_m, |x, y| push.push(x, y));
         }
         // The memory's copies follow what the beams, faces and grid gave.
         self.sensed = n;
@@ -299,12 +345,114 @@ impl Governor {
                 n += 1;
             }
         }
+        let mut gp = p.governor;
+        let backward = p.governor.wheel_radius_m * (wheels_radps[0] + wheels_radps[1]) / 2.0;
+        if p.guard_reverse && backward < 0.0 {
+            match scene.map {
+                Some((map, _)) => {
+                    // The stopping reach at this speed, with a fresh point.
+                    let u = -backward;
+                    let t = gp.sensor_delay_s + period_s.max(0.0) + gp.driver_latency_s;
+                    let reach = gp.keep_radius_m + u * t + u * u / (2.0 * gp.decel_mps2);
+                    let mut push = Filler::new(&mut self.points, &mut n, MAX_REAR_POINTS);
+                    map.unknown_behind(&pose, reach, |x, y| push.push(x, y));
+                }
+                None => gp.reverse_max_mps = 0.0,
+            }
+        }
         self.at = pose;
-        let v = governor::govern(&p.governor, wheels_radps, period_s, &self.points[..n]);
+        let v = governor::govern(&gp, wheels_radps, period_s, &self.points[..n]);
         self.status.enabled = true;
         self.status.limited = v.limited;
         self.status.interventions += u64::from(v.limited);
         self.status.v_max_mps = v.v_max_mps.is_finite().then_some(v.v_max_mps);
         v.wheels_radps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::MapConfig;
+
+    fn scene<'a>(
+        ir: &'a [IrMeasurement],
+        ages: &'a [f64],
+        poses: &'a [SensorPose],
+        pose: OdomPose,
+        map: Option<(&'a ObstacleMap, &'a MapParams)>,
+    ) -> Scene<'a> {
+        Scene {
+            ir,
+            ir_age_s: ages,
+            poses,
+            pose,
+            memory: None,
+            map,
+        }
+    }
+
+    /// The body's forward speed of a wheel pair, m/s.
+    fn speed(robot: &RobotConfig, w: [f64; 2]) -> f64 {
+        robot.wheel_radius_m * (w[0] + w[1]) / 2.0
+    }
+
+    #[test]
+    fn a_robot_blind_behind_backs_up_only_where_it_has_been_or_seen() {
+        let robot = RobotConfig::default();
+        assert!(!sees_behind(&robot));
+        let sp = SafetyParams::new(&robot, &SafetyConfig::default())
+            .unwrap()
+            .unwrap();
+        assert!(sp.guard_reverse);
+        let mp = MapParams::new(&robot, &MapConfig::default()).unwrap();
+        let poses: Vec<SensorPose> = (0..4).filter_map(|i| robot.sensor_pose(i)).collect();
+        let clear = [IrMeasurement::clear(); 4];
+        let ages = [0.0; 4];
+        let mut map = ObstacleMap::new(mp.cell_m);
+        let at = |x_m| OdomPose {
+            x_m,
+            y_m: 0.0,
+            heading_rad: 0.0,
+        };
+        map.update(&mp, &at(0.0), &clear, &ages, &poses, 0.02);
+        let back = [-3.0, -3.0]; // −0.09 m/s, straight
+        let spin = [-3.0, 3.0];
+        let mut g = Governor::default();
+        // Fresh: nothing behind was ever seen or driven over.
+        let none = scene(&clear, &ages, &poses, at(0.0), Some((&map, &mp)));
+        let w = g.limit(&sp, back, 0.005, &none);
+        assert!(
+            speed(&robot, w).abs() < 1e-9,
+            "backed into the unknown: {w:?}"
+        );
+        assert_eq!(g.limit(&sp, spin, 0.005, &none), spin, "a turn on the spot");
+        // Drive 0.4 m forward with the beams seeing nothing: the way back
+        // is the body's own footprint and the side beams' free space.
+        for k in 1..=20 {
+            map.update(&mp, &at(0.02 * f64::from(k)), &clear, &ages, &poses, 0.02);
+        }
+        let driven = scene(&clear, &ages, &poses, at(0.4), Some((&map, &mp)));
+        let w = g.limit(&sp, back, 0.005, &driven);
+        assert_eq!(w, back, "retracing its own path");
+        // Without the map nothing is known behind: no backing up at all.
+        let blind = scene(&clear, &ages, &poses, at(0.4), None);
+        let w = g.limit(&sp, back, 0.005, &blind);
+        assert!(speed(&robot, w).abs() < 1e-9);
+        assert_eq!(g.limit(&sp, [3.0, 3.0], 0.005, &blind), [3.0, 3.0]);
+        // `blind_reverse` lets it, and so does a beam that looks backwards.
+        let let_it = SafetyConfig {
+            blind_reverse: true,
+            ..SafetyConfig::default()
+        };
+        let sp2 = SafetyParams::new(&robot, &let_it).unwrap().unwrap();
+        assert_eq!(g.limit(&sp2, back, 0.005, &blind), back);
+        let mut rear = robot.clone();
+        rear.ir_sensors[0].xi_deg = -60.0;
+        assert!(sees_behind(&rear));
+        let sp3 = SafetyParams::new(&rear, &SafetyConfig::default())
+            .unwrap()
+            .unwrap();
+        assert!(!sp3.guard_reverse);
     }
 }
