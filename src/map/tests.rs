@@ -26,6 +26,18 @@ fn sensor(deg: f64) -> SensorPose {
     }
 }
 
+/// One tick of the map with a single fresh reading `r` of the sensor `s`.
+fn sense(
+    m: &mut ObstacleMap,
+    p: &MapParams,
+    o: &OdomPose,
+    r: IrMeasurement,
+    s: SensorPose,
+    dt_s: f64,
+) {
+    m.update(p, o, &[r], &[0.0], &[s], dt_s);
+}
+
 fn at(m: &ObstacleMap, x: f64, y: f64) -> Cell {
     let g = m.grid();
     g.state(g.cell_of(x, y))
@@ -36,14 +48,7 @@ fn a_hit_marks_its_cell_and_frees_the_beam_before_it() {
     let p = params();
     let mut m = ObstacleMap::new(p.cell_m);
     let o = OdomPose::default();
-    m.update(
-        &p,
-        &o,
-        &[IrMeasurement::at(0.5)],
-        &[0.0],
-        &[sensor(0.0)],
-        0.005,
-    );
+    sense(&mut m, &p, &o, IrMeasurement::at(0.5), sensor(0.0), 0.005);
     assert_eq!(at(&m, 0.5, 0.001), Cell::Occupied);
     for x in [0.05, 0.2, 0.4] {
         assert_eq!(at(&m, x, 0.001), Cell::Free, "{x}");
@@ -57,27 +62,13 @@ fn nothing_seen_frees_to_the_range_and_fold_back_frees_nothing() {
     let p = params();
     let mut m = ObstacleMap::new(p.cell_m);
     let o = OdomPose::default();
-    m.update(
-        &p,
-        &o,
-        &[IrMeasurement::clear()],
-        &[0.0],
-        &[sensor(90.0)],
-        0.005,
-    );
+    sense(&mut m, &p, &o, IrMeasurement::clear(), sensor(90.0), 0.005);
     assert_eq!(at(&m, 0.001, 0.7), Cell::Free);
     assert_eq!(at(&m, 0.001, 0.9), Cell::Unknown);
     // Below the 4 cm minimum the sensor folds back: "something very close",
     // no free space claimed.
     let mut f = ObstacleMap::new(p.cell_m);
-    f.update(
-        &p,
-        &o,
-        &[IrMeasurement::at(0.01)],
-        &[0.0],
-        &[sensor(0.0)],
-        0.005,
-    );
+    sense(&mut f, &p, &o, IrMeasurement::at(0.01), sensor(0.0), 0.005);
     assert_eq!(at(&f, 0.041, 0.001), Cell::Occupied);
     assert_eq!(at(&f, 0.001, 0.001), Cell::Unknown);
 }
@@ -89,15 +80,15 @@ fn a_reading_is_integrated_once_and_dropouts_change_nothing() {
     let o = OdomPose::default();
     let s = [sensor(0.0)];
     let c = m.grid().cell_of(0.5, 0.001);
-    m.update(&p, &o, &[IrMeasurement::at(0.5)], &[0.0], &s, 0.005);
+    sense(&mut m, &p, &o, IrMeasurement::at(0.5), s[0], 0.005);
     let once = m.grid().logodds(c);
     // The same sample again (its age grew by dt): not a new measurement.
     m.update(&p, &o, &[IrMeasurement::at(0.5)], &[0.005], &s, 0.005);
     assert!((m.grid().logodds(c) - once).abs() < 1e-3);
-    m.update(&p, &o, &[IrMeasurement::missing()], &[0.0], &s, 0.005);
+    sense(&mut m, &p, &o, IrMeasurement::missing(), s[0], 0.005);
     assert!((m.grid().logodds(c) - once).abs() < 1e-3);
     // A new sample adds.
-    m.update(&p, &o, &[IrMeasurement::at(0.5)], &[0.0], &s, 0.005);
+    sense(&mut m, &p, &o, IrMeasurement::at(0.5), s[0], 0.005);
     assert!(m.grid().logodds(c) > once + 0.5);
 }
 
@@ -110,12 +101,12 @@ fn the_map_follows_the_pose_into_the_odometry_frame() {
         y_m: 2.0,
         heading_rad: std::f64::consts::FRAC_PI_2,
     };
-    m.update(
+    sense(
+        &mut m,
         &p,
         &pose,
-        &[IrMeasurement::at(0.5)],
-        &[0.0],
-        &[sensor(0.0)],
+        IrMeasurement::at(0.5),
+        sensor(0.0),
         0.005,
     );
     assert_eq!(at(&m, 1.001, 2.5), Cell::Occupied);
@@ -128,14 +119,7 @@ fn face_map(p: &MapParams) -> ObstacleMap {
     for k in 0..8 {
         let deg = 50.0 + f64::from(k);
         let d = 0.55 / deg.to_radians().sin();
-        m.update(
-            p,
-            &o,
-            &[IrMeasurement::at(d)],
-            &[0.0],
-            &[sensor(deg)],
-            0.005,
-        );
+        sense(&mut m, p, &o, IrMeasurement::at(d), sensor(deg), 0.005);
     }
     m
 }
@@ -181,14 +165,7 @@ fn obstacles_come_nearest_first_and_stop_when_asked() {
     let mut m = ObstacleMap::new(p.cell_m);
     let o = OdomPose::default();
     for (deg, d) in [(0.0, 0.7), (90.0, 0.3), (180.0, 0.5)] {
-        m.update(
-            &p,
-            &o,
-            &[IrMeasurement::at(d)],
-            &[0.0],
-            &[sensor(deg)],
-            0.005,
-        );
+        sense(&mut m, &p, &o, IrMeasurement::at(d), sensor(deg), 0.005);
     }
     let mut seen = Vec::new();
     m.obstacles(&p, &o, 0.37, |x, y| {
@@ -256,24 +233,17 @@ fn the_body_footprint_is_marked_free_but_an_occupied_cell_is_kept() {
     let o = OdomPose::default();
     // A cell seen occupied before the footprint covers it (a point robot's
     // map, then the body's).
-    m.update(
+    sense(
+        &mut m,
         &params(),
         &o,
-        &[IrMeasurement::at(0.2)],
-        &[0.0],
-        &[sensor(0.0)],
+        IrMeasurement::at(0.2),
+        sensor(0.0),
         0.005,
     );
     assert_eq!(at(&m, 0.2, 0.001), Cell::Occupied);
     // A second later (the footprint is refreshed at least once a second).
-    m.update(
-        &p,
-        &o,
-        &[IrMeasurement::missing()],
-        &[0.0],
-        &[sensor(0.0)],
-        1.5,
-    );
+    sense(&mut m, &p, &o, IrMeasurement::missing(), sensor(0.0), 1.5);
     assert_eq!(at(&m, 0.2, 0.001), Cell::Occupied, "kept");
     for (x, y) in [(-0.2, 0.0), (0.0, 0.2), (0.15, -0.15)] {
         assert_eq!(at(&m, x, y), Cell::Free, "({x}, {y}) inside the body");
@@ -281,12 +251,12 @@ fn the_body_footprint_is_marked_free_but_an_occupied_cell_is_kept() {
     assert_eq!(at(&m, -0.36, 0.0), Cell::Unknown, "outside the body");
     // Driving on marks the new footprint; the old one stays free behind.
     let on = OdomPose { x_m: 0.3, ..o };
-    m.update(
+    sense(
+        &mut m,
         &p,
         &on,
-        &[IrMeasurement::missing()],
-        &[0.0],
-        &[sensor(0.0)],
+        IrMeasurement::missing(),
+        sensor(0.0),
         0.005,
     );
     assert_eq!(at(&m, 0.5, 0.0), Cell::Free);
@@ -305,14 +275,7 @@ fn unknown_behind_gives_only_unknown_cells_behind_the_axle_within_reach() {
         y_m: 0.0,
         heading_rad: 0.5,
     };
-    m.update(
-        &p,
-        &o,
-        &[IrMeasurement::missing()],
-        &[0.0],
-        &[sensor(0.0)],
-        0.005,
-    );
+    sense(&mut m, &p, &o, IrMeasurement::missing(), sensor(0.0), 0.005);
     let mut pts = Vec::new();
     m.unknown_behind(&o, 0.45, |x, y| {
         pts.push((x, y));
@@ -343,7 +306,7 @@ fn unknown_behind_gives_only_unknown_cells_behind_the_axle_within_reach() {
         beam_rad: std::f64::consts::PI,
         ..sensor(0.0)
     };
-    m.update(&p, &o, &[IrMeasurement::clear()], &[0.0], &[back], 0.005);
+    sense(&mut m, &p, &o, IrMeasurement::clear(), back, 0.005);
     assert_eq!(
         on_line(&m),
         0,

@@ -27,10 +27,12 @@
 //! the margin can still back or turn away.
 //!
 //! Reversing blind: on a robot none of whose beams looks backwards the
-//! points behind it are only what odometry carried there, so nothing it
-//! never saw (a wall it has not yet faced) can limit a backward arc; there
-//! `reverse_max_mps` is 0 and a backward speed is cut to zero before the
-//! points are looked at. Turning on the spot is still free.
+//! points behind it are only what was seen before, so nothing it never saw
+//! (a wall it has not yet faced) would limit a backward arc. The caller
+//! ([`super::Governor::limit`]) then adds the map's unknown cells behind the
+//! robot as points, or, with no map, passes `reverse_max_mps` 0, and a
+//! backward speed is cut to zero before the points are looked at. Turning
+//! on the spot is still free.
 //!
 //! Cost: a point whose straight-line distance already allows the present
 //! speed (`|p| − R` is a lower bound of every arc length, and
@@ -64,8 +66,10 @@ pub struct GovernorParams {
     /// Half the track, m.
     pub half_track_m: f64,
     /// Largest backward speed of the body's centre, m/s: `f64::INFINITY`
-    /// (reversing is governed by the points like driving forward), or 0 on
-    /// a robot that cannot see behind itself ([`super::SafetyParams::new`]).
+    /// (reversing is governed by the points like driving forward; what
+    /// [`super::SafetyParams::new`] builds), or 0 for one tick of a robot
+    /// that cannot see behind itself and has no map
+    /// ([`super::Governor::limit`]).
     pub reverse_max_mps: f64,
 }
 
