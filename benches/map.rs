@@ -12,6 +12,9 @@
 //!   shipped);
 //! - `map_governor_tick_wall`: the whole governor tick (beams, faces and
 //!   the grid's points through `Governor::limit`) in the same scene;
+//! - `map_governor_tick_wall_moved`: the same wall tick with the robot in
+//!   another cell than at the tick before, so the map's memo of its ring
+//!   walk misses (as after entering a cell or a change of the map's bits);
 //! - `map_governor_tick_open`: the same on open floor the robot has driven
 //!   over (free cells only, clear readings): the common tick;
 //! - `map_governor_tick_reverse_driven`, `map_governor_tick_reverse_fresh`:
@@ -118,6 +121,26 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(g.limit(&sp, black_box([12.0, 13.0]), 0.005, &s)))
         });
     }
+    // The wall scene with the robot in another cell at every tick, so the
+    // map's memo of its ring walk never holds (the tick after the robot
+    // enters a cell, or after a bit of the map changed).
+    let there = OdomPose {
+        x_m: here.x_m + mp.cell_m,
+        ..here
+    };
+    let moving = [here, there].map(|pose| Scene {
+        ir: &ir[..n],
+        map: Some((&wall, &mp)),
+        pose,
+        ..open_scene
+    });
+    let mut k = 0usize;
+    c.bench_function("map_governor_tick_wall_moved", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(g.limit(&sp, black_box([12.0, 13.0]), 0.005, &moving[k % 2]))
+        })
+    });
     let mut fresh = ObstacleMap::new(mp.cell_m);
     fresh.update(&mp, &here, &clear[..n], &ages[..n], poses, 0.005);
     let backward = [

@@ -23,7 +23,9 @@
 //!
 //! Invariants: no allocation after [`OccupancyGrid::new`]; every stored
 //! value is finite and within ±[`LOGODDS_LIMIT`]; a cell's occupied bit is
-//! set exactly when its log-odds is at least [`OCCUPIED_LOGODDS`].
+//! set exactly when its log-odds is at least [`OCCUPIED_LOGODDS`]; the
+//! epoch ([`OccupancyGrid::epoch`]) changes with every change of a bit and
+//! every move of the window.
 
 use super::bits::{LineBits, ones};
 
@@ -67,6 +69,9 @@ pub struct OccupancyGrid {
     origin_slot: (usize, usize),
     now_s: f64,
     next_row: usize,
+    /// Bumped whenever an occupied bit changes or the window moves, so a
+    /// memo of the bits ([`super::ring_cache`]) knows it is stale.
+    epoch: u64,
 }
 
 impl OccupancyGrid {
@@ -82,7 +87,14 @@ impl OccupancyGrid {
             origin_slot: slots((-N / 2, -N / 2)),
             now_s: 0.0,
             next_row: 0,
+            epoch: 0,
         }
+    }
+
+    /// Changes whenever an occupied bit changes or the window moves (never
+    /// otherwise): two equal readings bracket an unchanged set of bits.
+    pub(crate) fn epoch(&self) -> u64 {
+        self.epoch
     }
 
     #[cfg(test)]
@@ -112,6 +124,7 @@ impl OccupancyGrid {
         self.cell_m = cell_m;
         self.origin = (-N / 2, -N / 2);
         self.origin_slot = slots(self.origin);
+        self.epoch = self.epoch.wrapping_add(1);
     }
 
     /// The world cell holding `(x, y)` (odometry frame).
@@ -165,6 +178,7 @@ impl OccupancyGrid {
             if was != now {
                 self.by_x.set(i / GRID_CELLS, i % GRID_CELLS, now);
                 self.by_y.set(i % GRID_CELLS, i / GRID_CELLS, now);
+                self.epoch = self.epoch.wrapping_add(1);
             }
         }
     }
@@ -240,6 +254,7 @@ impl OccupancyGrid {
         }
         self.origin = new;
         self.origin_slot = slots(new);
+        self.epoch = self.epoch.wrapping_add(1);
     }
 
     /// Advances the clock by `dt_s` and decays the next row towards unknown
@@ -256,6 +271,7 @@ impl OccupancyGrid {
             if self.cells[r * GRID_CELLS + y] < OCCUPIED_LOGODDS {
                 self.by_x.set(r, y, false);
                 self.by_y.set(y, r, false);
+                self.epoch = self.epoch.wrapping_add(1);
             }
         }
         self.row_time_s[r] = self.now_s;

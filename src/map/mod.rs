@@ -37,17 +37,23 @@
 //!
 //! The query reads the occupied bits the grid keeps ([`bits`], in
 //! [`rings`]), not every cell: its cost grows with the occupied cells in
-//! reach, not with the area.
+//! reach, not with the area. The map keeps the centres of the last walk's
+//! cells ([`ring_cache`]) and reuses them while the robot stays in its cell
+//! and the grid's epoch (bumped by every change of a bit and every scroll)
+//! is the same: most ticks then skip the gather and the walk.
 //!
-//! Invariants: the grid is allocated at construction (116 480 B:
-//! [`grid::GRID_CELLS`]²·4 bytes of log-odds, a row clock and the occupied
-//! bits in both axis orders); nothing here allocates afterwards
-//! (tests/it/map_alloc.rs); pure, no clock, no I/O.
+//! Invariants: the grid and the memo are allocated at construction
+//! (116 480 B: [`grid::GRID_CELLS`]²·4 bytes of log-odds, a row clock and
+//! the occupied bits in both axis orders; 16 384 B of memo); nothing here
+//! allocates afterwards (tests/it/map_alloc.rs); pure, no clock, no I/O
+//! (the memo is interior mutability behind `&self`, and changes no
+//! answer).
 
 mod bits;
 mod config;
 pub(crate) mod grid;
 pub mod navigate;
+mod ring_cache;
 mod rings;
 
 pub(crate) use config::MapConfig;
@@ -55,6 +61,8 @@ pub(crate) use grid::{Cell, OccupancyGrid};
 
 use crate::controller::{IrMeasurement, MAX_IR_SENSORS, RobotConfig, SensorPose};
 use crate::pilot::odometry::OdomPose;
+use ring_cache::RingCache;
+use std::cell::RefCell;
 
 /// `[map]` in run-time form, with the sensors' range.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -135,6 +143,9 @@ pub struct ObstacleMap {
     last_sample_s: [f64; MAX_IR_SENSORS],
     /// The robot's cell and the grid time at the last footprint marking.
     footprint_at: Option<((i64, i64), f64)>,
+    /// The last ring walk of the governor's query (a memo: interior
+    /// mutability, because the query reads the map).
+    rings_memo: RefCell<RingCache>,
 }
 
 impl Default for ObstacleMap {
@@ -150,6 +161,7 @@ impl ObstacleMap {
             grid: OccupancyGrid::new(cell_m),
             last_sample_s: [f64::NEG_INFINITY; MAX_IR_SENSORS],
             footprint_at: None,
+            rings_memo: RefCell::new(RingCache::default()),
         }
     }
 
@@ -309,18 +321,23 @@ impl ObstacleMap {
         keep_radius_m: f64,
         f: impl FnMut(f64, f64) -> bool,
     ) {
-        self.scan(p, pose, keep_radius_m, p.guard.is_none(), f);
+        let walk = if p.guard.is_none() {
+            Walk::Bits { memo: true }
+        } else {
+            Walk::Cells
+        };
+        self.scan(p, pose, keep_radius_m, walk, f);
     }
 
-    /// [`Self::obstacles`], reading the rings from the occupied bits when
-    /// `bits` (only sound when unknown cells never count: no guard) and
-    /// cell by cell otherwise. Both orders are the same.
+    /// [`Self::obstacles`], walking the rings as `walk` says. Every walk
+    /// gives the same points in the same order; only [`Walk::Cells`] is
+    /// sound when unknown cells count (the guard).
     fn scan(
         &self,
         p: &MapParams,
         pose: &OdomPose,
         keep_radius_m: f64,
-        bits: bool,
+        walk: Walk,
         mut f: impl FnMut(f64, f64) -> bool,
     ) {
         let g = &self.grid;
@@ -334,26 +351,11 @@ impl ObstacleMap {
             .guard
             .map(|(b, _)| (keep_radius_m - cell, keep_radius_m + b));
         let (sn, cs) = pose.heading_rad.sin_cos();
-        let mut visit = |c: (i64, i64)| -> bool {
-            let (cx, cy) = g.centre(c);
+        // The point of a cell that counts, from its centre; `true`: go on.
+        let mut emit = |(cx, cy): (f64, f64)| -> bool {
             let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
             let d2 = dx * dx + dy * dy;
             if d2 > reach2 {
-                return true;
-            }
-            let counts = match g.state(c) {
-                Cell::Occupied => true,
-                Cell::Free => false,
-                Cell::Unknown => band.is_some_and(|(lo, hi)| {
-                    let d = d2.sqrt();
-                    let (x, y) = (cs * dx + sn * dy, -sn * dx + cs * dy);
-                    d >= lo
-                        && d <= hi
-                        && y.atan2(x).abs() >= p.guard_min_bearing_rad
-                        && near_occupied(g, c, near)
-                }),
-            };
-            if !counts {
                 return true;
             }
             let d = d2.sqrt().max(1e-9);
@@ -363,17 +365,59 @@ impl ObstacleMap {
             let (dx, dy) = (ox - pose.x_m, oy - pose.y_m);
             f(cs * dx + sn * dy, -sn * dx + cs * dy)
         };
+        let mut visit = |c: (i64, i64)| -> bool {
+            let (cx, cy) = g.centre(c);
+            let counts = match g.state(c) {
+                Cell::Occupied => true,
+                Cell::Free => false,
+                Cell::Unknown => band.is_some_and(|(lo, hi)| {
+                    let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
+                    let d2 = dx * dx + dy * dy;
+                    let d = d2.sqrt();
+                    let (x, y) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+                    d2 <= reach2
+                        && d >= lo
+                        && d <= hi
+                        && y.atan2(x).abs() >= p.guard_min_bearing_rad
+                        && near_occupied(g, c, near)
+                }),
+            };
+            !counts || emit((cx, cy))
+        };
         if !visit((rx, ry)) {
             return;
         }
-        if bits {
-            // Only occupied cells count: read them from the bits, in the
-            // order the full scan below visits them.
-            rings::occupied_rings(g, (rx, ry), rings, &mut visit);
+        let memo = match walk {
+            Walk::Cells => return walk_rings((rx, ry), rings, &mut visit),
+            Walk::Bits { memo } => memo,
+        };
+        // Only occupied cells count: the bits name them (a cell's bit is set
+        // exactly when it is occupied), in the order of the walk cell by
+        // cell; the memo holds the last such walk's cells.
+        let mut memo = memo
+            .then(|| self.rings_memo.try_borrow_mut().ok())
+            .flatten();
+        if let Some(centres) = memo.as_mut().and_then(|m| m.walk(g, (rx, ry), rings)) {
+            for &c in centres {
+                if !emit(c) {
+                    return;
+                }
+            }
             return;
         }
-        walk_rings((rx, ry), rings, &mut visit);
+        rings::occupied_rings(g, (rx, ry), rings, &mut |c| emit(g.centre(c)));
     }
+}
+
+/// How [`ObstacleMap::scan`] walks the rings round the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Walk {
+    /// Cell by cell, reading each cell's state.
+    Cells,
+    /// The occupied bits, row words at a time ([`rings`]); `memo`: through
+    /// the memo of the last walk ([`ring_cache`]; the bits when it
+    /// overflows or is in use).
+    Bits { memo: bool },
 }
 
 /// Visits the cells of the Chebyshev rings `1..=rings` round `c` cell by

@@ -185,10 +185,16 @@ fn obstacles_come_nearest_first_and_stop_when_asked() {
 }
 
 /// The points of both scans, up to `limit` of them.
-fn scans(m: &ObstacleMap, p: &MapParams, o: &OdomPose, limit: usize) -> [Vec<(f64, f64)>; 2] {
-    [true, false].map(|bits| {
+/// The points of each walk, stopped after `limit`: memo, bits, cells.
+fn scans(m: &ObstacleMap, p: &MapParams, o: &OdomPose, limit: usize) -> [Vec<(f64, f64)>; 3] {
+    [
+        Walk::Bits { memo: true },
+        Walk::Bits { memo: false },
+        Walk::Cells,
+    ]
+    .map(|walk| {
         let mut v = Vec::new();
-        m.scan(p, o, 0.37, bits, |x, y| {
+        m.scan(p, o, 0.37, walk, |x, y| {
             v.push((x, y));
             v.len() < limit
         });
@@ -196,10 +202,58 @@ fn scans(m: &ObstacleMap, p: &MapParams, o: &OdomPose, limit: usize) -> [Vec<(f6
     })
 }
 
+#[test]
+fn a_walk_beyond_the_memo_gives_the_full_scan_too() {
+    // Every cell of the 63 × 63 square of the 1.2 m reach occupied: more
+    // than the memo holds, so the query walks the bits, each time.
+    let p = MapParams {
+        guard: None,
+        reach_m: 1.2,
+        ..params()
+    };
+    let mut m = ObstacleMap::new(p.cell_m);
+    for x in -31..=31 {
+        for y in -31..=31 {
+            m.grid.add((x, y), 1.0);
+        }
+    }
+    let o = OdomPose::default();
+    for _ in 0..2 {
+        let [memo, fast, full] = scans(&m, &p, &o, usize::MAX);
+        assert!(full.len() > ring_cache::CAPACITY, "{}", full.len());
+        assert_eq!(fast, full);
+        assert_eq!(memo, full);
+    }
+}
+
+/// What the memo test does to a map between queries.
+#[derive(Debug, Clone)]
+enum Op {
+    Add((i64, i64), f32),
+    Decay(f64),
+    Follow(f64, f64),
+    Clear,
+    Query((f64, f64, f64), usize),
+}
+
+fn op() -> impl Strategy<Value = Op> {
+    let c = (-40i64..40, -40i64..40);
+    let pose = (-1.2f64..1.2, -1.2f64..1.2, -3.2f64..3.2);
+    prop_oneof![
+        6 => (c, -1.5f32..1.5).prop_map(|(c, d)| Op::Add(c, d)),
+        2 => (0.0f64..0.02).prop_map(Op::Decay),
+        1 => (-4.0f64..4.0, -4.0f64..4.0).prop_map(|(x, y)| Op::Follow(x, y)),
+        1 => Just(Op::Clear),
+        // Few poses, so queries repeat a cell and the memo is hit.
+        6 => (prop_oneof![Just((0.3, -0.2, 0.5)), Just((0.31, -0.19, 2.0)), pose], 1usize..200)
+            .prop_map(|(p, l)| Op::Query(p, l)),
+    ]
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
-    /// The bit-driven ring scan yields the full scan's points, bit for
-    /// bit and in the same order, also when stopped early.
+    /// The bit-driven ring scan, memoised or not, yields the full scan's
+    /// points, bit for bit and in the same order, also when stopped early.
     #[test]
     fn the_bit_scan_is_the_full_scan(
         cells in proptest::collection::vec((-70i64..70, -70i64..70), 0..400),
@@ -218,8 +272,36 @@ proptest! {
             m.grid.add((c0.0 + x, c0.1 + y), 1.0);
         }
         let o = OdomPose { x_m: shift.0 + pose.0, y_m: shift.1 + pose.1, heading_rad: pose.2 };
-        let [fast, full] = scans(&m, &p, &o, limit);
-        prop_assert_eq!(fast, full);
+        let [memo, fast, full] = scans(&m, &p, &o, limit);
+        prop_assert_eq!(&fast, &full);
+        prop_assert_eq!(memo, full);
+    }
+
+    /// The memo is never stale: across every change of the grid (hits,
+    /// passes, decay, scrolling, clearing) each query through it gives the
+    /// full scan's points; the reach changes too (its rings are in the key).
+    #[test]
+    fn the_memo_follows_every_change_of_the_map(
+        ops in proptest::collection::vec(op(), 1..150),
+        reach_m in prop_oneof![Just(0.6), Just(1.0)],
+    ) {
+        let mut m = ObstacleMap::new(0.04);
+        for op in ops {
+            match op {
+                Op::Add(c, d) => m.grid.add(c, d),
+                // Every row once, so an occupied cell may decay away.
+                Op::Decay(dt) => (0..grid::GRID_CELLS).for_each(|_| m.grid.decay_step(dt, 3.0)),
+                Op::Follow(x, y) => m.grid.follow(x, y),
+                Op::Clear => m.clear(0.04),
+                Op::Query((x_m, y_m, heading_rad), limit) => {
+                    let reach = if limit % 2 == 0 { reach_m } else { 1.2 };
+                    let p = MapParams { guard: None, reach_m: reach, ..params() };
+                    let o = OdomPose { x_m, y_m, heading_rad };
+                    let [memo, _, full] = scans(&m, &p, &o, limit);
+                    prop_assert_eq!(memo, full);
+                }
+            }
+        }
     }
 }
 

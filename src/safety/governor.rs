@@ -5,8 +5,8 @@
 //! keeping a circle of `R = body_radius_m + margin_m` off every point. A
 //! setpoint `(v, φ̇)` drives the centre along an arc of curvature `κ = φ̇/v`
 //! (a straight line for κ ≈ 0). For every obstacle point `p` (robot frame)
-//! [`free_travel`] gives the arc length `s` the centre may travel before the
-//! R-circle touches `p` — the exact first contact of a circle sweeping an
+//! [`Sweep::free_travel`] gives the arc length `s` the centre may travel
+//! before the R-circle touches `p` — the exact first contact of a circle sweeping an
 //! arc, so a body edge that swings sideways into a point beside the robot
 //! while it turns is covered as well as a point straight ahead.
 //!
@@ -38,7 +38,11 @@
 //! speed (`|p| − R` is a lower bound of every arc length, and
 //! `safe_speed(s) ≥ u ⟺ s ≥ u·t + u²/(2a)`) is skipped with one squared
 //! comparison, no root and no trigonometry; only the points near enough to
-//! matter pay for an `atan2` and an `acos`.
+//! matter pay for an `atan2` and an `acos`. A later pass looks only at the
+//! points the pass before did not skip: its speed is lower and the bound
+//! grows with the speed, so it would skip them too (the same verdict, bit
+//! for bit). The arc's radius and `u²/(2a)` are computed once per pass and
+//! per change of `u`, not per point.
 //!
 //! Invariants: pure, no allocation; the output speed magnitude never
 //! exceeds the input's forward speed, and the yaw rate is the input's;
@@ -46,6 +50,11 @@
 
 /// Refinement passes after cutting the speed (the arc tightens).
 pub(crate) const PASSES: usize = 3;
+
+/// Points a pass hands on to the next at most (the length of the scratch
+/// the caller keeps for [`govern`]); beyond that the next pass looks at
+/// every point again (same result, more work).
+pub(crate) const CANDIDATES: usize = 256;
 
 /// The governor's run-time parameters (validated `[safety]` plus the robot's
 /// geometry).
@@ -98,32 +107,66 @@ pub(crate) struct Verdict {
 
 /// Arc length the centre may travel along curvature `kappa` (forward) before
 /// a circle of `r` touches `(x, y)`; `f64::INFINITY` when it never does.
+#[cfg(test)]
 pub(crate) fn free_travel(x: f64, y: f64, kappa: f64, r: f64) -> f64 {
-    let d2 = x * x + y * y;
-    if d2 < r * r {
-        // Already within the circle: block only motion towards the point.
-        return if x > 0.0 { 0.0 } else { f64::INFINITY };
+    Sweep::new(kappa, r).free_travel(x, y)
+}
+
+/// A circle of radius `r` swept along an arc of curvature `kappa`, with
+/// what every point's [`Sweep::free_travel`] needs computed once.
+#[derive(Debug, Clone, Copy)]
+struct Sweep {
+    r: f64,
+    r2: f64,
+    /// |κ| < 1e-6: a straight line.
+    straight: bool,
+    /// Signed radius `1/κ`, its magnitude and sign.
+    rho: f64,
+    ra: f64,
+    sign: f64,
+}
+
+impl Sweep {
+    fn new(kappa: f64, r: f64) -> Sweep {
+        let rho = 1.0 / kappa;
+        Sweep {
+            r,
+            r2: r * r,
+            straight: kappa.abs() < 1e-6,
+            rho,
+            ra: rho.abs(),
+            sign: rho.signum(),
+        }
     }
-    if kappa.abs() < 1e-6 {
-        if y.abs() >= r || x <= 0.0 {
+
+    /// Arc length the centre may travel before the circle touches
+    /// `(x, y)`; `f64::INFINITY` when it never does.
+    fn free_travel(&self, x: f64, y: f64) -> f64 {
+        let (r, ra) = (self.r, self.ra);
+        let d2 = x * x + y * y;
+        if d2 < self.r2 {
+            // Already within the circle: block only motion towards the point.
+            return if x > 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        if self.straight {
+            if y.abs() >= r || x <= 0.0 {
+                return f64::INFINITY;
+            }
+            return (x - (self.r2 - y * y).sqrt()).max(0.0);
+        }
+        let (bx, by) = (x, y - self.rho);
+        let q = (bx * bx + by * by).sqrt();
+        if (q - ra).abs() >= r {
             return f64::INFINITY;
         }
-        return (x - (r * r - y * y).sqrt()).max(0.0);
+        // Travel angle round the arc's centre to the point's angular position.
+        let mut phi = x.atan2(ra - y * self.sign);
+        if phi < 0.0 {
+            phi += std::f64::consts::TAU;
+        }
+        let c = ((ra * ra + q * q - self.r2) / (2.0 * ra * q)).clamp(-1.0, 1.0);
+        ((phi - c.acos()).max(0.0)) * ra
     }
-    let rho = 1.0 / kappa;
-    let ra = rho.abs();
-    let (bx, by) = (x, y - rho);
-    let q = (bx * bx + by * by).sqrt();
-    if (q - ra).abs() >= r {
-        return f64::INFINITY;
-    }
-    // Travel angle round the arc's centre to the point's angular position.
-    let mut phi = x.atan2(ra - y * rho.signum());
-    if phi < 0.0 {
-        phi += std::f64::consts::TAU;
-    }
-    let c = ((ra * ra + q * q - r * r) / (2.0 * ra * q)).clamp(-1.0, 1.0);
-    ((phi - c.acos()).max(0.0)) * ra
 }
 
 /// Largest speed from which the robot stops within `s` after a delay `t`.
@@ -137,13 +180,108 @@ pub(crate) fn safe_speed(s: f64, t: f64, decel: f64) -> f64 {
     decel * ((t * t + 2.0 * s / decel).sqrt() - t)
 }
 
+/// One pass of [`govern`] at `speed` along `sweep`: the smallest safe
+/// speed over the points that could limit it (`f64::INFINITY`, or at least
+/// `speed`, when none does), and how many indices of the points it did not
+/// skip it left at the front of `kept_at` (`None`: more than fit). It looks
+/// at the points `kept_at[..k]` when `listed` is `Some(k)`, else at all.
+/// `mirror`: (−1 when reversing else 1, the delay before braking of a
+/// fresh point).
+fn pass(
+    p: &GovernorParams,
+    sweep: &Sweep,
+    speed: f64,
+    mirror: (f64, f64),
+    points: &[Point],
+    kept_at: &mut [u32],
+    listed: Option<usize>,
+) -> (f64, Option<usize>) {
+    // |p| − R bounds every arc length from below, so a point with
+    // safe_speed(|p| − R) ≥ u cannot limit u; that is
+    // |p| ≥ R + u·t + u²/(2a), compared squared (no root).
+    let mut at = Bound::new(p, speed, mirror);
+    let (mut kept, mut spilled) = (0, false);
+    match listed {
+        None => {
+            for (i, pt) in points.iter().enumerate() {
+                if at.consider(p, sweep, pt) {
+                    match kept_at.get_mut(kept) {
+                        Some(slot) => {
+                            *slot = i as u32;
+                            kept += 1;
+                        }
+                        None => spilled = true,
+                    }
+                }
+            }
+        }
+        Some(k) => {
+            // In place: `kept ≤ j`, so what is still to be read is intact.
+            for j in 0..k {
+                let i = kept_at[j] as usize;
+                if at.consider(p, sweep, &points[i]) {
+                    kept_at[kept] = i as u32;
+                    kept += 1;
+                }
+            }
+        }
+    }
+    (at.v_max, (!spilled).then_some(kept))
+}
+
+/// A pass's running bound: the smallest safe speed so far, and the skip
+/// test's `u = min(speed, v_max)` and `u²/(2a)` (recomputed only when
+/// `v_max` falls).
+struct Bound {
+    speed: f64,
+    sx: f64,
+    base_t: f64,
+    v_max: f64,
+    u: f64,
+    brake: f64,
+}
+
+impl Bound {
+    fn new(p: &GovernorParams, speed: f64, (sx, base_t): (f64, f64)) -> Bound {
+        Bound {
+            speed,
+            sx,
+            base_t,
+            v_max: f64::INFINITY,
+            u: speed,
+            brake: speed * speed / (2.0 * p.decel_mps2),
+        }
+    }
+
+    /// Whether `pt` was looked at (not skipped); lowers `v_max` by it.
+    #[inline(always)]
+    fn consider(&mut self, p: &GovernorParams, sweep: &Sweep, pt: &Point) -> bool {
+        let t = self.base_t + pt.age_s.max(0.0);
+        let (x, y) = (self.sx * pt.x_m, pt.y_m);
+        let need = p.keep_radius_m + self.u * t + self.brake;
+        if x * x + y * y >= need * need {
+            return false;
+        }
+        let limit = safe_speed(sweep.free_travel(x, y), t, p.decel_mps2);
+        if limit < self.v_max {
+            self.v_max = limit;
+            self.u = self.speed.min(self.v_max);
+            self.brake = self.u * self.u / (2.0 * p.decel_mps2);
+        }
+        true
+    }
+}
+
 /// Limits `wheels_radps` (`[left, right]`) so that the body stops before
-/// every point of `points`; `period_s` is the control period.
+/// every point of `points`; `period_s` is the control period; `kept_at`:
+/// scratch for the points a pass hands on (any length, [`CANDIDATES`]
+/// in [`super::Governor`]).
 pub(crate) fn govern(
     p: &GovernorParams,
     wheels_radps: [f64; 2],
     period_s: f64,
     points: &[Point],
+    kept_at: &mut [u32],
 ) -> Verdict {
     let (rw, b) = (p.wheel_radius_m, p.half_track_m);
     let [l, r] = wheels_radps;
@@ -169,28 +307,56 @@ pub(crate) fn govern(
         return unchanged;
     }
     let base_t = p.sensor_delay_s + period_s.max(0.0) + p.driver_latency_s;
+    let (speed, limited, v_max) = passes(p, (v, w), base_t, points, kept_at);
+    if !limited {
+        return Verdict {
+            v_max_mps: v_max,
+            ..unchanged
+        };
+    }
+    let v_new = v.signum() * speed;
+    Verdict {
+        wheels_radps: [(v_new - w * b) / rw, (v_new + w * b) / rw],
+        limited: true,
+        v_max_mps: v_max,
+    }
+}
+
+/// [`govern`]'s passes for the body speeds `(v, w)` (`v` not 0): the
+/// speed magnitude to keep, whether it was cut, and the last pass's
+/// smallest safe speed; `base_t`: the delay before braking of a fresh
+/// point.
+fn passes(
+    p: &GovernorParams,
+    (v, w): (f64, f64),
+    base_t: f64,
+    points: &[Point],
+    kept_at: &mut [u32],
+) -> (f64, bool, f64) {
     // Reverse: mirror x and the turn, and look forward.
     let (sx, sw) = if v < 0.0 { (-1.0, -1.0) } else { (1.0, 1.0) };
-    let mut speed = v.abs();
+    // The points a pass did not skip (indices into `points`, in
+    // `kept_at`); a later pass looks only at them (`listed`), because it
+    // skips every point an earlier one skipped: its speed is lower, and the
+    // bound below grows with the speed.
+    let mut listed: Option<usize> = None;
+    refine(v.abs(), |speed| {
+        let sweep = Sweep::new(sw * w / speed.max(1e-9), p.keep_radius_m);
+        let (v_max, kept) = pass(p, &sweep, speed, (sx, base_t), points, kept_at, listed);
+        listed = kept;
+        v_max
+    })
+}
+
+/// Up to [`PASSES`] passes from `speed`: `pass(u)` gives the smallest
+/// safe speed on the arc driven at `u`; a speed above it is cut to it and
+/// the (tighter) arc looked at again. Returns what [`passes`] does.
+fn refine(speed: f64, mut pass: impl FnMut(f64) -> f64) -> (f64, bool, f64) {
+    let mut speed = speed;
     let mut limited = false;
     let mut v_max = f64::INFINITY;
     for _ in 0..PASSES {
-        let kappa = sw * w / speed.max(1e-9);
-        v_max = f64::INFINITY;
-        for pt in points {
-            let t = base_t + pt.age_s.max(0.0);
-            let (x, y) = (sx * pt.x_m, pt.y_m);
-            // |p| − R bounds every arc length from below, so a point with
-            // safe_speed(|p| − R) ≥ u cannot limit u; that is
-            // |p| ≥ R + u·t + u²/(2a), compared squared (no root).
-            let u = speed.min(v_max);
-            let need = p.keep_radius_m + u * t + u * u / (2.0 * p.decel_mps2);
-            if x * x + y * y >= need * need {
-                continue;
-            }
-            let s = free_travel(x, y, kappa, p.keep_radius_m);
-            v_max = v_max.min(safe_speed(s, t, p.decel_mps2));
-        }
+        v_max = pass(speed);
         if speed <= v_max {
             break;
         }
@@ -201,18 +367,7 @@ pub(crate) fn govern(
             break;
         }
     }
-    if !limited {
-        return Verdict {
-            v_max_mps: v_max,
-            ..unchanged
-        };
-    }
-    let v_new = sx * speed;
-    Verdict {
-        wheels_radps: [(v_new - w * b) / rw, (v_new + w * b) / rw],
-        limited: true,
-        v_max_mps: v_max,
-    }
+    (speed, limited, v_max)
 }
 
 #[cfg(test)]
@@ -229,6 +384,11 @@ mod tests {
             half_track_m: 0.25,
             reverse_max_mps: f64::INFINITY,
         }
+    }
+
+    /// [`govern`] with a scratch of its own.
+    fn gov(p: &GovernorParams, wh: [f64; 2], dt: f64, points: &[Point]) -> Verdict {
+        govern(p, wh, dt, points, &mut [0; CANDIDATES])
     }
 
     fn wheels(v: f64, w: f64) -> [f64; 2] {
@@ -311,14 +471,14 @@ mod tests {
             y_m: 0.0,
             age_s: 0.02,
         }];
-        let out = govern(&p, wheels(0.4, 0.2), 0.005, &pts);
+        let out = gov(&p, wheels(0.4, 0.2), 0.005, &pts);
         assert!(out.limited);
         let (v, w) = body(&p, out.wheels_radps);
         assert!((0.0..0.4).contains(&v), "{v}");
         assert!((w - 0.2).abs() < 1e-9, "{w}");
         // Far away: untouched.
         let far = [Point { x_m: 3.0, ..pts[0] }];
-        let out = govern(&p, wheels(0.4, 0.2), 0.005, &far);
+        let out = gov(&p, wheels(0.4, 0.2), 0.005, &far);
         assert!(!out.limited);
         assert_eq!(out.wheels_radps, wheels(0.4, 0.2));
     }
@@ -343,7 +503,7 @@ mod tests {
                 x_m: pts[0].x_m - x,
                 ..pts[0]
             }];
-            let out = govern(&p, wheels(0.45, 0.0), dt, &rel);
+            let out = gov(&p, wheels(0.45, 0.0), dt, &rel);
             queue.push(body(&p, out.wheels_radps).0);
             let target = queue.remove(0);
             v = if target < v {
@@ -367,12 +527,12 @@ mod tests {
             y_m: 0.0,
             age_s: 0.0,
         }];
-        let fwd = govern(&p, wheels(0.2, 0.0), 0.005, &pts);
+        let fwd = gov(&p, wheels(0.2, 0.0), 0.005, &pts);
         assert!(body(&p, fwd.wheels_radps).0.abs() < 1e-12);
-        let back = govern(&p, wheels(-0.05, 0.0), 0.005, &pts);
+        let back = gov(&p, wheels(-0.05, 0.0), 0.005, &pts);
         assert!(!back.limited);
         // Turning on the spot is never limited.
-        let spin = govern(&p, wheels(0.0, 1.0), 0.005, &pts);
+        let spin = gov(&p, wheels(0.0, 1.0), 0.005, &pts);
         assert!(!spin.limited);
     }
 
@@ -383,15 +543,98 @@ mod tests {
             ..params()
         };
         // No point anywhere: backing up is still cut, the yaw rate kept.
-        let out = govern(&p, wheels(-0.1, 0.5), 0.005, &[]);
+        let out = gov(&p, wheels(-0.1, 0.5), 0.005, &[]);
         assert!(out.limited);
         let (v, w) = body(&p, out.wheels_radps);
         assert!(v.abs() < 1e-12, "{v}");
         assert!((w - 0.5).abs() < 1e-9, "{w}");
         // Forward and on-the-spot turns are untouched.
-        assert!(!govern(&p, wheels(0.1, 0.5), 0.005, &[]).limited);
-        assert!(!govern(&p, wheels(0.0, 1.0), 0.005, &[]).limited);
+        assert!(!gov(&p, wheels(0.1, 0.5), 0.005, &[]).limited);
+        assert!(!gov(&p, wheels(0.0, 1.0), 0.005, &[]).limited);
         // With a sensor behind (∞) the same reverse passes.
-        assert!(!govern(&params(), wheels(-0.1, 0.5), 0.005, &[]).limited);
+        assert!(!gov(&params(), wheels(-0.1, 0.5), 0.005, &[]).limited);
+    }
+
+    // The governor's passes as they were before a pass handed its
+    // candidates on and the sweep was computed once per pass: the fast
+    // ones must agree with them bit for bit.
+    fn free_travel_reference(x: f64, y: f64, kappa: f64, r: f64) -> f64 {
+        let d2 = x * x + y * y;
+        if d2 < r * r {
+            // Already within the circle: block only motion towards the point.
+            return if x > 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        if kappa.abs() < 1e-6 {
+            if y.abs() >= r || x <= 0.0 {
+                return f64::INFINITY;
+            }
+            return (x - (r * r - y * y).sqrt()).max(0.0);
+        }
+        let rho = 1.0 / kappa;
+        let ra = rho.abs();
+        let (bx, by) = (x, y - rho);
+        let q = (bx * bx + by * by).sqrt();
+        if (q - ra).abs() >= r {
+            return f64::INFINITY;
+        }
+        // Travel angle round the arc's centre to the point's angular position.
+        let mut phi = x.atan2(ra - y * rho.signum());
+        if phi < 0.0 {
+            phi += std::f64::consts::TAU;
+        }
+        let c = ((ra * ra + q * q - r * r) / (2.0 * ra * q)).clamp(-1.0, 1.0);
+        ((phi - c.acos()).max(0.0)) * ra
+    }
+
+    fn passes_reference(
+        p: &GovernorParams,
+        v: f64,
+        w: f64,
+        base_t: f64,
+        points: &[Point],
+    ) -> (f64, bool, f64) {
+        let (sx, sw) = if v < 0.0 { (-1.0, -1.0) } else { (1.0, 1.0) };
+        refine(v.abs(), |speed| {
+            let kappa = sw * w / speed.max(1e-9);
+            let mut v_max = f64::INFINITY;
+            for pt in points {
+                let t = base_t + pt.age_s.max(0.0);
+                let (x, y) = (sx * pt.x_m, pt.y_m);
+                let u = speed.min(v_max);
+                let need = p.keep_radius_m + u * t + u * u / (2.0 * p.decel_mps2);
+                if x * x + y * y >= need * need {
+                    continue;
+                }
+                let s = free_travel_reference(x, y, kappa, p.keep_radius_m);
+                v_max = v_max.min(safe_speed(s, t, p.decel_mps2));
+            }
+            v_max
+        })
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(512))]
+        #[test]
+        fn the_fast_passes_are_the_plain_ones_bit_for_bit(
+            // Outside the keep radius (0.37 m), where the arc decides; up
+            // to 700, more than a pass hands on.
+            pts in proptest::collection::vec((0.38f64..1.1, -3.2f64..3.2, 0.0f64..0.2), 0..700),
+            v in -0.5f64..0.5,
+            w in -2.0f64..2.0,
+            straight in proptest::bool::ANY,
+        ) {
+            let p = params();
+            let w = if straight { 0.0 } else { w };
+            let points: Vec<Point> = pts
+                .iter()
+                .map(|&(r, a, age_s)| Point { x_m: r * a.cos(), y_m: r * a.sin(), age_s })
+                .collect();
+            let v = if v.abs() < 1e-6 { 0.1 } else { v };
+            let fast = passes(&p, (v, w), 0.035, &points, &mut [0; CANDIDATES]);
+            let plain = passes_reference(&p, v, w, 0.035, &points);
+            proptest::prop_assert_eq!(fast.0.to_bits(), plain.0.to_bits());
+            proptest::prop_assert_eq!(fast.1, plain.1);
+            proptest::prop_assert_eq!(fast.2.to_bits(), plain.2.to_bits());
+        }
     }
 }

@@ -206,6 +206,8 @@ impl<'a> Filler<'a> {
 #[derive(Debug, Clone)]
 pub struct Governor {
     points: Box<[Point]>,
+    /// [`governor::govern`]'s scratch.
+    kept_at: [u32; governor::CANDIDATES],
     /// How many of `points` came from the beams, the faces and the grid at
     /// the last tick (the memory's copies follow them).
     sensed: usize,
@@ -220,6 +222,7 @@ impl Default for Governor {
         Governor {
             // On the heap, once, at construction (SCRATCH points).
             points: vec![Point::default(); SCRATCH].into_boxed_slice(),
+            kept_at: [0; governor::CANDIDATES],
             sensed: 0,
             at: OdomPose::default(),
             faces: [Face::default(); MAX_IR_SENSORS],
@@ -257,22 +260,12 @@ impl Governor {
         self.faces = [Face::default(); MAX_IR_SENSORS];
     }
 
-    /// Limits `wheels_radps` for the scene; `period_s` is the control
-    /// period. Returns the governed wheels.
-    pub fn limit(
-        &mut self,
-        p: &SafetyParams,
-        wheels_radps: [f64; 2],
-        period_s: f64,
-        scene: &Scene<'_>,
-    ) -> [f64; 2] {
+    /// Step 1 and 2 of the module documentation: each valid reading's hit
+    /// and its face's extension into `points` (from 0), with the reading's
+    /// age; `to_robot`: odometry frame to robot frame at `scene.pose`.
+    /// Returns how many points it wrote.
+    fn beams(&mut self, scene: &Scene<'_>, to_robot: &impl Fn(f64, f64) -> (f64, f64)) -> usize {
         let pose = scene.pose;
-        let (sn, cs) = pose.heading_rad.sin_cos();
-        // Odometry frame → robot frame (`OdomPose::to_robot`, rotation once).
-        let to_robot = |x: f64, y: f64| {
-            let (dx, dy) = (x - pose.x_m, y - pose.y_m);
-            (cs * dx + sn * dy, -sn * dx + cs * dy)
-        };
         let mut n = 0;
         let sensors = scene.ir.iter().zip(scene.ir_age_s).zip(scene.poses);
         for (i, ((r, age), sp)) in sensors.enumerate() {
@@ -325,6 +318,26 @@ impl Governor {
                 }
             }
         }
+        n
+    }
+
+    /// Limits `wheels_radps` for the scene; `period_s` is the control
+    /// period. Returns the governed wheels.
+    pub fn limit(
+        &mut self,
+        p: &SafetyParams,
+        wheels_radps: [f64; 2],
+        period_s: f64,
+        scene: &Scene<'_>,
+    ) -> [f64; 2] {
+        let pose = scene.pose;
+        let (sn, cs) = pose.heading_rad.sin_cos();
+        // Odometry frame → robot frame (`OdomPose::to_robot`, rotation once).
+        let to_robot = |x: f64, y: f64| {
+            let (dx, dy) = (x - pose.x_m, y - pose.y_m);
+            (cs * dx + sn * dy, -sn * dx + cs * dy)
+        };
+        let mut n = self.beams(scene, &to_robot);
         if let Some((map, mp)) = scene.map {
             let mut push = Filler::new(&mut self.points, &mut n, MAX_MAP_POINTS);
             map.obstacles(mp, &pose, p.governor.keep_radius_m, |x, y| push.push(x, y));
@@ -361,7 +374,13 @@ impl Governor {
             }
         }
         self.at = pose;
-        let v = governor::govern(&gp, wheels_radps, period_s, &self.points[..n]);
+        let v = governor::govern(
+            &gp,
+            wheels_radps,
+            period_s,
+            &self.points[..n],
+            &mut self.kept_at,
+        );
         self.status.enabled = true;
         self.status.limited = v.limited;
         self.status.interventions += u64::from(v.limited);
