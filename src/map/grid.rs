@@ -1,8 +1,8 @@
 //! The scrolled log-odds occupancy grid.
 //!
 //! Storage: [`GRID_CELLS`]² `f32` log-odds in one boxed slice allocated at
-//! construction (100 KiB; with the row clock and the occupied bits
-//! 116 480 B), addressed toroidally: world cell `(ix, iy)` lives
+//! construction (100 KiB; with the hit boxes, the row clock and the
+//! occupied bits 218 880 B), addressed toroidally: world cell `(ix, iy)` lives
 //! at `(ix mod N, iy mod N)`. The window `[ox, ox + N) × [oy, oy + N)` keeps
 //! the robot's cell in its central half; when the robot leaves that half the
 //! window is re-centred and only the rows and columns that enter it are
@@ -21,6 +21,18 @@
 //! row or column of up to 64 cells as one word ([`OccupancyGrid::row_bits`],
 //! [`OccupancyGrid::column_bits`]) and skip the empty ones.
 //!
+//! Hit boxes: each cell also keeps the bounding box of the hits that fell
+//! in it since it last stopped being occupied (or entered the window), in
+//! steps of 1/[`BOX_STEPS`] of a cell (rounded outwards), so the
+//! governor's point for the cell is the
+//! nearest part of what was actually seen there
+//! ([`OccupancyGrid::nearest_seen`]), not the nearest corner of the cell: a
+//! 4 cm cell would otherwise move a face by up to 2.8 cm towards the robot,
+//! and a gap by twice that. The box is emptied when the cell stops being
+//! occupied or leaves the window. A cell made occupied without a position
+//! (a fold-back reading: something within the sensor's blind range) gets
+//! the whole cell.
+//!
 //! Invariants: no allocation after [`OccupancyGrid::new`]; every stored
 //! value is finite and within ±[`LOGODDS_LIMIT`]; a cell's occupied bit is
 //! set exactly when its log-odds is at least [`OCCUPIED_LOGODDS`]; the
@@ -36,6 +48,14 @@ pub(crate) const GRID_CELLS: usize = 160;
 pub(crate) const OCCUPIED_LOGODDS: f32 = 0.4;
 /// Log-odds at or below which a cell has been seen free.
 pub(crate) const FREE_LOGODDS: f32 = -0.2;
+/// Hit boxes are kept in steps of 1/`BOX_STEPS` of a cell.
+pub(crate) const BOX_STEPS: f64 = 64.0;
+/// `[x_lo, x_hi, y_lo, y_hi]` in steps from the cell's low corner; an
+/// empty box has `lo > hi`.
+const EMPTY_BOX: [u8; 4] = [u8::MAX, 0, u8::MAX, 0];
+/// The whole cell.
+const WHOLE_BOX: [u8; 4] = [0, BOX_STEPS as u8, 0, BOX_STEPS as u8];
+
 /// Clamp of every cell, so a cell seen for minutes still heals in
 /// `τ·ln(LIMIT/threshold)`.
 pub(crate) const LOGODDS_LIMIT: f32 = 3.5;
@@ -57,6 +77,8 @@ pub(crate) enum Cell {
 #[derive(Debug, Clone)]
 pub struct OccupancyGrid {
     cells: Box<[f32]>,
+    /// Hit box per cell, same indexing as `cells`.
+    boxes: Box<[[u8; 4]]>,
     row_time_s: Box<[f64]>,
     /// Occupied bits: line = storage x, position = storage y.
     by_x: LineBits,
@@ -79,6 +101,7 @@ impl OccupancyGrid {
     pub(crate) fn new(cell_m: f64) -> OccupancyGrid {
         OccupancyGrid {
             cells: vec![0.0; GRID_CELLS * GRID_CELLS].into_boxed_slice(),
+            boxes: vec![EMPTY_BOX; GRID_CELLS * GRID_CELLS].into_boxed_slice(),
             row_time_s: vec![0.0; GRID_CELLS].into_boxed_slice(),
             by_x: LineBits::new(),
             by_y: LineBits::new(),
@@ -101,6 +124,7 @@ impl OccupancyGrid {
     /// Bytes the grid holds on the heap.
     pub(crate) fn heap_bytes(&self) -> usize {
         std::mem::size_of_val(&*self.cells)
+            + std::mem::size_of_val(&*self.boxes)
             + std::mem::size_of_val(&*self.row_time_s)
             + 2 * LineBits::HEAP_BYTES
     }
@@ -118,6 +142,7 @@ impl OccupancyGrid {
     /// Forgets everything and takes `cell_m` (no allocation).
     pub(crate) fn clear(&mut self, cell_m: f64) {
         self.cells.fill(0.0);
+        self.boxes.fill(EMPTY_BOX);
         self.by_x.clear();
         self.by_y.clear();
         self.row_time_s.fill(self.now_s);
@@ -179,8 +204,58 @@ impl OccupancyGrid {
                 self.by_x.set(i / GRID_CELLS, i % GRID_CELLS, now);
                 self.by_y.set(i % GRID_CELLS, i / GRID_CELLS, now);
                 self.epoch = self.epoch.wrapping_add(1);
+                if !now {
+                    self.boxes[i] = EMPTY_BOX;
+                }
             }
         }
+    }
+
+    /// Adds a hit's `delta` to world cell `c` and widens its hit box to
+    /// hold `at` (odometry frame; `None`: somewhere in the cell, so all of
+    /// it). Ignored outside the window.
+    pub(crate) fn add_hit(&mut self, c: (i64, i64), delta: f32, at: Option<(f64, f64)>) {
+        self.add(c, delta);
+        let Some(i) = self.index(c) else {
+            return;
+        };
+        let seen = match at {
+            Some((x, y)) => {
+                let f = |v: f64, lo: i64| (v / self.cell_m - lo as f64) * BOX_STEPS;
+                let (fx, fy) = (f(x, c.0), f(y, c.1));
+                // Outwards, and inside the cell whatever the rounding.
+                let q = |v: f64, up: bool| {
+                    let r = if up { v.ceil() } else { v.floor() };
+                    r.clamp(0.0, BOX_STEPS) as u8
+                };
+                [q(fx, false), q(fx, true), q(fy, false), q(fy, true)]
+            }
+            None => WHOLE_BOX,
+        };
+        let b = &mut self.boxes[i];
+        *b = [
+            b[0].min(seen[0]),
+            b[1].max(seen[1]),
+            b[2].min(seen[2]),
+            b[3].max(seen[3]),
+        ];
+    }
+
+    /// The point of world cell `c`'s hit box nearest to `to` (odometry
+    /// frame), or `None` when the cell holds no box (outside the window,
+    /// or occupied without a hit, as a test may make it).
+    #[inline]
+    pub(crate) fn nearest_seen(&self, c: (i64, i64), to: (f64, f64)) -> Option<(f64, f64)> {
+        let b = self.boxes[self.index(c)?];
+        if b[0] > b[1] || b[2] > b[3] {
+            return None;
+        }
+        let step = self.cell_m / BOX_STEPS;
+        let (x0, y0) = (c.0 as f64 * self.cell_m, c.1 as f64 * self.cell_m);
+        let span = |o: f64, lo: u8, hi: u8, v: f64| {
+            v.clamp(o + f64::from(lo) * step, o + f64::from(hi) * step)
+        };
+        Some((span(x0, b[0], b[1], to.0), span(y0, b[2], b[3], to.1)))
     }
 
     /// Marks world cell `c` as surely free (the clamp) unless it is
@@ -237,6 +312,7 @@ impl OccupancyGrid {
                 let line = ix.rem_euclid(N) as usize;
                 let r = line * GRID_CELLS;
                 self.cells[r..r + GRID_CELLS].fill(0.0);
+                self.boxes[r..r + GRID_CELLS].fill(EMPTY_BOX);
                 self.by_x.clear_line(line);
                 self.by_y.clear_pos(line);
             }
@@ -247,6 +323,7 @@ impl OccupancyGrid {
                 let col = iy.rem_euclid(N) as usize;
                 for ix in 0..GRID_CELLS {
                     self.cells[ix * GRID_CELLS + col] = 0.0;
+                    self.boxes[ix * GRID_CELLS + col] = EMPTY_BOX;
                 }
                 self.by_y.clear_line(col);
                 self.by_x.clear_pos(col);
@@ -269,6 +346,7 @@ impl OccupancyGrid {
         // Decay only lowers |l|: an occupied cell may stop being one.
         for y in ones(self.by_x.line(r)) {
             if self.cells[r * GRID_CELLS + y] < OCCUPIED_LOGODDS {
+                self.boxes[r * GRID_CELLS + y] = EMPTY_BOX;
                 self.by_x.set(r, y, false);
                 self.by_y.set(y, r, false);
                 self.epoch = self.epoch.wrapping_add(1);
@@ -411,8 +489,78 @@ mod tests {
         assert_eq!(g.logodds((0, 0)), LOGODDS_LIMIT);
         assert_eq!(
             g.heap_bytes(),
-            GRID_CELLS * GRID_CELLS * 4 + GRID_CELLS * 8 + 2 * GRID_CELLS * 5 * 8
+            GRID_CELLS * GRID_CELLS * (4 + 4) + GRID_CELLS * 8 + 2 * GRID_CELLS * 5 * 8
         );
+    }
+
+    proptest! {
+        /// The hit box holds every hit since the cell last stopped being occupied: its
+        /// nearest point to any place is inside the cell and no farther
+        /// than any of those hits, and within a box step of the nearest of
+        /// them; a cell that stopped being occupied starts a new box.
+        #[test]
+        fn the_hit_box_is_the_nearest_of_the_hits(
+            hits in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0), 1..6),
+            to in (-0.3f64..0.3, -0.3f64..0.3),
+            stale in (0.0f64..1.0, 0.0f64..1.0),
+        ) {
+            let cell = 0.04;
+            let mut g = OccupancyGrid::new(cell);
+            let c = (2, -3);
+            let world = |(u, v): (f64, f64)| ((2.0 + u) * cell, (-3.0 + v) * cell);
+            // An old hit, then the cell freed below occupied: forgotten.
+            g.add_hit(c, 0.85, Some(world(stale)));
+            g.add(c, -0.85);
+            prop_assert!(g.nearest_seen(c, to).is_none());
+            for &h in &hits {
+                g.add_hit(c, 0.85, Some(world(h)));
+            }
+            let (px, py) = g.nearest_seen(c, to).expect("occupied with hits");
+            let d = (px - to.0).hypot(py - to.1);
+            let nearest = hits.iter().map(|&h| {
+                let (x, y) = world(h);
+                (x - to.0).hypot(y - to.1)
+            }).fold(f64::INFINITY, f64::min);
+            prop_assert!(d <= nearest + 1e-12, "{d} > {nearest}");
+            let (lo, hi) = (world((0.0, 0.0)), world((1.0, 1.0)));
+            prop_assert!(px >= lo.0 - 1e-12 && px <= hi.0 + 1e-12 && py >= lo.1 - 1e-12 && py <= hi.1 + 1e-12);
+            // One hit: the point is the hit itself, to a box step.
+            let mut one = OccupancyGrid::new(cell);
+            one.add_hit(c, 0.85, Some(world(hits[0])));
+            let (qx, qy) = one.nearest_seen(c, to).expect("occupied");
+            let (hx, hy) = world(hits[0]);
+            let step = cell / BOX_STEPS * std::f64::consts::SQRT_2;
+            prop_assert!((qx - hx).hypot(qy - hy) <= step + 1e-12);
+        }
+    }
+
+    #[test]
+    fn hit_boxes_leave_with_their_cells() {
+        let mut g = OccupancyGrid::new(0.04);
+        let (x, y) = (0.41, 0.013);
+        let c = g.cell_of(x, y);
+        g.add_hit(c, 1.0, Some((x, y)));
+        assert!(g.nearest_seen(c, (0.0, 0.0)).is_some());
+        // Decay below occupied (every row decayed over 10 τ).
+        for _ in 0..GRID_CELLS {
+            g.decay_step(1.0, 0.1);
+        }
+        assert_eq!(g.state(c), Cell::Unknown);
+        g.add(c, 1.0);
+        assert_eq!(g.nearest_seen(c, (0.0, 0.0)), None, "decayed box kept");
+        // Scrolled out and back: cleared.
+        g.add_hit(c, 1.0, Some((x, y)));
+        g.follow(10.0, 0.0);
+        g.follow(0.0, 0.0);
+        g.add(c, 1.0);
+        assert_eq!(g.nearest_seen(c, (0.0, 0.0)), None, "scrolled box kept");
+        // A hit without a position: the whole cell.
+        g.add_hit(c, 1.0, None);
+        let corner = g.nearest_seen(c, (-1.0, -1.0)).expect("whole cell");
+        assert_eq!(corner, (c.0 as f64 * 0.04, c.1 as f64 * 0.04));
+        g.clear(0.04);
+        g.add(c, 1.0);
+        assert_eq!(g.nearest_seen(c, (0.0, 0.0)), None, "cleared box kept");
     }
 
     #[test]

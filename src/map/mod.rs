@@ -31,20 +31,23 @@
 //!    (Chebyshev rings round the robot), every occupied cell within `reach`
 //!    and — with the guard on — every unknown cell in the band just beyond
 //!    the keep radius, off the strip ahead, that lies within `guard_near`
-//!    of an occupied cell. Each is the cell's centre moved half a cell
-//!    diagonal towards the robot, so no part of the cell is nearer than the
-//!    point.
+//!    of an occupied cell. An occupied cell's point is the nearest point
+//!    of its hit box (the bounding box of the hits that fell in it,
+//!    [`grid::OccupancyGrid::nearest_seen`]), so no hit in the cell is
+//!    nearer; a guarded unknown cell's, and an occupied one's without a
+//!    box, is its centre moved half a cell diagonal towards the robot, so
+//!    no part of the cell is nearer.
 //!
 //! The query reads the occupied bits the grid keeps ([`bits`], in
 //! [`rings`]), not every cell: its cost grows with the occupied cells in
-//! reach, not with the area. The map keeps the centres of the last walk's
-//! cells ([`ring_cache`]) and reuses them while the robot stays in its cell
+//! reach, not with the area. The map keeps the last walk's cells ([`ring_cache`]) and reuses them while the robot stays in its cell
 //! and the grid's epoch (bumped by every change of a bit and every scroll)
 //! is the same: most ticks then skip the gather and the walk.
 //!
 //! Invariants: the grid and the memo are allocated at construction
-//! (116 480 B: [`grid::GRID_CELLS`]²·4 bytes of log-odds, a row clock and
-//! the occupied bits in both axis orders; 16 384 B of memo); nothing here
+//! (218 880 B: [`grid::GRID_CELLS`]²·4 bytes of log-odds and as many of
+//! hit boxes, a row clock and the occupied bits in both axis orders;
+//! 16 384 B of memo); nothing here
 //! allocates afterwards (tests/it/map_alloc.rs); pure, no clock, no I/O
 //! (the memo is interior mutability behind `&self`, and changes no
 //! answer).
@@ -287,10 +290,8 @@ impl ObstacleMap {
         } else {
             (p.max_range_m - cell, None)
         };
-        let hit_cell = hit.map(|h| {
-            self.grid
-                .cell_of(origin.0 + h * dir.0, origin.1 + h * dir.1)
-        });
+        let hit_at = hit.map(|h| (origin.0 + h * dir.0, origin.1 + h * dir.1));
+        let hit_cell = hit_at.map(|(x, y)| self.grid.cell_of(x, y));
         let free = p.free_logodds;
         let grid = &mut self.grid;
         // Half-cell steps along the beam, each cell once, the hit cell never
@@ -306,8 +307,11 @@ impl ObstacleMap {
             }
             s += step;
         }
-        if let Some(c) = hit_cell {
-            grid.add(c, p.hit_logodds);
+        if let (Some(c), Some(at)) = (hit_cell, hit_at) {
+            // A fold-back reading says only "something very close": the
+            // whole cell at `min_range` counts.
+            let seen = (d >= p.min_range_m).then_some(at);
+            grid.add_hit(c, p.hit_logodds, seen);
         }
     }
 
@@ -351,23 +355,32 @@ impl ObstacleMap {
             .guard
             .map(|(b, _)| (keep_radius_m - cell, keep_radius_m + b));
         let (sn, cs) = pose.heading_rad.sin_cos();
-        // The point of a cell that counts, from its centre; `true`: go on.
-        let mut emit = |(cx, cy): (f64, f64)| -> bool {
+        // The point of a cell that counts (`seen`: an occupied one, whose
+        // hit box gives it); `true`: go on.
+        let mut emit = |c: (i64, i64), seen: bool| -> bool {
+            let (cx, cy) = g.centre(c);
             let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
             let d2 = dx * dx + dy * dy;
             if d2 > reach2 {
                 return true;
             }
-            let d = d2.sqrt().max(1e-9);
-            let k = (d - shift).max(0.0) / d;
-            let (ox, oy) = (pose.x_m + dx * k, pose.y_m + dy * k);
+            let here = (pose.x_m, pose.y_m);
+            let (ox, oy) = match seen.then(|| g.nearest_seen(c, here)).flatten() {
+                Some(at) => at,
+                None => {
+                    let d = d2.sqrt().max(1e-9);
+                    let k = (d - shift).max(0.0) / d;
+                    (pose.x_m + dx * k, pose.y_m + dy * k)
+                }
+            };
             // `OdomPose::to_robot` with the rotation computed once.
             let (dx, dy) = (ox - pose.x_m, oy - pose.y_m);
             f(cs * dx + sn * dy, -sn * dx + cs * dy)
         };
         let mut visit = |c: (i64, i64)| -> bool {
             let (cx, cy) = g.centre(c);
-            let counts = match g.state(c) {
+            let state = g.state(c);
+            let counts = match state {
                 Cell::Occupied => true,
                 Cell::Free => false,
                 Cell::Unknown => band.is_some_and(|(lo, hi)| {
@@ -382,7 +395,7 @@ impl ObstacleMap {
                         && near_occupied(g, c, near)
                 }),
             };
-            !counts || emit((cx, cy))
+            !counts || emit(c, state == Cell::Occupied)
         };
         if !visit((rx, ry)) {
             return;
@@ -397,15 +410,15 @@ impl ObstacleMap {
         let mut memo = memo
             .then(|| self.rings_memo.try_borrow_mut().ok())
             .flatten();
-        if let Some(centres) = memo.as_mut().and_then(|m| m.walk(g, (rx, ry), rings)) {
-            for &c in centres {
-                if !emit(c) {
+        if let Some(cells) = memo.as_mut().and_then(|m| m.walk(g, (rx, ry), rings)) {
+            for &c in cells {
+                if !emit(c, true) {
                     return;
                 }
             }
             return;
         }
-        rings::occupied_rings(g, (rx, ry), rings, &mut |c| emit(g.centre(c)));
+        rings::occupied_rings(g, (rx, ry), rings, &mut |c| emit(c, true));
     }
 }
 

@@ -12,20 +12,21 @@
 //! Algorithm ([`RingCache::walk`]): the key is the grid's epoch (bumped on
 //! every bit change and window move, [`OccupancyGrid::epoch`]), the centre
 //! cell and the ring count. On a miss, walk the bits in full
-//! ([`super::rings::occupied_rings`]) and store each occupied cell's
-//! centre, in the walk's order; more than [`CAPACITY`] cells mark the key
+//! ([`super::rings::occupied_rings`]) and store each occupied cell, in
+//! the walk's order; more than [`CAPACITY`] cells mark the key
 //! as overflowed, and the caller then walks the bits directly. On a hit,
-//! hand back the stored centres.
+//! hand back the stored cells. The caller reads each cell's point (its hit
+//! box) from the grid as it goes, so a hit that only widens the box of a
+//! cell that stays occupied need not change the key.
 //!
-//! Invariants: the stored sequence is exactly the walk's, centre for
-//! centre (`g.centre` of the same cells, the same arithmetic); a key is
+//! Invariants: the stored sequence is exactly the walk's, cell for cell; a key is
 //! never stale, because every change of the bits changes the epoch; the
 //! store is allocated at construction, nothing allocates afterwards.
 
 use super::grid::OccupancyGrid;
 use super::rings::occupied_rings;
 
-/// Occupied cells the memo holds at most (16 KiB of centres). The shipped
+/// Occupied cells the memo holds at most (16 KiB of cells). The shipped
 /// 1 m reach of 4 cm cells spans 53 × 53 cells; a wall seen across it
 /// fills under a hundred, two walls of a corner about twice that.
 pub(super) const CAPACITY: usize = 1024;
@@ -38,7 +39,7 @@ pub(super) struct RingCache {
     /// The walk had more than [`CAPACITY`] cells.
     overflow: bool,
     n: usize,
-    centres: Box<[(f64, f64)]>,
+    cells: Box<[(i64, i64)]>,
 }
 
 impl Default for RingCache {
@@ -47,13 +48,13 @@ impl Default for RingCache {
             key: None,
             overflow: false,
             n: 0,
-            centres: vec![(0.0, 0.0); CAPACITY].into_boxed_slice(),
+            cells: vec![(0, 0); CAPACITY].into_boxed_slice(),
         }
     }
 }
 
 impl RingCache {
-    /// The centres of the occupied cells of rings `1..=rings` round
+    /// The occupied cells of rings `1..=rings` round
     /// `centre`, in [`occupied_rings`]' order; `None` when there are more
     /// than [`CAPACITY`] (walk the bits instead).
     pub(super) fn walk(
@@ -61,17 +62,17 @@ impl RingCache {
         g: &OccupancyGrid,
         centre: (i64, i64),
         rings: i64,
-    ) -> Option<&[(f64, f64)]> {
+    ) -> Option<&[(i64, i64)]> {
         let key = (g.epoch(), centre, rings);
         if self.key != Some(key) {
             let (mut n, mut overflow) = (0, false);
-            let store = &mut self.centres;
+            let store = &mut self.cells;
             occupied_rings(g, centre, rings, &mut |c| {
                 if n == store.len() {
                     overflow = true;
                     return false;
                 }
-                store[n] = g.centre(c);
+                store[n] = c;
                 n += 1;
                 true
             });
@@ -79,6 +80,6 @@ impl RingCache {
             self.n = n;
             self.overflow = overflow;
         }
-        (!self.overflow).then(|| &self.centres[..self.n])
+        (!self.overflow).then(|| &self.cells[..self.n])
     }
 }

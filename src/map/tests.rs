@@ -174,8 +174,12 @@ fn obstacles_come_nearest_first_and_stop_when_asked() {
     });
     assert_eq!(seen.len(), 3, "{seen:?}");
     assert!(seen.windows(2).all(|w| w[0] <= w[1] + 0.06), "{seen:?}");
-    // Every point is no farther than the true hit (moved towards the robot).
-    assert!(seen[0] <= 0.3 + 1e-9 && seen[0] > 0.3 - 0.07, "{seen:?}");
+    // Each point is where its beam hit (the cell's hit box), to the box's
+    // step and never farther: not the cell's corner 2.8 cm nearer.
+    let step = p.cell_m / grid::BOX_STEPS * std::f64::consts::SQRT_2;
+    for (got, hit) in seen.iter().zip([0.3, 0.5, 0.7]) {
+        assert!(*got <= hit + 1e-9 && *got > hit - step, "{seen:?}");
+    }
     let mut first = 0;
     m.obstacles(&p, &o, 0.37, |_, _| {
         first += 1;
