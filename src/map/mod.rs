@@ -400,14 +400,14 @@ impl ObstacleMap {
         if !visit((rx, ry)) {
             return;
         }
-        let memo = match walk {
+        let use_memo = match walk {
             Walk::Cells => return walk_rings((rx, ry), rings, &mut visit),
             Walk::Bits { memo } => memo,
         };
         // Only occupied cells count: the bits name them (a cell's bit is set
         // exactly when it is occupied), in the order of the walk cell by
         // cell; the memo holds the last such walk's cells.
-        let mut memo = memo
+        let mut memo = use_memo
             .then(|| self.rings_memo.try_borrow_mut().ok())
             .flatten();
         if let Some(cells) = memo.as_mut().and_then(|m| m.walk(g, (rx, ry), rings)) {

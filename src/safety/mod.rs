@@ -214,6 +214,9 @@ pub struct Governor {
     /// The pose `points` are relative to.
     at: OdomPose,
     faces: [Face; MAX_IR_SENSORS],
+    /// Per sensor, the beam angle last seen and its `sin_cos` (the same
+    /// value for the same angle, computed once).
+    beam_trig: [(f64, (f64, f64)); MAX_IR_SENSORS],
     status: SafetyStatus,
 }
 
@@ -226,6 +229,7 @@ impl Default for Governor {
             sensed: 0,
             at: OdomPose::default(),
             faces: [Face::default(); MAX_IR_SENSORS],
+            beam_trig: [(0.0, 0.0f64.sin_cos()); MAX_IR_SENSORS],
             status: SafetyStatus::default(),
         }
     }
@@ -269,12 +273,17 @@ impl Governor {
         let mut n = 0;
         let sensors = scene.ir.iter().zip(scene.ir_age_s).zip(scene.poses);
         for (i, ((r, age), sp)) in sensors.enumerate() {
-            let face = &mut self.faces[i.min(MAX_IR_SENSORS - 1)];
+            let slot = i.min(MAX_IR_SENSORS - 1);
+            let face = &mut self.faces[slot];
             if !(r.valid && r.distance_m.is_finite()) {
                 *face = Face::default();
                 continue;
             }
-            let (s, c) = sp.beam_rad.sin_cos();
+            let trig = &mut self.beam_trig[slot];
+            if trig.0.to_bits() != sp.beam_rad.to_bits() {
+                *trig = (sp.beam_rad, sp.beam_rad.sin_cos());
+            }
+            let (s, c) = trig.1;
             let (x, y) = (sp.x_m + r.distance_m * c, sp.y_m + r.distance_m * s);
             self.points[n] = Point {
                 x_m: x,
