@@ -65,3 +65,37 @@ fn an_unknown_class_and_impossible_constraints_are_named() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Gaps of 0.83–0.84 m, a fifth wider than the shipped 0.64 m body: the
+/// robot goes through and settles. With each occupied map cell standing
+/// for its nearest corner (3f137ae) these three timed out, standing in the
+/// gap; the hit boxes give the nearest point of what was seen instead
+/// (src/map/grid.rs).
+#[test]
+fn the_shipped_robot_passes_a_gap_a_fifth_wider_than_itself() {
+    use crate::config::Config;
+    use crate::sim::lockstep::{LoopParams, Outcome};
+    let cfg = Config::shipped();
+    let p = RandomParams {
+        body_radius_m: cfg.robot.body_radius_m,
+        ..RandomParams::default()
+    };
+    for index in [9, 82, 97] {
+        let s = class_scenario(RandomClass::WallGap, 1, index, &p, cfg.controller.r_s_m).unwrap();
+        let bars: Vec<Vec<Vec2>> = s
+            .obstacles
+            .iter()
+            .map(|o| o.polygon().unwrap().vertices().to_vec())
+            .collect();
+        let gap = bars[0]
+            .iter()
+            .flat_map(|a| bars[1].iter().map(move |b| a.dist(*b)))
+            .fold(f64::INFINITY, f64::min);
+        assert!((0.82..0.85).contains(&gap), "{}: gap {gap}", s.name);
+        let (summary, _) =
+            crate::sim::runner::run_scenario(&cfg, &s, &LoopParams::default()).unwrap();
+        let w = &summary.world;
+        assert_eq!(w.outcome, Outcome::Success, "{}: {w:?}", s.name);
+        assert!(w.min_clearance_m > 0.05, "{}: {w:?}", s.name);
+    }
+}
