@@ -148,6 +148,8 @@ pub(crate) struct Steer {
     ahead_m: f64,
     side: f64,
     goal_blocked: bool,
+    /// The last plan chose a way of its own (not the goal's).
+    steered: bool,
     free: [f64; MAX_SECTORS],
     gap: [f64; MAX_SECTORS],
 }
@@ -161,6 +163,7 @@ impl Default for Steer {
             ahead_m: 0.0,
             side: 0.0,
             goal_blocked: false,
+            steered: false,
             free: [0.0; MAX_SECTORS],
             gap: [0.0; MAX_SECTORS],
         }
@@ -287,7 +290,13 @@ impl Steer {
         };
         let err = err_m.map(|e| {
             let room = p.slow_gain * (self.free_m - p.stop_m);
-            let turn = wrap(chosen - weave_rad);
+            // How far the way to go is from the heading: the goal's
+            // without its weave, a way of the steering's own as it is.
+            let turn = if self.steered {
+                chosen
+            } else {
+                wrap(chosen - weave_rad)
+            };
             let wanted = e.min(room).min(p.max_err_m) * turn.cos().max(0.0);
             // Whatever the chosen way, do not drive into what is ahead:
             // short of `stop_m` the error turns negative and the model brakes.
@@ -332,6 +341,7 @@ impl Steer {
             self.side = 0.0;
             self.free_m = gf;
             self.chosen_odom = Some(pose.heading_rad + goal);
+            self.steered = false;
             return;
         }
         let was_blocked = self.goal_blocked;
@@ -371,6 +381,7 @@ impl Steer {
         }
         self.free_m = f;
         self.chosen_odom = Some(pose.heading_rad + phi);
+        self.steered = true;
     }
 }
 
@@ -476,6 +487,27 @@ mod tests {
         let mut s = Steer::default();
         let (b, _) = step(&mut s, &m, 0.0, 2.0);
         assert!(b < -0.3, "passes right: {b}");
+    }
+
+    #[test]
+    fn a_way_of_its_own_is_slowed_by_its_own_turn_not_by_the_weave() {
+        // The sound straight ahead, the weave's offset `w` turning the goal
+        // left into a wall that leaves the way ahead open: the steering
+        // takes a way of its own near the heading. That way has no weave in
+        // it, so the approach it allows is scaled by its own angle off the
+        // heading, the same for every `w`.
+        let m = wall((0.6, 0.45), (0.6, 1.5));
+        let o = OdomPose::default();
+        let pts: Vec<_> = m.points().map(|(x, y)| o.to_robot(x, y)).collect();
+        for w in [0.3, 0.4, 0.5] {
+            let mut s = Steer::default();
+            let (b, e) = s.update(|| &pts, &o, w, w, Some(2.0), 0.5, 0.01, &params());
+            assert!(s.goal_blocked(), "{w}");
+            let e = e.unwrap();
+            assert!(b.abs() < 0.3, "{w}: the way ahead, {b}");
+            let room = s.free_m - params().stop_m;
+            assert!((e - room.min(2.0) * b.cos()).abs() < 1e-12, "{w}: {b} {e}");
+        }
     }
 
     #[test]
