@@ -26,7 +26,7 @@
 //! steps of 1/[`BOX_STEPS`] of a cell (rounded outwards), so the
 //! governor's point for the cell is the
 //! nearest part of what was actually seen there
-//! ([`OccupancyGrid::nearest_seen`]), not the nearest corner of the cell: a
+//! ([`OccupancyGrid::nearest_seen_at`]), not the nearest corner of the cell: a
 //! 4 cm cell would otherwise move a face by up to 2.8 cm towards the robot,
 //! and a gap by twice that. The box is emptied when the cell stops being
 //! occupied or leaves the window. A cell made occupied without a position
@@ -71,6 +71,19 @@ pub(crate) enum Cell {
     Free,
     /// Never seen, or forgotten.
     Unknown,
+}
+
+/// A cell as the governor's query reads it at each tick, worked out once
+/// per walk: its centre, its low corner (m, odometry frame) and its
+/// storage index (`usize::MAX` outside the window). The index holds while
+/// the window stays where it is, so for one [`OccupancyGrid::epoch`]; the
+/// box it leads to may widen within an epoch, so it is read at each tick.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct CellSite {
+    /// Centre, m.
+    pub(crate) centre: (f64, f64),
+    corner: (f64, f64),
+    index: usize,
 }
 
 /// The grid. See the module documentation.
@@ -241,19 +254,45 @@ impl OccupancyGrid {
         ];
     }
 
-    /// The point of world cell `c`'s hit box nearest to `to` (odometry
-    /// frame), or `None` when the cell holds no box (outside the window,
-    /// or occupied without a hit, as a test may make it).
+    /// What the governor's query reads of world cell `c` at each tick
+    /// ([`CellSite`]; a cell outside the window has no box).
     #[inline]
+    pub(crate) fn site(&self, c: (i64, i64)) -> CellSite {
+        CellSite {
+            centre: self.centre(c),
+            corner: (c.0 as f64 * self.cell_m, c.1 as f64 * self.cell_m),
+            index: self.index(c).unwrap_or(usize::MAX),
+        }
+    }
+
+    /// [`Self::nearest_seen_at`] of world cell `c`.
+    #[cfg(test)]
     pub(crate) fn nearest_seen(&self, c: (i64, i64), to: (f64, f64)) -> Option<(f64, f64)> {
-        let b = self.boxes[self.index(c)?];
+        self.nearest_seen_at(&self.site(c), to)
+    }
+
+    /// The point of the hit box of the cell at `site` (taken from this
+    /// grid in the present epoch) nearest to `to` (odometry frame), or
+    /// `None` when the cell holds no box (outside the window, or occupied
+    /// without a hit, as a test may make it).
+    #[inline]
+    pub(crate) fn nearest_seen_at(&self, site: &CellSite, to: (f64, f64)) -> Option<(f64, f64)> {
+        let b = *self.boxes.get(site.index)?;
         if b[0] > b[1] || b[2] > b[3] {
             return None;
         }
         let step = self.cell_m / BOX_STEPS;
-        let (x0, y0) = (c.0 as f64 * self.cell_m, c.1 as f64 * self.cell_m);
+        let (x0, y0) = site.corner;
+        // `f64::clamp` without its check: `lo ≤ hi` (the box is not empty).
         let span = |o: f64, lo: u8, hi: u8, v: f64| {
-            v.clamp(o + f64::from(lo) * step, o + f64::from(hi) * step)
+            let (lo, hi) = (o + f64::from(lo) * step, o + f64::from(hi) * step);
+            if v < lo {
+                lo
+            } else if v > hi {
+                hi
+            } else {
+                v
+            }
         };
         Some((span(x0, b[0], b[1], to.0), span(y0, b[2], b[3], to.1)))
     }

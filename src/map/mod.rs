@@ -33,24 +33,26 @@
 //!    the keep radius, off the strip ahead, that lies within `guard_near`
 //!    of an occupied cell. An occupied cell's point is the nearest point
 //!    of its hit box (the bounding box of the hits that fell in it,
-//!    [`grid::OccupancyGrid::nearest_seen`]), so no hit in the cell is
+//!    [`grid::OccupancyGrid::nearest_seen_at`]), so no hit in the cell is
 //!    nearer; a guarded unknown cell's, and an occupied one's without a
 //!    box, is its centre moved half a cell diagonal towards the robot, so
 //!    no part of the cell is nearer.
 //!
 //! The query reads the occupied bits the grid keeps ([`bits`], in
 //! [`rings`]), not every cell: its cost grows with the occupied cells in
-//! reach, not with the area. The map keeps the last walk's cells ([`ring_cache`]) and reuses them while the robot stays in its cell
-//! and the grid's epoch (bumped by every change of a bit and every scroll)
-//! is the same: most ticks then skip the gather and the walk.
+//! reach, not with the area. The map keeps the last walk's cells, each as
+//! its centre, corner and storage index ([`ring_cache`]), and reuses them
+//! while the robot stays in its cell and the grid's epoch (bumped by every
+//! change of a bit and every scroll) is the same: most ticks then skip the
+//! gather and the walk, and turn each stored cell into its point with no
+//! index or coordinate arithmetic ([`Emit`], inlined into every walk).
 //!
 //! Invariants: the grid and the memo are allocated at construction
 //! (218 880 B: [`grid::GRID_CELLS`]²·4 bytes of log-odds and as many of
 //! hit boxes, a row clock and the occupied bits in both axis orders;
-//! 16 384 B of memo); nothing here
-//! allocates afterwards (tests/it/map_alloc.rs); pure, no clock, no I/O
-//! (the memo is interior mutability behind `&self`, and changes no
-//! answer).
+//! 40 960 B of memo); nothing here allocates afterwards
+//! (tests/it/map_alloc.rs); pure, no clock, no I/O (the memo is interior
+//! mutability behind `&self`, and changes no answer).
 
 mod bits;
 mod config;
@@ -60,6 +62,7 @@ mod ring_cache;
 mod rings;
 
 pub(crate) use config::MapConfig;
+use grid::CellSite;
 pub(crate) use grid::{Cell, OccupancyGrid};
 
 use crate::controller::{IrMeasurement, MAX_IR_SENSORS, RobotConfig, SensorPose};
@@ -325,25 +328,41 @@ impl ObstacleMap {
         keep_radius_m: f64,
         f: impl FnMut(f64, f64) -> bool,
     ) {
+        let rotation = pose.heading_rad.sin_cos();
+        self.obstacles_rotated(p, pose, rotation, keep_radius_m, f);
+    }
+
+    /// [`Self::obstacles`] for a caller that has the heading's `sin_cos`
+    /// (`rotation`) already.
+    pub(crate) fn obstacles_rotated(
+        &self,
+        p: &MapParams,
+        pose: &OdomPose,
+        rotation: (f64, f64),
+        keep_radius_m: f64,
+        f: impl FnMut(f64, f64) -> bool,
+    ) {
         let walk = if p.guard.is_none() {
             Walk::Bits { memo: true }
         } else {
             Walk::Cells
         };
-        self.scan(p, pose, keep_radius_m, walk, f);
+        self.scan(p, (pose, rotation), keep_radius_m, walk, f);
     }
 
-    /// [`Self::obstacles`], walking the rings as `walk` says. Every walk
-    /// gives the same points in the same order; only [`Walk::Cells`] is
-    /// sound when unknown cells count (the guard).
+    /// [`Self::obstacles`] at `at` (the pose and its heading's `sin_cos`),
+    /// walking the rings as `walk` says. Every walk gives the same points
+    /// in the same order; only [`Walk::Cells`] is sound when unknown cells
+    /// count (the guard).
     fn scan(
         &self,
         p: &MapParams,
-        pose: &OdomPose,
+        at: (&OdomPose, (f64, f64)),
         keep_radius_m: f64,
         walk: Walk,
-        mut f: impl FnMut(f64, f64) -> bool,
+        f: impl FnMut(f64, f64) -> bool,
     ) {
+        let (pose, (sn, cs)) = at;
         let g = &self.grid;
         let cell = g.cell_m();
         let (rx, ry) = g.cell_of(pose.x_m, pose.y_m);
@@ -354,28 +373,13 @@ impl ObstacleMap {
         let band = p
             .guard
             .map(|(b, _)| (keep_radius_m - cell, keep_radius_m + b));
-        let (sn, cs) = pose.heading_rad.sin_cos();
-        // The point of a cell that counts (`seen`: an occupied one, whose
-        // hit box gives it); `true`: go on.
-        let mut emit = |c: (i64, i64), seen: bool| -> bool {
-            let (cx, cy) = g.centre(c);
-            let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
-            let d2 = dx * dx + dy * dy;
-            if d2 > reach2 {
-                return true;
-            }
-            let here = (pose.x_m, pose.y_m);
-            let (ox, oy) = match seen.then(|| g.nearest_seen(c, here)).flatten() {
-                Some(at) => at,
-                None => {
-                    let d = d2.sqrt().max(1e-9);
-                    let k = (d - shift).max(0.0) / d;
-                    (pose.x_m + dx * k, pose.y_m + dy * k)
-                }
-            };
-            // `OdomPose::to_robot` with the rotation computed once.
-            let (dx, dy) = (ox - pose.x_m, oy - pose.y_m);
-            f(cs * dx + sn * dy, -sn * dx + cs * dy)
+        let mut emit = Emit {
+            g,
+            here: (pose.x_m, pose.y_m),
+            rotation: (sn, cs),
+            reach2,
+            shift,
+            f,
         };
         let mut visit = |c: (i64, i64)| -> bool {
             let (cx, cy) = g.centre(c);
@@ -395,7 +399,7 @@ impl ObstacleMap {
                         && near_occupied(g, c, near)
                 }),
             };
-            !counts || emit(c, state == Cell::Occupied)
+            !counts || emit.point(&g.site(c), state == Cell::Occupied)
         };
         if !visit((rx, ry)) {
             return;
@@ -410,15 +414,60 @@ impl ObstacleMap {
         let mut memo = use_memo
             .then(|| self.rings_memo.try_borrow_mut().ok())
             .flatten();
-        if let Some(cells) = memo.as_mut().and_then(|m| m.walk(g, (rx, ry), rings)) {
-            for &c in cells {
-                if !emit(c, true) {
+        if let Some(sites) = memo.as_mut().and_then(|m| m.walk(g, (rx, ry), rings)) {
+            for site in sites {
+                if !emit.point(site, true) {
                     return;
                 }
             }
             return;
         }
-        rings::occupied_rings(g, (rx, ry), rings, &mut |c| emit(c, true));
+        rings::occupied_rings(g, (rx, ry), rings, &mut |c| emit.point(&g.site(c), true));
+    }
+}
+
+/// [`ObstacleMap::scan`]'s hand-over of a cell that counts: its point, in
+/// the robot frame, to the caller's `f` (inlined into every walk: it runs
+/// once per occupied cell in reach at every tick).
+struct Emit<'a, F> {
+    g: &'a OccupancyGrid,
+    /// The robot's position, odometry frame, m.
+    here: (f64, f64),
+    /// `sin_cos` of the robot's heading.
+    rotation: (f64, f64),
+    reach2: f64,
+    /// Half a cell's diagonal, m.
+    shift: f64,
+    f: F,
+}
+
+impl<F: FnMut(f64, f64) -> bool> Emit<'_, F> {
+    /// Hands over the cell at `site` (`seen`: an occupied one, whose hit
+    /// box gives its point) if its centre is in reach; `true`: go on.
+    #[inline(always)]
+    fn point(&mut self, site: &CellSite, seen: bool) -> bool {
+        let (px, py) = self.here;
+        let (cx, cy) = site.centre;
+        let (dx, dy) = (cx - px, cy - py);
+        let d2 = dx * dx + dy * dy;
+        if d2 > self.reach2 {
+            return true;
+        }
+        let (ox, oy) = match seen
+            .then(|| self.g.nearest_seen_at(site, self.here))
+            .flatten()
+        {
+            Some(at) => at,
+            None => {
+                let d = d2.sqrt().max(1e-9);
+                let k = (d - self.shift).max(0.0) / d;
+                (px + dx * k, py + dy * k)
+            }
+        };
+        // `OdomPose::to_robot` with the rotation computed once.
+        let (sn, cs) = self.rotation;
+        let (dx, dy) = (ox - px, oy - py);
+        (self.f)(cs * dx + sn * dy, -sn * dx + cs * dy)
     }
 }
 

@@ -14,19 +14,22 @@
 //! cell and the ring count. On a miss, walk the bits in full
 //! ([`super::rings::occupied_rings`]) and store each occupied cell, in
 //! the walk's order; more than [`CAPACITY`] cells mark the key
-//! as overflowed, and the caller then walks the bits directly. On a hit,
-//! hand back the stored cells. The caller reads each cell's point (its hit
-//! box) from the grid as it goes, so a hit that only widens the box of a
-//! cell that stays occupied need not change the key.
+//! as overflowed, and the caller then walks the bits directly. Each cell
+//! is stored as its [`CellSite`] (centre, corner, storage index), so a hit
+//! of the memo reads no coordinates and computes no index. On a hit, hand
+//! back the stored sites. The caller reads each cell's point (its hit
+//! box) from the grid through the site as it goes, so a hit that only
+//! widens the box of a cell that stays occupied need not change the key.
 //!
-//! Invariants: the stored sequence is exactly the walk's, cell for cell; a key is
-//! never stale, because every change of the bits changes the epoch; the
+//! Invariants: the stored sequence is exactly the walk's, cell for cell; a
+//! key is never stale, because every change of the bits and every move of
+//! the window (which moves the storage indices) changes the epoch; the
 //! store is allocated at construction, nothing allocates afterwards.
 
-use super::grid::OccupancyGrid;
+use super::grid::{CellSite, OccupancyGrid};
 use super::rings::occupied_rings;
 
-/// Occupied cells the memo holds at most (16 KiB of cells). The shipped
+/// Occupied cells the memo holds at most (48 KiB of sites). The shipped
 /// 1 m reach of 4 cm cells spans 53 × 53 cells; a wall seen across it
 /// fills under a hundred, two walls of a corner about twice that.
 pub(super) const CAPACITY: usize = 1024;
@@ -39,7 +42,7 @@ pub(super) struct RingCache {
     /// The walk had more than [`CAPACITY`] cells.
     overflow: bool,
     n: usize,
-    cells: Box<[(i64, i64)]>,
+    sites: Box<[CellSite]>,
 }
 
 impl Default for RingCache {
@@ -48,13 +51,13 @@ impl Default for RingCache {
             key: None,
             overflow: false,
             n: 0,
-            cells: vec![(0, 0); CAPACITY].into_boxed_slice(),
+            sites: vec![CellSite::default(); CAPACITY].into_boxed_slice(),
         }
     }
 }
 
 impl RingCache {
-    /// The occupied cells of rings `1..=rings` round
+    /// The sites of the occupied cells of rings `1..=rings` round
     /// `centre`, in [`occupied_rings`]' order; `None` when there are more
     /// than [`CAPACITY`] (walk the bits instead).
     pub(super) fn walk(
@@ -62,17 +65,17 @@ impl RingCache {
         g: &OccupancyGrid,
         centre: (i64, i64),
         rings: i64,
-    ) -> Option<&[(i64, i64)]> {
+    ) -> Option<&[CellSite]> {
         let key = (g.epoch(), centre, rings);
         if self.key != Some(key) {
             let (mut n, mut overflow) = (0, false);
-            let store = &mut self.cells;
+            let store = &mut self.sites;
             occupied_rings(g, centre, rings, &mut |c| {
                 if n == store.len() {
                     overflow = true;
                     return false;
                 }
-                store[n] = c;
+                store[n] = g.site(c);
                 n += 1;
                 true
             });
@@ -80,6 +83,6 @@ impl RingCache {
             self.n = n;
             self.overflow = overflow;
         }
-        (!self.overflow).then(|| &self.cells[..self.n])
+        (!self.overflow).then(|| &self.sites[..self.n])
     }
 }

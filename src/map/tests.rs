@@ -198,7 +198,7 @@ fn scans(m: &ObstacleMap, p: &MapParams, o: &OdomPose, limit: usize) -> [Vec<(f6
     ]
     .map(|walk| {
         let mut v = Vec::new();
-        m.scan(p, o, 0.37, walk, |x, y| {
+        m.scan(p, (o, o.heading_rad.sin_cos()), 0.37, walk, |x, y| {
             v.push((x, y));
             v.len() < limit
         });
@@ -234,6 +234,9 @@ fn a_walk_beyond_the_memo_gives_the_full_scan_too() {
 #[derive(Debug, Clone)]
 enum Op {
     Add((i64, i64), f32),
+    /// A hit at a fraction of the cell (widens its box, maybe within an
+    /// epoch: the memo must read the box as it is now).
+    Hit((i64, i64), f32, (f64, f64)),
     Decay(f64),
     Follow(f64, f64),
     Clear,
@@ -244,7 +247,11 @@ fn op() -> impl Strategy<Value = Op> {
     let c = (-40i64..40, -40i64..40);
     let pose = (-1.2f64..1.2, -1.2f64..1.2, -3.2f64..3.2);
     prop_oneof![
-        6 => (c, -1.5f32..1.5).prop_map(|(c, d)| Op::Add(c, d)),
+        6 => (c.clone(), -1.5f32..1.5).prop_map(|(c, d)| Op::Add(c, d)),
+        // Hits in the few cells round the two fixed query poses, so a cell
+        // is hit again after a query.
+        4 => ((3i64..11, -9i64..-1), 0.0f32..1.5, (0.0f64..1.0, 0.0f64..1.0))
+            .prop_map(|(c, d, at)| Op::Hit(c, d, at)),
         2 => (0.0f64..0.02).prop_map(Op::Decay),
         1 => (-4.0f64..4.0, -4.0f64..4.0).prop_map(|(x, y)| Op::Follow(x, y)),
         1 => Just(Op::Clear),
@@ -283,7 +290,9 @@ proptest! {
 
     /// The memo is never stale: across every change of the grid (hits,
     /// passes, decay, scrolling, clearing) each query through it gives the
-    /// full scan's points; the reach changes too (its rings are in the key).
+    /// full scan's points; the reach changes too (its rings are in the key),
+    /// and a hit that only widens an occupied cell's box (no new epoch)
+    /// moves the cell's point in the memo's answer too.
     #[test]
     fn the_memo_follows_every_change_of_the_map(
         ops in proptest::collection::vec(op(), 1..150),
@@ -293,6 +302,10 @@ proptest! {
         for op in ops {
             match op {
                 Op::Add(c, d) => m.grid.add(c, d),
+                Op::Hit(c, d, (fx, fy)) => {
+                    let at = ((c.0 as f64 + fx) * 0.04, (c.1 as f64 + fy) * 0.04);
+                    m.grid.add_hit(c, d, Some(at));
+                }
                 // Every row once, so an occupied cell may decay away.
                 Op::Decay(dt) => (0..grid::GRID_CELLS).for_each(|_| m.grid.decay_step(dt, 3.0)),
                 Op::Follow(x, y) => m.grid.follow(x, y),

@@ -266,9 +266,15 @@ impl Governor {
 
     /// Step 1 and 2 of the module documentation: each valid reading's hit
     /// and its face's extension into `points` (from 0), with the reading's
-    /// age; `to_robot`: odometry frame to robot frame at `scene.pose`.
-    /// Returns how many points it wrote.
-    fn beams(&mut self, scene: &Scene<'_>, to_robot: &impl Fn(f64, f64) -> (f64, f64)) -> usize {
+    /// age; `(sn, cs)`: the `sin_cos` of `scene.pose`'s heading;
+    /// `to_robot`: odometry frame to robot frame at `scene.pose`. Returns
+    /// how many points it wrote.
+    fn beams(
+        &mut self,
+        scene: &Scene<'_>,
+        (sn, cs): (f64, f64),
+        to_robot: &impl Fn(f64, f64) -> (f64, f64),
+    ) -> usize {
         let pose = scene.pose;
         let mut n = 0;
         let sensors = scene.ir.iter().zip(scene.ir_age_s).zip(scene.poses);
@@ -292,7 +298,8 @@ impl Governor {
             };
             n += 1;
             // The face the hit slides along, in the odometry frame.
-            let odom = pose.to_odom(x, y);
+            // `OdomPose::to_odom` with the rotation computed once.
+            let odom = (pose.x_m + cs * x - sn * y, pose.y_m + sn * x + cs * y);
             match face.last {
                 Some(l) => {
                     let d = (odom.0 - l.0).hypot(odom.1 - l.1);
@@ -346,10 +353,11 @@ impl Governor {
             let (dx, dy) = (x - pose.x_m, y - pose.y_m);
             (cs * dx + sn * dy, -sn * dx + cs * dy)
         };
-        let mut n = self.beams(scene, &to_robot);
+        let mut n = self.beams(scene, (sn, cs), &to_robot);
         if let Some((map, mp)) = scene.map {
             let mut push = Filler::new(&mut self.points, &mut n, MAX_MAP_POINTS);
-            map.obstacles(mp, &pose, p.governor.keep_radius_m, |x, y| push.push(x, y));
+            let keep = p.governor.keep_radius_m;
+            map.obstacles_rotated(mp, &pose, (sn, cs), keep, |x, y| push.push(x, y));
         }
         // The memory's copies follow what the beams, faces and grid gave.
         self.sensed = n;
