@@ -1,4 +1,4 @@
-//! The workload of the CPU budget (issue 18, docs/benchmarks/arm64.md):
+//! The workload of the CPU budget (docs/benchmarks/arm64.md):
 //! `N` localizer hops or `N` control ticks of the daemon's shipped
 //! configuration, nothing else, so that an instruction counter run twice,
 //! with two values of `N`, gives the instructions of one hop or one tick by

@@ -1,4 +1,4 @@
-//! The localization accuracy benchmark (issue 2).
+//! The localization accuracy benchmark (docs/benchmarks/localize.md).
 //!
 //! Generates two-microphone recordings (d_m = 0.30 m, 48 kHz, 16-bit WAV) of
 //! a white-noise or bursty source 1–2 m away and above the microphones in
@@ -20,7 +20,8 @@
 //!   --rt60 LIST       comma-separated nominal RT60s (default 0,0.2,0.4,0.6)
 //!   --snr LIST        comma-separated SNRs in dB (default 30,10,0)
 //!   --near-wall M     only sources at most M metres from a side wall (the
-//!                     reverberant grid of issue 19: `--rt60 0.6,0.7,0.8
+//!                     reverberant near-wall grid of
+//!                     docs/benchmarks/localize.md: `--rt60 0.6,0.7,0.8
 //!                     --snr 30 --near-wall 0.6`); default: no constraint
 //!   --dir DIR         where the WAV files go (default target/localize_accuracy)
 //!   --keep            keep the WAV files (and reuse them on the next run)

@@ -1,5 +1,6 @@
-//! Whole-process cost of `phonotaxis localize` (issue 19): CPU time and
-//! peak memory of the built binary on a long recording, as a user runs it.
+//! Whole-process cost of `phonotaxis localize` (docs/benchmarks/localize.md):
+//! CPU time and peak memory of the built binary on a long recording, as a
+//! user runs it.
 //!
 //! Writes a stereo 16-bit 48 kHz WAV of `--seconds` (white noise from the
 //! left, 12 samples ahead, with independent sensor noise; a 10 s segment

@@ -62,10 +62,10 @@ pub struct LocalizerConfig {
     /// GCC-PHAT: removes the echo of a reflecting floor near the
     /// microphones.
     pub minimum_phase_equalization: bool,
-    /// Onset weighting of the GCC-PHAT cross spectrum (precedence; issue
-    /// 19): each bin's averaged cross spectrum takes the share of its power
-    /// that is new in each frame, so onsets count and reverberant tails do
-    /// not. Off by default (see docs/benchmarks/localize.md).
+    /// Onset weighting of the GCC-PHAT cross spectrum (precedence): each
+    /// bin's averaged cross spectrum takes the share of its power that is
+    /// new in each frame, so onsets count and reverberant tails do not.
+    /// Off by default (see docs/benchmarks/localize.md).
     pub onset_weighting: bool,
     /// Hops whose level is below this are `Silent`, dB re full scale.
     pub noise_floor_db: f64,

@@ -33,7 +33,7 @@ use crate::controller::IrSensorConfig;
 /// less the weave's amplitude (`[pilot.scan]`, when on). Radial beams from
 /// a robot driving straight never cross the centre line ahead, so an object
 /// narrower than this wedge straight ahead is not seen until it touches the
-/// body (BENCHMARKS.md, issue 12, "weave amplitude"). `None`: some beam
+/// body (BENCHMARKS.md, the "weave amplitude" row). `None`: some beam
 /// reaches the centre line during the weave, or no beam looks forward.
 pub(crate) fn blind_wedge_deg(sensors: &[IrSensorConfig], scan: &ScanConfig) -> Option<f64> {
     let nearest = sensors

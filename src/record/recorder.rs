@@ -290,7 +290,7 @@ pub(crate) fn wait_started(st: &RecorderStats, timeout: Duration) {
 /// shortest ring (the audio's 1 s, the ticks' 1.3 s), and a frame of the
 /// live view at 50 Hz. It was 5 ms; each wake costs a futex round trip
 /// and a context switch: going to 20 ms took the thread from 1.05–1.20 %
-/// to 0.65–0.70 % of a core (BENCHMARKS.md, issue 15).
+/// to 0.65–0.70 % of a core (BENCHMARKS.md, the recorder's CPU rows).
 const DRAIN_EVERY: Duration = Duration::from_millis(20);
 
 fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &RecorderStats) {

@@ -13,8 +13,8 @@
 //! 1. collect the obstacle points in the robot frame: each valid infrared
 //!    reading `d` of sensor `i` is the point `p_i + d·b_i`, with the age of
 //!    its measurement; then, with `[map]` on, the occupancy grid's occupied
-//!    cells and guarded unknown cells near the body ([`crate::map`], issue
-//!    12), else each remembered point of the obstacle memory (what was seen
+//!    cells and guarded unknown cells near the body ([`crate::map`]), else
+//!    each remembered point of the obstacle memory (what was seen
 //!    and has left the beams, carried by odometry), with age 0;
 //! 2. faces: a sensor whose hit slides along a surface as the robot moves
 //!    has seen a face; the face is extended [`FACE_EXTENSION_M`] beyond the

@@ -44,6 +44,7 @@ mod daemon_control_loop;
 mod daemon_hostile;
 mod daemon_record;
 mod daemon_socket;
+mod house_rules;
 mod localize_alloc;
 mod localize_cli;
 mod localize_gate;
