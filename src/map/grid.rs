@@ -209,7 +209,13 @@ impl OccupancyGrid {
 
     /// Adds `delta` to world cell `c` (ignored outside the window).
     pub(crate) fn add(&mut self, c: (i64, i64), delta: f32) {
-        if let Some(i) = self.index(c) {
+        self.add_at(c, delta);
+    }
+
+    /// [`Self::add`]; the cell's storage index, `None` outside the window.
+    fn add_at(&mut self, c: (i64, i64), delta: f32) -> Option<usize> {
+        let i = self.index(c);
+        if let Some(i) = i {
             let was = self.cells[i] >= OCCUPIED_LOGODDS;
             self.cells[i] = (self.cells[i] + delta).clamp(-LOGODDS_LIMIT, LOGODDS_LIMIT);
             let now = self.cells[i] >= OCCUPIED_LOGODDS;
@@ -222,14 +228,14 @@ impl OccupancyGrid {
                 }
             }
         }
+        i
     }
 
     /// Adds a hit's `delta` to world cell `c` and widens its hit box to
     /// hold `at` (odometry frame; `None`: somewhere in the cell, so all of
     /// it). Ignored outside the window.
     pub(crate) fn add_hit(&mut self, c: (i64, i64), delta: f32, at: Option<(f64, f64)>) {
-        self.add(c, delta);
-        let Some(i) = self.index(c) else {
+        let Some(i) = self.add_at(c, delta) else {
             return;
         };
         let seen = match at {

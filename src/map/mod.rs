@@ -382,12 +382,12 @@ impl ObstacleMap {
             f,
         };
         let mut visit = |c: (i64, i64)| -> bool {
-            let (cx, cy) = g.centre(c);
             let state = g.state(c);
             let counts = match state {
                 Cell::Occupied => true,
                 Cell::Free => false,
                 Cell::Unknown => band.is_some_and(|(lo, hi)| {
+                    let (cx, cy) = g.centre(c);
                     let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
                     let d2 = dx * dx + dy * dy;
                     let d = d2.sqrt();
