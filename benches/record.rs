@@ -1,7 +1,9 @@
 //! The recorder's per-event costs. `cargo bench --bench record`
 //!
 //! - `audio_encode_period`: one 512-frame S16 stereo period through the
-//!   lossless codec (what the recorder thread does ~94 times a second);
+//!   lossless codec with a fresh encoder (its scratch allocated);
+//! - `audio_encode_period_warm`: the same through one encoder that keeps
+//!   its scratch (what the recorder thread does ~94 times a second);
 //! - `audio_decode_period`: the same period back (replay);
 //!
 //! The whole-run cost (CPU and RSS of `run --sim --record` against
@@ -32,6 +34,15 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             out.clear();
             audio_codec::encode_i16(black_box(&p), &mut out);
+            black_box(out.len())
+        })
+    });
+    // As the recorder thread encodes: one encoder, its scratch kept.
+    let mut enc = audio_codec::Encoder::default();
+    c.bench_function("audio_encode_period_warm", |b| {
+        b.iter(|| {
+            out.clear();
+            enc.encode_i16(black_box(&p), &mut out);
             black_box(out.len())
         })
     });

@@ -338,58 +338,95 @@ fn decode_channel(r: &mut BitReader<'_>, x: &mut [i64]) -> Result<(), RecordErro
     Ok(())
 }
 
-/// Encodes interleaved stereo samples (already widened to i64) into `out`:
-/// left/right or FLAC's mid/side (mid = (L + R) >> 1, side = L − R),
-/// whichever is smaller for this period (from the exact lengths of the
-/// four plans; only the chosen pair is written).
-fn encode_i64(interleaved: &[i64], format: SampleFormat, out: &mut Vec<u8>) {
-    let frames = interleaved.len() / 2;
-    let l: Vec<i64> = interleaved.chunks_exact(2).map(|f| f[0]).collect();
-    let r: Vec<i64> = interleaved.chunks_exact(2).map(|f| f[1]).collect();
-    let mid: Vec<i64> = l.iter().zip(&r).map(|(a, b)| (a + b) >> 1).collect();
-    let side: Vec<i64> = l.iter().zip(&r).map(|(a, b)| a - b).collect();
-    let (pl, pr) = (plan_channel(&l), plan_channel(&r));
-    let (pm, ps) = (plan_channel(&mid), plan_channel(&side));
-    let ms = pm.bytes + ps.bytes < pl.bytes + pr.bytes;
-    let body = if ms {
-        pm.bytes + ps.bytes
-    } else {
-        pl.bytes + pr.bytes
-    };
-    out.reserve(7 + body);
-    out.push(2);
-    out.push(format as u8);
-    out.extend_from_slice(&(frames as u32).to_le_bytes());
-    out.push(u8::from(ms));
-    if ms {
-        write_channel(&mid, pm, out);
-        write_channel(&side, ps, out);
-    } else {
-        write_channel(&l, pl, out);
-        write_channel(&r, pr, out);
+/// The encoder's scratch: the four candidate channels of a period, kept
+/// between periods so that encoding allocates only while the periods grow
+/// (the recorder thread encodes ~94 periods a second).
+#[derive(Debug, Default, Clone)]
+pub struct Encoder {
+    l: Vec<i64>,
+    r: Vec<i64>,
+    mid: Vec<i64>,
+    side: Vec<i64>,
+}
+
+impl Encoder {
+    /// Encodes interleaved stereo samples (widened to i64; an unpaired
+    /// last sample is dropped) of `format` into `out`: left/right or
+    /// FLAC's mid/side (mid = (L + R) >> 1, side = L − R), whichever is
+    /// smaller for this period (from the exact lengths of the four plans;
+    /// only the chosen pair is written).
+    pub(crate) fn encode(
+        &mut self,
+        interleaved: impl IntoIterator<Item = i64>,
+        format: SampleFormat,
+        out: &mut Vec<u8>,
+    ) {
+        let Encoder { l, r, mid, side } = self;
+        for v in [&mut *l, &mut *r, &mut *mid, &mut *side] {
+            v.clear();
+        }
+        let mut it = interleaved.into_iter();
+        while let (Some(a), Some(b)) = (it.next(), it.next()) {
+            l.push(a);
+            r.push(b);
+            mid.push((a + b) >> 1);
+            side.push(a - b);
+        }
+        let frames = l.len();
+        let (pl, pr) = (plan_channel(l), plan_channel(r));
+        let (pm, ps) = (plan_channel(mid), plan_channel(side));
+        let ms = pm.bytes + ps.bytes < pl.bytes + pr.bytes;
+        let body = if ms {
+            pm.bytes + ps.bytes
+        } else {
+            pl.bytes + pr.bytes
+        };
+        out.reserve(7 + body);
+        out.push(2);
+        out.push(format as u8);
+        out.extend_from_slice(&(frames as u32).to_le_bytes());
+        out.push(u8::from(ms));
+        if ms {
+            write_channel(mid, pm, out);
+            write_channel(side, ps, out);
+        } else {
+            write_channel(l, pl, out);
+            write_channel(r, pr, out);
+        }
+    }
+
+    /// Encodes interleaved S16 stereo.
+    pub fn encode_i16(&mut self, interleaved: &[i16], out: &mut Vec<u8>) {
+        let w = interleaved.iter().map(|&s| i64::from(s));
+        self.encode(w, SampleFormat::I16, out);
+    }
+
+    /// Encodes interleaved S32 stereo.
+    pub(crate) fn encode_i32(&mut self, interleaved: &[i32], out: &mut Vec<u8>) {
+        let w = interleaved.iter().map(|&s| i64::from(s));
+        self.encode(w, SampleFormat::I32, out);
     }
 }
 
-/// Encodes interleaved S16 stereo.
+/// Encodes interleaved S16 stereo (with a scratch of its own: it
+/// allocates; [`Encoder`] keeps its scratch).
 pub fn encode_i16(interleaved: &[i16], out: &mut Vec<u8>) {
-    let w: Vec<i64> = interleaved.iter().map(|&s| i64::from(s)).collect();
-    encode_i64(&w, SampleFormat::I16, out);
+    Encoder::default().encode_i16(interleaved, out);
 }
 
-/// Encodes interleaved S32 stereo.
+/// Encodes interleaved S32 stereo (a scratch of its own, as
+/// [`encode_i16`]).
+#[cfg(test)]
 pub(crate) fn encode_i32(interleaved: &[i32], out: &mut Vec<u8>) {
-    let w: Vec<i64> = interleaved.iter().map(|&s| i64::from(s)).collect();
-    encode_i64(&w, SampleFormat::I32, out);
+    Encoder::default().encode_i32(interleaved, out);
 }
 
 /// Encodes interleaved f32 stereo by bit pattern (lossless, compresses
 /// poorly: the simulator and ALSA deliver integers by default).
+#[cfg(test)]
 pub(crate) fn encode_f32(interleaved: &[f32], out: &mut Vec<u8>) {
-    let w: Vec<i64> = interleaved
-        .iter()
-        .map(|&s| i64::from(s.to_bits() as i32))
-        .collect();
-    encode_i64(&w, SampleFormat::F32Bits, out);
+    let w = interleaved.iter().map(|&s| i64::from(s.to_bits() as i32));
+    Encoder::default().encode(w, SampleFormat::F32Bits, out);
 }
 
 /// A decoded period: interleaved samples in their format.
@@ -541,7 +578,7 @@ mod tests {
                 *n = out.len();
             }
             let mut msg = Vec::new();
-            encode_i64(x, SampleFormat::I32, &mut msg);
+            Encoder::default().encode(x.iter().copied(), SampleFormat::I32, &mut msg);
             prop_assert_eq!(msg.len(), 7 + (len[0] + len[1]).min(len[2] + len[3]));
             let narrow: Vec<i32> = x.iter().map(|&s| s as i32).collect();
             prop_assert_eq!(decode(&msg).unwrap(), Decoded::I32(narrow));

@@ -2,7 +2,7 @@
 //! each queued event onto its channels, and the file names of a rotated
 //! recording.
 
-use super::audio_codec;
+use super::audio_codec::{Encoder, SampleFormat};
 use super::channels::{self, topic};
 use super::live::{LiveMsg, LiveTx};
 use super::mcap::McapWriter;
@@ -162,29 +162,34 @@ impl Open {
     }
 }
 
-fn audio_block(q: &mut Queues, t: Time, fmt: AudioFormat, n: u32, out: &mut Vec<u8>) -> bool {
+/// The recorder thread's reused buffers: an encoded audio period and the
+/// audio encoder's scratch.
+#[derive(Debug, Default)]
+pub(super) struct Scratch {
+    /// The last encoded period.
+    pub(super) out: Vec<u8>,
+    encoder: Encoder,
+}
+
+/// Encodes the next `n` audio words of `q` as one period of `fmt` into
+/// `out`; `false` when they are not all queued yet.
+fn audio_block(q: &mut Queues, fmt: AudioFormat, n: u32, scratch: &mut Scratch) -> bool {
     let Ok(chunk) = q.samples.read_chunk(n as usize) else {
         return false;
     };
     let (a, b) = chunk.as_slices();
     let words = a.iter().chain(b).copied();
+    let Scratch { out, encoder } = scratch;
     out.clear();
-    match fmt {
-        AudioFormat::I16 => {
-            let s: Vec<i16> = words.map(|w| w as i16).collect();
-            audio_codec::encode_i16(&s, out);
-        }
-        AudioFormat::I32 => {
-            let s: Vec<i32> = words.collect();
-            audio_codec::encode_i32(&s, out);
-        }
-        AudioFormat::F32 => {
-            let s: Vec<f32> = words.map(|w| f32::from_bits(w as u32)).collect();
-            audio_codec::encode_f32(&s, out);
-        }
-    }
+    // Each word widened as its format's encoder widens it (an f32 by its
+    // bit pattern).
+    let (format, widened): (SampleFormat, fn(i32) -> i64) = match fmt {
+        AudioFormat::I16 => (SampleFormat::I16, |w| i64::from(w as i16)),
+        AudioFormat::I32 => (SampleFormat::I32, i64::from),
+        AudioFormat::F32 => (SampleFormat::F32Bits, i64::from),
+    };
+    encoder.encode(words.map(widened), format, out);
     chunk.commit_all();
-    let _ = t;
     true
 }
 
@@ -192,7 +197,7 @@ fn audio_block(q: &mut Queues, t: Time, fmt: AudioFormat, n: u32, out: &mut Vec<
 pub(super) fn drain(
     q: &mut Queues,
     file: &mut Option<Open>,
-    buf: &mut Vec<u8>,
+    scratch: &mut Scratch,
 ) -> std::io::Result<()> {
     while let Ok(e) = q.can.pop() {
         if let Some(o) = file.as_mut() {
@@ -209,9 +214,9 @@ pub(super) fn drain(
     while let Ok(e) = q.audio.pop() {
         match e {
             AudioEvent::Block(t, fmt, n) => {
-                if audio_block(q, t, fmt, n, buf) {
+                if audio_block(q, fmt, n, scratch) {
                     if let Some(o) = file.as_mut() {
-                        o.put(topic::AUDIO, t, buf)?;
+                        o.put(topic::AUDIO, t, &scratch.out)?;
                     }
                 }
             }

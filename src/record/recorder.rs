@@ -15,7 +15,7 @@
 
 use super::RecordError;
 use super::channels::topic;
-use super::file::{Open, Queues, drain, io_err, live_only, open_file, rotated_path};
+use super::file::{Open, Queues, Scratch, drain, io_err, live_only, open_file, rotated_path};
 use super::tap::{self, AudioTap, CanTap, TickTap};
 use crate::clock::Time;
 use crate::rt::Counter;
@@ -295,7 +295,7 @@ const DRAIN_EVERY: Duration = Duration::from_millis(20);
 
 fn run(rx: &mpsc::Receiver<Cmd>, mut q: Queues, mut opts: RecorderOptions, st: &RecorderStats) {
     let mut file: Option<Open> = idle(&opts, Time::ZERO, st);
-    let mut buf = Vec::new();
+    let mut buf = Scratch::default();
     loop {
         // With nothing open, the taps queue nothing (`recording` is false),
         // so the thread sleeps until a command instead of polling.
@@ -347,7 +347,7 @@ fn command(
     c: Cmd,
     q: &mut Queues,
     file: &mut Option<Open>,
-    buf: &mut Vec<u8>,
+    buf: &mut Scratch,
     opts: &mut RecorderOptions,
     st: &RecorderStats,
 ) -> Result<(), String> {
@@ -402,7 +402,7 @@ fn command(
 fn step(
     q: &mut Queues,
     file: &mut Option<Open>,
-    buf: &mut Vec<u8>,
+    buf: &mut Scratch,
     opts: &mut RecorderOptions,
     st: &RecorderStats,
 ) -> Result<(), String> {

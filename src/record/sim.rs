@@ -77,6 +77,7 @@ pub(crate) struct SimRecording {
     path: PathBuf,
     error: Option<std::io::Error>,
     buf: Vec<u8>,
+    encoder: audio_codec::Encoder,
     ticks: u64,
     last_estimate_t: Option<Time>,
     obstacles: Vec<(f64, f64)>,
@@ -172,6 +173,7 @@ impl SimRecording {
             path: path.to_path_buf(),
             error: None,
             buf: Vec::new(),
+            encoder: audio_codec::Encoder::default(),
             ticks: 0,
             last_estimate_t: None,
             obstacles: obstacle_points,
@@ -217,7 +219,7 @@ impl SimRecording {
     pub(crate) fn audio_i16(&mut self, s: &[i16], t_first: Time) {
         let mut b = std::mem::take(&mut self.buf);
         b.clear();
-        audio_codec::encode_i16(s, &mut b);
+        self.encoder.encode_i16(s, &mut b);
         self.put(topic::AUDIO, t_first, &b);
         self.buf = b;
     }
@@ -226,7 +228,7 @@ impl SimRecording {
     pub(crate) fn audio_i32(&mut self, s: &[i32], t_first: Time) {
         let mut b = std::mem::take(&mut self.buf);
         b.clear();
-        audio_codec::encode_i32(s, &mut b);
+        self.encoder.encode_i32(s, &mut b);
         self.put(topic::AUDIO, t_first, &b);
         self.buf = b;
     }

@@ -67,6 +67,7 @@ mod protocol_cia402_peer;
 mod protocol_ctl;
 mod protocol_dbc;
 mod protocol_odrive_loop;
+mod record_codec_alloc;
 mod record_failures;
 mod record_live;
 mod record_mcap_python;
