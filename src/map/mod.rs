@@ -248,20 +248,22 @@ impl ObstacleMap {
     /// nearest rings first, until `f` returns `false`: what a robot that
     /// cannot see behind itself must treat as blocked when it backs up.
     /// Each is the cell's centre moved half a cell diagonal towards the
-    /// robot, as in [`Self::obstacles`].
+    /// robot, as in [`Self::obstacles`]. `(sn, cs)`: the `sin_cos` of
+    /// `pose`'s heading.
     pub(crate) fn unknown_behind(
         &self,
         pose: &OdomPose,
+        (sn, cs): (f64, f64),
         reach_m: f64,
         mut f: impl FnMut(f64, f64) -> bool,
     ) {
         let g = &self.grid;
-        let cell = g.cell_m();
-        let (rx, ry) = g.cell_of(pose.x_m, pose.y_m);
-        let rings = (reach_m / cell).ceil() as i64 + 1;
-        let reach2 = reach_m * reach_m;
-        let shift = cell * std::f64::consts::FRAC_1_SQRT_2;
-        let (sn, cs) = pose.heading_rad.sin_cos();
+        let Around {
+            centre,
+            rings,
+            reach2,
+            shift,
+        } = Around::new(g, pose, reach_m);
         let mut visit = |c: (i64, i64)| -> bool {
             if g.state(c) != Cell::Unknown {
                 return true;
@@ -277,7 +279,7 @@ impl ObstacleMap {
             let k = (d - shift).max(0.0) / d;
             f(x * k, (-sn * dx + cs * dy) * k)
         };
-        walk_rings((rx, ry), rings, &mut visit);
+        walk_rings(centre, rings, &mut visit);
     }
 
     /// The inverse sensor model for one reading `d` of the sensor at `sp`.
@@ -365,10 +367,12 @@ impl ObstacleMap {
         let (pose, (sn, cs)) = at;
         let g = &self.grid;
         let cell = g.cell_m();
-        let (rx, ry) = g.cell_of(pose.x_m, pose.y_m);
-        let rings = (p.reach_m / cell).ceil() as i64 + 1;
-        let reach2 = p.reach_m * p.reach_m;
-        let shift = cell * std::f64::consts::FRAC_1_SQRT_2;
+        let Around {
+            centre: (rx, ry),
+            rings,
+            reach2,
+            shift,
+        } = Around::new(g, pose, p.reach_m);
         let near = p.guard.map_or(0, |(_, n)| (n / cell).ceil() as i64);
         let band = p
             .guard
@@ -423,6 +427,31 @@ impl ObstacleMap {
             return;
         }
         rings::occupied_rings(g, (rx, ry), rings, &mut |c| emit.point(&g.site(c), true));
+    }
+}
+
+/// The rings a query of reach `reach_m` round the robot walks.
+struct Around {
+    /// The robot's cell.
+    centre: (i64, i64),
+    /// Chebyshev rings round it, enough for every cell whose centre is in
+    /// reach.
+    rings: i64,
+    /// The reach squared, m².
+    reach2: f64,
+    /// Half a cell's diagonal, m.
+    shift: f64,
+}
+
+impl Around {
+    fn new(g: &OccupancyGrid, pose: &OdomPose, reach_m: f64) -> Around {
+        let cell = g.cell_m();
+        Around {
+            centre: g.cell_of(pose.x_m, pose.y_m),
+            rings: (reach_m / cell).ceil() as i64 + 1,
+            reach2: reach_m * reach_m,
+            shift: cell * std::f64::consts::FRAC_1_SQRT_2,
+        }
     }
 }
 

@@ -376,7 +376,7 @@ fn unknown_behind_gives_only_unknown_cells_behind_the_axle_within_reach() {
     };
     sense(&mut m, &p, &o, IrMeasurement::missing(), sensor(0.0), 0.005);
     let mut pts = Vec::new();
-    m.unknown_behind(&o, 0.45, |x, y| {
+    m.unknown_behind(&o, o.heading_rad.sin_cos(), 0.45, |x, y| {
         pts.push((x, y));
         true
     });
@@ -393,7 +393,7 @@ fn unknown_behind_gives_only_unknown_cells_behind_the_axle_within_reach() {
     }
     let on_line = |m: &ObstacleMap| {
         let mut n = 0;
-        m.unknown_behind(&o, 0.45, |x, y| {
+        m.unknown_behind(&o, o.heading_rad.sin_cos(), 0.45, |x, y| {
             n += usize::from(y.abs() < 0.01 && x < 0.0);
             true
         });
@@ -413,7 +413,7 @@ fn unknown_behind_gives_only_unknown_cells_behind_the_axle_within_reach() {
     );
     // Stops when asked.
     let mut k = 0;
-    m.unknown_behind(&o, 0.45, |_, _| {
+    m.unknown_behind(&o, o.heading_rad.sin_cos(), 0.45, |_, _| {
         k += 1;
         k < 3
     });

@@ -385,7 +385,7 @@ impl Governor {
                     let t = gp.sensor_delay_s + period_s.max(0.0) + gp.driver_latency_s;
                     let reach = gp.keep_radius_m + u * t + u * u / (2.0 * gp.decel_mps2);
                     let mut push = Filler::new(&mut self.points, &mut n, MAX_REAR_POINTS);
-                    map.unknown_behind(&pose, reach, |x, y| push.push(x, y));
+                    map.unknown_behind(&pose, (sn, cs), reach, |x, y| push.push(x, y));
                 }
                 None => gp.reverse_max_mps = 0.0,
             }
