@@ -271,13 +271,13 @@ impl ObstacleMap {
             let (cx, cy) = g.centre(c);
             let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
             let d2 = dx * dx + dy * dy;
-            let x = cs * dx + sn * dy;
+            let (x, y) = pose.to_robot_by((sn, cs), cx, cy);
             if d2 > reach2 || x >= 0.0 {
                 return true;
             }
             let d = d2.sqrt().max(1e-9);
             let k = (d - shift).max(0.0) / d;
-            f(x * k, (-sn * dx + cs * dy) * k)
+            f(x * k, y * k)
         };
         walk_rings(centre, rings, &mut visit);
     }
@@ -379,7 +379,7 @@ impl ObstacleMap {
             .map(|(b, _)| (keep_radius_m - cell, keep_radius_m + b));
         let mut emit = Emit {
             g,
-            here: (pose.x_m, pose.y_m),
+            pose,
             rotation: (sn, cs),
             reach2,
             shift,
@@ -395,7 +395,7 @@ impl ObstacleMap {
                     let (dx, dy) = (cx - pose.x_m, cy - pose.y_m);
                     let d2 = dx * dx + dy * dy;
                     let d = d2.sqrt();
-                    let (x, y) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+                    let (x, y) = pose.to_robot_by((sn, cs), cx, cy);
                     d2 <= reach2
                         && d >= lo
                         && d <= hi
@@ -460,8 +460,8 @@ impl Around {
 /// once per occupied cell in reach at every tick).
 struct Emit<'a, F> {
     g: &'a OccupancyGrid,
-    /// The robot's position, odometry frame, m.
-    here: (f64, f64),
+    /// The robot's pose.
+    pose: &'a OdomPose,
     /// `sin_cos` of the robot's heading.
     rotation: (f64, f64),
     reach2: f64,
@@ -475,17 +475,15 @@ impl<F: FnMut(f64, f64) -> bool> Emit<'_, F> {
     /// box gives its point) if its centre is in reach; `true`: go on.
     #[inline(always)]
     fn point(&mut self, site: &CellSite, seen: bool) -> bool {
-        let (px, py) = self.here;
+        let here = (self.pose.x_m, self.pose.y_m);
+        let (px, py) = here;
         let (cx, cy) = site.centre;
         let (dx, dy) = (cx - px, cy - py);
         let d2 = dx * dx + dy * dy;
         if d2 > self.reach2 {
             return true;
         }
-        let (ox, oy) = match seen
-            .then(|| self.g.nearest_seen_at(site, self.here))
-            .flatten()
-        {
+        let (ox, oy) = match seen.then(|| self.g.nearest_seen_at(site, here)).flatten() {
             Some(at) => at,
             None => {
                 let d = d2.sqrt().max(1e-9);
@@ -493,10 +491,8 @@ impl<F: FnMut(f64, f64) -> bool> Emit<'_, F> {
                 (px + dx * k, py + dy * k)
             }
         };
-        // `OdomPose::to_robot` with the rotation computed once.
-        let (sn, cs) = self.rotation;
-        let (dx, dy) = (ox - px, oy - py);
-        (self.f)(cs * dx + sn * dy, -sn * dx + cs * dy)
+        let (x, y) = self.pose.to_robot_by(self.rotation, ox, oy);
+        (self.f)(x, y)
     }
 }
 

@@ -29,13 +29,24 @@ pub struct OdomPose {
 impl OdomPose {
     /// A point in the robot frame, expressed in the odometry frame.
     pub(crate) fn to_odom(self, x_m: f64, y_m: f64) -> (f64, f64) {
-        let (s, c) = self.heading_rad.sin_cos();
-        (self.x_m + c * x_m - s * y_m, self.y_m + s * x_m + c * y_m)
+        self.to_odom_by(self.heading_rad.sin_cos(), x_m, y_m)
     }
 
     /// A point in the odometry frame, expressed in the robot frame.
     pub fn to_robot(&self, x_m: f64, y_m: f64) -> (f64, f64) {
-        let (s, c) = self.heading_rad.sin_cos();
+        self.to_robot_by(self.heading_rad.sin_cos(), x_m, y_m)
+    }
+
+    /// [`Self::to_odom`] with the heading's `sin_cos` (`(s, c)`) given, for
+    /// a caller that turns many points at one pose.
+    #[inline]
+    pub(crate) fn to_odom_by(self, (s, c): (f64, f64), x_m: f64, y_m: f64) -> (f64, f64) {
+        (self.x_m + c * x_m - s * y_m, self.y_m + s * x_m + c * y_m)
+    }
+
+    /// [`Self::to_robot`] with the heading's `sin_cos` (`(s, c)`) given.
+    #[inline]
+    pub(crate) fn to_robot_by(self, (s, c): (f64, f64), x_m: f64, y_m: f64) -> (f64, f64) {
         let (dx, dy) = (x_m - self.x_m, y_m - self.y_m);
         (c * dx + s * dy, -s * dx + c * dy)
     }

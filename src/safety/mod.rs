@@ -298,8 +298,7 @@ impl Governor {
             };
             n += 1;
             // The face the hit slides along, in the odometry frame.
-            // `OdomPose::to_odom` with the rotation computed once.
-            let odom = (pose.x_m + cs * x - sn * y, pose.y_m + sn * x + cs * y);
+            let odom = pose.to_odom_by((sn, cs), x, y);
             match face.last {
                 Some(l) => {
                     let d = (odom.0 - l.0).hypot(odom.1 - l.1);
@@ -348,11 +347,8 @@ impl Governor {
     ) -> [f64; 2] {
         let pose = scene.pose;
         let (sn, cs) = pose.heading_rad.sin_cos();
-        // Odometry frame → robot frame (`OdomPose::to_robot`, rotation once).
-        let to_robot = |x: f64, y: f64| {
-            let (dx, dy) = (x - pose.x_m, y - pose.y_m);
-            (cs * dx + sn * dy, -sn * dx + cs * dy)
-        };
+        // Odometry frame → robot frame, the rotation computed once.
+        let to_robot = |x: f64, y: f64| pose.to_robot_by((sn, cs), x, y);
         let mut n = self.beams(scene, (sn, cs), &to_robot);
         if let Some((map, mp)) = scene.map {
             let mut push = Filler::new(&mut self.points, &mut n, MAX_MAP_POINTS);
