@@ -23,12 +23,11 @@
 //!
 //! Hit boxes: each cell also keeps the bounding box of the hits that fell
 //! in it since it last stopped being occupied (or entered the window), in
-//! steps of 1/[`BOX_STEPS`] of a cell (rounded outwards), so the
-//! governor's point for the cell is the
-//! nearest part of what was actually seen there
-//! ([`OccupancyGrid::nearest_seen_at`]), not the nearest corner of the cell: a
-//! 4 cm cell would otherwise move a face by up to 2.8 cm towards the robot,
-//! and a gap by twice that. The box is emptied when the cell stops being
+//! steps of 1/[`BOX_STEPS`] of a cell (rounded outwards), so the governor's
+//! point for the cell is the nearest part of what was actually seen there
+//! ([`OccupancyGrid::nearest_seen_at`]), not the nearest corner of the
+//! cell: a 4 cm cell would otherwise move a face by up to 2.8 cm towards
+//! the robot, and a gap by twice that. The box is emptied when the cell stops being
 //! occupied or leaves the window. A cell made occupied without a position
 //! (a fold-back reading: something within the sensor's blind range) gets
 //! the whole cell.
@@ -539,8 +538,9 @@ mod tests {
     }
 
     proptest! {
-        /// The hit box holds every hit since the cell last stopped being occupied: its
-        /// nearest point to any place is inside the cell and no farther
+        /// The hit box holds every hit since the cell last stopped being
+        /// occupied: its nearest point to any place is inside the cell and
+        /// no farther
         /// than any of those hits, and within a box step of the nearest of
         /// them; a cell that stopped being occupied starts a new box.
         #[test]

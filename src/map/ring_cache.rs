@@ -29,7 +29,7 @@
 use super::grid::{CellSite, OccupancyGrid};
 use super::rings::occupied_rings;
 
-/// Occupied cells the memo holds at most (48 KiB of sites). The shipped
+/// Occupied cells the memo holds at most (40 KiB of sites). The shipped
 /// 1 m reach of 4 cm cells spans 53 × 53 cells; a wall seen across it
 /// fills under a hundred, two walls of a corner about twice that.
 pub(super) const CAPACITY: usize = 1024;
