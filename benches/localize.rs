@@ -69,16 +69,19 @@ fn per_hop(c: &mut Criterion) {
     let mut g = c.benchmark_group("localize_hop_48k_frame1024_hop512");
     g.throughput(Throughput::Elements(1));
     // The default (GCC-PHAT with minimum-phase equalization, whose refresh
-    // is spread over 16 hops and so is included here averaged), GCC-PHAT
-    // without the equalization, and the paper's NCC.
-    for (name, method, equalize) in [
-        ("GccPhat", Method::GccPhat, true),
-        ("GccPhat_noeq", Method::GccPhat, false),
-        ("Ncc", Method::Ncc, true),
+    // is spread over 16 hops and so is included here averaged, and the
+    // direct fraction), GCC-PHAT without the direct fraction, without
+    // either, and the paper's NCC.
+    for (name, method, equalize, direct) in [
+        ("GccPhat", Method::GccPhat, true, true),
+        ("GccPhat_nodirect", Method::GccPhat, true, false),
+        ("GccPhat_noeq_nodirect", Method::GccPhat, false, false),
+        ("Ncc", Method::Ncc, true, false),
     ] {
         let cfg = LocalizerConfig {
             method,
             minimum_phase_equalization: equalize,
+            direct_sound_distance: direct,
             ..LocalizerConfig::default()
         };
         let mut loc = Localizer::new(&cfg, FS).expect("default config fits 48 kHz");

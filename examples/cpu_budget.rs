@@ -147,6 +147,7 @@ fn control(cfg: &Config, n: usize) -> anyhow::Result<()> {
             distance_m: Some(1.5 + 0.5 * t.cos()),
             confidence: 0.8,
             coherence: 0.9,
+            direct_fraction: 1.0,
             valid: true,
             invalid_reason: None,
         };

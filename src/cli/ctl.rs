@@ -206,10 +206,11 @@ fn print_status(out: &mut dyn Write, m: &Map<String, Json>) -> std::io::Result<(
     let s = get("sound");
     writeln!(
         out,
-        "sound:     bearing {}  distance {}  level {}  confidence {}  valid {}",
+        "sound:     bearing {}  distance {}  level {} (direct {})  confidence {}  valid {}",
         fmt_num(&s["bearing_deg"], " deg", 1),
         fmt_num(&s["distance_m"], " m", 2),
         fmt_num(&s["level_db"], " dB", 1),
+        fmt_num(&s["direct_level_db"], " dB", 1),
         fmt_num(&s["confidence"], "", 2),
         s["valid"]
     )?;

@@ -381,6 +381,7 @@ mod tests {
                 distance_m: d,
                 confidence: v[3],
                 coherence: v[4],
+                direct_fraction: 1.0,
                 valid,
                 invalid_reason: REASONS[reason],
             };

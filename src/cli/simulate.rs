@@ -124,6 +124,8 @@ fn with_pilot(base: &Config, which: PilotArg) -> Config {
             // The paper's controller exactly: no governor either.
             c.safety.enabled = false;
             c.map.enabled = false;
+            // Eq. 8 from the total level, as published.
+            c.localizer.direct_sound_distance = false;
         }
         PilotArg::Improved => {
             c.pilot.set_all(true);

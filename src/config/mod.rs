@@ -132,6 +132,10 @@ impl Config {
             pilot: crate::pilot::PilotConfig::paper(),
             safety: crate::safety::SafetyConfig::off(),
             map: crate::map::MapConfig::off(),
+            localizer: crate::localize::LocalizerConfig {
+                direct_sound_distance: false,
+                ..crate::localize::LocalizerConfig::default()
+            },
             ..Config::default()
         }
     }

@@ -67,6 +67,13 @@ pub struct LocalizerConfig {
     /// new in each frame, so onsets count and reverberant tails do not.
     /// Off by default (see docs/benchmarks/localize.md).
     pub onset_weighting: bool,
+    /// Eq. 8 from the level of the direct sound alone (GCC-PHAT only): the
+    /// level less the share of the power that the interaural coherence
+    /// says is diffuse reverberation or noise ([`super::direct`]). On by
+    /// default; off is the paper's eq. 8. `reference_level_db` is then the
+    /// direct sound's level at `reference_distance_m` (`direct_level_db`
+    /// in `ctl status`).
+    pub direct_sound_distance: bool,
     /// Hops whose level is below this are `Silent`, dB re full scale.
     pub noise_floor_db: f64,
     /// Hops whose energy is more than this below the recent average are
@@ -105,6 +112,7 @@ impl Default for LocalizerConfig {
             averaging_s: 0.1,
             minimum_phase_equalization: true,
             onset_weighting: false,
+            direct_sound_distance: true,
             noise_floor_db: -70.0,
             max_fade_db: 3.0,
             min_coherence: 0.05,

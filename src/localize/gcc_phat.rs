@@ -28,6 +28,9 @@
 //!    refined peak lag, `Σ Re(X̃_k·e^{jω_kτ}) / sqrt(Σ P_L,k · Σ P_R,k)`,
 //!    evaluated directly at that one fractional lag.
 //!
+//! 8. Optionally, the share of the band's power that is direct sound from
+//!    the refined peak's direction ([`super::direct`]).
+//!
 //! Confidence: the PHAT peak over its largest possible value `2·bins`.
 //! Coherence and the Newton sums use eight interleaved phase recurrences
 //! `e^{jω_{k+8}τ} = e^{jω_kτ}·e^{j8·2πτ/N}` instead of a sine per bin.
@@ -42,6 +45,7 @@
 //! [`GccPhat::analyse`] does not allocate and writes exactly
 //! `2·max_lag + 1` correlation values.
 
+use super::direct::{DirectFraction, Spectra};
 use super::equalize::MinPhase;
 use super::fastmath::fast_sin_cos;
 use super::kernels::{dot8, sum8};
@@ -100,6 +104,8 @@ pub(crate) struct GccPhat {
     /// weighted average: its effective number of frames is `S1²/S2`.
     onset_s1: f64,
     onset_s2: f64,
+    /// The direct fraction's estimator, when asked for.
+    direct: Option<DirectFraction>,
 }
 
 impl std::fmt::Debug for GccPhat {
@@ -193,7 +199,15 @@ impl GccPhat {
             onset_prev: if onsets { vec![0.0; h + 1] } else { Vec::new() },
             onset_s1: 0.0,
             onset_s2: 0.0,
+            direct: None,
         }
+    }
+
+    /// Also estimates the direct fraction ([`Analysis::direct_fraction`])
+    /// for microphones `spacing_lag` samples of sound travel apart.
+    pub(crate) fn with_direct_fraction(mut self, spacing_lag: f64) -> Self {
+        self.direct = Some(DirectFraction::new(&self.omega, spacing_lag, self.alpha));
+        self
     }
 
     /// Forgets the averaged spectra and the equalization.
@@ -207,6 +221,9 @@ impl GccPhat {
         self.onset_prev.fill(0.0);
         self.onset_s1 = 0.0;
         self.onset_s2 = 0.0;
+        if let Some(d) = &mut self.direct {
+            d.reset();
+        }
         if let Some(eq) = &mut self.eq {
             eq.reset();
         }
@@ -267,11 +284,38 @@ impl GccPhat {
             let v = c0 - c1 * delta - 0.5 * c2 * delta * delta;
             (v / f64::from(self.energy_norm)).clamp(0.0, 1.0)
         };
+        let direct_fraction = self.direct_fraction(tau + delta);
         Analysis {
             peak,
             confidence,
             coherence,
+            direct_fraction,
         }
+    }
+
+    /// Step 8: the direct fraction at lag `tau` (samples), 1 when not
+    /// estimated.
+    #[inline(always)]
+    fn direct_fraction(&mut self, tau: f64) -> f64 {
+        let Some(d) = &mut self.direct else {
+            return 1.0;
+        };
+        let band = self.k_lo..self.k_lo + self.bins;
+        let (pl, pr) = if self.onset_pow_l.is_empty() {
+            (&self.pow_l[band.clone()], &self.pow_r[band])
+        } else {
+            (&self.onset_pow_l[band.clone()], &self.onset_pow_r[band])
+        };
+        d.estimate(
+            tau,
+            Spectra {
+                omega: &self.omega,
+                cross_re: &self.xt_re,
+                cross_im: &self.xt_im,
+                pow_l: pl,
+                pow_r: pr,
+            },
+        )
     }
 
     /// Steps 1–5 of the module header.
@@ -516,4 +560,7 @@ pub(crate) struct Analysis {
     pub(crate) confidence: f64,
     /// Interaural coherence at the peak lag, `[0, 1]`.
     pub(crate) coherence: f64,
+    /// The share of the band's power that is direct sound from the peak's
+    /// direction, `[0, 1]` (1 when not estimated).
+    pub(crate) direct_fraction: f64,
 }

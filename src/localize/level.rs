@@ -30,6 +30,22 @@ pub(crate) fn mean_level_db(energy_left: f64, energy_right: f64, n: usize) -> f6
     0.5 * (level_db(energy_left, n) + level_db(energy_right, n))
 }
 
+/// The smallest direct fraction [`direct_level_db`] credits: the level is
+/// lowered by at most 20 dB, the distance raised at most tenfold.
+pub(crate) const MIN_DIRECT_FRACTION: f64 = 0.01;
+
+/// The level of the direct sound, dB, from the total `level_db` and the
+/// direct fraction of the power: `level_db + 10·log10(fraction)`, the
+/// fraction floored at [`MIN_DIRECT_FRACTION`] (NaN counts as the floor);
+/// exactly `level_db` for a fraction of 1.
+pub(crate) fn direct_level_db(level_db: f64, fraction: f64) -> f64 {
+    if fraction >= 1.0 {
+        level_db
+    } else {
+        level_db + 10.0 * fraction.max(MIN_DIRECT_FRACTION).log10()
+    }
+}
+
 /// Eq. 8 solved for `r_d`: `r_ref·10^((L_ref − L)/20)`, metres.
 pub(crate) fn distance_m(level_db: f64, reference_level_db: f64, reference_distance_m: f64) -> f64 {
     reference_distance_m * 10f64.powf((reference_level_db - level_db) / 20.0)
@@ -55,5 +71,17 @@ mod tests {
         let d = distance_m(-30.0 - 20.0 * 2f64.log10(), -30.0, 1.0);
         assert!((d - 2.0).abs() < 1e-12);
         assert!(distance_m(LEVEL_FLOOR_DB, 20.0, 100.0).is_finite());
+    }
+
+    #[test]
+    fn the_direct_level_is_the_total_less_the_diffuse_share() {
+        assert_eq!(direct_level_db(-30.0, 1.0), -30.0);
+        assert!((direct_level_db(-30.0, 0.5) + 33.0103).abs() < 1e-3);
+        // Floored at 1 %: -20 dB at most, also for 0 and NaN.
+        assert_eq!(direct_level_db(-30.0, 0.0), -50.0);
+        assert_eq!(direct_level_db(-30.0, f64::NAN), -50.0);
+        // A quarter of the power direct: the distance doubles.
+        let d = distance_m(direct_level_db(-30.0, 0.25), -30.0, 1.0);
+        assert!((d - 2.0).abs() < 1e-12);
     }
 }

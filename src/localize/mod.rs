@@ -25,7 +25,11 @@
 //!    chance level) or a peak outside the geometry make the estimate
 //!    invalid; an invalid estimate must never steer the robot.
 //! 7. Optional smoothing of ψ and of the level ([`smooth`]); distance by
-//!    eq. 8 from a calibration pair ([`level::distance_m`]).
+//!    eq. 8 from a calibration pair ([`level::distance_m`]), applied to the
+//!    level of the direct sound alone by default: the level lowered by the
+//!    share of the power that GCC-PHAT's spectra say is diffuse
+//!    ([`direct`]), or to the total level (`direct_sound_distance = false`,
+//!    the paper's).
 //!
 //! Invariants: no I/O, no clock, no locks; every buffer is allocated in
 //! [`Localizer::new`] and the push path allocates nothing (proved by
@@ -36,6 +40,7 @@
 //! smoothing adds its own time constant.
 
 mod config;
+mod direct;
 mod equalize;
 mod fastmath;
 pub(crate) mod gate;
@@ -104,6 +109,10 @@ pub struct Estimate {
     pub confidence: f64,
     /// Interaural coherence in the estimated direction, `[0, 1]`.
     pub coherence: f64,
+    /// The share of the band's power that is direct sound from the
+    /// estimated direction, `[0, 1]`; 1 unless `direct_sound_distance` is
+    /// on.
+    pub direct_fraction: f64,
     /// Whether the estimate may steer the robot.
     pub valid: bool,
     /// Why it may not (`None` exactly when `valid`).
@@ -381,16 +390,16 @@ impl Localizer {
         } else {
             0.0
         };
-        let (confidence, coherence, pk) = match &mut self.engine {
+        let (confidence, coherence, direct_fraction, pk) = match &mut self.engine {
             Engine::Gcc(g) => {
                 let a = g.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
-                (a.confidence, a.coherence, a.peak)
+                (a.confidence, a.coherence, a.direct_fraction, a.peak)
             }
             Engine::Ncc(c) => {
                 c.analyse(&self.frame_l, &self.frame_r, &mut self.corr);
                 let pk = peak::find_peak(&self.corr);
                 let s = pk.value.clamp(0.0, 1.0);
-                (s, s, pk)
+                (s, s, 1.0, pk)
             }
         };
         let lag = pk.index as f64 - self.max_lag as f64 + pk.offset;
@@ -426,7 +435,11 @@ impl Localizer {
         };
         let distance_m = match (self.reference, reason) {
             (_, Some(InvalidReason::Silent | InvalidReason::NonFinite)) | (None, _) => None,
-            (Some((l_ref, r_ref)), _) => Some(level::distance_m(level_db, l_ref, r_ref)),
+            (Some((l_ref, r_ref)), _) => Some(level::distance_m(
+                level::direct_level_db(level_db, direct_fraction),
+                l_ref,
+                r_ref,
+            )),
         };
         Estimate {
             t,
@@ -436,9 +449,19 @@ impl Localizer {
             distance_m,
             confidence,
             coherence,
+            direct_fraction,
             valid,
             invalid_reason: reason,
         }
+    }
+}
+
+impl Estimate {
+    /// The level eq. 8 reads: the direct sound's, `level_db` lowered by
+    /// the direct fraction (equal to `level_db` when that is 1), dB re full
+    /// scale. Calibrate `reference_level_db` with this.
+    pub fn direct_level_db(&self) -> f64 {
+        level::direct_level_db(self.level_db, self.direct_fraction)
     }
 }
 
@@ -455,6 +478,7 @@ struct Built {
 impl Built {
     /// Builds the engine; `Err` says why the band does not fit the rate.
     fn new(cfg: &LocalizerConfig, fs: f64, max_lag: usize, alpha: f64) -> Result<Built, String> {
+        let max_lag_geometric = cfg.mic_spacing_m / cfg.speed_of_sound() * fs;
         let n = cfg.frame_samples as usize;
         let (values_per_frame, frame_spacing);
         let engine = match cfg.method {
@@ -473,7 +497,7 @@ impl Built {
                 // Hann frames half a frame apart are nearly independent.
                 values_per_frame = (k_hi + 1 - k_lo) as f64 / 1.5;
                 frame_spacing = (n / 2) as f64;
-                Engine::Gcc(Box::new(GccPhat::new(
+                let g = GccPhat::new(
                     n,
                     k_lo,
                     k_hi,
@@ -481,7 +505,12 @@ impl Built {
                     alpha as f32,
                     cfg.minimum_phase_equalization,
                     cfg.onset_weighting,
-                )))
+                );
+                Engine::Gcc(Box::new(if cfg.direct_sound_distance {
+                    g.with_direct_fraction(max_lag_geometric)
+                } else {
+                    g
+                }))
             }
             Method::Ncc => {
                 // Independent samples of the core, for white noise;

@@ -148,7 +148,9 @@ pub(crate) struct Steer {
     ahead_m: f64,
     side: f64,
     goal_blocked: bool,
-    /// The last plan chose a way of its own (not the goal's).
+    /// The last plan searched the costs (the goal's way was not clear
+    /// with room to spare): the approach is then scaled by the heading
+    /// error to the chosen way, weave included.
     steered: bool,
     free: [f64; MAX_SECTORS],
     gap: [f64; MAX_SECTORS],
@@ -381,6 +383,10 @@ impl Steer {
         }
         self.free_m = f;
         self.chosen_odom = Some(pose.heading_rad + phi);
+        // Also when the goal's own direction wins the costs: near an
+        // obstacle the approach keeps the weave's slowing. Dropping it there
+        // (steered only for `off != 0`) settles more runs but collides in
+        // clutter (BENCHMARKS.md, "The steering's approach scaling").
         self.steered = true;
     }
 }

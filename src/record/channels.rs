@@ -377,6 +377,7 @@ pub(crate) struct EstimateMsg {
     bearing_rad: f64,
     coherence: f64,
     confidence: f64,
+    direct_fraction: f64,
     distance_m: Option<f64>,
     invalid_reason: Option<&'static str>,
     itd_s: f64,
@@ -391,6 +392,7 @@ pub(crate) fn estimate(e: &crate::localize::Estimate) -> EstimateMsg {
         bearing_rad: e.bearing_rad,
         coherence: e.coherence,
         confidence: e.confidence,
+        direct_fraction: e.direct_fraction,
         distance_m: e.distance_m,
         invalid_reason: e.invalid_reason.map(|r| r.variant_name()),
         itd_s: e.itd_s,
@@ -429,6 +431,7 @@ mod tests {
             distance_m: None,
             confidence: 0.0,
             coherence: 0.0,
+            direct_fraction: 1.0,
             valid: false,
             invalid_reason: None,
         };
@@ -542,6 +545,7 @@ mod tests {
             distance_m: Some(1.2),
             confidence: 0.8,
             coherence: 0.6,
+            direct_fraction: 1.0,
             valid: false,
             invalid_reason: Some(crate::localize::InvalidReason::NoPeak),
         };

@@ -353,6 +353,7 @@ mod tests {
                 distance_m: Some(2.0),
                 confidence: 0.9,
                 coherence: 0.9,
+                direct_fraction: 1.0,
                 valid: true,
                 invalid_reason: None,
             };

@@ -5,7 +5,7 @@ use crate::localize_support;
 
 use localize_support::*;
 use phonotaxis::acoustics::geometry::MicPair;
-use phonotaxis::acoustics::room::{RirParams, ShoeboxRoom};
+use phonotaxis::acoustics::room::{AbsorptionModel, RirParams, ShoeboxRoom};
 use phonotaxis::acoustics::signal::white_noise;
 use phonotaxis::localize::{Estimate, LocalizerConfig};
 
@@ -88,4 +88,72 @@ fn level_smoothing_lags_a_level_step_by_its_time_constant() {
         (0.5..0.8).contains(&frac),
         "after τ the smoothed level is {frac:.2} of the step"
     );
+}
+
+/// The microphone signals of a source `r` metres away at 30° left, 0.3 m
+/// above them, in a 6 × 5 × 3 m room of `rt60_s` (0: anechoic), from the
+/// image-source simulator (not the closed-loop simulator's renderer).
+fn in_room(r: f64, rt60_s: f64, seed: u64) -> Vec<f32> {
+    let dims = [6.0, 5.0, 3.0];
+    let room = if rt60_s > 0.0 {
+        ShoeboxRoom::with_rt60(dims, rt60_s, SPEED, AbsorptionModel::Sabine).expect("room")
+    } else {
+        ShoeboxRoom::anechoic(dims).expect("room")
+    };
+    let c = [1.2, 1.5, 0.3];
+    let mics = MicPair::on_robot(c, 0.0, SPACING_M);
+    let a = 30f64.to_radians();
+    let h = (r * r - 0.09).sqrt();
+    let src = [c[0] + h * a.cos(), c[1] + h * a.sin(), 0.6];
+    let s = white_noise(seed, FS as usize * 3 / 2, 0.1);
+    let p = RirParams {
+        speed_of_sound_mps: SPEED,
+        ..RirParams::new(f64::from(FS), rt60_s.max(0.05))
+    };
+    let [l, rr] = room.render_pair(&s, src, &mics, &p).expect("inside");
+    interleave(&l, &rr)
+}
+
+#[test]
+fn the_direct_sound_distance_survives_a_reverberant_room() {
+    // Calibrated in the free field at 0.5 m (the robot's keep distance),
+    // as the closed-loop simulator calibrates; then 1-3 m away in an
+    // office-like room, RT60 0.6 s, critical distance about 0.6 m.
+    let rt60 = 0.6;
+    let distance = |direct: bool, r: f64, rt60_s: f64, l_ref: Option<f64>| {
+        let cfg = LocalizerConfig {
+            direct_sound_distance: direct,
+            reference_level_db: l_ref,
+            reference_distance_m: 0.5,
+            ..config()
+        };
+        let est = run(&cfg, &in_room(r, rt60_s, 11));
+        // After the room's tail has built up.
+        let late: Vec<Estimate> = est
+            .into_iter()
+            .filter(|e| e.t.as_secs_f64() > 0.7)
+            .collect();
+        match l_ref {
+            None => median_of(&late, |e| Some(e.direct_level_db())),
+            Some(_) => median_of(&late, |e| e.distance_m),
+        }
+    };
+    for direct in [true, false] {
+        let l_ref = distance(direct, 0.5, 0.0, None);
+        for r in [1.0, 2.0, 3.0] {
+            let d = distance(direct, r, rt60, Some(l_ref));
+            let err = (d - r).abs() / r;
+            if direct {
+                // Measured 0.86, 1.88, 2.08 m: the floor's and the
+                // ceiling's images arrive at nearly the direct sound's lag
+                // and count as direct, so the estimate errs short.
+                assert!(err < 0.35, "direct sound, at {r} m: estimated {d:.2} m");
+            } else if r >= 2.0 {
+                // The paper's eq. 8 on the total level: the reverberant
+                // field holds the level up, so it reads far short
+                // (measured 0.51, 0.64, 0.68 m).
+                assert!(d < 0.6 * r, "total level, at {r} m: estimated {d:.2} m");
+            }
+        }
+    }
 }

@@ -66,8 +66,13 @@ fn bursts(seconds: f64, seed: u64) -> Vec<f32> {
     interleave(&l, &r)
 }
 
+/// Owned command-line arguments.
+fn args(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| (*s).to_owned()).collect()
+}
+
 /// The golden cases: name, file, extra arguments.
-fn cases(dir: &Path) -> Vec<(&'static str, PathBuf, Vec<&'static str>)> {
+fn cases(dir: &Path) -> Vec<(&'static str, PathBuf, Vec<String>)> {
     let write = |name: &str, spec: &WavSpec, x: &[f32]| {
         let p = dir.join(name);
         std::fs::write(&p, encode(spec, x).expect("encode")).expect("write");
@@ -78,32 +83,49 @@ fn cases(dir: &Path) -> Vec<(&'static str, PathBuf, Vec<&'static str>)> {
     let mut nan = noisy_source(-10.0, 1.0, 10.0, 13);
     nan[20_001] = f32::NAN;
     let pcm16 = write("pcm16.wav", &spec(Encoding::Pcm16, false), &noise);
+    let total = dir.join("total_level.toml");
+    std::fs::write(&total, "[localizer]\ndirect_sound_distance = false\n").expect("write");
+    let total_level = total.to_str().expect("utf-8");
     vec![
-        ("pcm16_default", pcm16.clone(), vec![]),
+        ("pcm16_default", pcm16.clone(), args(&[])),
         (
             "pcm24_odd_hop",
             write("pcm24.wav", &spec(Encoding::Pcm24, false), &noise),
-            vec!["--frame", "1000", "--hop", "300"],
+            args(&["--frame", "1000", "--hop", "300"]),
         ),
         (
             "pcm32_ncc",
             write("pcm32.wav", &spec(Encoding::Pcm32, true), &noise),
-            vec!["--method", "ncc", "--speed-of-sound", "343"],
+            args(&["--method", "ncc", "--speed-of-sound", "343"]),
         ),
         (
+            // Eq. 8 on the total level, as before the direct-sound distance
+            // (this golden file predates it).
             "bursts_calibrated",
             write("bursts.wav", &spec(Encoding::Pcm16, false), &b),
-            vec!["--reference-level", "-25", "--reference-distance", "1.5"],
+            args(&[
+                "--reference-level",
+                "-25",
+                "--reference-distance",
+                "1.5",
+                "--config",
+                total_level,
+            ]),
+        ),
+        (
+            "bursts_calibrated_direct",
+            dir.join("bursts.wav"),
+            args(&["--reference-level", "-25", "--reference-distance", "1.5"]),
         ),
         (
             "bursts_valid_only",
             dir.join("bursts.wav"),
-            vec!["--valid-only", "--hop", "256"],
+            args(&["--valid-only", "--hop", "256"]),
         ),
         (
             "float_nan",
             write("nan.wav", &spec(Encoding::Float32, false), &nan),
-            vec![],
+            args(&[]),
         ),
     ]
 }
@@ -119,9 +141,9 @@ fn golden_output_is_unchanged_byte_for_byte() {
     let dir = tempfile::tempdir().expect("tempdir");
     let bless = std::env::var_os("PHONOTAXIS_BLESS").is_some();
     for (name, file, extra) in cases(dir.path()) {
-        let mut args = vec![file.to_str().expect("utf-8")];
-        args.extend(extra);
-        let out = localize(&args, None);
+        let mut argv = vec![file.to_str().expect("utf-8")];
+        argv.extend(extra.iter().map(String::as_str));
+        let out = localize(&argv, None);
         assert!(
             out.status.success(),
             "{name}: {}",

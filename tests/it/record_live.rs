@@ -77,6 +77,7 @@ fn tick(i: u64) -> TickRecord {
             distance_m: Some(1.0),
             confidence: 0.9,
             coherence: 0.9,
+            direct_fraction: 1.0,
             valid: true,
             invalid_reason: None,
         }),

@@ -21,6 +21,7 @@ pub fn truth(now: Time, bearing_rad: f64, distance_m: f64) -> Estimate {
         distance_m: Some(distance_m),
         confidence: 0.9,
         coherence: 0.9,
+        direct_fraction: 1.0,
         valid: true,
         invalid_reason: None,
     }

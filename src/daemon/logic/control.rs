@@ -696,6 +696,7 @@ mod tests {
             distance_m: Some(distance_m),
             confidence: 0.9,
             coherence: 0.9,
+            direct_fraction: 1.0,
             valid: true,
             invalid_reason: None,
         }

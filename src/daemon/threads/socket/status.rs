@@ -40,6 +40,8 @@ fn state_fields(s: &ControlStatus, out: &mut Map<String, Json>) {
             "bearing_deg": e.map_or(Json::Null, |e| num(e.bearing_rad.to_degrees())),
             "distance_m": opt(e.and_then(|e| e.distance_m)),
             "level_db": e.map_or(Json::Null, |e| num(e.level_db)),
+            "direct_fraction": e.map_or(Json::Null, |e| num(e.direct_fraction)),
+            "direct_level_db": e.map_or(Json::Null, |e| num(e.direct_level_db())),
             "confidence": e.map_or(Json::Null, |e| num(e.confidence)),
             "valid": e.is_some_and(|e| e.valid),
             "age_s": if e.is_some() { num(s.sound.age_s) } else { Json::Null },
