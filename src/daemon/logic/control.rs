@@ -15,7 +15,9 @@
 //!    `follow`, the one place that arms, stops or zeroes the pilot; the
 //!    controller only reports back that its stop ramp reached zero, or a
 //!    fault); in `Running`/`Stopping` step the controller
-//!    with the sound estimate (its age measured on `now`) and the fresh
+//!    with the sound estimate (the newest hop, or the newest valid one
+//!    while later hops are gated for their direction only:
+//!    [`crate::daemon::logic::sound_hold`]; its age measured on `now`) and the fresh
 //!    infrared readings; a controller fault (NaN, bad dt) becomes a fault of
 //!    this very tick;
 //! 4. encode the setpoint: velocities in `Running`/`Stopping`, zero in
@@ -34,6 +36,7 @@ use crate::clock::Time;
 use crate::controller::{self, MAX_IR_SENSORS, Output, SoundInput};
 use crate::daemon::logic::arming::ArmGate;
 use crate::daemon::logic::sensors::SensorSnapshot;
+use crate::daemon::logic::sound_hold::SoundHold;
 use crate::daemon::logic::state::{
     Faults, Machine, OperatorCommand, Refused, RunState, WheelAction,
 };
@@ -213,6 +216,7 @@ pub struct ControlCore {
     mode_sent: WireMode,
     tx_fail_streak: u32,
     ticks: u64,
+    hold: SoundHold,
 }
 
 /// Whether this tick's motion (`Run` or `Ramp`) reaches the wheels.
@@ -254,6 +258,7 @@ impl ControlCore {
             mode_sent: WireMode::Disarmed,
             tx_fail_streak: 0,
             ticks: 0,
+            hold: SoundHold::default(),
         }
     }
 
@@ -503,7 +508,10 @@ impl ControlCore {
         let reply = command.map(|c| self.apply(c, active));
         let dt_s = self.dt_s(now);
         self.last_tick = Some(now);
-        let inputs = self.inputs(now, s, estimate);
+        // What the pilot hears: the newest hop unless it was gated for its
+        // direction only (`sound_hold`); the status reports the newest.
+        let heard = self.hold.select(estimate);
+        let inputs = self.inputs(now, s, heard.as_ref());
 
         let at_rest = self.pilot.mode() == controller::ControllerMode::Disarmed;
         let drive = self.machine.tick(active, at_rest);
@@ -852,6 +860,46 @@ mod tests {
         assert_eq!(mode, WireMode::Velocity);
         assert!(r > l, "right wheel faster turns left: l={l} r={r}");
         assert!(l + r > 0.0, "approaches a source 2 m away");
+    }
+
+    #[test]
+    fn hops_gated_for_their_direction_do_not_erase_the_valid_ones() {
+        // Two of every three hops gated as incoherent, with a wrong
+        // bearing: the pilot steers by the valid ones between them, as if
+        // every hop were valid.
+        let run = |gated: bool| {
+            let mut b = Bench::new(false);
+            b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+            b.tick(Some(OperatorCommand::Start), None);
+            let mut last = (WireMode::Disarmed, 0.0, 0.0);
+            for k in 0..100 {
+                b.feed(WireIrReading::NoTarget, DriverState::Running);
+                let mut e = est(b.now, 0.5, 2.0);
+                if gated && k % 3 != 0 {
+                    e.bearing_rad = -1.0;
+                    e.valid = false;
+                    e.invalid_reason = Some(crate::localize::InvalidReason::Incoherent);
+                }
+                let out = b.tick(None, Some(&e));
+                last = b.setpoint(&out);
+            }
+            last
+        };
+        let (_, l0, r0) = run(false);
+        let (mode, l, r) = run(true);
+        assert_eq!(mode, WireMode::Velocity);
+        assert!(
+            r - l > 0.8 * (r0 - l0),
+            "turn {} against {}",
+            r - l,
+            r0 - l0
+        );
+        assert!(
+            l + r > 0.8 * (l0 + r0),
+            "approach {} against {}",
+            l + r,
+            l0 + r0
+        );
     }
 
     #[test]

@@ -5,5 +5,6 @@
 pub(crate) mod arming;
 pub mod control;
 pub mod sensors;
+pub(crate) mod sound_hold;
 pub mod state;
 pub(crate) mod tuning;
