@@ -200,7 +200,7 @@ impl Localizer {
             engine,
             values_per_frame,
             frame_spacing,
-        } = Built::new(cfg, fs, max_lag, alpha).map_err(misfit)?;
+        } = Built::new(cfg, fs, geometric, max_lag, alpha).map_err(misfit)?;
         // The averaging factor per independent frame.
         let step = (hop as f64).max(frame_spacing);
         let alpha_independent = if cfg.averaging_s > 0.0 {
@@ -477,8 +477,15 @@ struct Built {
 
 impl Built {
     /// Builds the engine; `Err` says why the band does not fit the rate.
-    fn new(cfg: &LocalizerConfig, fs: f64, max_lag: usize, alpha: f64) -> Result<Built, String> {
-        let max_lag_geometric = cfg.mic_spacing_m / cfg.speed_of_sound() * fs;
+    /// `geometric` is the microphones' spacing in samples of sound travel,
+    /// `d_m/v_s·f_s`.
+    fn new(
+        cfg: &LocalizerConfig,
+        fs: f64,
+        geometric: f64,
+        max_lag: usize,
+        alpha: f64,
+    ) -> Result<Built, String> {
         let n = cfg.frame_samples as usize;
         let (values_per_frame, frame_spacing);
         let engine = match cfg.method {
@@ -507,7 +514,7 @@ impl Built {
                     cfg.onset_weighting,
                 );
                 Engine::Gcc(Box::new(if cfg.direct_sound_distance {
-                    g.with_direct_fraction(max_lag_geometric)
+                    g.with_direct_fraction(geometric)
                 } else {
                     g
                 }))
