@@ -138,6 +138,7 @@ fn phases(c: &mut Criterion) {
         pose.to_world(Vec2::new(0.0, -half)),
     ];
     let mut taps = [TapList::new(), TapList::new()];
+    let at = mics.map(|m| [m.x, m.y]);
     g.bench_function("sound_paths_pair", |b| {
         b.iter(|| paths.compute_pair(black_box(mics), &mut taps));
     });
@@ -153,7 +154,7 @@ fn phases(c: &mut Criterion) {
     let mut synth = MicSynth::new(mp, world.speaker().level_db, 1).expect("valid");
     let mut out = vec![0f32; 2 * period.max(block)];
     g.bench_function(format!("mic_render_{block}_frames"), |b| {
-        b.iter(|| synth.render(&taps, block, &mut out).expect("sized"));
+        b.iter(|| synth.render(&taps, at, block, &mut out).expect("sized"));
     });
     // The same with the reverberant room's images and diffuse tail.
     {
@@ -173,11 +174,22 @@ fn phases(c: &mut Criterion) {
         };
         let mut rsynth = MicSynth::new(rmp, world.speaker().level_db, 1).expect("valid");
         g.bench_function(format!("mic_render_{block}_frames_rt60_0.6"), |b| {
-            b.iter(|| rsynth.render(&rtaps, block, &mut out).expect("sized"));
+            b.iter(|| rsynth.render(&rtaps, at, block, &mut out).expect("sized"));
+        });
+        // The worst case of a moving robot: the pair 2 cm apart in turn,
+        // so every wave's delays change, and crossfade, in every block.
+        let moved = at.map(|[x, y]| [x + 0.02, y + 0.02]);
+        let mut flip = false;
+        g.bench_function(format!("mic_render_{block}_frames_rt60_0.6_moving"), |b| {
+            b.iter(|| {
+                flip = !flip;
+                let here = if flip { moved } else { at };
+                rsynth.render(&rtaps, here, block, &mut out).expect("sized")
+            });
         });
     }
     // The localizer on one capture period of that audio.
-    synth.render(&taps, period, &mut out).expect("sized");
+    synth.render(&taps, at, period, &mut out).expect("sized");
     let pcm: Vec<i16> = out[..2 * period]
         .iter()
         .map(|&x| phonotaxis::wav::pcm::to_s16(x))

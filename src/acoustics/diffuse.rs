@@ -24,21 +24,31 @@
 //!   path through the network loses 60 dB per `T60`, whatever its lines.
 //!   The source enters every line, with a seeded sign and a distinct input
 //!   delay per line (0–4.7 ms), so the lines start decorrelated.
-//! - **Coherence.** Each line is heard as 4 plane waves, 31 ms apart, 64
-//!   in all, wave `k` from a direction whose cosine with the microphone
-//!   axis is `u_k = −1 + (2k + 1)/64` (the waves are dealt to the lines in
-//!   a seeded order): the left microphone hears it `s_k` samples earlier
-//!   than the centre, the right one `s_k` later,
-//!   `s_k = round(u_k·d·f_s/(2c))`. In a 3-D diffuse field `u` is uniform
-//!   on [−1, 1] and the coherence of two points `d` apart is
-//!   `E[cos(k·d·u)] = sinc(k·d)`; the waves are uncorrelated with equal
-//!   energy, so the pair's coherence is the midpoint-rule sum of that
+//! - **Coherence and motion.** Each line is heard as 4 plane waves, 31 ms
+//!   apart, 64 in all, from directions fixed in the room: a spherical
+//!   Fibonacci set (wave `m` at height `z_m = −1 + (2m + 1)/64`, azimuth
+//!   `φ₀ + m·π(3 − √5)`, `φ₀` seeded), dealt to the lines in a seeded
+//!   order. A microphone at `p` (room frame, from [`TailParams::origin_m`])
+//!   hears wave `w` at its delay at the origin minus `w·p/c`, rounded to
+//!   whole samples: the plane-wave picture of a room's late field, so the
+//!   pair's interaural delays follow the robot's heading and the waves'
+//!   relative phases its position. A real room's late response changes
+//!   completely once a microphone moves by half a wavelength or the pair
+//!   turns; a tail fixed to the robot would not change at all, and its
+//!   one set of spurious cross-correlation peaks would stay at the same
+//!   lags for the whole run. A delay that changes between two
+//!   [`DiffuseTail::process`] calls crossfades linearly over the call.
+//!   In a 3-D diffuse field the cosine `u` of a direction with the
+//!   microphone axis is uniform on [−1, 1] and the coherence of two points
+//!   `d` apart is `E[cos(k·d·u)] = sinc(k·d)`; the waves are uncorrelated
+//!   with equal energy and the set's projections on any horizontal axis
+//!   are close to uniform, so the pair's coherence is a quadrature of that
 //!   integral, in expectation over seeds (measured over 8 seeds, third
-//!   octaves from 315 Hz to 8 kHz: within 0.06 on average). One
-//!   realization fluctuates about it, as one source and one microphone
-//!   pair in a real room do: by about `1/√(B·T60/2.2)` in a band of `B` Hz
-//!   holding that many modes (0.15 in a third octave at 500 Hz for
-//!   `T60` = 0.6 s), and by up to 0.2 at high frequencies, where 64
+//!   octaves from 315 Hz to 8 kHz, at several headings: within 0.06 on
+//!   average). One realization fluctuates about it, as one source and one
+//!   microphone pair in a real room do: by about `1/√(B·T60/2.2)` in a band
+//!   of `B` Hz holding that many modes (0.15 in a third octave at 500 Hz
+//!   for `T60` = 0.6 s), and by up to 0.2 at high frequencies, where 64
 //!   directions at whole-sample delays are a quadrature of the integral.
 //!   Below the room's Schroeder frequency
 //!   (`2000·√(T60/V)` Hz, about 160 Hz in a 90 m³ room at 0.6 s) neither
@@ -52,12 +62,15 @@
 //!   block by block, each Hadamard stage a vector operation over the block.
 //!
 //! Not modelled: frequency-dependent absorption (the tail decays equally at
-//! every frequency), the robot's rotation (a diffuse field is isotropic) and
-//! the room's modes. The line lengths and input delays are fixed design
+//! every frequency), the room's modes, and the change of the late field's
+//! directions over metres (64 plane waves stand for the many image sources
+//! beyond the rendered order; their directions are fixed). The line lengths and input delays are fixed design
 //! constants of the network, not fitted to any room or benchmark.
 //!
 //! Invariants: deterministic; nothing allocates after [`DiffuseTail::new`];
-//! every output sample is finite for finite input.
+//! every output sample is finite for finite input; a microphone farther
+//! than [`TailParams::reach_m`] from the origin is heard as at that
+//! distance, and a non-finite position keeps the previous delays.
 
 use super::AcousticsError;
 
@@ -76,6 +89,11 @@ const WAVES: usize = LINES * WAVES_PER_LINE;
 const WAVE_STEP_S: f64 = 0.031;
 /// Longest block the network processes at once, samples.
 const SUB_BLOCK: usize = 256;
+/// Added before truncating a delay offset to round it (larger than any
+/// offset within the reach: 100 m at 384 kHz and 100 m/s is 384 000).
+const ROUND_BIAS: f64 = 16_777_216.0;
+/// The farthest a microphone may be from the tail's origin, m.
+pub(crate) const MAX_REACH_M: f64 = 100.0;
 
 /// The tail's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,7 +102,8 @@ pub struct TailParams {
     pub sample_rate_hz: f64,
     /// Reverberation time (60 dB decay), s.
     pub rt60_s: f64,
-    /// Distance between the two microphones, m.
+    /// Distance between the two microphones, m (the level is calibrated for
+    /// a pair this far apart at the origin).
     pub mic_spacing_m: f64,
     /// Speed of sound, m/s.
     pub speed_of_sound_mps: f64,
@@ -96,6 +115,22 @@ pub struct TailParams {
     /// Which line carries which direction, and the input signs: one room
     /// realization per seed.
     pub seed: u64,
+    /// Where the plane waves are phased, room frame, m: a microphone there
+    /// hears the tail start `pre_delay_s` after the emission.
+    pub origin_m: [f64; 2],
+    /// The farthest a microphone may be from `origin_m`, m (the tail's
+    /// delay lines hold the waves' travel across this reach).
+    pub reach_m: f64,
+}
+
+impl TailParams {
+    /// A pair of microphones `mic_spacing_m` apart at the origin, on the
+    /// room's y axis (left first).
+    pub(crate) fn mics_at_origin(&self) -> [[f64; 2]; 2] {
+        let [x, y] = self.origin_m;
+        let h = self.mic_spacing_m / 2.0;
+        [[x, y + h], [x, y - h]]
+    }
 }
 
 /// The late tail's energy and start beyond image order `order`, for a room
@@ -125,9 +160,22 @@ pub(crate) struct DiffuseTail {
     sign: [f32; LINES],
     /// Per-line input delay, samples (beyond the pre-delay).
     input_delay: [usize; LINES],
-    /// Per plane wave: its line and its delays to the left and the right
-    /// microphone, samples.
-    waves: [(usize, usize, usize); WAVES],
+    /// Per plane wave: its line.
+    wave_line: [usize; WAVES],
+    /// Per plane wave: its delay at the origin, samples.
+    wave_base: [isize; WAVES],
+    /// Per plane wave: its direction's horizontal components, in samples of
+    /// delay per metre (`w·f_s/c`).
+    wave_dir: [[f64; 2]; WAVES],
+    /// Per plane wave: the delays to the left and the right microphone in
+    /// the last call, and in this one, samples.
+    delay: [[usize; 2]; WAVES],
+    next: [[usize; 2]; WAVES],
+    /// Whether `delay` holds a call's delays yet.
+    placed: bool,
+    /// Where the waves are phased, m, and the reach around it, m.
+    origin: [f64; 2],
+    reach_m: f64,
     /// Output scale.
     scale: f32,
     /// Gain applied to every input sample (1 unless set).
@@ -147,6 +195,8 @@ pub(crate) struct DiffuseTail {
     pre: usize,
     /// Scratch: one sub-block per line.
     work: Vec<f32>,
+    /// Scratch: a sub-block's crossfade weights.
+    fade: Vec<f32>,
     /// Sample rate, Hz.
     fs: f64,
 }
@@ -174,6 +224,15 @@ impl DiffuseTail {
         if !(p.energy.is_finite() && p.energy >= 0.0 && p.energy <= 1e6) {
             return bad(format!("tail energy {}", p.energy));
         }
+        if !p.origin_m.iter().all(|v| v.is_finite()) {
+            return bad(format!("tail origin {:?} m", p.origin_m));
+        }
+        if !(p.reach_m.is_finite() && (0.0..=MAX_REACH_M).contains(&p.reach_m)) {
+            return bad(format!(
+                "tail reach {} m (the room must fit within {MAX_REACH_M} m of its centre)",
+                p.reach_m
+            ));
+        }
         let fs = p.sample_rate_hz;
         let mut len = [0usize; LINES];
         let mut rng = p.seed ^ 0x9E37_79B9_7F4A_7C15;
@@ -193,10 +252,12 @@ impl DiffuseTail {
         for (g, &m) in gain.iter_mut().zip(&len) {
             *g = 10f64.powf(-3.0 * m as f64 / (fs * p.rt60_s)) as f32;
         }
-        let half = p.mic_spacing_m * fs / (2.0 * p.speed_of_sound_mps);
-        let max_offset = half.round() as usize;
+        let per_m = fs / p.speed_of_sound_mps;
+        let reach = (p.reach_m * per_m).ceil() as usize;
         let step = (WAVE_STEP_S * fs).round() as usize;
-        // Directions: cosines stratified over [−1, 1], in a seeded order.
+        // Directions: a spherical Fibonacci set, turned by a seeded azimuth,
+        // dealt in a seeded order.
+        let phi0 = 2.0 * std::f64::consts::PI * unit(&mut rng);
         let mut dirs: [usize; WAVES] = std::array::from_fn(|k| k);
         for k in (1..WAVES).rev() {
             let j = (splitmix(&mut rng) % (k as u64 + 1)) as usize;
@@ -208,19 +269,23 @@ impl DiffuseTail {
                 *s = -1.0;
             }
         }
-        let mut waves = [(0, 0, 0); WAVES];
-        for (k, w) in waves.iter_mut().enumerate() {
-            let u = -1.0 + (2 * dirs[k] + 1) as f64 / WAVES as f64;
-            let o = (u * half).round() as isize;
-            let base = (max_offset + (k / LINES) * step) as isize;
-            *w = (k % LINES, (base - o) as usize, (base + o) as usize);
-        }
-        let max_wave_delay = waves.iter().map(|w| w.1.max(w.2)).max().unwrap_or(0);
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let wave_line: [usize; WAVES] = std::array::from_fn(|k| k % LINES);
+        let wave_base: [isize; WAVES] =
+            std::array::from_fn(|k| (reach + (k / LINES) * step) as isize);
+        let wave_dir: [[f64; 2]; WAVES] = std::array::from_fn(|k| {
+            let m = dirs[k] as f64;
+            let z = -1.0 + (2.0 * m + 1.0) / WAVES as f64;
+            let rho = (1.0 - z * z).max(0.0).sqrt();
+            let phi = phi0 + m * golden;
+            [rho * phi.cos() * per_m, rho * phi.sin() * per_m]
+        });
+        let max_wave_delay = wave_base.iter().max().map_or(0, |&b| b as usize + reach);
         let mut input_delay = [0usize; LINES];
         for (i, d) in input_delay.iter_mut().enumerate() {
             *d = (i as f64 * INPUT_STEP_S * fs).round() as usize;
         }
-        let pre = ((p.pre_delay_s * fs).round() as usize).saturating_sub(max_offset);
+        let pre = ((p.pre_delay_s * fs).round() as usize).saturating_sub(reach);
         let longest = len.iter().copied().max().unwrap_or(1);
         let cap = (longest.max(max_wave_delay) + SUB_BLOCK + 1).next_power_of_two();
         let in_span = pre + input_delay[LINES - 1] + SUB_BLOCK + 1;
@@ -229,7 +294,14 @@ impl DiffuseTail {
             len,
             gain,
             input_delay,
-            waves,
+            wave_line,
+            wave_base,
+            wave_dir,
+            delay: [[0; 2]; WAVES],
+            next: [[0; 2]; WAVES],
+            placed: false,
+            origin: p.origin_m,
+            reach_m: p.reach_m,
             sign,
             scale: 1.0,
             input_gain: 1.0,
@@ -242,9 +314,10 @@ impl DiffuseTail {
             n: 0,
             pre,
             work: vec![0.0; LINES * SUB_BLOCK],
+            fade: vec![0.0; SUB_BLOCK],
             fs,
         };
-        let e = tail.impulse_energy(p.rt60_s);
+        let e = tail.impulse_energy(p.rt60_s, p.mics_at_origin());
         tail.scale = if e > 0.0 {
             (p.energy / e).sqrt() as f32
         } else {
@@ -254,8 +327,9 @@ impl DiffuseTail {
     }
 
     /// Mean energy of the two outputs' impulse responses at scale 1, over
-    /// `1.5·T60` (90 dB of decay). Leaves the state cleared.
-    fn impulse_energy(&mut self, rt60_s: f64) -> f64 {
+    /// `1.5·T60` (90 dB of decay), heard by `mics`. Leaves the state
+    /// cleared.
+    fn impulse_energy(&mut self, rt60_s: f64, mics: [[f64; 2]; 2]) -> f64 {
         let total = (1.5 * rt60_s * self.fs).ceil() as usize + self.pre + SUB_BLOCK;
         let mut x = vec![0.0f32; SUB_BLOCK];
         let (mut l, mut r) = (vec![0.0f32; SUB_BLOCK], vec![0.0f32; SUB_BLOCK]);
@@ -265,7 +339,7 @@ impl DiffuseTail {
         while done < total {
             l.fill(0.0);
             r.fill(0.0);
-            self.process(&x, &mut l, &mut r);
+            self.process(&x, mics, &mut l, &mut r);
             x[0] = 0.0;
             energy += l
                 .iter()
@@ -277,6 +351,7 @@ impl DiffuseTail {
         self.ring.fill(0.0);
         self.input.fill(0.0);
         self.n = 0;
+        self.placed = false;
         energy / 2.0
     }
 
@@ -289,8 +364,17 @@ impl DiffuseTail {
     }
 
     /// Adds the tail of the next `input.len()` source samples to `left` and
-    /// `right` (each at least as long). No allocation.
-    pub(crate) fn process(&mut self, input: &[f32], left: &mut [f32], right: &mut [f32]) {
+    /// `right` (each at least as long), heard by microphones at `mics_m`
+    /// (left first, room frame, m; held over the call, crossfaded from the
+    /// last call's). No allocation.
+    pub(crate) fn process(
+        &mut self,
+        input: &[f32],
+        mics_m: [[f64; 2]; 2],
+        left: &mut [f32],
+        right: &mut [f32],
+    ) {
+        self.place(mics_m);
         let mut start = 0;
         // No block longer than the shortest line: its outputs must all have
         // been written before the block.
@@ -301,17 +385,54 @@ impl DiffuseTail {
                 &input[start..end],
                 &mut left[start..end],
                 &mut right[start..end],
+                (start, input.len()),
             );
             start = end;
         }
+        self.delay = self.next;
     }
 
-    /// Line `i`'s ring.
-    fn line(&self, i: usize) -> &[f32] {
-        &self.ring[i * 2 * self.cap..(i + 1) * 2 * self.cap]
+    /// The waves' delays to microphones at `mics_m` into `next` (the first
+    /// call's into `delay` too).
+    fn place(&mut self, mics_m: [[f64; 2]; 2]) {
+        for (m, p) in mics_m.iter().enumerate() {
+            let (mut dx, mut dy) = (p[0] - self.origin[0], p[1] - self.origin[1]);
+            if !(dx.is_finite() && dy.is_finite()) {
+                for (n, d) in self.next.iter_mut().zip(&self.delay) {
+                    n[m] = d[m];
+                }
+                continue;
+            }
+            let r = dx.hypot(dy);
+            if r > self.reach_m {
+                let f = if r > 0.0 { self.reach_m / r } else { 0.0 };
+                dx *= f;
+                dy *= f;
+            }
+            for k in 0..WAVES {
+                let [wx, wy] = self.wave_dir[k];
+                // Rounded to the nearest sample by truncating a positive
+                // number (|w·p| is within the reach, far below the bias):
+                // a conversion, not a libm call.
+                let v = wx * dx + wy * dy + 0.5 + ROUND_BIAS;
+                let d = self.wave_base[k] - (v as isize - ROUND_BIAS as isize);
+                self.next[k][m] = d.max(0) as usize;
+            }
+        }
+        if !self.placed {
+            self.delay = self.next;
+            self.placed = true;
+        }
     }
 
-    fn sub_block(&mut self, input: &[f32], left: &mut [f32], right: &mut [f32]) {
+    /// One sub-block; `(done, total)` place it in the call's crossfade.
+    fn sub_block(
+        &mut self,
+        input: &[f32],
+        left: &mut [f32],
+        right: &mut [f32],
+        (done, total): (usize, usize),
+    ) {
         let b = input.len();
         let n0 = self.n as usize;
         for (k, &x) in input.iter().enumerate() {
@@ -371,19 +492,30 @@ impl DiffuseTail {
                 ring[self.cap..self.cap + rest].copy_from_slice(&w[first..]);
             }
         }
-        // Plane waves: each microphone hears a line at its own delay.
+        // Plane waves: each microphone hears a line at its own delay,
+        // crossfaded over the call where it changed.
         let s = self.scale;
+        let step = 1.0 / total as f32;
+        let fade = &mut self.fade[..b];
+        for (j, f) in fade.iter_mut().enumerate() {
+            *f = (done + j + 1) as f32 * step;
+        }
+        let fade = &self.fade[..b];
         for k in 0..WAVES {
-            let (i, dl, dr) = self.waves[k];
-            let lf = n0.wrapping_sub(dl) & self.mask;
-            let rf = n0.wrapping_sub(dr) & self.mask;
-            let line = self.line(i);
-            for (y, &v) in left.iter_mut().zip(&line[lf..lf + b]) {
-                *y += s * v;
-            }
-            let line = self.line(i);
-            for (y, &v) in right.iter_mut().zip(&line[rf..rf + b]) {
-                *y += s * v;
+            let line = &self.ring[self.wave_line[k] * 2 * self.cap..][..2 * self.cap];
+            for (m, out) in [&mut *left, &mut *right].into_iter().enumerate() {
+                let (old, new) = (self.delay[k][m], self.next[k][m]);
+                let to = &line[n0.wrapping_sub(new) & self.mask..][..b];
+                if old == new {
+                    for (y, &v) in out.iter_mut().zip(to) {
+                        *y += s * v;
+                    }
+                } else {
+                    let was = &line[n0.wrapping_sub(old) & self.mask..][..b];
+                    for (((y, &a), &c), &r) in out.iter_mut().zip(was).zip(to).zip(fade) {
+                        *y += s * (a + r * (c - a));
+                    }
+                }
             }
         }
         self.n += b as u64;

@@ -203,11 +203,18 @@ mod tests {
                 pre_delay_s: 0.0,
                 energy: diffuse_energy,
                 seed,
+                origin_m: [0.0, 0.0],
+                reach_m: 1.0,
             })
             .unwrap();
             let other = white_noise(seed + 99, n, 0.1);
             let (mut dl, mut dr) = (vec![0.0; n], vec![0.0; n]);
-            tail.process(&other, &mut dl, &mut dr);
+            tail.process(
+                &other,
+                [[0.0, SPACING_M / 2.0], [0.0, -SPACING_M / 2.0]],
+                &mut dl,
+                &mut dr,
+            );
             for i in 0..n.min(l.len()) {
                 l[i] += dl[i];
                 r[i] += dr[i];

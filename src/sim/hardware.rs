@@ -366,7 +366,12 @@ impl Hardware {
         let mut remaining = (self.frames_before(t1_ns) - first) as usize;
         while remaining > 0 {
             let n = remaining.min(MAX_BLOCK_FRAMES);
-            if self.mics.render(&self.taps, n, &mut self.block).is_err() {
+            let at = mics.map(|m| [m.x, m.y]);
+            if self
+                .mics
+                .render(&self.taps, at, n, &mut self.block)
+                .is_err()
+            {
                 break;
             }
             sink(&self.block[..2 * n], n);

@@ -31,7 +31,8 @@
 //!   level `self_noise_db_spl` (30 dB SPL: −90 dBFS).
 //! - Reverberation (optional, [`MicParams::tail`]): the diffuse tail of
 //!   [`crate::acoustics::diffuse`], fed with the speaker's signal as it is
-//!   emitted and scaled like a tap of gain 1, added to both microphones.
+//!   emitted and scaled like a tap of gain 1, added to both microphones as
+//!   heard where they are in the room.
 //!
 //! Algorithm: the delays `ℓ/c·f_s` are fractional; each tap is read from the
 //! source history with the acoustics module's Kaiser-windowed sinc kernel
@@ -301,10 +302,12 @@ impl MicSynth {
     /// Renders the next `frames` frames, interleaved (channel 0 = LEFT) into
     /// `out[..2·frames]`, crossfading from the previous call's taps to
     /// `taps` (the first call uses `taps` throughout). `taps[0]` is the left
-    /// microphone's. No allocation.
+    /// microphone's; `mics_m` are the microphones' positions (room frame,
+    /// m, left first), where the diffuse tail is heard. No allocation.
     pub fn render(
         &mut self,
         taps: &[TapList; 2],
+        mics_m: [[f64; 2]; 2],
         frames: usize,
         out: &mut [f32],
     ) -> Result<(), SimError> {
@@ -337,6 +340,7 @@ impl MicSynth {
             r[..frames].fill(0.0);
             tail.process(
                 &self.hist[first..first + frames],
+                mics_m,
                 &mut l[..frames],
                 &mut r[..frames],
             );

@@ -34,7 +34,7 @@
 use super::geometry::{Polygon, Vec2};
 use super::paths::image_budget;
 use super::scenario::AcousticsSpec;
-use crate::acoustics::diffuse::{TailParams, late_energy};
+use crate::acoustics::diffuse::{MAX_REACH_M, TailParams, late_energy};
 use crate::acoustics::room::sabine;
 
 /// The least mean absorption a plausible room has (bare concrete and
@@ -57,6 +57,10 @@ pub struct RoomAcoustics {
     pub wall_betas: Vec<f64>,
     /// Highest image order rendered as taps.
     pub max_order: usize,
+    /// Where the tail's plane waves are phased (the room's vertex
+    /// centroid), m, and the farthest any point of the room is from it, m.
+    pub tail_origin_m: [f64; 2],
+    pub tail_reach_m: f64,
 }
 
 impl RoomAcoustics {
@@ -89,6 +93,16 @@ impl RoomAcoustics {
             ));
         }
         let c = spec.speed_of_sound_mps;
+        let reach = room.bound_radius();
+        if reach > MAX_REACH_M {
+            return Err((
+                "room.walls_m",
+                format!(
+                    "a reverberant room must lie within {MAX_REACH_M} m of its centre \
+                     (the diffuse tail's reach); this one reaches {reach:.1} m"
+                ),
+            ));
+        }
         let area = room.area();
         let perimeter: f64 = room.edges().map(|e| e.length()).sum();
         let volume_m3 = area * h;
@@ -165,6 +179,8 @@ impl RoomAcoustics {
             alpha_mean,
             wall_betas: betas,
             max_order: order,
+            tail_origin_m: [room.bound_center().x, room.bound_center().y],
+            tail_reach_m: reach,
         }))
     }
 
@@ -199,6 +215,8 @@ impl RoomAcoustics {
             pre_delay_s,
             energy,
             seed,
+            origin_m: self.tail_origin_m,
+            reach_m: self.tail_reach_m,
         }
     }
 }

@@ -45,6 +45,7 @@ fn render(
     let paths = s.sound_paths(&world, Some(&r)).unwrap();
     let mut taps = [TapList::new(), TapList::new()];
     paths.compute_pair(mics, &mut taps);
+    let at = mics.map(|m| [m.x, m.y]);
     let c = s.acoustics.speed_of_sound_mps;
     let params = MicParams {
         sample_rate_hz: FS,
@@ -61,7 +62,12 @@ fn render(
     let mut out = vec![0f32; 2 * block * n];
     for k in 0..n {
         synth
-            .render(&taps, block, &mut out[2 * block * k..2 * block * (k + 1)])
+            .render(
+                &taps,
+                at,
+                block,
+                &mut out[2 * block * k..2 * block * (k + 1)],
+            )
             .unwrap();
     }
     (out, synth.tap_rms(1.0))

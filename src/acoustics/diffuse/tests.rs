@@ -11,7 +11,20 @@ fn params(rt60_s: f64) -> TailParams {
         pre_delay_s: 0.02,
         energy: 0.25,
         seed: 1,
+        origin_m: [0.0, 0.0],
+        reach_m: 4.0,
     }
+}
+
+/// A pair `mic_spacing_m` apart centred on `at`, its axis (right to left)
+/// at `heading_rad` + 90° (a robot facing `heading_rad`).
+fn pair(p: &TailParams, at: [f64; 2], heading_rad: f64) -> [[f64; 2]; 2] {
+    let h = p.mic_spacing_m / 2.0;
+    let (s, c) = heading_rad.sin_cos();
+    [
+        [at[0] - h * s, at[1] + h * c],
+        [at[0] + h * s, at[1] - h * c],
+    ]
 }
 
 /// The left and right responses to a unit impulse, `n` samples.
@@ -20,7 +33,7 @@ fn impulse(p: TailParams, n: usize) -> (Vec<f32>, Vec<f32>) {
     let mut x = vec![0.0f32; n];
     x[0] = 1.0;
     let (mut l, mut r) = (vec![0.0f32; n], vec![0.0f32; n]);
-    t.process(&x, &mut l, &mut r);
+    t.process(&x, p.mics_at_origin(), &mut l, &mut r);
     (l, r)
 }
 
@@ -60,7 +73,7 @@ fn white_input_gives_the_requested_energy() {
     let n = 48_000 * 4;
     let x = white_noise(3, n, 1.0);
     let (mut l, mut r) = (vec![0.0f32; n], vec![0.0f32; n]);
-    t.process(&x, &mut l, &mut r);
+    t.process(&x, p.mics_at_origin(), &mut l, &mut r);
     // After the build-up (one RT60), the power is stationary.
     let skip = 48_000;
     for h in [&l, &r] {
@@ -71,14 +84,15 @@ fn white_input_gives_the_requested_energy() {
 }
 
 /// Cross- and auto-spectra (Welch, 2048-point Hann, half overlap) of the
-/// tail of 8 s of white noise, after the build-up, added into `acc`.
-fn spectra(p: TailParams, acc: &mut [[f64; 3]]) {
+/// tail of 8 s of white noise heard by a pair at `mics`, after the
+/// build-up, added into `acc`.
+fn spectra(p: TailParams, mics: [[f64; 2]; 2], acc: &mut [[f64; 3]]) {
     use realfft::RealFftPlanner;
     let mut t = DiffuseTail::new(p).unwrap();
     let n = 48_000 * 8;
     let x = white_noise(p.seed, n, 1.0);
     let (mut l, mut r) = (vec![0.0f32; n], vec![0.0f32; n]);
-    t.process(&x, &mut l, &mut r);
+    t.process(&x, mics, &mut l, &mut r);
     let seg = 2048;
     let fft = RealFftPlanner::<f64>::new().plan_fft_forward(seg);
     let win: Vec<f64> = (0..seg)
@@ -132,14 +146,16 @@ fn band_coherence(acc: &[[f64; 3]], p: TailParams) -> Vec<(f64, f64, f64)> {
 
 #[test]
 fn coherence_is_that_of_a_diffuse_field() {
-    // Over 8 seeds (8 room realizations) the coherence is the diffuse
-    // field's; one realization fluctuates about it by its modal statistics.
+    // Over 8 seeds (8 room realizations, each heard by a pair at another
+    // place and heading) the coherence is the diffuse field's; one
+    // realization fluctuates about it by its modal statistics.
     let p = params(0.6);
     let mut all = vec![[0.0; 3]; 1025];
     let mut worst_single: f64 = 0.0;
     for seed in 1..=8 {
         let mut one = vec![[0.0; 3]; 1025];
-        spectra(TailParams { seed, ..p }, &mut one);
+        let (at, heading) = ([0.4 * seed as f64 - 1.8, 0.5], 0.785 * seed as f64);
+        spectra(TailParams { seed, ..p }, pair(&p, at, heading), &mut one);
         for (fc, got, want) in band_coherence(&one, p) {
             // One realization: within 3 standard deviations of a band of
             // B·T60/2.2 modes, or 0.25 where that is smaller (64 directions
@@ -194,11 +210,33 @@ fn bad_parameters_are_refused_and_bad_input_stays_finite() {
         let e = DiffuseTail::new(p).unwrap_err().to_string();
         assert!(e.contains("invalid acoustic parameters"), "{e}");
     }
-    let mut t = DiffuseTail::new(params(0.5)).unwrap();
+    for p in [
+        TailParams {
+            reach_m: -1.0,
+            ..params(0.5)
+        },
+        TailParams {
+            reach_m: MAX_REACH_M + 1.0,
+            ..params(0.5)
+        },
+        TailParams {
+            origin_m: [f64::NAN, 0.0],
+            ..params(0.5)
+        },
+    ] {
+        let e = DiffuseTail::new(p).unwrap_err().to_string();
+        assert!(e.contains("tail"), "{e}");
+    }
+    let p = params(0.5);
+    let mut t = DiffuseTail::new(p).unwrap();
     let x = [f32::NAN, f32::INFINITY, 1.0, 0.5];
     let (mut l, mut r) = ([0.0f32; 4], [0.0f32; 4]);
-    for _ in 0..10_000 {
-        t.process(&x, &mut l, &mut r);
+    // Positions far outside the reach and non-finite ones included.
+    let far = [[1e9, -1e9], [-1e9, 1e9]];
+    let nan = [[f64::NAN, 0.0], [0.0, f64::INFINITY]];
+    for i in 0..10_000 {
+        let at = [p.mics_at_origin(), far, nan][i % 3];
+        t.process(&x, at, &mut l, &mut r);
     }
     assert!(l.iter().chain(&r).all(|v| v.is_finite()));
 }
@@ -217,4 +255,121 @@ fn late_energy_follows_the_room_equation() {
     assert!((t0 - 4.0 * 90.0 / (126.0 * 343.0)).abs() < 1e-12);
     let (e2, t2) = late_energy(90.0, 126.0, a, 2, 343.0);
     assert!((e2 / e0 - (1.0 - a).powi(2)).abs() < 1e-12 && (t2 / t0 - 3.0).abs() < 1e-12);
+}
+
+/// The normalised correlation of `a` and `b` (over their common length).
+fn correlation(a: &[f32], b: &[f32]) -> f64 {
+    let dot = |x: &[f32], y: &[f32]| -> f64 {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| f64::from(*p) * f64::from(*q))
+            .sum()
+    };
+    dot(a, b) / (dot(a, a) * dot(b, b)).sqrt()
+}
+
+/// The interaural cross-correlation of an impulse response pair over
+/// lags of ±`max_lag` samples.
+fn interaural(l: &[f32], r: &[f32], max_lag: usize) -> Vec<f32> {
+    (0..=2 * max_lag)
+        .map(|i| {
+            let lag = i as isize - max_lag as isize;
+            (0..l.len())
+                .filter_map(|n| {
+                    let m = n as isize + lag;
+                    (m >= 0 && (m as usize) < r.len()).then(|| l[n] * r[m as usize])
+                })
+                .sum()
+        })
+        .collect()
+}
+
+#[test]
+fn the_tail_is_fixed_in_the_room_not_to_the_robot() {
+    // A room's late response at one place and heading is one fixed
+    // realization; half a wavelength away, or turned, the pair hears
+    // another. The responses at a place are reproducible, those a metre
+    // apart are nearly uncorrelated, and the interaural cross-correlation
+    // (where a localizer's spurious peaks come from) of a turned pair is
+    // another.
+    let p = params(0.5);
+    let n = 12_000;
+    let hear = |mics: [[f64; 2]; 2]| {
+        let mut t = DiffuseTail::new(p).unwrap();
+        let mut x = vec![0.0f32; n];
+        x[0] = 1.0;
+        let (mut l, mut r) = (vec![0.0f32; n], vec![0.0f32; n]);
+        t.process(&x, mics, &mut l, &mut r);
+        (l, r)
+    };
+    let here = hear(pair(&p, [0.5, 0.2], 0.3));
+    let again = hear(pair(&p, [0.5, 0.2], 0.3));
+    assert_eq!(here, again);
+    let moved = hear(pair(&p, [1.5, 0.2], 0.3));
+    let c = correlation(&here.0, &moved.0);
+    assert!(
+        c.abs() < 0.3,
+        "left responses 1 m apart correlate by {c:.2}"
+    );
+    let turned = hear(pair(&p, [0.5, 0.2], 0.3 + std::f64::consts::FRAC_PI_2));
+    let (a, b) = (
+        interaural(&here.0, &here.1, 45),
+        interaural(&turned.0, &turned.1, 45),
+    );
+    let c = correlation(&a, &b);
+    assert!(
+        c < 0.5,
+        "interaural cross-correlations 90° apart correlate by {c:.2}"
+    );
+}
+
+#[test]
+fn a_moving_pair_hears_the_same_energy_without_clicks() {
+    // Driving at 0.5 m/s and turning at 1 rad/s, 1 ms per call (the
+    // simulator's plant step): every delay change is crossfaded, so the
+    // power and the power of the first difference (what a click raises)
+    // stay those of a pair at rest.
+    let p = params(0.6);
+    let n = 48_000 * 4;
+    let x = white_noise(5, n, 1.0);
+    let run = |moving: bool| {
+        let mut t = DiffuseTail::new(p).unwrap();
+        let (mut l, mut r) = (vec![0.0f32; n], vec![0.0f32; n]);
+        for (k, start) in (0..n).step_by(48).enumerate() {
+            let s = k as f64 * 1e-3;
+            let (at, heading) = if moving {
+                ([-1.0 + 0.5 * s, 0.2 * s], s)
+            } else {
+                ([0.0, 0.0], 0.0)
+            };
+            let end = start + 48;
+            t.process(
+                &x[start..end],
+                pair(&p, at, heading),
+                &mut l[start..end],
+                &mut r[start..end],
+            );
+        }
+        let skip = 48_000;
+        let pow = |h: &[f32]| h[skip..].iter().map(|v| f64::from(*v).powi(2)).sum::<f64>();
+        let diff = |h: &[f32]| {
+            h[skip..]
+                .windows(2)
+                .map(|w| f64::from(w[1] - w[0]).powi(2))
+                .sum::<f64>()
+        };
+        (pow(&l) + pow(&r), diff(&l) + diff(&r))
+    };
+    let (still, moving) = (run(false), run(true));
+    let db = |a: f64, b: f64| 10.0 * (a / b).log10();
+    assert!(
+        db(moving.0, still.0).abs() < 0.5,
+        "power {:.2} dB",
+        db(moving.0, still.0)
+    );
+    assert!(
+        db(moving.1, still.1).abs() < 0.5,
+        "first difference {:.2} dB",
+        db(moving.1, still.1)
+    );
 }

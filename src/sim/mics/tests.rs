@@ -23,12 +23,20 @@ fn quiet() -> MicParams {
     }
 }
 
+/// Where the microphones are (the tail, when there is one, is heard there).
+const AT: [[f64; 2]; 2] = [[0.0, 0.15], [0.0, -0.15]];
+
 /// `blocks` blocks of `frames` frames with fixed taps, interleaved.
 fn run(s: &mut MicSynth, taps: &[TapList; 2], blocks: usize, frames: usize) -> Vec<f32> {
     let mut out = vec![0.0; 2 * frames * blocks];
     for b in 0..blocks {
-        s.render(taps, frames, &mut out[2 * frames * b..2 * frames * (b + 1)])
-            .unwrap();
+        s.render(
+            taps,
+            AT,
+            frames,
+            &mut out[2 * frames * b..2 * frames * (b + 1)],
+        )
+        .unwrap();
     }
     out
 }
@@ -264,9 +272,14 @@ fn bad_arguments_are_errors() {
     assert!(MicSynth::new(MicParams::default(), f64::NAN, 1).is_err());
     let mut s = MicSynth::new(MicParams::default(), 80.0, 1).unwrap();
     let mut out = vec![0.0; 10];
-    assert!(s.render(&pair(&[], &[]), 6, &mut out).is_err());
+    assert!(s.render(&pair(&[], &[]), AT, 6, &mut out).is_err());
     assert!(
-        s.render(&pair(&[], &[]), MAX_BLOCK_FRAMES + 1, &mut vec![0.0; 5000])
-            .is_err()
+        s.render(
+            &pair(&[], &[]),
+            AT,
+            MAX_BLOCK_FRAMES + 1,
+            &mut vec![0.0; 5000]
+        )
+        .is_err()
     );
 }
