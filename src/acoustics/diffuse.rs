@@ -116,7 +116,9 @@ pub struct TailParams {
     /// realization per seed.
     pub seed: u64,
     /// Where the plane waves are phased, room frame, m: a microphone there
-    /// hears the tail start `pre_delay_s` after the emission.
+    /// hears the tail start `pre_delay_s` after the emission, or
+    /// `reach_m/c` after it where that is later (no wave arrives before its
+    /// travel across the reach).
     pub origin_m: [f64; 2],
     /// The farthest a microphone may be from `origin_m`, m (the tail's
     /// delay lines hold the waves' travel across this reach).
