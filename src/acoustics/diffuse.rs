@@ -64,8 +64,9 @@
 //! Not modelled: frequency-dependent absorption (the tail decays equally at
 //! every frequency), the room's modes, and the change of the late field's
 //! directions over metres (64 plane waves stand for the many image sources
-//! beyond the rendered order; their directions are fixed). The line lengths and input delays are fixed design
-//! constants of the network, not fitted to any room or benchmark.
+//! beyond the rendered order; their directions are fixed). The line lengths
+//! and input delays are fixed design constants of the network, not fitted
+//! to any room or benchmark.
 //!
 //! Invariants: deterministic; nothing allocates after [`DiffuseTail::new`];
 //! every output sample is finite for finite input; a microphone farther
@@ -162,9 +163,8 @@ pub(crate) struct DiffuseTail {
     sign: [f32; LINES],
     /// Per-line input delay, samples (beyond the pre-delay).
     input_delay: [usize; LINES],
-    /// Per plane wave: its line.
-    wave_line: [usize; WAVES],
-    /// Per plane wave: its delay at the origin, samples.
+    /// Per plane wave (wave `k` is heard from line `k % LINES`): its delay
+    /// at the origin, samples.
     wave_base: [isize; WAVES],
     /// Per plane wave: its direction's horizontal components, in samples of
     /// delay per metre (`w·f_s/c`).
@@ -272,7 +272,6 @@ impl DiffuseTail {
             }
         }
         let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-        let wave_line: [usize; WAVES] = std::array::from_fn(|k| k % LINES);
         let wave_base: [isize; WAVES] =
             std::array::from_fn(|k| (reach + (k / LINES) * step) as isize);
         let wave_dir: [[f64; 2]; WAVES] = std::array::from_fn(|k| {
@@ -296,7 +295,6 @@ impl DiffuseTail {
             len,
             gain,
             input_delay,
-            wave_line,
             wave_base,
             wave_dir,
             delay: [[0; 2]; WAVES],
@@ -504,7 +502,7 @@ impl DiffuseTail {
         }
         let fade = &self.fade[..b];
         for k in 0..WAVES {
-            let line = &self.ring[self.wave_line[k] * 2 * self.cap..][..2 * self.cap];
+            let line = &self.ring[(k % LINES) * 2 * self.cap..][..2 * self.cap];
             for (m, out) in [&mut *left, &mut *right].into_iter().enumerate() {
                 let (old, new) = (self.delay[k][m], self.next[k][m]);
                 let to = &line[n0.wrapping_sub(new) & self.mask..][..b];

@@ -364,9 +364,9 @@ impl Hardware {
         self.paths.compute_pair(mics, &mut self.taps);
         let first = self.frames_before(t0_ns);
         let mut remaining = (self.frames_before(t1_ns) - first) as usize;
+        let at = mics.map(|m| [m.x, m.y]);
         while remaining > 0 {
             let n = remaining.min(MAX_BLOCK_FRAMES);
-            let at = mics.map(|m| [m.x, m.y]);
             if self
                 .mics
                 .render(&self.taps, at, n, &mut self.block)
