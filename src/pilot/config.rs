@@ -43,6 +43,8 @@ pub struct PilotConfig {
     pub scan: ScanConfig,
     /// A damped final approach that comes to rest at r_s without overshoot.
     pub approach: ApproachConfig,
+    /// A held sound carried to the pose of now by odometry.
+    pub carry: CarryConfig,
 }
 
 /// One improvement's switch: the single list of the improvements that the
@@ -74,13 +76,14 @@ macro_rules! switch {
 
 impl PilotConfig {
     /// Every improvement's switch, in the order of the sub-tables.
-    pub(crate) const SWITCHES: [Switch; 6] = [
+    pub(crate) const SWITCHES: [Switch; 7] = [
         switch!(memory),
         switch!(front_back),
         switch!(search),
         switch!(steer),
         switch!(scan),
         switch!(approach),
+        switch!(carry),
     ];
 
     /// The paper's controller: every improvement off.
@@ -512,6 +515,56 @@ impl ApproachConfig {
 impl Validate for ApproachConfig {
     fn validate(&self, v: &mut Validator) {
         v.range("damping_ratio", self.damping_ratio, 0.5, 3.0);
+    }
+}
+
+/// `[pilot.carry]`: an estimate heard some time ago, moved into the robot
+/// frame of now by odometry (`carry.rs`), and used for longer than the
+/// controller's `sound_max_age_s` while the localizer gates the hops after
+/// it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CarryConfig {
+    /// Switch.
+    pub enabled: bool,
+    /// A held estimate up to this old is carried and counts as fresh, s;
+    /// in [`controller.sound_max_age_s`, [`MAX_CARRY_AGE_S`]].
+    pub max_age_s: f64,
+}
+
+/// The longest `[pilot.carry] max_age_s`: what the pose history holds at
+/// any control rate.
+pub const MAX_CARRY_AGE_S: f64 = 2.0;
+
+impl Default for CarryConfig {
+    fn default() -> Self {
+        CarryConfig {
+            enabled: true,
+            max_age_s: 1.0,
+        }
+    }
+}
+
+impl Validate for CarryConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.range("max_age_s", self.max_age_s, 0.0, MAX_CARRY_AGE_S);
+    }
+}
+
+impl CarryConfig {
+    /// Checks against `[controller]`: carrying must reach at least as far
+    /// back as the controller's freshness limit (else a held sound would
+    /// jump back uncarried while the controller still uses it).
+    pub(crate) fn validate_against(&self, ctl: &ControllerConfig, v: &mut Validator) {
+        if self.enabled && self.max_age_s < ctl.sound_max_age_s {
+            v.error(
+                "carry.max_age_s",
+                format!(
+                    "{} s is below controller.sound_max_age_s ({} s)",
+                    self.max_age_s, ctl.sound_max_age_s
+                ),
+            );
+        }
     }
 }
 

@@ -200,6 +200,21 @@ impl FrontBack {
         }
     }
 
+    /// The crossover judged by odometry: `bearing_rad` is a hop heard while
+    /// "behind", resolved then and carried to the pose of now
+    /// (`carry.rs`). Once the robot's turn has brought it within
+    /// `π − crossover` of the heading (beside or ahead, as the raw
+    /// crossover judges), the source is in front from here on. A held hop
+    /// never changes, so the raw crossover cannot see the turn.
+    pub(crate) fn turned_round(&mut self, bearing_rad: f64, p: &FrontBackParams) {
+        if self.belief == Belief::Back
+            && bearing_rad.abs() <= std::f64::consts::PI - p.crossover_rad
+        {
+            self.belief = Belief::Front;
+            self.reset_evidence();
+        }
+    }
+
     /// The sound input with the belief applied (see the module docs).
     pub(crate) fn apply(&self, sound: SoundInput, r_s_m: f64, p: &FrontBackParams) -> SoundInput {
         let fresh = sound.is_fresh(p.max_age_s);
@@ -377,5 +392,24 @@ mod tests {
             f.update(&s, 0.0, 0.0, 0.005, &p);
             assert!(!f.confirmed(), "{k}");
         }
+    }
+
+    #[test]
+    fn turned_round_ends_behind_once_the_carried_hop_is_beside_or_ahead() {
+        let p = params();
+        let mut f = FrontBack {
+            belief: Belief::Back,
+            confirmed: true,
+            ..FrontBack::default()
+        };
+        // Still behind the robot's side (beyond π − crossover = 105°).
+        f.turned_round(120f64.to_radians(), &p);
+        f.turned_round((-110f64).to_radians(), &p);
+        assert_eq!(f.belief(), Belief::Back);
+        f.turned_round((-100f64).to_radians(), &p);
+        assert_eq!(f.belief(), Belief::Front);
+        // Front stays front, whatever the bearing.
+        f.turned_round(PI, &p);
+        assert_eq!(f.belief(), Belief::Front);
     }
 }

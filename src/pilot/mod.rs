@@ -20,7 +20,10 @@
 //!    ones (and, optionally, into the real sensors' slots);
 //! 4. front/back disambiguation ([`front_back`], `[pilot.front_back]`):
 //!    compare how the bearing moves with how the robot moves; hand on the
-//!    true bearing when the source is behind;
+//!    true bearing when the source is behind; with [`carry`]
+//!    (`[pilot.carry]`), a held hop is first counted as fresh (up to
+//!    `max_age_s`) and, once front/back is applied, moved by odometry from
+//!    the pose it was heard at to the pose of now;
 //! 5. search ([`search`], `[pilot.search]`): while no usable sound arrives,
 //!    hand the controller a synthetic estimate that turns it on the spot,
 //!    then wanders;
@@ -39,7 +42,8 @@
 //! (config.rs) validates itself, and its run-time form is built by a
 //! constructor beside the algorithm that reads it ([`MemoryParams::new`],
 //! [`FrontBackParams::new`], [`SearchParams::new`], [`SteerParams::new`],
-//! [`ScanParams::new`], [`ApproachConfig::lead_s`]), each taking exactly
+//! [`ScanParams::new`], [`ApproachConfig::lead_s`]; `[pilot.carry]` is
+//! one number), each taking exactly
 //! the other sections' values it needs; [`PilotParams::new`] validates,
 //! then only calls them.
 //!
@@ -47,6 +51,7 @@
 //! parameters are a `Copy` value ([`PilotParams`]) built off the real-time
 //! path and applied at a step boundary ([`Pilot::set_params`]).
 
+mod carry;
 mod config;
 pub(crate) mod front_back;
 pub mod memory;
@@ -58,8 +63,8 @@ mod stages;
 pub(crate) mod steer;
 
 pub use config::{
-    ApproachConfig, FrontBackConfig, MemoryConfig, PilotConfig, ScanConfig, SearchConfig,
-    SteerConfig,
+    ApproachConfig, CarryConfig, FrontBackConfig, MAX_CARRY_AGE_S, MemoryConfig, PilotConfig,
+    ScanConfig, SearchConfig, SteerConfig,
 };
 pub(crate) use front_back::Belief;
 pub(crate) use search::Phase;
@@ -145,6 +150,9 @@ pub struct PilotParams {
     pub scan: Option<ScanParams>,
     /// Lead of the damped approach, s (`[pilot.approach]`), when on.
     pub approach_lead_s: Option<f64>,
+    /// How old a held sound may be to be carried, s (`[pilot.carry]`),
+    /// when on.
+    pub carry_max_age_s: Option<f64>,
     /// The safety governor after the controller, when on (`[safety]`).
     pub safety: Option<SafetyParams>,
     /// The memory's parameters whenever something records into it: the
@@ -169,6 +177,7 @@ impl PilotParams {
         v.section("pilot", |v| {
             pilot.validate(v);
             m.validate_fit(robot, v);
+            pilot.carry.validate_against(ctl, v);
         });
         let errors = v.into_errors();
         if !errors.is_empty() {
@@ -206,6 +215,7 @@ impl PilotParams {
             steer: (st.enabled && m.enabled).then(|| SteerParams::new(st, robot)),
             scan: sc.enabled.then(|| ScanParams::new(sc)),
             approach_lead_s: ap.enabled.then(|| ap.lead_s(robot, ctl)),
+            carry_max_age_s: pilot.carry.enabled.then_some(pilot.carry.max_age_s),
             safety: None,
             map: None,
         })
@@ -296,6 +306,10 @@ pub(crate) struct Pilot {
     /// allocated once, at construction.
     steer_points: Box<[(f64, f64)]>,
     last_real_bearing: f64,
+    /// The odometry poses of the last steps, to carry a held sound.
+    poses: carry::PoseHistory,
+    /// The hop being carried (`[pilot.carry]`).
+    held: Option<carry::Held>,
     status: PilotStatus,
 }
 
@@ -357,6 +371,8 @@ impl Pilot {
             steer_points: vec![(0.0, 0.0); memory::MAX_POINTS + STEER_SENSED_POINTS]
                 .into_boxed_slice(),
             last_real_bearing: 0.0,
+            poses: carry::PoseHistory::default(),
+            held: None,
             status: PilotStatus::default(),
         }
     }
@@ -390,6 +406,9 @@ impl Pilot {
         }
         if params.scan.is_none() {
             self.scan.clear();
+        }
+        if params.carry_max_age_s.is_none() {
+            self.held = None;
         }
         self.controller.set_params(params.controller);
         self.params = params;
@@ -427,6 +446,7 @@ impl Pilot {
         ) {
             self.governor.clear_faces();
             self.front_back.clear();
+            self.held = None;
             self.search.clear();
             self.scan.clear();
         }
@@ -471,6 +491,7 @@ impl Pilot {
             return out;
         }
         let pose = self.sense(&p, inputs, &mut ci, dt_s);
+        self.poses.push(pose, dt_s);
         self.hear(&p, &mut ci.sound, dt_s);
         let (weave, looking) = self.look_and_weave(&p, &mut ci.sound, dt_s);
         // The range and bearing shapers below act only on a fresh sound

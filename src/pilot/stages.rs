@@ -1,6 +1,6 @@
 //! The stages of [`Pilot::step`], in the order it runs them: sense (the
-//! odometry, the obstacle memory and the map), hear (front/back and the
-//! search), look and weave (the scan), then the range and bearing shapers
+//! odometry, the obstacle memory and the map), hear (front/back, the carry
+//! of a held sound and the search), look and weave (the scan), then the range and bearing shapers
 //! (the damped approach, the map's navigation, the steering), and last the
 //! status.
 //!
@@ -10,7 +10,8 @@
 //! behaviour (a change of it changes Table II and the random benchmark);
 //! nothing here allocates.
 
-use super::{Phase, Pilot, PilotInputs, PilotParams, steer_points};
+use super::carry::Held;
+use super::{Belief, Phase, Pilot, PilotInputs, PilotParams, steer_points};
 use crate::controller::{ControllerMode, Inputs, SoundInput};
 use crate::pilot::odometry::OdomPose;
 
@@ -54,11 +55,13 @@ impl Pilot {
         pose
     }
 
-    /// Resolves front/back, remembers the last real bearing, and lets the
-    /// search replace a lost sound with its synthetic one.
+    /// Resolves front/back, carries a held sound to the pose of now,
+    /// remembers the last real bearing, and lets the search replace a lost
+    /// sound with its synthetic one.
     pub(super) fn hear(&mut self, p: &PilotParams, sound: &mut SoundInput, dt_s: f64) {
         let r_s = p.controller.ctl.r_s_m;
         if let Some(fp) = &p.front_back {
+            // The evidence from the sound as it came.
             self.front_back.update(
                 sound,
                 self.odometry.v_mps(),
@@ -66,6 +69,13 @@ impl Pilot {
                 dt_s,
                 fp,
             );
+        }
+        let carried = p
+            .carry_max_age_s
+            .and_then(|max_age_s| self.carry(p, sound, max_age_s));
+        if let Some(s) = carried {
+            *sound = s;
+        } else if let Some(fp) = &p.front_back {
             *sound = self.front_back.apply(*sound, r_s, fp);
         }
         if sound.is_fresh(p.controller.ctl.sound_max_age_s) {
@@ -88,6 +98,45 @@ impl Pilot {
                 *sound = s;
             }
         }
+    }
+
+    /// A valid sound up to `max_age_s` old, resolved for front/back when
+    /// first heard and carried from there to the pose of now, its age
+    /// capped at the controller's freshness (`carry.rs`); `None` (and
+    /// nothing held) for any other sound, or one older than the history.
+    fn carry(&mut self, p: &PilotParams, sound: &SoundInput, max_age_s: f64) -> Option<SoundInput> {
+        let fresh_s = p.controller.ctl.sound_max_age_s;
+        if !(sound.valid && sound.age_s <= max_age_s) {
+            self.held = None;
+            return None;
+        }
+        let known = self.held.as_ref().is_some_and(|h| h.is(sound));
+        if !known {
+            let Some(then) = self.poses.at_age(sound.age_s) else {
+                self.held = None;
+                return None;
+            };
+            let fresh = SoundInput {
+                age_s: sound.age_s.min(fresh_s),
+                ..*sound
+            };
+            let (resolved, behind) = match &p.front_back {
+                Some(fp) => (
+                    self.front_back.apply(fresh, p.controller.ctl.r_s_m, fp),
+                    self.front_back.belief() == Belief::Back,
+                ),
+                None => (fresh, false),
+            };
+            self.held = Some(Held::new(sound, resolved, then, behind));
+        }
+        let held = self.held.as_mut()?;
+        let out = held.carried(sound.age_s, fresh_s, self.odometry.pose());
+        if held.behind {
+            if let Some(fp) = &p.front_back {
+                self.front_back.turned_round(out.bearing_rad, fp);
+            }
+        }
+        Some(out)
     }
 
     /// The scan: a look round on the spot before driving off (which

@@ -411,3 +411,71 @@ fn the_governed_setpoint_is_written_back_into_the_model() {
     let s = p.controller().state();
     assert_eq!((s.v_mps, s.yaw_rate_radps), (g.v_mps, g.yaw_rate_radps));
 }
+
+/// Drives [`Kinematic`] with one hop heard at the start and held after it
+/// (as the daemon's sound hold hands it on while the localizer gates the
+/// hops after it); returns, per step, the age of the hop, the bearing the
+/// controller was given, its age, and the true bearing.
+fn held_hop(carry: bool, secs: f64) -> Vec<(f64, f64, f64, f64)> {
+    let mut cfg = PilotConfig::paper();
+    cfg.carry.enabled = carry;
+    let mut pilot = armed(cfg);
+    let mut k = behind(60.0);
+    let heard = k.inputs(true).sound;
+    let dt = 0.005;
+    let mut out = Vec::new();
+    for step in 0..(secs / dt) as usize {
+        let age_s = step as f64 * dt;
+        let inputs = PilotInputs {
+            sound: SoundInput { age_s, ..heard },
+            ..k.inputs(false)
+        };
+        let o = pilot.step(&inputs, dt);
+        let used = pilot.status().sound_used;
+        out.push((age_s, used.bearing_rad, used.age_s, k.true_bearing()));
+        k.advance(&o, dt);
+    }
+    out
+}
+
+#[test]
+fn a_held_sound_is_carried_by_odometry_while_the_robot_turns() {
+    let max_age_s = CarryConfig::default().max_age_s;
+    let fresh_s = Config::paper().controller.sound_max_age_s;
+    let carried = held_hop(true, 1.5);
+    let mut turned = 0.0_f64;
+    for &(age, used, used_age, truth) in &carried {
+        if age <= max_age_s {
+            assert!((used - truth).abs() < 2e-3, "age {age}: {used} vs {truth}");
+            assert_eq!(used_age, age.min(fresh_s), "age {age}");
+            turned = turned.max((truth - carried[0].3).abs());
+        } else {
+            // Too old: handed on as heard, and stale.
+            assert!(
+                (used - 60f64.to_radians()).abs() < 1e-9,
+                "age {age}: {used}"
+            );
+            assert_eq!(used_age, age, "age {age}");
+        }
+    }
+    assert!(turned > 0.3, "the robot turned only {turned} rad");
+    // Without the carry the held bearing stays where it was heard.
+    let held = held_hop(false, 0.5);
+    let (_, used, _, truth) = held[held.len() - 1];
+    assert!((used - truth).abs() > 0.1, "{used} vs {truth}");
+}
+
+#[test]
+fn carry_shorter_than_the_controllers_freshness_is_refused() {
+    let mut cfg = config(PilotConfig::default());
+    cfg.pilot.carry.max_age_s = 0.4;
+    cfg.controller.sound_max_age_s = 0.5;
+    let err = Pilot::new(&cfg).unwrap_err().to_string();
+    assert!(err.contains("pilot.carry.max_age_s"), "{err}");
+    cfg.pilot.carry.max_age_s = 2.5;
+    let err = Pilot::new(&cfg).unwrap_err().to_string();
+    assert!(err.contains("pilot.carry.max_age_s"), "{err}");
+    cfg.pilot.carry.enabled = false;
+    cfg.pilot.carry.max_age_s = 0.4;
+    assert!(Pilot::new(&cfg).is_ok());
+}
