@@ -45,7 +45,7 @@
 
 use super::odometry::OdomPose;
 use crate::controller::SoundInput;
-use std::f64::consts::PI;
+use crate::controller::fade::wrap_angle;
 
 /// Slots of history.
 pub(crate) const HISTORY: usize = 512;
@@ -223,16 +223,10 @@ pub(crate) fn carry(sound: SoundInput, then: OdomPose, now: OdomPose) -> SoundIn
         }
         Some(_) => sound,
         None => SoundInput {
-            bearing_rad: wrap(psi - (now.heading_rad - then.heading_rad)),
+            bearing_rad: wrap_angle(psi - (now.heading_rad - then.heading_rad)),
             ..sound
         },
     }
-}
-
-/// `a` wrapped to (−π, π].
-fn wrap(a: f64) -> f64 {
-    let w = a.rem_euclid(2.0 * PI);
-    if w > PI { w - 2.0 * PI } else { w }
 }
 
 #[cfg(test)]

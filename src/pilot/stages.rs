@@ -1,8 +1,8 @@
 //! The stages of [`Pilot::step`], in the order it runs them: sense (the
 //! odometry, the obstacle memory and the map), hear (front/back, the carry
-//! of a held sound and the search), look and weave (the scan), then the range and bearing shapers
-//! (the damped approach, the map's navigation, the steering), and last the
-//! status.
+//! of a held sound and the search), look and weave (the scan), then the
+//! range and bearing shapers (the damped approach, the map's navigation,
+//! the steering), and last the status.
 //!
 //! Invariants: each stage runs only if its improvement is configured, and
 //! leaves the sound untouched otherwise; the shapers act on the sound as

@@ -1,5 +1,6 @@
 use super::*;
 use crate::pilot::MAX_CARRY_AGE_S;
+use std::f64::consts::PI;
 
 fn pose(x_m: f64, y_m: f64, heading_rad: f64) -> OdomPose {
     OdomPose {
