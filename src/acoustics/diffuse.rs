@@ -199,6 +199,8 @@ pub(crate) struct DiffuseTail {
     work: Vec<f32>,
     /// Scratch: a sub-block's crossfade weights.
     fade: Vec<f32>,
+    /// Scratch: where each wave reads its line, for one microphone.
+    waves: [Wave; WAVES],
     /// Sample rate, Hz.
     fs: f64,
 }
@@ -315,6 +317,7 @@ impl DiffuseTail {
             pre,
             work: vec![0.0; LINES * SUB_BLOCK],
             fade: vec![0.0; SUB_BLOCK],
+            waves: [Wave::default(); WAVES],
             fs,
         };
         let e = tail.impulse_energy(p.rt60_s, p.mics_at_origin());
@@ -500,26 +503,77 @@ impl DiffuseTail {
         for (j, f) in fade.iter_mut().enumerate() {
             *f = (done + j + 1) as f32 * step;
         }
-        let fade = &self.fade[..b];
-        for k in 0..WAVES {
-            let line = &self.ring[(k % LINES) * 2 * self.cap..][..2 * self.cap];
-            for (m, out) in [&mut *left, &mut *right].into_iter().enumerate() {
+        for (m, out) in [&mut *left, &mut *right].into_iter().enumerate() {
+            for (k, w) in self.waves.iter_mut().enumerate() {
+                let line = (k % LINES) * 2 * self.cap;
                 let (old, new) = (self.delay[k][m], self.next[k][m]);
-                let to = &line[n0.wrapping_sub(new) & self.mask..][..b];
-                if old == new {
-                    for (y, &v) in out.iter_mut().zip(to) {
-                        *y += s * v;
-                    }
-                } else {
-                    let was = &line[n0.wrapping_sub(old) & self.mask..][..b];
-                    for (((y, &a), &c), &r) in out.iter_mut().zip(was).zip(to).zip(fade) {
-                        *y += s * (a + r * (c - a));
-                    }
-                }
+                *w = Wave {
+                    to: line + (n0.wrapping_sub(new) & self.mask),
+                    was: line + (n0.wrapping_sub(old) & self.mask),
+                    moved: old != new,
+                };
             }
+            add_waves(&self.ring, &self.waves, &self.fade[..b], s, &mut out[..b]);
         }
         self.n += b as u64;
     }
+}
+
+/// Where one plane wave reads its line in a sub-block, for one microphone.
+#[derive(Debug, Clone, Copy, Default)]
+struct Wave {
+    /// Its first sample at this call's delay, index into the ring.
+    to: usize,
+    /// The same at the last call's delay.
+    was: usize,
+    /// Whether the delay changed (the sub-block then crossfades).
+    moved: bool,
+}
+
+/// Adds every wave of `waves`, scaled by `s`, to `out`:
+/// `out[j] += s·v` (or `s·(a + r·(c − a))` crossfading by `fade[j]`), the
+/// waves added in their order, so bit for bit what one pass per wave over
+/// `out` gives. The outputs are summed in registers, 16 at a time, then
+/// 8 and one (32 at a time was slower).
+fn add_waves(ring: &[f32], waves: &[Wave], fade: &[f32], s: f32, out: &mut [f32]) {
+    let mut j = 0;
+    j = wave_runs::<16>(ring, waves, fade, s, out, j);
+    j = wave_runs::<8>(ring, waves, fade, s, out, j);
+    wave_runs::<1>(ring, waves, fade, s, out, j);
+}
+
+/// [`add_waves`] from output `j` on, `N` at a time while `N` remain;
+/// returns the first output not written.
+#[inline(always)]
+fn wave_runs<const N: usize>(
+    ring: &[f32],
+    waves: &[Wave],
+    fade: &[f32],
+    s: f32,
+    out: &mut [f32],
+    mut j: usize,
+) -> usize {
+    while out.len() - j >= N {
+        let mut y = [0f32; N];
+        y.copy_from_slice(&out[j..j + N]);
+        let r = &fade[j..][..N];
+        for w in waves {
+            let to = &ring[w.to + j..][..N];
+            if w.moved {
+                let was = &ring[w.was + j..][..N];
+                for (((y, &a), &c), &r) in y.iter_mut().zip(was).zip(to).zip(r) {
+                    *y += s * (a + r * (c - a));
+                }
+            } else {
+                for (y, &v) in y.iter_mut().zip(to) {
+                    *y += s * v;
+                }
+            }
+        }
+        out[j..j + N].copy_from_slice(&y);
+        j += N;
+    }
+    j
 }
 
 /// SplitMix64: the next value of `state`.

@@ -42,7 +42,8 @@
 //! interpolated linearly in time: no clicks when the robot moves, a path
 //! appears or the diffraction corner changes. Per tap and block the kernel
 //! is looked up once; the inner loop is a short FIR over contiguous
-//! samples (the history is a mirrored ring), which the compiler vectorizes.
+//! samples (the history is a mirrored ring), up to 16 outputs at a time
+//! summed in registers, which the compiler vectorizes.
 //! Self-noise is read from two seeded noise loops at a random offset per
 //! block, so it costs a copy, not a Gaussian draw per sample.
 //!
@@ -207,6 +208,8 @@ pub struct MicSynth {
     have_prev: bool,
     frame: u64,
     coef: Vec<f32>,
+    /// Per kernel coefficient: where its source samples start in `hist`.
+    starts: Vec<usize>,
     acc: Vec<f32>,
     tmp: Vec<f32>,
     ramp: Vec<f32>,
@@ -279,6 +282,7 @@ impl MicSynth {
             have_prev: false,
             frame: 0,
             coef: vec![0.0; 2 * half],
+            starts: vec![0; 2 * half],
             acc: vec![0.0; MAX_BLOCK_FRAMES],
             tmp: vec![0.0; MAX_BLOCK_FRAMES],
             ramp: vec![0.0; MAX_BLOCK_FRAMES],
@@ -418,15 +422,16 @@ impl MicSynth {
         self.kernel.taps(d - whole, &mut self.coef);
         // Source index weighed by coefficient 0 at the block's first frame.
         let s0 = self.frame + self.offset + self.half as u64 - 1 - whole as u64;
-        let tmp = &mut self.tmp[..frames];
-        tmp.fill(0.0);
-        for (t, &h) in self.coef.iter().enumerate() {
-            let start = ((s0 - t as u64) as usize) & self.mask;
-            let src = &self.hist[start..start + frames];
-            for (y, &x) in tmp.iter_mut().zip(src) {
-                *y += h * x;
-            }
+        for (t, s) in self.starts.iter_mut().enumerate() {
+            *s = ((s0 - t as u64) as usize) & self.mask;
         }
+        fir(
+            &self.hist,
+            &self.starts,
+            &self.coef,
+            &mut self.tmp[..frames],
+        );
+        let tmp = &self.tmp[..frames];
         let acc = &mut self.acc[..frames];
         match fade {
             Fade::Hold => {
@@ -446,6 +451,42 @@ impl MicSynth {
             }
         }
     }
+}
+
+/// `out[j] = Σₜ coef[t]·hist[starts[t] + j]`, the terms added in the order
+/// of `t` from 0.0, so bit for bit what one pass per coefficient over `out`
+/// gives. The outputs are summed in registers, 16 at a time, then 8 and
+/// one, instead of `out` being loaded and stored once per coefficient (the
+/// add's latency, not the loads, bounds a narrower run; 32 at a time was
+/// slower).
+fn fir(hist: &[f32], starts: &[usize], coef: &[f32], out: &mut [f32]) {
+    let mut j = 0;
+    j = fir_runs::<16>(hist, starts, coef, out, j);
+    j = fir_runs::<8>(hist, starts, coef, out, j);
+    fir_runs::<1>(hist, starts, coef, out, j);
+}
+
+/// [`fir`]'s outputs from `j` on, `N` at a time while `N` remain; returns
+/// the first output not written.
+#[inline(always)]
+fn fir_runs<const N: usize>(
+    hist: &[f32],
+    starts: &[usize],
+    coef: &[f32],
+    out: &mut [f32],
+    mut j: usize,
+) -> usize {
+    while out.len() - j >= N {
+        let mut y = [0f32; N];
+        for (&h, &s) in coef.iter().zip(starts) {
+            for (a, &x) in y.iter_mut().zip(&hist[s + j..][..N]) {
+                *a += h * x;
+            }
+        }
+        out[j..j + N].copy_from_slice(&y);
+        j += N;
+    }
+    j
 }
 
 /// `n` samples of unit-RMS Gaussian noise, flat between the normalized

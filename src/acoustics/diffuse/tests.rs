@@ -373,3 +373,39 @@ fn a_moving_pair_hears_the_same_energy_without_clicks() {
         db(moving.1, still.1)
     );
 }
+
+#[test]
+fn the_blocked_wave_sum_is_one_pass_per_wave_bit_for_bit() {
+    // `add_waves` must add each output's waves in their order, as a pass
+    // per wave over the output does, crossfading or not, for whole chunks
+    // and a remainder.
+    let ring = white_noise(3, 4096, 1.0);
+    let waves: Vec<Wave> = (0..WAVES)
+        .map(|k| Wave {
+            to: 17 * k,
+            was: 3000 - 29 * k,
+            moved: k % 3 == 0,
+        })
+        .collect();
+    for b in [1, 7, 8, 15, 16, 17, 33, 48, 56, 63, SUB_BLOCK] {
+        let fade: Vec<f32> = (0..b).map(|j| (j + 1) as f32 / b as f32).collect();
+        let start = white_noise(4, b, 1.0);
+        let s = 0.37f32;
+        let mut want = start.clone();
+        for w in &waves {
+            for (j, y) in want.iter_mut().enumerate() {
+                let c = ring[w.to + j];
+                *y += if w.moved {
+                    let a = ring[w.was + j];
+                    s * (a + fade[j] * (c - a))
+                } else {
+                    s * c
+                };
+            }
+        }
+        let mut got = start.clone();
+        add_waves(&ring, &waves, &fade, s, &mut got);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&got), bits(&want), "{b} samples");
+    }
+}

@@ -283,3 +283,31 @@ fn bad_arguments_are_errors() {
         .is_err()
     );
 }
+
+#[test]
+fn the_blocked_fir_is_one_pass_per_coefficient_bit_for_bit() {
+    // The register-blocked FIR must add each output's terms in the order a
+    // pass per coefficient does, for every length (whole chunks and a
+    // remainder) and for sums whose rounding depends on that order.
+    let mut noise = WhiteNoise::with_stream(7, 1, 1.0);
+    let mut hist = vec![0.0f32; 4096];
+    noise.fill(&mut hist);
+    let mut coef = vec![0.0f32; 16];
+    noise.fill(&mut coef);
+    for c in coef.iter_mut().step_by(3) {
+        *c *= 1e4;
+    }
+    let starts: Vec<usize> = (0..16).map(|t| 900 - 37 * t).collect();
+    for frames in [1, 7, 8, 15, 16, 17, 33, 48, 56, 63, 100, 2048] {
+        let mut want = vec![0.0f32; frames];
+        for (&h, &s) in coef.iter().zip(&starts) {
+            for (y, &x) in want.iter_mut().zip(&hist[s..s + frames]) {
+                *y += h * x;
+            }
+        }
+        let mut got = vec![f32::NAN; frames];
+        fir(&hist, &starts, &coef, &mut got);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&got), bits(&want), "{frames} frames");
+    }
+}
