@@ -208,8 +208,6 @@ pub struct MicSynth {
     have_prev: bool,
     frame: u64,
     coef: Vec<f32>,
-    /// Per kernel coefficient: where its source samples start in `hist`.
-    starts: Vec<usize>,
     acc: Vec<f32>,
     tmp: Vec<f32>,
     ramp: Vec<f32>,
@@ -282,7 +280,6 @@ impl MicSynth {
             have_prev: false,
             frame: 0,
             coef: vec![0.0; 2 * half],
-            starts: vec![0; 2 * half],
             acc: vec![0.0; MAX_BLOCK_FRAMES],
             tmp: vec![0.0; MAX_BLOCK_FRAMES],
             ramp: vec![0.0; MAX_BLOCK_FRAMES],
@@ -422,15 +419,12 @@ impl MicSynth {
         self.kernel.taps(d - whole, &mut self.coef);
         // Source index weighed by coefficient 0 at the block's first frame.
         let s0 = self.frame + self.offset + self.half as u64 - 1 - whole as u64;
-        for (t, s) in self.starts.iter_mut().enumerate() {
-            *s = ((s0 - t as u64) as usize) & self.mask;
-        }
-        fir(
-            &self.hist,
-            &self.starts,
-            &self.coef,
-            &mut self.tmp[..frames],
-        );
+        // Coefficient t weighs source sample s0 − t: one contiguous window
+        // of the mirrored ring holds them all, oldest first.
+        let taps = self.coef.len();
+        let first = ((s0 - (taps as u64 - 1)) as usize) & self.mask;
+        let window = &self.hist[first..first + taps - 1 + frames];
+        fir(window, &self.coef, &mut self.tmp[..frames]);
         let tmp = &self.tmp[..frames];
         let acc = &mut self.acc[..frames];
         match fade {
@@ -453,34 +447,32 @@ impl MicSynth {
     }
 }
 
-/// `out[j] = Σₜ coef[t]·hist[starts[t] + j]`, the terms added in the order
-/// of `t` from 0.0, so bit for bit what one pass per coefficient over `out`
-/// gives. The outputs are summed in registers, 16 at a time, then 8 and
-/// one, instead of `out` being loaded and stored once per coefficient (the
-/// add's latency, not the loads, bounds a narrower run; 32 at a time was
-/// slower).
-fn fir(hist: &[f32], starts: &[usize], coef: &[f32], out: &mut [f32]) {
+/// `out[j] = Σₜ coef[t]·window[T − 1 − t + j]` (`T` coefficients; `window`
+/// at least `T − 1 + out.len()` long, else it panics), the terms added in
+/// the order of `t` from 0.0, so bit for bit what one pass per coefficient
+/// over `out` gives. The outputs are summed in registers, 16 at a time,
+/// then 8 and one, instead of `out` being loaded and stored once per
+/// coefficient (the add's latency, not the loads, bounds a narrower run; 32
+/// at a time was slower). One window, sliced once per run, keeps the
+/// bounds checks out of the inner loop.
+fn fir(window: &[f32], coef: &[f32], out: &mut [f32]) {
     let mut j = 0;
-    j = fir_runs::<16>(hist, starts, coef, out, j);
-    j = fir_runs::<8>(hist, starts, coef, out, j);
-    fir_runs::<1>(hist, starts, coef, out, j);
+    j = fir_runs::<16>(window, coef, out, j);
+    j = fir_runs::<8>(window, coef, out, j);
+    fir_runs::<1>(window, coef, out, j);
 }
 
 /// [`fir`]'s outputs from `j` on, `N` at a time while `N` remain; returns
 /// the first output not written.
 #[inline(always)]
-fn fir_runs<const N: usize>(
-    hist: &[f32],
-    starts: &[usize],
-    coef: &[f32],
-    out: &mut [f32],
-    mut j: usize,
-) -> usize {
+fn fir_runs<const N: usize>(window: &[f32], coef: &[f32], out: &mut [f32], mut j: usize) -> usize {
+    let last = coef.len().saturating_sub(1);
     while out.len() - j >= N {
+        let x = &window[j..j + last + N];
         let mut y = [0f32; N];
-        for (&h, &s) in coef.iter().zip(starts) {
-            for (a, &x) in y.iter_mut().zip(&hist[s + j..][..N]) {
-                *a += h * x;
+        for (t, &h) in coef.iter().enumerate() {
+            for (a, &v) in y.iter_mut().zip(&x[last - t..][..N]) {
+                *a += h * v;
             }
         }
         out[j..j + N].copy_from_slice(&y);

@@ -297,16 +297,16 @@ fn the_blocked_fir_is_one_pass_per_coefficient_bit_for_bit() {
     for c in coef.iter_mut().step_by(3) {
         *c *= 1e4;
     }
-    let starts: Vec<usize> = (0..16).map(|t| 900 - 37 * t).collect();
     for frames in [1, 7, 8, 15, 16, 17, 33, 48, 56, 63, 100, 2048] {
         let mut want = vec![0.0f32; frames];
-        for (&h, &s) in coef.iter().zip(&starts) {
+        for (t, &h) in coef.iter().enumerate() {
+            let s = 900 + 15 - t;
             for (y, &x) in want.iter_mut().zip(&hist[s..s + frames]) {
                 *y += h * x;
             }
         }
         let mut got = vec![f32::NAN; frames];
-        fir(&hist, &starts, &coef, &mut got);
+        fir(&hist[900..900 + 15 + frames], &coef, &mut got);
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&got), bits(&want), "{frames} frames");
     }
