@@ -15,7 +15,9 @@
 //! daemon's capture thread does) of white noise from 30° at 20 dB SNR,
 //! cycled from one precomputed second; the daemon's control core
 //! (`ControlCore::tick`, as the control thread runs it) at `[control]
-//! rate_hz`, armed by autostart, with a moving bearing, two sensors seeing
+//! rate_hz`, armed by autostart, with a moving bearing given a new hop at
+//! the localizer's hop rate (93.75 a second: the source estimator runs on
+//! about every second tick, as on the control thread), two sensors seeing
 //! an obstacle and advancing wheel angles, so that every branch of a normal
 //! drive runs, the governor's included (not the fault path).
 
@@ -99,6 +101,7 @@ fn control(cfg: &Config, n: usize) -> anyhow::Result<()> {
         true,
     );
     let dt = 1.0 / cfg.control.rate_hz;
+    let hop_s = f64::from(cfg.localizer.hop_samples) / f64::from(cfg.audio.rate_hz);
     let mut snap = SensorSnapshot::default();
     let mut wheels = [0.0f64; 2];
     let mut moving = 0usize;
@@ -138,13 +141,17 @@ fn control(cfg: &Config, n: usize) -> anyhow::Result<()> {
             });
         }
         snap.newest_t = Some(now);
-        // A fresh, valid estimate each hop of a moving source.
+        // A fresh, valid estimate each hop of a moving source, at the
+        // configuration's hop rate (512 samples at 48 kHz: 93.75 a second,
+        // so about every second tick is given a new hop, as on the control
+        // thread; the source estimator runs on those).
+        let t_hop = (t / hop_s).floor() * hop_s;
         let estimate = Estimate {
-            t: now,
+            t: Time::from_secs_f64(t_hop),
             itd_s: 0.0,
-            bearing_rad: 0.4 * (0.7 * t).sin(),
+            bearing_rad: 0.4 * (0.7 * t_hop).sin(),
             level_db: -30.0,
-            distance_m: Some(1.5 + 0.5 * t.cos()),
+            distance_m: Some(1.5 + 0.5 * t_hop.cos()),
             confidence: 0.8,
             coherence: 0.9,
             direct_fraction: 1.0,

@@ -21,6 +21,7 @@
 //! [`MAX_IR_SENSORS`] (checked by [`MemoryConfig::validate_fit`], which
 //! [`super::PilotParams`] calls: it needs `[robot]`).
 
+use super::source_track::SourceTrackConfig;
 use crate::config::{Validate, Validator};
 use crate::controller::{
     ControllerConfig, IrSensorConfig, MAX_IR_SENSORS, RobotConfig, SensorSide,
@@ -45,6 +46,10 @@ pub struct PilotConfig {
     pub approach: ApproachConfig,
     /// A held sound carried to the pose of now by odometry.
     pub carry: CarryConfig,
+    /// The bearing-only source estimator, an observer (not an
+    /// improvement: it does not steer, so it is not one of
+    /// [`PilotConfig::SWITCHES`] and the presets leave it as it is).
+    pub source_track: SourceTrackConfig,
 }
 
 /// One improvement's switch: the single list of the improvements that the
@@ -85,6 +90,11 @@ impl PilotConfig {
         switch!(approach),
         switch!(carry),
     ];
+
+    #[cfg(test)]
+    /// The sub-tables with a switch that are not improvements: they observe
+    /// and report, never steer, so the presets leave them as they are.
+    pub(crate) const OBSERVERS: [&'static str; 1] = ["source_track"];
 
     /// The paper's controller: every improvement off.
     pub fn paper() -> PilotConfig {
@@ -133,6 +143,7 @@ impl Validate for PilotConfig {
         if self.steer.enabled && !self.memory.enabled {
             v.error("steer.enabled", "gap steering needs pilot.memory.enabled");
         }
+        v.section("source_track", |v| self.source_track.validate(v));
     }
 }
 
@@ -640,14 +651,16 @@ mod tests {
             .as_table()
             .unwrap()
             .iter()
-            .filter(|(_, v)| v.get("enabled").is_some())
+            .filter(|(k, v)| {
+                v.get("enabled").is_some() && !PilotConfig::OBSERVERS.contains(&k.as_str())
+            })
             .map(|(k, _)| k.as_str())
             .collect();
         let mut sorted = names.clone();
         sorted.sort_unstable();
         assert_eq!(
             keys, sorted,
-            "every sub-table with a switch is in the table"
+            "every sub-table with a switch is in the table, or an observer"
         );
     }
 

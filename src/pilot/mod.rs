@@ -82,6 +82,7 @@ use memory::{MemoryParams, ObstacleMemory};
 use odometry::{OdomPose, Odometry};
 use scan::{Scan, ScanParams};
 use search::{Search, SearchParams};
+use source_track::{SourceTrack, SourceTrackConfig, SourceView};
 use steer::{Steer, SteerParams};
 
 /// Why a pilot could not be built.
@@ -114,6 +115,11 @@ pub struct PilotInputs {
     /// Age of each infrared reading at this step, s (the safety governor
     /// adds it to its stopping delay).
     pub ir_age_s: [f64; MAX_IR_SENSORS],
+    /// The interaural coherence of `sound`'s hop when `sound` is a valid
+    /// hop that no earlier step was given (`None` otherwise: no sound, a
+    /// gated hop, or a held one again). The source estimator takes each
+    /// hop once, at the pose it was heard at (`sound.age_s` back).
+    pub new_hop_coherence: Option<f64>,
 }
 
 impl Default for PilotInputs {
@@ -123,6 +129,7 @@ impl Default for PilotInputs {
             ir: [IrMeasurement::clear(); MAX_IR_SENSORS],
             wheel_angles_rad: None,
             ir_age_s: [0.0; MAX_IR_SENSORS],
+            new_hop_coherence: None,
         }
     }
 }
@@ -163,6 +170,8 @@ pub struct PilotParams {
     /// The occupancy grid (`[map]`), when on: updated every step, read by
     /// the governor instead of the memory.
     pub map: Option<MapParams>,
+    /// The source estimator (`[pilot.source_track]`), when on.
+    pub source_track: Option<SourceTrackConfig>,
 }
 
 impl PilotParams {
@@ -216,6 +225,7 @@ impl PilotParams {
             scan: sc.enabled.then(|| ScanParams::new(sc)),
             approach_lead_s: ap.enabled.then(|| ap.lead_s(robot, ctl)),
             carry_max_age_s: pilot.carry.enabled.then_some(pilot.carry.max_age_s),
+            source_track: pilot.source_track.enabled.then_some(pilot.source_track),
             safety: None,
             map: None,
         })
@@ -284,6 +294,9 @@ pub struct PilotStatus {
     pub sound_used: SoundInput,
     /// The safety governor.
     pub safety: SafetyStatus,
+    /// The source estimator's estimate from this step's pose (`None`: off,
+    /// or not yet initialised).
+    pub source: Option<SourceView>,
 }
 
 /// The pilot. See the module documentation.
@@ -310,8 +323,15 @@ pub(crate) struct Pilot {
     poses: carry::PoseHistory,
     /// The hop being carried (`[pilot.carry]`).
     held: Option<carry::Held>,
+    /// The source estimator (`[pilot.source_track]`); its storage is
+    /// allocated for [`source_track::MAX_PARTICLES`], so tuning never
+    /// allocates.
+    track: SourceTrack,
     status: PilotStatus,
 }
+
+/// The source estimator's seed: a fixed value, so runs are reproducible.
+const TRACK_SEED: u64 = 0x5EED_50CE;
 
 /// Most of the governor's points the steering plans around besides the
 /// memory's (beams and faces first, then the grid's cells nearest first).
@@ -373,8 +393,21 @@ impl Pilot {
             last_real_bearing: 0.0,
             poses: carry::PoseHistory::default(),
             held: None,
+            track: Pilot::new_track(params.source_track.as_ref()),
             status: PilotStatus::default(),
         }
+    }
+
+    /// A source estimator with storage for the most particles, on `cfg`
+    /// (validated with the parameters) or the defaults.
+    fn new_track(cfg: Option<&SourceTrackConfig>) -> SourceTrack {
+        let mut t = SourceTrack::with_capacity(source_track::MAX_PARTICLES, TRACK_SEED);
+        if let Some(c) = cfg {
+            // `PilotParams::new` validated it, so this cannot be refused;
+            // if it were, the defaults would stand.
+            let _ = t.reconfigure(c);
+        }
+        t
     }
 
     /// The parameters in use.
@@ -409,6 +442,17 @@ impl Pilot {
         }
         if params.carry_max_age_s.is_none() {
             self.held = None;
+        }
+        if params.source_track != self.params.source_track {
+            match &params.source_track {
+                Some(c) => {
+                    // Validated with the parameters; refused, the old ones
+                    // stand (and the source is forgotten either way).
+                    let _ = self.track.reconfigure(c);
+                    self.track.reset();
+                }
+                None => self.track.reset(),
+            }
         }
         self.controller.set_params(params.controller);
         self.params = params;
@@ -447,6 +491,7 @@ impl Pilot {
             self.governor.clear_faces();
             self.front_back.clear();
             self.held = None;
+            self.track.reset();
             self.search.clear();
             self.scan.clear();
         }
@@ -492,6 +537,7 @@ impl Pilot {
         }
         let pose = self.sense(&p, inputs, &mut ci, dt_s);
         self.poses.push(pose, dt_s);
+        self.observe_source(&p, inputs);
         self.hear(&p, &mut ci.sound, dt_s);
         let (weave, looking) = self.look_and_weave(&p, &mut ci.sound, dt_s);
         // The range and bearing shapers below act only on a fresh sound

@@ -226,7 +226,6 @@ impl SourceEstimate {
         dx.hypot(dy)
     }
 
-    #[cfg(test)]
     /// Bearing of the estimated source from `pose`, robot frame, rad, in
     /// (−π, π] (front/back resolved by the dominant hypothesis).
     pub(crate) fn bearing_rad(&self, pose: &OdomPose) -> f64 {
@@ -266,6 +265,37 @@ impl SourceEstimate {
             self.range_sigma_m(pose) / r
         }
     }
+}
+
+/// The estimate as seen from one pose (the robot's now): what the status,
+/// `subscribe`, the recordings and the plots report. Positions in the
+/// odometry frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SourceView {
+    /// Estimated source x, m.
+    pub x_m: f64,
+    /// Estimated source y, m.
+    pub y_m: f64,
+    /// Its covariance, m² (as [`SourceEstimate::cov_m2`]).
+    pub cov_m2: [[f64; 2]; 2],
+    /// Distance from the pose to the estimated source, m.
+    pub range_m: f64,
+    /// Its standard deviation (the covariance on the line of sight), m.
+    pub range_sigma_m: f64,
+    /// Bearing of the estimated source from the pose, rad, (−π, π], robot
+    /// frame (REP-103: left positive; front/back resolved).
+    pub bearing_rad: f64,
+    /// [`SourceEstimate::mode_probability`].
+    pub mode_probability: f64,
+    /// [`SourceEstimate::front_probability`] (at the last hop's pose).
+    pub front_probability: f64,
+    /// Whether `range_sigma_m` is below `observable_rel_sigma` times
+    /// `range_m` at this pose.
+    pub range_observable: bool,
+    /// Hops the estimator has used ([`SourceTrackStats::accepted`]).
+    pub hops: u64,
+    /// Its re-initialisations ([`SourceTrackStats::reinits`]).
+    pub reinits: u64,
 }
 
 /// `uᵀ C u` for `u = (a, b)`, never negative.
@@ -400,14 +430,31 @@ pub struct SourceTrack {
 
 impl SourceTrack {
     /// A tracker with no estimate yet; `seed` makes the run reproducible.
-    /// Allocates the particle storage (the only allocation).
+    /// Allocates the particle storage (the only allocation), for exactly
+    /// `config.particles`.
     pub fn new(config: &SourceTrackConfig, seed: u64) -> Result<SourceTrack, SourceTrackError> {
-        config.validate()?;
-        let n = config.particles;
-        Ok(SourceTrack {
-            cfg: *config,
-            particles: vec![Particle::default(); n],
-            scratch: vec![Particle::default(); n],
+        let mut t = SourceTrack::with_capacity(config.particles, seed);
+        t.reconfigure(config)?;
+        Ok(t)
+    }
+
+    /// A tracker with storage for up to `capacity` particles (at least 1,
+    /// at most [`MAX_PARTICLES`]) on the default parameters (their
+    /// particle count capped at `capacity`), so that [`Self::reconfigure`]
+    /// can change the count later without allocating. The only allocation.
+    pub(crate) fn with_capacity(capacity: usize, seed: u64) -> SourceTrack {
+        let capacity = capacity.clamp(1, MAX_PARTICLES);
+        let mut cfg = SourceTrackConfig::default();
+        cfg.particles = cfg.particles.min(capacity);
+        let storage = || {
+            let mut v = Vec::with_capacity(capacity);
+            v.resize(cfg.particles, Particle::default());
+            v
+        };
+        SourceTrack {
+            cfg,
+            particles: storage(),
+            scratch: storage(),
             rng: SplitMix64(seed),
             lost_avg: 0.0,
             level_norm: 0.0,
@@ -417,7 +464,32 @@ impl SourceTrack {
             recent_next: 0,
             estimate: None,
             stats: SourceTrackStats::default(),
-        })
+        }
+    }
+
+    /// Takes new parameters and forgets the source (the next `init_hops`
+    /// accepted hops initialise a new cloud); keeps the counters and the
+    /// generator's state. Does not allocate: a particle count beyond the
+    /// storage allocated at construction is refused, as is any invalid
+    /// value, and then nothing changes.
+    pub(crate) fn reconfigure(
+        &mut self,
+        config: &SourceTrackConfig,
+    ) -> Result<(), SourceTrackError> {
+        config.check()?;
+        let capacity = self.particles.capacity().min(self.scratch.capacity());
+        if config.particles > capacity {
+            return Err(SourceTrackError::Count {
+                key: "particles",
+                value: config.particles,
+                max: capacity,
+            });
+        }
+        self.cfg = *config;
+        self.particles.resize(config.particles, Particle::default());
+        self.scratch.resize(config.particles, Particle::default());
+        self.reset();
+        Ok(())
     }
 
     #[cfg(test)]
@@ -439,6 +511,30 @@ impl SourceTrack {
         self.stats
     }
 
+    /// The estimate seen from `pose` (None before the first estimate, or
+    /// for a malformed pose). O(1), no allocation.
+    pub(crate) fn view(&self, pose: &OdomPose) -> Option<SourceView> {
+        let e = self.estimate?;
+        if !pose_ok(pose) {
+            return None;
+        }
+        let range_m = e.range_m(pose);
+        let range_sigma_m = e.range_sigma_m(pose);
+        Some(SourceView {
+            x_m: e.x_m,
+            y_m: e.y_m,
+            cov_m2: e.cov_m2,
+            range_m,
+            range_sigma_m,
+            bearing_rad: e.bearing_rad(pose),
+            mode_probability: e.mode_probability,
+            front_probability: e.front_probability,
+            range_observable: e.range_rel_sigma(pose) < self.cfg.observable_rel_sigma,
+            hops: self.stats.accepted,
+            reinits: self.stats.reinits,
+        })
+    }
+
     #[cfg(test)]
     /// Probability that the source is in front of `pose` (None without an
     /// estimate, or for a malformed pose). O(particles), no allocation.
@@ -457,7 +553,6 @@ impl SourceTrack {
         Some((front / self.output_mass()).clamp(0.0, 1.0))
     }
 
-    #[cfg(test)]
     /// Forgets the source and the remembered hops (the next `init_hops`
     /// accepted hops initialise); keeps the counters and the generator's
     /// state.

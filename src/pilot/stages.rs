@@ -11,6 +11,7 @@
 //! nothing here allocates.
 
 use super::carry::Held;
+use super::source_track::Observation;
 use super::{Belief, Phase, Pilot, PilotInputs, PilotParams, steer_points};
 use crate::controller::{ControllerMode, Inputs, SoundInput};
 use crate::pilot::odometry::OdomPose;
@@ -250,8 +251,33 @@ impl Pilot {
     }
 
     /// What the step shows about itself.
+    /// Step 2b: the source estimator takes a hop heard for the first time,
+    /// at the pose it was heard at (the one `sound.age_s` back, or this
+    /// step's when the history does not reach that far). An observer: it
+    /// changes nothing the controller is given.
+    pub(super) fn observe_source(&mut self, p: &PilotParams, inputs: &PilotInputs) {
+        let (Some(_), Some(coherence)) = (p.source_track, inputs.new_hop_coherence) else {
+            return;
+        };
+        let s = &inputs.sound;
+        if !s.valid {
+            return;
+        }
+        let pose = self
+            .poses
+            .at_age(s.age_s)
+            .unwrap_or_else(|| self.odometry.pose());
+        self.track.update(&Observation {
+            pose,
+            bearing_rad: s.bearing_rad,
+            coherence,
+            level_range_m: s.distance_m,
+        });
+    }
+
     pub(super) fn publish_status(&mut self, pose: &OdomPose, sound_used: &SoundInput) {
         self.status.odom = *pose;
+        self.status.source = self.params.source_track.and_then(|_| self.track.view(pose));
         self.status.memory_points = self.memory.len();
         self.status.belief = self.front_back.belief();
         self.status.belief_confirmed = self.front_back.confirmed();

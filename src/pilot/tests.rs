@@ -92,6 +92,7 @@ fn with_every_switch_off_the_pilot_is_the_bare_controller_bit_for_bit() {
 /// An ideal differential-drive robot following the pilot's setpoints, with
 /// a point source: the pilot hears `asin(sin θ)` (two microphones) and the
 /// true distance, and reads its wheel angles.
+#[derive(Clone, Copy)]
 struct Kinematic {
     x: f64,
     y: f64,
@@ -477,5 +478,74 @@ fn carry_shorter_than_the_controllers_freshness_is_refused() {
     assert!(err.contains("pilot.carry.max_age_s"), "{err}");
     cfg.pilot.carry.enabled = false;
     cfg.pilot.carry.max_age_s = 0.4;
+    assert!(Pilot::new(&cfg).is_ok());
+}
+
+/// Drives `k` for `secs` hearing the true bearing (folded to the front,
+/// as two microphones hear it) with a level range `level_scale` times the
+/// truth, a new hop every 4 steps at coherence 0.3; returns every step's
+/// wheel setpoints.
+fn drive_heard(pilot: &mut Pilot, k: &mut Kinematic, secs: f64, level_scale: f64) -> Vec<[f64; 2]> {
+    let dt = 0.005;
+    let mut wheels = Vec::new();
+    for step in 0..(secs / dt) as usize {
+        let mut i = k.inputs(true);
+        i.sound.distance_m = Some(level_scale * k.distance());
+        i.new_hop_coherence = (step % 4 == 0).then_some(0.3);
+        let o = pilot.step(&i, dt);
+        k.advance(&o, dt);
+        wheels.push([o.wheel_left_radps, o.wheel_right_radps]);
+    }
+    wheels
+}
+
+#[test]
+fn the_source_estimator_observes_without_steering_and_finds_the_range_a_biased_level_misses() {
+    let mut off = PilotConfig::default();
+    off.source_track.enabled = false;
+    let (mut with, mut without) = (armed(PilotConfig::default()), armed(off));
+    let start = Kinematic {
+        source: (1.0, 2.5),
+        ..behind(0.0)
+    };
+    let (mut k1, mut k2) = (start, start);
+    // The level reads half the distance (a reverberant room's bias).
+    let a = drive_heard(&mut with, &mut k1, 12.0, 0.5);
+    let b = drive_heard(&mut without, &mut k2, 12.0, 0.5);
+    assert!(a == b, "the estimator changed the motion");
+    assert!(without.status().source.is_none());
+    let v = with.status().source.expect("an estimate");
+    let (r, psi) = (k1.distance(), k1.true_bearing());
+    assert!(
+        (v.range_m - r).abs() < 0.15 * r,
+        "range {} ± {} against {r} (level {})",
+        v.range_m,
+        v.range_sigma_m,
+        0.5 * r
+    );
+    assert!(
+        (v.bearing_rad - psi).abs() < 5f64.to_radians(),
+        "{v:?}, ψ {psi}"
+    );
+    assert!(v.hops as usize >= 12 * 200 / 4 - 1, "{v:?}");
+}
+
+#[test]
+fn a_bad_source_estimator_key_is_refused_by_name() {
+    let mut cfg = config(PilotConfig::default());
+    cfg.pilot.source_track.particles = 0;
+    let err = Pilot::new(&cfg).unwrap_err().to_string();
+    assert!(
+        err.contains("pilot.source_track.particles: must be in 1..=4096, got 0"),
+        "{err}"
+    );
+    cfg.pilot.source_track.particles = 384;
+    cfg.pilot.source_track.range_min_m = f64::NAN;
+    let err = Pilot::new(&cfg).unwrap_err().to_string();
+    assert!(err.contains("pilot.source_track.range_min_m"), "{err}");
+    // Checked when off, too: switching it on live must not meet a bad value.
+    cfg.pilot.source_track.enabled = false;
+    assert!(Pilot::new(&cfg).is_err());
+    cfg.pilot.source_track.range_min_m = 0.2;
     assert!(Pilot::new(&cfg).is_ok());
 }

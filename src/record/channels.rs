@@ -251,6 +251,11 @@ pub(crate) struct ControlMsg {
     sound_distance_m: Option<f64>,
     sound_valid: bool,
     sound_weights: [f64; 2],
+    source_bearing_rad: Option<f64>,
+    source_range_m: Option<f64>,
+    source_range_sigma_m: Option<f64>,
+    source_x_m: Option<f64>,
+    source_y_m: Option<f64>,
     state: &'static str,
     timestamp: Stamp,
     v_mps: f64,
@@ -258,9 +263,13 @@ pub(crate) struct ControlMsg {
 }
 
 /// The `/control` message: the reference model, setpoints and speeds
-/// (the series of the paper's Figs. 8–10 that the daemon knows).
+/// (the series of the paper's Figs. 8–10 that the daemon knows), and the
+/// bearing-only source estimate beside eq. 8's `sound_distance_m` (null
+/// while there is none): its position in `odom`, range, range σ and
+/// bearing from the pose of the tick.
 pub(crate) fn control(r: &TickRecord) -> ControlMsg {
     let st = &r.status;
+    let src = st.source;
     ControlMsg {
         desired_left_radps: st.desired_radps[0],
         desired_right_radps: st.desired_radps[1],
@@ -273,6 +282,11 @@ pub(crate) fn control(r: &TickRecord) -> ControlMsg {
         sound_distance_m: st.sound.distance_m,
         sound_valid: st.sound.valid,
         sound_weights: st.sound_weights,
+        source_bearing_rad: src.map(|v| v.bearing_rad),
+        source_range_m: src.map(|v| v.range_m),
+        source_range_sigma_m: src.map(|v| v.range_sigma_m),
+        source_x_m: src.map(|v| v.x_m),
+        source_y_m: src.map(|v| v.y_m),
         state: st.state.name(),
         timestamp: Stamp::of(st.t),
         v_mps: st.v_mps,
@@ -491,6 +505,14 @@ mod tests {
         status.sound.valid = true;
         status.safety.v_max_mps = Some(0.2);
         status.safety.interventions = 3;
+        status.source = Some(crate::pilot::source_track::SourceView {
+            x_m: 2.5,
+            y_m: -0.75,
+            range_m: 2.0,
+            range_sigma_m: 0.25,
+            bearing_rad: 0.125,
+            ..Default::default()
+        });
         let mut sensors = SensorSnapshot {
             frames_used: 9,
             frames_rejected: 2,
@@ -528,6 +550,11 @@ mod tests {
         same(&can_frame(&f, t));
         same(&tick_input(&rec));
         same(&control(&rec));
+        let c_text = serde_json::to_string(&control(&rec)).expect("serializes");
+        assert!(
+            c_text.contains(r#""source_bearing_rad":0.125,"source_range_m":2.0,"source_range_sigma_m":0.25,"source_x_m":2.5,"source_y_m":-0.75,"#),
+            "{c_text}"
+        );
         same(&safety(&rec));
         same(&ir(&rec));
         let ir_text = serde_json::to_string(&ir(&rec)).expect("serializes");

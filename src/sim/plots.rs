@@ -201,7 +201,8 @@ pub(crate) fn write_trajectory(
     plot::render(path, &[panel], 1, (1150, 860))
 }
 
-/// Draws the time series (Figs. 8–10 and the bearing, plus the wheels'
+/// Draws the time series (Figs. 8–10, the source distance by the level
+/// and by the bearing-only estimator, the bearing, and the wheels'
 /// tracking error) into `path`.
 /// `mic_spacing_m` and `speed_of_sound_mps` give the far-field ITD of the
 /// true bearing for comparison.
@@ -218,6 +219,10 @@ pub(crate) fn write_time_series(
     };
     let ld = pts(&|s| s.level_difference_db);
     let ld_true = pts(&|s| 20.0 * (s.true_distance_m / r_s_m).log10());
+    let r_level = pts(&|s| s.distance_m);
+    let r_track = pts(&|s| s.track_range_m);
+    let r_band = [-1.0, 1.0].map(|k| pts(&|s| s.track_range_m + k * s.track_range_sigma_m));
+    let r_true = pts(&|s| s.true_distance_m);
     let itd = pts(&|s| s.itd_s * 1e3);
     let itd_true = pts(&|s| mic_spacing_m * s.true_bearing_rad.sin() / speed_of_sound_mps * 1e3);
     let psi = pts(&|s| {
@@ -248,6 +253,19 @@ pub(crate) fn write_time_series(
             series: vec![
                 line("from the level (r_d)", &ld, 0),
                 thin("true distance", &ld_true, 7),
+            ],
+            ..Panel::default()
+        },
+        Panel {
+            title: "distance to the source: the level (eq. 8) and the bearings with odometry",
+            x_label: "t [s]",
+            y_label: "distance [m]",
+            series: vec![
+                line("from the level (r_d, eq. 8)", &r_level, 0),
+                line("bearing-only estimate", &r_track, 3),
+                thin("its ±1σ", &r_band[0], 4),
+                thin("", &r_band[1], 4),
+                thin("true", &r_true, 7),
             ],
             ..Panel::default()
         },
@@ -302,7 +320,7 @@ pub(crate) fn write_time_series(
             ..Panel::default()
         },
     ];
-    plot::render(path, &panels, 1, (1000, 1750))
+    plot::render(path, &panels, 1, (1000, 2040))
 }
 
 #[cfg(test)]
@@ -330,6 +348,9 @@ mod tests {
             bearing_used_rad: f64::NAN,
             v_mps: 0.0,
             yaw_rate_radps: 0.0,
+            track_range_m: f64::NAN,
+            track_range_sigma_m: f64::NAN,
+            track_bearing_rad: f64::NAN,
             belief: Default::default(),
             search: Default::default(),
             memory_points: 0,

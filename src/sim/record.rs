@@ -54,6 +54,14 @@ pub struct TraceSample {
     pub v_mps: f64,
     /// Reference-model yaw rate, rad/s.
     pub yaw_rate_radps: f64,
+    /// The bearing-only source estimator's range from the odometry pose, m
+    /// (NaN while it has none; `[pilot.source_track]`).
+    pub track_range_m: f64,
+    /// Its standard deviation, m (NaN while none).
+    pub track_range_sigma_m: f64,
+    /// Its bearing from the odometry pose, rad, front/back resolved (NaN
+    /// while none).
+    pub track_bearing_rad: f64,
     /// Front/back belief.
     pub belief: Belief,
     /// Search phase.
@@ -102,7 +110,7 @@ const fn col(name: &'static str, format: Format, get: fn(&TraceSample) -> f64) -
 /// Every numeric field of a sample, in CSV order: the one list that the
 /// CSV writer, its header and the determinism tests read. The discrete
 /// fields, [`DISCRETE_COLUMNS`], follow them.
-pub const NUMERIC_COLUMNS: [Column; 22] = {
+pub const NUMERIC_COLUMNS: [Column; 25] = {
     use Format::{Exp, Fixed, Flag};
     [
         col("t_s", Fixed(4), |s| s.t_s),
@@ -129,6 +137,9 @@ pub const NUMERIC_COLUMNS: [Column; 22] = {
         col("bearing_used_rad", Fixed(5), |s| s.bearing_used_rad),
         col("v_mps", Fixed(5), |s| s.v_mps),
         col("yaw_rate_radps", Fixed(5), |s| s.yaw_rate_radps),
+        col("track_range_m", Fixed(4), |s| s.track_range_m),
+        col("track_range_sigma_m", Fixed(4), |s| s.track_range_sigma_m),
+        col("track_bearing_rad", Fixed(5), |s| s.track_bearing_rad),
     ]
 };
 
@@ -254,6 +265,9 @@ mod tests {
             bearing_used_rad: 0.12,
             v_mps: 0.2,
             yaw_rate_radps: 0.1,
+            track_range_m: 2.0,
+            track_range_sigma_m: 0.3,
+            track_bearing_rad: 0.11,
             belief: Belief::Back,
             search: Phase::Turning,
             memory_points: 3,
@@ -280,7 +294,7 @@ mod tests {
     }
 
     /// The `f64` fields of a sample (the flag and the discrete fields aside).
-    const NUMERIC_FIELDS: usize = 21;
+    const NUMERIC_FIELDS: usize = 24;
 
     /// A sample whose `k`-th `f64` field is 1234.5, every other one 0. The
     /// pattern is exhaustive: a new field breaks it, and so points here.
@@ -311,6 +325,9 @@ mod tests {
                 bearing_used_rad,
                 v_mps,
                 yaw_rate_radps,
+                track_range_m,
+                track_range_sigma_m,
+                track_bearing_rad,
                 belief: _,
                 search: _,
                 memory_points: _,
@@ -331,6 +348,9 @@ mod tests {
                 bearing_used_rad,
                 v_mps,
                 yaw_rate_radps,
+                track_range_m,
+                track_range_sigma_m,
+                track_bearing_rad,
                 dl,
                 dr,
                 al,

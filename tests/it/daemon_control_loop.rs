@@ -343,14 +343,19 @@ fn the_control_thread_allocates_nothing_per_tick() {
     let mut rig = Rig::new();
     rig.tick();
     rig.command(1, OperatorCommand::Start).unwrap();
+    let mut hops = 0;
     for k in 0..600 {
         if k == 200 {
-            // Retuning at a tick boundary: the swap must not allocate either.
+            // Retuning at a tick boundary: the swap must not allocate
+            // either, nor the source estimator's new particle count (more
+            // than it had: its storage was allocated for the most at start).
             let mut c = rig_config();
             c.controller.k_v = 4.0;
+            c.pilot.source_track.particles = 2048;
             rig.config_post.post(CoreConfig::from_config(&c).unwrap());
         }
         if k == 300 {
+            hops = rig.status.read().source.map_or(0, |v| v.hops);
             rig.feed_ir = false; // a fault and its zero setpoints
         }
         if k == 400 {
@@ -362,5 +367,7 @@ fn the_control_thread_allocates_nothing_per_tick() {
     rig.command(3, OperatorCommand::EStop).unwrap();
     let (sp, allocations) = rig.finish_counting();
     assert!(sp.len() > 600);
+    // A new hop every tick: the estimator ran on the control thread.
+    assert!(hops > 250, "{hops} hops estimated");
     assert_eq!(allocations, 0, "heap allocations on the control thread");
 }

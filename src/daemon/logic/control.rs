@@ -41,6 +41,7 @@ use crate::daemon::logic::state::{
     Faults, Machine, OperatorCommand, Refused, RunState, WheelAction,
 };
 use crate::localize::Estimate;
+use crate::pilot::source_track::SourceView;
 use crate::pilot::{Pilot, PilotError, PilotInputs, PilotParams};
 use crate::protocol::can::phonotaxis::status_flags;
 use crate::protocol::can::{
@@ -128,6 +129,9 @@ pub struct ControlStatus {
     pub limited: bool,
     /// The safety governor: on, limiting now, interventions so far.
     pub safety: SafetyStatus,
+    /// The bearing-only source estimate from the odometry pose of this
+    /// tick (`[pilot.source_track]`; `None`: off or not yet initialised).
+    pub source: Option<SourceView>,
     /// Mode field of the setpoint sent.
     pub mode_sent: WireMode,
     /// Frames on our identifiers rejected as malformed (from the snapshot).
@@ -166,6 +170,7 @@ impl Default for ControlStatus {
             sound_weights: [0.0; 2],
             limited: false,
             safety: SafetyStatus::default(),
+            source: None,
             mode_sent: WireMode::Disarmed,
             can_rejected: 0,
             can_ignored: 0,
@@ -511,7 +516,8 @@ impl ControlCore {
         // What the pilot hears: the newest hop unless it was gated for its
         // direction only (`sound_hold`); the status reports the newest.
         let heard = self.hold.select(estimate);
-        let inputs = self.inputs(now, s, heard.as_ref());
+        let mut inputs = self.inputs(now, s, heard.as_ref());
+        inputs.new_hop_coherence = self.hold.new_hop(heard.as_ref());
 
         let at_rest = self.pilot.mode() == controller::ControllerMode::Disarmed;
         let drive = self.machine.tick(active, at_rest);
@@ -654,6 +660,7 @@ impl ControlCore {
             sound_weights: out.map_or([0.0; 2], |o| [o.bearing_weight, o.range_weight]),
             limited: out.is_some_and(|o| o.limited),
             safety: self.pilot.status().safety,
+            source: self.pilot.status().source,
             mode_sent: mode,
             can_rejected: s.frames_rejected,
             can_ignored: s.frames_ignored,
@@ -900,6 +907,40 @@ mod tests {
             l + r,
             l0 + r0
         );
+    }
+
+    #[test]
+    fn the_source_estimator_takes_each_valid_hop_once() {
+        // A hop every 4 ticks (its timestamp fixed while it is repeated),
+        // every third one gated: the estimator counts the distinct valid
+        // hops, not the ticks that repeat or hold them.
+        let mut b = Bench::new(false);
+        b.feed(WireIrReading::NoTarget, DriverState::Disarmed);
+        b.tick(Some(OperatorCommand::Start), None);
+        let mut valid_hops = 0;
+        let mut e = est(b.now, 0.5, 2.0);
+        let mut last = None;
+        for k in 0..200 {
+            b.feed(WireIrReading::NoTarget, DriverState::Running);
+            if k % 4 == 0 {
+                let hop = k / 4;
+                e = est(b.now, 0.5, 2.0);
+                if hop % 3 == 2 {
+                    e.valid = false;
+                    e.invalid_reason = Some(crate::localize::InvalidReason::Incoherent);
+                } else {
+                    valid_hops += 1;
+                }
+            }
+            last = b.tick(None, Some(&e)).status.source;
+        }
+        let v = last.expect("an estimate after 34 valid hops");
+        assert_eq!(valid_hops, 34);
+        assert_eq!(v.hops, valid_hops);
+        // Heard from one pose at 0.5 rad: the estimate lies on that ray or
+        // on its mirror behind (one pose cannot tell them apart).
+        assert!((v.bearing_rad.sin() - 0.5f64.sin()).abs() < 0.05, "{v:?}");
+        assert!((0.3..0.7).contains(&v.front_probability), "{v:?}");
     }
 
     #[test]

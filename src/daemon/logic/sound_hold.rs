@@ -19,6 +19,11 @@
 //!   `NonFinite`): `e` is handed on and the kept hop forgotten, so a stop of
 //!   the sound fades the drive at once, as before.
 //!
+//! [`SoundHold::new_hop`] tells the one valid hop apart from its repeats:
+//! the hop the pilot hears again on later ticks (its own, or held) has the
+//! timestamp it had, so a valid hop whose timestamp differs from the last
+//! one seen is new. The source estimator takes each hop once.
+//!
 //! Invariants: no allocation; `Copy`; the status still reports the newest
 //! hop, this only chooses what the pilot hears.
 
@@ -28,6 +33,8 @@ use crate::localize::{Estimate, InvalidReason};
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct SoundHold {
     kept: Option<Estimate>,
+    /// The timestamp of the last hop [`Self::new_hop`] called new.
+    last_new: Option<crate::clock::Time>,
 }
 
 impl SoundHold {
@@ -45,6 +52,15 @@ impl SoundHold {
                 Some(e)
             }
         }
+    }
+
+    /// The interaural coherence of `heard` (what [`Self::select`] chose
+    /// this tick) if it is a valid hop not called new before; `None` for
+    /// no sound, an invalid hop or a repeat.
+    pub(crate) fn new_hop(&mut self, heard: Option<&Estimate>) -> Option<f64> {
+        let e = heard.filter(|e| e.valid && Some(e.t) != self.last_new)?;
+        self.last_new = Some(e.t);
+        Some(e.coherence)
     }
 }
 
@@ -106,5 +122,28 @@ mod tests {
         assert_eq!(h.select(None), None);
         let gated = hop(5, 0.1, Some(InvalidReason::Incoherent));
         assert_eq!(h.select(Some(&gated)), Some(gated));
+    }
+
+    #[test]
+    fn a_valid_hop_is_new_once_and_a_held_or_gated_one_never() {
+        let mut h = SoundHold::default();
+        let good = hop(10, 0.3, None);
+        let heard = h.select(Some(&good));
+        assert_eq!(h.new_hop(heard.as_ref()), Some(0.5));
+        // The same hop on the next tick.
+        let heard = h.select(Some(&good));
+        assert_eq!(h.new_hop(heard.as_ref()), None);
+        // Gated: the kept one is heard again, not new.
+        let heard = h.select(Some(&hop(20, -1.0, Some(InvalidReason::Incoherent))));
+        assert_eq!(heard, Some(good));
+        assert_eq!(h.new_hop(heard.as_ref()), None);
+        // Gone: an invalid hop is never new.
+        let heard = h.select(Some(&hop(30, 0.0, Some(InvalidReason::Silent))));
+        assert_eq!(h.new_hop(heard.as_ref()), None);
+        assert_eq!(h.new_hop(None), None);
+        // The next valid hop is.
+        let next = hop(40, 0.2, None);
+        let heard = h.select(Some(&next));
+        assert_eq!(h.new_hop(heard.as_ref()), Some(0.5));
     }
 }

@@ -3,17 +3,23 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Largest particle count [`SourceTrackConfig::validate`] accepts.
+/// Largest particle count [`SourceTrackConfig::check`] accepts.
 pub const MAX_PARTICLES: usize = 4096;
 
-/// Longest initialisation window [`SourceTrackConfig::validate`] accepts.
+/// Longest initialisation window [`SourceTrackConfig::check`] accepts.
 pub const MAX_INIT_HOPS: usize = 15;
 
-/// `[pilot.source_track]`-style configuration (not yet wired into the
-/// daemon's config file).
+/// `[pilot.source_track]`: the bearing-only source estimator, an observer
+/// whose position, range and covariance the status, `subscribe`, the
+/// recordings and the plots report beside eq. 8's distance. It does not
+/// steer the robot. Live-tunable: a change forgets the source and starts
+/// a new cloud (the particle storage is allocated for [`MAX_PARTICLES`]
+/// at start, so no change allocates).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SourceTrackConfig {
+    /// Switch (on by default; off, nothing is estimated or reported).
+    pub enabled: bool,
     /// Number of particles, 1..=[`MAX_PARTICLES`].
     pub particles: usize,
     /// Hops collected before the first estimate (and looked back on at a
@@ -57,6 +63,7 @@ pub struct SourceTrackConfig {
 impl Default for SourceTrackConfig {
     fn default() -> Self {
         SourceTrackConfig {
+            enabled: true,
             particles: 384,
             init_hops: 5,
             range_min_m: 0.2,
@@ -128,7 +135,7 @@ fn check(
 
 impl SourceTrackConfig {
     /// Checks every value; the first invalid one is returned.
-    pub(crate) fn validate(&self) -> Result<(), SourceTrackError> {
+    pub(crate) fn check(&self) -> Result<(), SourceTrackError> {
         for (key, value, max) in [
             ("particles", self.particles, MAX_PARTICLES),
             ("init_hops", self.init_hops, MAX_INIT_HOPS),
@@ -197,5 +204,40 @@ impl SourceTrackConfig {
         }
         let g = coherence.min(1.0);
         Some(self.level_sigma_min * (1.0 - off) / (g - off))
+    }
+}
+
+impl SourceTrackError {
+    /// The key at fault, within `[pilot.source_track]`.
+    fn key(&self) -> &'static str {
+        match self {
+            SourceTrackError::Count { key, .. } | SourceTrackError::Invalid { key, .. } => key,
+            SourceTrackError::RangeOrder { .. } => "range_min_m",
+        }
+    }
+
+    /// What the key must be, without the key.
+    fn requirement(&self) -> String {
+        match self {
+            SourceTrackError::Count { value, max, .. } => {
+                format!("must be in 1..={max}, got {value}")
+            }
+            SourceTrackError::Invalid {
+                value, expected, ..
+            } => format!("must be {expected}, got {value}"),
+            SourceTrackError::RangeOrder { min, max } => {
+                format!("({min}) must be less than range_max_m ({max})")
+            }
+        }
+    }
+}
+
+/// The config file's form of [`SourceTrackConfig::check`]: the first
+/// invalid key, named under the caller's section.
+impl crate::config::Validate for SourceTrackConfig {
+    fn validate(&self, v: &mut crate::config::Validator) {
+        if let Err(e) = self.check() {
+            v.error(e.key(), e.requirement());
+        }
     }
 }

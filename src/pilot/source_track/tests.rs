@@ -698,8 +698,8 @@ fn level_sigma_grows_as_the_coherence_falls() {
 #[test]
 fn config_validation_names_the_key() {
     let d = SourceTrackConfig::default();
-    assert_eq!(d.validate(), Ok(()));
-    let key = |c: SourceTrackConfig| match c.validate() {
+    assert_eq!(d.check(), Ok(()));
+    let key = |c: SourceTrackConfig| match c.check() {
         Err(SourceTrackError::Invalid { key, .. }) => key,
         other => panic!("{other:?}"),
     };
@@ -729,21 +729,21 @@ fn config_validation_names_the_key() {
         set(&mut c);
         assert_eq!(key(c), want);
         assert!(SourceTrack::new(&c, 0).is_err());
-        let msg = c.validate().unwrap_err().to_string();
+        let msg = c.check().unwrap_err().to_string();
         assert!(msg.contains(want), "{msg}");
     }
     for n in [0, MAX_PARTICLES + 1] {
         let c = SourceTrackConfig { particles: n, ..d };
         assert!(matches!(
-            c.validate(),
+            c.check(),
             Err(SourceTrackError::Count { key: "particles", value, .. }) if value == n
         ));
-        assert!(c.validate().unwrap_err().to_string().contains("particles"));
+        assert!(c.check().unwrap_err().to_string().contains("particles"));
     }
     for n in [0, MAX_INIT_HOPS + 1] {
         let c = SourceTrackConfig { init_hops: n, ..d };
         assert!(matches!(
-            c.validate(),
+            c.check(),
             Err(SourceTrackError::Count { key: "init_hops", value, .. }) if value == n
         ));
     }
@@ -753,15 +753,10 @@ fn config_validation_names_the_key() {
         ..d
     };
     assert!(matches!(
-        c.validate(),
+        c.check(),
         Err(SourceTrackError::RangeOrder { .. })
     ));
-    assert!(
-        c.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("range_min_m")
-    );
+    assert!(c.check().unwrap_err().to_string().contains("range_min_m"));
     // A single particle is valid and runs.
     let mut one = SourceTrack::new(&SourceTrackConfig { particles: 1, ..d }, 0).unwrap();
     let room = Room::at(3.0, 1.0, Level::Absent);
@@ -790,4 +785,53 @@ fn config_serde_fills_defaults_and_rejects_unknown_keys() {
     assert_eq!(back, c);
     let err = toml::from_str::<SourceTrackConfig>("partikles = 256").unwrap_err();
     assert!(err.to_string().contains("partikles"), "{err}");
+}
+
+#[test]
+fn a_new_configuration_reuses_the_storage_and_forgets_the_source() {
+    let mut t = SourceTrack::with_capacity(1024, 3);
+    // Resampling swaps the two buffers, so either may hold the particles.
+    let buffers = [t.particles.as_ptr(), t.scratch.as_ptr()];
+    let pose = OdomPose::default();
+    for _ in 0..10 {
+        t.update(&Observation {
+            pose,
+            bearing_rad: 0.3,
+            coherence: 0.9,
+            level_range_m: Some(2.0),
+        });
+    }
+    assert!(t.estimate().is_some());
+    let bigger = SourceTrackConfig {
+        particles: 1000,
+        ..SourceTrackConfig::default()
+    };
+    assert_eq!(t.reconfigure(&bigger), Ok(()));
+    assert_eq!(t.particles.len(), 1000);
+    // The same buffers: no allocation.
+    assert!(buffers.contains(&t.particles.as_ptr()) && buffers.contains(&t.scratch.as_ptr()));
+    assert_eq!((t.particles.capacity(), t.scratch.capacity()), (1024, 1024));
+    assert!(t.estimate().is_none(), "the source is forgotten");
+    assert_eq!(t.stats().accepted, 10, "the counters are kept");
+    // Beyond the storage: refused, and nothing changes.
+    let too_many = SourceTrackConfig {
+        particles: 1025,
+        ..SourceTrackConfig::default()
+    };
+    assert!(matches!(
+        t.reconfigure(&too_many),
+        Err(SourceTrackError::Count {
+            key: "particles",
+            value: 1025,
+            max: 1024
+        })
+    ));
+    assert_eq!(t.config().particles, 1000);
+    assert_eq!(t.particles.len(), 1000);
+    let bad = SourceTrackConfig {
+        bearing_sigma: f64::NAN,
+        ..bigger
+    };
+    assert!(t.reconfigure(&bad).is_err());
+    assert_eq!(*t.config(), bigger);
 }

@@ -17,6 +17,30 @@ fn us(d: Option<std::time::Duration>) -> Json {
     d.map_or(Json::Null, |d| num(d.as_secs_f64() * 1e6))
 }
 
+/// The bearing-only source estimate (`[pilot.source_track]`), beside eq.
+/// 8's `sound.distance_m`: null while off or not yet initialised. The
+/// position and covariance are in the odometry frame; range, its σ and the
+/// bearing are seen from this tick's pose.
+fn source_track(s: &ControlStatus) -> Json {
+    let Some(v) = s.source else {
+        return Json::Null;
+    };
+    let c = v.cov_m2;
+    json!({
+        "x_m": num(v.x_m),
+        "y_m": num(v.y_m),
+        "cov_m2": [[num(c[0][0]), num(c[0][1])], [num(c[1][0]), num(c[1][1])]],
+        "range_m": num(v.range_m),
+        "range_sigma_m": num(v.range_sigma_m),
+        "bearing_deg": num(v.bearing_rad.to_degrees()),
+        "front_probability": num(v.front_probability),
+        "mode_probability": num(v.mode_probability),
+        "range_observable": v.range_observable,
+        "hops": v.hops,
+        "reinits": v.reinits,
+    })
+}
+
 /// The compact state part, shared by `status` and telemetry.
 fn state_fields(s: &ControlStatus, out: &mut Map<String, Json>) {
     out.insert("state".into(), json!(s.state.name()));
@@ -47,6 +71,7 @@ fn state_fields(s: &ControlStatus, out: &mut Map<String, Json>) {
             "age_s": if e.is_some() { num(s.sound.age_s) } else { Json::Null },
         }),
     );
+    out.insert("source_track".into(), source_track(s));
     out.insert(
         "wheels".into(),
         json!({
@@ -186,5 +211,45 @@ mod tests {
         let off = telemetry_json(&ControlStatus::default());
         assert_eq!(off["safety"]["v_max_mps"], Json::Null);
         assert_eq!(off["safety"]["interventions"], json!(0));
+    }
+
+    #[test]
+    fn status_and_telemetry_show_the_source_estimate_beside_eq_8() {
+        use crate::pilot::source_track::SourceView;
+        let view = SourceView {
+            x_m: 2.0,
+            y_m: -1.0,
+            cov_m2: [[0.04, 0.01], [0.01, 0.09]],
+            range_m: 2.5,
+            range_sigma_m: 0.2,
+            bearing_rad: -0.5,
+            mode_probability: 0.9,
+            front_probability: 0.8,
+            range_observable: true,
+            hops: 17,
+            reinits: 1,
+        };
+        let s = ControlStatus {
+            source: Some(view),
+            ..ControlStatus::default()
+        };
+        let t = telemetry_json(&s);
+        let v = &t["source_track"];
+        assert_eq!(v["x_m"], json!(2.0));
+        assert_eq!(v["y_m"], json!(-1.0));
+        assert_eq!(v["cov_m2"], json!([[0.04, 0.01], [0.01, 0.09]]));
+        assert_eq!(v["range_m"], json!(2.5));
+        assert_eq!(v["range_sigma_m"], json!(0.2));
+        assert_eq!(v["bearing_deg"], json!((-0.5f64).to_degrees()));
+        assert_eq!(v["front_probability"], json!(0.8));
+        assert_eq!(v["range_observable"], json!(true));
+        assert_eq!(v["hops"], json!(17));
+        assert_eq!(v["reinits"], json!(1));
+        // eq. 8's distance stays where it was.
+        assert!(t["sound"].get("distance_m").is_some());
+        let m = status_json(&s, &Stats::default(), 200.0, 1.0);
+        assert_eq!(m["source_track"], *v);
+        let off = telemetry_json(&ControlStatus::default());
+        assert_eq!(off["source_track"], Json::Null);
     }
 }
