@@ -78,11 +78,25 @@
 //!    `resample_ess_fraction·N`, systematic resampling, then regularisation
 //!    (Liu–West, per side m of the pose): `s ← a·s + (1 − a)·μ_m + L_m n`,
 //!    `a = √(1 − h²)`, `L_m L_mᵀ = h²C_m + f²I` (h = `roughen_bandwidth`,
-//!    f = `roughen_floor_m`, μ_m, C_m the side's weighted mean and
-//!    covariance before resampling). This keeps each side's first two
-//!    moments (plus `f²`), so those of the whole cloud too, without
-//!    smearing the front hypothesis into the back one, and never leaves
-//!    identical particles. The noise `n` is an Irwin–Hall approximation of
+//!    μ_m, C_m the side's weighted mean and covariance before resampling).
+//!    This keeps each side's first two moments (plus `f²`), so those of the
+//!    whole cloud too, without smearing the front hypothesis into the back
+//!    one, and never leaves identical particles. `f` is the only process
+//!    noise of the static source, and it has a physical scale: the
+//!    odometry's drift over the path driven since the last resample,
+//!    `f² = f₀² + (δ·d)²` (δ = `drift_per_m`, d the distance between the
+//!    hops' poses summed, f₀ = `roughen_floor_m`, a numerical floor of
+//!    0.1 mm that only keeps particles distinct while the robot stands).
+//!    A noise per resample instead (5 mm, the first design) let a cloud
+//!    next to the robot follow it: near the robot the bearing to a static
+//!    point changes by d/r for a step d, so a cloud that moves as far as
+//!    the robot explains every bearing (seen in the closed loop,
+//!    `simulate --scenario table2-high-p1-s45`: a cloud 0.1 m from the
+//!    robot for 28 s while it drove 1.5 m; BENCHMARKS.md, "The source
+//!    estimate reported"). A
+//!    source that drifts only as the odometry does cannot keep up with the
+//!    robot, so such a cloud stops explaining the hops and step 7
+//!    re-initialises it. The noise `n` is an Irwin–Hall approximation of
 //!    a normal from an internal SplitMix64 generator seeded by the caller:
 //!    runs are deterministic.
 //! 7. Lost detection: the posterior probability that the hop was an
@@ -420,6 +434,11 @@ pub struct SourceTrack {
     level_norm: f64,
     /// Whether any particle carries a level term.
     level_active: bool,
+    /// Path driven between the accepted hops' poses since the last
+    /// resample or initialisation, m (step 6's `d`).
+    travelled_m: f64,
+    /// The last accepted hop's pose.
+    last_pose: Option<OdomPose>,
     /// The last `init_hops` accepted hops (a ring).
     recent: [Hop; MAX_INIT_HOPS],
     recent_len: usize,
@@ -459,6 +478,8 @@ impl SourceTrack {
             lost_avg: 0.0,
             level_norm: 0.0,
             level_active: false,
+            travelled_m: 0.0,
+            last_pose: None,
             recent: [Hop::default(); MAX_INIT_HOPS],
             recent_len: 0,
             recent_next: 0,
@@ -569,6 +590,11 @@ impl SourceTrack {
             return Outcome::Rejected;
         };
         self.stats.accepted += 1;
+        if let Some(last) = self.last_pose {
+            let step = (hop.pose.x_m - last.x_m).hypot(hop.pose.y_m - last.y_m);
+            self.travelled_m += step;
+        }
+        self.last_pose = Some(hop.pose);
         self.remember(hop);
         let outcome = if self.estimate.is_none() {
             if self.recent_len < self.cfg.init_hops {
@@ -679,6 +705,7 @@ impl SourceTrack {
         self.lost_avg = 0.0;
         self.level_norm = 0.0;
         self.level_active = false;
+        self.travelled_m = 0.0;
         // The sampled rays already carry this hop's bearing: level only.
         self.reweight(hop, false);
         self.normalise();
@@ -766,7 +793,9 @@ impl SourceTrack {
         }
         let h = self.cfg.roughen_bandwidth;
         let a = (1.0 - h * h).sqrt();
-        let f2 = self.cfg.roughen_floor_m * self.cfg.roughen_floor_m;
+        let drift = self.cfg.drift_per_m * self.travelled_m;
+        let f2 = self.cfg.roughen_floor_m * self.cfg.roughen_floor_m + drift * drift;
+        self.travelled_m = 0.0;
         // Per side: the shrink target (1 − a)·μ (odometry frame) and the
         // jitter's Cholesky factor.
         let mut kernel = [((0.0, 0.0), [0.0; 3]); 2];

@@ -704,7 +704,7 @@ fn config_validation_names_the_key() {
         other => panic!("{other:?}"),
     };
     type Set = fn(&mut SourceTrackConfig);
-    let cases: [(&str, Set); 16] = [
+    let cases: [(&str, Set); 18] = [
         ("range_min_m", |c| c.range_min_m = 0.0),
         ("range_max_m", |c| c.range_max_m = f64::INFINITY),
         ("bearing_sigma", |c| c.bearing_sigma = 0.0),
@@ -716,6 +716,8 @@ fn config_validation_names_the_key() {
         ("level_memory_hops", |c| c.level_memory_hops = 0.5),
         ("roughen_bandwidth", |c| c.roughen_bandwidth = 1.0),
         ("roughen_floor_m", |c| c.roughen_floor_m = 0.0),
+        ("drift_per_m", |c| c.drift_per_m = -0.01),
+        ("drift_per_m", |c| c.drift_per_m = f64::NAN),
         ("resample_ess_fraction", |c| c.resample_ess_fraction = 0.0),
         ("lost_outlier_fraction", |c| c.lost_outlier_fraction = 1.5),
         ("lost_memory_hops", |c| c.lost_memory_hops = 0.0),
