@@ -1,16 +1,22 @@
 //! An in-memory stereo link from the simulated microphones to the daemon's
 //! audio thread (`run --sim`): the producer pushes samples as the simulated
 //! world renders them; the consumer is an [`AudioSource`] that hands out one
-//! period at a time, dated on the shared clock.
+//! period at a time, dated on the shared clock. For the daemon
+//! ([`as_captured`]) each period is quantized to the configured `[audio]
+//! format`, as an ALSA capture at that format delivers it (and as the
+//! lockstep simulator does), so the daemon's conversion, its localizer and
+//! its recordings see the samples a robot's would; the VM rig's playback
+//! thread takes the floats ([`for_config`]) and ALSA converts them.
 //!
 //! Invariants: lock-free (one SPSC ring of samples); neither end allocates
 //! after construction; a full ring drops the newest samples and counts them
 //! (the daemon's capture fell behind, like an ALSA overrun).
 
 use crate::clock::{Clock, Time};
-use crate::config::AudioConfig;
+use crate::config::{AudioConfig, SampleFormat};
 use crate::daemon::threads::audio::{AudioBlock, AudioError, AudioSource};
 use crate::rt::Counter;
+use crate::wav::pcm;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -37,8 +43,19 @@ pub(crate) struct LinkedSource {
     shared: Arc<Shared>,
     rate_hz: u32,
     period: Vec<f32>,
+    /// The period as handed out.
+    out: Out,
     frames_read: u64,
     overrun_reported: u64,
+}
+
+/// What [`LinkedSource`] hands out: the floats as rendered, or PCM in a
+/// buffer of the period's size.
+#[derive(Debug)]
+enum Out {
+    F32,
+    S16(Vec<i16>),
+    S32(Vec<i32>),
 }
 
 /// A link holding up to `capacity_frames` stereo frames, read in periods of
@@ -60,6 +77,7 @@ pub(crate) fn link(
             shared,
             rate_hz,
             period: vec![0.0; 2 * period_frames.max(1)],
+            out: Out::F32,
             frames_read: 0,
             overrun_reported: 0,
         },
@@ -72,6 +90,18 @@ pub(crate) fn link(
 pub(crate) fn for_config(audio: &AudioConfig) -> (AudioFeed, LinkedSource) {
     let half_second = audio.rate_hz as usize / 2;
     link(half_second, audio.period_frames as usize, audio.rate_hz)
+}
+
+/// [`for_config`], the periods quantized to `audio.format` (rounded, and
+/// clipped at full scale, as a capture at that format is).
+pub(crate) fn as_captured(audio: &AudioConfig) -> (AudioFeed, LinkedSource) {
+    let (feed, mut source) = for_config(audio);
+    let n = source.period.len();
+    source.out = match audio.format {
+        SampleFormat::S16LE => Out::S16(vec![0; n]),
+        SampleFormat::S32LE => Out::S32(vec![0; n]),
+    };
+    (feed, source)
 }
 
 impl AudioFeed {
@@ -148,7 +178,22 @@ impl AudioSource for LinkedSource {
         let t_first =
             Time::from_nanos(t0 + self.frames_read * 1_000_000_000 / u64::from(self.rate_hz));
         self.frames_read += (need / 2) as u64;
-        Ok((AudioBlock::F32(&self.period), t_first))
+        let block = match &mut self.out {
+            Out::F32 => AudioBlock::F32(&self.period),
+            Out::S16(b) => {
+                for (d, &x) in b.iter_mut().zip(&self.period) {
+                    *d = pcm::quantize(x, 16).0 as i16;
+                }
+                AudioBlock::I16(b)
+            }
+            Out::S32(b) => {
+                for (d, &x) in b.iter_mut().zip(&self.period) {
+                    *d = pcm::quantize(x, 32).0;
+                }
+                AudioBlock::I32(b)
+            }
+        };
+        Ok((block, t_first))
     }
 }
 
@@ -180,5 +225,49 @@ mod tests {
         assert!(matches!(src.read(&clock), Err(AudioError::Again)));
         drop(feed);
         assert!(matches!(src.read(&clock), Err(AudioError::Closed)));
+    }
+
+    #[test]
+    fn the_daemons_end_hands_out_the_configured_pcm() {
+        let clock = MockClock::new(Time::ZERO, MockMode::AutoAdvance);
+        let x = [0.5f32, -0.25, 1.5, -1.5, 1.0e-5, -3.0e-5, 0.0, f32::NAN];
+        for (format, want) in [
+            (
+                SampleFormat::S16LE,
+                vec![16384, -8192, 32767, -32768, 0, -1, 0, 0],
+            ),
+            (
+                SampleFormat::S32LE,
+                vec![
+                    1 << 30,
+                    -(1 << 29),
+                    i32::MAX,
+                    i32::MIN,
+                    21_475,
+                    -64_425,
+                    0,
+                    0,
+                ],
+            ),
+        ] {
+            let audio = AudioConfig {
+                format,
+                period_frames: 4,
+                ..AudioConfig::default()
+            };
+            let (mut feed, mut src) = as_captured(&audio);
+            feed.push(&x, Time::ZERO);
+            let got: Vec<i64> = match src.read(&clock).unwrap().0 {
+                AudioBlock::I16(b) if format == SampleFormat::S16LE => {
+                    b.iter().map(|&v| i64::from(v)).collect()
+                }
+                AudioBlock::I32(b) if format == SampleFormat::S32LE => {
+                    b.iter().map(|&v| i64::from(v)).collect()
+                }
+                _ => panic!("{format:?}: the wrong block"),
+            };
+            let want: Vec<i64> = want.iter().map(|&v: &i32| i64::from(v)).collect();
+            assert_eq!(got, want, "{format:?}");
+        }
     }
 }

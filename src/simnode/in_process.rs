@@ -59,7 +59,7 @@ pub(crate) fn start(
 ) -> Result<(Backend, RobotThread), InProcessError> {
     let (to_node, from_daemon) = MemoryBus::link(BUS_FRAMES, BUS_POLL);
     let (to_daemon, daemon_rx) = MemoryBus::link_waking(BUS_FRAMES, BUS_POLL);
-    let (feed, source) = audio_link::for_config(&cfg.audio);
+    let (feed, source) = audio_link::as_captured(&cfg.audio);
     let can_ports = Mutex::new(Some((
         Box::new(daemon_rx) as Box<dyn CanRx>,
         Box::new(to_node) as Box<dyn CanTx>,
