@@ -14,7 +14,10 @@
 //! 1. malformed inputs (NaN, a bad dt) are handed to the controller as they
 //!    are: it faults (zero output) exactly as the bare controller does, and
 //!    the pilot's own state does not change;
-//! 2. odometry from the wheel angles ([`odometry`]);
+//! 2. odometry from the wheel angles ([`odometry`]), and the source
+//!    estimator ([`source_track`], `[pilot.source_track]`), which takes a
+//!    hop heard for the first time at the pose it was heard at: an
+//!    observer, whose estimate only the status reports;
 //! 3. obstacle memory ([`memory`], `[pilot.memory]`): record the real
 //!    sensors' hits, replay them to virtual sensors appended after the real
 //!    ones (and, optionally, into the real sensors' slots);
@@ -36,7 +39,8 @@
 //! 8. [`Controller::step`].
 //!
 //! With every switch off the pilot is the bare controller, bit for bit (no
-//! virtual sensors, inputs passed through; tested).
+//! virtual sensors, inputs passed through; tested); the source estimator
+//! changes no output either way (tested).
 //!
 //! Parameters: each improvement owns its configuration. Its sub-table
 //! (config.rs) validates itself, and its run-time form is built by a
