@@ -448,15 +448,12 @@ impl Pilot {
             self.held = None;
         }
         if params.source_track != self.params.source_track {
-            match &params.source_track {
-                Some(c) => {
-                    // Validated with the parameters; refused, the old ones
-                    // stand (and the source is forgotten either way).
-                    let _ = self.track.reconfigure(c);
-                    self.track.reset();
-                }
-                None => self.track.reset(),
+            if let Some(c) = &params.source_track {
+                // Validated with the parameters; refused, the old ones stand.
+                let _ = self.track.reconfigure(c);
             }
+            // The source is forgotten either way.
+            self.track.reset();
         }
         self.controller.set_params(params.controller);
         self.params = params;

@@ -182,13 +182,13 @@ impl AudioSource for LinkedSource {
             Out::F32 => AudioBlock::F32(&self.period),
             Out::S16(b) => {
                 for (d, &x) in b.iter_mut().zip(&self.period) {
-                    *d = pcm::quantize(x, 16).0 as i16;
+                    *d = pcm::to_s16(x);
                 }
                 AudioBlock::I16(b)
             }
             Out::S32(b) => {
                 for (d, &x) in b.iter_mut().zip(&self.period) {
-                    *d = pcm::quantize(x, 32).0;
+                    *d = pcm::to_s32(x);
                 }
                 AudioBlock::I32(b)
             }

@@ -639,6 +639,7 @@ impl ControlCore {
             sent: (mode, left, right),
         } = decided;
         let measured = |i: usize| s.encoders[i].map(|e| e.value.velocity_radps);
+        let pilot = self.pilot.status();
         ControlStatus {
             t: now,
             tick: self.ticks,
@@ -659,8 +660,8 @@ impl ControlCore {
             controller_fault: out.and_then(|o| o.fault),
             sound_weights: out.map_or([0.0; 2], |o| [o.bearing_weight, o.range_weight]),
             limited: out.is_some_and(|o| o.limited),
-            safety: self.pilot.status().safety,
-            source: self.pilot.status().source,
+            safety: pilot.safety,
+            source: pilot.source,
             mode_sent: mode,
             can_rejected: s.frames_rejected,
             can_ignored: s.frames_ignored,
